@@ -1,0 +1,31 @@
+"""lattice_control: stability margins, disturbance norms and responses of lattice formations.
+
+An extension of python-control for N double-integrator vehicles whose information graph is a
+D-dimensional lattice (Hao, Barooah and Mehta, "Stability margin scaling laws for distributed
+formation control as a function of network structure").
+
+Information graphs (:mod:`lattice_control.lattice`)
+    Lattice, InformationGraph
+Gains (:mod:`lattice_control.gains`)
+    Gains, GraphGains, symmetric_gains, mistuned_gains, dirichlet_mistuned_gains,
+    profile_gains
+Sparse formation model (:mod:`lattice_control.formation`)
+    Formation, AxisOperator, lattice_formation
+python-control systems (:mod:`lattice_control.statesp`)
+    formation_to_ss, formation_ss, formation_model, FormationModel, DENSE_MAX_STATES,
+    FormationTooLargeError
+
+Examples
+--------
+>>> import lattice_control as lc
+>>> sys = lc.formation_ss((6, 5), k0=0.01, b0=0.05)
+>>> sys.ninputs, sys.noutputs, sys.nstates
+(25, 25, 50)
+"""
+
+from .lattice import *  # noqa: F401,F403
+from .gains import *  # noqa: F401,F403
+from .formation import *  # noqa: F401,F403
+from .statesp import *  # noqa: F401,F403
+
+__version__ = '0.1.0'

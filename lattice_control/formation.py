@@ -1,0 +1,334 @@
+"""The closed-loop formation as a sparse structured model.
+
+A :class:`Formation` pairs an information graph with its gains and assembles, only when
+asked, the grounded Laplacian ``L`` (N x N, ``scipy.sparse``) of eq. (closedloop-wholeplatoon):
+``L[i, i]`` is the sum of vehicle ``i``'s gains to all its neighbours (reference vehicles
+included) and ``L[i, j] = -k_(i,j)`` for real neighbours ``j``.  With the state
+``[p~; v~]`` (all positions, then all velocities, in vehicle order) the closed loop is
+
+    A = [[0, I], [-L, -diag(b)]],   B = [0; I],   C = [I, 0],   D = 0,
+
+with the disturbance ``w_i`` on each vehicle's acceleration and the output ``e = p~``.
+
+When the references are lattice faces and each direction's gains depend only on the
+coordinate along that direction, ``L`` is the Kronecker sum of one tridiagonal operator per
+axis (:meth:`Formation.axis_operators`); the structured analyses use that and never build an
+N-sized array.
+"""
+
+import functools
+import warnings
+from collections import namedtuple
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from .gains import Gains, GraphGains, mistuned_gains, symmetric_gains
+from .lattice import InformationGraph, Lattice
+
+__all__ = ['Formation', 'AxisOperator', 'lattice_formation']
+
+
+class AxisOperator(namedtuple('AxisOperator', ['lower', 'diagonal', 'upper'])):
+    """One axis' grounded 1-D operator: a tridiagonal matrix of the vehicles on that axis.
+
+    ``diagonal[a]`` is the sum of the two gains along the axis at vehicle position ``a``
+    (including those to reference neighbours), ``upper[a] = -k_(a, a+1)`` and
+    ``lower[a] = -k_(a+1, a)``.
+    """
+
+    __slots__ = ()
+
+    @property
+    def size(self):
+        return len(self.diagonal)
+
+    def to_sparse(self):
+        """The operator as a ``scipy.sparse.csr_array``."""
+        return sp.diags_array([self.lower, self.diagonal, self.upper], offsets=[-1, 0, 1],
+                              shape=(self.size, self.size), format='csr')
+
+    def toarray(self):
+        """The operator as a dense ndarray."""
+        return self.to_sparse().toarray()
+
+
+class Formation:
+    """A vehicle formation: information graph plus gains, assembled lazily.
+
+    Creating a Formation costs nothing that grows with N (for lattices with face references
+    and compact gains); ``laplacian``, ``damping`` and the state-space model are built on
+    first use and cached.
+
+    Parameters
+    ----------
+    graph : Lattice or InformationGraph
+    gains : Gains or GraphGains
+        Gains defined on the same graph.
+
+    Attributes
+    ----------
+    N : int
+        Number of real vehicles.
+    lattice : Lattice or InformationGraph
+        The information graph (named ``lattice`` because it usually is one).
+
+    Warns
+    -----
+    UserWarning
+        When some group of vehicles sees no reference vehicle: the formation is then not
+        asymptotically stable (``L`` has a zero eigenvalue); see :attr:`is_grounded`.
+
+    Examples
+    --------
+    The 1-D mistuned grounded Laplacian of the paper's eq. (grounded_laplacian):
+
+    >>> import lattice_control as lc
+    >>> lat = lc.Lattice(4)
+    >>> f = lc.Formation(lat, lc.mistuned_gains(lat, k0=1.0, b0=0.5, eps=0.25))
+    >>> f.laplacian.toarray()
+    array([[ 1.25, -1.25,  0.  ],
+           [-0.75,  2.  , -1.25],
+           [ 0.  , -0.75,  2.  ]])
+    >>> f
+    <Formation 4 lattice, N=3 vehicles, references x1+, gains mistuned(k0=1, b0=0.5, eps=0.25, axis=0)>
+    """
+
+    def __init__(self, graph, gains):
+        if not isinstance(graph, (Lattice, InformationGraph)):
+            raise TypeError("graph must be a lattice_control.Lattice or InformationGraph, "
+                            f"got {type(graph).__name__}")
+        if isinstance(graph, Lattice):
+            if not isinstance(gains, Gains):
+                raise TypeError(f"gains for a Lattice must be a Gains object, got "
+                                f"{type(gains).__name__}")
+            if gains.lattice is not graph and gains.lattice != graph:
+                raise ValueError(f"gains were made for {gains.lattice!r}, not for {graph!r}")
+        else:
+            if not isinstance(gains, GraphGains):
+                raise TypeError(f"gains for an InformationGraph must be a GraphGains object, "
+                                f"got {type(gains).__name__}")
+            if gains.graph is not graph:
+                raise ValueError("gains were made for a different InformationGraph")
+        self.lattice = graph
+        self.gains = gains
+        self.N = graph.N
+        if not self.is_grounded:
+            warnings.warn(
+                "some vehicles are connected to no reference vehicle: the formation is not "
+                "asymptotically stable (L has a zero eigenvalue); stability margin 0 and "
+                "H-infinity norm inf", UserWarning, stacklevel=2)
+
+    # -- structure ---------------------------------------------------------------------
+    @property
+    def is_lattice(self):
+        return isinstance(self.lattice, Lattice)
+
+    @property
+    def is_separable(self):
+        """True when ``L`` is a Kronecker sum of 1-D operators (see the module docstring)."""
+        return (self.is_lattice and self.lattice.face_sides is not None
+                and self.gains.is_separable)
+
+    @property
+    def uniform_damping(self):
+        """The common damping ``b0`` if every vehicle has the same ``b_i``, else None."""
+        return self.gains.uniform_damping
+
+    @functools.cached_property
+    def is_grounded(self):
+        """True when every connected group of vehicles has a reference neighbour.
+
+        Only then is ``L`` nonsingular and the closed loop asymptotically stable.
+        """
+        if self.is_lattice:
+            # A lattice is connected, so every group of vehicles borders some reference
+            # vehicle as soon as there is one.
+            return self.lattice.N < self.lattice.num_nodes
+        ground = self.ground_weights
+        adjacency = self.laplacian.copy()
+        adjacency.setdiag(0)
+        count, labels = connected_components(adjacency, directed=False)
+        touched = np.zeros(count, dtype=bool)
+        touched[labels[ground > 0]] = True
+        return bool(touched.all())
+
+    def axis_operators(self):
+        """The 1-D grounded operators ``L_d`` whose Kronecker sum is ``L``.
+
+        ``L = sum_d I ⊗ .. ⊗ L_d ⊗ .. ⊗ I`` over the vehicle box, in C order (the last axis
+        varies fastest).  Only for separable formations (:attr:`is_separable`).
+
+        Returns
+        -------
+        list of AxisOperator
+
+        Examples
+        --------
+        >>> import lattice_control as lc
+        >>> f = lc.Formation(lc.Lattice((3, 2)), lc.symmetric_gains(lc.Lattice((3, 2)), 1, 1))
+        >>> [op.toarray().tolist() for op in f.axis_operators()]
+        [[[1.0, -1.0], [-1.0, 2.0]], [[1.0, -1.0], [-1.0, 1.0]]]
+        """
+        if not self.is_separable:
+            raise ValueError(
+                "axis_operators needs a separable formation: a lattice with reference faces "
+                "whose gains along each axis depend only on that axis' coordinate; use "
+                "formation.laplacian for the general sparse operator")
+        operators = []
+        for axis, (first, stop) in enumerate(self.lattice.vehicle_box):
+            n = self.lattice.shape[axis]
+            forward, backward = self.gains.axis_profile(axis)
+            positions = np.arange(first, stop)
+            diagonal = (np.where(positions < n - 1, forward[positions], 0.0)
+                        + np.where(positions > 0, backward[positions], 0.0))
+            upper = -forward[positions[:-1]]
+            lower = -backward[positions[1:]]
+            operators.append(AxisOperator(lower, diagonal, upper))
+        return operators
+
+    # -- assembled operators -------------------------------------------------------------
+    def _directed_gains(self):
+        """Arrays (source node, target node, gain) over every directed edge."""
+        if not self.is_lattice:
+            return self.gains.source, self.gains.target, self.gains.values
+        sources, targets, values = [], [], []
+        for axis, direction, source, target in self.lattice.directed_edges():
+            array = self.gains.forward[axis] if direction > 0 else self.gains.backward[axis]
+            index = [slice(None)] * self.lattice.ndim
+            if array.shape[axis] > 1:
+                index[axis] = slice(None, -1) if direction > 0 else slice(1, None)
+            sources.append(source.ravel())
+            targets.append(target.ravel())
+            values.append(np.broadcast_to(array[tuple(index)], source.shape).ravel())
+        return np.concatenate(sources), np.concatenate(targets), np.concatenate(values)
+
+    def _assemble_box(self):
+        """Assemble L band by band when the vehicles form a box (references on faces)."""
+        lattice, gains = self.lattice, self.gains
+        box = lattice.vehicle_box
+        sizes = tuple(stop - first for first, stop in box)
+        window = tuple(slice(first, stop) for first, stop in box)
+        diagonal = np.zeros(sizes)
+        ground = np.zeros(sizes)
+        offsets, bands = [], []
+        for axis, (first, stop) in enumerate(box):
+            n, m = lattice.shape[axis], sizes[axis]
+            stride = int(np.prod(sizes[axis + 1:]))
+            shape = [1] * lattice.ndim
+            shape[axis] = m
+            position = np.arange(first, stop).reshape(shape)
+            forward = np.broadcast_to(gains.forward[axis], lattice.shape)[window]
+            backward = np.broadcast_to(gains.backward[axis], lattice.shape)[window]
+            has_forward, has_backward = position < n - 1, position > 0
+            diagonal += np.where(has_forward, forward, 0.0) + np.where(has_backward, backward,
+                                                                        0.0)
+            # A neighbour outside the box (but inside the lattice) is a reference vehicle.
+            ground += (np.where(has_forward & (position == stop - 1), forward, 0.0)
+                       + np.where(has_backward & (position == first), backward, 0.0))
+            if m > 1:
+                inside_up = np.broadcast_to(position < stop - 1, sizes)
+                inside_down = np.broadcast_to(position > first, sizes)
+                offsets += [stride, -stride]
+                bands += [np.where(inside_up, -forward, 0.0).ravel()[:self.N - stride],
+                          np.where(inside_down, -backward, 0.0).ravel()[stride:]]
+        laplacian = sp.diags_array([diagonal.ravel()] + bands, offsets=[0] + offsets,
+                                   shape=(self.N, self.N), format='csr')
+        laplacian.eliminate_zeros()
+        return laplacian, ground.ravel()
+
+    @functools.cached_property
+    def _assembled(self):
+        if self.is_lattice and self.lattice.face_sides is not None:
+            return self._assemble_box()
+        vehicle = self.lattice.vehicle_index
+        source, target, value = self._directed_gains()
+        row = vehicle[source]
+        keep = row >= 0
+        row, col, value = row[keep], vehicle[target[keep]], value[keep]
+        diagonal = np.bincount(row, weights=value, minlength=self.N)
+        grounded = col < 0
+        ground = np.bincount(row[grounded], weights=value[grounded], minlength=self.N)
+        real = ~grounded
+        rows = np.concatenate([np.arange(self.N), row[real]])
+        cols = np.concatenate([np.arange(self.N), col[real]])
+        vals = np.concatenate([diagonal, -value[real]])
+        laplacian = sp.csr_array((vals, (rows, cols)), shape=(self.N, self.N))
+        laplacian.sum_duplicates()
+        return laplacian, ground
+
+    @property
+    def laplacian(self):
+        """The grounded Laplacian ``L`` (N x N ``scipy.sparse.csr_array``, vehicle order)."""
+        return self._assembled[0]
+
+    @property
+    def ground_weights(self):
+        """Per vehicle, the sum of its gains to reference neighbours (its row sum of L)."""
+        return self._assembled[1]
+
+    @functools.cached_property
+    def damping(self):
+        """The damping gains ``b_i`` of the vehicles, shape (N,)."""
+        if self.is_lattice:
+            full = self.gains.damping
+            if full.size == 1:
+                return np.full(self.N, float(full.reshape(-1)[0]))
+            return np.broadcast_to(full, self.lattice.shape).reshape(-1)[
+                self.lattice.vehicle_nodes].copy()
+        return self.gains.damping[self.lattice.vehicle_nodes].copy()
+
+    def state_matrix(self):
+        """The sparse closed-loop matrix ``A = [[0, I], [-L, -diag(b)]]`` (2N x 2N CSR)."""
+        identity = sp.identity(self.N, format='csr')
+        return sp.block_array([[None, identity], [-self.laplacian, sp.diags_array(-self.damping)]],
+                              format='csr')
+
+    def to_ss(self, **kwargs):
+        """The formation as a python-control ``StateSpace``; see :func:`formation_to_ss`."""
+        from .statesp import formation_to_ss
+        return formation_to_ss(self, **kwargs)
+
+    def __repr__(self):
+        if self.is_lattice:
+            shape = ' x '.join(map(str, self.lattice.shape))
+            where = f"{shape} lattice, N={self.N} vehicles, references " \
+                    f"{self.lattice._references_text()}"
+        else:
+            where = f"graph of {self.lattice.num_nodes} nodes, N={self.N} vehicles"
+        return f"<Formation {where}, gains {self.gains.description}>"
+
+
+def lattice_formation(shape, *, k0, b0, eps=0.0, references='x1+', axis=0):
+    """A lattice formation with the paper's symmetric (``eps = 0``) or mistuned gains.
+
+    Parameters
+    ----------
+    shape : int or sequence of int
+    k0, b0 : float
+        Nominal proportional and damping gains.
+    eps : float, optional
+        Mistuning of Theorem 2 along `axis` (``0 <= eps < k0``); 0 gives symmetric gains.
+    references : see :class:`Lattice`
+    axis : int, optional
+        The mistuned axis.
+
+    Returns
+    -------
+    Formation
+
+    Examples
+    --------
+    A million vehicles cost nothing until an N-sized operator is asked for:
+
+    >>> import lattice_control as lc
+    >>> lc.lattice_formation((1001, 1000), k0=0.01, b0=0.5, eps=0.001)
+    <Formation 1001 x 1000 lattice, N=1000000 vehicles, references x1+, gains mistuned(k0=0.01, b0=0.5, eps=0.001, axis=0)>
+    """
+    lattice = Lattice(shape, references=references)
+    if eps == 0:
+        gains = symmetric_gains(lattice, k0, b0)
+    else:
+        gains = mistuned_gains(lattice, k0, b0, eps, axis=axis)
+    return Formation(lattice, gains)

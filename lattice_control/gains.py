@@ -1,0 +1,419 @@
+"""Control gains: per-edge proportional gains ``k_(i,j)`` and velocity damping ``b_i``.
+
+On a lattice (:class:`Gains`) the gain vehicle ``i`` applies to its neighbour ``i^{d+}`` is
+``forward[d]`` at node ``i`` and to ``i^{d-}`` is ``backward[d]`` at node ``i`` (the paper's
+``k_{(i,i^{d+})}`` and ``k_{(i,i^{d-})}``, eq. gain_approx); ``damping`` at node ``i`` is
+``b_i``.  One gain per edge direction serves every spatial coordinate (Assumption 1).
+
+Each array is stored in its most compact broadcastable shape: a gain that depends only on
+``i_d`` is kept as a ``(1, .., n_d, .., 1)`` array and a constant as ``(1, .., 1)``.  That is
+what lets a 10^9-vehicle formation with per-axis profiles exist without any N-sized array,
+and what the structured (Kronecker-sum) analyses test for.
+"""
+
+import numbers
+
+import numpy as np
+
+from ._validation import as_real_array, check_positive_array, check_positive_scalar
+from .lattice import InformationGraph, Lattice
+
+__all__ = ['Gains', 'GraphGains', 'symmetric_gains', 'mistuned_gains',
+           'dirichlet_mistuned_gains', 'profile_gains']
+
+
+def _compress(array):
+    """Shrink every axis along which `array` is constant to length 1 (a broadcast view)."""
+    for axis in range(array.ndim):
+        if array.shape[axis] > 1:
+            first = array.take([0], axis=axis)
+            if np.array_equal(array, np.broadcast_to(first, array.shape)):
+                array = first
+    return np.ascontiguousarray(array)
+
+
+def _as_lattice_array(name, value, lattice):
+    array = as_real_array(name, value)
+    if array.ndim > lattice.ndim:
+        raise ValueError(f"{name} must be shaped like the lattice {lattice.shape} (or "
+                         f"broadcastable to it), got shape {array.shape}")
+    array = array.reshape((1,) * (lattice.ndim - array.ndim) + array.shape)
+    try:
+        np.broadcast_shapes(array.shape, lattice.shape)
+        if any(a not in (1, n) for a, n in zip(array.shape, lattice.shape)):
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"{name} must be shaped like the lattice {lattice.shape} (or "
+                         f"broadcastable to it), got shape {array.shape}") from None
+    return _compress(array)
+
+
+def _per_axis(name, value, ndim):
+    """Split `value` into one entry per axis: a list/tuple is per axis, anything else shared."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != ndim:
+            raise ValueError(f"{name} given per axis must have one entry for each of the "
+                             f"{ndim} axes, got {len(value)}")
+        return list(value)
+    return [value] * ndim
+
+
+def _used(array, axis, direction):
+    """The entries of a forward (+1) or backward (-1) gain array that name existing edges."""
+    if array.shape[axis] == 1:
+        return array
+    index = [slice(None)] * array.ndim
+    index[axis] = slice(None, -1) if direction > 0 else slice(1, None)
+    return array[tuple(index)]
+
+
+class Gains:
+    """Proportional and damping gains on a lattice, one array per edge direction.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    forward, backward : float, array_like, or sequence of D of these
+        ``forward[d]`` holds ``k_(i,i^{d+})`` at node ``i`` and ``backward[d]`` holds
+        ``k_(i,i^{d-})``, each shaped like the lattice (or broadcastable to it).  A single
+        scalar or array (not in a list) applies to every axis.  Entries that name no edge
+        (``forward[d]`` on the face ``i_d = n_d - 1``) are ignored.
+    damping : float or array_like
+        ``b_i`` at every node, shaped like the lattice or broadcastable to it.
+    description : str, optional
+        A short text for ``repr`` (the factory functions set it).
+
+    Attributes
+    ----------
+    forward, backward : tuple of ndarray
+        Compact broadcastable arrays (see the module docstring).
+    damping : ndarray
+    parameters : dict
+        The design parameters when made by a factory (``kind``, ``k0``, ``b0``, ...).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> lat = lc.Lattice((4, 3))
+    >>> g = lc.Gains(lat, forward=[np.full((4, 3), 2.0), 1.0], backward=1.0, damping=0.5)
+    >>> g.forward[0].shape, g.is_separable, g.uniform_damping
+    ((1, 1), True, 0.5)
+    """
+
+    def __init__(self, lattice, forward, backward, damping, *, description=None,
+                 parameters=None):
+        if not isinstance(lattice, Lattice):
+            raise TypeError(f"lattice must be a lattice_control.Lattice, got "
+                            f"{type(lattice).__name__}; use GraphGains for general graphs")
+        self.lattice = lattice
+        D = lattice.ndim
+        self.forward = tuple(_as_lattice_array(f"forward[{d}]", value, lattice)
+                             for d, value in enumerate(_per_axis('forward', forward, D)))
+        self.backward = tuple(_as_lattice_array(f"backward[{d}]", value, lattice)
+                              for d, value in enumerate(_per_axis('backward', backward, D)))
+        self.damping = _as_lattice_array('damping', damping, lattice)
+        for d in range(D):
+            if lattice.shape[d] > 1:
+                check_positive_array(f"forward[{d}]", _used(self.forward[d], d, +1))
+                check_positive_array(f"backward[{d}]", _used(self.backward[d], d, -1))
+        check_positive_array('damping', self.damping)
+        self.description = description or 'custom'
+        self.parameters = dict(parameters or {})
+
+    def axis_profile(self, axis):
+        """Return ``(forward, backward)`` along `axis` as 1-D arrays of length ``n_d``.
+
+        Returns None unless both depend on ``i_d`` alone.
+        """
+        n = self.lattice.shape[axis]
+        profiles = []
+        for array in (self.forward[axis], self.backward[axis]):
+            if any(size != 1 for e, size in enumerate(array.shape) if e != axis):
+                return None
+            profiles.append(np.broadcast_to(array.reshape(-1), (n,)).copy()
+                            if array.size == 1 else array.reshape(-1).copy())
+        return tuple(profiles)
+
+    @property
+    def is_separable(self):
+        """True when direction d's gains depend only on ``i_d`` for every axis d."""
+        return all(self.axis_profile(d) is not None for d in range(self.lattice.ndim))
+
+    @property
+    def uniform_damping(self):
+        """The common damping ``b0`` when every ``b_i`` is equal, else None."""
+        return float(self.damping.reshape(-1)[0]) if self.damping.size == 1 else None
+
+    def full(self, which, axis=None):
+        """A read-only lattice-shaped view of ``'forward'``, ``'backward'`` or ``'damping'``."""
+        if which == 'damping':
+            return np.broadcast_to(self.damping, self.lattice.shape)
+        if which not in ('forward', 'backward'):
+            raise ValueError(f"Unknown value {which!r} for which; valid options are "
+                             "'forward', 'backward', 'damping'")
+        return np.broadcast_to(getattr(self, which)[axis], self.lattice.shape)
+
+    def __repr__(self):
+        return f"<Gains {self.description} on {self.lattice!r}>"
+
+
+class GraphGains:
+    """Per-edge gains on a general :class:`InformationGraph`.
+
+    Parameters
+    ----------
+    graph : InformationGraph
+    edge_gains : float or mapping
+        A single gain for every edge, or a mapping ``{(i, j): k_ij}`` over node labels
+        giving the gain vehicle ``i`` applies to ``j``'s relative position.  An edge listed
+        in one direction only gets the same gain both ways; an unlisted edge is an error.
+    damping : float, mapping or array_like
+        ``b_i``: one value, a mapping from node labels, or an array in node order.
+
+    Examples
+    --------
+    >>> import networkx as nx
+    >>> import lattice_control as lc
+    >>> g = lc.InformationGraph(nx.path_graph(3), references=[2])
+    >>> gains = lc.GraphGains(g, {(0, 1): 1.0, (1, 0): 2.0, (1, 2): 1.0}, damping=0.5)
+    >>> sorted(zip(gains.source.tolist(), gains.target.tolist(), gains.values.tolist()))
+    [(0, 1, 1.0), (1, 0, 2.0), (1, 2, 1.0), (2, 1, 1.0)]
+    """
+
+    def __init__(self, graph, edge_gains, damping, *, description=None, parameters=None):
+        if not isinstance(graph, InformationGraph):
+            raise TypeError(f"graph must be a lattice_control.InformationGraph, got "
+                            f"{type(graph).__name__}")
+        self.graph = graph
+        edges = graph.edges()
+        source = np.concatenate([edges[:, 0], edges[:, 1]])
+        target = np.concatenate([edges[:, 1], edges[:, 0]])
+        if isinstance(edge_gains, numbers.Real) and not isinstance(edge_gains, bool):
+            values = np.full(source.size, check_positive_scalar('edge_gains', edge_gains))
+        elif hasattr(edge_gains, 'items'):
+            position = {label: k for k, label in enumerate(graph.labels)}
+            table = {}
+            for (u, v), k in edge_gains.items():
+                if u not in position or v not in position:
+                    raise ValueError(f"edge_gains names ({u!r}, {v!r}), which is not an edge "
+                                     "of the graph")
+                table[position[u], position[v]] = k
+            known = set(map(tuple, edges.tolist())) | {(b, a) for a, b in edges.tolist()}
+            for pair in table:
+                if pair not in known:
+                    u, v = graph.labels[pair[0]], graph.labels[pair[1]]
+                    raise ValueError(f"edge_gains names ({u!r}, {v!r}), which is not an "
+                                     "edge of the graph")
+            values = []
+            for a, b in zip(source.tolist(), target.tolist()):
+                k = table.get((a, b), table.get((b, a)))
+                if k is None:
+                    raise ValueError(
+                        f"edge_gains has no gain for the edge ({graph.labels[a]!r}, "
+                        f"{graph.labels[b]!r})")
+                values.append(k)
+            values = as_real_array('edge_gains', values)
+        else:
+            raise TypeError("edge_gains must be a positive number or a mapping "
+                            f"{{(i, j): k}}, got {type(edge_gains).__name__}")
+        check_positive_array('edge_gains', values)
+        self.source, self.target, self.values = source, target, values
+        if hasattr(damping, 'items'):
+            position = {label: k for k, label in enumerate(graph.labels)}
+            array = np.full(graph.num_nodes, np.nan)
+            for label, b in damping.items():
+                array[position[label]] = b
+            damping = array
+        damping = as_real_array('damping', damping)
+        if damping.ndim == 0:
+            damping = np.full(graph.num_nodes, float(damping))
+        if damping.shape != (graph.num_nodes,):
+            raise ValueError(f"damping must have one entry per node ({graph.num_nodes}), "
+                             f"got shape {damping.shape}")
+        check_positive_array('damping', damping[graph.vehicle_nodes])
+        self.damping = damping
+        self.description = description or 'custom'
+        self.parameters = dict(parameters or {})
+
+    @property
+    def uniform_damping(self):
+        """The common damping when every vehicle's ``b_i`` is equal, else None."""
+        b = self.damping[self.graph.vehicle_nodes]
+        return float(b[0]) if np.all(b == b[0]) else None
+
+    is_separable = False
+
+    def __repr__(self):
+        return f"<GraphGains {self.description} on {self.graph!r}>"
+
+
+def _check_eps(k0, eps):
+    if isinstance(eps, bool) or not isinstance(eps, numbers.Real):
+        raise TypeError(f"eps must be a real number, got {eps!r}")
+    eps = float(eps)
+    if not (np.isfinite(eps) and 0 <= eps < k0):
+        raise ValueError(f"eps must be in [0, k0) = [0, {k0!r}), got eps={eps!r}")
+    return eps
+
+
+def symmetric_gains(graph, k0, b0):
+    """The paper's symmetric control: ``k_(i,j) = k0`` on every edge and ``b_i = b0``.
+
+    Parameters
+    ----------
+    graph : Lattice or InformationGraph
+    k0, b0 : float
+        Positive proportional and damping gains.
+
+    Returns
+    -------
+    Gains or GraphGains
+
+    Examples
+    --------
+    >>> import lattice_control as lc
+    >>> lc.symmetric_gains(lc.Lattice((5, 4)), k0=0.01, b0=0.5)
+    <Gains symmetric(k0=0.01, b0=0.5) on <Lattice 5 x 4: N=16 vehicles, references x1+>>
+    """
+    k0 = check_positive_scalar('k0', k0)
+    b0 = check_positive_scalar('b0', b0)
+    parameters = {'kind': 'symmetric', 'k0': k0, 'b0': b0, 'eps': 0.0}
+    description = f"symmetric(k0={k0:g}, b0={b0:g})"
+    if isinstance(graph, InformationGraph):
+        return GraphGains(graph, k0, b0, description=description, parameters=parameters)
+    _check_lattice(graph, 'symmetric_gains')
+    return Gains(graph, k0, k0, b0, description=description, parameters=parameters)
+
+
+def mistuned_gains(lattice, k0, b0, eps, axis=0):
+    """The paper's mistuned design (Theorem 2, eq. optimal-mistuned-gains).
+
+    ``k_(i,i^{a+}) = k0 + eps`` and ``k_(i,i^{a-}) = k0 - eps`` along `axis` ``a`` (the
+    paper's ``x1`` is ``axis=0``); every other gain is ``k0`` and ``b_i = b0``.  Theorem 2
+    shows this design is optimal only as ``eps -> 0`` and ``n_d -> infinity``.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    k0, b0 : float
+        Nominal gains.
+    eps : float
+        Amount of mistuning, ``0 <= eps < k0``.
+    axis : int, optional
+        The mistuned axis, 0-based.
+
+    Examples
+    --------
+    >>> import lattice_control as lc
+    >>> g = lc.mistuned_gains(lc.Lattice((3, 3)), k0=0.01, b0=0.5, eps=0.001)
+    >>> float(g.forward[0].item()), float(g.backward[0].item()), float(g.forward[1].item())
+    (0.011, 0.009000000000000001, 0.01)
+    """
+    if isinstance(lattice, InformationGraph):
+        raise ValueError("mistuned_gains needs lattice axes: direction-dependent gains are "
+                         "unavailable for a general InformationGraph; give per-edge gains "
+                         "with GraphGains instead")
+    _check_lattice(lattice, 'mistuned_gains')
+    k0 = check_positive_scalar('k0', k0)
+    b0 = check_positive_scalar('b0', b0)
+    eps = _check_eps(k0, eps)
+    axis = _check_axis(axis, lattice)
+    forward = [k0] * lattice.ndim
+    backward = [k0] * lattice.ndim
+    forward[axis], backward[axis] = k0 + eps, k0 - eps
+    return Gains(lattice, forward, backward, b0,
+                 description=f"mistuned(k0={k0:g}, b0={b0:g}, eps={eps:g}, axis={axis})",
+                 parameters={'kind': 'mistuned', 'k0': k0, 'b0': b0, 'eps': eps,
+                             'axis': axis})
+
+
+def dirichlet_mistuned_gains(lattice, k0, b0, eps):
+    """The all-Dirichlet mistuned design (the paper's last corollary), for any D.
+
+    Along every axis ``d``: ``k_(i,i^{d+}) = k0 + 2 eps (H(x_d - 1/2) - 1/2)`` and
+    ``k_(i,i^{d-}) = k0 - 2 eps (H(x_d - 1/2) - 1/2)`` with ``x_d = i_d/(n_d - 1)`` and the
+    Heaviside step ``H`` (``H(0) = 0.5``): gains point away from the centre, toward the
+    nearer reference face.  Meant for lattices with every face a reference face
+    (``references="all"``); asymptotic in ``eps -> 0`` and ``n_d -> infinity``.
+
+    Examples
+    --------
+    >>> import lattice_control as lc
+    >>> g = lc.dirichlet_mistuned_gains(lc.Lattice((5,), references='all'), 1.0, 1.0, 0.1)
+    >>> g.forward[0].ravel().round(3).tolist()
+    [0.9, 0.9, 1.0, 1.1, 1.1]
+    """
+    if isinstance(lattice, InformationGraph):
+        raise ValueError("dirichlet_mistuned_gains needs lattice axes: direction-dependent "
+                         "gains are unavailable for a general InformationGraph")
+    _check_lattice(lattice, 'dirichlet_mistuned_gains')
+    k0 = check_positive_scalar('k0', k0)
+    b0 = check_positive_scalar('b0', b0)
+    eps = _check_eps(k0, eps)
+    shift = [2.0 * eps * (np.heaviside(x - 0.5, 0.5) - 0.5) for x in lattice.grid()]
+    return Gains(lattice, [k0 + s for s in shift], [k0 - s for s in shift], b0,
+                 description=f"dirichlet_mistuned(k0={k0:g}, b0={b0:g}, eps={eps:g})",
+                 parameters={'kind': 'dirichlet_mistuned', 'k0': k0, 'b0': b0, 'eps': eps})
+
+
+def profile_gains(lattice, forward, backward, damping):
+    """Gains sampled from continuous profiles ``k_d^f(x)``, ``k_d^b(x)``, ``b(x)`` (eq. gain_approx).
+
+    Parameters
+    ----------
+    lattice : Lattice
+    forward, backward : callable, float, or sequence of D of these
+        ``k_d^f`` and ``k_d^b``.  A callable is called as ``f(x_1, ..., x_D)`` with the open
+        grid of :meth:`Lattice.grid` (so a profile of ``x_d`` alone stays one-dimensional
+        and the formation stays separable); it must return values broadcastable to the
+        lattice.  One callable (not in a list) serves every axis.
+    damping : callable or float
+        ``b(x)``.
+
+    Examples
+    --------
+    A forward-backward asymmetry that grows along x1 (a Theorem 3 mistuning profile):
+
+    >>> import lattice_control as lc
+    >>> lat = lc.Lattice((11, 4))
+    >>> g = lc.profile_gains(lat, forward=[lambda x1, x2: 1 + 0.1 * x1, 1.0],
+    ...                      backward=[lambda x1, x2: 1 - 0.1 * x1, 1.0], damping=0.5)
+    >>> g.is_separable, g.forward[0].shape
+    (True, (11, 1))
+    """
+    _check_lattice(lattice, 'profile_gains')
+    grid = lattice.grid()
+
+    def sample(name, profile):
+        if callable(profile):
+            try:
+                return profile(*grid)
+            except Exception as exc:
+                raise TypeError(f"{name} profile must accept the {lattice.ndim} coordinates "
+                                f"x_1..x_D as arrays; calling it raised {exc!r}") from exc
+        return profile
+
+    D = lattice.ndim
+    return Gains(
+        lattice,
+        [sample(f"forward[{d}]", f) for d, f in enumerate(_per_axis('forward', forward, D))],
+        [sample(f"backward[{d}]", f) for d, f in enumerate(_per_axis('backward', backward,
+                                                                      D))],
+        sample('damping', damping), description='profile',
+        parameters={'kind': 'profile', 'forward': forward, 'backward': backward,
+                    'damping': damping})
+
+
+def _check_lattice(lattice, caller):
+    if not isinstance(lattice, Lattice):
+        raise TypeError(f"{caller} needs a lattice_control.Lattice, got "
+                        f"{type(lattice).__name__}")
+
+
+def _check_axis(axis, lattice):
+    if isinstance(axis, bool) or not isinstance(axis, numbers.Integral) \
+            or not 0 <= axis < lattice.ndim:
+        raise ValueError(f"axis must be an integer in 0..{lattice.ndim - 1} for a "
+                         f"{lattice.ndim}-D lattice, got axis={axis!r}")
+    return int(axis)

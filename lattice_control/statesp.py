@@ -1,0 +1,243 @@
+"""Formations as python-control ``StateSpace`` systems (dense, for moderate N).
+
+Signal names and ordering
+-------------------------
+For spatial dimension ``D_s = 1`` the states are ``p[0] .. p[N-1], v[0] .. v[N-1]`` (the
+paper's ``[p~; v~]``), the inputs are the disturbances ``w[i]`` on the vehicles'
+accelerations, and the outputs are the position errors ``e[i]`` (``e = p~``), optionally
+followed by the velocity errors ``edot[i]``.  ``i`` is the vehicle number (C order over the
+lattice with reference nodes skipped; see :mod:`lattice_control.lattice`).
+
+For ``D_s > 1`` (Remark 1) the model is ``D_s`` independent copies, coordinate by
+coordinate: states ``p[i,c]`` for every vehicle, then ``v[i,c]``, for ``c = 0`` first, then
+``c = 1``, ...; likewise ``w[i,c]``, ``e[i,c]``.  The matrices are block diagonal.
+
+``StateSpace`` stores dense matrices, so :func:`formation_to_ss` refuses models with more
+than :data:`DENSE_MAX_STATES` states; use the sparse operators of
+:class:`lattice_control.Formation` (``laplacian``, ``state_matrix()``) beyond that.
+"""
+
+import dataclasses
+import zlib
+
+import control as ct
+import numpy as np
+
+from ._validation import check_keywords
+from .formation import Formation, lattice_formation
+
+__all__ = ['DENSE_MAX_STATES', 'FormationTooLargeError', 'FormationModel',
+           'formation_to_ss', 'formation_ss', 'formation_model']
+
+#: Largest state dimension converted to a dense ``StateSpace`` (8192 states: a 512 MB A).
+DENSE_MAX_STATES = 8192
+
+
+class FormationTooLargeError(ValueError):
+    """Raised when a dense conversion would exceed :data:`DENSE_MAX_STATES`."""
+
+
+@dataclasses.dataclass(frozen=True, repr=False)
+class FormationModel:
+    """What a package-built ``StateSpace`` is: the formation and the model options.
+
+    Attributes
+    ----------
+    formation : Formation
+    disturbance_vehicles, output_vehicles : ndarray of int
+        Vehicle numbers with a disturbance input, and with outputs.
+    velocity_outputs : bool
+    spatial_dim : int
+    """
+
+    formation: Formation
+    disturbance_vehicles: np.ndarray
+    output_vehicles: np.ndarray
+    velocity_outputs: bool
+    spatial_dim: int
+    _fingerprint: int = 0
+
+    def __repr__(self):
+        return (f"<FormationModel of {self.formation!r}: {len(self.disturbance_vehicles)} "
+                f"disturbances, {len(self.output_vehicles)} outputs, "
+                f"velocity_outputs={self.velocity_outputs}, spatial_dim={self.spatial_dim}>")
+
+
+def _fingerprint(sys):
+    checksum = 0
+    for matrix in (sys.A, sys.B, sys.C, sys.D):
+        checksum = zlib.crc32(np.ascontiguousarray(matrix).tobytes(), checksum)
+    return checksum
+
+
+def _vehicle_subset(name, vehicles, N):
+    if vehicles is None:
+        return np.arange(N)
+    array = np.asarray(vehicles)
+    if array.ndim == 0:
+        array = array.reshape(1)
+    if array.ndim != 1 or not (np.issubdtype(array.dtype, np.integer) or array.size == 0):
+        raise TypeError(f"{name} must be a sequence of vehicle numbers, got {vehicles!r}")
+    array = array.astype(np.int64)
+    if array.size and (array.min() < 0 or array.max() >= N):
+        bad = array[(array < 0) | (array >= N)][0]
+        raise ValueError(f"{name} must be vehicle numbers in 0..{N - 1}, got {int(bad)}")
+    if np.unique(array).size != array.size:
+        raise ValueError(f"{name} must not repeat a vehicle, got {vehicles!r}")
+    return array
+
+
+def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=None,
+                    output_vehicles=None, spatial_dim=1, name=None,
+                    max_states=DENSE_MAX_STATES):
+    """Convert a formation to a python-control ``StateSpace`` with disturbance inputs.
+
+    Parameters
+    ----------
+    formation : Formation
+    velocity_outputs : bool, optional
+        Also output the velocity errors ``edot[i]`` after the position errors.
+    disturbance_vehicles : sequence of int, optional
+        Vehicles with a disturbance input ``w[i]`` (default: all).
+    output_vehicles : sequence of int, optional
+        Vehicles whose errors are outputs (default: all).
+    spatial_dim : int, optional
+        ``D_s``: the number of independent spatial coordinates (Remark 1).
+    name : str, optional
+        System name (python-control's default naming when omitted).
+    max_states : int, optional
+        Refuse to build more states than this (default :data:`DENSE_MAX_STATES`).
+
+    Returns
+    -------
+    control.StateSpace
+        ``A = [[0, I], [-L, -diag(b)]]``, ``B = [0; I]``, ``C = [I, 0]``, ``D = 0`` (restricted
+        to the chosen vehicles), with the signal names of the module docstring.
+
+    Raises
+    ------
+    FormationTooLargeError
+        When ``2 N D_s > max_states``; the message names the sparse path.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> import lattice_control as lc
+    >>> f = lc.lattice_formation((3, 3), k0=0.01, b0=0.05)
+    >>> sys = f.to_ss()
+    >>> sys.nstates, sys.input_labels[:2], sys.output_labels[-1]
+    (12, ['w[0]', 'w[1]'], 'e[5]')
+    """
+    if not isinstance(formation, Formation):
+        raise TypeError(f"formation must be a lattice_control.Formation, got "
+                        f"{type(formation).__name__}")
+    if isinstance(spatial_dim, bool) or not isinstance(spatial_dim, (int, np.integer)) \
+            or spatial_dim < 1:
+        raise ValueError(f"spatial_dim must be an integer >= 1, got spatial_dim={spatial_dim!r}")
+    N = formation.N
+    states = 2 * N * spatial_dim
+    if states > max_states:
+        gigabytes = states ** 2 * 8 / 1e9
+        raise FormationTooLargeError(
+            f"a dense StateSpace of this formation has {states} states (N={N} vehicles, "
+            f"spatial_dim={spatial_dim}), more than max_states={max_states}; its A matrix "
+            f"alone would take {gigabytes:.3g} GB. Use the sparse model instead: "
+            "formation.laplacian, formation.damping and formation.state_matrix(), and pass "
+            "the Formation itself to the lattice_control analyses")
+    inputs = _vehicle_subset('disturbance_vehicles', disturbance_vehicles, N)
+    outputs = _vehicle_subset('output_vehicles', output_vehicles, N)
+
+    laplacian = formation.laplacian.toarray()
+    A1 = np.zeros((2 * N, 2 * N))
+    A1[:N, N:] = np.eye(N)
+    A1[N:, :N] = -laplacian
+    A1[N:, N:] = -np.diag(formation.damping)
+    B1 = np.zeros((2 * N, inputs.size))
+    B1[N + inputs, np.arange(inputs.size)] = 1.0
+    rows = outputs.size * (2 if velocity_outputs else 1)
+    C1 = np.zeros((rows, 2 * N))
+    C1[np.arange(outputs.size), outputs] = 1.0
+    if velocity_outputs:
+        C1[outputs.size + np.arange(outputs.size), N + outputs] = 1.0
+
+    def labels(prefix, vehicles, coordinate):
+        suffix = '' if spatial_dim == 1 else f",{coordinate}"
+        return [f"{prefix}[{i}{suffix}]" for i in vehicles]
+
+    state_names, input_names, output_names = [], [], []
+    for c in range(spatial_dim):
+        state_names += labels('p', range(N), c) + labels('v', range(N), c)
+        input_names += labels('w', inputs, c)
+        output_names += labels('e', outputs, c)
+        if velocity_outputs:
+            output_names += labels('edot', outputs, c)
+    if spatial_dim > 1:
+        eye = np.eye(spatial_dim)
+        A, B, C = np.kron(eye, A1), np.kron(eye, B1), np.kron(eye, C1)
+    else:
+        A, B, C = A1, B1, C1
+    D = np.zeros((C.shape[0], B.shape[1]))
+    options = {} if name is None else {'name': name}
+    sys = ct.ss(A, B, C, D, states=state_names, inputs=input_names, outputs=output_names,
+                **options)
+    model = FormationModel(formation, inputs, outputs, bool(velocity_outputs),
+                           int(spatial_dim), _fingerprint(sys))
+    sys._lattice_control_model = model
+    return sys
+
+
+def formation_model(sys):
+    """The :class:`FormationModel` behind a package-built ``StateSpace``, or None.
+
+    None for any other system, and for a package-built one whose matrices were changed
+    after it was built (its structure can then no longer be trusted).
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> import lattice_control as lc
+    >>> sys = lc.formation_ss((4, 3), k0=1.0, b0=0.5)
+    >>> lc.formation_model(sys).formation.N
+    9
+    >>> lc.formation_model(ct.feedback(sys[0, 0], 1)) is None
+    True
+    """
+    if isinstance(sys, Formation):
+        N = sys.N
+        return FormationModel(sys, np.arange(N), np.arange(N), False, 1)
+    model = getattr(sys, '_lattice_control_model', None)
+    if model is None or _fingerprint(sys) != model._fingerprint:
+        return None
+    return model
+
+
+def formation_ss(shape, *, k0, b0, eps=0.0, references='x1+', axis=0, **kwargs):
+    """One-liner: a lattice formation with symmetric or mistuned gains as a ``StateSpace``.
+
+    Parameters
+    ----------
+    shape : int or sequence of int
+    k0, b0 : float
+        Nominal gains.
+    eps : float, optional
+        Theorem 2 mistuning along `axis` (0 for symmetric gains).
+    references : see :class:`lattice_control.Lattice`
+    axis : int, optional
+    **kwargs
+        Options of :func:`formation_to_ss` (``velocity_outputs``, ``disturbance_vehicles``,
+        ``output_vehicles``, ``spatial_dim``, ``name``, ``max_states``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> sys = lc.formation_ss(5, k0=0.01, b0=0.5)        # a 4-vehicle platoon
+    >>> float(np.max(np.linalg.eigvals(sys.A).real)) < 0
+    True
+    """
+    allowed = {'velocity_outputs', 'disturbance_vehicles', 'output_vehicles', 'spatial_dim',
+               'name', 'max_states'}
+    check_keywords({key: value for key, value in kwargs.items() if key not in allowed})
+    formation = lattice_formation(shape, k0=k0, b0=b0, eps=eps, references=references,
+                                  axis=axis)
+    return formation_to_ss(formation, **kwargs)

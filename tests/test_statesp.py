@@ -1,0 +1,110 @@
+import time
+
+import control as ct
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+import lattice_control as lc
+
+
+def test_model_matrices_and_labels():
+    f = lc.lattice_formation((4, 3), k0=0.5, b0=0.2, eps=0.1)
+    sys = f.to_ss(name='f43')
+    N = f.N
+    L = f.laplacian.toarray()
+    assert np.array_equal(sys.A, np.block([[np.zeros((N, N)), np.eye(N)],
+                                           [-L, -0.2 * np.eye(N)]]))
+    assert np.array_equal(sys.B, np.vstack([np.zeros((N, N)), np.eye(N)]))
+    assert np.array_equal(sys.C, np.hstack([np.eye(N), np.zeros((N, N))]))
+    assert np.array_equal(sys.D, np.zeros((N, N)))
+    assert sys.state_labels[:2] == ['p[0]', 'p[1]'] and sys.state_labels[N] == 'v[0]'
+    assert sys.input_labels == [f'w[{i}]' for i in range(N)]
+    assert sys.output_labels == [f'e[{i}]' for i in range(N)]
+    assert sys.name == 'f43'
+
+
+def test_subsets_and_velocity_outputs():
+    f = lc.lattice_formation((5, 2), k0=1.0, b0=1.0)
+    sys = f.to_ss(disturbance_vehicles=[3, 1], output_vehicles=[0, 7], velocity_outputs=True)
+    assert sys.input_labels == ['w[3]', 'w[1]']
+    assert sys.output_labels == ['e[0]', 'e[7]', 'edot[0]', 'edot[7]']
+    full = f.to_ss(velocity_outputs=True)
+    N = f.N
+    rows = [0, 7, N + 0, N + 7]
+    assert np.array_equal(sys.C, full.C[rows]) and np.array_equal(sys.B, full.B[:, [3, 1]])
+    with pytest.raises(ValueError, match=r'output_vehicles must be vehicle numbers in 0..7, '
+                                         r'got 8'):
+        f.to_ss(output_vehicles=[8])
+    with pytest.raises(ValueError, match='must not repeat'):
+        f.to_ss(disturbance_vehicles=[1, 1])
+
+
+@given(st.integers(1, 3), st.integers(2, 4), st.integers(1, 3))
+def test_spatial_copies_are_block_diagonal(spatial_dim, n1, n2):
+    f = lc.lattice_formation((n1, n2), k0=1.0, b0=0.5, eps=0.2)
+    one = f.to_ss()
+    many = f.to_ss(spatial_dim=spatial_dim)
+    n = one.nstates
+    for c in range(spatial_dim):
+        block = slice(c * n, (c + 1) * n)
+        assert np.array_equal(many.A[block, block], one.A)
+        off = np.ones(many.nstates, dtype=bool)
+        off[block] = False
+        assert not many.A[block][:, off].any()
+    if spatial_dim > 1:
+        assert many.input_labels[0] == 'w[0,0]' and many.output_labels[-1] == \
+            f'e[{f.N - 1},{spatial_dim - 1}]'
+
+
+def test_python_control_interoperation():
+    sys = lc.formation_ss((3, 2), k0=1.0, b0=1.0)
+    N = sys.ninputs
+    gain = 0.1 * np.eye(N)
+    # ct.feedback and ct.series give the textbook matrices (python-control 0.10.2 renames
+    # their signals to u[i], y[i]; name-based ct.interconnect keeps ours).
+    closed = ct.feedback(sys, gain)
+    assert np.allclose(closed.A, sys.A - sys.B @ gain @ sys.C)
+    series = ct.series(sys, 2 * np.eye(N))
+    assert np.allclose(series.C, 2 * sys.C)
+    controller = ct.ss([], [], [], -gain, inputs=sys.output_labels,
+                       outputs=[f'u[{i}]' for i in range(N)], name='K')
+    summer = ct.summing_junction(inputs=['d', 'u'], outputs='w', dimension=N, name='sum')
+    loop = ct.interconnect([sys, controller, summer], inputs=[f'd[{i}]' for i in range(N)],
+                           outputs=sys.output_labels)
+    assert loop.output_labels == sys.output_labels
+    assert np.allclose(np.sort(np.linalg.eigvals(loop.A)), np.sort(np.linalg.eigvals(closed.A)))
+    step = ct.step_response(sys, timepts=np.linspace(0, 5, 11), input=0, squeeze=True)
+    assert step.output_labels == sys.output_labels and step.outputs.shape == (4, 11)
+    assert {'w[0]', 'e[0]', 'e[3]'} <= set(step.to_pandas().columns)
+    # The DC gain of G_we is L^{-1} (steady state of p'' + b p' + L p = w).
+    L = lc.formation_model(sys).formation.laplacian.toarray()
+    assert np.allclose(ct.dcgain(sys), np.linalg.inv(L))
+
+
+def test_formation_model_is_dropped_when_matrices_change():
+    sys = lc.formation_ss(4, k0=1.0, b0=1.0)
+    assert lc.formation_model(sys) is not None
+    sys.A[0, 0] = 1.0
+    assert lc.formation_model(sys) is None
+
+
+def test_dense_conversion_refuses_large_formations_quickly():
+    f = lc.lattice_formation((101, 1000), k0=1.0, b0=1.0)
+    start = time.perf_counter()
+    with pytest.raises(lc.FormationTooLargeError,
+                       match=r'200000 states \(N=100000 vehicles.*formation.laplacian'):
+        f.to_ss()
+    assert time.perf_counter() - start < 1.0     # nothing N^2-sized was attempted
+    assert '_assembled' not in f.__dict__
+    with pytest.raises(ValueError, match='more than max_states=8'):
+        lc.formation_ss(6, k0=1.0, b0=1.0, max_states=8)
+
+
+def test_formation_ss_errors():
+    with pytest.raises(TypeError, match=r'unrecognized keyword\(s\): velocity_output'):
+        lc.formation_ss(4, k0=1.0, b0=1.0, velocity_output=True)
+    with pytest.raises(ValueError, match='spatial_dim must be an integer >= 1'):
+        lc.formation_ss(4, k0=1.0, b0=1.0, spatial_dim=0)
+    with pytest.raises(ValueError, match=r'eps must be in \[0, k0\)'):
+        lc.formation_ss(4, k0=1.0, b0=1.0, eps=2.0)
