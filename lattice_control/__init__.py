@@ -27,5 +27,10 @@ from .lattice import *  # noqa: F401,F403
 from .gains import *  # noqa: F401,F403
 from .formation import *  # noqa: F401,F403
 from .statesp import *  # noqa: F401,F403
+from .stability import *  # noqa: F401,F403
+from .formulas import *  # noqa: F401,F403
+from .pde import *  # noqa: F401,F403
+from .sysnorm import *  # noqa: F401,F403
+from .timeresp import *  # noqa: F401,F403
 
 __version__ = '0.1.0'

@@ -1,0 +1,3 @@
+"""(under construction: filled in by the issue that introduces it)."""
+
+__all__ = []
