@@ -30,12 +30,14 @@ from .lattice import InformationGraph, Lattice
 __all__ = ['Formation', 'AxisOperator', 'lattice_formation']
 
 
-class AxisOperator(namedtuple('AxisOperator', ['lower', 'diagonal', 'upper'])):
+class AxisOperator(namedtuple('AxisOperator', ['lower', 'diagonal', 'upper', 'ground'])):
     """One axis' grounded 1-D operator: a tridiagonal matrix of the vehicles on that axis.
 
     ``diagonal[a]`` is the sum of the two gains along the axis at vehicle position ``a``
     (including those to reference neighbours), ``upper[a] = -k_(a, a+1)`` and
-    ``lower[a] = -k_(a+1, a)``.
+    ``lower[a] = -k_(a+1, a)``.  ``ground[a] >= 0`` is the part of ``diagonal[a]`` owed to
+    reference neighbours (the row sum), kept separately because accurate eigenvalue
+    algorithms for such M-matrices need it free of cancellation.
     """
 
     __slots__ = ()
@@ -185,7 +187,12 @@ class Formation:
                         + np.where(positions > 0, backward[positions], 0.0))
             upper = -forward[positions[:-1]]
             lower = -backward[positions[1:]]
-            operators.append(AxisOperator(lower, diagonal, upper))
+            ground = np.zeros(positions.size)
+            if stop < n:
+                ground[-1] += forward[stop - 1]
+            if first > 0:
+                ground[0] += backward[first]
+            operators.append(AxisOperator(lower, diagonal, upper, ground))
         return operators
 
     # -- assembled operators -------------------------------------------------------------

@@ -1,0 +1,117 @@
+"""Accurate spectra of the 1-D grounded axis operators, and closed-loop roots.
+
+Every 1-D operator ``L_d`` of a separable formation (:meth:`Formation.axis_operators`) is a
+tridiagonal M-matrix with negative off-diagonals ``-u_a`` (``a -> a+1``) and ``-l_a``
+(``a+1 -> a``), both gains, and nonnegative row sums ``g_a`` (gains to reference vehicles).
+Two facts make its spectrum cheap and accurate:
+
+* ``S L_d S^{-1} = T`` is symmetric for ``S = diag(s)``, ``s_{a+1} = s_a sqrt(u_a / l_a)``, with
+  off-diagonal ``-sqrt(u_a l_a)``: the eigenvalues are real and LAPACK's symmetric tridiagonal
+  solvers apply; right and left eigenvectors are ``S^{-1} q`` and ``S q``.
+* The smallest eigenvalue is tiny (``~ k0 / n^2``) next to the entries (``~ k0``), so an
+  algorithm accurate to ``eps * ||T||`` loses digits on it.  Gaussian elimination written in
+  the row-sum parametrisation (pivot ``p_a = s_a + u_a`` with Schur row sums
+  ``s_a = g_a + l_{a-1} s_{a-1} / p_{a-1}``, all terms positive) yields ``T = L D L^T`` with
+  high relative accuracy, and solving with it (LAPACK ``dpttrs``) involves no cancellation
+  either.  The smallest eigenvalues are the largest of ``T^{-1}``, refined by block inverse
+  iteration to relative accuracy near machine precision (the observation of Demmel and Koev
+  for diagonally dominant M-matrices).
+"""
+
+import numpy as np
+import scipy.linalg as la
+from scipy.linalg.lapack import dpttrs
+
+__all__ = []
+
+
+def symmetrize(op):
+    """Return ``(diagonal, off, log_scale)``: the symmetric ``T = S L S^{-1}``, ``S = exp(log_scale)``."""
+    u = -np.asarray(op.upper, dtype=float)
+    l = -np.asarray(op.lower, dtype=float)
+    off = -np.sqrt(u * l)
+    log_scale = np.concatenate([[0.0], np.cumsum(0.5 * (np.log(u) - np.log(l)))])
+    return np.asarray(op.diagonal, dtype=float), off, log_scale
+
+
+def ldl_factor(op):
+    """``(d, e)`` with ``T = L D L^T`` (unit lower bidiagonal ``L`` with sub-diagonal ``e``).
+
+    Computed from the off-diagonals and row sums only, with no subtraction; requires a
+    grounded operator (some ``ground > 0``) for positive pivots.
+    """
+    u = -np.asarray(op.upper, dtype=float)
+    l = -np.asarray(op.lower, dtype=float)
+    g = np.asarray(op.ground, dtype=float)
+    m = g.size
+    pivots = np.empty(m)
+    schur = g[0]
+    for a in range(m):
+        if a > 0:
+            schur = g[a] + l[a - 1] * schur / pivots[a - 1]
+        pivots[a] = schur + (u[a] if a < m - 1 else 0.0)
+    if not np.all(pivots > 0):
+        raise ValueError("the axis operator is singular (no reference vehicle grounds it)")
+    e = -np.sqrt(u * l) / pivots[:-1]
+    return pivots, e
+
+
+def axis_eigh(op, eigvecs=False):
+    """All eigenvalues (ascending) of ``L_d``; with `eigvecs`, also the orthonormal ``q``.
+
+    The eigenvalues carry absolute errors ``~ eps * ||L_d||``; use
+    :func:`axis_smallest_eigenvalues` where the smallest must be relatively accurate.
+    Eigenvectors are those of the symmetric ``T``: ``L_d``'s right eigenvectors are
+    ``exp(-log_scale)[:, None] * q`` and left ones ``exp(log_scale)[:, None] * q``.
+    """
+    diagonal, off, _ = symmetrize(op)
+    if diagonal.size == 1:
+        return (diagonal.copy(), np.ones((1, 1))) if eigvecs else diagonal.copy()
+    return la.eigh_tridiagonal(diagonal, off, eigvals_only=not eigvecs)
+
+
+def axis_smallest_eigenvalues(op, k=1, iterations=3):
+    """The `k` smallest eigenvalues of a grounded ``L_d``, ascending, to high relative accuracy.
+
+    LAPACK's bisection gives eigenvectors of ``T`` good to ``eps ||T|| / gap``; a few steps of
+    block inverse iteration with the accurate ``L D L^T`` factors and a Rayleigh-Ritz step on
+    ``T^{-1}`` then fix the eigenvalues to a few ulps relative, however small they are.
+    """
+    m = len(op.diagonal)
+    k = min(k, m)
+    d, e = ldl_factor(op)
+    if m == 1:
+        return d.copy()
+    diagonal, off, _ = symmetrize(op)
+    _, vectors = la.eigh_tridiagonal(diagonal, off, select='i', select_range=(0, k - 1))
+    for _ in range(iterations):
+        vectors, _ = np.linalg.qr(dpttrs(d, e, vectors)[0])
+    projected = vectors.T @ dpttrs(d, e, vectors)[0]
+    mu = la.eigvalsh(0.5 * (projected + projected.T))
+    return np.sort(1.0 / mu)
+
+
+def closed_loop_roots(lam, b):
+    """Roots ``(s_plus, s_minus)`` of ``s^2 + b s + lam = 0``, elementwise, as complex arrays.
+
+    ``s_plus`` is the less stable root.  For real roots it is formed as ``lam / s_minus``
+    (the product of the roots is ``lam``), avoiding the cancellation of
+    ``(-b + sqrt(b^2 - 4 lam)) / 2`` when ``lam << b^2``.
+    """
+    lam = np.asarray(lam, dtype=float)
+    b = np.asarray(b, dtype=float)
+    lam, b = np.broadcast_arrays(lam, b)
+    discriminant = b * b - 4.0 * lam
+    real = discriminant >= 0
+    root = np.sqrt(np.abs(discriminant))
+    s_minus_real = -(b + root) / 2.0
+    with np.errstate(divide='ignore', invalid='ignore'):
+        s_plus_real = np.where(s_minus_real != 0, lam / s_minus_real, 0.0)
+    s_plus = np.where(real, s_plus_real + 0j, -b / 2.0 + 0.5j * root)
+    s_minus = np.where(real, s_minus_real + 0j, -b / 2.0 - 0.5j * root)
+    return s_plus, s_minus
+
+
+def margin_from_eigenvalue(lam, b):
+    """Stability margin ``-Re(s_plus)`` of the pair ``s^2 + b s + lam = 0`` (``lam >= 0``)."""
+    return -closed_loop_roots(lam, b)[0].real
