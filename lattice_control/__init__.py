@@ -14,6 +14,8 @@ Sparse formation model (:mod:`lattice_control.formation`)
 python-control systems (:mod:`lattice_control.statesp`)
     formation_to_ss, formation_ss, formation_model, FormationModel, DENSE_MAX_STATES,
     FormationTooLargeError
+Parameter sweeps (:mod:`lattice_control.sweep`)
+    sweep, SweepResult, grid_points
 
 Examples
 --------
@@ -32,5 +34,6 @@ from .formulas import *  # noqa: F401,F403
 from .pde import *  # noqa: F401,F403
 from .sysnorm import *  # noqa: F401,F403
 from .timeresp import *  # noqa: F401,F403
+from .sweep import *  # noqa: F401,F403
 
 __version__ = '0.1.0'

@@ -1,0 +1,18 @@
+"""Module-level functions for the sweep tests (worker processes must be able to import them)."""
+
+import lattice_control as lc
+
+
+def vehicle_count(n1, n2, references='x1+'):
+    return {'N': lc.Lattice((n1, n2), references=references).N}
+
+
+def laplacian_trace(n1, n2, k0):
+    formation = lc.lattice_formation((n1, n2), k0=k0, b0=1.0)
+    return float(formation.laplacian.diagonal().sum())
+
+
+def failing(x):
+    if x == 2:
+        raise ValueError("bad x")
+    return x
