@@ -16,6 +16,9 @@ python-control systems (:mod:`lattice_control.statesp`)
     FormationTooLargeError
 Parameter sweeps (:mod:`lattice_control.sweep`)
     sweep, SweepResult, grid_points
+Plots (:mod:`lattice_control.plotting`; each returns a ``control.ControlPlot``)
+    margin_plot, eigenvalue_plot, error_plot, hinf_plot, lattice_plot, mode_plot,
+    fitted_slope
 
 Examples
 --------
@@ -35,5 +38,6 @@ from .pde import *  # noqa: F401,F403
 from .sysnorm import *  # noqa: F401,F403
 from .timeresp import *  # noqa: F401,F403
 from .sweep import *  # noqa: F401,F403
+from .plotting import *  # noqa: F401,F403
 
 __version__ = '0.1.0'
