@@ -1,3 +1,704 @@
-"""(under construction: filled in by the issue that introduces it)."""
+"""The PDE (continuum) model of a lattice formation and its eigenvalues.
 
-__all__ = []
+The model (eq. PDE of the paper) on the unit cell ``[0, 1]^D``::
+
+    (d^2/dt^2 + b(x) d/dt) p = sum_d [ k_d^{f-b}(x) / (n_d - 1)       dp/dx_d
+                                     + k_d^{f+b}(x) / (2 (n_d - 1)^2) d^2p/dx_d^2 ]
+
+with ``k_d^{f+-b} = k_d^f +- k_d^b`` (eq. f+b-etc), the continuous gain profiles of eq.
+gain_approx (vehicle ``i`` sits at ``x_d = i_d / (n_d - 1)``).  Boundary conditions per face:
+Dirichlet ``p = 0`` on a face holding reference vehicles, Neumann ``dp/dx_d = 0`` on the
+others (eq. BC, generalised to any set of reference faces).  An axis with ``n_d = 1`` has no
+derivative terms.
+
+Eigenvalues: ``p = exp(s t) phi(x)`` gives ``s^2 phi + s b phi = L phi``.
+
+Methods (:func:`pde_eigenvalues`)
+    closed form
+        For symmetric constant gains ``k_d^f = k_d^b = k_d`` and constant ``b0``:
+        ``lambda_l = sum_d k_d omega_{d,l_d}^2 / (n_d - 1)^2`` (eq. lamda-symmetric,
+        generalised) and ``s^+-`` of ``s^2 + b0 s + lambda_l = 0`` (eqs. s-quad, eigenvalue).
+    Galerkin
+        A Fourier basis that satisfies each axis' boundary conditions (table below),
+        tensor products over the axes, orthonormal on ``[0, 1]^D``; the operator projected
+        with composite Gauss-Legendre quadrature.  This gives ``s^2 c + s C c + K c = 0``,
+        solved as the ``2B x 2B`` companion eigenproblem (``B`` basis functions); with
+        uniform damping ``C = b0 I`` exactly, and the pairs are the roots of
+        ``s^2 + b0 s + mu = 0`` for the ``B`` eigenvalues ``mu`` of ``K``.
+
+Basis per axis (boundary type at ``x_d = 0`` / ``x_d = 1``), ``l = 1, 2, ...``:
+
+======================  ================================  =========================
+boundary                basis                             ``omega_l``
+======================  ================================  =========================
+Neumann / Neumann       ``cos((l - 1) pi x)``             ``(l - 1) pi``
+Neumann / Dirichlet     ``cos((2l - 1) pi x / 2)``        ``(2l - 1) pi / 2``
+Dirichlet / Neumann     ``sin((2l - 1) pi x / 2)``        ``(2l - 1) pi / 2``
+Dirichlet / Dirichlet   ``sin(l pi x)``                   ``l pi``
+======================  ================================  =========================
+
+The PDE is an approximation of the formation: for the low modes its eigenvalues differ from
+the state-space ones by a relative ``O(1/n)`` (the Lemma: ``O(1/n1^3)`` absolute for the
+symmetric margin, ``O(1/n1^2) + O(eps^2)`` mistuned).  See :func:`pde_eigenvalues` for the
+Galerkin's convergence in the number of basis functions.
+"""
+
+import math
+import numbers
+import warnings
+
+import control as ct
+import numpy as np
+import scipy.interpolate as interpolate
+import scipy.linalg as la
+
+from ._spectral import closed_loop_roots
+from ._validation import check_keywords
+from .formation import Formation
+from .gains import _per_axis
+from .lattice import Lattice
+
+__all__ = ['PDEModel', 'pde_eigenvalues']
+
+_KINDS = ('neumann', 'dirichlet')
+# Default number of basis functions: about this many in total, split evenly over the axes.
+_DEFAULT_TOTAL_BASIS = 256
+
+
+def _as_profile(name, value):
+    if callable(value):
+        return value
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a callable of (x_1, ..., x_D) or a positive number, "
+                        f"got {value!r}")
+    value = float(value)
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be positive and finite, got {name}={value!r}")
+    return value
+
+
+class PDEModel:
+    """The continuous description of a formation: lattice shape, boundaries and gain profiles.
+
+    Parameters
+    ----------
+    lattice : Lattice or int or sequence of int
+        The lattice (its shape ``n_d`` sets the PDE coefficients, its reference faces the
+        Dirichlet faces), or a shape combined with `references`.
+    forward, backward : callable, float, or sequence of D of these
+        ``k_d^f(x)`` and ``k_d^b(x)``: callables ``f(x_1, ..., x_D)`` on ``[0, 1]^D``
+        evaluated with broadcastable arrays (the convention of
+        :func:`lattice_control.profile_gains`), or constants.  One value (not in a list)
+        serves every axis.
+    damping : callable or float
+        ``b(x)``.
+    references : str or sequence of str, optional
+        Only with a shape: the reference (Dirichlet) faces, as in
+        :class:`lattice_control.Lattice`; default ``'x1+'`` (Assumption 2).
+    description : str, optional
+        Shown in the repr.
+
+    Attributes
+    ----------
+    lattice : Lattice
+    shape : tuple of int
+    ndim : int
+    boundary : tuple of (str, str)
+        Per axis, the boundary type at ``x_d = 0`` and at ``x_d = 1``, each ``'neumann'``
+        or ``'dirichlet'``.
+    forward, backward : tuple
+        One profile (callable or float) per axis.
+    damping : callable or float
+
+    Examples
+    --------
+    Assumption 2 on a 26 x 25 lattice with symmetric gains:
+
+    >>> import lattice_control as lc
+    >>> model = lc.PDEModel((26, 25), forward=0.01, backward=0.01, damping=0.05)
+    >>> model.boundary
+    (('neumann', 'dirichlet'), ('neumann', 'neumann'))
+    >>> model
+    <PDEModel 26 x 25, x1: neumann/dirichlet, x2: neumann/neumann, gains custom>
+    """
+
+    def __init__(self, lattice, forward, backward, damping, *, references=None,
+                 description=None):
+        if isinstance(lattice, Lattice):
+            if references is not None:
+                raise TypeError("references must not be given with a Lattice (it has its "
+                                f"own); got references={references!r}")
+        else:
+            lattice = Lattice(lattice, references='x1+' if references is None
+                              else references)
+        if lattice.face_sides is None:
+            raise ValueError("the PDE model needs references on whole lattice faces "
+                             "(Dirichlet faces); these references are an explicit set of "
+                             "nodes")
+        self.lattice = lattice
+        self.shape = lattice.shape
+        self.ndim = lattice.ndim
+        self.boundary = tuple((_KINDS[low], _KINDS[high]) for low, high in lattice.face_sides)
+        D = self.ndim
+        self.forward = tuple(_as_profile(f"forward[{d}]", f)
+                             for d, f in enumerate(_per_axis('forward', forward, D)))
+        self.backward = tuple(_as_profile(f"backward[{d}]", f)
+                              for d, f in enumerate(_per_axis('backward', backward, D)))
+        self.damping = _as_profile('damping', damping)
+        self.description = description or 'custom'
+
+    @classmethod
+    def from_formation(cls, formation):
+        """The PDE model of a lattice `formation` (eq. gain_approx read backwards).
+
+        Gains made by the factories keep their exact profiles: symmetric and
+        :func:`~lattice_control.mistuned_gains` give constants,
+        :func:`~lattice_control.dirichlet_mistuned_gains` the Heaviside steps and
+        :func:`~lattice_control.profile_gains` its own callables.  Other gains, known only
+        at the nodes, become their piecewise-(multi)linear interpolants.
+
+        Parameters
+        ----------
+        formation : Formation
+            On a :class:`~lattice_control.Lattice` with reference faces.
+
+        Returns
+        -------
+        PDEModel
+
+        Examples
+        --------
+        >>> import lattice_control as lc
+        >>> f = lc.lattice_formation((11, 10), k0=0.01, b0=0.5, eps=0.001)
+        >>> m = lc.PDEModel.from_formation(f)
+        >>> m.forward, m.backward
+        ((0.011, 0.01), (0.009000000000000001, 0.01))
+        """
+        if not isinstance(formation, Formation):
+            raise TypeError(f"formation must be a lattice_control.Formation, got "
+                            f"{type(formation).__name__}")
+        if not formation.is_lattice:
+            raise ValueError("the PDE model needs a lattice information graph; this "
+                             "formation is on a general InformationGraph")
+        lattice, gains = formation.lattice, formation.gains
+        if lattice.face_sides is None:
+            raise ValueError("the PDE model needs references on whole lattice faces; this "
+                             "formation's references are an explicit set of nodes")
+        p = gains.parameters
+        kind = p.get('kind')
+        D = lattice.ndim
+        if kind == 'symmetric':
+            forward = backward = p['k0']
+            damping = p['b0']
+        elif kind == 'mistuned':
+            forward = [p['k0']] * D
+            backward = [p['k0']] * D
+            forward[p['axis']] = p['k0'] + p['eps']
+            backward[p['axis']] = p['k0'] - p['eps']
+            damping = p['b0']
+        elif kind == 'dirichlet_mistuned':
+            k0, eps = p['k0'], p['eps']
+            # eq. of the all-Dirichlet mistuned corollary: k0 +- 2 eps (H(x_d - 1/2) - 1/2).
+            forward = [_heaviside_profile(d, k0, +2.0 * eps) for d in range(D)]
+            backward = [_heaviside_profile(d, k0, -2.0 * eps) for d in range(D)]
+            damping = p['b0']
+        elif kind == 'profile':
+            forward, backward, damping = p['forward'], p['backward'], p['damping']
+        else:
+            shape = lattice.shape
+            forward = [_node_interpolant(a, shape) for a in gains.forward]
+            backward = [_node_interpolant(a, shape) for a in gains.backward]
+            damping = _node_interpolant(gains.damping, shape)
+        return cls(lattice, forward, backward, damping, description=gains.description)
+
+    def _symmetric_constants(self, points):
+        """``(k_d per axis, b0)`` when the gains are symmetric constants, else None.
+
+        Callables are sampled at `points` (per axis; the Galerkin quadrature nodes): a
+        profile constant there gives exactly the closed form's Galerkin matrices.
+        """
+        probe = [np.asarray(x).reshape([-1 if e == d else 1 for e in range(self.ndim)])
+                 for d, x in enumerate(points)]
+        shape = tuple(len(x) for x in points)
+
+        def constant(name, profile):
+            if not callable(profile):
+                return profile
+            values = _evaluate(name, profile, probe, shape)
+            first = values.reshape(-1)[0]
+            return float(first) if np.all(values == first) else None
+
+        gains = []
+        for d in range(self.ndim):
+            kf = constant(f"forward[{d}]", self.forward[d])
+            kb = constant(f"backward[{d}]", self.backward[d])
+            if kf is None or kb is None or (kf != kb and self.shape[d] > 1):
+                return None
+            gains.append(kf)
+        b0 = constant('damping', self.damping)
+        return None if b0 is None else (tuple(gains), b0)
+
+    def __repr__(self):
+        shape = ' x '.join(map(str, self.shape))
+        sides = ', '.join(f"x{d + 1}: {low}/{high}"
+                          for d, (low, high) in enumerate(self.boundary))
+        return f"<PDEModel {shape}, {sides}, gains {self.description}>"
+
+
+def _heaviside_profile(axis, k0, amplitude):
+    def profile(*x):
+        return k0 + amplitude * (np.heaviside(x[axis] - 0.5, 0.5) - 0.5)
+    return profile
+
+
+def _node_interpolant(array, shape):
+    """Multilinear interpolant over ``[0, 1]^D`` of a compact node array (see gains.py)."""
+    array = np.asarray(array, dtype=float)
+    if array.size == 1:
+        return float(array.reshape(-1)[0])
+    axes = [d for d, size in enumerate(array.shape) if size > 1]
+    points = tuple(np.linspace(0.0, 1.0, shape[d]) for d in axes)
+    values = array.reshape([array.shape[d] for d in axes])
+    interpolant = interpolate.RegularGridInterpolator(points, values, method='linear')
+
+    def profile(*x):
+        coords = np.broadcast_arrays(*[np.clip(x[d], 0.0, 1.0) for d in axes])
+        flat = np.stack([c.reshape(-1) for c in coords], axis=-1)
+        return interpolant(flat).reshape(coords[0].shape)
+    return profile
+
+
+# -- basis and quadrature -----------------------------------------------------------------
+def _axis_frequencies(boundary, nb):
+    low, high = boundary
+    l = np.arange(1, nb + 1)
+    if low == high:
+        return (l - 1) * np.pi if low == 'neumann' else l * np.pi
+    return (2 * l - 1) * np.pi / 2
+
+
+def _axis_basis(boundary, nb, x):
+    """Orthonormal basis on [0, 1] at points `x`: values, first and second derivatives."""
+    omega = _axis_frequencies(boundary, nb)
+    t = np.multiply.outer(x, omega)
+    if boundary[0] == 'neumann':
+        norm = np.where(omega == 0, 1.0, np.sqrt(2.0))
+        value, slope = norm * np.cos(t), -norm * omega * np.sin(t)
+    else:
+        norm = np.sqrt(2.0)
+        value, slope = norm * np.sin(t), norm * omega * np.cos(t)
+    return value, slope, -omega ** 2 * value
+
+
+def _quadrature(points, breakpoints):
+    nodes, weights = np.polynomial.legendre.leggauss(points)
+    edges = np.concatenate([[0.0], breakpoints, [1.0]])
+    x = np.concatenate([a + (b - a) * (nodes + 1) / 2 for a, b in zip(edges[:-1], edges[1:])])
+    w = np.concatenate([weights * (b - a) / 2 for a, b in zip(edges[:-1], edges[1:])])
+    return x, w
+
+
+def _tensor_matrix(coefficient, tests, trials):
+    """``A[i, j] = sum_q coefficient[q] prod_d tests[d][q_d, i_d] trials[d][q_d, j_d]``.
+
+    Contracted one axis at a time (last first), so the cost is
+    ``prod(q) nb_D^2 + ... + q_1 B^2`` instead of ``prod(q) B^2``.
+    """
+    D = len(tests)
+    result = coefficient
+    for e in reversed(range(D)):
+        pair = tests[e][:, :, None] * trials[e][:, None, :]
+        result = np.tensordot(result, pair, axes=([e], [0]))
+    order = [2 * (D - 1 - e) for e in range(D)] + [2 * (D - 1 - e) + 1 for e in range(D)]
+    B = math.prod(t.shape[1] for t in tests)
+    return result.transpose(order).reshape(B, B)
+
+
+def _evaluate(name, profile, grid, shape):
+    if not callable(profile):
+        return np.full(shape, profile)
+    try:
+        values = np.broadcast_to(np.asarray(profile(*grid), dtype=float), shape)
+    except Exception as exc:
+        raise TypeError(f"{name} profile must accept the {len(grid)} coordinates x_1..x_D as "
+                        f"arrays and return values broadcastable to them; calling it raised "
+                        f"{exc!r}") from exc
+    bad = ~np.isfinite(values) | (values <= 0)
+    if bad.any():
+        raise ValueError(f"{name} profile must be positive and finite on [0, 1]^D; found "
+                         f"{values[bad].ravel()[0]!r} at {int(bad.sum())} quadrature points")
+    return values
+
+
+# -- the eigenvalue solver -----------------------------------------------------------------
+def _as_model(system):
+    if isinstance(system, PDEModel):
+        return system
+    if isinstance(system, Formation):
+        return PDEModel.from_formation(system)
+    if isinstance(system, ct.StateSpace):
+        from .statesp import formation_model
+        model = formation_model(system)
+        if model is None:
+            raise TypeError("pde_eigenvalues needs a formation: this StateSpace was not built "
+                            "by lattice_control (or was modified), so it has no lattice")
+        return PDEModel.from_formation(model.formation)
+    raise TypeError(f"system must be a PDEModel, a Formation or a StateSpace built by "
+                    f"lattice_control, got {type(system).__name__}")
+
+
+def _basis_sizes(nbasis, model):
+    D = model.ndim
+    active = [d for d in range(D) if model.shape[d] > 1]
+    if nbasis is None:
+        per_axis = max(2, round(_DEFAULT_TOTAL_BASIS ** (1.0 / max(len(active), 1))))
+        sizes = [per_axis] * D
+    else:
+        sizes = list(nbasis) if isinstance(nbasis, (list, tuple)) else [nbasis] * D
+        if len(sizes) != D:
+            raise ValueError(f"nbasis given per axis must have one entry for each of the {D} "
+                             f"axes, got {len(sizes)}")
+        for size in sizes:
+            if isinstance(size, bool) or not isinstance(size, numbers.Integral) or size < 1:
+                raise ValueError(f"nbasis must be a positive integer or a sequence of them, "
+                                 f"got nbasis={nbasis!r}")
+    # An axis with a single node carries only the constant mode.
+    return [int(s) if model.shape[d] > 1 else 1 for d, s in enumerate(sizes)]
+
+
+def _sorted(eigenvalues):
+    """Order by real part, descending; ties (the complex pairs at ``-b0/2``) by frequency.
+
+    Real parts within ``1e-10`` of the spectral radius count as equal, so that rounding does
+    not scatter the conjugate pairs: within such a group the lower ``|imag|`` comes first,
+    and of a pair the positive imaginary part.
+    """
+    order = np.argsort(-eigenvalues.real, kind='stable')
+    real = eigenvalues.real[order]
+    scale = np.max(np.abs(eigenvalues)) if eigenvalues.size else 0.0
+    group = np.concatenate([[0], np.cumsum(np.diff(-real) > 1e-10 * scale)])
+    values = eigenvalues[order]
+    frequency = np.round(np.abs(values.imag) / scale, 12) if scale else np.abs(values.imag)
+    inner = np.lexsort((-values.imag, frequency, group))
+    return order[inner]
+
+
+def _pairs(mu, b0):
+    """Both roots of ``s^2 + b0 s + mu = 0`` for complex `mu`, without cancellation."""
+    root = np.sqrt(b0 * b0 - 4.0 * mu.astype(complex))   # principal: Re(root) >= 0
+    s_minus = -(b0 + root) / 2.0
+    s_plus = -2.0 * mu / (b0 + root)
+    return s_plus, s_minus
+
+
+def pde_eigenvalues(system, *, nbasis=None, method='auto', k=None, return_modes=False,
+                    quadrature=None, breakpoints=(0.5,), **kwargs):
+    """Eigenvalues of the PDE model of a formation, least stable first.
+
+    Parameters
+    ----------
+    system : PDEModel, Formation, or StateSpace
+        A continuous description, or a lattice formation (converted with
+        :meth:`PDEModel.from_formation`), or a ``StateSpace`` built by lattice_control.
+    nbasis : int or sequence of int, optional
+        Basis functions per axis (one entry per axis, or one for all); default about
+        ``256^(1/D)`` per axis.  Axes with ``n_d = 1`` always get 1 (the constant).
+    method : {'auto', 'closed_form', 'galerkin'}, optional
+        ``'closed_form'`` needs symmetric constant gains (``k_d^f = k_d^b`` constant per
+        axis, constant damping); ``'auto'`` uses it then and the Galerkin method otherwise.
+        Both return the modes of the same index set ``l_d < nbasis_d``.
+    k : int, optional
+        Return only the `k` least stable eigenvalues (default all ``2 B``).
+    return_modes : bool, optional
+        Also return the mode shapes ``phi(x)`` at the lattice nodes
+        ``x_d = i_d / (n_d - 1)`` (reference nodes included).
+    quadrature : int, optional
+        Gauss-Legendre nodes per panel and axis for the Galerkin integrals (default
+        ``nbasis_d + 16``; raise it for rough gain profiles).
+    breakpoints : sequence of float, optional
+        Panel boundaries in ``(0, 1)``, the same on every axis; put jumps of the gain
+        profiles here (the default ``(0.5,)`` is the jump of the all-Dirichlet mistuned
+        design).
+
+    Returns
+    -------
+    eigenvalues : ndarray of complex, shape (k,) or (2 B,)
+        Sorted by real part, descending (ties: smaller ``|imag|`` first, then positive
+        imaginary part first): the first is the least stable, and ``-eigenvalues[0].real``
+        is the PDE's stability margin.
+    modes : ndarray of complex, shape (len(eigenvalues),) + lattice shape
+        Only with `return_modes`; each normalised to largest modulus 1 (real and positive
+        there).
+
+    Notes
+    -----
+    Galerkin: with the orthonormal basis ``phi_j`` of the module docstring the mass matrix is
+    the identity, ``C_ij = <phi_i, b phi_j>`` and ``K_ij = -<phi_i, L phi_j>`` using the
+    basis' exact derivatives (no integration by parts is needed: every basis function
+    satisfies the boundary conditions).  When direction ``d``'s coefficients depend on
+    ``x_d`` alone (separable gains: symmetric, Theorem 2, the Dirichlet design, per-axis
+    profiles) and the damping is uniform, ``K`` is exactly the Kronecker sum of 1-D
+    Galerkin matrices, and the solver diagonalises those instead of the ``B x B`` matrix.
+    For symmetric constant gains ``K`` is diagonal and the Galerkin eigenvalues equal the
+    closed form to rounding.
+
+    Convergence in the number of basis functions.  For mistuned profiles the exact
+    eigenfunctions do not extend smoothly past the boundary the way the cosine/sine basis
+    does, so convergence is algebraic.  Measured on the least stable eigenvalue (1-D,
+    ``k0 = 0.01``, ``b0 = 0.5``, ``eps = 0.001``, ``n1 = 21``), relative error against the
+    analytic PDE solution for Theorem 2's gains: 3.3e-4, 4.4e-5, 5.6e-6, 7.0e-7 at
+    ``nbasis`` = 8, 16, 32, 64, i.e. ``nbasis^-3``.  The profile ``k~^m = x1``, a
+    non-uniform damping ``b0 (1 + x1 / 2)`` and the Heaviside design of the all-Dirichlet
+    corollary (jump on a panel boundary) converge at the same rate (against a 512-function
+    reference).
+
+    Limits.  The first-derivative (transport) term confines the mistuned modes: for
+    Theorem 2's gains the least stable one goes like ``exp(-r x1)``, ``r = eps (n1 - 1) /
+    k0``.  The basis needs ``nbasis`` above about ``6 r`` (fewer give errors above 1e-4 and
+    spurious complex eigenvalues; a warning says so), and the projected operator is
+    non-normal by about ``exp(r)``, so beyond ``r ~ 20`` the Galerkin eigenvalues are not
+    reliable in double precision (warned too).  The formation itself is just as
+    non-normal there; lattice_control's exact margins symmetrize it first.
+
+    The PDE approximates the formation: for the low modes the relative difference to the
+    state-space eigenvalues is ``O(1/n)`` (about ``1/(n1 - 1)`` along the reference axis
+    and ``2/n_d`` along Neumann-Neumann axes), i.e. the Lemma's ``O(1/n1^3)`` absolute on
+    the symmetric margin and ``O(1/n1^2) + O(eps^2)`` on the mistuned one.
+
+    Examples
+    --------
+    The margin of the PDE against dense eig of the state space, symmetric and mistuned
+    (the Lemma: relative differences ``~1/(n1 - 1)`` and ``~1/(2 (n1 - 1))`` here):
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> for eps in (0.0, 0.001):
+    ...     f = lc.lattice_formation((21, 20), k0=0.01, b0=0.5, eps=eps)
+    ...     pde = -lc.pde_eigenvalues(f, nbasis=(32, 2), k=1)[0].real
+    ...     ssm = -np.linalg.eigvals(f.to_ss().A).real.max()
+    ...     print(f"{pde:.4e} {ssm:.4e} {pde / ssm - 1:.3f}")
+    1.2340e-04 1.1740e-04 0.051
+    4.6238e-04 4.5105e-04 0.025
+
+    The Galerkin method reproduces the closed form for symmetric gains:
+
+    >>> f = lc.lattice_formation((26, 25), k0=0.01, b0=0.05)
+    >>> closed = lc.pde_eigenvalues(f, nbasis=8, method='closed_form')
+    >>> galerkin = lc.pde_eigenvalues(f, nbasis=8, method='galerkin')
+    >>> bool(np.allclose(closed, galerkin, rtol=1e-10, atol=1e-14))
+    True
+    """
+    check_keywords(kwargs)
+    if method not in ('auto', 'closed_form', 'galerkin'):
+        raise ValueError(f"Unknown value {method!r} for method; valid options are 'auto', "
+                         "'closed_form', 'galerkin'")
+    model = _as_model(system)
+    sizes = _basis_sizes(nbasis, model)
+    B = math.prod(sizes)
+    if k is not None:
+        if isinstance(k, bool) or not isinstance(k, numbers.Integral) or not 1 <= k <= 2 * B:
+            raise ValueError(f"k must be an integer in 1..{2 * B} (twice the {B} basis "
+                             f"functions), got k={k!r}")
+    try:
+        points = [float(p) for p in breakpoints]
+    except (TypeError, ValueError):
+        raise TypeError(f"breakpoints must be a sequence of numbers, got "
+                        f"breakpoints={breakpoints!r}") from None
+    if any(not 0 < p < 1 for p in points) or points != sorted(set(points)):
+        raise ValueError(f"breakpoints must be increasing distinct numbers in (0, 1), got "
+                         f"breakpoints={tuple(points)!r}")
+    if quadrature is not None and (isinstance(quadrature, bool)
+                                   or not isinstance(quadrature, numbers.Integral)
+                                   or quadrature < 1):
+        raise ValueError(f"quadrature must be a positive integer, got "
+                         f"quadrature={quadrature!r}")
+    breakpoints = np.asarray(points, dtype=float)
+    symmetric = model._symmetric_constants(
+        [entry[0] for entry in _axis_setup(model, sizes, quadrature, breakpoints)])
+    if method == 'closed_form' and symmetric is None:
+        raise ValueError("method='closed_form' needs symmetric constant gains (forward == "
+                         "backward constant on every axis, constant damping); use "
+                         "method='galerkin' for these profiles")
+    if method == 'closed_form' or (method == 'auto' and symmetric is not None):
+        eigenvalues, vectors = _closed_form(model, sizes, symmetric)
+    else:
+        eigenvalues, vectors = _galerkin(model, sizes, quadrature, breakpoints,
+                                         vectors=return_modes)
+    order = _sorted(eigenvalues)[:k]
+    eigenvalues = eigenvalues[order]
+    if not return_modes:
+        return eigenvalues
+    return eigenvalues, _modes(model, sizes, vectors(order))
+
+
+def _kronecker_vectors(factors, B):
+    """Coefficient vectors of tensor-product eigenvectors, built only for the chosen ones.
+
+    `factors[d]` holds axis d's eigenvectors as columns; eigenvalue index ``i`` of the pair
+    list (``0 .. 2B-1``) belongs to combination ``i mod B`` in C order over the axes.
+    """
+    sizes = [f.shape[1] for f in factors]
+
+    def vectors(indices):
+        combos = np.unravel_index(np.asarray(indices) % B, sizes)
+        columns = []
+        for combo in zip(*combos):
+            column = np.ones(1)
+            for factor, j in zip(factors, combo):
+                column = np.kron(column, factor[:, j])
+            columns.append(column)
+        return np.stack(columns, axis=1) if columns else np.zeros((B, 0))
+    return vectors
+
+
+def _closed_form(model, sizes, symmetric):
+    gains, b0 = symmetric
+    lam = np.zeros(())
+    for d, (n, nb) in enumerate(zip(model.shape, sizes)):
+        if n == 1:
+            axis = np.zeros(1)
+        else:
+            # eq. lamda-symmetric: k^{f+b} / (2 (n_d - 1)^2) = k_d / (n_d - 1)^2.
+            axis = gains[d] * _axis_frequencies(model.boundary[d], nb) ** 2 / (n - 1) ** 2
+        lam = np.add.outer(lam, axis)
+    lam = lam.ravel()
+    s_plus, s_minus = closed_loop_roots(lam, b0)
+    B = lam.size
+    return (np.concatenate([s_plus, s_minus]),
+            _kronecker_vectors([np.eye(nb) for nb in sizes], B))
+
+
+def _axis_setup(model, sizes, quadrature, breakpoints):
+    """Per axis: quadrature points and weights, basis values and derivatives there."""
+    setup = []
+    for d, (n, nb) in enumerate(zip(model.shape, sizes)):
+        if n == 1:
+            setup.append((np.zeros(1), np.ones(1), np.ones((1, 1)), np.zeros((1, 1)),
+                          np.zeros((1, 1))))
+        else:
+            x, w = _quadrature(quadrature or nb + 16, breakpoints)
+            setup.append((x, w) + _axis_basis(model.boundary[d], nb, x))
+    return setup
+
+
+def _only_along(array, axis):
+    """The 1-D profile of `array` along `axis` if it is constant along the others, else None."""
+    index = tuple(slice(None) if e == axis else slice(0, 1) for e in range(array.ndim))
+    line = array[index]
+    return line.reshape(-1) if np.array_equal(np.broadcast_to(line, array.shape), array) \
+        else None
+
+
+def _galerkin(model, sizes, quadrature, breakpoints, structured=True, vectors=True):
+    D = model.ndim
+    setup = _axis_setup(model, sizes, quadrature, breakpoints)
+    points = [entry[0] for entry in setup]
+    qshape = tuple(len(x) for x in points)
+    grid = [x.reshape([-1 if e == d else 1 for e in range(D)]) for d, x in enumerate(points)]
+    tests = [w[:, None] * psi for _, w, psi, _, _ in setup]
+    values = [entry[2] for entry in setup]
+    B = math.prod(sizes)
+    # eq. PDE: k^{f-b}/(n_d - 1) d/dx_d + k^{f+b}/(2 (n_d - 1)^2) d^2/dx_d^2, per axis.
+    terms = []
+    for d, n in enumerate(model.shape):
+        if n == 1:
+            continue
+        kf = _evaluate(f"forward[{d}]", model.forward[d], grid, qshape)
+        kb = _evaluate(f"backward[{d}]", model.backward[d], grid, qshape)
+        terms.append((d, (kf - kb) / (n - 1), (kf + kb) / (2.0 * (n - 1) ** 2)))
+    _check_transport(terms, setup, sizes)
+    b = model.damping
+    if callable(b):
+        damping = _evaluate('damping', b, grid, qshape)
+        first = damping.reshape(-1)[0]
+        b = float(first) if np.all(damping == first) else damping
+    uniform = np.ndim(b) == 0
+    lines = [(d, _only_along(a1, d), _only_along(a2, d)) for d, a1, a2 in terms]
+    if structured and uniform and all(l1 is not None and l2 is not None
+                                      for _, l1, l2 in lines):
+        # Direction d's coefficients depend on x_d alone: with an orthonormal basis K is
+        # the Kronecker sum of the 1-D Galerkin matrices, and its eigenpairs are sums and
+        # Kronecker products of theirs.
+        factors, mu = [], np.zeros(())
+        by_axis = {d: (l1, l2) for d, l1, l2 in lines}
+        for d in range(D):
+            if d not in by_axis:
+                factors.append(np.ones((1, 1)))
+                mu = np.add.outer(mu, np.zeros(1))
+                continue
+            _, w, psi, dpsi, d2psi = setup[d]
+            l1, l2 = by_axis[d]
+            K_d = -(w[:, None] * psi).T @ (l1[:, None] * dpsi + l2[:, None] * d2psi)
+            mu_d, V_d = la.eig(K_d)
+            factors.append(V_d)
+            mu = np.add.outer(mu, mu_d)
+        s_plus, s_minus = _pairs(mu.ravel(), float(b))
+        return np.concatenate([s_plus, s_minus]), _kronecker_vectors(factors, B)
+    K = np.zeros((B, B))
+    for d, a1, a2 in terms:
+        for coefficient, derivative in ((a1, 3), (a2, 4)):
+            if not np.any(coefficient):
+                continue
+            trials = [setup[e][derivative] if e == d else values[e] for e in range(D)]
+            K -= _tensor_matrix(coefficient, tests, trials)
+    # Eigenvectors cost about twice the eigenvalues: only computed for return_modes.
+    if uniform:
+        mu, V = la.eig(K, right=True) if vectors else (la.eig(K, right=False), None)
+        s_plus, s_minus = _pairs(mu, float(b))
+        return (np.concatenate([s_plus, s_minus]),
+                lambda indices: V[:, np.asarray(indices) % B])
+    C = _tensor_matrix(b, tests, values)
+    companion = np.block([[np.zeros((B, B)), np.eye(B)], [-K, -C]])
+    if not vectors:
+        return la.eig(companion, right=False), None
+    eigenvalues, V = la.eig(companion)
+    return eigenvalues, lambda indices: V[:B, np.asarray(indices)]
+
+
+def _check_transport(terms, setup, sizes):
+    """Warn where the first-derivative (transport) terms defeat the Fourier Galerkin method.
+
+    ``r = |k^{f-b}| (n_d - 1) / k^{f+b}`` is half the inverse length over which a mode varies
+    along ``x_d`` (for Theorem 2's gains ``r = eps (n1 - 1) / k0``, the mode goes like
+    ``exp(-r x1)``).  The basis needs ``nbasis_d`` above about ``6 r`` (measured: relative
+    errors 3e-4, 1.5e-4 and 5e-3 at ``nbasis = 4 r`` for ``r = 2, 8, 16``), and the projected
+    operator is non-normal by about ``exp(int r dx_d)`` (like the discrete mistuned ``L``),
+    which double precision cannot survive much beyond ``exp(20)``.
+    """
+    transport = 0.0
+    for d, a1, a2 in terms:
+        ratio = np.abs(a1) / (2.0 * a2)
+        line = ratio.max(axis=tuple(e for e in range(ratio.ndim) if e != d))
+        transport += float(np.sum(setup[d][1] * line))
+        if sizes[d] < 6.0 * line.max():
+            warnings.warn(
+                f"nbasis={sizes[d]} along x{d + 1} under-resolves the transport term: modes "
+                f"vary like exp(-{line.max():.3g} x{d + 1}); use nbasis >= "
+                f"{math.ceil(6 * line.max())} there (relative errors above 1e-4, growing "
+                "quickly with the rate, and spurious complex eigenvalues are likely)",
+                UserWarning, stacklevel=3)
+    if transport > 20.0:
+        warnings.warn(
+            f"the PDE operator is strongly non-normal (transport integral {transport:.3g}, "
+            f"non-normality about exp({transport:.3g})): the Galerkin eigenvalues are not "
+            "reliable in double precision; this happens when eps (n1 - 1) / k0 exceeds about "
+            "20, where the exact (symmetrized) state-space solvers still work", UserWarning,
+            stacklevel=3)
+
+
+def _modes(model, sizes, coefficients):
+    D = model.ndim
+    at_nodes = []
+    for d, (n, nb) in enumerate(zip(model.shape, sizes)):
+        if n == 1:
+            at_nodes.append(np.ones((1, 1)))
+        else:
+            at_nodes.append(_axis_basis(model.boundary[d], nb, np.linspace(0, 1, n))[0])
+    modes = coefficients.T.reshape((-1,) + tuple(sizes))
+    for d in range(D):
+        # Contract basis index d (at position 1 + d) with the node values of axis d.
+        modes = np.moveaxis(np.tensordot(modes, at_nodes[d], axes=([1 + d], [1])), -1, 1 + d)
+    flat = modes.reshape(modes.shape[0], -1).astype(complex)
+    peak = flat[np.arange(flat.shape[0]), np.argmax(np.abs(flat), axis=1)]
+    flat = flat / np.where(peak != 0, peak, 1.0)[:, None]
+    return flat.reshape(modes.shape)
