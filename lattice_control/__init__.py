@@ -14,6 +14,14 @@ Sparse formation model (:mod:`lattice_control.formation`)
 python-control systems (:mod:`lattice_control.statesp`)
     formation_to_ss, formation_ss, formation_model, FormationModel, DENSE_MAX_STATES,
     FormationTooLargeError
+The paper's closed forms (:mod:`lattice_control.formulas`)
+    theorem1_margin, corollary1_margin, theorem2_margin, corollary2_margin,
+    dirichlet_symmetric_margin, dirichlet_mistuned_margin, lemma_least_eigenvalue,
+    lemma_margin, theorem3_eigenvalue, symmetric_axis_eigenvalues,
+    symmetric_laplacian_eigenvalues, symmetric_laplacian_eigenvalue_min,
+    symmetric_margin_exact
+The PDE model (:mod:`lattice_control.pde`)
+    PDEModel, pde_eigenvalues
 Parameter sweeps (:mod:`lattice_control.sweep`)
     sweep, SweepResult, grid_points
 Plots (:mod:`lattice_control.plotting`; each returns a ``control.ControlPlot``)
