@@ -1,3 +1,1080 @@
-"""(under construction: filled in by the issue that introduces it)."""
+"""Stability margins of formations at any scale (the paper's Definition 1).
 
-__all__ = []
+The *stability margin* of a formation is ``S = -Re(s_1)``, where ``s_1`` is the least stable
+(rightmost) eigenvalue of the closed-loop matrix ``A = [[0, I], [-L, -diag(b)]]``
+(Definition 1 says ``|Re(s_1)|``; the two agree for every stable system, and here an
+unstable one gets a negative margin).  It is the decay rate of the slowest mode.
+
+.. note::
+   This is **not** :func:`control.stability_margins`, which returns the gain and phase
+   margins of a loop transfer function (how much gain or phase a feedback loop tolerates
+   before it goes unstable).  The formation is already closed-loop; its stability margin is
+   a property of the eigenvalues of ``A`` alone, independent of inputs and outputs.
+
+Functions
+---------
+:func:`stability_margin`
+    The margin, the least stable eigenvalue, the method used and optionally the mode shape,
+    as a :class:`StabilityMargin`.
+:func:`least_stable_eigenvalues`
+    The ``k`` rightmost closed-loop eigenvalues.
+
+Both accept a :class:`~lattice_control.Formation`, a ``StateSpace`` built by
+lattice_control (the formation behind it is used: ``A`` of such a system is ``spatial_dim``
+copies of the formation's ``A``, whatever inputs and outputs were chosen, so the margin and
+the eigenvalues are those of one copy), or any other continuous-time python-control
+``StateSpace`` (dense ``eig`` of ``sys.A``).
+
+Methods
+-------
+``"exact"`` (structured)
+    For separable formations (:attr:`Formation.is_separable`) with uniform damping ``b0``:
+    ``L`` is a Kronecker sum of 1-D tridiagonal operators, its eigenvalues are the sums
+    ``lambda = mu_1 + ... + mu_D`` of 1-D eigenvalues, and each closed-loop pair solves
+    ``s^2 + b0 s + lambda = 0`` (eq. s-quad).  ``Re s+`` decreases with ``lambda`` (the proof
+    of Theorem 1), so the least stable eigenvalue comes from
+    ``lambda_min = sum_d mu_min(L_d)``; each ``mu_min`` is computed to a few ulps relative
+    (:mod:`lattice_control._spectral`) and the root without cancellation, giving
+    machine-precision margins for any ``N`` (``10^9`` in milliseconds).  The ``k`` rightmost
+    eigenvalues come from the ``k`` smallest sums of the 1-D spectra.
+``"sparse"``
+    Shift-invert Arnoldi/Lanczos (ARPACK) on sparse matrices, for any formation with up to
+    about ``10^6`` vehicles.  With uniform damping and gains that a diagonal similarity
+    makes symmetric (every gain pattern whose ratios ``k_ij / k_ji`` multiply to 1 around
+    each cycle: symmetric, mistuned, Dirichlet-mistuned and all separable gains, on any
+    reference set), the smallest eigenvalues of the symmetrised ``L`` are found by
+    shift-invert Lanczos and mapped through the quadratic; an inertia count (Sylvester's law
+    on an ``L D L^T`` factorisation) certifies that no eigenvalue was missed when ``k > 1``.
+    Otherwise (non-uniform damping, or gains that are not symmetrisable) the quadratic
+    eigenvalue problem is solved through ``A`` by shift-invert Arnoldi with several shifts:
+    one at the origin, then, while the enclosure of the spectrum (below) could still hold
+    an eigenvalue to the right of the ones found, shifts along that strip until the discs
+    in which each shift's eigenvalues are complete cover it.  This finds the rightmost
+    eigenvalues also when they are not the ones nearest the origin (lightly damped
+    oscillatory modes).  If the strip cannot be covered within the shift budget, or ARPACK
+    does not converge after retries, :class:`MarginNoConvergence` is raised with the
+    eigenvalues found so far; unconverged values are never returned.
+``"dense"``
+    ``numpy.linalg.eig`` of ``A``: any ``StateSpace``, or a formation with
+    ``2 N <= DENSE_MAX_STATES``.
+``"auto"`` (default)
+    ``"exact"`` where it applies, else ``"dense"`` for ``2 N <= 400``, else ``"sparse"``;
+    always ``"dense"`` for a foreign ``StateSpace``.
+
+The spectral enclosure used by the sparse method: an eigenvalue ``s`` with position vector
+``x`` (``x^* x = 1``) satisfies ``s^2 + beta s + ell = 0`` with ``beta = x^* B x`` in
+``[b_min, b_max]`` and ``ell = x^* T x``.  For symmetric ``T`` every non-real ``s`` has
+``Re s = -beta / 2 in [-b_max/2, -b_min/2]`` and ``|s|^2 = ell <= ||T||_inf``, and every real
+``s`` is negative; for a non-symmetric ``L``, ``Re s <= -b_min/2 + kappa / (2 |Im s|)`` with
+``kappa`` a bound on the skew-symmetric part, and ``|s|`` is bounded through ``||L||``.
+
+Orderings and conventions
+-------------------------
+Eigenvalues are listed rightmost first: by real part, descending; real parts equal to within
+``1e-12 max|s|`` count as ties (with uniform damping every underdamped mode has
+``Re s = -b0/2`` exactly) and are ordered by ``|Im s|`` ascending, then the member with
+``Im s > 0`` first.  Eigenvalues are counted with multiplicity as eigenvalues of ``A``, and
+**both members of a complex-conjugate pair are included** (upper one first), in every
+method, so that ``least_stable_eigenvalues(sys, 2 * N)`` is the whole spectrum of ``A`` in
+that order; a ``k`` that falls between the two members of a pair returns only the upper one.
+
+Mode shapes
+-----------
+``mode_shape`` is the position part ``x`` of the least stable eigenvector of ``A``
+(``A [x; s x] = s [x; s x]``), over the vehicles, placed into an array shaped like the
+lattice (``lattice.shape``; for an :class:`~lattice_control.InformationGraph`, one entry per
+node) with **0 at the reference nodes** (their position error is zero by definition: the
+Dirichlet condition).  It is complex, normalised to unit 2-norm over the vehicles, with its
+largest entry real and positive (so it is real up to rounding when the eigenvector is real,
+as it is for every uniform-damping formation).  For a foreign ``StateSpace`` it is the whole
+eigenvector of ``sys.A``, normalised the same way.
+
+Examples
+--------
+The margin of the paper's Example (symmetric gains, Assumption 2), against dense ``eig``:
+
+>>> import numpy as np
+>>> import lattice_control as lc
+>>> f = lc.lattice_formation((6, 5), k0=0.01, b0=0.5)
+>>> result = lc.stability_margin(f)
+>>> result.method
+'exact'
+>>> dense = np.linalg.eigvals(f.state_matrix().toarray())
+>>> bool(np.isclose(result.margin, -dense.real.max(), rtol=1e-12))
+True
+"""
+
+import dataclasses
+import math
+import numbers
+import warnings
+
+import control as ct
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.linalg.lapack import dpttrs
+from scipy.sparse.csgraph import breadth_first_order, connected_components
+from scipy.spatial import cKDTree
+
+from . import _spectral
+from ._validation import check_keywords
+from .formation import AxisOperator, Formation
+from .statesp import DENSE_MAX_STATES, formation_model
+
+__all__ = ['StabilityMargin', 'MarginNoConvergence', 'stability_margin',
+           'least_stable_eigenvalues', 'MODE_SHAPE_MAX_NODES']
+
+#: Largest lattice (number of nodes) for which ``mode_shape=True`` builds the lattice-shaped
+#: array with the exact method (complex128: 160 MB at the limit).
+MODE_SHAPE_MAX_NODES = 10_000_000
+
+_METHODS = ('auto', 'exact', 'sparse', 'dense')
+# "auto" uses dense eig up to this many states when the exact method does not apply:
+# below it, one LAPACK call is faster than factorising and running ARPACK.
+_AUTO_DENSE_STATES = 400
+# Real parts within this (relative to max |s|) are ties in the ordering.
+_TIE_RTOL = 1e-12
+# Shift budget of the sparse quadratic path, and ARPACK retries per shift.
+_MAX_SHIFTS = 128
+_RETRIES = 2
+# Backward error above which an ARPACK pair is not accepted as converged.
+_RESIDUAL_TOL = 1e-8
+
+
+class MarginNoConvergence(spla.ArpackNoConvergence):
+    """The sparse method could not deliver converged, complete eigenvalues.
+
+    Raised when ARPACK does not converge after retries, or when the shifts could not cover
+    the part of the spectral enclosure where an unfound eigenvalue could still lie to the
+    right of the ones found.  A subclass of
+    :class:`scipy.sparse.linalg.ArpackNoConvergence` (itself a ``RuntimeError``).
+
+    Attributes
+    ----------
+    eigenvalues : ndarray of complex
+        Converged closed-loop eigenvalues found so far, rightmost first (a partial result:
+        eigenvalues further right may be missing).
+    eigenvectors : None
+    """
+
+    def __init__(self, msg, eigenvalues):
+        super().__init__(msg, np.asarray(eigenvalues, dtype=complex), None)
+
+
+@dataclasses.dataclass(frozen=True, eq=False, repr=False)
+class StabilityMargin:
+    """Result of :func:`stability_margin`.
+
+    Attributes
+    ----------
+    margin : float
+        ``-Re`` of the least stable closed-loop eigenvalue (the paper's Definition 1; 0 for an
+        ungrounded formation, negative for an unstable system).  ``float(result)`` gives it.
+    eigenvalue : complex
+        The least stable eigenvalue (the first of :func:`least_stable_eigenvalues`).
+    method : str
+        ``'exact'``, ``'sparse'`` or ``'dense'``.
+    mode_shape : ndarray of complex or None
+        The eigenvector's position part on the lattice (see the module docstring), when
+        asked for.
+    """
+
+    margin: float
+    eigenvalue: complex
+    method: str
+    mode_shape: np.ndarray = None
+
+    def __float__(self):
+        return float(self.margin)
+
+    def __repr__(self):
+        shape = '' if self.mode_shape is None else \
+            f", mode_shape=<{' x '.join(map(str, self.mode_shape.shape))} array>"
+        return (f"StabilityMargin(margin={self.margin:.6g}, eigenvalue="
+                f"{_format_complex(self.eigenvalue)}, method={self.method!r}{shape})")
+
+
+def _format_complex(z):
+    return f"({z.real:.6g}{z.imag:+.6g}j)"
+
+
+# -- ordering --------------------------------------------------------------------------------
+def _sort_rightmost(values):
+    """Sort eigenvalues rightmost first with the tie rule of the module docstring."""
+    values = np.asarray(values, dtype=complex).ravel()
+    if values.size == 0:
+        return values
+    values = values[np.argsort(-values.real, kind='stable')]
+    tolerance = _TIE_RTOL * float(np.max(np.abs(values)))
+    cluster = np.concatenate([[0], np.cumsum(-np.diff(values.real) > tolerance)])
+    order = np.lexsort((-values.real, -values.imag, np.abs(values.imag), cluster))
+    return values[order]
+
+
+# -- argument handling -----------------------------------------------------------------------
+def _check_method(method):
+    if not isinstance(method, str) or method not in _METHODS:
+        raise ValueError(f"Unknown value {method!r} for method; valid options are "
+                         f"{', '.join(map(repr, _METHODS))}")
+    return method
+
+
+def _check_k(k):
+    if isinstance(k, (bool, np.bool_)) or not isinstance(k, numbers.Integral):
+        raise TypeError(f"k must be a positive integer, got {k!r}")
+    k = int(k)
+    if k < 1:
+        raise ValueError(f"k must be a positive integer, got k={k}")
+    return k
+
+
+class _Target:
+    """What is analysed: a formation, or the dense A of a foreign StateSpace."""
+
+    def __init__(self, sys):
+        self.formation = None
+        self.A = None
+        if isinstance(sys, Formation):
+            self.formation = sys
+        elif isinstance(sys, ct.StateSpace):
+            if not sys.isctime():
+                raise ValueError(f"the stability margin (Definition 1) is defined for "
+                                 f"continuous-time systems; got a discrete-time system "
+                                 f"with dt={sys.dt!r}")
+            model = formation_model(sys)
+            if model is not None:
+                self.formation = model.formation
+            else:
+                self.A = np.asarray(sys.A, dtype=float)
+        else:
+            raise TypeError(f"sys must be a lattice_control.Formation or a "
+                            f"control.StateSpace, got {type(sys).__name__}")
+        self.states = 2 * self.formation.N if self.formation is not None else self.A.shape[0]
+
+    def exact_applies(self):
+        f = self.formation
+        return f is not None and f.is_separable and f.uniform_damping is not None
+
+    def resolve(self, method):
+        if method == 'auto':
+            if self.formation is None:
+                return 'dense'
+            if self.exact_applies():
+                return 'exact'
+            return 'dense' if self.states <= _AUTO_DENSE_STATES else 'sparse'
+        if self.formation is None and method != 'dense':
+            raise ValueError(f"method={method!r} needs a Formation or a StateSpace built by "
+                             "lattice_control (its structure is unknown for other systems); "
+                             "use method='dense' or 'auto'")
+        if method == 'exact' and not self.exact_applies():
+            raise ValueError(
+                "method='exact' needs a separable formation (reference faces, and gains "
+                "along each axis that depend only on that axis' coordinate) with uniform "
+                f"damping; got {self.formation!r} (is_separable="
+                f"{self.formation.is_separable}, uniform_damping="
+                f"{self.formation.uniform_damping}); use method='sparse' or 'dense'")
+        if method == 'dense' and self.formation is not None \
+                and self.states > DENSE_MAX_STATES:
+            raise ValueError(
+                f"method='dense' would build a dense {self.states} x {self.states} A "
+                f"(N={self.formation.N} vehicles), more than DENSE_MAX_STATES="
+                f"{DENSE_MAX_STATES} states; use method='sparse' (or 'exact' for separable "
+                "formations with uniform damping)")
+        return method
+
+
+def _warn_ungrounded(stacklevel=3):
+    warnings.warn(
+        "the formation is not grounded (some vehicles are connected to no reference "
+        "vehicle): L has a zero eigenvalue, the closed loop is not asymptotically stable, "
+        "and its stability margin is 0", UserWarning, stacklevel=stacklevel)
+
+
+# -- public functions -----------------------------------------------------------------------
+def stability_margin(sys, method='auto', *, mode_shape=False, **kwargs):
+    """Stability margin of a formation: ``-Re`` of its least stable closed-loop eigenvalue.
+
+    The paper's Definition 1 (``S = |Re s_1|``, the decay rate of the slowest mode).  Not to
+    be confused with :func:`control.stability_margins`, which gives gain and phase margins
+    of a loop transfer function; this margin depends on the closed-loop ``A`` only.
+
+    Parameters
+    ----------
+    sys : Formation or control.StateSpace
+        A formation; a ``StateSpace`` built by lattice_control (its formation is analysed,
+        whatever its inputs, outputs and ``spatial_dim``); or any continuous-time
+        ``StateSpace`` (dense method).
+    method : {'auto', 'exact', 'sparse', 'dense'}, optional
+        See the module docstring.  ``'auto'`` picks ``'exact'`` where it applies (separable
+        gains, uniform damping), else ``'dense'`` for small and ``'sparse'`` for large
+        formations.
+    mode_shape : bool, optional
+        Also return the least stable mode's position part on the lattice (see the module
+        docstring).  With the exact method the lattice must have at most
+        :data:`MODE_SHAPE_MAX_NODES` nodes.
+
+    Returns
+    -------
+    StabilityMargin
+        ``margin``, ``eigenvalue``, ``method`` and ``mode_shape`` (None unless asked for).
+
+    Raises
+    ------
+    ValueError
+        For an unknown `method`, or one that does not apply to `sys`.
+    TypeError
+        For a `sys` that is neither a Formation nor a StateSpace, or unknown keywords.
+    MarginNoConvergence
+        When the sparse method cannot certify its result (see the module docstring).
+
+    Warns
+    -----
+    UserWarning
+        For an ungrounded formation (no reference vehicle reaches some vehicles): its
+        margin is 0 and its least stable eigenvalue 0.
+
+    Notes
+    -----
+    With symmetric gains and Assumption 2 the exact value is
+    ``S = b0/2 - sqrt(b0^2/4 - lambda_min)`` with ``lambda_min = 4 k0 sin^2(pi / (2 (2 n1 -
+    1)))`` (the Lemma, eq. least_eigenvalue_discrete1 at ``eps = 0``), while Theorem 1's
+    ``pi^2 k0 / (4 b0 (n1 - 1)^2)`` is its ``n1 -> infinity`` asymptote.
+
+    Examples
+    --------
+    The exact method against the Lemma's closed form and dense ``eig`` for a 6 x 5 lattice:
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> k0, b0, n1 = 0.01, 0.5, 6
+    >>> f = lc.lattice_formation((n1, 5), k0=k0, b0=b0)
+    >>> result = lc.stability_margin(f)
+    >>> lam = 4 * k0 * np.sin(np.pi / (2 * (2 * n1 - 1)))**2
+    >>> bool(np.isclose(result.margin, b0 / 2 - np.sqrt(b0**2 / 4 - lam), rtol=1e-12))
+    True
+    >>> dense = lc.stability_margin(f, method='dense')
+    >>> bool(np.isclose(result.margin, dense.margin, rtol=1e-10))
+    True
+
+    A billion vehicles take milliseconds; the margin is Theorem 1's to within ``1/(n1-1)``:
+
+    >>> big = lc.lattice_formation((31624, 31623), k0=k0, b0=b0)
+    >>> big.N
+    1000014129
+    >>> S = lc.stability_margin(big).margin
+    >>> theorem1 = np.pi**2 * k0 / (4 * b0 * 31623**2)
+    >>> bool(abs(S / theorem1 - 1) < 1 / 31623)
+    True
+
+    A StateSpace built by the package is analysed through its formation:
+
+    >>> sys = lc.formation_ss((6, 5), k0=k0, b0=b0, spatial_dim=2)
+    >>> bool(lc.stability_margin(sys).margin == result.margin)
+    True
+    """
+    check_keywords(kwargs)
+    method = _check_method(method)
+    target = _Target(sys)
+    method = target.resolve(method)
+    if target.formation is not None and not target.formation.is_grounded:
+        _warn_ungrounded()
+        shape = _null_mode(target.formation) if mode_shape else None
+        return StabilityMargin(0.0, 0j, method, shape)
+    values, vector = _compute(target, method, 1, bool(mode_shape))
+    s = complex(values[0])
+    return StabilityMargin(float(-s.real), s, method, vector)
+
+
+def least_stable_eigenvalues(sys, k, method='auto', **kwargs):
+    """The `k` rightmost closed-loop eigenvalues, least stable first.
+
+    Parameters
+    ----------
+    sys : Formation or control.StateSpace
+        As for :func:`stability_margin`.
+    k : int
+        How many eigenvalues, ``1 <= k <= 2 N`` (the number of states).
+    method : {'auto', 'exact', 'sparse', 'dense'}, optional
+        As for :func:`stability_margin`.
+
+    Returns
+    -------
+    ndarray of complex, shape (k,)
+        Sorted by real part descending, ties (real parts equal to ``1e-12 max|s|``) by
+        ``|Im|`` ascending, upper member of a conjugate pair first.  Both members of each
+        complex pair are included (a `k` that splits a pair keeps the upper one); each
+        eigenvalue of ``A`` appears with its multiplicity.  For a package-built
+        ``StateSpace`` with ``spatial_dim > 1`` these are the eigenvalues of one coordinate's
+        copy (each is ``spatial_dim``-fold in ``sys.A``).
+
+    Raises
+    ------
+    ValueError, TypeError, MarginNoConvergence
+        As for :func:`stability_margin`, and for a `k` that is not an integer in
+        ``1 .. 2 N``.
+
+    Warns
+    -----
+    UserWarning
+        For an ungrounded formation (the eigenvalue 0 is then among the rightmost).
+
+    Examples
+    --------
+    Underdamped symmetric gains: every mode with ``lambda > b0^2/4`` has ``Re s = -b0/2``,
+    so the ties are ordered by frequency, the conjugates next to each other:
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> f = lc.lattice_formation((4, 3), k0=1.0, b0=0.05)
+    >>> s = lc.least_stable_eigenvalues(f, 4)
+    >>> s.real.tolist()
+    [-0.025, -0.025, -0.025, -0.025]
+    >>> bool(s[0].imag > 0 and s[1] == s[0].conjugate() and s[2].imag > s[0].imag)
+    True
+
+    The same four from dense ``eig`` of ``A``:
+
+    >>> dense = lc.least_stable_eigenvalues(f, 4, method='dense')
+    >>> bool(np.allclose(dense, s, rtol=1e-12, atol=1e-13))
+    True
+    """
+    check_keywords(kwargs)
+    k = _check_k(k)
+    method = _check_method(method)
+    target = _Target(sys)
+    if k > target.states:
+        raise ValueError(f"k must be at most the number of states ({target.states}), "
+                         f"got k={k}")
+    method = target.resolve(method)
+    if target.formation is not None and not target.formation.is_grounded:
+        _warn_ungrounded()
+    values, _ = _compute(target, method, k, False)
+    return values
+
+
+def _compute(target, method, k, want_vector):
+    if method == 'exact':
+        return _exact(target.formation, k, want_vector)
+    if method == 'dense':
+        return _dense(target, k, want_vector)
+    return _SparseSolver(target.formation).solve(k, want_vector)
+
+
+# -- mode shapes -----------------------------------------------------------------------------
+def _normalize(vector):
+    vector = np.asarray(vector, dtype=complex)
+    largest = vector[np.argmax(np.abs(vector))]
+    if largest != 0:
+        vector = vector * (abs(largest) / largest)
+    norm = np.linalg.norm(vector)
+    return vector / norm if norm > 0 else vector
+
+
+def _from_log(log_magnitude, phase):
+    """Entries ``exp(log_magnitude) * phase`` scaled so the largest modulus is 1."""
+    with np.errstate(divide='ignore', invalid='ignore'):
+        shifted = log_magnitude - np.max(log_magnitude)
+    return np.exp(shifted) * phase
+
+
+def _on_lattice(formation, vehicle_vector):
+    """Place a vehicle-indexed vector into a lattice-shaped array, 0 at references."""
+    graph = formation.lattice
+    full = np.zeros(graph.num_nodes, dtype=complex)
+    full[graph.vehicle_nodes] = _normalize(vehicle_vector)
+    shape = graph.shape if formation.is_lattice else (graph.num_nodes,)
+    return full.reshape(shape)
+
+
+def _null_mode(formation):
+    """Position part of A's null vector: constant on an ungrounded group of vehicles."""
+    _check_mode_size(formation)
+    adjacency = formation.laplacian.copy()
+    adjacency.setdiag(0)
+    adjacency.eliminate_zeros()
+    _, labels = connected_components(adjacency, directed=False)
+    grounded = np.zeros(labels.max() + 1, dtype=bool)
+    grounded[labels[formation.ground_weights > 0]] = True
+    group = np.flatnonzero(~grounded)[0]
+    return _on_lattice(formation, (labels == group).astype(float))
+
+
+def _check_mode_size(formation):
+    nodes = formation.lattice.num_nodes
+    if nodes > MODE_SHAPE_MAX_NODES:
+        raise ValueError(
+            f"mode_shape=True needs an array over all {nodes} nodes of the lattice, more than "
+            f"MODE_SHAPE_MAX_NODES={MODE_SHAPE_MAX_NODES}; ask for the margin alone "
+            "(mode_shape=False)")
+
+
+# -- exact (Kronecker-sum) method -------------------------------------------------------------
+def _axis_smallest(op, count):
+    """The `count` smallest eigenvalues of one axis operator, ascending, relatively accurate."""
+    count = min(count, op.size)
+    if np.any(np.asarray(op.ground) > 0):
+        return _spectral.axis_smallest_eigenvalues(op, count)
+    values = np.zeros(count)
+    if count > 1:
+        values[1:] = _spectral.axis_smallest_eigenvalues(_difference_operator(op), count - 1)
+    return values
+
+
+def _difference_operator(op):
+    """The grounded operator whose spectrum is that of an ungrounded ``L_d`` without its 0.
+
+    With no reference across the axis the rows of ``L_d`` sum to zero: 0 is its smallest
+    eigenvalue (eigenvector ones) and ``L_d = E D`` with the difference map
+    ``(D x)_a = x_{a+1} - x_a``.  ``D E`` has the other eigenvalues, and its transpose is a
+    tridiagonal M-matrix with nonnegative row sums (``f_0`` and ``g_{m-2}`` at its ends), so
+    the accurate grounded solver gives them to a few ulps relative, as for grounded axes.
+    """
+    forward = -np.asarray(op.upper, dtype=float)      # f_a: vehicle a toward a + 1
+    backward = -np.asarray(op.lower, dtype=float)     # g_a: vehicle a + 1 toward a
+    ground = np.zeros(forward.size)
+    ground[0] += forward[0]
+    ground[-1] += backward[-1]
+    return AxisOperator(lower=-forward[1:], diagonal=forward + backward, upper=-backward[:-1],
+                        ground=ground)
+
+
+def _smallest_sums(per_axis, count):
+    """The `count` smallest sums ``a_1[i_1] + ... + a_D[i_D]`` of ascending arrays.
+
+    For two ascending arrays the `count` smallest pairwise sums lie among the pairs with
+    ``(i + 1) (j + 1) <= count`` (each pair is preceded by ``(i+1)(j+1)`` no larger sums),
+    so only ``O(count log count)`` candidates are formed per axis.
+    """
+    total = np.zeros(1)
+    for values in per_axis:
+        values = np.asarray(values[:count], dtype=float)
+        rows = np.arange(min(total.size, count))
+        counts = np.minimum(count // (rows + 1), values.size)
+        starts = np.cumsum(counts) - counts
+        row_index = np.repeat(rows, counts)
+        col_index = np.arange(int(counts.sum())) - np.repeat(starts, counts)
+        sums = total[row_index] + values[col_index]
+        if sums.size > count:
+            sums = np.partition(sums, count - 1)[:count]
+        total = np.sort(sums)
+    return total
+
+
+def _exact(formation, k, want_vector):
+    b = formation.uniform_damping
+    operators = formation.axis_operators()
+    count = min(k, formation.N)
+    per_axis = [_axis_smallest(op, count) for op in operators]
+    lam = _smallest_sums(per_axis, count)
+    # Every root of the lambdas beyond the `count` smallest is preceded, in the order of
+    # the module docstring, by the s+ roots of all `count` smallest (Re s+ decreases with
+    # lambda; among complex roots |Im| grows with lambda): the candidates suffice.
+    s_plus, s_minus = _spectral.closed_loop_roots(lam, b)
+    values = _sort_rightmost(np.concatenate([s_plus, s_minus]))[:k]
+    vector = _exact_mode(formation, operators) if want_vector else None
+    return values, vector
+
+
+def _axis_ground_vector(op):
+    """Log-magnitudes and signs of the right eigenvector of ``L_d`` for its smallest eigenvalue."""
+    m = op.size
+    if m == 1:
+        return np.zeros(1), np.ones(1)
+    if not np.any(np.asarray(op.ground) > 0):
+        return np.zeros(m), np.ones(m)
+    diagonal, off, log_scale = _spectral.symmetrize(op)
+    _, q = la.eigh_tridiagonal(diagonal, off, select='i', select_range=(0, 0))
+    d, e = _spectral.ldl_factor(op)
+    for _ in range(2):   # inverse iteration with the accurate factors sharpens q
+        q = dpttrs(d, e, q)[0]
+        q /= np.linalg.norm(q)
+    q = q[:, 0]
+    with np.errstate(divide='ignore'):
+        return -log_scale + np.log(np.abs(q)), np.sign(q)
+
+
+def _exact_mode(formation, operators):
+    _check_mode_size(formation)
+    mode = np.ones(())
+    for op in operators:
+        log_magnitude, sign = _axis_ground_vector(op)
+        axis_vector = _from_log(log_magnitude, sign)
+        mode = np.multiply.outer(mode, axis_vector / np.linalg.norm(axis_vector))
+    return _on_lattice(formation, mode.ravel())
+
+
+# -- dense method ----------------------------------------------------------------------------
+def _dense(target, k, want_vector):
+    if target.formation is not None:
+        A = target.formation.state_matrix().toarray()
+    else:
+        A = target.A
+    if A.shape[0] == 0:
+        raise ValueError("the system has no states: it has no eigenvalues")
+    if want_vector:
+        values, vectors = np.linalg.eig(A)
+    else:
+        values = np.linalg.eigvals(A)
+    ordered = _sort_rightmost(values)[:k]
+    vector = None
+    if want_vector:
+        index = int(np.argmin(np.abs(values - ordered[0])))
+        column = vectors[:, index]
+        if target.formation is not None:
+            vector = _on_lattice(target.formation, column[:target.formation.N])
+        else:
+            vector = _normalize(column)
+    return ordered, vector
+
+
+# -- sparse method ---------------------------------------------------------------------------
+def _symmetrizing_potential(L):
+    """``phi`` with ``exp(phi) L exp(-phi)`` symmetric, or None when no diagonal scaling works.
+
+    ``(s_i / s_j)^2 = L_ji / L_ij`` must hold on every edge; ``phi = log s`` is propagated
+    along a breadth-first spanning forest and then checked on every edge (the cycle
+    condition).
+    """
+    N = L.shape[0]
+    coo = sp.coo_array(L)
+    off = coo.row != coo.col
+    rows, cols, vals = coo.row[off], coo.col[off], -coo.data[off]
+    if rows.size == 0:
+        return np.zeros(N)
+    if np.any(vals <= 0):
+        return None
+    W = sp.csr_array((vals, (rows, cols)), shape=(N, N))
+    W.sum_duplicates()
+    W.sort_indices()
+    Wt = sp.csr_array(W.T)
+    Wt.sort_indices()
+    if W.nnz != Wt.nnz or not (np.array_equal(W.indptr, Wt.indptr)
+                               and np.array_equal(W.indices, Wt.indices)):
+        return None
+    half_log = 0.5 * (np.log(Wt.data) - np.log(W.data))      # at (i, j): phi_i - phi_j
+    R = sp.csr_array((half_log, W.indices, W.indptr), shape=(N, N))
+    _, labels = connected_components(W, directed=False)
+    roots = np.unique(labels, return_index=True)[1]
+    # A virtual node N joined to one vehicle of each group makes one spanning tree.
+    coo_w = sp.coo_array(W)
+    forest = sp.csr_array((np.ones(coo_w.nnz + roots.size),
+                           (np.concatenate([coo_w.row, np.full(roots.size, N)]),
+                            np.concatenate([coo_w.col, roots]))), shape=(N + 1, N + 1))
+    _, predecessors = breadth_first_order(forest, N, directed=False,
+                                          return_predecessors=True)
+    parent = predecessors[:N].astype(np.int64)
+    increment = np.zeros(N + 1)
+    attached = parent != N
+    increment[:N][attached] = R[np.flatnonzero(attached), parent[attached]]
+    ancestor = np.concatenate([parent, [N]])
+    phi = increment.copy()
+    # Pointer jumping: phi becomes the sum of increments up to the root in log2(depth) steps.
+    while np.any(ancestor[:N] != N):
+        phi = phi + phi[ancestor]
+        ancestor = ancestor[ancestor]
+    phi = phi[:N]
+    row_of_entry = np.repeat(np.arange(N), np.diff(W.indptr))
+    mismatch = np.abs(phi[row_of_entry] - phi[W.indices] - half_log)
+    scale = 1.0 + float(np.max(np.abs(phi))) + float(np.max(np.abs(half_log)))
+    if mismatch.size and float(mismatch.max()) > 1e-10 * scale:
+        return None
+    return phi
+
+
+def _splu(matrix, symmetric):
+    """Sparse LU with a symmetric fill-reducing ordering (and diagonal pivots when allowed)."""
+    return spla.splu(sp.csc_array(matrix), permc_spec='MMD_AT_PLUS_A',
+                     diag_pivot_thresh=0.0 if symmetric else 0.1,
+                     options=dict(SymmetricMode=True))
+
+
+class _SparseSolver:
+    """Shift-invert Krylov solver of the closed-loop spectrum of one formation."""
+
+    def __init__(self, formation):
+        self.formation = formation
+        self.N = formation.N
+        self.b = np.asarray(formation.damping, dtype=float)
+        self.b_min, self.b_max = float(self.b.min()), float(self.b.max())
+        self.uniform = formation.uniform_damping is not None
+        self.grounded = formation.is_grounded
+        L = sp.csr_array(formation.laplacian)
+        phi = _symmetrizing_potential(L)
+        self.phi = phi
+        if phi is not None:
+            # T = S L S^-1 with S = exp(phi), formed entrywise as -sqrt(k_ij k_ji): exactly
+            # symmetric and free of the overflow of exp(phi) on long mistuned lattices.
+            off = L - sp.diags_array(L.diagonal())
+            root = sp.csr_array(off.multiply(sp.csr_array(off.T))).sqrt()
+            self.T = sp.csr_array(sp.diags_array(L.diagonal()) - root)
+        else:
+            self.T = L
+        self.symmetric = phi is not None
+        self.rng = np.random.default_rng(1234)
+
+    # Operators -----------------------------------------------------------------------------
+    def _arpack(self, solver, operator, nev, v0, **options):
+        """Run ARPACK with retries; returns (values, vectors) of `operator`."""
+        n = operator.shape[0]
+        ncv = min(n, max(2 * nev + 1, 20))
+        maxiter = max(100 * n, 1000)
+        last = None
+        for attempt in range(_RETRIES + 1):
+            try:
+                return solver(operator, k=nev, which='LM', v0=v0, ncv=ncv, maxiter=maxiter,
+                              tol=0, **options)
+            except spla.ArpackNoConvergence as exc:
+                last = exc
+                ncv = min(n, 2 * ncv)
+                maxiter *= 5
+                start = self.rng.standard_normal(n)
+                v0 = (start + 1.0).astype(operator.dtype)
+        partial = getattr(last, 'eigenvalues', np.empty(0))
+        return last, partial
+
+    # Uniform damping, symmetrisable: Lanczos on T --------------------------------------------
+    def _symmetric_smallest(self, count, want_vector):
+        N, T = self.N, self.T
+        if count >= N - 1:
+            if N > DENSE_MAX_STATES:
+                raise ValueError(f"k={count} asks for nearly all {N} eigenvalues of L, too "
+                                 "many for the sparse method; ask for fewer")
+            lam, q = la.eigh(T.toarray())
+            return lam[:count], (q[:, 0] if want_vector else None)
+        shift = 0.0 if self.grounded else -1e-3 * float(T.diagonal().max())
+        lu = _splu(T - shift * sp.identity(N, format='csr'), True)
+        operator = spla.LinearOperator((N, N), matvec=lu.solve, dtype=float)
+        nev = min(N - 1, count if count == 1 else count + 5)
+        for attempt in range(_RETRIES + 1):
+            # The least eigenvector of an M-matrix is positive (Perron-Frobenius), so a
+            # positive start vector cannot miss it; for more eigenvalues a random start, as
+            # ones is orthogonal to every antisymmetric mode of a symmetric lattice.
+            v0 = np.ones(N) if attempt == 0 and nev == 1 else self.rng.random(N) + 0.5
+            result = self._arpack(spla.eigsh, operator, nev, v0)
+            if isinstance(result[0], spla.ArpackNoConvergence):
+                theta = np.asarray(result[1])
+                lam = np.sort(shift + 1.0 / theta[theta != 0].real)
+                raise MarginNoConvergence(
+                    f"ARPACK did not converge for the smallest eigenvalues of L (N={N}) "
+                    f"after {_RETRIES} retries; the eigenvalues carried are the converged "
+                    "ones only", self._roots_of(lam))
+            theta, q = result
+            order = np.argsort(-theta)
+            lam = shift + 1.0 / theta[order]
+            q = q[:, order]
+            residual = np.linalg.norm(T @ q - q * lam, axis=0)
+            if np.any(residual > _RESIDUAL_TOL * max(float(abs(T).sum(axis=1).max()), 1e-300)):
+                continue
+            if count == 1 or self._inertia_confirms(lam, count):
+                return lam[:count], (q[:, 0] if want_vector else None)
+            nev = min(N - 1, 2 * nev)
+        raise MarginNoConvergence(
+            f"the Lanczos eigenvalues of L (N={N}) could not be certified complete by an "
+            "inertia count (a repeated eigenvalue may have been missed); the eigenvalues "
+            "carried are the converged ones found", self._roots_of(np.sort(lam)))
+
+    def _inertia_confirms(self, lam, count):
+        """Sylvester's inertia: are all eigenvalues of T below a cut above lam[count-1] found?"""
+        lam = np.sort(lam)
+        cut_index = None
+        for j in range(count - 1, lam.size - 1):
+            if lam[j + 1] - lam[j] > 1e-8 * abs(lam[j + 1]):
+                cut_index = j
+                break
+        if cut_index is None:
+            return False
+        scale = float(abs(self.T).sum(axis=1).max())
+        # A cut that makes a pivot (nearly) vanish forces row interchanges or loses the
+        # sign: try a few places in the gap.
+        for fraction in (0.5, 0.31, 0.73, 0.12, 0.89):
+            cut = lam[cut_index] + fraction * (lam[cut_index + 1] - lam[cut_index])
+            try:
+                lu = _splu(self.T - cut * sp.identity(self.N, format='csr'), True)
+            except RuntimeError:
+                continue
+            pivots = lu.U.diagonal()
+            if not np.array_equal(lu.perm_r, lu.perm_c) \
+                    or np.min(np.abs(pivots)) < 1e-12 * scale:
+                continue   # not a congruence (pivoting happened), or unreliable signs
+            return int(np.sum(pivots < 0)) == cut_index + 1
+        return False
+
+    def _roots_of(self, lam):
+        s_plus, s_minus = _spectral.closed_loop_roots(lam, self.b_min)
+        return _sort_rightmost(np.concatenate([s_plus, s_minus]))
+
+    def _position_vector(self, q):
+        """Right eigenvector of L from an eigenvector of T (``x = exp(-phi) q``), in log space."""
+        phi = self.phi if self.phi is not None else np.zeros(self.N)
+        q = np.asarray(q, dtype=complex)
+        with np.errstate(divide='ignore'):
+            log_magnitude = -phi + np.log(np.abs(q))
+        phase = np.where(q != 0, q / np.where(q != 0, np.abs(q), 1.0), 0.0)
+        return _from_log(log_magnitude, phase)
+
+    # Public entry ------------------------------------------------------------------------
+    def solve(self, k, want_vector):
+        if self.uniform and self.symmetric:
+            count = min(k, self.N)
+            lam, q = self._symmetric_smallest(count, want_vector)
+            if not self.grounded:
+                # The null eigenvalue comes back as shift + 1/theta: rounding away from 0.
+                lam = np.where(np.abs(lam) < 1e-12 * float(np.max(np.abs(lam))), 0.0, lam)
+            lam = np.maximum(lam, 0.0)
+            s_plus, s_minus = _spectral.closed_loop_roots(lam, self.b_min)
+            values = _sort_rightmost(np.concatenate([s_plus, s_minus]))[:k]
+            vector = None
+            if want_vector:
+                vector = _on_lattice(self.formation, self._position_vector(q))
+            return values, vector
+        return self._quadratic(k, want_vector)
+
+    # General case: shift-invert Arnoldi on A with a covering of the enclosure ---------------
+    def _enclosure(self):
+        T = self.T
+        absolute_rows = np.asarray(abs(T).sum(axis=1)).ravel()
+        if self.symmetric:
+            omega_max = math.sqrt(max(float(absolute_rows.max()) - self.b_min**2 / 4, 0.0))
+            return dict(kappa=0.0, omega_max=omega_max, radius=math.inf, real_top=0.0,
+                        left=-self.b_max / 2)
+        absolute_cols = np.asarray(abs(T).sum(axis=0)).ravel()
+        rho = math.sqrt(float(absolute_rows.max()) * float(absolute_cols.max()))
+        radius = (self.b_max + math.sqrt(self.b_max**2 + 4 * rho)) / 2
+        skew = abs(T - T.T)
+        kappa = 0.5 * float(np.asarray(skew.sum(axis=1)).max())
+        hermitian = (T + T.T) * 0.5
+        off = abs(hermitian - sp.diags_array(hermitian.diagonal()))
+        alpha_lo = float(np.min(hermitian.diagonal() - np.asarray(off.sum(axis=1)).ravel()))
+        real_top = 0.0 if alpha_lo >= 0 else \
+            (-self.b_min + math.sqrt(self.b_min**2 - 4 * alpha_lo)) / 2
+        return dict(kappa=kappa, omega_max=radius, radius=radius, real_top=real_top,
+                    left=-math.inf)
+
+    def _top(self, omega, box):
+        """Right edge of the enclosure at height omega >= 0 (upper half plane)."""
+        omega = np.asarray(omega, dtype=float)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            top = np.where(omega > 0, -self.b_min / 2 + box['kappa'] / (2 * omega), np.inf)
+        if math.isfinite(box['radius']):
+            top = np.minimum(top, np.sqrt(np.maximum(box['radius']**2 - omega**2, 0.0)))
+        top = np.where(omega > box['omega_max'], -np.inf, top)
+        return np.where(omega == 0, box['real_top'], top)
+
+    def _shift_operator(self, sigma):
+        """``(A_T - sigma I)^-1`` through one N x N factorisation of ``sigma^2 + sigma B + T``."""
+        N = self.N
+        complex_shift = sigma.imag != 0
+        dtype = complex if complex_shift else float
+        shift = sigma if complex_shift else sigma.real
+        P = self.T + sp.diags_array(shift**2 + shift * self.b)
+        # Real shifts >= 0 keep P positive definite (T is an M-matrix): no pivoting needed.
+        lu = _splu(P, not complex_shift and shift >= 0)
+        b = self.b
+
+        def matvec(z):
+            z = np.asarray(z).ravel()
+            f, g = z[:N], z[N:]
+            u = -lu.solve(np.ascontiguousarray(g + (b + shift) * f))
+            return np.concatenate([u, f + shift * u])
+
+        return spla.LinearOperator((2 * N, 2 * N), matvec=matvec, dtype=dtype)
+
+    def _apply_A(self, z):
+        u, v = z[:self.N], z[self.N:]
+        return np.concatenate([v, -(self.T @ u) - self.b * v])
+
+    def _run_shift(self, sigma, nev):
+        """Eigenvalues of A nearest `sigma`, checked; returns (values, vectors, radius)."""
+        n = 2 * self.N
+        operator = self._shift_operator(sigma)
+        # Random (seeded): any structured start vector is orthogonal to some modes.
+        v0 = (self.rng.random(n) + 0.5).astype(operator.dtype)
+        result = self._arpack(spla.eigs, operator, nev, v0)
+        if isinstance(result[0], spla.ArpackNoConvergence):
+            theta = np.asarray(result[1])
+            return None, sigma + 1.0 / theta[theta != 0], None
+        theta, vectors = result
+        values = sigma + 1.0 / theta
+        scale = float(abs(self.T).sum(axis=1).max()) + self.b_max + 1.0
+        applied = np.column_stack([self._apply_A(vectors[:, j]) for j in range(nev)])
+        residual = np.linalg.norm(applied - vectors * values, axis=0) / (
+            (scale + np.abs(values)) * np.linalg.norm(vectors, axis=0))
+        if np.any(residual > _RESIDUAL_TOL):
+            return None, values[residual <= _RESIDUAL_TOL], None
+        radius = float(np.max(np.abs(values - sigma)))
+        return values, vectors, radius
+
+    def _quadratic(self, k, want_vector):
+        n = 2 * self.N
+        if n <= max(k, 20) + 2:
+            # Too small for ARPACK (it needs nev < n - 1): solve the same A densely.
+            values, vectors = np.linalg.eig(self._dense_A())
+            ordered = _sort_rightmost(values)[:k]
+            vector = None
+            if want_vector:
+                column = vectors[:self.N, int(np.argmin(np.abs(values - ordered[0])))]
+                vector = _on_lattice(self.formation, self._position_vector(column))
+            return ordered, vector
+        box = self._enclosure()
+        discs = []          # (centre, radius, values, vectors)
+        origin = 0.0 if self.grounded else 1e-2 * self.b_min
+        # Few eigenvalues at the origin (ARPACK's cost grows with them, and the origin's
+        # disc only has to reach the least stable ones); more at the scanning shifts.
+        nev = min(n - 2, k + 3)
+        sigma = complex(origin)
+        found = np.empty(0, dtype=complex)
+        if k == 1 and self.symmetric and self.grounded:
+            values, vectors, radius = self._run_shift(sigma, 1)
+            if values is not None:
+                if self._perron_certifies(values[0], vectors[:self.N, 0]):
+                    discs.append((sigma, radius, values, vectors))
+                    vector = self._quadratic_vector(discs, values[0]) if want_vector else None
+                    return _sort_rightmost(values), vector
+        for _ in range(_MAX_SHIFTS):
+            values, vectors, radius = self._run_shift(sigma, nev)
+            if values is None:
+                converged = vectors
+                raise MarginNoConvergence(
+                    f"ARPACK did not converge at the shift {_format_complex(sigma)} "
+                    f"(N={self.N}) after {_RETRIES} retries; the eigenvalues carried are the "
+                    "converged ones found so far", _sort_rightmost(
+                        np.concatenate([found, converged, np.conj(converged)])))
+            discs.append((sigma, radius, values, vectors))
+            found = self._merge(discs)
+            ordered = _sort_rightmost(found)
+            if ordered.size >= k:
+                bound = ordered[k - 1].real - _TIE_RTOL * float(np.max(np.abs(ordered)))
+                gap = self._uncovered(discs, bound, box)
+                if gap is None:
+                    return ordered[:k], self._quadratic_vector(discs, ordered[0]) \
+                        if want_vector else None
+            else:
+                bound = -math.inf
+                gap = (0.0, origin, origin)
+            sigma = self._next_shift(gap, discs)
+            if len(discs) == 1:
+                nev = min(n - 2, max(k + 10, 20))
+            elif len(discs) % 16 == 0:
+                nev = min(n - 2, 2 * nev)
+        raise MarginNoConvergence(
+            f"{_MAX_SHIFTS} shifts did not cover the strip of the spectral enclosure where "
+            f"an unfound eigenvalue could lie right of Re s = {bound:.6g} (N={self.N}, "
+            f"damping in [{self.b_min:.6g}, {self.b_max:.6g}]"
+            + ("" if self.symmetric else ", gains not symmetrisable") +
+            "); the eigenvalues carried are those found; method='dense' is exact for small N",
+            _sort_rightmost(found))
+
+    def _perron_certifies(self, s, x):
+        """Is the real eigenvalue `s` with position vector `x` certainly the rightmost?
+
+        For real ``s`` in ``(-b_min/2, 0]`` the matrix ``P(s) = s^2 I + s B + T`` is a
+        symmetric Z-matrix that increases with ``s`` (``P(s) - P(r) = (s - r)(s + r + B)``),
+        so each of its eigenvalue branches crosses zero at most once there, and the rightmost
+        real eigenvalue of the pencil is where the smallest branch does.  The smallest
+        branch's null vector is the positive Perron vector (connected vehicles), while no
+        other eigenvector has one sign.  A one-signed ``x`` thus certifies that no real
+        eigenvalue lies right of ``s``; non-real ones have ``Re <= -b_min/2`` (enclosure).
+        """
+        if abs(s.imag) > 1e-12 * abs(s) or not -self.b_min / 2 < s.real < 0:
+            return False
+        x = np.asarray(x)
+        if np.max(np.abs(x.imag)) > 1e-8 * np.max(np.abs(x)):
+            x = x * np.exp(-1j * np.angle(x[np.argmax(np.abs(x))]))
+        x = x.real
+        x = x if x[np.argmax(np.abs(x))] > 0 else -x
+        return bool(np.min(x) > 1e-8 * np.max(x))
+
+    def _dense_A(self):
+        N = self.N
+        return np.block([[np.zeros((N, N)), np.eye(N)],
+                         [-self.T.toarray(), -np.diag(self.b)]])
+
+    @staticmethod
+    def _merge(discs):
+        """Union of the eigenvalues of all discs (with mirror images), multiplicities kept.
+
+        Within each disc the list is complete, so an eigenvalue's multiplicity is the largest
+        count of it in any one disc; values closer than a tolerance are the same eigenvalue.
+        """
+        values, owner = [], []
+        for index, (_, _, disc_values, _) in enumerate(discs):
+            for mirrored, part in ((0, disc_values), (1, np.conj(disc_values))):
+                values.append(part)
+                owner.append(np.full(part.size, 2 * index + mirrored))
+        values = np.concatenate(values)
+        owner = np.concatenate(owner)
+        scale = float(np.max(np.abs(values))) if values.size else 1.0
+        tolerance = 1e-9 * max(scale, 1e-300)
+        pairs = cKDTree(np.column_stack([values.real, values.imag])).query_pairs(
+            tolerance, output_type='ndarray')
+        links = sp.coo_array((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                             shape=(values.size, values.size))
+        _, cluster = connected_components(links, directed=False)
+        merged = []
+        for label in np.unique(cluster):
+            members = np.flatnonzero(cluster == label)
+            owners, counts = np.unique(owner[members], return_counts=True)
+            best = owners[np.argmax(counts)]
+            merged.append(values[members[owner[members] == best]])
+        return np.concatenate(merged)
+
+    def _chords(self, discs, omega):
+        """Intervals of Re s covered at heights omega by each disc and its mirror image."""
+        centres = np.array([c for c, _, _, _ in discs] + [np.conj(c) for c, _, _, _ in discs])
+        radii = np.array([r for _, r, _, _ in discs] * 2) * (1 - 1e-9)
+        half = np.sqrt(np.maximum(radii[None, :]**2 - (omega[:, None] - centres.imag)**2, 0))
+        inside = radii[None, :]**2 >= (omega[:, None] - centres.imag)**2
+        return centres.real - half, centres.real + half, inside
+
+    def _uncovered(self, discs, bound, box):
+        """Lowest point (omega, re_lo, re_hi) of the enclosure right of `bound` not covered."""
+        radii = [r for _, r, _, _ in discs]
+        omega_max = box['omega_max']
+        step = max(min(radii) / 16, omega_max / 20000) if omega_max > 0 else 1.0
+        count = int(min(max(omega_max / step, 1), 20000)) + 1
+        omega = np.linspace(0.0, omega_max, count)
+        right = self._top(omega, box)
+        left = np.where(omega > 0, max(bound, box['left']), bound)
+        need = right > left
+        if not need.any():
+            return None
+        lo, hi, inside = self._chords(discs, omega)
+        reach = np.where(need, left, np.inf)
+        # Sweep the chords from the left: `reach` is how far each row is covered.
+        order = np.argsort(lo, axis=1)
+        lo_sorted = np.take_along_axis(lo, order, axis=1)
+        hi_sorted = np.take_along_axis(hi, order, axis=1)
+        ok_sorted = np.take_along_axis(inside, order, axis=1)
+        for j in range(lo.shape[1]):
+            usable = ok_sorted[:, j] & (lo_sorted[:, j] <= reach)
+            reach = np.where(usable, np.maximum(reach, hi_sorted[:, j]), reach)
+        failing = np.flatnonzero(need & (reach < right))
+        if failing.size == 0:
+            return None
+        row = failing[0]
+        return float(omega[row]), float(reach[row]), float(right[row])
+
+    @staticmethod
+    def _next_shift(gap, discs):
+        omega, lo, hi = gap
+        lo = max(lo, -1e300)
+        if not math.isfinite(hi):
+            hi = lo + max(discs[-1][1], 1e-300)
+        width = (hi - lo) / 2
+        radius = discs[-1][1]
+        rise = 0.7 * math.sqrt(max(radius**2 - width**2, 0.0))
+        return complex(lo + width, omega + rise)
+
+    def _quadratic_vector(self, discs, target):
+        best, vector = math.inf, None
+        for _, _, values, vectors in discs:
+            for mirrored in (False, True):
+                candidate = np.conj(values) if mirrored else values
+                index = int(np.argmin(np.abs(candidate - target)))
+                distance = abs(candidate[index] - target)
+                if distance < best:
+                    column = vectors[:self.N, index]
+                    best, vector = distance, np.conj(column) if mirrored else column
+        return _on_lattice(self.formation, self._position_vector(vector))

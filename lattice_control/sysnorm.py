@@ -1,3 +1,978 @@
-"""(under construction: filled in by the issue that introduces it)."""
+"""H-infinity and H2 norms of the disturbance-to-error transfer ``G_we`` (issue 4).
 
-__all__ = []
+With a disturbance ``w_i`` on each vehicle's acceleration and the position errors ``e = p~``
+as outputs (the paper's eq. (error)), the transfer function of a formation is
+
+    G_we(s) = C_o (s^2 I + s diag(b) + L)^{-1} B_d,
+
+``B_d`` and ``C_o`` selecting the disturbed and the observed vehicles (all of them by
+default).  With velocity outputs ``[e; edot]`` it is ``[I; s I]`` times that, so on the
+imaginary axis ``sigma_max = sqrt(1 + w^2) sigma_max(C_o M(w)^{-1} B_d)`` with
+``M(w) = L - w^2 I + j w diag(b)``.  ``D_s > 1`` spatial coordinates (Remark 1) are
+independent copies: they leave the H-infinity norm unchanged and multiply the squared H2
+norm by ``D_s``.
+
+H-infinity norm (:func:`hinfnorm`)
+----------------------------------
+``"slycot"``
+    python-control's ``linfnorm`` (SLICOT AB13DD, a level-set method) on the dense
+    ``StateSpace``: the reference, for any stable system, ``O(n^3)`` per iteration.
+``"structured"``, case (a): symmetric ``L`` and uniform damping ``b``
+    ``G_we(j w) = Q diag(1 / (lambda_i - w^2 + j w b)) Q^T`` is normal, so its singular
+    values are ``1 / |lambda_i - w^2 + j w b|``.  For one eigenvalue ``lambda``,
+    ``|lambda - x + j sqrt(x) b|^2 = (lambda - x)^2 + b^2 x`` (``x = w^2``) is least at
+    ``x = lambda - b^2/2`` when that is positive, which gives two regimes:
+
+    * ``lambda <= b^2/2`` (overdamped enough): the peak is at ``w = 0``, gain ``1/lambda``;
+    * ``lambda > b^2/2``: a resonance at ``w^2 = lambda - b^2/2``, gain
+      ``1 / (b sqrt(lambda - b^2/4))``.
+
+    Both branches decrease in ``lambda`` and meet at ``lambda = b^2/2`` (gain ``2/b^2``),
+    so the peak over all eigenvalues is attained by ``lambda_min``.  With velocity outputs
+    the gain squared is ``(1 + x) / ((lambda - x)^2 + b^2 x)``, largest at
+    ``x = sqrt((1 + lambda)^2 - b^2) - 1`` (or 0 when that is negative); its maximiser
+    satisfies ``x < lambda``, so by the envelope theorem the peak again decreases in
+    ``lambda`` and ``lambda_min`` attains it.  ``lambda_min`` of a separable formation is
+    the sum of the 1-D least eigenvalues, each to high relative accuracy
+    (:mod:`lattice_control._spectral`), so no N-sized array is built (N up to 10^9);
+    otherwise sparse ``eigsh`` in shift-invert mode.
+``"structured"``, case (b): separable gains, exactly one non-symmetric axis ``a``
+    (Theorem 2 mistuning, or any 1-D lattice), uniform damping.  The eigenvectors of the
+    symmetric axes give an orthogonal change of variables that splits
+    ``M(w)`` into the 1-D blocks ``L_a + (mu_j - w^2) I + j w b I`` over the eigenvalues
+    ``mu_j`` of the symmetric part (a Kronecker sum), so
+    ``||G_we||_inf = max_j ||(s^2 + b s + mu_j + L_a)^{-1}||_inf``.  Only ``mu_min``
+    matters: the block's gain at ``j w`` is the resolvent norm ``||(L_a - z)^{-1}||`` at
+    ``z = w^2 - mu - j w b``, a subharmonic function of ``z`` vanishing at infinity and
+    analytic outside the parabola ``P_mu = {|Im z| < b sqrt(Re z + mu)}`` (the spectrum of
+    ``L_a`` is real and nonnegative, inside ``P_mu``).  For ``mu' > mu`` the curve of the
+    ``mu'`` block lies outside ``P_mu``, so by the maximum principle its gain never exceeds
+    the supremum over the boundary of ``P_mu``, the ``mu`` block's H-infinity norm: the norm
+    decreases in ``mu``.  The remaining 1-D problem (order ``n_a``) is maximised over ``w``
+    as in the sparse method, with tridiagonal LAPACK solves.  Velocity outputs are not
+    covered by this argument and go to ``"sparse"``.
+``"sparse"``: any formation, any subsets
+    ``sigma_max(G_we(j w))`` from one sparse LU of ``M(w)`` per frequency
+    (``scipy.sparse.linalg.splu``) and Lanczos (ARPACK ``eigsh`` on ``G^H G`` applied
+    through the LU; small systems use a dense inverse and SVD).  The peak is searched over
+    ``w = 0``, the frequencies of the lowest modes (a few eigenvalues of ``L`` closest to 0;
+    all modes of a small system) and a log-spaced scan up to ``w_hi``, above which the gain
+    provably falls below its value at ``w = 0``; the best few local maxima are refined by a
+    root search on the analytic derivative ``d sigma / d w = Re(u^H G'(w) v)`` (Brent),
+    falling back to bounded Brent on the gain.  The search is exact for every peak it
+    brackets; it can miss a narrow peak that falls between scan points and is not at a
+    modal frequency (strongly non-normal ``L`` with non-uniform damping is where that can
+    happen).  ``scan_points`` controls the density.
+
+An ungrounded formation (some vehicles see no reference) has a pole at ``s = 0``: both
+norms are infinite, reported as ``inf`` with a warning and peak frequency 0, as MATLAB's
+``hinfnorm`` does for unstable systems.  Foreign (not lattice_control-built) unstable
+systems are reported the same way, whereas ``ct.linfnorm`` returns their (finite) L-inf
+norm.
+
+H2 norm (:func:`h2norm`)
+------------------------
+For symmetric ``L`` and uniform ``b`` each mode ``q_i`` of ``L`` is the scalar system
+``1/(s^2 + b s + lambda_i)``, whose steady-state variance under unit white noise is
+``1/(2 b lambda_i)`` (and ``1/(2 b)`` for its velocity), so
+
+    ||G_we||_2^2 = D_s sum_i 1/(2 b lambda_i)  (+ D_s N / (2 b) with velocity outputs).
+
+``||G_we||_2^2 / N`` is the per-vehicle steady-state variance of the position error under
+unit white disturbances: the H2 ("coherence") measure of Bamieh, Jovanovic, Mitra and
+Patterson (the paper's ref. bamjovmitCDC08), here for the grounded formation's absolute
+errors.  With one non-symmetric axis the sum runs over the 1-D blocks of case (b), each a
+small Lyapunov equation; otherwise the dense controllability Gramian
+``A P + P A^T + B B^T = 0`` gives ``trace(C P C^T)``.
+"""
+
+import numbers
+import warnings
+from collections import namedtuple
+
+import control as ct
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.linalg.lapack import zgttrf, zgttrs
+from scipy.optimize import brentq, minimize_scalar
+
+from . import _spectral
+from .formation import Formation
+from .statesp import DENSE_MAX_STATES, FormationTooLargeError, formation_model
+
+__all__ = ['HinfNorm', 'hinfnorm', 'h2norm']
+
+_HINF_METHODS = ('auto', 'structured', 'sparse', 'slycot')
+_H2_METHODS = ('auto', 'structured', 'lyapunov', 'slycot')
+
+#: Systems up to this many vehicles are evaluated with a dense inverse and SVD.
+_DENSE_VEHICLES = 200
+
+#: Largest number of dense 2n_a x 2n_a Lyapunov flops the structured H2 path accepts.
+_H2_BLOCK_FLOPS = 2e11
+
+
+class HinfNorm(namedtuple('HinfNorm', ['gain', 'frequency'])):
+    """The peak gain of ``G_we`` and the frequency (rad/s) where it occurs.
+
+    A 2-tuple, so ``gpeak, fpeak = lc.hinfnorm(sys)`` reads like ``ct.linfnorm``; the
+    method that produced it is kept in :attr:`method`.
+
+    Attributes
+    ----------
+    gain : float
+        ``sup_w sigma_max(G_we(j w))`` (``inf`` for an ungrounded formation).
+    frequency : float
+        A frequency where the supremum is attained (0 when it is at DC or infinite).
+    method : str
+        ``'structured'``, ``'sparse'`` or ``'slycot'``.
+
+    Examples
+    --------
+    >>> import lattice_control as lc
+    >>> result = lc.HinfNorm(2.5, 0.1, method='sparse')
+    >>> gain, frequency = result
+    >>> result
+    HinfNorm(gain=2.5, frequency=0.1, method='sparse')
+    """
+
+    def __new__(cls, gain, frequency, method=None):
+        self = super().__new__(cls, float(gain), float(frequency))
+        self.method = method
+        return self
+
+    def __reduce__(self):
+        return (type(self), (self.gain, self.frequency, self.method))
+
+    def __repr__(self):
+        return (f"HinfNorm(gain={self.gain!r}, frequency={self.frequency!r}, "
+                f"method={self.method!r})")
+
+
+# -- models --------------------------------------------------------------------------------
+class _Model:
+    """The formation behind `sys` with its subsets, or a foreign system."""
+
+    def __init__(self, sys):
+        self.sys = sys
+        if isinstance(sys, Formation):
+            # Every vehicle disturbed and observed, without the N-sized index arrays of
+            # formation_model (N may be 10^9 here).
+            self.model = True
+            self.formation = sys
+            self.N = sys.N
+            self.full_inputs = self.full_outputs = True
+            self.inputs = self.outputs = None
+            self.velocity = False
+            self.spatial_dim = 1
+            self.empty = False
+            return
+        if not isinstance(sys, ct.LTI):
+            raise TypeError("sys must be a lattice_control.Formation or a python-control "
+                            f"StateSpace/TransferFunction, got {type(sys).__name__}")
+        model = formation_model(sys) if isinstance(sys, ct.StateSpace) else None
+        self.model = model
+        if model is None:
+            return
+        self.formation = model.formation
+        N = self.formation.N
+        self.N = N
+        self.full_inputs = np.array_equal(model.disturbance_vehicles, np.arange(N))
+        self.full_outputs = np.array_equal(model.output_vehicles, np.arange(N))
+        self.inputs = None if self.full_inputs else model.disturbance_vehicles
+        self.outputs = None if self.full_outputs else model.output_vehicles
+        self.velocity = model.velocity_outputs
+        self.spatial_dim = model.spatial_dim
+        self.empty = (len(model.disturbance_vehicles) == 0 or len(model.output_vehicles) == 0)
+
+    def vehicles(self):
+        """(disturbed, observed) vehicle numbers."""
+        every = np.arange(self.N)
+        return (every if self.inputs is None else self.inputs,
+                every if self.outputs is None else self.outputs)
+
+    @property
+    def foreign(self):
+        return self.model is None
+
+    def dense_ss(self):
+        """The dense python-control model (the Formation converted, or `sys` itself)."""
+        if isinstance(self.sys, Formation):
+            return self.sys.to_ss()
+        return self.sys
+
+
+def _check_method(method, valid):
+    if method not in valid:
+        raise ValueError(f"Unknown value {method!r} for method; valid options are "
+                         + ', '.join(repr(m) for m in valid))
+
+
+def _check_tol(tol):
+    if isinstance(tol, bool) or not isinstance(tol, numbers.Real) or not 0 < tol < 1:
+        raise ValueError(f"tol must be a real number in (0, 1), got tol={tol!r}")
+    return float(tol)
+
+
+def _warn_ungrounded():
+    warnings.warn("the formation is not grounded (some vehicles see no reference vehicle): "
+                  "G_we has a pole at s = 0 and its norm is infinite", UserWarning,
+                  stacklevel=3)
+
+
+def _foreign_unstable(sys):
+    poles = ct.ss(sys).poles() if not isinstance(sys, ct.StateSpace) else sys.poles()
+    return poles.size > 0 and np.max(poles.real) >= 0
+
+
+# -- spectra -------------------------------------------------------------------------------
+def _axis_least_eigenvalue(op):
+    """Relatively accurate least eigenvalue of a 1-D operator; 0 when it is ungrounded.
+
+    An ungrounded axis operator has zero row sums, so the constant vector is an exact null
+    vector (and all its eigenvalues are real and nonnegative).
+    """
+    if not np.any(np.asarray(op.ground) > 0):
+        return 0.0
+    return float(_spectral.axis_smallest_eigenvalues(op, 1)[0])
+
+
+def _is_symmetric_axis(op):
+    return np.array_equal(np.asarray(op.upper), np.asarray(op.lower))
+
+
+def _least_eigenvalue(formation):
+    """``lambda_min`` of a symmetric grounded ``L`` (separable: no N-sized arrays)."""
+    if formation.is_separable:
+        return sum(_axis_least_eigenvalue(op) for op in formation.axis_operators())
+    L = formation.laplacian
+    if formation.N <= _DENSE_VEHICLES:
+        return float(la.eigvalsh(L.toarray())[0])
+    value = spla.eigsh(L.tocsc(), k=1, sigma=0.0, which='LM', return_eigenvectors=False)
+    return float(value[0])
+
+
+def _symmetric_structure(formation):
+    """'symmetric', ('one-axis', axis) or None: which structured case applies to ``L``."""
+    if formation.is_separable:
+        flags = [_is_symmetric_axis(op) for op in formation.axis_operators()]
+        if all(flags):
+            return 'symmetric'
+        if flags.count(False) == 1:
+            return ('one-axis', flags.index(False))
+        return None
+    L = formation.laplacian
+    return 'symmetric' if (L != L.T).nnz == 0 else None
+
+
+def _structured_case(m):
+    """('a', None) / ('b', axis) for the structured H-infinity method, or a reason string."""
+    f = m.formation
+    if f.uniform_damping is None:
+        return "the damping is not uniform"
+    if not (m.full_inputs and m.full_outputs):
+        return "disturbance or output subsets break the structure"
+    case = _symmetric_structure(f)
+    if case == 'symmetric':
+        return ('a', None)
+    if case is None:
+        return ("L is neither symmetric nor separable with a single non-symmetric axis")
+    if m.velocity:
+        return "velocity outputs with a non-symmetric axis are not covered"
+    return ('b', case[1])
+
+
+# -- closed forms (case a) -----------------------------------------------------------------
+def _symmetric_peak(lam, b, velocity):
+    """Peak gain and frequency of ``[1; s]^v / (s^2 + b s + lam)`` (see module docstring)."""
+    if not velocity:
+        if lam <= b * b / 2:
+            return 1.0 / lam, 0.0
+        return 1.0 / (b * np.sqrt(lam - b * b / 4)), float(np.sqrt(lam - b * b / 2))
+    numerator = lam * (lam + 2.0) - b * b
+    x = numerator / (1.0 + np.sqrt((1.0 + lam) ** 2 - b * b)) if numerator > 0 else 0.0
+    gain = np.sqrt((1.0 + x) / ((lam - x) ** 2 + b * b * x))
+    return float(gain), float(np.sqrt(x))
+
+
+# -- frequency-response evaluators ---------------------------------------------------------
+class _Response:
+    """``F(w) = sqrt(1 + w^2)^v sigma_max(C_o M(w)^{-1} B_d)`` and ``dF/dw`` at one frequency.
+
+    ``M(w) = L - w^2 I + j w diag(b)``.  Subclasses supply the factorisation; the singular
+    triple comes from a dense SVD when the restricted transfer is small, else from ARPACK on
+    ``G^H G`` (or ``G G^H``) applied through the factors.
+    """
+
+    def __init__(self, n, damping, inputs, outputs, velocity):
+        self.n = n
+        self.damping = damping
+        self.inputs = inputs
+        self.outputs = outputs
+        self.velocity = velocity
+        self.n_in = n if inputs is None else len(inputs)
+        self.n_out = n if outputs is None else len(outputs)
+        self._start = None
+        self.evaluations = 0
+
+    # Subclasses: factor(w) -> (solve, solve_adjoint) acting on (n,) or (n, k) arrays.
+    def _embed(self, x, index):
+        if index is None:
+            return x.astype(complex, copy=False)
+        full = np.zeros((self.n,) + x.shape[1:], dtype=complex)
+        full[index] = x
+        return full
+
+    @staticmethod
+    def _restrict(x, index):
+        return x if index is None else x[index]
+
+    def __call__(self, w, accurate=True, derivative=True, tol=1e-10):
+        self.evaluations += 1
+        solve, solve_adjoint = self.factor(w, accurate)
+        apply = lambda v: self._restrict(solve(self._embed(v, self.inputs)), self.outputs)
+        apply_adjoint = lambda u: self._restrict(solve_adjoint(self._embed(u, self.outputs)),
+                                                 self.inputs)
+        sigma, u, v = self._top_singular(apply, apply_adjoint, accurate, tol)
+        weight = np.sqrt(1.0 + w * w) if self.velocity else 1.0
+        if not derivative or not np.isfinite(sigma) or sigma == 0:
+            return weight * sigma, None
+        # d sigma / dw = Re(u^H G' v) with G' = -C X M' X B, X = M^{-1}.
+        p = solve(self._embed(v, self.inputs))
+        q = solve_adjoint(self._embed(u, self.outputs))
+        dsigma = -np.real(np.vdot(q, (-2.0 * w + 1j * self.damping) * p))
+        if self.velocity:
+            return weight * sigma, w / weight * sigma + weight * dsigma
+        return sigma, dsigma
+
+    def _top_singular(self, apply, apply_adjoint, accurate, tol):
+        if min(self.n_in, self.n_out) <= 48:
+            if self.n_in <= self.n_out:
+                G = apply(np.eye(self.n_in, dtype=complex))
+            else:
+                G = apply_adjoint(np.eye(self.n_out, dtype=complex)).conj().T
+            if not np.all(np.isfinite(G)):
+                return np.inf, None, None
+            U, s, Vh = la.svd(G)
+            return float(s[0]), U[:, 0], Vh[0].conj()
+        if self.n_in <= self.n_out:
+            size, first, second = self.n_in, apply, apply_adjoint
+        else:
+            size, first, second = self.n_out, apply_adjoint, apply
+        start = self._start if self._start is not None and self._start.size == size else \
+            np.random.default_rng(1234).standard_normal(size) + 0j
+        scale = np.linalg.norm(first(start)) / np.linalg.norm(start)
+        if not np.isfinite(scale):
+            return np.inf, None, None
+        scale = scale or 1.0
+
+        if not accurate:
+            # Scan points need the gain to a few digits only: a short Lanczos run from the
+            # previous frequency's vector (its Ritz value is a lower bound on sigma^2).
+            x, theta = _short_lanczos(lambda x: second(first(x / scale)) / scale, start,
+                                      min(size, 10))
+            self._start = x
+            return float(scale * np.sqrt(max(theta, 0.0))), None, None
+
+        # ARPACK has no complex Hermitian driver: Lanczos on the real symmetric embedding
+        # [[Re H, -Im H], [Im H, Re H]] of H = G^H G / scale^2 (each eigenvalue doubled).
+        def matvec(x):
+            y = second(first((x[:size] + 1j * x[size:]) / scale)) / scale
+            return np.concatenate([y.real, y.imag])
+        operator = spla.LinearOperator((2 * size, 2 * size), dtype=float, matvec=matvec)
+        try:
+            _, vector = spla.eigsh(operator, k=1, which='LA',
+                                   v0=np.concatenate([start.real, start.imag]),
+                                   tol=tol if accurate else 1e-4, maxiter=100 * size)
+        except spla.ArpackNoConvergence as exc:
+            if len(exc.eigenvalues) == 0:
+                raise
+            vector = exc.eigenvectors
+        x = vector[:size, 0] + 1j * vector[size:, 0]
+        x /= np.linalg.norm(x)
+        self._start = x
+        y = first(x)
+        sigma = float(np.linalg.norm(y))
+        y = y / sigma if sigma > 0 else y
+        # With the adjoint side first, x is a left singular vector: swap the roles.
+        if first is apply:
+            return sigma, y, x
+        return sigma, x, y
+
+
+def _short_lanczos(matvec, start, steps):
+    """Largest Ritz pair of a Hermitian operator after `steps` fully reorthogonalised steps."""
+    basis = [start / np.linalg.norm(start)]
+    alpha, beta = [], []
+    for k in range(steps):
+        w = matvec(basis[k])
+        alpha.append(float(np.real(np.vdot(basis[k], w))))
+        for vector in basis:
+            w = w - np.vdot(vector, w) * vector
+        norm = float(np.linalg.norm(w))
+        if k == steps - 1 or norm <= 1e-12 * abs(alpha[0]):
+            break
+        beta.append(norm)
+        basis.append(w / norm)
+    values, vectors = la.eigh_tridiagonal(np.array(alpha), np.array(beta[:len(alpha) - 1]))
+    ritz = np.array(basis[:len(alpha)]).T @ vectors[:, -1]
+    return ritz / np.linalg.norm(ritz), float(values[-1])
+
+
+class _DenseResponse(_Response):
+    """A small system: the dense inverse ``M(w)^{-1}`` (LU with partial pivoting) and SVD."""
+
+    def __init__(self, L, damping, inputs, outputs, velocity):
+        super().__init__(L.shape[0], damping, inputs, outputs, velocity)
+        self.L = np.asarray(L, dtype=float)
+        self.rows = slice(None) if outputs is None else np.asarray(outputs)
+        self.cols = slice(None) if inputs is None else np.asarray(inputs)
+
+    def __call__(self, w, accurate=True, derivative=True, tol=1e-10):
+        self.evaluations += 1
+        M = self.L + np.diag(-w * w + 1j * w * self.damping)
+        X = np.linalg.inv(M)
+        G = X[self.rows][:, self.cols]
+        weight = np.sqrt(1.0 + w * w) if self.velocity else 1.0
+        if not np.all(np.isfinite(G)):
+            return np.inf, None
+        if not derivative:
+            return weight * float(la.svdvals(G)[0]), None
+        U, s, Vh = la.svd(G)
+        sigma, u, v = float(s[0]), U[:, 0], Vh[0].conj()
+        p = X[:, self.cols] @ v
+        q = X[self.rows].conj().T @ u
+        dsigma = -np.real(np.vdot(q, (-2.0 * w + 1j * self.damping) * p))
+        if self.velocity:
+            return weight * sigma, w / weight * sigma + weight * dsigma
+        return sigma, dsigma
+
+
+class _SparseResponse(_Response):
+    """A large system: one ``splu`` of ``M(w)`` per frequency (minimum degree on ``M + M^T``)."""
+
+    def __init__(self, L, damping, inputs, outputs, velocity):
+        super().__init__(L.shape[0], damping, inputs, outputs, velocity)
+        self.L = sp.csc_matrix(L)
+
+    def factor(self, w, accurate=True):
+        M = sp.csc_matrix(self.L + sp.diags_array(-w * w + 1j * w * self.damping,
+                                                  format='csc'))
+        # Diagonal pivots are preferred (threshold 0.1) so the symmetric ordering holds.
+        lu = spla.splu(M, permc_spec='MMD_AT_PLUS_A', diag_pivot_thresh=0.1,
+                       options={'SymmetricMode': True})
+        return (lambda x: lu.solve(np.ascontiguousarray(x)),
+                lambda x: lu.solve(np.ascontiguousarray(x), trans='H'))
+
+
+class _TridiagonalResponse(_Response):
+    """The 1-D block ``L_a + mu I`` of the structured case (b), by tridiagonal LU.
+
+    The LU factors come from elimination written in the row-sum parametrisation of
+    :func:`lattice_control._spectral.ldl_factor`: with ``z = mu - w^2 + j w b`` the Schur
+    row sums are ``s_a = (g_a + z) + l_(a-1) s_(a-1) / p_(a-1)`` and the pivots
+    ``p_a = s_a + u_a``.  At ``w = 0`` every term is positive (no cancellation, however
+    small the row sums get: the exponentially ill-conditioned mistuned platoons with their
+    reference at the wrong end keep full relative accuracy); for ``w > 0`` the imaginary part
+    ``w b`` bounds the pivots away from the cancellation.  LAPACK ``zgttrs`` then solves
+    with these factors (no interchanges).  Scan points of large blocks use plain ``zgttrf``.
+    """
+
+    def __init__(self, op, mu, b):
+        n = len(op.diagonal)
+        super().__init__(n, np.full(n, b), None, None, False)
+        self.u = -np.asarray(op.upper, dtype=float)
+        self.l = -np.asarray(op.lower, dtype=float)
+        self.g = np.asarray(op.ground, dtype=float)
+        self.mu = mu
+        self.b = b
+        self.pivots = np.arange(1, n + 1, dtype=np.int32)
+
+    def _factors(self, w):
+        z = self.mu - w * w + 1j * w * self.b
+        n, u, l = self.n, self.u.tolist(), self.l.tolist()
+        shifted = (self.g + z).tolist()
+        pivots = [0j] * n
+        schur = shifted[0]
+        for a in range(n):
+            if a > 0:
+                schur = shifted[a] + l[a - 1] * schur / pivots[a - 1]
+            pivots[a] = schur + (u[a] if a < n - 1 else 0.0)
+        d = np.array(pivots, dtype=complex)
+        return -self.l / d[:-1], d, -self.u + 0j
+
+    def factor(self, w, accurate=True):
+        n = self.n
+        if not accurate and n > 5000:
+            diagonal = (self.g + self.mu - w * w + 1j * w * self.b)
+            diagonal[:-1] += self.u
+            diagonal[1:] += self.l
+            dl, d, du, du2, ipiv, _ = zgttrf(-self.l + 0j, diagonal, -self.u + 0j)
+        else:
+            dl, d, du = self._factors(w)
+            du2, ipiv = np.zeros(max(n - 2, 0), dtype=complex), self.pivots
+        if n < 3:
+            # scipy's zgttrs wrapper rejects n < 3: substitute by hand.
+            def solve(x, trans='N'):
+                y = np.array(x, dtype=complex).reshape(n, -1)
+                if trans == 'N':
+                    for a in range(1, n):
+                        y[a] -= dl[a - 1] * y[a - 1]
+                    y[n - 1] /= d[n - 1]
+                    for a in range(n - 2, -1, -1):
+                        y[a] = (y[a] - du[a] * y[a + 1]) / d[a]
+                else:
+                    y[0] /= np.conj(d[0])
+                    for a in range(1, n):
+                        y[a] = (y[a] - np.conj(du[a - 1]) * y[a - 1]) / np.conj(d[a])
+                    for a in range(n - 2, -1, -1):
+                        y[a] -= np.conj(dl[a]) * y[a + 1]
+                return y.reshape(np.shape(x))
+            return solve, lambda x: solve(x, 'C')
+
+        def solve(x, trans='N'):
+            matrix = np.asarray(x, dtype=complex).reshape(n, -1)
+            result, _ = zgttrs(dl, d, du, du2, ipiv, matrix, trans=trans)
+            return result.reshape(np.shape(x))
+        return solve, lambda x: solve(x, 'C')
+
+
+# -- the frequency search ------------------------------------------------------------------
+def _maximize(response, candidates, w_low, w_high, scan_points, tol):
+    """Global-by-scan, local-by-derivative maximisation of ``response`` over ``w >= 0``."""
+    grid = np.geomspace(w_low, w_high, scan_points) if scan_points > 0 else np.array([])
+    candidates = np.asarray([c for c in candidates if 0 < c < w_high], dtype=float)
+    grid = np.unique(np.concatenate([[0.0], grid, candidates]))
+    # Candidates from different formulas can coincide to rounding: keep distinct brackets.
+    keep = np.concatenate([[True], np.diff(grid) > 1e-3 * grid[1:]])
+    grid = grid[keep]
+    values = np.array([response(w, accurate=False, derivative=False, tol=tol)[0]
+                       for w in grid])
+    if not np.all(np.isfinite(values)):
+        k = int(np.flatnonzero(~np.isfinite(values))[0])
+        return np.inf, float(grid[k])
+    padded = np.concatenate([[-np.inf], values, [-np.inf]])
+    peaks = np.flatnonzero((padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:]))
+    peaks = peaks[np.argsort(values[peaks])[::-1][:3]]
+    cache = {}
+
+    def evaluate(w):
+        if w not in cache:
+            cache[w] = response(w, accurate=True, derivative=True, tol=tol)
+        return cache[w]
+
+    found = []
+    for k in peaks:
+        found.append(_refine(evaluate, grid, k, tol))
+        if k > 0:
+            found.append(float(grid[k]))    # evaluated accurately by the refinement
+    best_w = max(found, key=lambda w: evaluate(w)[0])
+    return float(evaluate(best_w)[0]), float(best_w)
+
+
+def _refine(evaluate, grid, k, tol):
+    """Locate the local maximum bracketed by ``grid[k-1], grid[k+1]`` (``grid[0] = 0``)."""
+    gradient = lambda w: evaluate(w)[1]
+    if k == 0:
+        # F is even in w, so F'(0) = 0: the sign of F' just above 0 tells whether w = 0 is
+        # the local maximum or a resonance sits below the first scan point.
+        if len(grid) == 1 or gradient(grid[1] * 1e-3) <= 0:
+            return 0.0
+        low, high = grid[1] * 1e-3, grid[1]
+    else:
+        low = grid[k - 1]
+        high = grid[k + 1] if k + 1 < len(grid) else 2.0 * grid[k]
+        slope = gradient(grid[k])
+        if slope == 0:
+            return float(grid[k])
+        if slope > 0:
+            low = grid[k]
+        else:
+            high = grid[k]
+        if low == 0.0:
+            low = high * 1e-3
+    rtol = max(tol, 4 * np.finfo(float).eps)
+    try:
+        return float(brentq(gradient, low, high, xtol=1e-14 * high, rtol=rtol, maxiter=80))
+    except ValueError:
+        # No sign change at the ends (the bracket holds a dip as well): plain Brent.
+        result = minimize_scalar(lambda w: -evaluate(w)[0], bounds=(low, high),
+                                 method='bounded', options={'xatol': 1e-12 * high})
+        return float(result.x)
+
+
+def _gershgorin(L):
+    return float(abs(L).sum(axis=1).max())
+
+
+def _frequency_range(bound, velocity, lam_low):
+    """Scan range: above ``w_high`` the gain is below its value at 0 (module docstring)."""
+    if velocity:
+        w_high = np.sqrt(2.0 * bound + bound * bound)
+    else:
+        w_high = np.sqrt(2.0 * bound)
+    w_low = min(np.sqrt(lam_low) / 10.0, w_high * 1e-4) if lam_low > 0 else w_high * 1e-5
+    return w_low, w_high
+
+
+def _modal_frequencies(eigenvalues, mean_damping):
+    """Candidate peak frequencies of the modes with the given (complex) eigenvalues of L."""
+    lam = np.asarray(eigenvalues)
+    real = lam.real
+    b2 = mean_damping ** 2
+    return np.concatenate([np.sqrt(np.clip(real - b2 / 2, 0, None)),
+                           np.sqrt(np.clip(real - b2 / 4, 0, None)), np.sqrt(np.abs(lam))])
+
+
+def _default_scan(n, dense):
+    if dense:
+        return 400
+    return int(np.clip(2e5 / max(n, 1), 16, 200))
+
+
+def _sparse_hinf(m, tol, scan_points):
+    f = m.formation
+    L = f.laplacian
+    damping = np.asarray(f.damping, dtype=float)
+    mean_damping = float(np.mean(damping))
+    N = f.N
+    if N <= _DENSE_VEHICLES:
+        dense_L = L.toarray()
+        response = _DenseResponse(dense_L, damping, m.inputs, m.outputs, m.velocity)
+        A = np.block([[np.zeros((N, N)), np.eye(N)], [-dense_L, -np.diag(damping)]])
+        poles = np.linalg.eigvals(A)
+        lam = np.linalg.eigvals(dense_L)
+        candidates = np.concatenate([np.abs(poles.imag), _modal_frequencies(lam, mean_damping)])
+        lam_low = float(np.min(np.abs(lam)))
+    else:
+        Lc = sp.csc_matrix(L)
+        lu = spla.splu(Lc, permc_spec='MMD_AT_PLUS_A')
+        k = min(6, N - 2)
+        inverse = spla.LinearOperator((N, N), matvec=lu.solve, dtype=float)
+        if (L != L.T).nnz == 0:
+            lam = spla.eigsh(Lc, k=k, sigma=0.0, which='LM', OPinv=inverse,
+                             return_eigenvectors=False)
+        else:
+            lam = spla.eigs(Lc, k=k, sigma=0.0, which='LM', OPinv=inverse,
+                            return_eigenvectors=False)
+        response = _SparseResponse(L, damping, m.inputs, m.outputs, m.velocity)
+        candidates = _modal_frequencies(lam, mean_damping)
+        lam_low = float(np.min(np.abs(lam)))
+    if scan_points is None:
+        scan_points = _default_scan(N, N <= _DENSE_VEHICLES)
+    w_low, w_high = _frequency_range(_gershgorin(L), m.velocity, lam_low)
+    return _maximize(response, candidates, w_low, w_high, scan_points, tol)
+
+
+def _structured_hinf(m, case, tol, scan_points):
+    f = m.formation
+    b = f.uniform_damping
+    if case[0] == 'a':
+        return _symmetric_peak(_least_eigenvalue(f), b, m.velocity)
+    axis = case[1]
+    operators = f.axis_operators()
+    mu = sum(_axis_least_eigenvalue(op) for d, op in enumerate(operators) if d != axis)
+    op = operators[axis]
+    n = len(op.diagonal)
+    response = _TridiagonalResponse(op, mu, b)
+    diagonal, off, _ = _spectral.symmetrize(op)
+    if n == 1:
+        lam = diagonal + mu
+    else:
+        lam = la.eigh_tridiagonal(diagonal, off, eigvals_only=True, select='i',
+                                  select_range=(0, min(8, n) - 1)) + mu
+    rows = np.abs(np.asarray(op.diagonal, dtype=float) + mu)
+    rows[:-1] += np.abs(op.upper)
+    rows[1:] += np.abs(op.lower)
+    bound = float(rows.max())
+    lam_low = float(max(lam[0], 0.0))
+    w_low, w_high = _frequency_range(bound, False, lam_low)
+    if scan_points is None:
+        scan_points = int(np.clip(4e5 / n, 48, 400))
+    return _maximize(response, _modal_frequencies(lam, b), w_low, w_high, scan_points, tol)
+
+
+def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
+    """H-infinity norm of ``G_we`` (disturbance to position error) and its peak frequency.
+
+    Parameters
+    ----------
+    sys : Formation or control.StateSpace or control.TransferFunction
+        A formation (all vehicles disturbed and observed), a ``StateSpace`` built by
+        lattice_control (its disturbance/output subsets, velocity outputs and ``D_s`` are
+        honoured) or any python-control system (``method='slycot'`` only).
+    method : {'auto', 'structured', 'sparse', 'slycot'}, optional
+        See the module docstring.  ``'auto'`` takes ``'structured'`` when it applies
+        (uniform damping, all vehicles disturbed and observed, and ``L`` symmetric or
+        separable with one non-symmetric axis), else ``'sparse'``; foreign systems use
+        ``'slycot'``.
+    tol : float, optional
+        Relative accuracy of the peak gain (default ``1e-10``, as ``ct.linfnorm``): the
+        Lanczos tolerance and the stopping test of the frequency search, and AB13DD's
+        tolerance for ``'slycot'``.  The closed form of the symmetric case does not use it.
+        The frequency is found as a root of the analytic derivative and is typically good to
+        ``1e-8`` relative where the peak is sharp.
+    scan_points : int, optional
+        Number of log-spaced scan frequencies for the ``'sparse'`` search and the 1-D
+        search of structured case (b).  Default: 400 for systems of up to 200 vehicles and
+        1-D blocks, about ``4e6 / N`` (16 to 200) for larger sparse systems.
+
+    Returns
+    -------
+    HinfNorm
+        ``(gain, frequency)``, unpacking like ``ct.linfnorm``'s ``(gpeak, fpeak)``, with
+        the frequency in rad/s and the method used in ``.method``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown `method`, a `tol` outside (0, 1), ``'structured'`` where it does not
+        apply (the message says why) or ``'structured'``/``'sparse'`` on a foreign system.
+    TypeError
+        When `sys` is neither a Formation nor a python-control system.
+
+    Warns
+    -----
+    UserWarning
+        For an ungrounded formation or an unstable foreign system (norm ``inf``).
+
+    Notes
+    -----
+    The paper's Fig. H-infinity (computed with MATLAB) uses ``k0 = 0.01``, ``b0 = 0.05``:
+    there ``lambda_min < b0^2/2`` for all but tiny formations, so the symmetric peak is at
+    DC with gain ``1/lambda_min``, and the norm inherits the stability margin's scaling.
+
+    Examples
+    --------
+    A symmetric 2-D formation at the paper's gains peaks at DC with ``1/lambda_min``:
+
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import lattice_control as lc
+    >>> sys = lc.formation_ss((6, 5), k0=0.01, b0=0.05)
+    >>> gain, frequency = lc.hinfnorm(sys)
+    >>> lam = np.linalg.eigvalsh(lc.formation_model(sys).formation.laplacian.toarray())[0]
+    >>> bool(np.isclose(gain, 1 / lam, rtol=1e-12)), frequency
+    (True, 0.0)
+
+    An underdamped one (``k0 = 1``) resonates at ``w^2 = lambda_min - b^2/2``; slycot agrees:
+
+    >>> sys = lc.formation_ss((6, 5), k0=1.0, b0=0.05)
+    >>> result = lc.hinfnorm(sys)
+    >>> gpeak, fpeak = ct.linfnorm(sys)
+    >>> bool(np.isclose(result.gain, gpeak, rtol=1e-8)), bool(np.isclose(result.frequency, fpeak, rtol=1e-6))
+    (True, True)
+
+    Theorem 2 mistuning on a million vehicles (structured case (b), no N-sized arrays):
+
+    >>> f = lc.lattice_formation((1001, 1000), k0=0.01, b0=0.05, eps=0.001)
+    >>> lc.hinfnorm(f).method
+    'structured'
+    """
+    _check_method(method, _HINF_METHODS)
+    tol = _check_tol(tol)
+    if scan_points is not None and (isinstance(scan_points, bool) or not isinstance(
+            scan_points, numbers.Integral) or scan_points < 0):
+        raise ValueError(f"scan_points must be a nonnegative integer, got {scan_points!r}")
+    m = _Model(sys)
+    if m.foreign:
+        if method not in ('auto', 'slycot'):
+            raise ValueError(
+                f"method={method!r} needs a Formation or a StateSpace built by lattice_control "
+                "(formation_model(sys) is None for this system); use method='slycot'")
+        if _foreign_unstable(sys):
+            warnings.warn("the system is unstable: its H-infinity norm is infinite",
+                          UserWarning, stacklevel=2)
+            return HinfNorm(np.inf, 0.0, 'slycot')
+        return HinfNorm(*ct.linfnorm(sys, tol), 'slycot')
+    if not m.formation.is_grounded:
+        _warn_ungrounded()
+        return HinfNorm(np.inf, 0.0, method if method != 'auto' else 'structured')
+    if m.empty:
+        return HinfNorm(0.0, 0.0, method if method != 'auto' else 'sparse')
+    if method == 'slycot':
+        return HinfNorm(*ct.linfnorm(m.dense_ss(), tol), 'slycot')
+    case = _structured_case(m)
+    if method == 'structured' and isinstance(case, str):
+        raise ValueError(f"method='structured' does not apply: {case}; use method='sparse'")
+    if method in ('auto', 'structured') and not isinstance(case, str):
+        return HinfNorm(*_structured_hinf(m, case, tol, scan_points), 'structured')
+    return HinfNorm(*_sparse_hinf(m, tol, scan_points), 'sparse')
+
+
+# -- H2 ------------------------------------------------------------------------------------
+def _kronecker_inverse_sum(spectra, chunk=1 << 22):
+    """``sum 1 / (lam_1[i_1] + ... + lam_D[i_D])`` over the Kronecker sum, in O(chunk) memory.
+
+    The last two axes are summed block by block and the others looped over, so a 10^9-term
+    sum costs seconds and no N-sized array.
+    """
+    spectra = [np.asarray(s, dtype=float) for s in spectra]
+    if len(spectra) == 1:
+        return float(np.sum(1.0 / spectra[0]))
+    *head, second, last = spectra
+    rows = max(chunk // last.size, 1)
+    total = 0.0
+    for index in np.ndindex(*[len(v) for v in head]):
+        shift = sum(float(v[i]) for v, i in zip(head, index))
+        for start in range(0, second.size, rows):
+            block = second[start:start + rows] + shift
+            total += float(np.sum(1.0 / (block[:, None] + last[None, :])))
+    return total
+
+
+def _axis_spectrum(op):
+    """All eigenvalues of a symmetric axis operator, the smallest few relatively accurate."""
+    values = np.sort(_spectral.axis_eigh(op))
+    if np.any(np.asarray(op.ground) > 0):
+        k = min(8, values.size)
+        values[:k] = _spectral.axis_smallest_eigenvalues(op, k)
+    else:
+        values[0] = 0.0
+    return values
+
+
+def _block_h2_squared(op, mu, b, velocity):
+    """``||(s^2 + b s + mu + L_a)^{-1}||_2^2`` (times ``[1; s]`` with `velocity`) by Lyapunov."""
+    La = op.toarray() + mu * np.eye(len(op.diagonal))
+    n = La.shape[0]
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-La, -b * np.eye(n)]])
+    B = np.vstack([np.zeros((n, n)), np.eye(n)])
+    P = la.solve_continuous_lyapunov(A, -B @ B.T)
+    return float(np.trace(P) if velocity else np.trace(P[:n, :n]))
+
+
+def _structured_h2_squared(m):
+    f = m.formation
+    b = f.uniform_damping
+    if b is None:
+        raise ValueError("method='structured' for h2norm needs uniform damping; "
+                         "use method='lyapunov'")
+    if not (m.full_inputs and m.full_outputs):
+        raise ValueError("method='structured' for h2norm needs every vehicle disturbed and "
+                         "observed (subsets break the modal sum); use method='lyapunov'")
+    case = _symmetric_structure(f)
+    velocity_term = f.N / (2.0 * b) if m.velocity else 0.0
+    if case == 'symmetric':
+        if f.is_separable:
+            total = _kronecker_inverse_sum([_axis_spectrum(op) for op in f.axis_operators()])
+        elif f.N <= 4096:
+            total = float(np.sum(1.0 / la.eigvalsh(f.laplacian.toarray())))
+        else:
+            lu = spla.splu(sp.csc_matrix(f.laplacian), permc_spec='MMD_AT_PLUS_A')
+            total = 0.0
+            for start in range(0, f.N, 256):
+                stop = min(start + 256, f.N)
+                rhs = np.zeros((f.N, stop - start))
+                rhs[np.arange(start, stop), np.arange(stop - start)] = 1.0
+                total += float(np.trace(lu.solve(rhs)[start:stop]))
+        return (total / (2.0 * b) + velocity_term) * m.spatial_dim
+    if case is None:
+        raise ValueError("method='structured' for h2norm needs L symmetric or separable with "
+                         "one non-symmetric axis; use method='lyapunov'")
+    axis = case[1]
+    operators = f.axis_operators()
+    op = operators[axis]
+    others = [_axis_spectrum(o) for d, o in enumerate(operators) if d != axis]
+    mus = np.zeros(1)
+    for values in others:
+        mus = (mus[:, None] + values[None, :]).ravel()
+    n = len(op.diagonal)
+    if mus.size * (2 * n) ** 3 * 10 > _H2_BLOCK_FLOPS:
+        raise ValueError(f"method='structured' for h2norm would solve {mus.size} Lyapunov "
+                         f"equations of order {2 * n}; too large")
+    total = sum(_block_h2_squared(op, float(mu), b, m.velocity) for mu in mus)
+    return total * m.spatial_dim
+
+
+def _lyapunov_h2_squared(m):
+    f = m.formation
+    N = f.N
+    if 2 * N > DENSE_MAX_STATES:
+        raise FormationTooLargeError(
+            f"method='lyapunov' needs a dense {2 * N} x {2 * N} state matrix, more than "
+            f"DENSE_MAX_STATES={DENSE_MAX_STATES}; use method='structured' where it applies")
+    L = f.laplacian.toarray()
+    A = np.block([[np.zeros((N, N)), np.eye(N)], [-L, -np.diag(f.damping)]])
+    inputs, outputs = m.vehicles()
+    B = np.zeros((2 * N, len(inputs)))
+    B[N + inputs, np.arange(len(inputs))] = 1.0
+    P = la.solve_continuous_lyapunov(A, -B @ B.T)
+    total = float(np.sum(np.diag(P)[outputs]))
+    if m.velocity:
+        total += float(np.sum(np.diag(P)[N + outputs]))
+    return total * m.spatial_dim
+
+
+def h2norm(sys, method='auto'):
+    """H2 norm of ``G_we``: the root of the summed steady-state error variances.
+
+    Parameters
+    ----------
+    sys : Formation or control.StateSpace or control.TransferFunction
+        As for :func:`hinfnorm`.
+    method : {'auto', 'structured', 'lyapunov', 'slycot'}, optional
+        ``'structured'``: the modal sum of the module docstring (symmetric ``L`` or one
+        non-symmetric axis, uniform damping, every vehicle disturbed and observed);
+        ``'lyapunov'``: the controllability Gramian of the dense model
+        (``scipy.linalg.solve_continuous_lyapunov``, ``O(N^3)``); ``'slycot'``:
+        ``ct.norm(sys, 2)`` on the dense model.  ``'auto'`` takes the first that applies;
+        foreign systems use ``'slycot'``.
+
+    Returns
+    -------
+    float
+        ``||G_we||_2`` (``inf`` for an ungrounded formation).  ``h2norm(sys)**2 / N`` is the
+        per-vehicle error variance under unit white disturbances, the coherence measure of
+        Bamieh et al. (see the module docstring).
+
+    Raises
+    ------
+    ValueError
+        For an unknown `method` or a method that does not apply (the message says why).
+
+    Warns
+    -----
+    UserWarning
+        For an ungrounded formation.
+
+    Examples
+    --------
+    ``sum_i 1/(2 b lambda_i)`` against python-control's Gramian-based norm:
+
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import lattice_control as lc
+    >>> sys = lc.formation_ss((5, 4), k0=0.01, b0=0.05)
+    >>> lam = np.linalg.eigvalsh(lc.formation_model(sys).formation.laplacian.toarray())
+    >>> h2 = lc.h2norm(sys)
+    >>> bool(np.isclose(h2, np.sqrt(np.sum(1 / (2 * 0.05 * lam))), rtol=1e-12))
+    True
+    >>> bool(np.isclose(h2, ct.norm(sys, 2), rtol=1e-9))
+    True
+    """
+    _check_method(method, _H2_METHODS)
+    m = _Model(sys)
+    if m.foreign:
+        if method not in ('auto', 'slycot'):
+            raise ValueError(
+                f"method={method!r} needs a Formation or a StateSpace built by lattice_control "
+                "(formation_model(sys) is None for this system); use method='slycot'")
+        return float(ct.norm(sys, 2))
+    if not m.formation.is_grounded:
+        _warn_ungrounded()
+        return float('inf')
+    if m.empty:
+        return 0.0
+    if method == 'slycot':
+        return float(ct.norm(m.dense_ss(), 2))
+    if method == 'lyapunov':
+        return float(np.sqrt(_lyapunov_h2_squared(m)))
+    if method == 'structured':
+        return float(np.sqrt(_structured_h2_squared(m)))
+    try:
+        return float(np.sqrt(_structured_h2_squared(m)))
+    except ValueError:
+        return float(np.sqrt(_lyapunov_h2_squared(m)))

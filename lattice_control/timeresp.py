@@ -1,3 +1,1355 @@
-"""(under construction: filled in by the issue that introduces it)."""
+"""Time responses of formations: initial-condition, disturbance-step and forced responses.
 
-__all__ = []
+:func:`initial_response`, :func:`step_response` and :func:`forced_response` take python-control
+0.10.2's arguments and keyword names (``timepts (or T)``, ``initial_state (or X0)``,
+``inputs (or U)``, ``return_states (or return_x)``, ``input_indices (or input)``,
+``output_indices (or output)``, ``timepts_num (or T_num)``) and return
+``control.TimeResponseData`` (signals x time), so ``.plot()`` and ``.to_pandas()`` work.  They
+accept a :class:`~lattice_control.Formation`, a ``StateSpace`` built by this package (the
+formation and the model options are recovered with :func:`formation_model`), or any other
+python-control system (handed to python-control unchanged).
+
+Signals are those of :mod:`lattice_control.statesp`: states ``p[i]`` then ``v[i]`` (``p[i,c]``
+then ``v[i,c]`` per spatial coordinate ``c`` when ``spatial_dim > 1``), inputs ``w[i]`` (the
+disturbance on vehicle ``i``'s acceleration) and outputs ``e[i]`` (position errors), followed by
+``edot[i]`` with velocity outputs.
+
+Methods (``method=``)
+---------------------
+``'modal'``
+    Exact modal solution for separable formations (:attr:`Formation.is_separable`) with uniform
+    damping ``b0``.  ``L = R diag(lambda) W^T`` with ``R = kron(S_d^{-1} Q_d)`` and
+    ``W = kron(S_d Q_d)`` from the symmetrized 1-D axis operators
+    (:func:`lattice_control._spectral.symmetrize`).  Modal coordinates are formed, and outputs
+    of chosen vehicles recovered, by per-axis matrix products on the lattice-shaped array; no
+    N x N matrix exists.  Each mode ``z'' + b0 z' + lambda z = f`` is advanced by the exact
+    exponential of its 2 x 2 companion matrix (with python-control's first-order hold of the
+    input), computed by scaling and squaring of a Taylor series, so critical damping
+    ``b0^2 = 4 lambda`` needs no special case.  The products with ``S_d^{+-1}`` amplify rounding
+    errors by up to ``prod_d max(S_d)/min(S_d)``; above :data:`MODAL_MAX_CONDITION` (strongly
+    mistuned long axes) ``'auto'`` uses ``'sparse'`` instead.
+``'sparse'``
+    Any formation: the sparse ``A = formation.state_matrix()`` advanced one time step at a
+    time by a truncated Taylor series of the exponential of the input-augmented matrix (the
+    algorithm of Al-Mohy and Higham, "Computing the action of the matrix exponential", 2011,
+    with their parameter selection), which is python-control's exact discretization without
+    forming ``expm(A h)``.
+``'dense'``
+    python-control's ``forced_response`` on the dense ``StateSpace``; the reference.
+``'auto'``
+    ``'modal'`` where it applies, else ``'dense'`` for at most :data:`DENSE_AUTO_STATES`
+    states per coordinate, else ``'sparse'``.
+
+Times must be equally spaced (as in python-control); every method samples the same exact
+solution.  Only the requested outputs (and, when asked for, the states) are stored, in time
+chunks, so N = 10^6 vehicles with 100 chosen outputs never creates an N x len(timepts) array.
+"""
+
+import math
+import numbers
+
+import control as ct
+import numpy as np
+
+from . import _spectral
+from ._validation import as_real_array, check_keywords, pop_alias
+from .formation import Formation
+from .statesp import DENSE_MAX_STATES, _vehicle_subset, formation_model, formation_to_ss
+
+__all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
+           'physical_positions', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES']
+
+#: Largest rounding-error amplification ``prod_d max(S_d) / min(S_d)`` accepted by ``'modal'``
+#: (a product of 1e6 with the unit roundoff keeps responses good to about 1e-10 relative).
+MODAL_MAX_CONDITION = 1e6
+
+#: ``'auto'`` hands formations with at most this many states per spatial coordinate, which the
+#: modal method cannot take, to python-control (dense ``expm``), and larger ones to ``'sparse'``.
+DENSE_AUTO_STATES = 800
+
+# Time vectors chosen by python-control (dense eigendecomposition) up to this many states.
+_DEFAULT_TIME_DENSE_STATES = 1000
+# Bytes of modal or output work arrays per time chunk.
+_CHUNK_BYTES = 2 ** 26
+# Modes advanced together (a few cache-resident arrays of this length).
+_MODE_BLOCK = 16384
+# Largest step_response result (outputs x traces x times) built one trace per input.
+_MAX_TRACE_VALUES = 2 ** 28
+
+# theta_m of Al-Mohy and Higham (2011), Table 3.1 (unit roundoff 2^-53): the Taylor polynomial
+# of degree m, applied s times, is accurate when ||h A||_1 / s <= theta_m.
+_THETA = {5: 2.40e-3, 10: 1.44e-1, 15: 6.41e-1, 20: 1.44, 25: 2.43, 30: 3.54, 35: 4.7,
+          40: 6.0, 45: 7.2, 50: 8.5, 55: 9.9}
+_METHODS = ('auto', 'modal', 'sparse', 'dense')
+
+
+class _NotApplicable(ValueError):
+    """The modal method cannot treat this formation (the message says why)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# What is simulated: a formation and its model options
+# ---------------------------------------------------------------------------------------------
+class _Model:
+    """A formation with disturbance/output vehicles, velocity outputs and spatial dimension."""
+
+    def __init__(self, formation, disturbance, outputs, velocity, spatial_dim, name):
+        self.formation = formation
+        self.N = formation.N
+        self.disturbance = np.asarray(disturbance, dtype=np.int64)
+        self.outputs = np.asarray(outputs, dtype=np.int64)
+        self.velocity = bool(velocity)
+        self.spatial_dim = int(spatial_dim)
+        self.name = name
+        self.nstates = 2 * self.N * self.spatial_dim
+        self.ninputs = self.disturbance.size * self.spatial_dim
+        per = self.outputs.size * (2 if self.velocity else 1)
+        self.noutputs = per * self.spatial_dim
+        # Output table in StateSpace order: coordinate, then e before edot, then vehicles.
+        self.out_coord = np.repeat(np.arange(self.spatial_dim), per)
+        kinds = np.repeat(np.arange(2 if self.velocity else 1), self.outputs.size)
+        self.out_kind = np.tile(kinds, self.spatial_dim)
+        self.out_vehicle = np.tile(self.outputs, kinds.size // max(self.outputs.size, 1)
+                                   * self.spatial_dim)
+
+    def _label(self, prefix, vehicle, coordinate):
+        suffix = '' if self.spatial_dim == 1 else f",{coordinate}"
+        return f"{prefix}[{vehicle}{suffix}]"
+
+    @property
+    def state_labels(self):
+        return [self._label(kind, i, c) for c in range(self.spatial_dim)
+                for kind in ('p', 'v') for i in range(self.N)]
+
+    @property
+    def input_labels(self):
+        return [self._label('w', i, c) for c in range(self.spatial_dim)
+                for i in self.disturbance]
+
+    def output_label(self, row):
+        return self._label(('e', 'edot')[self.out_kind[row]], self.out_vehicle[row],
+                           self.out_coord[row])
+
+    def to_ss(self):
+        return formation_to_ss(self.formation, velocity_outputs=self.velocity,
+                               disturbance_vehicles=self.disturbance,
+                               output_vehicles=self.outputs, spatial_dim=self.spatial_dim)
+
+
+def _resolve(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim):
+    """A _Model for formations and package systems, or None for other python-control systems."""
+    options = {'disturbance_vehicles': disturbance_vehicles,
+               'velocity_outputs': velocity_outputs, 'spatial_dim': spatial_dim}
+    if isinstance(sysdata, Formation):
+        N = sysdata.N
+        Ds = 1 if spatial_dim is None else spatial_dim
+        if isinstance(Ds, bool) or not isinstance(Ds, numbers.Integral) or Ds < 1:
+            raise ValueError(f"spatial_dim must be an integer >= 1, got spatial_dim={Ds!r}")
+        return _Model(sysdata, _vehicle_subset('disturbance_vehicles', disturbance_vehicles, N),
+                      np.arange(N), bool(velocity_outputs), int(Ds), 'formation')
+    model = formation_model(sysdata) if isinstance(sysdata, ct.StateSpace) else None
+    given = [key for key, value in options.items() if value is not None]
+    if model is not None:
+        if given:
+            raise TypeError(
+                f"{', '.join(given)} cannot be given with a StateSpace: its model fixes them; "
+                "build it with lattice_control.formation_to_ss(formation, ...) instead")
+        return _Model(model.formation, model.disturbance_vehicles, model.output_vehicles,
+                      model.velocity_outputs, model.spatial_dim, sysdata.name)
+    if not isinstance(sysdata, ct.InputOutputSystem):
+        raise TypeError("sysdata must be a lattice_control.Formation or a python-control "
+                        f"system, got {type(sysdata).__name__}")
+    if given:
+        raise TypeError(f"{', '.join(given)} need a lattice_control Formation or a StateSpace "
+                        f"built by lattice_control, got the system {sysdata.name!r}")
+    return None
+
+
+def _index_list(name, value, count):
+    """`value` (an int or a sequence of ints) as an index array into 0..count-1."""
+    array = np.asarray(value)
+    if array.ndim > 1 or not (np.issubdtype(array.dtype, np.integer) or array.size == 0):
+        raise TypeError(f"{name} must be an int or a sequence of ints, got {value!r}")
+    array = array.reshape(-1).astype(np.int64)
+    if array.size and (array.min() < -count or array.max() >= count):
+        bad = array[(array < -count) | (array >= count)][0]
+        raise ValueError(f"{name} must index the {count} available signals, got {int(bad)}")
+    return np.where(array < 0, array + count, array)
+
+
+def _select_outputs(model, output_indices, output_vehicles):
+    """Rows of the model's outputs to return, and whether a single int index was given."""
+    if output_indices is not None and output_vehicles is not None:
+        raise TypeError("give output_indices or output_vehicles, not both")
+    if output_vehicles is not None:
+        vehicles = _vehicle_subset('output_vehicles', output_vehicles, model.N)
+        position = np.full(model.N, -1, dtype=np.int64)
+        position[model.outputs] = np.arange(model.outputs.size)
+        if np.any(position[vehicles] < 0):
+            bad = int(vehicles[position[vehicles] < 0][0])
+            raise ValueError(f"output_vehicles must be vehicles with outputs in this model, "
+                             f"got vehicle {bad}")
+        kinds = 2 if model.velocity else 1
+        rows = [(c * kinds + kind) * model.outputs.size + position[vehicles]
+                for c in range(model.spatial_dim) for kind in range(kinds)]
+        return np.concatenate(rows), False
+    if output_indices is None:
+        return np.arange(model.noutputs), False
+    single = isinstance(output_indices, numbers.Integral)
+    return _index_list('output_indices', output_indices, model.noutputs), single
+
+
+# ---------------------------------------------------------------------------------------------
+# Argument processing shared by the three responses
+# ---------------------------------------------------------------------------------------------
+def _time_vector(timepts, transpose, name='timepts'):
+    """`timepts` as an equally spaced 1-D float array."""
+    T = as_real_array(name, timepts)
+    if transpose and T.ndim == 2 and T.shape[1] == 1:
+        T = T.T
+    if T.ndim == 2 and T.shape[0] == 1:
+        T = T[0]
+    if T.ndim != 1 or T.size < 1:
+        raise ValueError(f"{name} must be a 1-D array of times, got shape {T.shape}")
+    if not np.all(np.isfinite(T)):
+        raise ValueError(f"{name} must be finite")
+    if T.size > 1:
+        dt = (T[-1] - T[0]) / (T.size - 1)
+        if not dt > 0 or not np.allclose(np.diff(T), dt):
+            raise ValueError(f"{name} must be increasing and equally spaced (as in "
+                             "python-control), got unequal or non-increasing steps")
+    return T
+
+
+def _default_timepts(model, tfinal, num, is_step):
+    """python-control's default time vector, or its rule from bounds for large formations.
+
+    Up to ``_DEFAULT_TIME_DENSE_STATES`` states this is exactly python-control's choice (from
+    a dense eigendecomposition).  Beyond, ``tfinal = log(1000) / sigma`` with ``sigma`` the
+    decay rate of the slowest mode (python-control's rule for a decaying mode), and a step
+    ``2 pi / (25 omega_max)`` (25 points per period of the fastest mode, bounded by
+    Gershgorin), with python-control's clipping of the number of points to [100, 5000].
+    """
+    if model.nstates <= _DEFAULT_TIME_DENSE_STATES:
+        from control.timeresp import _default_time_vector
+        return _default_time_vector(model.to_ss(), N=num, tfinal=tfinal, is_step=is_step)
+    formation = model.formation
+    damping = formation.damping
+    if tfinal is None:
+        sigma = _slowest_decay_rate(formation)
+        if not sigma > 0:
+            raise ValueError("timepts is required: this formation has a mode that does not "
+                             "decay (it is not grounded), so no final time follows from it")
+        tfinal = math.log(1000.0) / sigma
+    if num is None:
+        diagonal = formation.laplacian.diagonal()
+        omega = max(math.sqrt(2.0 * float(diagonal.max())), float(damping.max()), 1e-300)
+        num = int(np.clip(np.ceil(tfinal * 25 * omega / (2 * math.pi)) + 1, 100, 5000))
+    return np.linspace(0.0, float(tfinal), int(num))
+
+
+def _slowest_decay_rate(formation):
+    """Decay rate ``-Re(s)`` of the least stable closed-loop root (estimated if not modal)."""
+    b0 = formation.uniform_damping
+    if formation.is_separable and b0 is not None:
+        if not formation.is_grounded:
+            return 0.0
+        # An axis with no reference face is a Neumann Laplacian: its least eigenvalue is 0.
+        lam = sum(_spectral.axis_smallest_eigenvalues(op, 1)[0] if np.any(op.ground > 0)
+                  else 0.0 for op in formation.axis_operators())
+        return float(_spectral.margin_from_eigenvalue(lam, b0))
+    import scipy.sparse.linalg as spla
+    try:
+        value = spla.eigs(formation.state_matrix().tocsc(), k=1, sigma=0.0,
+                          return_eigenvectors=False)[0]
+    except (RuntimeError, spla.ArpackNoConvergence):  # singular A: an ungrounded formation
+        return 0.0
+    return float(-value.real)
+
+
+def _resolve_times(model, timepts, timepts_num, transpose, is_step, required=False):
+    if timepts is None or np.ndim(timepts) == 0:
+        if required:
+            raise ValueError("timepts is required for a continuous-time forced response "
+                             "(as in python-control)")
+        tfinal = None if timepts is None else float(timepts)
+        return _default_timepts(model, tfinal, timepts_num, is_step)
+    return _time_vector(timepts, transpose)
+
+
+def _initial_state(model, initial_state, rng):
+    """The full initial state (model state order) from a number, an array or ``'random'``."""
+    if isinstance(initial_state, str):
+        if initial_state != 'random':
+            raise ValueError(f"Unknown value {initial_state!r} for initial_state; valid "
+                             "options are a number, an array of the states, or 'random'")
+        return _uniform_states(model.nstates, np.random.default_rng(rng), 0.01)
+    if rng is not None:
+        raise ValueError("rng is used only with initial_state='random', got initial_state="
+                         f"{initial_state!r}")
+    x0 = as_real_array('initial_state', initial_state)
+    if x0.ndim == 0:
+        return np.full(model.nstates, float(x0))
+    if x0.shape not in ((model.nstates,), (model.nstates, 1)):
+        raise ValueError(f"initial_state must have one entry per state ({model.nstates}), "
+                         f"got shape {x0.shape}")
+    return x0.reshape(-1).copy()
+
+
+def _uniform_states(nstates, generator, amplitude):
+    return generator.uniform(-amplitude, amplitude, size=nstates)
+
+
+def _inputs(model, inputs, T, transpose):
+    """Inputs as a (ninputs, len(T)) array, or None when they are all zero."""
+    U = as_real_array('inputs', inputs)
+    n = T.size
+    if U.ndim == 0:
+        return None if U == 0 else np.full((model.ninputs, n), float(U))
+    if transpose:
+        U = U.T
+    if U.ndim == 1 and model.ninputs == 1:
+        U = U.reshape(1, -1)
+    if U.shape != (model.ninputs, n):
+        raise ValueError(f"inputs must have shape (ninputs, len(timepts)) = "
+                         f"({model.ninputs}, {n}), got shape {U.shape}")
+    return None if not np.any(U) else U
+
+
+def _check_method(method):
+    if method not in _METHODS:
+        raise ValueError(f"Unknown value {method!r} for method; valid options are "
+                         f"{', '.join(map(repr, _METHODS))}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Per-axis products on the lattice-shaped array
+# ---------------------------------------------------------------------------------------------
+def _ttm(array, matrices, first_axis):
+    """Apply ``matrices[d]`` to axis ``first_axis + d`` of `array` (tensor-times-matrix).
+
+    Each product is one (batched) matrix multiplication on a reshaped view: no transposed
+    copies of the lattice-shaped array.
+    """
+    shape = array.shape
+    for d, matrix in enumerate(matrices):
+        axis = first_axis + d
+        lead, trail = math.prod(shape[:axis]), math.prod(shape[axis + 1:])
+        if trail == 1:
+            array = array.reshape(lead, shape[axis]) @ matrix.T
+        else:
+            array = np.matmul(matrix, array.reshape(lead, shape[axis], trail))
+        shape = shape[:axis] + (matrix.shape[0],) + shape[axis + 1:]
+        array = array.reshape(shape)
+    return array
+
+
+def _levels(coords):
+    """Per axis d, the distinct prefixes ``coords[:, :d+1]``: (first index, inverse, parent).
+
+    ``parent[s]`` numbers prefix ``s`` without its last entry among the level ``d - 1``
+    prefixes; prefixes are sorted, so parents are nondecreasing.
+    """
+    levels = []
+    for d in range(coords.shape[1]):
+        _, first, inverse = np.unique(coords[:, :d + 1], axis=0, return_index=True,
+                                      return_inverse=True)
+        inverse = inverse.reshape(-1)
+        parent = None if d == 0 else levels[d - 1][1][first]
+        levels.append((first, inverse, parent))
+    return levels
+
+
+def _plan_cost(levels, shape):
+    """Multiply-adds per time of the axis-by-axis contraction (versus ``N * sum(shape)``)."""
+    return sum(levels[d][0].size * math.prod(shape[d:]) for d in range(len(shape)))
+
+
+class _Gather:
+    """Rows ``(kron_d M_d) z`` at chosen multi-indices, for a chunk of vectors ``z``.
+
+    `z` is time-last, shaped ``(*shape, chunk)``.  With few rows, axis 0 is contracted against
+    the distinct first coordinates (one matrix product), then each later axis against the
+    distinct prefixes (cost ``~ N * #distinct first coordinates`` per time); with many rows,
+    full per-axis products and a gather (``N * sum_d m_d``).
+    """
+
+    def __init__(self, matrices, coords, shape):
+        self.matrices = matrices
+        self.shape = shape
+        self.count = coords.shape[0]
+        if self.count == 0:
+            return
+        self.flat = np.ravel_multi_index(tuple(coords.T), shape)
+        self.levels = _levels(coords)
+        self.dense = math.prod(shape) * sum(shape) <= _plan_cost(self.levels, shape)
+        self.heads = [matrices[d][coords[level[0], d]] for d, level in enumerate(self.levels)]
+
+    def __call__(self, Z, time_last=False):
+        """`Z` is (chunk, *shape), or (*shape, chunk) if `time_last`; returns (len, chunk)."""
+        chunk = Z.shape[-1] if time_last else Z.shape[0]
+        if self.count == 0:
+            return np.zeros((0, chunk))
+        if self.dense:
+            if not time_last:
+                Z = np.ascontiguousarray(Z.reshape(chunk, -1).T).reshape(self.shape + (chunk,))
+            return _ttm(Z, self.matrices, 0).reshape(-1, chunk)[self.flat]
+        if time_last:
+            Z = np.ascontiguousarray(Z.reshape(-1, chunk).T)
+        # One matrix product per time with the distinct first coordinates' rows, then the
+        # later axes on the (small) distinct prefixes.
+        Y = np.matmul(self.heads[0], Z.reshape(chunk, self.shape[0], -1))
+        for d in range(1, len(self.shape)):
+            Y = Y.reshape(chunk, Y.shape[1], self.shape[d], -1)[:, self.levels[d][2]]
+            Y = np.matmul(self.heads[d][None, :, None, :], Y)[:, :, 0]
+        return Y.reshape(chunk, -1)[:, self.levels[-1][1]].T
+
+
+class _Scatter:
+    """``(kron_d M_d^T) E u`` for inputs ``u`` at chosen multi-indices (_Gather transposed)."""
+
+    def __init__(self, matrices, coords, shape):
+        self.transposed = [m.T for m in matrices]
+        self.shape = shape
+        self.flat = np.ravel_multi_index(tuple(coords.T), shape)
+        self.levels = _levels(coords)
+        self.dense = math.prod(shape) * sum(shape) <= _plan_cost(self.levels, shape)
+        self.heads = [matrices[d][coords[level[0], d]] for d, level in enumerate(self.levels)]
+        self.starts = [None] + [
+            np.flatnonzero(np.r_[True, level[2][1:] != level[2][:-1]])
+            for level in self.levels[1:]]
+
+    def __call__(self, U):
+        """`U` is (len(coords), chunk); returns (*shape, chunk)."""
+        chunk = U.shape[1]
+        if self.dense:
+            box = np.zeros((math.prod(self.shape), chunk))
+            box[self.flat] = U
+            return _ttm(box.reshape(self.shape + (chunk,)), self.transposed, 0)
+        Y = U[self.levels[-1][0]]
+        for d in range(len(self.shape) - 1, 0, -1):
+            terms = self.heads[d][:, :, None] * Y.reshape(Y.shape[0], 1, -1)
+            Y = np.add.reduceat(terms, self.starts[d], axis=0)
+        F = self.heads[0].T @ Y.reshape(Y.shape[0], -1)
+        return F.reshape(self.shape + (chunk,))
+
+
+# ---------------------------------------------------------------------------------------------
+# Engines: one spatial coordinate, x0 = [p0; v0], inputs on `disturbance` vehicles
+# ---------------------------------------------------------------------------------------------
+def _chunk_length(N, T, budget=_CHUNK_BYTES):
+    return int(max(1, min(T, budget // (8 * max(N, 1)))))
+
+
+def _mode_propagators(lam, b, h, with_inputs):
+    """Exact one-step maps of the modes ``z'' + b z' + lam z = f`` (first-order hold on f).
+
+    Returns ``E = exp(A h)`` as four arrays (``A = [[0, 1], [-lam, -b]]``) and, with inputs,
+    ``G0 = h phi1(A h) [0; 1]`` and ``G1 = h phi2(A h) [0; 1]`` (two arrays each), so that
+    ``x_{k+1} = E x_k + G0 f_k + G1 (f_{k+1} - f_k)``: the blocks of python-control's
+    ``expm([[A h, B h, 0], [0, 0, I], [0, 0, 0]])``.  Scaling and squaring of a degree-18
+    Taylor series (``||A h / 2^s||_1 <= 1/2``, truncation below 1e-22) with no division by
+    ``b^2 - 4 lam``: critical damping is an ordinary case.
+    """
+    lam = np.asarray(lam, dtype=float)
+    b = np.broadcast_to(np.asarray(b, dtype=float), lam.shape)
+    norm = max(float(np.max(lam, initial=0.0)) * h, h + float(np.max(b, initial=0.0)) * h)
+    s = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0 else 0
+    scale = 2.0 ** -s
+    x12, x21, x22 = h * scale, -lam * (h * scale), -b * (h * scale)
+    m = 18
+    e11, e12 = np.ones_like(lam), np.zeros_like(lam)
+    e21, e22 = np.zeros_like(lam), np.ones_like(lam)
+    for j in range(m, 0, -1):
+        # E <- I + X E / j with X = [[0, x12], [x21, x22]]
+        e11, e12, e21, e22 = (1.0 + x12 * e21 / j, x12 * e22 / j,
+                              (x21 * e11 + x22 * e21) / j, 1.0 + (x21 * e12 + x22 * e22) / j)
+    if not with_inputs:
+        for _ in range(s):
+            e11, e12, e21, e22 = (e11 * e11 + e12 * e21, e11 * e12 + e12 * e22,
+                                  e21 * e11 + e22 * e21, e21 * e12 + e22 * e22)
+        return (e11, e12, e21, e22), None
+    y2 = h * scale      # y = B h / 2^s = [0, y2]
+    # phi1(X) y = y + X/2 (y + X/3 (y + ...)),  phi2(X) y = (y + X/3 (y + X/4 (...))) / 2
+    p1, p2 = np.zeros_like(lam), np.full_like(lam, y2)
+    for j in range(m + 1, 1, -1):
+        p1, p2 = x12 * p2 / j, y2 + (x21 * p1 + x22 * p2) / j
+    q1, q2 = np.zeros_like(lam), np.full_like(lam, y2)
+    for j in range(m + 2, 2, -1):
+        q1, q2 = x12 * q2 / j, y2 + (x21 * q1 + x22 * q2) / j
+    tau = scale
+    q1, q2 = tau * q1 / 2.0, tau * q2 / 2.0
+    for _ in range(s):
+        # [[E, P, Q], [0, 1, tau], [0, 0, 1]]^2 = [[E^2, E P + P, E Q + tau P + Q], ...]
+        q1, q2 = (e11 * q1 + e12 * q2 + tau * p1 + q1, e21 * q1 + e22 * q2 + tau * p2 + q2)
+        p1, p2 = e11 * p1 + e12 * p2 + p1, e21 * p1 + e22 * p2 + p2
+        e11, e12, e21, e22 = (e11 * e11 + e12 * e21, e11 * e12 + e12 * e22,
+                              e21 * e11 + e22 * e21, e21 * e12 + e22 * e22)
+        tau *= 2.0
+    return (e11, e12, e21, e22), (p1, p2, q1, q2)
+
+
+class _ModalSolver:
+    """Exact modal responses of a separable formation with uniform damping."""
+
+    def __init__(self, formation):
+        if not formation.is_separable:
+            raise _NotApplicable(
+                "method='modal' needs a separable formation (a lattice with reference faces "
+                "and per-axis gain profiles); use method='sparse'")
+        b0 = formation.uniform_damping
+        if b0 is None:
+            raise _NotApplicable("method='modal' needs uniform damping (every b_i equal): "
+                                 "non-uniform damping couples the modes; use method='sparse'")
+        operators = formation.axis_operators()
+        scales = [_spectral.symmetrize(op)[2] for op in operators]
+        spread = sum(float(ls.max() - ls.min()) for ls in scales)
+        self.condition = math.exp(min(spread, 700.0))
+        if self.condition > MODAL_MAX_CONDITION:
+            raise _NotApplicable(
+                f"method='modal' would amplify rounding errors by prod_d max(S_d)/min(S_d) = "
+                f"{self.condition:.3g} > MODAL_MAX_CONDITION = {MODAL_MAX_CONDITION:g} (the "
+                "eigenvectors of the mistuned axes are that ill-conditioned); use "
+                "method='sparse'")
+        self.shape = tuple(op.size for op in operators)
+        self.right, self.left, eigenvalues = [], [], []
+        for op, ls in zip(operators, scales):
+            lam, q = _spectral.axis_eigh(op, eigvecs=True)
+            ls = ls - 0.5 * (ls.max() + ls.min())
+            self.right.append(np.exp(-ls)[:, None] * q)
+            self.left.append(np.exp(ls)[:, None] * q)
+            eigenvalues.append(lam)
+        total = eigenvalues[0]
+        for lam in eigenvalues[1:]:
+            total = np.add.outer(total, lam)
+        self.eigenvalues = np.asarray(total, dtype=float).reshape(-1)
+        self.b0 = b0
+        self.N = formation.N
+        self._propagators = {}
+
+    def _coords(self, vehicles):
+        return np.stack(np.unravel_index(vehicles, self.shape), axis=-1).reshape(-1, len(
+            self.shape))
+
+    def propagators(self, h, with_inputs):
+        key = (h, with_inputs)
+        if key not in self._propagators:
+            self._propagators = {key: _mode_propagators(self.eigenvalues, self.b0, h,
+                                                        with_inputs)}
+        return self._propagators[key]
+
+    @staticmethod
+    def _force(row, rowd, t, f0, f1, coefficients):
+        """Add ``(G0 - G1) f_k + G1 f_{k+1}`` to the new modal state (both components)."""
+        a1, a2, c1, c2 = coefficients
+        for out, a, c in ((row, a1, c1), (rowd, a2, c2)):
+            np.multiply(a, f0, out=t)
+            out += t
+            np.multiply(c, f1, out=t)
+            out += t
+
+    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states):
+        N, n = self.N, T.size
+        shape = self.shape
+        h = float(T[1] - T[0]) if n > 1 else 0.0
+        leftT = [w.T for w in self.left]
+        z = _ttm(x0[:N].reshape(shape), leftT, 0).reshape(-1)
+        zd = _ttm(x0[N:].reshape(shape), leftT, 0).reshape(-1)
+        (e11, e12, e21, e22), gains = self.propagators(h, U is not None)
+        if U is not None:
+            a1, a2 = gains[0] - gains[2], gains[1] - gains[3]   # G0 - G1 multiplies f_k
+            c1, c2 = gains[2], gains[3]                         # G1 multiplies f_{k+1}
+            scatter = _Scatter(self.left, self._coords(disturbance), shape)
+        gather_p = _Gather(self.right, self._coords(pos_vehicles), shape)
+        gather_v = _Gather(self.right, self._coords(vel_vehicles), shape)
+        Yp = np.empty((pos_vehicles.size, n))
+        Yv = np.empty((vel_vehicles.size, n))
+        X = np.empty((2 * N, n)) if keep_states else None
+        # Full per-axis products (states, or many outputs) want time-last copies of Z, and
+        # their intermediates: smaller chunks then keep the peak memory down.
+        time_last = keep_states or ((gather_p.count == 0 or gather_p.dense)
+                                    and (gather_v.count == 0 or gather_v.dense))
+        chunk = _chunk_length(N, n, _CHUNK_BYTES // 4 if time_last else _CHUNK_BYTES)
+        Z = np.empty((chunk, N))
+        Zd = np.empty((chunk, N))
+        if U is None:
+            powers = [(e11, e12, e21, e22)]
+            while 2 ** len(powers) < chunk:
+                p11, p12, p21, p22 = powers[-1]
+                powers.append((p11 * p11 + p12 * p21, p11 * p12 + p12 * p22,
+                               p21 * p11 + p22 * p21, p21 * p12 + p22 * p22))
+        tmp = np.empty(min(_MODE_BLOCK, N))
+        work = np.empty((chunk, min(_MODE_BLOCK, N))) if U is None else None
+        for start in range(0, n, chunk):
+            stop = min(start + chunk, n)
+            rows = stop - start
+            if U is not None:
+                first = max(start - 1, 0)
+                F = np.ascontiguousarray(scatter(U[:, first:stop]).reshape(N, -1).T)
+                offset = start - first          # F[k - start + offset] is f at time k
+            for lo in range(0, N, _MODE_BLOCK):
+                blk = slice(lo, min(lo + _MODE_BLOCK, N))
+                t = tmp[:blk.stop - lo]
+                zb, zdb = z[blk], zd[blk]
+                E11, E12, E21, E22 = e11[blk], e12[blk], e21[blk], e22[blk]
+                Zb, Zdb = Z[:rows, blk], Zd[:rows, blk]
+                if start == 0:
+                    Zb[0], Zdb[0] = zb, zdb
+                else:
+                    Zb[0] = E11 * zb + E12 * zdb
+                    Zdb[0] = E21 * zb + E22 * zdb
+                    if U is not None:
+                        self._force(Zb[0], Zdb[0], t, F[offset - 1, blk], F[offset, blk],
+                                    (a1[blk], a2[blk], c1[blk], c2[blk]))
+                if U is None:
+                    # Doubling: rows [m, 2m) are E^m times rows [0, m).
+                    filled = 1
+                    for p11, p12, p21, p22 in powers:
+                        if filled >= rows:
+                            break
+                        m = min(filled, rows - filled)
+                        old, oldd = Zb[:m], Zdb[:m]
+                        new, newd = Zb[filled:filled + m], Zdb[filled:filled + m]
+                        w = work[:m, :blk.stop - lo]
+                        np.multiply(old, p11[blk], out=new)
+                        np.multiply(oldd, p12[blk], out=w)
+                        new += w
+                        np.multiply(old, p21[blk], out=newd)
+                        np.multiply(oldd, p22[blk], out=w)
+                        newd += w
+                        filled += m
+                else:
+                    coefficients = (a1[blk], a2[blk], c1[blk], c2[blk])
+                    for k in range(start + 1, stop):
+                        row, rowd = Zb[k - start], Zdb[k - start]
+                        previous, previousd = Zb[k - 1 - start], Zdb[k - 1 - start]
+                        np.multiply(E11, previous, out=row)
+                        np.multiply(E12, previousd, out=t)
+                        row += t
+                        np.multiply(E21, previous, out=rowd)
+                        np.multiply(E22, previousd, out=t)
+                        rowd += t
+                        self._force(row, rowd, t, F[k - 1 - start + offset, blk],
+                                    F[k - start + offset, blk], coefficients)
+                z[blk], zd[blk] = Zb[rows - 1], Zdb[rows - 1]
+            if time_last:
+                Zt = np.ascontiguousarray(Z[:rows].T).reshape(shape + (rows,))
+                Zdt = np.ascontiguousarray(Zd[:rows].T).reshape(shape + (rows,))
+            else:
+                Zt = Z[:rows].reshape((rows,) + shape)
+                Zdt = Zd[:rows].reshape((rows,) + shape)
+            if keep_states:
+                for Zc, part, rows_out, vehicles in ((Zt, slice(0, N), Yp, pos_vehicles),
+                                                      (Zdt, slice(N, 2 * N), Yv, vel_vehicles)):
+                    Xpart = X[part, start:stop] = _ttm(Zc, self.right, 0).reshape(N, rows)
+                    rows_out[:, start:stop] = Xpart[vehicles]
+            else:
+                Yp[:, start:stop] = gather_p(Zt, time_last)
+                Yv[:, start:stop] = gather_v(Zdt, time_last)
+        # The solution at the first time is x0 itself: keep it free of basis round trips.
+        Yp[:, 0], Yv[:, 0] = x0[pos_vehicles], x0[N + vel_vehicles]
+        if keep_states:
+            X[:, 0] = x0
+        return Yp, Yv, X
+
+
+def _taylor_parameters(norm):
+    """Degree m and number of substeps s minimising m * s with norm / s <= theta_m."""
+    if norm == 0:
+        return 0, 1
+    best = min(((m * max(1, math.ceil(norm / theta)), m, max(1, math.ceil(norm / theta)))
+                for m, theta in _THETA.items()))
+    return best[1], best[2]
+
+
+class _SparseSolver:
+    """Exact discretization applied with sparse products (no N x N matrix)."""
+
+    def __init__(self, formation):
+        self.A = formation.state_matrix().tocsr()
+        self.N = formation.N
+
+    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states):
+        N, n = self.N, T.size
+        h = float(T[1] - T[0]) if n > 1 else 0.0
+        hA = (h * self.A).tocsr()
+        norm = float(abs(hA).sum(axis=0).max()) if hA.nnz else 0.0
+        degree, substeps = _taylor_parameters(norm)
+        hA = hA / substeps
+        rows_b = N + disturbance
+        pos, vel = pos_vehicles, N + vel_vehicles
+        Yp = np.empty((pos.size, n))
+        Yv = np.empty((vel.size, n))
+        X = np.empty((2 * N, n)) if keep_states else None
+        x = x0.astype(float).copy()
+        tol = 2.0 ** -53
+
+        def record(k, x):
+            Yp[:, k] = x[pos]
+            Yv[:, k] = x[vel]
+            if keep_states:
+                X[:, k] = x
+
+        record(0, x)
+        for k in range(1, n):
+            if U is not None:
+                alpha = U[:, k - 1].copy()
+                beta = U[:, k] - U[:, k - 1]
+            for _ in range(substeps):
+                # One substep of exp(M / s) on (x, alpha, beta) with
+                # M (x, alpha, beta) = (h A x + h B alpha, beta, 0): the input-augmented
+                # matrix of python-control's first-order hold.
+                term = hA @ x
+                if U is not None:
+                    term[rows_b] += (h / substeps) * alpha
+                total = x + term
+                previous = np.inf
+                for j in range(2, degree + 1):
+                    new = hA @ term
+                    if U is not None and j == 2:
+                        new[rows_b] += (h / substeps) * beta / substeps
+                    term = new / j
+                    total += term
+                    size = np.abs(term).max()
+                    if size + previous <= tol * np.abs(total).max():
+                        break
+                    previous = size
+                x = total
+                if U is not None:
+                    alpha = alpha + beta / substeps
+            record(k, x)
+        return Yp, Yv, X
+
+
+class _DenseSolver:
+    """python-control's forced_response on the dense StateSpace of one coordinate."""
+
+    def __init__(self, formation):
+        self.formation = formation
+        self.N = formation.N
+        self._systems = {}
+
+    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states):
+        key = tuple(disturbance.tolist())
+        if key not in self._systems:
+            self._systems = {key: formation_to_ss(self.formation,
+                                                  disturbance_vehicles=disturbance)}
+        sys = self._systems[key]
+        inputs = 0.0 if U is None else U
+        response = ct.forced_response(sys, T, inputs, x0, return_states=True)
+        x = response.x
+        return x[pos_vehicles], x[self.N + vel_vehicles], (x if keep_states else None)
+
+
+def _solver(model, method):
+    formation = model.formation
+    if method in ('modal', 'auto'):
+        try:
+            return _ModalSolver(formation)
+        except _NotApplicable:
+            if method == 'modal':
+                raise
+    if method == 'dense' or (method == 'auto' and 2 * model.N <= DENSE_AUTO_STATES):
+        return _DenseSolver(formation)
+    return _SparseSolver(formation)
+
+
+def _simulate(model, solver, T, x0, U, rows, keep_states):
+    """Outputs `rows` (and all states if `keep_states`) for full-model x0 and inputs U."""
+    N, Ds, nd = model.N, model.spatial_dim, model.disturbance.size
+    Y = np.zeros((rows.size, T.size))
+    X = np.zeros((model.nstates, T.size)) if keep_states else None
+    for c in range(Ds):
+        x0c = x0[2 * N * c:2 * N * (c + 1)]
+        Uc = None if U is None else U[nd * c:nd * (c + 1)]
+        if Uc is not None and not np.any(Uc):
+            Uc = None
+        mine = model.out_coord[rows] == c
+        if not np.any(x0c) and Uc is None:
+            continue                     # this coordinate stays at rest
+        if not np.any(mine) and not keep_states:
+            continue
+        kinds, vehicles = model.out_kind[rows[mine]], model.out_vehicle[rows[mine]]
+        pos_v, pos_at = np.unique(vehicles[kinds == 0], return_inverse=True)
+        vel_v, vel_at = np.unique(vehicles[kinds == 1], return_inverse=True)
+        Yp, Yv, Xc = solver.solve(T, x0c, Uc, model.disturbance, pos_v, vel_v, keep_states)
+        if Ds == 1 and not vel_v.size and np.array_equal(pos_at.reshape(-1),
+                                                         np.arange(rows.size)):
+            return Yp, Xc                # the rows are the solver's, in order: no copies
+        where = np.flatnonzero(mine)
+        Y[where[kinds == 0]] = Yp[pos_at.reshape(-1)]
+        Y[where[kinds == 1]] = Yv[vel_at.reshape(-1)]
+        if keep_states:
+            X[2 * N * c:2 * N * (c + 1)] = Xc
+    return Y, X
+
+
+def _states(X, Y):
+    """States for TimeResponseData: an empty (0, ...) array when they were not kept.
+
+    python-control's ``resp.states`` fails on None; an empty array keeps it, ``to_pandas``
+    and ``plot`` working.
+    """
+    return np.zeros((0,) + Y.shape[1:]) if X is None else X
+
+
+def _keep_states(model, return_states, subset):
+    """Store states when asked, or (as python-control does) for dense-sized full models."""
+    return bool(return_states) or (not subset and model.nstates <= DENSE_MAX_STATES)
+
+
+# ---------------------------------------------------------------------------------------------
+# Public functions
+# ---------------------------------------------------------------------------------------------
+def random_initial_state(sysdata, rng=None, amplitude=0.01, *, spatial_dim=None):
+    """The paper's random initial condition: every position and velocity error uniform.
+
+    Section "Simulations" draws each vehicle's initial position and velocity error from the
+    uniform distribution on ``[-0.01, 0.01]``.  The draw is one call
+    ``np.random.default_rng(rng).uniform(-amplitude, amplitude, nstates)`` in state order
+    (all ``p[i]``, then all ``v[i]``, coordinate by coordinate), so a seed reproduces it.
+
+    Parameters
+    ----------
+    sysdata : Formation or control.StateSpace
+        A formation (with `spatial_dim` coordinates) or any state-space system (every state
+        is drawn).
+    rng : None, int or numpy.random.Generator, optional
+        Seed or generator, passed to ``np.random.default_rng``.
+    amplitude : float, optional
+        Half-width of the interval (default 0.01, the paper's).
+    spatial_dim : int, optional
+        Only for a Formation: the number of spatial coordinates (default 1).
+
+    Returns
+    -------
+    ndarray, shape (nstates,)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> f = lc.lattice_formation((6, 5), k0=0.01, b0=0.05)
+    >>> x0 = lc.random_initial_state(f, rng=1234)
+    >>> x0.shape, bool(np.abs(x0).max() <= 0.01)
+    ((50,), True)
+    >>> bool(np.array_equal(x0, lc.random_initial_state(f.to_ss(), rng=1234)))
+    True
+    """
+    amplitude = float(amplitude)
+    if not (np.isfinite(amplitude) and amplitude >= 0):
+        raise ValueError(f"amplitude must be finite and >= 0, got amplitude={amplitude!r}")
+    if isinstance(sysdata, Formation):
+        model = _resolve(sysdata, None, None, spatial_dim)
+        nstates = model.nstates
+    elif isinstance(sysdata, ct.StateSpace):
+        if spatial_dim is not None:
+            raise TypeError("spatial_dim can only be given with a Formation; a StateSpace "
+                            "fixes its states")
+        nstates = sysdata.nstates
+    else:
+        raise TypeError("sysdata must be a lattice_control.Formation or a StateSpace, got "
+                        f"{type(sysdata).__name__}")
+    return _uniform_states(nstates, np.random.default_rng(rng), amplitude)
+
+
+def _foreign_initial_state(sys, initial_state, rng):
+    if isinstance(initial_state, str) and initial_state == 'random':
+        return _uniform_states(sys.nstates, np.random.default_rng(rng), 0.01)
+    if rng is not None:
+        raise ValueError("rng is used only with initial_state='random'")
+    return initial_state
+
+
+def _check_formation_only(sysdata, **given):
+    names = [name for name, value in given.items() if value is not None]
+    if names:
+        raise TypeError(f"{', '.join(names)} need a lattice_control Formation or a StateSpace "
+                        f"built by lattice_control, got the system {sysdata.name!r}")
+
+
+def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None,
+                     timepts_num=None, params=None, transpose=False, return_states=False,
+                     squeeze=None, *, output_vehicles=None, method='auto', rng=None,
+                     velocity_outputs=None, spatial_dim=None, **kwargs):
+    """Initial-condition response of a formation (python-control's ``initial_response``).
+
+    Parameters
+    ----------
+    sysdata : Formation, control.StateSpace, or list of these
+        A formation (model options below), a ``StateSpace`` built by
+        :func:`formation_to_ss` (options recovered from it), or any python-control system
+        (passed to ``control.initial_response``).
+    timepts (or T) : array_like or float, optional
+        Equally spaced times, or the final time.  By default python-control's choice (for
+        large formations its rule applied to bounds of the spectrum; see Notes).
+    initial_state (or X0) : array_like, float or 'random', optional
+        Initial state in state order (``p`` then ``v``), a number for every state, or
+        ``'random'`` for the paper's draw (:func:`random_initial_state`, seeded by `rng`).
+    output_indices (or output) : int or sequence of int, optional
+        Outputs to return (indices into the model's outputs).
+    timepts_num (or T_num) : int, optional
+        Number of times when `timepts` is not an array.
+    params : dict, optional
+        Stored in the response (linear models have no parameters).
+    transpose : bool, optional
+        Time first, as in python-control.
+    return_states (or return_x) : bool, optional
+        Also store all states (else only for formations of at most ``DENSE_MAX_STATES`` states
+        without an output subset, as python-control does) and return them when the result is
+        unpacked as a tuple.
+    squeeze : bool, optional
+        As in python-control.
+    output_vehicles : sequence of int, optional
+        Return only these vehicles' outputs (every coordinate; ``e`` then ``edot``);
+        alternative to `output_indices` for large formations.
+    method : {'auto', 'modal', 'sparse', 'dense'}, optional
+        See the module docstring.
+    rng : None, int or numpy.random.Generator, optional
+        Seed for ``initial_state='random'``.
+    velocity_outputs, spatial_dim : optional
+        Model options of :func:`formation_to_ss`, for a Formation only.
+
+    Returns
+    -------
+    control.TimeResponseData
+
+    Raises
+    ------
+    TypeError
+        For an unrecognized keyword, or an option and its alias both given.
+
+    Notes
+    -----
+    The paper's figures simulate ``N = 25`` and ``N = 225`` vehicles with ``k0 = 0.01`` and
+    ``b0 = 0.05`` from the random initial condition over a few thousand seconds.
+
+    Examples
+    --------
+    One vehicle tied to its leader with critical damping ``b = 2 sqrt(k)`` has the closed form
+    ``p(t) = (p0 + (v0 + a p0) t) exp(-a t)``, ``a = b / 2``:
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> lat = lc.Lattice(2)
+    >>> one = lc.Formation(lat, lc.Gains(lat, 0.25, 0.25, 1.0))   # k = 0.25, b = 1
+    >>> t = np.linspace(0, 20, 41)
+    >>> resp = lc.initial_response(one, t, [1.0, 0.0])
+    >>> bool(np.allclose(resp.outputs, (1 + 0.5 * t) * np.exp(-0.5 * t), rtol=1e-13))
+    True
+
+    The modal solution of the paper's 16 x 15 formation equals python-control's:
+
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import lattice_control as lc
+    >>> f = lc.lattice_formation((16, 15), k0=0.01, b0=0.05, eps=0.001)
+    >>> t = np.linspace(0, 2000, 201)
+    >>> resp = lc.initial_response(f, t, initial_state='random', rng=1234)
+    >>> ref = ct.initial_response(f.to_ss(), t, lc.random_initial_state(f, rng=1234))
+    >>> bool(np.allclose(resp.outputs, ref.outputs, rtol=0, atol=1e-12))
+    True
+    >>> resp.output_labels[:2], resp.states.shape
+    (['e[0]', 'e[1]'], (450, 201))
+
+    Chosen outputs of a million vehicles:
+
+    >>> big = lc.lattice_formation((1001, 1000), k0=0.01, b0=0.05)
+    >>> x0 = np.zeros(2 * big.N); x0[0] = 0.01
+    >>> lc.initial_response(big, [0, 1, 2], x0, output_vehicles=[0, 1]).outputs.shape
+    (2, 3)
+    """
+    T_ = pop_alias(kwargs, 'timepts', 'T', timepts)
+    X0 = pop_alias(kwargs, 'initial_state', 'X0', initial_state, 0)
+    output = pop_alias(kwargs, 'output_indices', 'output', output_indices)
+    return_x = pop_alias(kwargs, 'return_states', 'return_x', return_states, False)
+    T_num = pop_alias(kwargs, 'timepts_num', 'T_num', timepts_num)
+    check_keywords(kwargs)
+    _check_method(method)
+    if isinstance(sysdata, (list, tuple)):
+        return ct.TimeResponseList([initial_response(
+            sys, T_, X0, output, T_num, params, transpose, return_x, squeeze,
+            output_vehicles=output_vehicles, method=method, rng=rng,
+            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim) for sys in sysdata])
+    model = _resolve(sysdata, None, velocity_outputs, spatial_dim)
+    if model is None:
+        _check_formation_only(sysdata, output_vehicles=output_vehicles)
+        if method not in ('auto', 'dense'):
+            raise ValueError(f"method={method!r} needs a formation; python-control systems "
+                             "use method='auto' or 'dense'")
+        return ct.initial_response(sysdata, T_, _foreign_initial_state(sysdata, X0, rng),
+                                   output, T_num, params, transpose, return_x, squeeze)
+    T = _resolve_times(model, T_, T_num, transpose, is_step=False)
+    x0 = _initial_state(model, X0, rng)
+    rows, single = _select_outputs(model, output, output_vehicles)
+    keep = _keep_states(model, return_x, output is not None or output_vehicles is not None)
+    Y, X = _simulate(model, _solver(model, method), T, x0, None, rows, keep)
+    issiso = single or (model.noutputs == 1 and model.ninputs == 1)
+    return ct.TimeResponseData(
+        T, Y, _states(X, Y), None, params=params, issiso=issiso,
+        output_labels=[model.output_label(r) for r in rows], input_labels=None,
+        state_labels=model.state_labels if keep else None, sysname=model.name,
+        title="Initial response for " + model.name, trace_types=['initial'],
+        transpose=transpose, return_x=return_x, squeeze=squeeze)
+
+
+def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpose=False,
+                    params=None, interpolate=False, return_states=None, squeeze=None, *,
+                    output_indices=None, output_vehicles=None, method='auto', rng=None,
+                    disturbance_vehicles=None, velocity_outputs=None, spatial_dim=None,
+                    **kwargs):
+    """Response to disturbances ``w(t)`` on chosen vehicles (python-control's ``forced_response``).
+
+    The disturbances are linear between the given times (python-control's first-order hold),
+    and every method computes the exact response of that input.
+
+    Parameters
+    ----------
+    sysdata : Formation, control.StateSpace, or list of these
+        As in :func:`initial_response`.
+    timepts (or T) : array_like
+        Equally spaced times (required).
+    inputs (or U) : array_like or float, optional
+        ``w`` with shape (ninputs, len(timepts)): one row per disturbed vehicle (and
+        coordinate), in the order of the model's input labels ``w[i]``; a number applies to
+        every input at all times.
+    initial_state (or X0) : array_like, float or 'random', optional
+        As in :func:`initial_response`.
+    transpose, params, squeeze : optional
+        As in python-control.
+    interpolate : bool, optional
+        Accepted for python-control compatibility (no effect in continuous time).
+    return_states (or return_x) : bool, optional
+        As in :func:`initial_response`.
+    output_indices : int or sequence of int, optional
+        Outputs to return (an addition to python-control's signature).
+    output_vehicles : sequence of int, optional
+        Return only these vehicles' outputs.
+    method : {'auto', 'modal', 'sparse', 'dense'}, optional
+    rng : optional
+        Seed for ``initial_state='random'``.
+    disturbance_vehicles, velocity_outputs, spatial_dim : optional
+        Model options of :func:`formation_to_ss`, for a Formation only:
+        `disturbance_vehicles` chooses the vehicles whose ``w_i`` are inputs.
+
+    Returns
+    -------
+    control.TimeResponseData
+
+    Examples
+    --------
+    A sinusoidal disturbance on vehicle 0 of a 2-D formation, against python-control:
+
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import lattice_control as lc
+    >>> f = lc.lattice_formation((5, 4), k0=1.0, b0=0.5)
+    >>> t = np.linspace(0, 20, 401)
+    >>> w = np.sin(t)[None, :]
+    >>> resp = lc.forced_response(f, t, w, disturbance_vehicles=[0], method='modal')
+    >>> ref = ct.forced_response(f.to_ss(disturbance_vehicles=[0]), t, w)
+    >>> bool(np.allclose(resp.outputs, ref.outputs, rtol=0, atol=1e-10))
+    True
+    >>> resp.input_labels
+    ['w[0]']
+    """
+    T_ = pop_alias(kwargs, 'timepts', 'T', timepts)
+    U_ = pop_alias(kwargs, 'inputs', 'U', inputs, 0.)
+    X0 = pop_alias(kwargs, 'initial_state', 'X0', initial_state, 0.)
+    return_x = pop_alias(kwargs, 'return_states', 'return_x', return_states)
+    check_keywords(kwargs)
+    _check_method(method)
+    if isinstance(sysdata, (list, tuple)):
+        return ct.TimeResponseList([forced_response(
+            sys, T_, U_, X0, transpose, params, interpolate, return_x, squeeze,
+            output_indices=output_indices, output_vehicles=output_vehicles, method=method,
+            rng=rng, disturbance_vehicles=disturbance_vehicles,
+            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim) for sys in sysdata])
+    model = _resolve(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
+    if model is None:
+        _check_formation_only(sysdata, output_vehicles=output_vehicles)
+        if method not in ('auto', 'dense'):
+            raise ValueError(f"method={method!r} needs a formation; python-control systems "
+                             "use method='auto' or 'dense'")
+        response = ct.forced_response(sysdata, T_, U_, _foreign_initial_state(sysdata, X0, rng),
+                                      transpose, params, interpolate, return_x, squeeze)
+        if output_indices is None:
+            return response
+        rows = _index_list('output_indices', output_indices, sysdata.noutputs)
+        return ct.TimeResponseData(
+            response.t, response.y[rows], response.x, response.u, params=params,
+            issiso=isinstance(output_indices, numbers.Integral) and sysdata.ninputs == 1,
+            output_labels=[sysdata.output_labels[r] for r in rows],
+            input_labels=sysdata.input_labels, state_labels=sysdata.state_labels,
+            sysname=sysdata.name, title=response.title, trace_types=['forced'],
+            transpose=transpose, return_x=response.return_x, squeeze=squeeze)
+    if T_ is None:
+        raise ValueError("timepts is required for a continuous-time forced response (as in "
+                         "python-control)")
+    T = _time_vector(T_, transpose)
+    U = _inputs(model, U_, T, transpose)
+    x0 = _initial_state(model, X0, rng)
+    rows, single = _select_outputs(model, output_indices, output_vehicles)
+    keep = _keep_states(model, return_x,
+                        output_indices is not None or output_vehicles is not None)
+    Y, X = _simulate(model, _solver(model, method), T, x0, U, rows, keep)
+    inputs_out = np.zeros((model.ninputs, T.size)) if U is None else U
+    issiso = (single and model.ninputs == 1) or (model.noutputs == 1 and model.ninputs == 1)
+    return ct.TimeResponseData(
+        T, Y, _states(X, Y), inputs_out, params=params, issiso=issiso,
+        output_labels=[model.output_label(r) for r in rows], input_labels=model.input_labels,
+        state_labels=model.state_labels if keep else None, sysname=model.name,
+        plot_inputs=True, title="Forced response for " + model.name, trace_types=['forced'],
+        transpose=transpose, return_x=bool(return_x), squeeze=squeeze)
+
+
+def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
+                  output_indices=None, timepts_num=None, transpose=False, return_states=False,
+                  squeeze=None, params=None, *, vehicles=None, output_vehicles=None,
+                  method='auto', rng=None, disturbance_vehicles=None, velocity_outputs=None,
+                  spatial_dim=None, **kwargs):
+    """Response to unit step disturbances (python-control's ``step_response``, and one more).
+
+    Two meanings of "a disturbance step on chosen vehicles":
+
+    * python-control's (default, or with `input_indices`): one trace per input; trace ``j``
+      steps input ``j`` alone (``w_j = 1``, every other ``w = 0``).  Outputs are
+      (noutputs, ntraces, len(timepts)).
+    * ``vehicles=[...]``: one trace in which ``w_i = 1`` on all listed vehicles at once (in
+      every spatial coordinate) and 0 elsewhere, e.g. a gust hitting part of the formation.
+      The result is shaped like a forced response: outputs (noutputs, len(timepts)) and the
+      applied inputs in ``resp.inputs``.
+
+    Parameters
+    ----------
+    sysdata : Formation, control.StateSpace, or list of these
+    timepts (or T) : array_like or float, optional
+        As in :func:`initial_response`.
+    initial_state (or X0) : array_like, float or 'random', optional
+    input_indices (or input) : int or sequence of int, optional
+        Inputs to step, one trace each (python-control accepts a single int).
+    output_indices (or output) : int or sequence of int, optional
+    timepts_num (or T_num) : int, optional
+    transpose, return_states (or return_x), squeeze, params : optional
+        As in python-control.
+    vehicles : sequence of int, optional
+        Step all these vehicles' disturbances together (must be disturbance vehicles of the
+        model); excludes `input_indices`.
+    output_vehicles, method, rng, disturbance_vehicles, velocity_outputs, spatial_dim : optional
+        As in :func:`forced_response`.
+
+    Returns
+    -------
+    control.TimeResponseData
+
+    Examples
+    --------
+    python-control's per-input traces, and a simultaneous step on two vehicles (the sum of
+    their traces, by linearity):
+
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import lattice_control as lc
+    >>> f = lc.lattice_formation((4, 3), k0=1.0, b0=1.0)
+    >>> t = np.linspace(0, 30, 301)
+    >>> each = lc.step_response(f, t)
+    >>> ref = ct.step_response(f.to_ss(), t)
+    >>> bool(np.allclose(each.outputs, ref.outputs, rtol=0, atol=1e-10))
+    True
+    >>> both = lc.step_response(f, t, vehicles=[0, 4])
+    >>> both.outputs.shape
+    (9, 301)
+    >>> bool(np.allclose(both.outputs, each.outputs[:, 0] + each.outputs[:, 4], atol=1e-10))
+    True
+    """
+    T_ = pop_alias(kwargs, 'timepts', 'T', timepts)
+    X0 = pop_alias(kwargs, 'initial_state', 'X0', initial_state, 0.)
+    inputs_sel = pop_alias(kwargs, 'input_indices', 'input', input_indices)
+    output = pop_alias(kwargs, 'output_indices', 'output', output_indices)
+    return_x = pop_alias(kwargs, 'return_states', 'return_x', return_states, False)
+    T_num = pop_alias(kwargs, 'timepts_num', 'T_num', timepts_num)
+    check_keywords(kwargs)
+    _check_method(method)
+    if isinstance(sysdata, (list, tuple)):
+        return ct.TimeResponseList([step_response(
+            sys, T_, X0, inputs_sel, output, T_num, transpose, return_x, squeeze, params,
+            vehicles=vehicles, output_vehicles=output_vehicles, method=method, rng=rng,
+            disturbance_vehicles=disturbance_vehicles, velocity_outputs=velocity_outputs,
+            spatial_dim=spatial_dim) for sys in sysdata])
+    model = _resolve(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
+    if model is None:
+        _check_formation_only(sysdata, output_vehicles=output_vehicles, vehicles=vehicles)
+        if method not in ('auto', 'dense'):
+            raise ValueError(f"method={method!r} needs a formation; python-control systems "
+                             "use method='auto' or 'dense'")
+        return ct.step_response(sysdata, T_, _foreign_initial_state(sysdata, X0, rng),
+                                inputs_sel, output, T_num, transpose, return_x, squeeze,
+                                params)
+    if vehicles is not None and inputs_sel is not None:
+        raise TypeError("give vehicles or input_indices, not both")
+    T = _resolve_times(model, T_, T_num, transpose, is_step=True)
+    x0 = _initial_state(model, X0, rng)
+    rows, single_out = _select_outputs(model, output, output_vehicles)
+    subset = output is not None or output_vehicles is not None
+    keep = _keep_states(model, return_x, subset)
+    solver = _solver(model, method)
+    labels = [model.output_label(r) for r in rows]
+    nd = model.disturbance.size
+    if vehicles is not None:
+        chosen = _vehicle_subset('vehicles', vehicles, model.N)
+        where = np.full(model.N, -1, dtype=np.int64)
+        where[model.disturbance] = np.arange(nd)
+        if np.any(where[chosen] < 0):
+            bad = int(chosen[where[chosen] < 0][0])
+            raise ValueError(f"vehicles must be disturbance vehicles of the model, got "
+                             f"vehicle {bad}")
+        U = np.zeros((model.ninputs, T.size))
+        for c in range(model.spatial_dim):
+            U[nd * c + where[chosen]] = 1.0
+        Y, X = _simulate(model, solver, T, x0, U, rows, keep)
+        return ct.TimeResponseData(
+            T, Y, _states(X, Y), U, params=params, issiso=False, output_labels=labels,
+            input_labels=model.input_labels, state_labels=model.state_labels if keep else None,
+            sysname=model.name, plot_inputs=False, title="Step response for " + model.name,
+            trace_types=['step'], transpose=transpose, return_x=return_x, squeeze=squeeze)
+    single_in = isinstance(inputs_sel, numbers.Integral)
+    traces = np.arange(model.ninputs) if inputs_sel is None else \
+        _index_list('input_indices', inputs_sel, model.ninputs)
+    size = rows.size * traces.size * T.size
+    if size > _MAX_TRACE_VALUES:
+        raise ValueError(
+            f"step_response would return {rows.size} outputs x {traces.size} traces x "
+            f"{T.size} times = {size:.3g} values; choose input_indices, output_vehicles, or "
+            "vehicles=[...] for one simultaneous step")
+    Y = np.empty((rows.size, traces.size, T.size))
+    X = np.empty((model.nstates, traces.size, T.size)) if keep else None
+    U_out = np.zeros((traces.size if single_in else model.ninputs, traces.size, T.size))
+    for j, i in enumerate(traces):
+        U = np.zeros((model.ninputs, T.size))
+        U[i] = 1.0
+        Yj, Xj = _simulate(model, solver, T, x0, U, rows, keep)
+        Y[:, j] = Yj
+        if keep:
+            X[:, j] = Xj
+        U_out[:, j] = U[traces] if single_in else U
+    issiso = (model.ninputs == 1 and model.noutputs == 1) or (
+        inputs_sel is not None and output is not None and single_in and single_out)
+    input_labels = model.input_labels
+    if single_in:
+        input_labels = [input_labels[i] for i in traces]
+    return ct.TimeResponseData(
+        T, Y, _states(X, Y), U_out, issiso=issiso, output_labels=labels, input_labels=input_labels,
+        state_labels=model.state_labels if keep else None, title="Step response for "
+        + model.name, transpose=transpose, return_x=return_x, squeeze=squeeze,
+        sysname=model.name, params=params,
+        trace_labels=[f"From {model.input_labels[i]}" for i in traces],
+        trace_types=['step'] * traces.size, plot_inputs=False)
+
+
+def physical_positions(response, formation, *, spacing=1.0, velocity=0.0, origin=0.0,
+                       desired=None):
+    """Physical positions ``p_i(t) = p_i*(t) + p~_i(t)`` of the vehicles in a response.
+
+    The response's position errors ``e[i]`` (``e[i,c]``) are ``p~_i = p_i - p_i*``.  The
+    desired trajectories are those of a constant-velocity formation (the paper's Section
+    "Problem statement"): ``p_i*(t) = origin + Delta_i + v* t``, where ``Delta_i`` is vehicle
+    ``i``'s desired offset.  By default ``Delta_i = spacing * (i_1, .., i_D)``, the vehicle's
+    integer lattice coordinates (the paper's drawing ``x_d = i_d / (n_d - 1)`` scaled so that
+    neighbours are `spacing` apart): coordinate ``c`` of the motion uses lattice axis ``c``,
+    and is 0 for ``c >= D``.  Give `desired` for any other geometry (e.g. a 1-D platoon whose
+    information graph is 2-D, the paper's Fig. 2).
+
+    Parameters
+    ----------
+    response : control.TimeResponseData
+        A response with outputs labelled ``e[i]`` or ``e[i,c]`` (from this module or from
+        python-control on a StateSpace built by lattice_control).
+    formation : Formation
+    spacing : float or sequence of float, optional
+        Desired gap between lattice neighbours, per spatial coordinate or for all.
+    velocity : float or sequence of float, optional
+        The desired velocity ``v*`` (per coordinate or for all).
+    origin : float or sequence of float, optional
+        Desired position of the lattice node ``(0, .., 0)`` at ``t = 0``.
+    desired : array_like, optional
+        ``Delta_i`` per vehicle: shape (N,) or (N, spatial_dim); replaces `spacing`.
+
+    Returns
+    -------
+    ndarray
+        Shape (number of ``e`` outputs, len(time)) (a middle trace axis for multi-trace
+        responses), rows in the order of the response's ``e`` outputs.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> f = lc.lattice_formation(6, k0=0.01, b0=0.05)       # 5 vehicles and a leader
+    >>> resp = lc.initial_response(f, np.linspace(0, 100, 11), 'random', rng=1234)
+    >>> p = lc.physical_positions(resp, f, spacing=10.0, velocity=2.0)
+    >>> p.shape
+    (5, 11)
+    >>> bool(np.allclose(p - resp.outputs, 10.0 * np.arange(5)[:, None] + 2.0 * resp.time))
+    True
+    """
+    if not isinstance(response, ct.TimeResponseData):
+        raise TypeError(f"response must be a control.TimeResponseData, got "
+                        f"{type(response).__name__}")
+    if not isinstance(formation, Formation):
+        raise TypeError(f"formation must be a lattice_control.Formation, got "
+                        f"{type(formation).__name__}")
+    labels = response.output_labels or []
+    rows, vehicles, coords = [], [], []
+    for row, label in enumerate(labels):
+        if label.startswith('e[') and label.endswith(']'):
+            parts = label[2:-1].split(',')
+            try:
+                numbers_ = [int(p) for p in parts]
+            except ValueError:
+                continue
+            rows.append(row)
+            vehicles.append(numbers_[0])
+            coords.append(numbers_[1] if len(numbers_) > 1 else 0)
+    if not rows:
+        raise ValueError("response has no position-error outputs labelled 'e[i]' or 'e[i,c]'; "
+                         f"got output labels {labels[:5]!r}")
+    vehicles, coords = np.array(vehicles), np.array(coords)
+    if vehicles.max() >= formation.N:
+        raise ValueError(f"response has outputs of vehicle {int(vehicles.max())}, but the "
+                         f"formation has N={formation.N} vehicles")
+    Ds = int(coords.max()) + 1
+
+    def per_coordinate(name, value):
+        array = as_real_array(name, value)
+        if array.ndim == 0:
+            return np.full(Ds, float(array))
+        if array.shape != (Ds,):
+            raise ValueError(f"{name} must be a number or one per spatial coordinate ({Ds}), "
+                             f"got shape {array.shape}")
+        return array
+
+    velocity_c = per_coordinate('velocity', velocity)
+    origin_c = per_coordinate('origin', origin)
+    if desired is not None:
+        offsets = as_real_array('desired', desired)
+        if offsets.ndim == 1:
+            offsets = offsets[:, None]
+        if offsets.shape[0] != formation.N or offsets.shape[1] < Ds:
+            raise ValueError(f"desired must have shape (N,) or (N, spatial_dim) = "
+                             f"({formation.N}, {Ds}), got shape {np.shape(desired)}")
+        delta = offsets[vehicles, coords]
+    else:
+        if not formation.is_lattice:
+            raise ValueError("desired is required for a formation on a general information "
+                             "graph (it has no lattice coordinates)")
+        spacing_c = per_coordinate('spacing', spacing)
+        lattice = formation.lattice
+        grid = lattice.coordinates(lattice.vehicle_nodes[vehicles])
+        delta = np.where(coords < lattice.ndim,
+                         grid[np.arange(vehicles.size), np.minimum(coords, lattice.ndim - 1)],
+                         0) * spacing_c[coords]
+    errors = np.asarray(response.y)[rows]
+    star = (origin_c[coords] + delta)[:, None] + velocity_c[coords][:, None] * response.t
+    if errors.ndim == 3:
+        star = star[:, None, :]
+    return star + errors

@@ -1,0 +1,106 @@
+"""Benchmarks of the stability margin: exact (Kronecker sum), sparse (ARPACK) and dense eig.
+
+Run with ``asv run --python=same --quick -b <ClassName>`` from ``benchmarks/``.  Each class
+holds the dense numpy baseline where it fits in the same parameter grid, so the ratios read
+off one run.  Formations are the paper's 2-D square lattices, ``(m + 1) x m`` nodes with
+Assumption 2 (``N = m^2``), ``k0 = 0.01``, ``b0 = 0.5``; the sparse cases are mistuned
+(``eps = 0.001``) or have random damping, so the exact method does not apply to them.
+"""
+
+import math
+
+import numpy as np
+
+import lattice_control as lc
+
+K0, B0 = 0.01, 0.5
+
+
+def _square(N, **options):
+    m = math.isqrt(N)
+    return lc.lattice_formation((m + 1, m), k0=K0, b0=B0, **options)
+
+
+def _random_damping(N):
+    m = math.isqrt(N)
+    lattice = lc.Lattice((m + 1, m))
+    rng = np.random.default_rng(1234)
+    gains = lc.mistuned_gains(lattice, K0, B0, 0.001)
+    return lc.Formation(lattice, lc.Gains(lattice, gains.forward, gains.backward,
+                                          rng.uniform(0.4, 0.6, lattice.shape)))
+
+
+class ExactMargin:
+    """Exact (structured) margin of square 2-D formations, up to a billion vehicles."""
+
+    params = [[10**4, 10**6, 10**8, 10**9]]
+    param_names = ['N']
+
+    def setup(self, N):
+        self.formation = _square(N, eps=0.001)
+
+    def time_exact(self, N):
+        lc.stability_margin(self.formation, 'exact')
+
+    def time_exact_10_rightmost(self, N):
+        lc.least_stable_eigenvalues(self.formation, 10, 'exact')
+
+    def peakmem_exact(self, N):
+        lc.stability_margin(self.formation, 'exact')
+
+
+class SparseMargin:
+    """Sparse (ARPACK) margin: Lanczos on the symmetrised L (uniform damping) and the
+    quadratic eigenvalue problem through A (random damping in [0.4, 0.6])."""
+
+    params = [[10**4, 10**5, 10**6]]
+    param_names = ['N']
+    timeout = 900
+
+    def setup(self, N):
+        # Assembly of L (0.3 s at N = 10^6) is benchmarked in bench_formation.
+        self.uniform = _square(N, eps=0.001)
+        self.uniform.laplacian
+        self.random = _random_damping(N)
+        self.random.laplacian
+
+    def time_sparse_uniform_damping(self, N):
+        lc.stability_margin(self.uniform, 'sparse')
+
+    def time_sparse_random_damping(self, N):
+        lc.stability_margin(self.random, 'sparse')
+
+    def time_exact_same_formation(self, N):
+        lc.stability_margin(self.uniform, 'exact')
+
+
+class DenseBaseline:
+    """numpy.linalg.eigvals(A) against the package's methods on the same formations.
+
+    At N = 625 (the paper's 26 x 25 lattice) ``time_auto`` must be at least 100x faster
+    than ``time_numpy_eigvals``.  The largest N is where one dense call takes about two
+    minutes on the project machine (2 cores).
+    """
+
+    params = [[625, 1225, 2500]]
+    param_names = ['N']
+    timeout = 900
+
+    def setup(self, N):
+        self.formation = _square(N)
+        self.formation.laplacian
+        self.A = self.formation.state_matrix().toarray()
+        self.random = _random_damping(N)
+        self.random.laplacian
+
+    def time_numpy_eigvals(self, N):
+        np.linalg.eigvals(self.A)
+
+    def time_auto(self, N):
+        lc.stability_margin(self.formation)
+
+    def time_sparse(self, N):
+        lc.stability_margin(self.formation, 'sparse')
+
+    def time_sparse_random_damping(self, N):
+        lc.stability_margin(self.random, 'sparse')

@@ -1,0 +1,171 @@
+"""Figures of the paper, drawn from the studies of :mod:`lattice_control.paper`.
+
+:func:`study_figure` turns one :class:`lattice_control.paper.Study` into a matplotlib figure
+with the plotting functions of :mod:`lattice_control.plotting`; it computes nothing.
+"""
+
+import numpy as np
+
+from .plotting import (eigenvalue_plot, error_plot, hinf_plot, lattice_plot, margin_plot,
+                       mode_plot)
+
+__all__ = ['study_figure', 'kopt_mistuned_figure', 'mode_figure']
+
+
+def _figure(columns=1, width=6.0):
+    import matplotlib.pyplot as plt
+    figure, axes = plt.subplots(1, columns, figsize=(width * columns, 4.5), squeeze=False)
+    return figure, axes[0]
+
+
+def _aspect_ratio(study):
+    figure, (ax,) = _figure()
+    N = study.series['N']
+    for index, name in enumerate(['n1 - 1 = 5', 'n1 - 1 = N/5', 'square']):
+        margin_plot(N, study.series[name], formula=study.series[name + ' (Theorem 1)'],
+                    label=f"{name} (SSM)", formula_label=f"{name} (Theorem 1)", tail=3, ax=ax,
+                    color=f"C{index}")
+    return figure
+
+
+def _eigenvalues(study):
+    figure, (ax,) = _figure()
+    eigenvalue_plot(study.series['state space'], reference=study.series['PDE'],
+                    labels=('SSM', 'PDE'), ax=ax)
+    ax.set_title(f"{study.parameters['shape'][0]} x {study.parameters['shape'][1]} lattice, "
+                 f"k0={study.parameters['k0']}, b0={study.parameters['b0']}")
+    return figure
+
+
+def _margin_trend(study):
+    figure, (ax,) = _figure()
+    N = study.series['N']
+    margin_plot(N, study.series['state space'], formula=study.series['Corollary 1'],
+                label='SSM', formula_label='Corollary 1', tail=3, ax=ax)
+    ax.loglog(N, study.series['PDE'], 's', mfc='none', label='PDE')
+    ax.legend()
+    return figure
+
+
+def _mistuning(study):
+    figure, (ax, bx) = _figure(2)
+    N = study.series['N']
+    margin_plot(N, study.series['nominal'], label='nominal SSM', tail=3, ax=ax, color='C0')
+    ax.loglog(N, study.series['nominal PDE'], 's', mfc='none', color='C0', label='nominal PDE')
+    margin_plot(N, study.series['mistuned'], formula=study.series['Corollary 2'],
+                label='mistuned SSM', formula_label='Corollary 2', tail=3, ax=ax, color='C1')
+    ax.loglog(N, study.series['mistuned PDE'], 's', mfc='none', color='C1',
+              label='mistuned PDE')
+    ax.legend(fontsize='small')
+    ax.set_title(f"eps = {study.parameters['eps']}")
+    margin_plot(N, study.series['derivative'], formula=study.series['Theorem 2 derivative'],
+                label='dS/deps at eps=0 (exact)', formula_label='Theorem 2: 2/(b0 (n1-1))',
+                ax=bx)
+    bx.set_ylabel('$dS/d\\varepsilon$')
+    return figure
+
+
+def _simulation(study):
+    names = list(study.series)
+    figure, axes = _figure(len(names), width=4.5)
+    for ax, name in zip(axes, names):
+        response = study.series[name]
+        error_plot(response, outputs=range(min(10, response.noutputs)), ax=ax)
+        ax.set_title(name)
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+    return figure
+
+
+def _disturbance(study):
+    figure, (ax, bx) = _figure(2)
+    N = study.series['N']
+    hinf_plot(N, study.series['1D symmetric'], label='1D information graph', ax=ax)
+    hinf_plot(N, study.series['2D symmetric'], label='2D information graph', ax=ax)
+    hinf_plot(N, study.series['2D symmetric'], label='symmetric', ax=bx)
+    hinf_plot(N, study.series['2D mistuned'], label='mistuned', ax=bx)
+    return figure
+
+
+def _boundary(study):
+    figure, (ax, bx) = _figure(2)
+    N = study.series['N']
+    ax.semilogx(N, study.series['symmetric factor'], 'o-', label='symmetric: S ratio')
+    ax.semilogx(N, study.series['mistuned factor'], 's-', label='mistuned: dS/deps ratio')
+    ax.axhline(8.0, color='C0', ls=':', label='paper: 8')
+    ax.axhline(4.0, color='C1', ls=':', label='paper: 4')
+    ax.set_xlabel('number of vehicles $N$')
+    ax.set_ylabel('all-Dirichlet / Assumption 2')
+    ax.legend(fontsize='small')
+    margin_plot(N, study.series['all-Dirichlet'], formula=2 * np.pi**2 * study.parameters['k0']
+                / (study.parameters['b0'] * N), label='all-Dirichlet SSM',
+                formula_label='2 pi^2 k0/(b0 N)', ax=bx)
+    return figure
+
+
+def _large_scale(study):
+    figure, (ax, bx) = _figure(2)
+    margin_plot(study.series['N (2D)'], study.series['2D symmetric'], label='2D symmetric',
+                ax=ax, color='C0')
+    margin_plot(study.series['N (2D)'], study.series['2D mistuned'], label='2D mistuned',
+                ax=ax, color='C1')
+    margin_plot(study.series['N (3D)'], study.series['3D symmetric'], label='3D symmetric',
+                ax=ax, color='C2')
+    for D in (1, 2, 3):
+        bx.loglog(study.series[f'N (H2, {D}D)'], study.series[f'H2^2/N, {D}D'], 'o-',
+                  label=f"{D}D")
+    bx.set_xlabel('number of vehicles $N$')
+    bx.set_ylabel('$\\|G_{we}\\|_2^2 / N$')
+    bx.legend()
+    return figure
+
+
+_DRAW = {'aspect_ratio': _aspect_ratio, 'eigenvalue_comparison': _eigenvalues,
+         'margin_trend': _margin_trend, 'mistuning': _mistuning, 'simulation': _simulation,
+         'disturbance': _disturbance, 'boundary': _boundary, 'large_scale': _large_scale}
+
+
+def study_figure(study):
+    """The figure of one study (a ``matplotlib.figure.Figure``).
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use('Agg')
+    >>> import lattice_control.paper as lp
+    >>> from lattice_control.figures import study_figure
+    >>> figure = study_figure(lp.aspect_ratio_study([5, 10, 15]))
+    >>> len(figure.axes[0].get_lines())
+    6
+    """
+    try:
+        draw = _DRAW[study.key]
+    except KeyError:
+        raise ValueError(f"Unknown study {study.key!r}; valid options are {sorted(_DRAW)}") \
+            from None
+    figure = draw(study)
+    figure.suptitle(study.title, fontsize='medium')
+    figure.tight_layout()
+    return figure
+
+
+def kopt_mistuned_figure(k0=0.01, b0=0.5, eps=0.001):
+    """Fig. kopt-mistuned: the 3 x 3 lattice with Theorem 2's gains drawn as arrows."""
+    from .formation import Formation
+    from .gains import mistuned_gains
+    from .lattice import Lattice
+    lattice = Lattice((3, 3))
+    figure, (ax,) = _figure()
+    lattice_plot(Formation(lattice, mistuned_gains(lattice, k0, b0, eps)), ax=ax)
+    ax.set_title(f"Theorem 2 gains: k0 + eps toward x1+, k0 - eps toward x1- (eps={eps})",
+                 fontsize="small")
+    figure.tight_layout()
+    return figure
+
+
+
+def mode_figure(mode_shape, lattice, title='least stable mode'):
+    """A mode shape (from ``stability_margin(..., mode_shape=True)``) as a heat map."""
+    figure, (ax,) = _figure()
+    mode_plot(np.real(mode_shape), lattice, ax=ax, label=title)
+    return figure

@@ -1,0 +1,485 @@
+"""The paper's numerical experiments, recomputed by lattice_control.
+
+Each ``*_study`` function recomputes one figure group of Hao, Barooah and Mehta and returns a
+:class:`Study`: the series to plot, and :class:`Comparison` rows setting each asymptotic
+formula beside the exact value with their relative difference.  The command line
+(``lattice-control reproduce``) and the notebooks draw and tabulate these; nothing here
+plots.
+
+:data:`DEFAULT` sizes finish in a few minutes on a 2-core machine; :data:`FULL` uses the
+paper's sizes (and more: the exact methods reach ``N = 10^9``).
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .formation import Formation, lattice_formation
+from .formulas import (corollary1_margin, corollary2_margin, dirichlet_mistuned_margin,
+                       dirichlet_symmetric_margin, theorem1_margin, theorem2_margin)
+from .gains import dirichlet_mistuned_gains, mistuned_gains, symmetric_gains
+from .lattice import Lattice
+from .pde import pde_eigenvalues
+from .plotting import fitted_slope
+from .stability import least_stable_eigenvalues, stability_margin
+from .sysnorm import h2norm, hinfnorm
+from .timeresp import initial_response, random_initial_state
+
+__all__ = ['Study', 'Comparison', 'DEFAULT', 'FULL', 'TINY', 'STUDIES', 'aspect_ratio_study',
+           'eigenvalue_comparison_study', 'margin_trend_study', 'mistuning_study',
+           'simulation_study', 'disturbance_study', 'boundary_study', 'large_scale_study',
+           'analysis_point']
+
+
+@dataclasses.dataclass
+class Comparison:
+    """One row of the report: an asymptotic formula beside the exact value."""
+
+    quantity: str
+    formula: str
+    predicted: float
+    computed: float
+    note: str = ''
+
+    @property
+    def relative_difference(self):
+        """``(predicted - computed) / computed``."""
+        if self.computed == 0:
+            return math.inf if self.predicted != 0 else 0.0
+        return (self.predicted - self.computed) / abs(self.computed)
+
+
+@dataclasses.dataclass
+class Study:
+    """The recomputed data of one figure group.
+
+    Attributes
+    ----------
+    key, title : str
+    parameters : dict
+        The gains and sizes used.
+    series : dict
+        Named arrays to plot (see each study's docstring).
+    comparisons : list of Comparison
+    slopes : dict
+        Fitted log-log slopes, name -> (computed, expected).
+    notes : list of str
+        Explanations, in particular of where an asymptotic formula departs from the exact
+        value and why.
+    """
+
+    key: str
+    title: str
+    parameters: dict
+    series: dict = dataclasses.field(default_factory=dict)
+    comparisons: list = dataclasses.field(default_factory=list)
+    slopes: dict = dataclasses.field(default_factory=dict)
+    notes: list = dataclasses.field(default_factory=list)
+
+    def __repr__(self):
+        return (f"<Study {self.key}: {len(self.series)} series, {len(self.comparisons)} "
+                f"comparisons, slopes {', '.join(self.slopes) or 'none'}>")
+
+
+#: Sizes of the default run (a few minutes on two cores).
+DEFAULT = {
+    'aspect_sides': [5, 10, 15, 20, 25, 50, 100, 200, 400],
+    'square_sides': [5, 10, 15, 20, 25, 40, 60],
+    'mistuning_sides': [5, 10, 15, 20, 25, 40, 60],
+    'eigen_shape': (26, 25), 'eigen_count': 30, 'pde_basis': 12,
+    'hinf_sides': [5, 10, 15, 20, 25],
+    'boundary_sides': [10, 20, 40, 80, 160, 320],
+    'simulation_points': 1001, 'large_sides': [1000, 10000, 31623],
+}
+
+#: The paper's sizes (and the same trends carried further where the exact methods allow).
+FULL = {
+    'aspect_sides': [5, 10, 15, 20, 25, 50, 100, 200, 400, 1000, 2000],
+    'square_sides': [5, 10, 15, 20, 25, 40, 60, 80],
+    'mistuning_sides': [5, 10, 15, 20, 25, 40, 60, 80],
+    'eigen_shape': (26, 25), 'eigen_count': 60, 'pde_basis': 16,
+    'hinf_sides': [5, 10, 15, 20, 25, 50, 100],
+    'boundary_sides': [10, 20, 40, 80, 160, 320, 640, 1280],
+    'simulation_points': 2001, 'large_sides': [1000, 10000, 31623, 100000],
+}
+
+
+def _margin(formation):
+    return stability_margin(formation).margin
+
+
+def _pde_margin(formation, nbasis):
+    return -float(np.real(pde_eigenvalues(formation, nbasis=nbasis, k=1)[0]))
+
+
+def aspect_ratio_study(sides=None, *, k0=0.01, b0=0.5):
+    """Fig. Eig-trend-early: the margin of three 2-D lattice shapes against N.
+
+    Shapes (Assumption 2 references, symmetric gains): ``n1 - 1 = 5`` with ``n2 = N/5``;
+    ``n1 - 1 = N/5`` with ``n2 = 5``; square ``n1 - 1 = n2 = sqrt(N)``, for ``N = m^2`` with
+    ``m`` in `sides`.  Theorem 1 predicts slopes 0, -2 and -1 of ``log S`` against ``log N``.
+
+    Examples
+    --------
+    >>> import lattice_control.paper as lp
+    >>> study = lp.aspect_ratio_study([5, 10, 20])
+    >>> sorted(study.slopes)
+    ['n1 - 1 = 5', 'n1 - 1 = N/5', 'square']
+    >>> round(study.slopes['n1 - 1 = 5'][0], 6)     # the margin does not depend on N
+    0.0
+    """
+    sides = DEFAULT['aspect_sides'] if sides is None else sides
+    N = np.array([m * m for m in sides], dtype=float)
+    shapes = {'n1 - 1 = 5': lambda n: (6, n // 5), 'n1 - 1 = N/5': lambda n: (n // 5 + 1, 5),
+              'square': lambda n: (math.isqrt(n) + 1, math.isqrt(n))}
+    expected = {'n1 - 1 = 5': 0.0, 'n1 - 1 = N/5': -2.0, 'square': -1.0}
+    study = Study('aspect_ratio', 'Stability margin and the aspect ratio (Fig. Eig-trend-early)',
+                  {'k0': k0, 'b0': b0, 'N': N.astype(int).tolist()}, series={'N': N})
+    for name, shape_of in shapes.items():
+        margins, formula = [], []
+        for n in N.astype(int):
+            shape = shape_of(int(n))
+            margins.append(_margin(lattice_formation(shape, k0=k0, b0=b0)))
+            formula.append(theorem1_margin(shape[0], k0, b0))
+        margins, formula = np.array(margins), np.array(formula)
+        study.series[name] = margins
+        study.series[name + ' (Theorem 1)'] = formula
+        study.slopes[name] = (fitted_slope(N, margins, tail=3), expected[name])
+        study.comparisons.append(Comparison(
+            f"S, {name}, N={int(N[-1])}", 'Theorem 1: pi^2 k0/(4 b0 (n1-1)^2)',
+            float(formula[-1]), float(margins[-1])))
+    study.series = {key: study.series[key] for key in ['N', *shapes]} | {
+        key: value for key, value in study.series.items() if key.endswith('(Theorem 1)')}
+    study.notes.append(
+        "Theorem 1 is asymptotic in n1: against the discrete model its relative error is "
+        "about -1/(n1-1) (the PDE's own O(1/n1^4) term is smaller); for n1 - 1 = 5 it stays "
+        "near -17% at every N, which is why that curve sits above the formula.")
+    return study
+
+
+def eigenvalue_comparison_study(shape=None, *, k0=0.01, b0=0.05, count=None, nbasis=None):
+    """Fig. Eig_comparison: closed-loop eigenvalues of the state space and of the PDE.
+
+    The least stable `count` eigenvalues of the ``26 x 25`` symmetric formation and of its
+    PDE model (Galerkin with `nbasis` functions per axis; exact in the basis for symmetric
+    gains).
+    """
+    shape = DEFAULT['eigen_shape'] if shape is None else tuple(shape)
+    count = DEFAULT['eigen_count'] if count is None else count
+    nbasis = DEFAULT['pde_basis'] if nbasis is None else nbasis
+    formation = lattice_formation(shape, k0=k0, b0=b0)
+    state_space = np.asarray(least_stable_eigenvalues(formation, count))
+    pde = np.asarray(pde_eigenvalues(formation, nbasis=nbasis, k=count))
+    study = Study('eigenvalue_comparison',
+                  'State-space and PDE eigenvalues (Fig. Eig_comparison)',
+                  {'shape': shape, 'k0': k0, 'b0': b0, 'count': count, 'nbasis': nbasis},
+                  series={'state space': state_space, 'PDE': pde})
+    study.comparisons.append(Comparison(
+        'least stable eigenvalue (real part)', 'PDE model, eq. s-quad with eq. lamda-symmetric',
+        float(pde[0].real), float(state_space[0].real)))
+    study.notes.append(
+        "The PDE eigenvalues match the state-space ones best near the imaginary axis (low "
+        "wave numbers): the finite-difference error grows with the wave number.")
+    return study
+
+
+def margin_trend_study(sides=None, *, k0=0.01, b0=0.5, nbasis=None):
+    """Fig. Eig-trend: square symmetric formations, state space, PDE and Corollary 1."""
+    sides = DEFAULT['square_sides'] if sides is None else sides
+    nbasis = DEFAULT['pde_basis'] if nbasis is None else nbasis
+    N = np.array([m * m for m in sides], dtype=float)
+    exact, pde = [], []
+    for m in sides:
+        formation = lattice_formation((m + 1, m), k0=k0, b0=b0)
+        exact.append(_margin(formation))
+        pde.append(_pde_margin(formation, nbasis))
+    exact, pde = np.array(exact), np.array(pde)
+    formula = corollary1_margin(N, 2, k0, b0)
+    study = Study('margin_trend', 'Symmetric square lattices: SSM, PDE and Corollary 1 '
+                  '(Fig. Eig-trend)', {'k0': k0, 'b0': b0, 'N': N.astype(int).tolist()},
+                  series={'N': N, 'state space': exact, 'PDE': pde, 'Corollary 1': formula})
+    study.slopes['state space'] = (fitted_slope(N, exact, tail=3), -1.0)
+    study.comparisons.append(Comparison(f"S, square, N={int(N[-1])}",
+                                        'Corollary 1: pi^2 k0/(4 b0 N^(2/D))',
+                                        float(formula[-1]), float(exact[-1])))
+    study.comparisons.append(Comparison(f"S, square, N={int(N[-1])}", 'PDE model',
+                                        float(pde[-1]), float(exact[-1])))
+    return study
+
+
+def mistuning_study(sides=None, *, k0=0.01, b0=0.5, eps=0.001, nbasis=None):
+    """Fig. mistuned-lseig-compare: nominal and mistuned square lattices.
+
+    Series: exact and PDE margins, symmetric and mistuned (Theorem 2 gains), Corollary 2,
+    and the exact first-order content of Theorem 2, ``(S(eps') - S(0)) / eps'`` at
+    ``eps' = 1e-6 k0``, against ``2 / (b0 (n1 - 1))``.
+    """
+    sides = DEFAULT['mistuning_sides'] if sides is None else sides
+    nbasis = DEFAULT['pde_basis'] if nbasis is None else nbasis
+    N = np.array([m * m for m in sides], dtype=float)
+    series = {name: [] for name in ['nominal', 'nominal PDE', 'mistuned', 'mistuned PDE',
+                                    'derivative']}
+    tiny = 1e-6 * k0
+    for m in sides:
+        shape = (m + 1, m)
+        nominal = lattice_formation(shape, k0=k0, b0=b0)
+        mistuned = lattice_formation(shape, k0=k0, b0=b0, eps=eps)
+        series['nominal'].append(_margin(nominal))
+        series['nominal PDE'].append(_pde_margin(nominal, nbasis))
+        series['mistuned'].append(_margin(mistuned))
+        # The transport term makes modes vary like exp(-r x1), r = eps (n1 - 1)/k0; the
+        # Fourier basis needs about 6 r functions along x1 to resolve them.
+        along_x1 = max(nbasis, int(math.ceil(6 * eps * m / k0)) + 2)
+        series['mistuned PDE'].append(_pde_margin(mistuned, (along_x1, nbasis)))
+        slightly = lattice_formation(shape, k0=k0, b0=b0, eps=tiny)
+        series['derivative'].append((_margin(slightly) - series['nominal'][-1]) / tiny)
+    series = {name: np.array(values) for name, values in series.items()}
+    formula = corollary2_margin(N, 2, k0, b0, eps)
+    study = Study('mistuning', 'Mistuning (Fig. mistuned-lseig-compare)',
+                  {'k0': k0, 'b0': b0, 'eps': eps, 'N': N.astype(int).tolist()},
+                  series={'N': N, **series, 'Corollary 2': formula})
+    n1 = np.array(sides) + 1
+    derivative_formula = 2.0 / (b0 * (n1 - 1))
+    study.series['Theorem 2 derivative'] = derivative_formula
+    study.slopes['mistuned'] = (fitted_slope(N, series['mistuned'], tail=3), -0.5)
+    study.slopes['nominal'] = (fitted_slope(N, series['nominal'], tail=3), -1.0)
+    study.comparisons.append(Comparison(
+        f"S mistuned, N={int(N[-1])}", 'Corollary 2: 2 eps/(b0 N^(1/D))',
+        float(formula[-1]), float(series['mistuned'][-1]),
+        note='asymptotic in eps -> 0: departs at fixed eps as N grows'))
+    study.comparisons.append(Comparison(
+        f"dS/deps at eps=0, N={int(N[-1])}", 'Theorem 2: 2/(b0 (n1-1))',
+        float(derivative_formula[-1]), float(series['derivative'][-1])))
+    study.notes.append(
+        "Theorem 2 and Corollary 2 are first order in eps (eps -> 0 before n1 -> infinity). "
+        "At a fixed eps the exact margin leaves 2 eps/(b0 (n1-1)) once eps (n1-1)/k0 is no "
+        "longer small and levels off near eps^2/(k0 b0), the size-independent margin of "
+        "Hao and Barooah (arXiv 1108.1844); the derivative dS/deps at eps = 0 is what the "
+        "theorem predicts, and it matches with error O(1/n1).")
+    return study
+
+
+def _decay_rate(response):
+    """Exponential decay rate of ``max_i |p~_i(t)|`` over the last half of a response."""
+    time = np.asarray(response.time)
+    outputs = np.asarray(response.outputs).reshape(-1, time.size)
+    envelope = np.max(np.abs(outputs), axis=0)
+    tail = slice(time.size // 2, None)
+    # The running maximum from the right removes the oscillation of underdamped modes.
+    upper = np.maximum.accumulate(envelope[tail][::-1])[::-1]
+    return -float(np.polyfit(time[tail], np.log(upper), 1)[0])
+
+
+def simulation_study(*, k0=0.01, b0=0.05, eps=0.001, points=None, final_time=None, rng=1234):
+    """Figs. simulation-symmetric and simulation-mistuned: initial-condition responses.
+
+    Four formations from the paper's random initial condition (positions and velocities
+    uniform on [-0.01, 0.01], seeded by `rng`): 25 vehicles on a 1-D lattice and on a
+    ``6 x 5`` lattice (the same initial errors), and the ``16 x 15`` lattice with symmetric
+    and with mistuned gains.  The decay rate fitted to each envelope is compared with the
+    stability margin.
+    """
+    points = DEFAULT['simulation_points'] if points is None else points
+    generator = np.random.default_rng(rng)
+    cases = {'1D, 26 nodes': lattice_formation(26, k0=k0, b0=b0),
+             '2D, 6 x 5': lattice_formation((6, 5), k0=k0, b0=b0),
+             '16 x 15 symmetric': lattice_formation((16, 15), k0=k0, b0=b0),
+             '16 x 15 mistuned': lattice_formation((16, 15), k0=k0, b0=b0, eps=eps)}
+    shared = random_initial_state(cases['1D, 26 nodes'], rng=generator)
+    study = Study('simulation', 'Initial-condition responses (Figs. simulation-symmetric and '
+                  'simulation-mistuned)', {'k0': k0, 'b0': b0, 'eps': eps, 'rng': rng})
+    large = random_initial_state(cases['16 x 15 symmetric'], rng=generator)
+    for name, formation in cases.items():
+        margin = _margin(formation)
+        horizon = final_time or min(8.0 / margin, 4000.0)
+        timepts = np.linspace(0.0, horizon, points)
+        x0 = shared if formation.N == 25 else large
+        response = initial_response(formation, timepts, initial_state=x0)
+        study.series[name] = response
+        rate = _decay_rate(response)
+        study.comparisons.append(Comparison(
+            f"decay rate, {name}", 'stability margin S (exact)', margin, rate,
+            note='envelope of max_i |p~_i(t)| over the second half'))
+    study.notes.append(
+        "The errors decay like exp(-S t): the fitted envelope rate matches the margin where "
+        "the least stable mode dominates the tail (underdamped modes decay at b0/2).")
+    return study
+
+
+def disturbance_study(sides=None, *, k0=0.01, b0=0.05, eps=0.0001):
+    """Fig. H-infinity: the H-infinity norm of ``G_we`` against N.
+
+    (a) the same N vehicles on a 1-D lattice and on a square 2-D lattice, symmetric gains;
+    (b) the square 2-D lattice, symmetric against mistuned (Theorem 2, ``eps``).
+    """
+    sides = DEFAULT['hinf_sides'] if sides is None else sides
+    N = np.array([m * m for m in sides], dtype=float)
+    series = {name: [] for name in ['1D symmetric', '2D symmetric', '2D mistuned']}
+    for m in sides:
+        series['1D symmetric'].append(float(hinfnorm(lattice_formation(m * m + 1, k0=k0,
+                                                                       b0=b0))[0]))
+        series['2D symmetric'].append(float(hinfnorm(lattice_formation((m + 1, m), k0=k0,
+                                                                       b0=b0))[0]))
+        series['2D mistuned'].append(float(hinfnorm(lattice_formation(
+            (m + 1, m), k0=k0, b0=b0, eps=eps))[0]))
+    series = {name: np.array(values) for name, values in series.items()}
+    study = Study('disturbance', 'Disturbance amplification ||G_we||_inf (Fig. H-infinity)',
+                  {'k0': k0, 'b0': b0, 'eps': eps, 'N': N.astype(int).tolist()},
+                  series={'N': N, **series})
+    for name, values in series.items():
+        study.slopes[name] = (fitted_slope(N, values, tail=3), float('nan'))
+    study.notes.append(
+        "Paper's trends: the 2-D graph amplifies less than the 1-D one at the same N "
+        f"({bool(np.all(series['2D symmetric'] < series['1D symmetric']))} here), and "
+        "mistuning lowers the norm on the 2-D lattice "
+        f"({bool(np.all(series['2D mistuned'] < series['2D symmetric']))} here). With "
+        "symmetric L and uniform damping the peak is 1/(b0 sqrt(lambda_min - b0^2/4)) at a "
+        "resonance, or 1/lambda_min at omega = 0 when lambda_min >= b0^2/2.")
+    return study
+
+
+def boundary_study(sides=None, *, k0=0.01, b0=0.5, eps=None):
+    """Sec. "Other boundary conditions": all-Dirichlet square lattices.
+
+    Symmetric: the margin of the ``(m+2) x (m+2)`` lattice with every face a reference face
+    over that of Assumption 2's ``(m+1) x m`` lattice (the paper: a factor 8, against
+    ``2 pi^2 k0/(b0 N)``).  Mistuned: the first-order gain ``dS/deps`` of the Heaviside
+    design over that of Theorem 2's (a factor 4, against ``8 eps/(b0 sqrt(N))``).
+    """
+    sides = DEFAULT['boundary_sides'] if sides is None else sides
+    tiny = 1e-6 * k0 if eps is None else eps
+    N = np.array([m * m for m in sides], dtype=float)
+    series = {name: [] for name in ['all-Dirichlet', 'Assumption 2', 'all-Dirichlet dS/deps',
+                                    'Assumption 2 dS/deps']}
+    for m in sides:
+        dirichlet = Lattice((m + 2, m + 2), references='all')
+        base = stability_margin(Formation(dirichlet, symmetric_gains(dirichlet, k0, b0))).margin
+        series['all-Dirichlet'].append(base)
+        tuned = stability_margin(Formation(dirichlet, dirichlet_mistuned_gains(
+            dirichlet, k0, b0, tiny))).margin
+        series['all-Dirichlet dS/deps'].append((tuned - base) / tiny)
+        one_face = Lattice((m + 1, m))
+        nominal = stability_margin(Formation(one_face, symmetric_gains(one_face, k0, b0))).margin
+        series['Assumption 2'].append(nominal)
+        mistuned = stability_margin(Formation(one_face, mistuned_gains(one_face, k0, b0,
+                                                                       tiny))).margin
+        series['Assumption 2 dS/deps'].append((mistuned - nominal) / tiny)
+    series = {name: np.array(values) for name, values in series.items()}
+    study = Study('boundary', 'Other boundary conditions: the factors 8 and 4',
+                  {'k0': k0, 'b0': b0, 'eps (derivative step)': tiny,
+                   'N': N.astype(int).tolist()}, series={'N': N, **series})
+    study.series['symmetric factor'] = series['all-Dirichlet'] / series['Assumption 2']
+    study.series['mistuned factor'] = (series['all-Dirichlet dS/deps']
+                                       / series['Assumption 2 dS/deps'])
+    study.comparisons += [
+        Comparison(f"S all-Dirichlet, N={int(N[-1])}", '2 pi^2 k0/(b0 N)',
+                   float(dirichlet_symmetric_margin(N[-1], k0, b0)),
+                   float(series['all-Dirichlet'][-1]),
+                   note='relative error about -2/sqrt(N)'),
+        Comparison(f"dS/deps all-Dirichlet, N={int(N[-1])}", '8/(b0 sqrt(N))',
+                   float(dirichlet_mistuned_margin(N[-1], k0, b0, tiny) / tiny),
+                   float(series['all-Dirichlet dS/deps'][-1])),
+        Comparison(f"symmetric factor, N={int(N[-1])}", 'paper: 8', 8.0,
+                   float(study.series['symmetric factor'][-1])),
+        Comparison(f"mistuned factor, N={int(N[-1])}", 'paper: 4', 4.0,
+                   float(study.series['mistuned factor'][-1])),
+    ]
+    study.notes.append(
+        "Both factors are limits as N -> infinity; the mistuned one is a statement about "
+        "dS/deps at eps = 0 (first order in eps), so it is computed as a derivative.")
+    return study
+
+
+def large_scale_study(sides=None, *, k0=0.01, b0=0.5, eps=0.001):
+    """Beyond the paper: exact margins of square 2-D and 3-D lattices up to ``N ~ 10^9``,
+    and the H2 norm per vehicle (the coherence measure of Bamieh et al.) against dimension.
+    """
+    sides = DEFAULT['large_sides'] if sides is None else sides
+    study = Study('large_scale', 'Beyond the paper: N up to 10^9, and H2 against dimension',
+                  {'k0': k0, 'b0': b0, 'eps': eps})
+    N2 = np.array([m * m for m in sides], dtype=float)
+    study.series['N (2D)'] = N2
+    study.series['2D symmetric'] = np.array(
+        [_margin(lattice_formation((m + 1, m), k0=k0, b0=b0)) for m in sides])
+    study.series['2D mistuned'] = np.array(
+        [_margin(lattice_formation((m + 1, m), k0=k0, b0=b0, eps=eps)) for m in sides])
+    cube_sides = sorted({max(int(round(N ** (1 / 3))), 2) for N in N2})
+    N3 = np.array([m ** 3 for m in cube_sides], dtype=float)
+    study.series['N (3D)'] = N3
+    study.series['3D symmetric'] = np.array(
+        [_margin(lattice_formation((m + 1, m, m), k0=k0, b0=b0)) for m in cube_sides])
+    study.slopes['2D symmetric'] = (fitted_slope(N2, study.series['2D symmetric']), -1.0)
+    study.slopes['3D symmetric'] = (fitted_slope(N3, study.series['3D symmetric']), -2 / 3)
+    study.comparisons.append(Comparison(
+        f"S 2D square, N={int(N2[-1])}", 'Corollary 1', float(corollary1_margin(N2[-1], 2, k0,
+                                                                               b0)),
+        float(study.series['2D symmetric'][-1])))
+    study.comparisons.append(Comparison(
+        f"S 3D cube, N={int(N3[-1])}", 'Corollary 1', float(corollary1_margin(N3[-1], 3, k0,
+                                                                             b0)),
+        float(study.series['3D symmetric'][-1])))
+    study.comparisons.append(Comparison(
+        f"S 2D mistuned, N={int(N2[-1])}", 'Corollary 2', float(corollary2_margin(
+            N2[-1], 2, k0, b0, eps)), float(study.series['2D mistuned'][-1]),
+        note='fixed eps: far outside the eps -> 0 regime at this N'))
+    h2_sides = {1: [16, 64, 256, 1024], 2: [4, 8, 16, 32], 3: [3, 4, 6, 8]}
+    for D, m_values in h2_sides.items():
+        sizes, per_vehicle = [], []
+        for m in m_values:
+            shape = (m + 1,) + (m,) * (D - 1)
+            formation = lattice_formation(shape, k0=k0, b0=b0)
+            sizes.append(formation.N)
+            per_vehicle.append(h2norm(formation) ** 2 / formation.N)
+        study.series[f'N (H2, {D}D)'] = np.array(sizes, dtype=float)
+        study.series[f'H2^2/N, {D}D'] = np.array(per_vehicle)
+    study.notes.append(
+        "The exact (Kronecker-sum) method needs only the 1-D spectra, so N = 10^9 costs "
+        "milliseconds. The H2 norm squared per vehicle (the steady-state position variance "
+        "under unit white disturbances) grows like N in 1-D, like log N in 2-D and stays "
+        "bounded in 3-D, the dimension dependence found by Bamieh et al. on tori.")
+    return study
+
+
+#: A configuration small enough for tests (seconds).
+TINY = {
+    'aspect_sides': [5, 10, 20], 'square_sides': [4, 6, 8], 'mistuning_sides': [4, 6, 8],
+    'eigen_shape': (6, 5), 'eigen_count': 6, 'pde_basis': 6, 'hinf_sides': [3, 4],
+    'boundary_sides': [4, 8, 16], 'simulation_points': 101, 'large_sides': [100, 1000],
+}
+
+#: Every study, in report order, with the preset keys its size arguments come from.
+STUDIES = {
+    'aspect_ratio': (aspect_ratio_study, {'sides': 'aspect_sides'}),
+    'eigenvalue_comparison': (eigenvalue_comparison_study,
+                              {'shape': 'eigen_shape', 'count': 'eigen_count',
+                               'nbasis': 'pde_basis'}),
+    'margin_trend': (margin_trend_study, {'sides': 'square_sides', 'nbasis': 'pde_basis'}),
+    'mistuning': (mistuning_study, {'sides': 'mistuning_sides', 'nbasis': 'pde_basis'}),
+    'simulation': (simulation_study, {'points': 'simulation_points'}),
+    'disturbance': (disturbance_study, {'sides': 'hinf_sides'}),
+    'boundary': (boundary_study, {'sides': 'boundary_sides'}),
+    'large_scale': (large_scale_study, {'sides': 'large_sides'}),
+}
+
+
+def analysis_point(analysis, shape, k0, b0, eps=0.0, references='x1+'):
+    """One sweep point: the margin or H-infinity norm of a lattice formation, as a record.
+
+    Examples
+    --------
+    >>> import lattice_control.paper as lp
+    >>> record = lp.analysis_point('margin', (11, 10), k0=0.01, b0=0.5)
+    >>> sorted(record)
+    ['N', 'eigenvalue', 'margin', 'method']
+    """
+    formation = lattice_formation(tuple(shape), k0=k0, b0=b0, eps=eps, references=references)
+    if analysis == 'margin':
+        result = stability_margin(formation)
+        return {'N': formation.N, 'margin': result.margin,
+                'eigenvalue': complex(result.eigenvalue), 'method': result.method}
+    if analysis == 'hinf':
+        gain, frequency = hinfnorm(formation)[:2]
+        return {'N': formation.N, 'hinf': float(gain), 'peak_frequency': float(frequency)}
+    raise ValueError(f"Unknown value {analysis!r} for analysis; valid options are 'margin', "
+                     "'hinf'")

@@ -1,0 +1,73 @@
+import numpy as np
+import pytest
+
+import lattice_control as lc
+import lattice_control.paper as lp
+
+
+def test_aspect_ratio_study_uses_exact_margins_and_theorem_1():
+    sides = [5, 10, 40]
+    study = lp.aspect_ratio_study(sides, k0=0.01, b0=0.5)
+    for m, value, formula in zip(sides, study.series['square'],
+                                 study.series['square (Theorem 1)']):
+        lattice = lc.Lattice((m + 1, m))
+        # Independent: the exact discrete closed form for symmetric gains.
+        assert value == pytest.approx(lc.symmetric_margin_exact(lattice, 0.01, 0.5), rel=1e-12)
+        assert formula == pytest.approx(lc.theorem1_margin(m + 1, 0.01, 0.5), rel=1e-15)
+    assert study.slopes['n1 - 1 = 5'][0] == pytest.approx(0.0, abs=1e-12)
+    assert 'Theorem 1' in study.comparisons[0].formula
+
+
+def test_mistuning_study_shows_the_fixed_eps_departure():
+    study = lp.mistuning_study([10, 20, 40], nbasis=8)
+    row = study.comparisons[0]
+    # At fixed eps = 0.1 k0 the exact margin exceeds Corollary 2 by far at N = 1600 ...
+    assert row.computed > 2 * row.predicted
+    # ... while dS/deps at eps = 0 approaches Theorem 2 with error O(1/n1).
+    errors = np.abs(study.series['derivative'] / study.series['Theorem 2 derivative'] - 1)
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[2] < 0.02
+    assert any('1108.1844' in note for note in study.notes)
+
+
+def test_simulation_decay_rates_match_the_margins_for_real_modes():
+    study = lp.simulation_study(points=401)
+    for row in study.comparisons:
+        assert row.computed == pytest.approx(row.predicted, rel=0.05), row.quantity
+    response = study.series['1D, 26 nodes']
+    assert response.noutputs == 25 and response.time.size == 401
+
+
+def test_boundary_factors_approach_8_and_4():
+    study = lp.boundary_study([10, 40, 160])
+    symmetric, mistuned = study.series['symmetric factor'], study.series['mistuned factor']
+    assert np.all(np.diff(np.abs(symmetric - 8)) < 0) and abs(symmetric[-1] - 8) < 0.1
+    assert np.all(np.diff(np.abs(mistuned - 4)) < 0) and abs(mistuned[-1] - 4) < 0.05
+
+
+def test_disturbance_study_reproduces_the_paper_ordering():
+    study = lp.disturbance_study([5, 10, 15])
+    assert np.all(study.series['2D symmetric'] < study.series['1D symmetric'])
+    assert np.all(study.series['2D mistuned'] < study.series['2D symmetric'])
+    f = lc.lattice_formation(26, k0=0.01, b0=0.05)
+    assert study.series['1D symmetric'][0] == pytest.approx(float(lc.hinfnorm(f)[0]), rel=1e-9)
+
+
+def test_eigenvalue_comparison_and_large_scale():
+    comparison = lp.eigenvalue_comparison_study((6, 5), count=4, nbasis=6)
+    assert comparison.series['state space'].shape == (4,)
+    assert comparison.comparisons[0].relative_difference < 0.2
+    large = lp.large_scale_study([100, 1000])
+    assert large.series['N (2D)'][-1] == 10**6
+    assert large.slopes['2D symmetric'][0] == pytest.approx(-1.0, abs=0.01)
+    h2 = [large.series[f'H2^2/N, {D}D'] for D in (1, 2, 3)]
+    assert np.all(np.diff(h2[0]) > 0)              # grows with N in 1-D
+    assert h2[2][-1] / h2[2][0] < h2[0][-1] / h2[0][0]
+
+
+def test_analysis_point_and_comparison():
+    assert lp.analysis_point('hinf', (6, 5), k0=0.01, b0=0.05)['N'] == 25
+    with pytest.raises(ValueError, match="Unknown value 'x' for analysis"):
+        lp.analysis_point('x', (6, 5), k0=0.01, b0=0.05)
+    row = lp.Comparison('q', 'f', 1.1, 1.0)
+    assert row.relative_difference == pytest.approx(0.1)

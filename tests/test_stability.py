@@ -1,0 +1,460 @@
+"""Stability margins: exact == sparse == dense, the paper's scaling claims, and the API.
+
+Every structured result is checked against ``numpy.linalg.eig`` of the dense ``A`` (built
+here from the sparse Laplacian, independently of the package's dense path).  Formula values
+are computed inline from the paper's equations (cited by label) so that these tests do not
+depend on ``lattice_control.formulas``.
+"""
+
+import warnings
+
+import control as ct
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+from hypothesis import given, settings, strategies as st
+
+import lattice_control as lc
+from lattice_control import stability
+
+K0, B0 = 0.01, 0.5             # the paper's gains for Figs. Eig-trend-early and mistuning
+K0_UNDER, B0_UNDER = 1.0, 0.05  # lightly damped: complex least stable modes
+
+
+def dense_spectrum(formation):
+    """All eigenvalues of A = [[0, I], [-L, -diag(b)]], by numpy, rightmost first."""
+    N = formation.N
+    L = formation.laplacian.toarray()
+    A = np.block([[np.zeros((N, N)), np.eye(N)], [-L, -np.diag(formation.damping)]])
+    values = np.linalg.eigvals(A)
+    return values[np.argsort(-values.real)]
+
+
+def assert_same_eigenvalues(got, expected, rtol=1e-9):
+    """Same multisets of eigenvalues, matched greedily (order-independent)."""
+    got, expected = np.asarray(got), list(np.asarray(expected))
+    scale = max(np.abs(got).max(), 1e-300)
+    assert len(got) == len(expected)
+    for value in got:
+        distances = np.abs(np.array(expected) - value)
+        j = int(np.argmin(distances))
+        assert distances[j] <= rtol * scale, (value, expected)
+        expected.pop(j)
+
+
+# -- strategies ------------------------------------------------------------------------------
+def _faces(D, draw):
+    names = [f"x{d + 1}{side}" for d in range(D) for side in '-+']
+    choice = draw(st.sampled_from(['x1+', 'x1-', 'all', 'subset']))
+    if choice != 'subset':
+        return choice
+    return draw(st.lists(st.sampled_from(names), min_size=1, max_size=len(names),
+                         unique=True))
+
+
+@st.composite
+def separable_formations(draw):
+    """Separable gains (symmetric, mistuned, Dirichlet-mistuned, random per-axis profiles)
+    with uniform damping, on 1-D..3-D lattices with reference faces."""
+    D = draw(st.integers(1, 3))
+    top = {1: 40, 2: 8, 3: 5}[D]
+    # At least 3 nodes per axis, so that references on both faces leave vehicles.
+    shape = tuple(draw(st.lists(st.integers(3, top), min_size=D, max_size=D)))
+    references = _faces(D, draw)
+    lattice = lc.Lattice(shape, references=references)
+    under = draw(st.booleans())
+    k0, b0 = (K0_UNDER, B0_UNDER) if under else (K0, B0)
+    kind = draw(st.sampled_from(['symmetric', 'mistuned', 'dirichlet', 'profile']))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    if kind == 'symmetric':
+        gains = lc.symmetric_gains(lattice, k0, b0)
+    elif kind == 'mistuned':
+        gains = lc.mistuned_gains(lattice, k0, b0, 0.3 * k0, axis=draw(st.integers(0, D - 1)))
+    elif kind == 'dirichlet':
+        gains = lc.dirichlet_mistuned_gains(lattice, k0, b0, 0.2 * k0)
+    else:
+        def profile():
+            return [k0 * rng.uniform(0.3, 2.0, n).reshape([-1 if e == d else 1
+                                                           for e in range(D)])
+                    for d, n in enumerate(shape)]
+        gains = lc.Gains(lattice, profile(), profile(), b0)
+    return lc.Formation(lattice, gains)
+
+
+@st.composite
+def general_formations(draw):
+    """Non-separable cases: explicit reference nodes, per-node gains, non-uniform damping."""
+    D = draw(st.integers(1, 3))
+    top = {1: 40, 2: 8, 3: 4}[D]
+    shape = tuple(draw(st.lists(st.integers(3, top), min_size=D, max_size=D)))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    nodes = int(np.prod(shape))
+    if draw(st.booleans()):
+        count = draw(st.integers(1, max(1, nodes // 3)))
+        references = np.sort(rng.choice(nodes, size=count, replace=False))
+    else:
+        references = _faces(D, draw)
+    lattice = lc.Lattice(shape, references=references)
+    under = draw(st.booleans())
+    k0, b0 = (K0_UNDER, B0_UNDER) if under else (K0, B0)
+    gains_kind = draw(st.sampled_from(['symmetric', 'mistuned', 'random']))
+    damping = draw(st.sampled_from(['uniform', 'random']))
+    b = b0 if damping == 'uniform' else b0 * rng.uniform(0.5, 1.5, shape)
+    if gains_kind == 'random':
+        gains = lc.Gains(lattice, [k0 * rng.uniform(0.5, 1.5, shape) for _ in range(D)],
+                         [k0 * rng.uniform(0.5, 1.5, shape) for _ in range(D)], b)
+    elif gains_kind == 'mistuned':
+        gains = lc.Gains(lattice, [1.2 * k0] + [k0] * (D - 1), [0.8 * k0] + [k0] * (D - 1),
+                         b)
+    else:
+        gains = lc.Gains(lattice, k0, k0, b)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        formation = lc.Formation(lattice, gains)
+    return formation
+
+
+# -- exact == sparse == dense ----------------------------------------------------------------
+@settings(max_examples=40)
+@given(separable_formations())
+def test_exact_sparse_dense_agree_on_separable_formations(formation):
+    assert formation.is_separable and formation.uniform_damping is not None
+    expected = dense_spectrum(formation)
+    k = min(6, 2 * formation.N)
+    margins = {}
+    for method in ('exact', 'sparse', 'dense'):
+        result = lc.stability_margin(formation, method, mode_shape=True)
+        margins[method] = result
+        assert result.method == method
+        # Rounding of dense eig: eps * ||A|| on the real part; ||A|| <= 13 here.
+        assert result.margin == pytest.approx(-expected[0].real, rel=1e-9, abs=1e-14)
+        values = lc.least_stable_eigenvalues(formation, k, method)
+        assert_same_eigenvalues(values, stability._sort_rightmost(expected)[:k])
+        assert values[0] == pytest.approx(result.eigenvalue, rel=1e-12)
+    exact = margins['exact']
+    assert margins['sparse'].margin == pytest.approx(exact.margin, rel=1e-9)
+    # The Perron mode (positive, simple): all methods give the same normalised shape.
+    for method in ('sparse', 'dense'):
+        np.testing.assert_allclose(margins[method].mode_shape, exact.mode_shape, atol=1e-6)
+    assert np.all(exact.mode_shape[formation.lattice.reference_mask] == 0)
+
+
+@settings(max_examples=40)
+@given(general_formations())
+def test_sparse_equals_dense_on_general_formations(formation):
+    if not formation.is_grounded:
+        return
+    expected = dense_spectrum(formation)
+    k = min(4, 2 * formation.N)
+    sparse = lc.stability_margin(formation, 'sparse')
+    assert sparse.margin == pytest.approx(-expected[0].real, rel=1e-9, abs=1e-14)
+    values = lc.least_stable_eigenvalues(formation, k, 'sparse')
+    assert_same_eigenvalues(values, stability._sort_rightmost(expected)[:k])
+    dense = lc.least_stable_eigenvalues(formation, k, 'dense')
+    assert_same_eigenvalues(dense, values)
+
+
+def _lightly_damped_at_one_end(n=40):
+    # Assumption 2 on a 1-D lattice: the slowest mode cos(pi x / 2) is largest at x = 0,
+    # where the damping is heavy, so it is damped more than faster modes that spread
+    # evenly: the rightmost eigenvalue is a high-frequency one, far from the origin.
+    lattice = lc.Lattice((n,))
+    x = lattice.axis_positions(0)
+    return lc.Formation(lattice, lc.Gains(lattice, 1.0, 1.0, 0.02 + 0.1 * (1 - x)**4))
+
+
+def test_sparse_finds_rightmost_mode_that_is_not_nearest_the_origin():
+    formation = _lightly_damped_at_one_end()
+    expected = dense_spectrum(formation)
+    nearest = expected[np.argmin(np.abs(expected))]
+    assert nearest.real < expected[0].real - 1e-3      # the nearest is not the rightmost
+    result = lc.stability_margin(formation, 'sparse', mode_shape=True)
+    assert result.eigenvalue == pytest.approx(stability._sort_rightmost(expected)[0],
+                                              rel=1e-10)
+    assert abs(result.eigenvalue.imag) > 10 * abs(nearest.imag)
+    dense = lc.stability_margin(formation, 'dense', mode_shape=True)
+    np.testing.assert_allclose(result.mode_shape, dense.mode_shape, atol=1e-7)
+    assert_same_eigenvalues(lc.least_stable_eigenvalues(formation, 8, 'sparse'),
+                            stability._sort_rightmost(expected)[:8])
+
+
+def test_sparse_quadratic_path_on_a_larger_underdamped_formation():
+    # 2N = 800 states: beyond the dense fallback, so ARPACK scans the strip of Re s.
+    rng = np.random.default_rng(1234)
+    lattice = lc.Lattice((21, 20))
+    formation = lc.Formation(lattice, lc.Gains(lattice, 1.0, 1.0,
+                                               rng.uniform(0.04, 0.06, lattice.shape)))
+    expected = stability._sort_rightmost(dense_spectrum(formation))
+    assert_same_eigenvalues(lc.least_stable_eigenvalues(formation, 3, 'sparse'), expected[:3])
+
+
+def test_auto_picks_exact_dense_and_sparse():
+    separable = lc.lattice_formation((6, 5), k0=K0, b0=B0)
+    assert lc.stability_margin(separable).method == 'exact'
+    lattice = lc.Lattice((6, 5))
+    small = lc.Formation(lattice, lc.Gains(lattice, K0, K0, np.linspace(0.4, 0.6, 5)))
+    assert lc.stability_margin(small).method == 'dense'
+    lattice = lc.Lattice((21, 20))
+    large = lc.Formation(lattice, lc.Gains(lattice, K0, K0, np.linspace(0.4, 0.6, 20)))
+    result = lc.stability_margin(large)
+    assert result.method == 'sparse'
+    assert result.margin == pytest.approx(-dense_spectrum(large)[0].real, rel=1e-9)
+
+
+# -- machine precision at huge N -------------------------------------------------------------
+def test_exact_margin_at_a_billion_vehicles_is_the_discrete_closed_form():
+    # Symmetric gains: lambda_min = 4 k0 sin^2(pi / (2 (2 n1 - 1))) (the Lemma,
+    # eq. least_eigenvalue_discrete1 at eps = 0; the x2 axis has no references so it adds
+    # 0), and S = 2 lambda / (b0 + sqrt(b0^2 - 4 lambda)), free of cancellation.
+    n1, n2 = 31624, 31623
+    formation = lc.lattice_formation((n1, n2), k0=K0, b0=B0)
+    assert formation.N > 10**9
+    lam = 4 * K0 * np.sin(np.pi / (2 * (2 * n1 - 1)))**2
+    expected = 2 * lam / (B0 + np.sqrt(B0**2 - 4 * lam))
+    assert lc.stability_margin(formation).margin == pytest.approx(expected, rel=1e-13)
+    # The next ones: x2 modes 4 k0 sin^2(j pi / (2 n2)) ride on lambda_min.
+    values = lc.least_stable_eigenvalues(formation, 3)
+    lam2 = lam + 4 * K0 * np.sin(np.pi / (2 * n2))**2
+    assert -values[1].real == pytest.approx(2 * lam2 / (B0 + np.sqrt(B0**2 - 4 * lam2)),
+                                            rel=1e-12)
+
+
+# -- the paper's symmetric claims ------------------------------------------------------------
+def _margin(shape, **options):
+    return lc.stability_margin(lc.lattice_formation(shape, k0=K0, b0=B0, **options)).margin
+
+
+def test_fig_eig_trend_early_slopes():
+    # Fig. Eig-trend-early (k0 = 0.01, b0 = 0.5): n1 - 1 = 5 gives S = O(1), n1 - 1 = N/5
+    # gives O(1/N^2), the square n1 - 1 = n2 = sqrt(N) gives O(1/N) (Theorem 1, Cor. 1).
+    # N up to 10^7 for the thin shapes (axes of 2 * 10^6) and 10^8 for the square.
+    N = np.array([10**4, 10**5, 10**6, 10**7])
+    few_rows = [_margin((6, n // 5)) for n in N]
+    few_columns = [_margin((n // 5 + 1, 5)) for n in N]
+    sides = np.array([100, 316, 1000, 3162, 10000])
+    square = [_margin((m + 1, m)) for m in sides]
+    slope = lambda x, y: np.polyfit(np.log(x), np.log(y), 1)[0]
+    assert slope(N, few_rows) == pytest.approx(0.0, abs=0.05)
+    assert slope(N, few_columns) == pytest.approx(-2.0, abs=0.05)
+    assert slope(sides.astype(float)**2, square) == pytest.approx(-1.0, abs=0.05)
+    # And the Theorem 1 constant, pi^2 k0 / (4 b0 (n1-1)^2), at the largest square:
+    assert square[-1] == pytest.approx(np.pi**2 * K0 / (4 * B0 * sides[-1]**2), rel=2e-4)
+
+
+def test_all_dirichlet_factor_over_assumption2_tends_to_8():
+    # Sec. Other boundary conditions: 2 pi^2 k0 / (b0 N) (Cor. citeHH1) over Cor. 1's
+    # pi^2 k0 / (4 b0 N) is 8.  Exactly: 2 (2m + 1)^2 / (m + 1)^2 -> 8 - 8/m, an O(1/m) rate.
+    sides = [10, 100, 1000, 10**4, 10**5]
+    ratios = np.array([_margin((m + 2, m + 2), references='all') / _margin((m + 1, m))
+                       for m in sides])
+    assert np.all(np.diff(ratios) > 0) and np.all(ratios < 8)
+    scaled_error = (8 - ratios) * np.array(sides)
+    assert np.all((scaled_error > 7) & (scaled_error < 8.1))   # O(1/m), constant -> 8
+    assert ratios[-1] == pytest.approx(8, rel=2e-5)
+
+
+# -- mistuning as a derivative (Theorem 2) ---------------------------------------------------
+def test_mistuning_derivative_approaches_theorem2_at_rate_one_over_n1():
+    eps = 1e-6 * K0
+    sides = np.array([25, 50, 100, 200])
+    derivative = np.array([(_margin((m + 1,), eps=eps) - _margin((m + 1,))) / eps
+                           for m in sides])
+    theorem2 = 2 / (B0 * sides)             # eq. stability-margin-mistuned, per unit eps
+    error = derivative / theorem2 - 1
+    # O(1/n1): the relative error halves when n1 doubles (slope -1), about -1/(2 (n1-1)).
+    assert np.polyfit(np.log(sides), np.log(np.abs(error)), 1)[0] == pytest.approx(-1, abs=0.05)
+    np.testing.assert_allclose(sides * error, -0.5, atol=0.02)
+    # The Lemma's discrete first-order term (eq. least_eigenvalue_discrete1),
+    # d lambda / d eps = 2 (1 + cos(pi/(2 n1 - 1))) / (2 n1 - 1), times dS/dlambda =
+    # 1 / sqrt(b0^2 - 4 lambda): the one-sided difference adds O(eps n1 / k0), < 1e-4 here.
+    n1 = sides + 1
+    lam0 = 4 * K0 * np.sin(np.pi / (2 * (2 * n1 - 1)))**2
+    lemma = 2 * (1 + np.cos(np.pi / (2 * n1 - 1))) / (2 * n1 - 1) / np.sqrt(B0**2 - 4 * lam0)
+    np.testing.assert_allclose(derivative, lemma, rtol=1e-4)
+
+
+def test_fixed_mistuning_margin_levels_off_where_theorem2_keeps_falling():
+    eps = 0.1 * K0
+    sides = [200, 400, 1000, 10**4, 10**5]
+    margins = np.array([_margin((m + 1,), eps=eps) for m in sides])
+    theorem2 = 2 * eps / (B0 * np.array(sides))   # eq. stability-margin-mistuned
+    level = eps**2 / (K0 * B0)                     # 2.0e-4, size-independent
+    assert level == pytest.approx(2.0e-4)
+    assert theorem2[0] == pytest.approx(2.0e-5)    # what Theorem 2 predicts at n1 - 1 = 200
+    np.testing.assert_allclose(margins, level, rtol=0.03)
+    assert np.all(margins > 9 * theorem2[0])
+    # The exact limit is the band edge of the symmetrised operator, 2 eps^2 / (k0 + c) with
+    # c = sqrt(k0^2 - eps^2), through the quadratic; the margins decrease to it.
+    c = np.sqrt(K0**2 - eps**2)
+    lam_inf = 2 * eps**2 / (K0 + c)
+    limit = 2 * lam_inf / (B0 + np.sqrt(B0**2 - 4 * lam_inf))
+    assert np.all(np.diff(margins) < 0) and np.all(margins > limit)
+    assert margins[-1] == pytest.approx(limit, rel=1e-6)
+
+
+# -- systems, grounding, conventions ---------------------------------------------------------
+def test_package_statespace_uses_its_formation():
+    formation = lc.lattice_formation((5, 4), k0=K0, b0=B0, eps=0.001)
+    sys = formation.to_ss(spatial_dim=2, disturbance_vehicles=[0, 3], output_vehicles=[1],
+                          velocity_outputs=True)
+    expected = lc.stability_margin(formation)
+    for method in ('auto', 'exact', 'sparse', 'dense'):
+        result = lc.stability_margin(sys, method)
+        assert result.margin == pytest.approx(expected.margin, rel=1e-9)
+    # The dense spectrum of sys.A has each eigenvalue twice (two coordinates); the
+    # formation's are those of one copy.
+    values = lc.least_stable_eigenvalues(sys, 4, 'dense')
+    assert_same_eigenvalues(values, lc.least_stable_eigenvalues(formation, 4, 'exact'))
+
+
+def test_modified_statespace_is_treated_as_foreign():
+    sys = lc.formation_ss((4, 3), k0=K0, b0=B0)
+    sys.A[0, 0] = -1.0     # no longer the formation's A
+    assert lc.formation_model(sys) is None
+    result = lc.stability_margin(sys)
+    assert result.method == 'dense'
+    assert result.margin == pytest.approx(-np.linalg.eigvals(sys.A).real.max(), rel=1e-12)
+    with pytest.raises(ValueError, match="method='exact' needs a Formation or a StateSpace"):
+        lc.stability_margin(sys, 'exact')
+
+
+def test_foreign_statespace_dense_and_difference_from_gain_phase_margins():
+    # A closed loop of a plant with a PI controller: its stability margin (Definition 1) is
+    # -max Re eig(A), whatever ct.stability_margins says about the loop's gain margin.
+    loop = ct.tf([1, 2], [1, 3, 2, 0])
+    closed = ct.ss(ct.feedback(loop, 1))
+    result = lc.stability_margin(closed, mode_shape=True)
+    eigenvalues = np.linalg.eigvals(closed.A)
+    assert result.method == 'dense'
+    assert result.margin == pytest.approx(-eigenvalues.real.max(), rel=1e-12)
+    assert result.mode_shape.shape == (closed.nstates,)
+    assert np.linalg.norm(result.mode_shape) == pytest.approx(1.0)
+    np.testing.assert_allclose(closed.A @ result.mode_shape,
+                               result.eigenvalue * result.mode_shape, atol=1e-10)
+    gm, pm = ct.stability_margins(loop)[:2]
+    assert not np.isclose(gm, result.margin) and not np.isclose(pm, result.margin)
+    unstable = ct.ss([[0.5, 1.0], [0.0, -1.0]], [[0], [1]], [[1, 0]], 0)
+    assert lc.stability_margin(unstable).margin == pytest.approx(-0.5)
+
+
+def test_ungrounded_formation_has_margin_zero_with_a_warning():
+    with pytest.warns(UserWarning, match="connected to no reference"):
+        formation = lc.lattice_formation((4, 3), k0=K0, b0=B0, references=None)
+    for method in ('auto', 'exact', 'sparse', 'dense'):
+        with pytest.warns(UserWarning, match="stability margin is 0"):
+            result = lc.stability_margin(formation, method, mode_shape=True)
+        assert result.margin == 0.0 and result.eigenvalue == 0
+        np.testing.assert_allclose(result.mode_shape, np.full((4, 3), 1 / np.sqrt(12)))
+    expected = stability._sort_rightmost(dense_spectrum(formation))[:5]
+    for method in ('exact', 'sparse', 'dense'):
+        with pytest.warns(UserWarning, match="not grounded"):
+            values = lc.least_stable_eigenvalues(formation, 5, method)
+        assert abs(values[0]) < 1e-15      # 0, to rounding for the dense method
+        assert_same_eigenvalues(values[1:], expected[1:], rtol=1e-9)
+
+
+def test_ordering_ties_and_conjugates():
+    # Underdamped symmetric 1-D: every mode is complex with Re = -b0/2 exactly.
+    formation = lc.lattice_formation(11, k0=K0_UNDER, b0=B0_UNDER)
+    values = lc.least_stable_eigenvalues(formation, 20)
+    assert np.all(values.real == -B0_UNDER / 2)
+    assert np.all(values[0::2].imag > 0) and np.all(values[1::2] == values[0::2].conj())
+    assert np.all(np.diff(values[0::2].imag) > 0)
+    # All 2N eigenvalues in the same order from every method.
+    full = lc.least_stable_eigenvalues(formation, 20, 'dense')
+    np.testing.assert_allclose(full, values, atol=1e-13)
+    # A k that splits a pair keeps the upper member.
+    assert lc.least_stable_eigenvalues(formation, 3)[-1].imag > 0
+
+
+def test_result_object():
+    result = lc.stability_margin(lc.lattice_formation((3, 2), k0=K0, b0=B0), mode_shape=True)
+    assert repr(result).startswith("StabilityMargin(margin=0.00")
+    assert "method='exact'" in repr(result) and "mode_shape=<3 x 2 array>" in repr(result)
+    assert float(result) == result.margin
+    with pytest.raises(AttributeError):
+        result.margin = 1.0
+    assert result.mode_shape.dtype == complex
+    assert np.abs(result.mode_shape).max() == result.mode_shape.real.max()
+
+
+def test_mistuned_mode_shape_of_a_long_axis_does_not_overflow():
+    # exp(log_scale) of this axis spans e^(0.5 * 2999 * log(1.5/0.5)) ~ 1e715.
+    formation = lc.lattice_formation((3000,), k0=1.0, b0=0.5, eps=0.5)
+    shape = lc.stability_margin(formation, mode_shape=True).mode_shape
+    assert np.all(np.isfinite(shape)) and np.linalg.norm(shape) == pytest.approx(1.0)
+    # The right eigenvector exp(-log_scale) q decays toward the reference (x1+) at the
+    # rate sqrt(k-/k+) = sqrt(1/3) per vehicle: the mode lives at the far end, x1 = 0.
+    assert np.argmax(np.abs(shape)) < 100 and shape[-1] == 0
+    assert np.abs(shape[2000]) < 1e-300 or np.abs(shape[2000]) == 0
+
+
+# -- errors ----------------------------------------------------------------------------------
+def test_errors():
+    formation = lc.lattice_formation((4, 3), k0=K0, b0=B0)
+    with pytest.raises(ValueError, match="Unknown value 'eig' for method; valid options are "
+                                         "'auto', 'exact', 'sparse', 'dense'"):
+        lc.stability_margin(formation, 'eig')
+    with pytest.raises(TypeError, match="unrecognized keyword"):
+        lc.stability_margin(formation, tol=1e-3)
+    with pytest.raises(TypeError, match="k must be a positive integer, got 2.5"):
+        lc.least_stable_eigenvalues(formation, 2.5)
+    with pytest.raises(TypeError, match="k must be a positive integer, got True"):
+        lc.least_stable_eigenvalues(formation, True)
+    with pytest.raises(ValueError, match="k must be a positive integer, got k=0"):
+        lc.least_stable_eigenvalues(formation, 0)
+    with pytest.raises(ValueError, match=r"k must be at most the number of states \(18\)"):
+        lc.least_stable_eigenvalues(formation, 19)
+    with pytest.raises(TypeError, match="sys must be a lattice_control.Formation or a "
+                                        "control.StateSpace, got TransferFunction"):
+        lc.stability_margin(ct.tf([1], [1, 1]))
+    with pytest.raises(ValueError, match="continuous-time systems; got a discrete-time"):
+        lc.stability_margin(ct.ss([[0.5]], [[1]], [[1]], 0, dt=0.1))
+    lattice = lc.Lattice((5, 4), references=[19])
+    with pytest.raises(ValueError, match="method='exact' needs a separable formation"):
+        lc.stability_margin(lc.Formation(lattice, lc.symmetric_gains(lattice, K0, B0)),
+                            'exact')
+    with pytest.raises(ValueError, match="method='dense' would build a dense 20000 x 20000 A"):
+        lc.stability_margin(lc.lattice_formation((101, 100), k0=K0, b0=B0), 'dense')
+    with pytest.raises(ValueError, match="mode_shape=True needs an array over all"):
+        lc.stability_margin(lc.lattice_formation((10001, 10000), k0=K0, b0=B0),
+                            mode_shape=True)
+
+
+def _failing_arpack(calls, fail_times):
+    real_eigsh = spla.eigsh
+
+    def fake(*args, **kwargs):
+        calls.append(kwargs.get('ncv'))
+        if len(calls) <= fail_times:
+            raise spla.ArpackNoConvergence("no convergence", np.array([0.5]), None)
+        return real_eigsh(*args, **kwargs)
+    return fake
+
+
+def test_arpack_non_convergence_is_retried_then_raised_with_partial_result(monkeypatch):
+    lattice = lc.Lattice((12, 10), references=[119])   # not separable: the sparse path
+    formation = lc.Formation(lattice, lc.symmetric_gains(lattice, K0, B0))
+    expected = lc.stability_margin(formation, 'dense').margin
+    calls = []
+    monkeypatch.setattr(stability.spla, 'eigsh', _failing_arpack(calls, 1))
+    assert lc.stability_margin(formation, 'sparse').margin == pytest.approx(expected,
+                                                                            rel=1e-9)
+    assert len(calls) == 2 and calls[1] > calls[0]      # retried with a larger ncv
+    calls.clear()
+    monkeypatch.setattr(stability.spla, 'eigsh', _failing_arpack(calls, 100))
+    with pytest.raises(lc.MarginNoConvergence, match="did not converge") as info:
+        lc.stability_margin(formation, 'sparse')
+    assert isinstance(info.value, spla.ArpackNoConvergence)
+    # The partial result: the converged theta = 0.5 is lambda = 2, mapped through the
+    # quadratic s^2 + b0 s + 2 = 0 (complex pair), upper member first.
+    np.testing.assert_allclose(info.value.eigenvalues,
+                               np.roots([1, B0, 2.0])[np.argsort(-np.roots([1, B0, 2]).imag)])
+
+
+def test_uncovered_enclosure_raises_instead_of_guessing(monkeypatch):
+    monkeypatch.setattr(stability, '_MAX_SHIFTS', 2)
+    formation = _lightly_damped_at_one_end(60)
+    with pytest.raises(lc.MarginNoConvergence, match="2 shifts did not cover") as info:
+        lc.stability_margin(formation, 'sparse')
+    assert info.value.eigenvalues.size > 0
