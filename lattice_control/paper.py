@@ -151,10 +151,14 @@ def aspect_ratio_study(sides=None, *, k0=0.01, b0=0.5):
             float(formula[-1]), float(margins[-1])))
     study.series = {key: study.series[key] for key in ['N', *shapes]} | {
         key: value for key, value in study.series.items() if key.endswith('(Theorem 1)')}
+    short = study.comparisons[0]
     study.notes.append(
-        "Theorem 1 is asymptotic in n1: against the discrete model its relative error is "
-        "about -1/(n1-1) (the PDE's own O(1/n1^4) term is smaller); for n1 - 1 = 5 it stays "
-        "near -17% at every N, which is why that curve sits above the formula.")
+        "Theorem 1 is asymptotic in n1: the exact discrete margin falls below it by a "
+        "relative amount of about 1/(n1-1) (the PDE's own O(1/n1^4) term is smaller). With "
+        f"n1 - 1 = 5 at every N the formula stays {short.relative_difference:+.1%} off the "
+        "exact value: the n1 - 1 = 5 curve is flat as predicted, but never reaches the "
+        "formula's level. Using n1 - 1/2 in place of n1 - 1 (formulas.theorem1_margin("
+        "variant='half')) is far closer.")
     return study
 
 
