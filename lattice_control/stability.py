@@ -46,14 +46,20 @@ Methods
     shift-invert Lanczos and mapped through the quadratic; an inertia count (Sylvester's law
     on an ``L D L^T`` factorisation) certifies that no eigenvalue was missed when ``k > 1``.
     Otherwise (non-uniform damping, or gains that are not symmetrisable) the quadratic
-    eigenvalue problem is solved through ``A`` by shift-invert Arnoldi with several shifts:
-    one at the origin, then, while the enclosure of the spectrum (below) could still hold
-    an eigenvalue to the right of the ones found, shifts along that strip until the discs
-    in which each shift's eigenvalues are complete cover it.  This finds the rightmost
-    eigenvalues also when they are not the ones nearest the origin (lightly damped
-    oscillatory modes).  If the strip cannot be covered within the shift budget, or ARPACK
-    does not converge after retries, :class:`MarginNoConvergence` is raised with the
-    eigenvalues found so far; unconverged values are never returned.
+    eigenvalue problem is solved through ``A`` by shift-invert Arnoldi, each shift costing
+    one sparse LU of the N x N ``sigma^2 I + sigma B + L``.  For the margin of a
+    symmetrisable formation whose rightmost eigenvalue is real and right of ``-b_min/2``
+    (the overdamped, large-N regime), one shift at the origin suffices: its eigenvector's
+    one sign (Perron-Frobenius for the Z-matrix ``s^2 I + s B + T``, which grows with
+    ``s``) certifies that no real eigenvalue lies further right, and the enclosure below
+    rules out non-real ones.  Otherwise shifts follow along the strip of the enclosure that
+    could still hold an eigenvalue right of the ones found, until the discs in which each
+    shift's eigenvalues are complete cover it.  This finds the rightmost eigenvalues also
+    when they are not the ones nearest the origin (lightly damped oscillatory modes).  If
+    the strip cannot be covered within the shift budget (likely for large, lightly damped
+    formations with non-uniform damping, whose modes fill the strip), or ARPACK does not
+    converge after retries, :class:`MarginNoConvergence` is raised with the eigenvalues
+    found so far; unconverged values are never returned.
 ``"dense"``
     ``numpy.linalg.eig`` of ``A``: any ``StateSpace``, or a formation with
     ``2 N <= DENSE_MAX_STATES``.
@@ -161,6 +167,14 @@ class MarginNoConvergence(spla.ArpackNoConvergence):
 
     def __init__(self, msg, eigenvalues):
         super().__init__(msg, np.asarray(eigenvalues, dtype=complex), None)
+
+
+class _Unconverged(Exception):
+    """Internal: ARPACK failed after its retries; `partial` holds the converged values."""
+
+    def __init__(self, partial):
+        super().__init__("ARPACK did not converge")
+        self.partial = np.asarray(partial)
 
 
 @dataclasses.dataclass(frozen=True, eq=False, repr=False)
@@ -715,24 +729,25 @@ class _SparseSolver:
         self.rng = np.random.default_rng(1234)
 
     # Operators -----------------------------------------------------------------------------
-    def _arpack(self, solver, operator, nev, v0, **options):
-        """Run ARPACK with retries; returns (values, vectors) of `operator`."""
+    def _arpack(self, solver, operator, nev, v0):
+        """ARPACK's `nev` largest-magnitude eigenpairs of `operator`, with retries.
+
+        Each retry doubles ``ncv``, multiplies ``maxiter`` by 5 and restarts from a new
+        random vector; after the last, :class:`_Unconverged` carries the converged values.
+        """
         n = operator.shape[0]
         ncv = min(n, max(2 * nev + 1, 20))
         maxiter = max(100 * n, 1000)
-        last = None
         for attempt in range(_RETRIES + 1):
             try:
                 return solver(operator, k=nev, which='LM', v0=v0, ncv=ncv, maxiter=maxiter,
-                              tol=0, **options)
+                              tol=0)
             except spla.ArpackNoConvergence as exc:
-                last = exc
+                partial = np.asarray(exc.eigenvalues)
                 ncv = min(n, 2 * ncv)
                 maxiter *= 5
-                start = self.rng.standard_normal(n)
-                v0 = (start + 1.0).astype(operator.dtype)
-        partial = getattr(last, 'eigenvalues', np.empty(0))
-        return last, partial
+                v0 = (self.rng.standard_normal(n) + 1.0).astype(operator.dtype)
+        raise _Unconverged(partial)
 
     # Uniform damping, symmetrisable: Lanczos on T --------------------------------------------
     def _symmetric_smallest(self, count, want_vector):
@@ -752,15 +767,15 @@ class _SparseSolver:
             # positive start vector cannot miss it; for more eigenvalues a random start, as
             # ones is orthogonal to every antisymmetric mode of a symmetric lattice.
             v0 = np.ones(N) if attempt == 0 and nev == 1 else self.rng.random(N) + 0.5
-            result = self._arpack(spla.eigsh, operator, nev, v0)
-            if isinstance(result[0], spla.ArpackNoConvergence):
-                theta = np.asarray(result[1])
+            try:
+                theta, q = self._arpack(spla.eigsh, operator, nev, v0)
+            except _Unconverged as exc:
+                theta = exc.partial
                 lam = np.sort(shift + 1.0 / theta[theta != 0].real)
                 raise MarginNoConvergence(
                     f"ARPACK did not converge for the smallest eigenvalues of L (N={N}) "
                     f"after {_RETRIES} retries; the eigenvalues carried are the converged "
-                    "ones only", self._roots_of(lam))
-            theta, q = result
+                    "ones only", self._roots_of(lam)) from None
             order = np.argsort(-theta)
             lam = shift + 1.0 / theta[order]
             q = q[:, order]
@@ -891,11 +906,10 @@ class _SparseSolver:
         operator = self._shift_operator(sigma)
         # Random (seeded): any structured start vector is orthogonal to some modes.
         v0 = (self.rng.random(n) + 0.5).astype(operator.dtype)
-        result = self._arpack(spla.eigs, operator, nev, v0)
-        if isinstance(result[0], spla.ArpackNoConvergence):
-            theta = np.asarray(result[1])
-            return None, sigma + 1.0 / theta[theta != 0], None
-        theta, vectors = result
+        try:
+            theta, vectors = self._arpack(spla.eigs, operator, nev, v0)
+        except _Unconverged as exc:
+            return None, sigma + 1.0 / exc.partial[exc.partial != 0], None
         values = sigma + 1.0 / theta
         scale = float(abs(self.T).sum(axis=1).max()) + self.b_max + 1.0
         applied = np.column_stack([self._apply_A(vectors[:, j]) for j in range(nev)])
