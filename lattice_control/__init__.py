@@ -14,6 +14,14 @@ Sparse formation model (:mod:`lattice_control.formation`)
 python-control systems (:mod:`lattice_control.statesp`)
     formation_to_ss, formation_ss, formation_model, FormationModel, DENSE_MAX_STATES,
     FormationTooLargeError
+Stability margin, the paper's Definition 1 (:mod:`lattice_control.stability`)
+    stability_margin, least_stable_eigenvalues, StabilityMargin, MarginNoConvergence,
+    MODE_SHAPE_MAX_NODES
+Disturbance norms of G_we (:mod:`lattice_control.sysnorm`)
+    hinfnorm, HinfNorm, h2norm
+Time responses (:mod:`lattice_control.timeresp`)
+    initial_response, step_response, forced_response, random_initial_state,
+    physical_positions, MODAL_MAX_CONDITION, DENSE_AUTO_STATES
 The paper's closed forms (:mod:`lattice_control.formulas`)
     theorem1_margin, corollary1_margin, theorem2_margin, corollary2_margin,
     dirichlet_symmetric_margin, dirichlet_mistuned_margin, lemma_least_eigenvalue,
@@ -27,6 +35,10 @@ Parameter sweeps (:mod:`lattice_control.sweep`)
 Plots (:mod:`lattice_control.plotting`; each returns a ``control.ControlPlot``)
     margin_plot, eigenvalue_plot, error_plot, hinf_plot, lattice_plot, mode_plot,
     fitted_slope
+
+Not star-imported: :mod:`lattice_control.paper` (the paper's experiments),
+:mod:`lattice_control.figures` (their figures), :mod:`lattice_control.report` and
+:mod:`lattice_control.cli` (the ``lattice-control`` command).
 
 Examples
 --------
