@@ -30,6 +30,9 @@ The paper's closed forms (:mod:`lattice_control.formulas`)
     symmetric_margin_exact
 The PDE model (:mod:`lattice_control.pde`)
     PDEModel, pde_eigenvalues
+Gain design beyond the paper (:mod:`lattice_control.design`)
+    design_gains, GainDesign, gain_sensitivity, GainSensitivity, transfer_gains,
+    asymmetric_margin_limit, hinf_growth_rate, scaling_study, ScalingStudy
 Parameter sweeps (:mod:`lattice_control.sweep`)
     sweep, SweepResult, grid_points
 Plots (:mod:`lattice_control.plotting`; each returns a ``control.ControlPlot``)
@@ -59,5 +62,6 @@ from .sysnorm import *  # noqa: F401,F403
 from .timeresp import *  # noqa: F401,F403
 from .sweep import *  # noqa: F401,F403
 from .plotting import *  # noqa: F401,F403
+from .design import *  # noqa: F401,F403
 
 __version__ = '0.1.0'

@@ -1,0 +1,1712 @@
+"""Gain design beyond the asymptotic result: optimized mistuning for finite eps and H-infinity.
+
+The paper's Theorem 2 (eq. optimal-mistuned-gains) gives the gains that maximize the
+stability margin under ``|k_(i,j) - k0| <= eps`` only in the limit ``eps -> 0``,
+``n_d -> infinity``.  This module optimizes the gains numerically for any ``eps``, for the
+margin, for the H-infinity norm of ``G_we`` (disturbance to position error) or for a trade-off
+of the two, starting from the paper's design, with analytic sensitivities and a
+bound-constrained optimizer from scipy.
+
+Functions
+---------
+:func:`design_gains`
+    Optimize per-edge gains (``parametrization="edge"``) or per-axis profiles
+    (``"profile"``: ``forward[d]``, ``backward[d]`` functions of ``i_d`` alone, as in the
+    paper's PDE), optionally the damping within bounds; returns a :class:`GainDesign`.
+:func:`gain_sensitivity`
+    The gradient of the margin or of the H-infinity norm with respect to every gain, as a
+    :class:`GainSensitivity` (lattice-shaped arrays).
+:func:`transfer_gains`
+    Resample a design onto another lattice by interpolation in ``x_d = i_d / (n_d - 1)``, so a
+    profile designed at small N transfers to large N.
+:func:`asymmetric_margin_limit`
+    The size-independent margin of constant mistuning at fixed ``eps`` (``n1 -> infinity``).
+:func:`hinf_growth_rate`
+    The exponential growth rate of ``||G_we||_inf`` with ``n1`` for constant mistuning, and
+    its threshold ``eps > b0 sqrt(k0) / 2``.
+:func:`scaling_study`
+    Margin and H-infinity norm of several designs across lattice sizes, as a
+    :class:`ScalingStudy`.
+
+Sensitivities
+-------------
+Vehicle ``i``'s gain ``k = k_(i,j)`` toward neighbour ``j`` enters the grounded Laplacian as
+``dL = e_i (e_i - e_j)^T dk`` (``e_j = 0`` for a reference vehicle), and ``b_i`` enters
+``diag(b)`` as ``e_i e_i^T db``.  For a simple closed-loop eigenvalue ``s`` with position
+eigenvector ``x`` and left vector ``w`` of the quadratic problem ``(s^2 I + s diag(b) + L) x = 0``,
+``w^H (s^2 I + s diag(b) + L) = 0``,
+
+    ds = -w^H (dL + s d(diag b)) x / (w^H (2 s I + diag(b)) x).
+
+With uniform damping ``b`` the eigenvectors are those of ``L`` (``d lambda = y^H dL x / y^H x``)
+mapped through ``s^2 + b s + lambda = 0``, ``ds = -d lambda / (2 s + b)``.  For the H-infinity
+norm ``gamma = sup_w sigma_max(G(j w))``, ``G = M^{-1}``, ``M(w) = L - w^2 I + j w diag(b)``, at a
+peak frequency where the largest singular value is simple, ``d gamma = Re(u^H dG v)`` with
+``dG = -G dM G`` (the peak frequency moves, but ``d sigma / d w = 0`` there: the envelope
+theorem); in terms of the smallest singular triple ``M v = sigma u`` of ``M``,
+``d gamma = -gamma^2 Re(u^H dM v)``.
+
+Solvers for the objective values
+--------------------------------
+``"structured"``
+    Profile gains, uniform damping and reference faces: ``L`` is a Kronecker sum of 1-D
+    tridiagonal operators with real spectra, ``Re s+`` decreases with ``lambda`` (the proof
+    of Theorem 1) and the least stable mode is the Perron mode, ``lambda_min = sum_d
+    mu_min(L_d)``, simple, so the margin is a smooth function of the profiles.  Each
+    ``mu_min`` and its eigenvector come from the symmetrized operator
+    (:mod:`lattice_control._spectral`); no N-sized array is built.
+``"dense"``
+    ``scipy.linalg.eig`` of ``L`` (uniform damping) or of ``A`` (non-uniform damping) with
+    left and right eigenvectors, all eigenvalues; for the H-infinity norm a scan of
+    ``sigma_min(M(w))`` (batched SVDs) with bounded-Brent refinement of the best local peaks.
+``"sparse"``
+    Shift-invert ARPACK at 0 on ``L`` (or ``A``) for the eigenvalues nearest the origin, left
+    vectors by inverse iteration.  Exact when the least stable modes are the slow ones
+    nearest the origin (overdamped slow modes, the paper's regime); the final margin is
+    always recomputed with :func:`lattice_control.stability_margin`, which certifies it,
+    and a disagreement is reported as a warning.
+
+Eigenvalue crossings and the optimizer
+--------------------------------------
+The margin ``min_k (-Re s_k)`` is a max-min and is not differentiable where the least stable
+mode changes.  ``method="slsqp"`` uses the epigraph form: maximize ``t`` subject to
+``-Re s_k(z) >= t`` for the ``k_rightmost`` rightmost eigenvalues (order statistics, so the
+extra constraints are implied by the first and only inform the linearization near a
+crossing, as in Overton's treatment of spectral abscissa problems), and ``gamma_k(z) <= t`` at
+the ``n_peaks`` highest local peaks for the H-infinity norm.  ``method="lbfgsb"`` minimizes
+the same objective with the min (max) replaced by a soft-min (soft-max) of relative
+temperature ``smoothing``; it scales to many variables, SLSQP's dense subproblem does not.
+The variables are the gains scaled to the box, ``k = k0 + eps z``, ``|z| <= 1``.
+
+Regimes and limits
+------------------
+Everything here is exact numerics of the state-space model; nothing is asymptotic.
+
+*Theorem 2's design is the exact optimum of the margin for every eps* when the references are
+the face ``x1+`` alone (Assumption 2) and the damping is fixed and uniform, per-edge gains
+and any ``N``, ``D`` included (a Collatz-Wielandt argument, confirmed by the optimizer from
+random starts): let ``phi > 0`` be the Perron vector of the mistuned 1-D operator, eigenvalue
+``mu_1``; ``phi`` decreases toward the reference (row by row, ``k^f (phi_a - phi_{a+1}) =
+mu phi_a + k^b (phi_{a-1} - phi_a) > 0``).  For ``x = phi(i_1)``, constant along the other
+axes, and *any* gains in the box, ``(L x)_i / x_i = (k_(i,i^{1+}) (phi_a - phi_{a+1}) +
+k_(i,i^{1-}) (phi_a - phi_{a-1})) / phi_a <= mu_1``, so ``lambda_min(L) <= max_i (L x)_i / x_i
+<= mu_1`` (``L`` is an M-matrix), and ``b/2 - sqrt(b^2/4 - lambda)`` is non-decreasing.  The
+gains along ``x2..xD`` do not matter at the optimum (``x`` stays an eigenvector for all of
+them), so the optimizer leaves them where they start.  Finite-``eps`` gains beyond the
+paper come from other reference sets (e.g. ``references="all"``), from the damping
+(``damping_bounds``) and from the H-infinity objective: when ``eps > b0 sqrt(k0) / 2`` the
+paper's design has a resonant peak that grows exponentially with ``n1`` (arXiv 1409.4605;
+:func:`hinf_growth_rate`), and the H-infinity design lowers it at little or no cost in
+margin.
+
+The H-infinity objective uses dense SVD scans, ``O(N^3)`` per frequency (``N <= 600``); the
+scan can miss a peak narrower than its grid, which the final check with
+:func:`lattice_control.hinfnorm` reports.
+
+Examples
+--------
+Theorem 2's design is recovered from symmetric gains on a 1-D platoon:
+
+>>> import numpy as np
+>>> import lattice_control as lc
+>>> import lattice_control.design as lcd
+>>> design = lcd.design_gains(lc.Lattice(12), k0=0.01, b0=0.5, eps=0.002, start='symmetric')
+>>> forward, backward = design.gains.axis_profile(0)
+>>> bool(np.allclose(forward[:-1] - backward[:-1], 0.004, atol=1e-9))
+True
+>>> bool(np.isclose(design.margin, design.paper_margin, rtol=1e-9))
+True
+"""
+
+import dataclasses
+import math
+import numbers
+import warnings
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.linalg.lapack import dpttrs
+from scipy.ndimage import distance_transform_edt
+from scipy.optimize import minimize, minimize_scalar
+
+from . import _spectral
+from ._validation import check_keywords, check_positive_scalar
+from .formation import Formation
+from .gains import Gains, mistuned_gains
+from .lattice import Lattice
+from .stability import stability_margin
+from .sysnorm import hinfnorm
+
+__all__ = ['GainDesign', 'GainSensitivity', 'ScalingStudy', 'design_gains',
+           'gain_sensitivity', 'transfer_gains', 'asymmetric_margin_limit', 'hinf_growth_rate',
+           'scaling_study']
+
+_OBJECTIVES = ('margin', 'hinf')
+_PARAMETRIZATIONS = ('edge', 'profile')
+_METHODS = ('auto', 'slsqp', 'lbfgsb')
+_SOLVERS = ('auto', 'structured', 'dense', 'sparse')
+_STARTS = ('paper', 'symmetric', 'random')
+#: Above this many vehicles "auto" leaves the dense eigen-solvers for the sparse ones.
+_AUTO_DENSE_VEHICLES = 300
+#: Largest formation for the dense eigen-solvers and the H-infinity scans.
+_DENSE_MAX_VEHICLES = 2000
+_HINF_MAX_VEHICLES = 600
+#: "auto" uses SLSQP up to this many variables (its subproblem is dense, O(n^3)).
+_SLSQP_MAX_VARIABLES = 1200
+#: Frequencies per H-infinity scan (plus 0 and the previous peaks).
+_SCAN_POINTS = 48
+
+
+# -- validation ------------------------------------------------------------------------------
+def _choice(name, value, valid):
+    if not isinstance(value, str) or value not in valid:
+        raise ValueError(f"Unknown value {value!r} for {name}; valid options are "
+                         f"{', '.join(map(repr, valid))}")
+    return value
+
+
+def _as_lattice(lattice):
+    if isinstance(lattice, Lattice):
+        result = lattice
+    elif isinstance(lattice, (numbers.Integral, tuple, list)) and not isinstance(lattice, bool):
+        result = Lattice(lattice)
+    else:
+        raise TypeError(f"lattice must be a lattice_control.Lattice or a shape, got "
+                        f"{type(lattice).__name__}")
+    if result.N == result.num_nodes:
+        raise ValueError(f"the lattice {result!r} has no reference vehicles: no gains make it "
+                         "asymptotically stable, there is nothing to design")
+    return result
+
+
+def _check_eps(k0, eps):
+    if isinstance(eps, bool) or not isinstance(eps, numbers.Real):
+        raise TypeError(f"eps must be a real number, got {eps!r}")
+    eps = float(eps)
+    if not (np.isfinite(eps) and 0 < eps < k0):
+        raise ValueError(f"eps must be in (0, k0) = (0, {k0!r}), got eps={eps!r}")
+    return eps
+
+
+def _check_int(name, value, minimum):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {name}={value!r}")
+    return int(value)
+
+
+def _check_damping_bounds(bounds, b0):
+    if bounds is None:
+        return None
+    try:
+        low, high = (float(v) for v in bounds)
+    except (TypeError, ValueError):
+        raise TypeError(f"damping_bounds must be a pair (low, high) of numbers, got "
+                        f"{bounds!r}") from None
+    if not (np.isfinite(low) and np.isfinite(high) and 0 < low < high):
+        raise ValueError(f"damping_bounds must satisfy 0 < low < high, got {bounds!r}")
+    if not low <= b0 <= high:
+        raise ValueError(f"damping_bounds={bounds!r} must contain b0={b0!r}, where the "
+                         "paper's design (and the optimization) starts")
+    return low, high
+
+
+class _Objective:
+    """The objective ``Phi(margin, hinf)`` to minimize, with its normalization."""
+
+    def __init__(self, spec):
+        self.spec = spec
+        self.weights = None
+        self.function = None
+        if isinstance(spec, str):
+            self.kind = _choice('objective', spec, _OBJECTIVES)
+            self.uses = {spec}
+        elif isinstance(spec, dict):
+            unknown = set(spec) - set(_OBJECTIVES)
+            if unknown:
+                raise ValueError(f"objective weights must be keyed by 'margin' and/or 'hinf', "
+                                 f"got unknown key(s) {sorted(map(str, unknown))}")
+            weights = {}
+            for key, value in spec.items():
+                if isinstance(value, bool) or not isinstance(value, numbers.Real) \
+                        or not np.isfinite(value) or value < 0:
+                    raise ValueError(f"objective weight {key!r} must be a finite number >= 0, "
+                                     f"got {value!r}")
+                weights[key] = float(value)
+            if not any(weights.values()):
+                raise ValueError(f"objective weights must include a positive one, got {spec!r}")
+            self.kind = 'weighted'
+            self.weights = {key: weights.get(key, 0.0) for key in _OBJECTIVES}
+            self.uses = {key for key, value in self.weights.items() if value > 0}
+        elif callable(spec):
+            self.kind = 'callable'
+            self.function = spec
+            self.uses = set(_OBJECTIVES)
+        else:
+            raise TypeError("objective must be 'margin', 'hinf', a dict of weights "
+                            "{'margin': w1, 'hinf': w2} or a callable f(margin, hinf), got "
+                            f"{type(spec).__name__}")
+
+    def describe(self):
+        if self.kind == 'weighted':
+            return ' + '.join(f"{w:g}*{'-log S' if k == 'margin' else 'log hinf'}"
+                              for k, w in self.weights.items() if w > 0)
+        if self.kind == 'callable':
+            return getattr(self.function, '__name__', 'callable')
+        return self.kind
+
+    def value(self, margin, hinf, reference):
+        """The objective in its own units (margin, norm, or the combination)."""
+        if self.kind == 'margin':
+            return margin
+        if self.kind == 'hinf':
+            return hinf
+        if self.kind == 'weighted':
+            total = 0.0
+            if self.weights['margin'] > 0:
+                total -= self.weights['margin'] * math.log(margin / reference[0])
+            if self.weights['hinf'] > 0:
+                total += self.weights['hinf'] * math.log(hinf / reference[1])
+            return total
+        return float(self.function(margin, hinf))
+
+    def normalized(self, t_margin, t_hinf, reference, scale):
+        """``(value, d/dt_margin, d/dt_hinf)`` of the scaled objective to minimize.
+
+        ``t_margin = margin / margin_ref`` and ``t_hinf = hinf / hinf_ref``.
+        """
+        if self.kind == 'margin':
+            return -t_margin, -1.0, 0.0
+        if self.kind == 'hinf':
+            return t_hinf, 0.0, 1.0
+        if self.kind == 'weighted':
+            wm, wh = self.weights['margin'], self.weights['hinf']
+            value = 0.0
+            if wm > 0:
+                value -= wm * math.log(t_margin)
+            if wh > 0:
+                value += wh * math.log(t_hinf)
+            return value, (-wm / t_margin if wm > 0 else 0.0), (wh / t_hinf if wh > 0 else 0.0)
+        f = self.function
+
+        def g(tm, th):
+            return float(f(tm * reference[0], th * reference[1])) / scale
+
+        # The user's combination is cheap and scalar: central differences in its two
+        # arguments; the expensive parts (the sensitivities of margin and norm) are analytic.
+        hm, hh = 1e-6 * max(abs(t_margin), 1e-3), 1e-6 * max(abs(t_hinf), 1e-3)
+        return (g(t_margin, t_hinf),
+                (g(t_margin + hm, t_hinf) - g(t_margin - hm, t_hinf)) / (2 * hm),
+                (g(t_margin, t_hinf + hh) - g(t_margin, t_hinf - hh)) / (2 * hh))
+
+    def improvement(self, value, paper):
+        if self.kind == 'margin':
+            return value / paper - 1.0
+        if self.kind == 'hinf':
+            return 1.0 - value / paper
+        return paper - value
+
+
+# -- parametrizations ------------------------------------------------------------------------
+def _edge_masks(lattice):
+    """Lattice-shaped masks of the entries of forward[d], backward[d], damping that are used."""
+    vehicle = ~lattice.reference_mask
+    forward, backward = [], []
+    for d, n in enumerate(lattice.shape):
+        position = np.arange(n).reshape([-1 if e == d else 1 for e in range(lattice.ndim)])
+        forward.append(vehicle & (position < n - 1))
+        backward.append(vehicle & (position > 0))
+    return forward, backward, vehicle
+
+
+def _nearest_fill_index(used):
+    """Flat index of the nearest used entry for every entry of a boolean array."""
+    if used.all() or not used.any():
+        return np.arange(used.size)
+    _, index = distance_transform_edt(~used, return_indices=True)
+    return np.ravel_multi_index(tuple(index), used.shape)
+
+
+class _Parametrization:
+    """Map between the scaled variables ``z`` in ``[-1, 1]^n`` and :class:`Gains`.
+
+    ``k = k0 + eps z`` for every used gain; ``b = centre + half_width z`` for the damping when
+    it is optimized.  Unused entries (no edge, or a reference vehicle's own gains) are filled
+    with the nearest used value, so that the arrays are samples of smooth profiles and
+    interpolate cleanly (:func:`transfer_gains`).
+    """
+
+    def __init__(self, lattice, kind, k0, b0, eps, damping_bounds, axis):
+        self.lattice, self.kind = lattice, kind
+        self.k0, self.b0, self.eps = k0, b0, eps
+        self.damping_bounds, self.axis = damping_bounds, axis
+        D = lattice.ndim
+        forward, backward, vehicle = _edge_masks(lattice)
+        if kind == 'profile':
+            def reduce(mask, d):
+                other = tuple(e for e in range(D) if e != d)
+                return mask.any(axis=other) if other else mask
+            self.gain_masks = [reduce(m, d) for d, m in enumerate(forward)] + \
+                [reduce(m, d) for d, m in enumerate(backward)]
+            self.gain_shapes = [tuple(n if e == d else 1 for e in range(D))
+                                for d, n in enumerate(lattice.shape)] * 2
+            self.damping_mask = reduce(vehicle, axis) if damping_bounds else None
+            self.damping_shape = tuple(n if e == axis else 1
+                                       for e, n in enumerate(lattice.shape))
+        else:
+            self.gain_masks = forward + backward
+            self.gain_shapes = [lattice.shape] * (2 * D)
+            self.damping_mask = vehicle if damping_bounds else None
+            self.damping_shape = lattice.shape
+        self.fill = [_nearest_fill_index(m) for m in self.gain_masks]
+        self.sizes = [int(m.sum()) for m in self.gain_masks]
+        if self.damping_mask is not None:
+            self.damping_fill = _nearest_fill_index(self.damping_mask)
+            self.sizes.append(int(self.damping_mask.sum()))
+        self.n = int(sum(self.sizes))
+        self.offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
+
+    @property
+    def optimizes_damping(self):
+        return self.damping_mask is not None
+
+    def _blocks(self, z):
+        return [z[self.offsets[i]:self.offsets[i + 1]] for i in range(len(self.sizes))]
+
+    def _expand(self, values, mask, fill, shape, default):
+        if not mask.any():      # no such edge from any vehicle: the value is never used
+            return np.full(shape, default)
+        full = np.zeros(mask.size)
+        full[np.flatnonzero(mask.ravel())] = values
+        return full[fill].reshape(shape)
+
+    def to_gains(self, z, description='designed'):
+        z = np.clip(np.asarray(z, dtype=float), -1.0, 1.0)
+        blocks = self._blocks(z)
+        D = self.lattice.ndim
+        arrays = [self._expand(self.k0 + self.eps * blocks[i], self.gain_masks[i],
+                               self.fill[i], self.gain_shapes[i], self.k0)
+                  for i in range(2 * D)]
+        if self.optimizes_damping:
+            low, high = self.damping_bounds
+            centre, half = (low + high) / 2, (high - low) / 2
+            damping = self._expand(centre + half * blocks[-1], self.damping_mask,
+                                   self.damping_fill, self.damping_shape, self.b0)
+        else:
+            damping = self.b0
+        return Gains(self.lattice, arrays[:D], arrays[D:], damping, description=description,
+                     parameters={'kind': 'designed', 'k0': self.k0, 'b0': self.b0,
+                                 'eps': self.eps, 'parametrization': self.kind})
+
+    def from_gains(self, gains):
+        """The variables of `gains` (its used entries), checked against the box."""
+        D = self.lattice.ndim
+        sources = list(gains.forward) + list(gains.backward)
+        parts = []
+        for i in range(2 * D):
+            values = self._sample(sources[i], i % D, self.gain_masks[i])
+            parts.append((values - self.k0) / self.eps)
+        if self.optimizes_damping:
+            low, high = self.damping_bounds
+            values = self._sample(gains.damping, self.axis, self.damping_mask)
+            parts.append((values - (low + high) / 2) / ((high - low) / 2))
+        z = np.concatenate(parts) if parts else np.zeros(0)
+        if z.size and np.max(np.abs(z)) > 1 + 1e-9:
+            raise ValueError(
+                "start gains lie outside the box |k - k0| <= eps (or the damping bounds); "
+                f"largest |k - k0| / eps = {np.max(np.abs(z)):.6g}")
+        return np.clip(z, -1.0, 1.0)
+
+    def _sample(self, array, axis, mask):
+        if self.kind == 'profile':
+            D = self.lattice.ndim
+            other = tuple(e for e in range(D) if e != axis)
+            full = np.broadcast_to(array, self.lattice.shape)
+            if other:
+                low = full.min(axis=other)
+                high = full.max(axis=other)
+                if not np.allclose(low, high, rtol=0, atol=1e-12 * self.k0):
+                    raise ValueError("start gains must depend on x_d alone along each axis d "
+                                     "for parametrization='profile'")
+                line = low
+            else:
+                line = full
+            return line[mask]
+        return np.broadcast_to(array, self.lattice.shape)[mask]
+
+    def reduce(self, gradient):
+        """d/dz of a quantity from its :class:`_Gradient`."""
+        D = self.lattice.ndim
+        arrays = list(gradient.forward) + list(gradient.backward)
+        parts = []
+        for i in range(2 * D):
+            values = arrays[i]
+            if self.kind == 'profile' and not gradient.profile:
+                # A profile value is shared by every node with that i_d: sum over the rest.
+                other = tuple(e for e in range(D) if e != i % D)
+                values = values.sum(axis=other) if other else values
+            parts.append(self.eps * values[self.gain_masks[i]])
+        if self.optimizes_damping:
+            low, high = self.damping_bounds
+            damping = gradient.damping
+            if damping is None:
+                raise ValueError("this solver gives no damping sensitivities")
+            if self.kind == 'profile':
+                other = tuple(e for e in range(D) if e != self.axis)
+                damping = damping.sum(axis=other) if other else damping
+            parts.append((high - low) / 2 * damping[self.damping_mask])
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+
+# -- sensitivities of one quantity -----------------------------------------------------------
+@dataclasses.dataclass
+class _Gradient:
+    """Derivatives of a real quantity w.r.t. each node's gains.
+
+    ``profile=False``: lattice-shaped arrays, entry ``i`` of ``forward[d]`` is the derivative
+    w.r.t. ``k_(i, i^{d+})``.  ``profile=True``: 1-D arrays along each axis, the derivative
+    w.r.t. a gain shared by all nodes with that ``i_d`` (the structured solver).
+    """
+    forward: list
+    backward: list
+    damping: np.ndarray = None
+    profile: bool = False
+
+
+def _edge_bilinear(lattice, left, right):
+    """``conj(left_i) (right_i - right_j)`` for every directed edge ``i -> j = i^{d+-}``."""
+    D = lattice.ndim
+    forward, backward = [], []
+    for d in range(D):
+        f = np.zeros(lattice.shape, dtype=complex)
+        b = np.zeros(lattice.shape, dtype=complex)
+        if lattice.shape[d] > 1:
+            low = tuple(slice(None, -1) if e == d else slice(None) for e in range(D))
+            high = tuple(slice(1, None) if e == d else slice(None) for e in range(D))
+            f[low] = np.conj(left[low]) * (right[low] - right[high])
+            b[high] = np.conj(left[high]) * (right[high] - right[low])
+        forward.append(f)
+        backward.append(b)
+    return forward, backward
+
+
+def _on_nodes(lattice, vector):
+    full = np.zeros(lattice.num_nodes, dtype=complex)
+    full[lattice.vehicle_nodes] = vector
+    return full.reshape(lattice.shape)
+
+
+@dataclasses.dataclass
+class _Piece:
+    value: float
+    gradient: _Gradient
+    eigenvalue: complex = None
+    frequency: float = None
+    peak: bool = True     # False for a padding frequency that is not a local maximum
+
+
+def _eigen_piece(lattice, s, x, w, damping, with_damping):
+    """The margin ``-Re s`` and its gradient from the quadratic eigen-triple ``(s, x, w)``."""
+    denominator = np.vdot(w, (2 * s + damping) * x)
+    left, right = _on_nodes(lattice, w), _on_nodes(lattice, x)
+    forward, backward = _edge_bilinear(lattice, left, right)
+    # ds = -w^H dL x / den, and the margin is -Re s: d margin = Re(w^H dL x / den).
+    forward = [np.real(f / denominator) for f in forward]
+    backward = [np.real(b / denominator) for b in backward]
+    damping_gradient = None
+    if with_damping:
+        damping_gradient = np.real(s * np.conj(left) * right / denominator)
+    return _Piece(float(-s.real), _Gradient(forward, backward, damping_gradient), complex(s))
+
+
+def _closed_loop_plus(lam, b):
+    """The less stable root ``s+`` of ``s^2 + b s + lam = 0``, elementwise, complex ``lam``."""
+    lam = np.asarray(lam, dtype=complex)
+    root = np.sqrt(b * b / 4 - lam)            # principal branch: Re >= 0
+    # s+ = lam / s- avoids the cancellation in -b/2 + root when |lam| << b^2.
+    return lam / (-b / 2 - root)
+
+
+def _rightmost(values, count):
+    """Indices of the `count` eigenvalues with the largest real parts (upper members only)."""
+    keep = np.flatnonzero(values.imag >= 0)
+    order = keep[np.argsort(-values[keep].real, kind='stable')]
+    return order[:count]
+
+
+def _dense_margin_pieces(formation, count, with_damping):
+    lattice = formation.lattice
+    b = formation.uniform_damping
+    if b is not None and not with_damping:
+        L = formation.laplacian.toarray()
+        lam, left, right = la.eig(L, left=True, right=True)
+        s = _closed_loop_plus(lam, b)
+        index = _rightmost(s, count)
+        return [_eigen_piece(lattice, s[k], right[:, k], left[:, k], b, False) for k in index]
+    damping = formation.damping
+    A = formation.state_matrix().toarray()
+    values, left, right = la.eig(A, left=True, right=True)
+    N = formation.N
+    index = _rightmost(values, count)
+    return [_eigen_piece(lattice, values[k], right[:N, k], left[N:, k], damping, with_damping)
+            for k in index]
+
+
+def _left_vector(matrix, value, start):
+    """Left eigenvector ``w^H matrix = value w^H`` of a real matrix, by inverse iteration.
+
+    ``matrix^T w = conj(value) w``: iterate with ``matrix^T - conj(value) I`` (shifted off
+    the eigenvalue by a relative 1e-10 so that the factorization exists).
+    """
+    n = matrix.shape[0]
+    value = np.conj(value)
+    shift = value * (1 + 1e-10) + 1e-14 * max(abs(value), 1e-300)
+    dtype = complex if np.iscomplexobj(shift) and shift.imag != 0 else float
+    shifted = (matrix.T - (shift.real if dtype is float else shift) * sp.identity(n)).tocsc()
+    solve = spla.splu(shifted.astype(dtype)).solve
+    vector = start.astype(dtype)
+    for _ in range(3):
+        vector = solve(vector)
+        vector /= np.linalg.norm(vector)
+    return vector.astype(complex)
+
+
+def _sparse_margin_pieces(formation, count, with_damping):
+    lattice = formation.lattice
+    b = formation.uniform_damping
+    uniform = b is not None and not with_damping
+    matrix = formation.laplacian if uniform else formation.state_matrix()
+    matrix = sp.csc_matrix(matrix)
+    n = matrix.shape[0]
+    k = min(max(2 * count + 2, 6), n - 2)
+    start = np.ones(n) / math.sqrt(n)           # overlaps the positive Perron vector
+    try:
+        values, vectors = spla.eigs(matrix, k=k, sigma=0, which='LM', v0=start, tol=1e-13)
+    except spla.ArpackNoConvergence as exc:     # pragma: no cover - not seen in the tests
+        raise RuntimeError(f"ARPACK did not converge for the sparse margin: {exc}") from exc
+    N = formation.N
+    if uniform:
+        s = _closed_loop_plus(values, b)
+        index = _rightmost(s, count)
+        pieces = []
+        for j in index:
+            left = _left_vector(matrix, values[j], start)
+            pieces.append(_eigen_piece(lattice, s[j], vectors[:, j], left, b, False))
+        return pieces
+    index = _rightmost(values, count)
+    pieces = []
+    for j in index:
+        left = _left_vector(matrix, values[j], start)
+        pieces.append(_eigen_piece(lattice, values[j], vectors[:N, j], left[N:],
+                                   formation.damping, with_damping))
+    return pieces
+
+
+def _axis_perron(op):
+    """``(mu_min, q)``: least eigenvalue of ``L_d``, unit eigenvector of its symmetrization."""
+    m = op.size
+    if m == 1:
+        return float(op.diagonal[0]), np.ones(1)
+    diagonal, off, _ = _spectral.symmetrize(op)
+    _, q = la.eigh_tridiagonal(diagonal, off, select='i', select_range=(0, 0))
+    if np.any(np.asarray(op.ground) > 0):
+        d, e = _spectral.ldl_factor(op)
+        for _ in range(2):   # inverse iteration with the accurate factors sharpens q
+            q = dpttrs(d, e, q)[0]
+            q /= np.linalg.norm(q)
+        mu = float(_spectral.axis_smallest_eigenvalues(op, 1)[0])
+    else:
+        mu = 0.0
+    q = q[:, 0]
+    return mu, q * np.sign(q.sum())
+
+
+def _axis_terms(op, q):
+    """``d mu_min`` w.r.t. each vehicle's forward and backward gain along the axis.
+
+    With ``x = S^{-1} q``, ``y = S q`` (``y^T x = 1``): ``d mu / d u_a = y_a (x_a - x_{a+1}) =
+    q_a^2 - q_a q_{a+1} sqrt(l_a / u_a)`` and ``d mu / d l_a = q_a^2 - q_a q_{a-1}
+    sqrt(u_{a-1} / l_{a-1})``, free of the (possibly huge) scaling ``S``.
+    """
+    u = -np.asarray(op.upper, dtype=float)
+    l = -np.asarray(op.lower, dtype=float)
+    forward = q * q
+    backward = q * q
+    if q.size > 1:
+        forward[:-1] -= q[:-1] * q[1:] * np.sqrt(l / u)
+        backward[1:] -= q[1:] * q[:-1] * np.sqrt(u / l)
+    return forward, backward
+
+
+def _structured_margin_piece(formation, full=False):
+    """The Perron mode's margin and gradient for a separable, uniformly damped formation.
+
+    With ``full=False`` the gradient is per profile value (1-D arrays, what the profile
+    parametrization needs, O(n_d) work); with ``full=True`` per node, with the damping.
+    """
+    lattice = formation.lattice
+    b = formation.uniform_damping
+    operators = formation.axis_operators()
+    perron = [_axis_perron(op) for op in operators]
+    lam = sum(mu for mu, _ in perron)
+    s_plus, _ = _spectral.closed_loop_roots(lam, b)
+    s = complex(s_plus.item())
+    # d margin / d lambda = Re(1 / (2 s+ + b)): 1/sqrt(b^2 - 4 lam) overdamped, 0 otherwise.
+    slope = 1.0 / math.sqrt(b * b - 4 * lam) if b * b > 4 * lam else 0.0
+    forward, backward, weights = [], [], []
+    for d, (op, (_, q)) in enumerate(zip(operators, perron)):
+        first, stop = lattice.vehicle_box[d]
+        n = lattice.shape[d]
+        f = np.zeros(n)
+        bk = np.zeros(n)
+        if np.any(np.asarray(op.ground) > 0):
+            f_terms, b_terms = _axis_terms(op, q)
+            f[first:stop] = slope * f_terms
+            bk[first:stop] = slope * b_terms
+        # else: rows of L_d sum to 0 for all gains, mu_min = 0 identically: zero gradient.
+        f[n - 1] = 0.0   # no edge beyond the last node, nor before the first
+        bk[0] = 0.0
+        forward.append(f)
+        backward.append(bk)
+        w = np.zeros(n)
+        w[first:stop] = q * q   # y_a x_a of the 1-D Perron pair (y^T x = 1)
+        weights.append(w)
+    if not full:
+        return _Piece(float(-s.real), _Gradient(forward, backward, None, profile=True), s)
+    # Per node: the Kronecker eigenvector pair has y_i x_i = prod_e q_e[i_e]^2.
+    D = lattice.ndim
+
+    def outer(arrays):
+        result = np.ones(())
+        for array in arrays:
+            result = np.multiply.outer(result, array)
+        return result
+
+    full_forward = [outer([weights[e] if e != d else forward[d] for e in range(D)])
+                    for d in range(D)]
+    full_backward = [outer([weights[e] if e != d else backward[d] for e in range(D)])
+                     for d in range(D)]
+    # ds/db_i = -s y_i x_i / ((2 s + b) y^T x): d margin / d b_i = Re(s / (2 s + b)) y_i x_i.
+    damping = (s / (2 * s + b)).real * outer(weights)
+    return _Piece(float(-s.real), _Gradient(full_forward, full_backward, damping), s)
+
+
+# -- H-infinity ------------------------------------------------------------------------------
+class _HinfScanner:
+    """Peaks of ``sigma_max(G(j w)) = 1 / sigma_min(M(w))`` for a dense formation."""
+
+    def __init__(self, scan_points=_SCAN_POINTS):
+        self.scan_points = scan_points
+        self.previous = np.zeros(0)
+
+    def pieces(self, formation, count, with_damping):
+        lattice = formation.lattice
+        L = formation.laplacian.toarray()
+        b = formation.damping
+        N = L.shape[0]
+        identity = np.eye(N)
+        B = np.diag(b)
+
+        def sigma_min(w):
+            w = np.atleast_1d(np.asarray(w, dtype=float))
+            out = np.empty(w.size)
+            for start in range(0, w.size, 16):   # bounded memory for the batched SVDs
+                part = w[start:start + 16, None, None]
+                M = L[None] - part ** 2 * identity + 1j * part * B
+                out[start:start + 16] = np.linalg.svd(M, compute_uv=False)[:, -1]
+            return out
+
+        dc = float(sigma_min(0.0)[0])
+        norm_bound = math.sqrt(np.abs(L).sum(axis=0).max() * np.abs(L).sum(axis=1).max())
+        # Above w_hi, sigma_min(M) >= w^2 - ||L|| > sigma_min(L): no peak there.
+        w_hi = 1.05 * math.sqrt(norm_bound + dc)
+        w_lo = 0.05 * min(dc / b.max(), math.sqrt(dc), w_hi / 10)
+        grid = np.unique(np.concatenate([
+            [0.0], np.geomspace(w_lo, w_hi, self.scan_points),
+            self.previous[(self.previous > 0) & (self.previous < w_hi)]]))
+        values = sigma_min(grid)
+        values[0] = dc
+        # Local minima of sigma_min (maxima of the gain) on the grid.
+        interior = np.r_[values[0] <= values[1],
+                         (values[1:-1] <= values[:-2]) & (values[1:-1] <= values[2:]),
+                         values[-1] < values[-2]]
+        candidates = np.flatnonzero(interior)
+        candidates = candidates[np.argsort(values[candidates])][:max(count, 1)]
+        peaks = []
+        for i in candidates:
+            low = grid[i - 1] if i > 0 else 0.0
+            high = grid[i + 1] if i + 1 < grid.size else grid[i]
+            best_w, best = grid[i], values[i]
+            if high > low:
+                result = minimize_scalar(lambda w: float(sigma_min(w)[0]), bounds=(low, high),
+                                         method='bounded',
+                                         options={'xatol': 1e-10 * max(high, 1e-300)})
+                if result.fun < best:
+                    best_w, best = float(result.x), float(result.fun)
+            if not any(abs(best_w - w) <= 1e-8 * w_hi for w, _, _ in peaks):
+                peaks.append((best_w, best, True))
+        peaks.sort(key=lambda p: p[1])
+        # Pad with the next-best grid frequencies: sigma(w_fixed) <= gamma is still valid.
+        for i in np.argsort(values):
+            if len(peaks) >= count:
+                break
+            if not any(abs(grid[i] - w) <= 1e-8 * w_hi for w, _, _ in peaks):
+                peaks.append((float(grid[i]), float(values[i]), False))
+        self.previous = np.array([w for w, _, _ in peaks])
+        result = []
+        for w, _, is_peak in peaks[:count]:
+            M = L - w * w * identity + 1j * w * B
+            U, S, Vh = np.linalg.svd(M)
+            u, v, sigma = U[:, -1], np.conj(Vh[-1]), S[-1]
+            gamma = 1.0 / sigma
+            left, right = _on_nodes(lattice, u), _on_nodes(lattice, v)
+            forward, backward = _edge_bilinear(lattice, left, right)
+            # d gamma = -gamma^2 Re(u^H dM v), dM = dL (gains) or j w e_i e_i^T (damping).
+            forward = [-gamma ** 2 * np.real(f) for f in forward]
+            backward = [-gamma ** 2 * np.real(g) for g in backward]
+            damping = None
+            if with_damping:
+                damping = -gamma ** 2 * np.real(1j * w * np.conj(left) * right)
+            result.append(_Piece(float(gamma), _Gradient(forward, backward, damping),
+                                 frequency=float(w), peak=is_peak))
+        return result
+
+
+# -- the evaluator ---------------------------------------------------------------------------
+def _margin_solver(formation, solver, with_damping, profile):
+    structured = (profile and formation.is_separable and not with_damping
+                  and formation.uniform_damping is not None)
+    if solver == 'auto':
+        if structured:
+            return 'structured'
+        return 'dense' if formation.N <= _AUTO_DENSE_VEHICLES else 'sparse'
+    if solver == 'structured' and not structured:
+        raise ValueError(
+            "solver='structured' needs parametrization='profile', reference faces and fixed "
+            "uniform damping (a separable formation); use solver='dense' or 'sparse'")
+    if solver == 'dense' and formation.N > _DENSE_MAX_VEHICLES:
+        raise ValueError(f"solver='dense' is limited to N <= {_DENSE_MAX_VEHICLES} vehicles, "
+                         f"got N={formation.N}; use solver='sparse'")
+    return solver
+
+
+class _Evaluator:
+    """Pieces of the margin and of the H-infinity norm at ``z``, cached."""
+
+    def __init__(self, param, uses, k_rightmost, n_peaks, solver):
+        self.param, self.uses = param, uses
+        self.k_rightmost, self.n_peaks = k_rightmost, n_peaks
+        self.scanner = _HinfScanner()
+        self.cache = {}
+        self.solver = solver
+        formation = Formation(param.lattice, param.to_gains(np.zeros(param.n)))
+        self.margin_solver = _margin_solver(formation, solver, param.optimizes_damping,
+                                            param.kind == 'profile')
+        if self.margin_solver == 'structured':
+            self.k_rightmost = 1   # the Perron mode alone: exact and smooth
+        if 'hinf' in uses and formation.N > _HINF_MAX_VEHICLES:
+            raise ValueError(
+                f"the H-infinity objective scans dense SVDs (O(N^3) per frequency) and is "
+                f"limited to N <= {_HINF_MAX_VEHICLES} vehicles, got N={formation.N}; design "
+                "at a smaller size with parametrization='profile' and resample the result "
+                "with transfer_gains")
+        self.count = 0
+
+    def __call__(self, z):
+        key = np.asarray(z, dtype=float).tobytes()
+        if key not in self.cache:
+            if len(self.cache) > 64:
+                self.cache.clear()
+            self.cache[key] = self._evaluate(np.asarray(z, dtype=float))
+        return self.cache[key]
+
+    def _evaluate(self, z):
+        self.count += 1
+        param = self.param
+        formation = Formation(param.lattice, param.to_gains(z))
+        out = {}
+        damping = param.optimizes_damping
+        if 'margin' in self.uses:
+            if self.margin_solver == 'structured':
+                pieces = [_structured_margin_piece(formation)]
+            elif self.margin_solver == 'dense':
+                pieces = _dense_margin_pieces(formation, self.k_rightmost, damping)
+            else:
+                pieces = _sparse_margin_pieces(formation, self.k_rightmost, damping)
+            out['margin'] = ([p.value for p in pieces],
+                             [param.reduce(p.gradient) for p in pieces])
+        if 'hinf' in self.uses:
+            pieces = self.scanner.pieces(formation, self.n_peaks, damping)
+            out['hinf'] = ([p.value for p in pieces],
+                           [param.reduce(p.gradient) for p in pieces])
+        return out
+
+
+# -- public results --------------------------------------------------------------------------
+@dataclasses.dataclass(eq=False, repr=False)
+class GainDesign:
+    """Result of :func:`design_gains`.
+
+    Attributes
+    ----------
+    gains : Gains
+        The optimized gains (unused entries carry the nearest used value).
+    objective : str
+        ``'margin'``, ``'hinf'``, the weighted combination (e.g.
+        ``'1*-log S + 0.5*log hinf'``) or the callable's name.
+    value, paper_value : float
+        The objective for the optimized and for the paper's design (Theorem 2's
+        :func:`~lattice_control.mistuned_gains` with the same ``k0, b0, eps``): the margin,
+        the H-infinity norm, ``-w_m log(S / S_paper) + w_h log(gamma / gamma_paper)`` (0 for
+        the paper's design) or the callable's value.
+    improvement : float
+        Relative margin gain ``value / paper_value - 1`` (margin), relative norm reduction
+        ``1 - value / paper_value`` (hinf), or ``paper_value - value`` (combinations):
+        positive means better than the paper's design.
+    margin, paper_margin : float
+        Stability margins from :func:`lattice_control.stability_margin`.
+    hinf, paper_hinf : float or None
+        H-infinity norms of ``G_we`` from :func:`lattice_control.hinfnorm` when the objective
+        involves the norm, else None.
+    history : ndarray
+        The objective (in its own units, as `value`) at the start and after every iteration.
+    parametrization, method, solver : str
+    nit, nfev : int
+        Iterations and objective evaluations.
+    success : bool
+    message : str
+        The optimizer's message.
+    paper_gains : Gains
+    """
+
+    gains: Gains
+    objective: str
+    value: float
+    paper_value: float
+    improvement: float
+    margin: float
+    paper_margin: float
+    hinf: float
+    paper_hinf: float
+    history: np.ndarray
+    parametrization: str
+    method: str
+    solver: str
+    nit: int
+    nfev: int
+    success: bool
+    message: str
+    paper_gains: Gains
+
+    @property
+    def formation(self):
+        """The optimized design as a :class:`~lattice_control.Formation`."""
+        return Formation(self.gains.lattice, self.gains)
+
+    def __repr__(self):
+        change = f"{100 * self.improvement:+.3g}%" if self.objective in _OBJECTIVES \
+            else f"{self.improvement:+.4g}"
+        return (f"<GainDesign {self.objective} ({self.parametrization}): {self.value:.6g} vs "
+                f"paper {self.paper_value:.6g} ({change}), {self.nit} iterations, on "
+                f"{self.gains.lattice!r}>")
+
+
+@dataclasses.dataclass(eq=False, repr=False)
+class GainSensitivity:
+    """Result of :func:`gain_sensitivity`: derivatives of a quantity w.r.t. every gain.
+
+    Attributes
+    ----------
+    quantity : str
+        ``'margin'`` or ``'hinf'``.
+    value : float
+        The quantity itself.
+    forward, backward : tuple of ndarray
+        Lattice-shaped: entry ``i`` of ``forward[d]`` is ``d value / d k_(i, i^{d+})``, of
+        ``backward[d]`` is ``d value / d k_(i, i^{d-})``; 0 where there is no such edge and at
+        reference vehicles (whose gains play no role).
+    damping : ndarray
+        Lattice-shaped ``d value / d b_i`` (0 at reference vehicles).
+    eigenvalue : complex or None
+        The least stable eigenvalue (margin).
+    frequency : float or None
+        The peak frequency (hinf).
+    """
+
+    quantity: str
+    value: float
+    forward: tuple
+    backward: tuple
+    damping: np.ndarray
+    eigenvalue: complex = None
+    frequency: float = None
+
+    def profile(self, axis):
+        """``(d value / d k_d^f[i_d], d value / d k_d^b[i_d])`` for gains that depend on ``x_d``.
+
+        The derivatives w.r.t. a profile value shared by all nodes with the same ``i_d``:
+        sums of ``forward[axis]`` and ``backward[axis]`` over the other axes (1-D arrays).
+        """
+        other = tuple(e for e in range(self.forward[0].ndim) if e != axis)
+        return self.forward[axis].sum(axis=other), self.backward[axis].sum(axis=other)
+
+    def __repr__(self):
+        where = (f"eigenvalue={self.eigenvalue:.6g}" if self.frequency is None
+                 else f"frequency={self.frequency:.6g}")
+        shape = ' x '.join(map(str, self.damping.shape))
+        return (f"<GainSensitivity of the {self.quantity}: value={self.value:.6g}, {where}, "
+                f"{shape} arrays>")
+
+
+# -- public functions ------------------------------------------------------------------------
+def gain_sensitivity(formation, quantity='margin', *, solver='auto'):
+    """Gradient of the stability margin or the H-infinity norm w.r.t. every gain.
+
+    Parameters
+    ----------
+    formation : Formation
+        A formation on a :class:`~lattice_control.Lattice`.
+    quantity : {'margin', 'hinf'}, optional
+        The stability margin ``-Re s_1`` (the paper's Definition 1) or
+        ``||G_we||_inf`` (every vehicle disturbed, position errors out).
+    solver : {'auto', 'structured', 'dense', 'sparse'}, optional
+        For the margin (see the module docstring); ``'auto'`` takes ``'structured'`` for
+        separable formations with uniform damping.  The norm always uses the dense scan.
+
+    Returns
+    -------
+    GainSensitivity
+
+    Notes
+    -----
+    Valid where the least stable eigenvalue (the peak's largest singular value) is simple;
+    at a crossing the quantity has only one-sided derivatives, and this returns those of the
+    first mode (peak) found.  The margin of a uniformly damped formation in the underdamped
+    regime (``lambda_min > b^2/4``) is ``b/2`` whatever the gains: its gain sensitivities
+    are then 0.
+
+    Examples
+    --------
+    Theorem 2's first-order claim: at symmetric gains, shifting the x1 gains by ``+-eps``
+    changes the margin by ``sum(dS/dk^f) - sum(dS/dk^b)`` times ``eps``, compared here with
+    an exact finite difference:
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> import lattice_control.design as lcd
+    >>> lat = lc.Lattice((9, 4))
+    >>> sens = lcd.gain_sensitivity(lc.Formation(lat, lc.symmetric_gains(lat, 0.01, 0.5)))
+    >>> predicted = sens.forward[0].sum() - sens.backward[0].sum()
+    >>> h = 1e-9
+    >>> up = lc.stability_margin(lc.lattice_formation((9, 4), k0=0.01, b0=0.5, eps=h)).margin
+    >>> bool(np.isclose((up - sens.value) / h, predicted, rtol=1e-5))
+    True
+    >>> bool(np.allclose(sens.forward[1], 0, atol=1e-15))   # x2 gains: no first-order effect
+    True
+    """
+    if not isinstance(formation, Formation) or not formation.is_lattice:
+        raise TypeError(f"formation must be a lattice_control.Formation on a Lattice, got "
+                        f"{type(formation).__name__}")
+    quantity = _choice('quantity', quantity, _OBJECTIVES)
+    solver = _choice('solver', solver, _SOLVERS)
+    if not formation.is_grounded:
+        raise ValueError("the formation is not grounded: its margin is 0 and its norm "
+                         "infinite whatever the gains; there is no sensitivity")
+    lattice = formation.lattice
+    if quantity == 'margin':
+        solver = _margin_solver(formation, solver, False, True)
+        if solver == 'structured':
+            piece = _structured_margin_piece(formation, full=True)
+        else:
+            pieces = (_dense_margin_pieces if solver == 'dense' else _sparse_margin_pieces)(
+                formation, 1, True)
+            piece = pieces[0]
+    else:
+        if formation.N > _HINF_MAX_VEHICLES:
+            raise ValueError(f"quantity='hinf' is limited to N <= {_HINF_MAX_VEHICLES} "
+                             f"vehicles (dense SVD scans), got N={formation.N}")
+        piece = _HinfScanner(scan_points=2 * _SCAN_POINTS).pieces(formation, 3, True)[0]
+    gradient = piece.gradient
+    damping = gradient.damping
+    return GainSensitivity(quantity, piece.value, tuple(gradient.forward),
+                           tuple(gradient.backward), np.asarray(damping),
+                           piece.eigenvalue, piece.frequency)
+
+
+def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='edge',
+                 damping_bounds=None, axis=0, start='paper', k_rightmost=4, n_peaks=3,
+                 method='auto', solver='auto', maxiter=200, tol=1e-9, smoothing=1e-3,
+                 rng=None, **kwargs):
+    """Optimize the gains of a lattice formation within ``|k_(i,j) - k0| <= eps``.
+
+    Starting from the paper's design (Theorem 2, :func:`~lattice_control.mistuned_gains`),
+    maximize the stability margin, minimize the H-infinity norm of ``G_we``, or optimize a
+    trade-off, with analytic sensitivities (module docstring) and scipy's SLSQP or L-BFGS-B.
+
+    Parameters
+    ----------
+    lattice : Lattice or shape
+        The information graph; a shape gets the paper's Assumption 2 references (``"x1+"``).
+    k0, b0 : float
+        Nominal proportional and damping gains.
+    eps : float
+        Half-width of the box: every used gain satisfies ``|k - k0| <= eps``, ``0 < eps < k0``.
+    objective : str, dict or callable, optional
+        ``'margin'`` (maximize the stability margin ``S``), ``'hinf'`` (minimize
+        ``gamma = ||G_we||_inf``, every vehicle disturbed, position errors out), a dict of
+        nonnegative weights ``{'margin': w_m, 'hinf': w_h}`` to minimize the scale-free
+        ``-w_m log(S / S_paper) + w_h log(gamma / gamma_paper)`` (relative changes trade
+        against each other; the H-infinity norm of asymmetric platoons varies over orders of
+        magnitude), or a callable ``f(margin, hinf) -> float`` to minimize, which must be
+        non-increasing in the margin and non-decreasing in the norm (then the epigraph
+        reformulation is exact); its two partial derivatives are taken by central
+        differences, the rest is analytic.
+    parametrization : {'edge', 'profile'}, optional
+        ``'edge'``: one variable per directed edge from a vehicle.  ``'profile'``:
+        ``forward[d]``, ``backward[d]`` depend on ``i_d`` alone (the paper's PDE profiles
+        ``k_d^f(x_d)``, ``k_d^b(x_d)``), a design that transfers across sizes
+        (:func:`transfer_gains`).
+    damping_bounds : (float, float), optional
+        Also optimize the damping ``b_i`` within ``[low, high]`` (which must contain ``b0``):
+        per vehicle for ``'edge'``, as a profile along `axis` for ``'profile'``.  Default:
+        ``b_i = b0`` fixed.
+    axis : int, optional
+        The mistuned axis of the paper's design (0 is the paper's ``x1``).
+    start : {'paper', 'symmetric', 'random'} or Gains, optional
+        The initial point: the paper's design (default), symmetric gains ``k0``, uniformly
+        random gains in the box (drawn with `rng`), or given gains (inside the box).
+    k_rightmost : int, optional
+        Number of rightmost eigenvalues kept in the margin's epigraph (or soft-min); the
+        structured solver uses the (simple, isolated) Perron mode alone.
+    n_peaks : int, optional
+        Number of local peaks of ``sigma_max(G(j w))`` kept for the H-infinity norm.
+    method : {'auto', 'slsqp', 'lbfgsb'}, optional
+        ``'auto'``: SLSQP up to 1200 variables, else L-BFGS-B with the soft-min/max.
+    solver : {'auto', 'structured', 'dense', 'sparse'}, optional
+        How the eigenvalues are computed (module docstring).
+    maxiter : int, optional
+        Iteration limit of the optimizer.
+    tol : float, optional
+        Convergence tolerance on the scaled objective (SLSQP's ``ftol``, L-BFGS-B's
+        ``ftol`` and ``gtol``).
+    smoothing : float, optional
+        Relative temperature of the soft-min/max used by L-BFGS-B.
+    rng : None, int or numpy.random.Generator, optional
+        For ``start='random'``.
+
+    Returns
+    -------
+    GainDesign
+        The best design evaluated (never worse than the start), with the objective, the
+        paper's value, the improvement and the history.
+
+    Raises
+    ------
+    ValueError
+        For values outside their ranges, unknown options, a start outside the box, or sizes
+        beyond the dense limits (N > 600 for the H-infinity objective).
+    TypeError
+        For arguments of the wrong type and unknown keywords.
+
+    Notes
+    -----
+    The margin of a uniformly damped formation cannot exceed ``b0 / 2`` (the two roots of
+    each pair sum to ``-b0``); designs that reach the underdamped regime all tie there.
+
+    Examples
+    --------
+    Per-edge design at ``eps = 0.5 k0`` on a 5 x 4 lattice; the result is checked with the
+    dense eigenvalues of ``A``:
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> import lattice_control.design as lcd
+    >>> design = lcd.design_gains((6, 4), k0=0.01, b0=0.5, eps=0.005)
+    >>> bool(design.margin >= design.paper_margin)
+    True
+    >>> A = design.formation.state_matrix().toarray()
+    >>> bool(np.isclose(design.margin, -np.linalg.eigvals(A).real.max(), rtol=1e-9))
+    True
+
+    A profile design never needs an N-sized eigenproblem and transfers to larger lattices;
+    with Assumption 2 it reproduces Theorem 2's design for any eps:
+
+    >>> small = lcd.design_gains((6, 4), 0.01, 0.5, 0.005, parametrization='profile',
+    ...                          start='symmetric')
+    >>> bool(abs(small.improvement) < 1e-9)
+    True
+    >>> big = lcd.transfer_gains(small.gains, lc.Lattice((101, 100)))
+    >>> big.axis_profile(0)[0][:3].round(6).tolist()
+    [0.015, 0.015, 0.015]
+    """
+    check_keywords(kwargs)
+    lattice = _as_lattice(lattice)
+    k0 = check_positive_scalar('k0', k0)
+    b0 = check_positive_scalar('b0', b0)
+    eps = _check_eps(k0, eps)
+    goal = _Objective(objective)
+    parametrization = _choice('parametrization', parametrization, _PARAMETRIZATIONS)
+    method = _choice('method', method, _METHODS)
+    solver = _choice('solver', solver, _SOLVERS)
+    bounds = _check_damping_bounds(damping_bounds, b0)
+    if isinstance(axis, bool) or not isinstance(axis, numbers.Integral) \
+            or not 0 <= axis < lattice.ndim:
+        raise ValueError(f"axis must be an integer in 0..{lattice.ndim - 1}, got "
+                         f"axis={axis!r}")
+    k_rightmost = _check_int('k_rightmost', k_rightmost, 1)
+    n_peaks = _check_int('n_peaks', n_peaks, 1)
+    maxiter = _check_int('maxiter', maxiter, 0)
+    tol = check_positive_scalar('tol', tol)
+    smoothing = check_positive_scalar('smoothing', smoothing)
+
+    paper = mistuned_gains(lattice, k0, b0, eps, axis=axis)
+    param = _Parametrization(lattice, parametrization, k0, b0, eps, bounds, int(axis))
+    if param.n == 0:
+        raise ValueError(f"the lattice {lattice!r} has no edge from a vehicle: there are no "
+                         "gains to design")
+    z_paper = param.from_gains(paper)
+    if isinstance(start, Gains):
+        if start.lattice != lattice:
+            raise ValueError(f"start gains were made for {start.lattice!r}, not {lattice!r}")
+        z0 = param.from_gains(start)
+    else:
+        start = _choice('start', start, _STARTS)
+        if start == 'paper':
+            z0 = z_paper.copy()
+        elif start == 'symmetric':
+            z0 = param.from_gains(Gains(lattice, k0, k0, b0))
+        else:
+            z0 = np.random.default_rng(rng).uniform(-1.0, 1.0, param.n)
+    evaluate = _Evaluator(param, goal.uses, k_rightmost, n_peaks, solver)
+
+    # References (the paper's design) normalize the objective to O(1).
+    ref = evaluate(z_paper)
+    reference = (min(ref['margin'][0]) if 'margin' in ref else 1.0,
+                 max(ref['hinf'][0]) if 'hinf' in ref else 1.0)
+    if reference[0] <= 0:
+        raise ValueError("the paper's design is not asymptotically stable here")
+    scale = 1.0
+    if goal.kind == 'callable':
+        scale = max(abs(goal.value(*reference, reference)), 1e-300)
+
+    def true_value(z):
+        out = evaluate(z)
+        margin = min(out['margin'][0]) if 'margin' in out else reference[0]
+        hinf = max(out['hinf'][0]) if 'hinf' in out else reference[1]
+        return goal.value(margin, hinf, reference)
+
+    sign = -1.0 if goal.kind == 'margin' else 1.0   # compare objectives as "smaller is better"
+    best = {'z': z0.copy(), 'value': true_value(z0)}
+
+    def remember(z):
+        value = true_value(z)
+        if sign * value < sign * best['value']:
+            best['z'], best['value'] = np.array(z, dtype=float), value
+        return value
+
+    history = [best['value']]
+    n = param.n
+    use_m, use_h = 'margin' in goal.uses, 'hinf' in goal.uses
+    if method == 'auto':
+        method = 'slsqp' if n <= _SLSQP_MAX_VARIABLES else 'lbfgsb'
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings('ignore', message='Values in x were outside bounds',
+                                category=RuntimeWarning)
+        if method == 'slsqp':
+            result = _run_slsqp(evaluate, goal, z0, n, use_m, use_h, reference, scale,
+                                maxiter, tol, remember, history)
+            remember(np.clip(result.x[:n], -1, 1))
+            nit, message = int(result.nit), f"SLSQP: {result.message}"
+            # SLSQP's subproblem fails where the linearization breaks down (a margin at
+            # critical damping has an infinite slope); go on smoothed from the best point.
+            if result.status not in (0, 9) and nit < maxiter:
+                method = 'slsqp+lbfgsb'
+                result = _run_lbfgsb(evaluate, goal, best['z'], n, use_m, use_h, reference,
+                                     scale, maxiter - nit, tol, smoothing, remember, history)
+                nit += int(result.nit)
+                message += f"; then L-BFGS-B: {result.message}"
+        else:
+            result = _run_lbfgsb(evaluate, goal, z0, n, use_m, use_h, reference, scale,
+                                 maxiter, tol, smoothing, remember, history)
+            nit, message = int(result.nit), f"L-BFGS-B: {result.message}"
+    remember(np.clip(result.x[:n], -1, 1))
+    # The optimizers leave rounding-level offsets (1e-14) on variables that sit at a bound or
+    # were never moved; snapping them keeps exact structure (symmetric axes, separability)
+    # for the structured analyses, and is kept only if it costs nothing.
+    snapped = best['z'].copy()
+    snapped[np.abs(snapped) < 1e-8] = 0.0
+    edge = np.abs(snapped) > 1 - 1e-8
+    snapped[edge] = np.sign(snapped[edge])
+    if not np.array_equal(snapped, best['z']):
+        value = true_value(snapped)
+        if sign * value <= sign * best['value'] + 1e-12 * abs(best['value']):
+            best['z'], best['value'] = snapped, value
+    gains = param.to_gains(best['z'], description=f"designed({goal.describe()}, "
+                                                  f"{parametrization}, eps={eps:g})")
+    formation = Formation(lattice, gains)
+    paper_formation = Formation(lattice, paper)
+    margin = stability_margin(formation).margin
+    paper_margin = stability_margin(paper_formation).margin
+    internal = min(evaluate(best['z'])['margin'][0]) if use_m else None
+    if internal is not None and not np.isclose(internal, margin, rtol=1e-6, atol=0):
+        warnings.warn(
+            f"the {evaluate.margin_solver} solver's margin {internal:.10g} differs from "
+            f"stability_margin's {margin:.10g}: a mode it did not track is the least stable; "
+            "rerun with solver='dense'", UserWarning, stacklevel=2)
+    hinf = paper_hinf = None
+    if use_h:
+        hinf = hinfnorm(formation).gain
+        paper_hinf = hinfnorm(paper_formation).gain
+        internal = max(evaluate(best['z'])['hinf'][0])
+        if hinf > internal * (1 + 1e-6):
+            warnings.warn(
+                f"the H-infinity scan found {internal:.10g} but hinfnorm finds {hinf:.10g}: "
+                "the optimization missed a peak", UserWarning, stacklevel=2)
+    value = goal.value(margin if use_m else reference[0], hinf if use_h else reference[1],
+                       (paper_margin, paper_hinf))
+    paper_value = goal.value(paper_margin, paper_hinf, (paper_margin, paper_hinf))
+    return GainDesign(
+        gains=gains, objective=goal.describe(), value=float(value),
+        paper_value=float(paper_value), improvement=float(goal.improvement(value, paper_value)),
+        margin=float(margin), paper_margin=float(paper_margin),
+        hinf=None if hinf is None else float(hinf),
+        paper_hinf=None if paper_hinf is None else float(paper_hinf),
+        history=np.array(history), parametrization=parametrization, method=method,
+        solver=evaluate.margin_solver if use_m else 'dense', nit=nit,
+        nfev=int(evaluate.count), success=bool(result.success), message=message,
+        paper_gains=paper)
+
+
+def _run_slsqp(evaluate, goal, z0, n, use_m, use_h, reference, scale, maxiter, tol,
+               remember, history):
+    """Epigraph form: minimize Phi(t_m, t_h) s.t. m_k(z)/S_ref >= t_m, h_k(z)/g_ref <= t_h."""
+    out0 = evaluate(z0)
+    t0 = []
+    if use_m:
+        t0.append(min(out0['margin'][0]) / reference[0])
+    if use_h:
+        t0.append(max(out0['hinf'][0]) / reference[1])
+    x0 = np.concatenate([z0, t0])
+    nt = len(t0)
+
+    def split(x):
+        tm = x[n] if use_m else 1.0
+        th = x[n + (1 if use_m else 0)] if use_h else 1.0
+        return np.clip(x[:n], -1, 1), tm, th
+
+    def fun(x):
+        _, tm, th = split(x)
+        return goal.normalized(tm, th, reference, scale)[0]
+
+    def jac(x):
+        _, tm, th = split(x)
+        _, dm, dh = goal.normalized(tm, th, reference, scale)
+        g = np.zeros(n + nt)
+        if use_m:
+            g[n] = dm
+        if use_h:
+            g[n + (1 if use_m else 0)] = dh
+        return g
+
+    def cons(x):
+        z, tm, th = split(x)
+        out = evaluate(z)
+        parts = []
+        if use_m:
+            parts.append(np.asarray(out['margin'][0]) / reference[0] - tm)
+        if use_h:
+            parts.append(th - np.asarray(out['hinf'][0]) / reference[1])
+        return np.concatenate(parts)
+
+    def cons_jac(x):
+        z, _, _ = split(x)
+        out = evaluate(z)
+        rows = []
+        if use_m:
+            for g in out['margin'][1]:
+                row = np.zeros(n + nt)
+                row[:n] = g / reference[0]
+                row[n] = -1.0
+                rows.append(row)
+        if use_h:
+            for g in out['hinf'][1]:
+                row = np.zeros(n + nt)
+                row[:n] = -g / reference[1]
+                row[n + (1 if use_m else 0)] = 1.0
+                rows.append(row)
+        return np.array(rows)
+
+    bounds = [(-1.0, 1.0)] * n + [(1e-12, None)] * nt
+    return minimize(fun, x0, jac=jac, method='SLSQP', bounds=bounds,
+                    constraints=[{'type': 'ineq', 'fun': cons, 'jac': cons_jac}],
+                    callback=lambda x: history.append(remember(np.clip(x[:n], -1, 1))),
+                    options={'maxiter': maxiter, 'ftol': tol})
+
+
+def _soft(values, gradients, temperature, sign):
+    """Soft-min (sign=-1) or soft-max (+1) of `values` and its gradient."""
+    values = np.asarray(values, dtype=float)
+    extreme = values.max() if sign > 0 else values.min()
+    weights = np.exp(sign * (values - extreme) / temperature)
+    total = weights.sum()
+    value = extreme + sign * temperature * math.log(total)
+    weights /= total
+    return value, sum(w * g for w, g in zip(weights, gradients))
+
+
+def _run_lbfgsb(evaluate, goal, z0, n, use_m, use_h, reference, scale, maxiter, tol,
+                smoothing, remember, history):
+    def fun(z):
+        out = evaluate(z)
+        tm, th = 1.0, 1.0
+        gm = gh = np.zeros(n)
+        if use_m:
+            tm, gm = _soft(np.asarray(out['margin'][0]) / reference[0],
+                           [g / reference[0] for g in out['margin'][1]], smoothing, -1)
+        if use_h:
+            th, gh = _soft(np.asarray(out['hinf'][0]) / reference[1],
+                           [g / reference[1] for g in out['hinf'][1]], smoothing, +1)
+        value, dm, dh = goal.normalized(max(tm, 1e-12), max(th, 1e-12), reference, scale)
+        return value, dm * gm + dh * gh
+
+    return minimize(fun, z0, jac=True, method='L-BFGS-B', bounds=[(-1.0, 1.0)] * n,
+                    callback=lambda z: history.append(remember(z)),
+                    options={'maxiter': maxiter, 'ftol': tol, 'gtol': tol})
+
+
+def transfer_gains(gains, lattice):
+    """Resample gains onto another lattice by interpolation in ``x_d = i_d / (n_d - 1)``.
+
+    Each array (``forward[d]``, ``backward[d]``, ``damping``) is read as samples of a profile
+    on ``[0, 1]^D`` at the paper's drawing ``x_d = i_d / (n_d - 1)`` (eq. gain_approx) and
+    interpolated (multilinear, along each axis on which it varies) at the new lattice's
+    nodes.  A profile design (``forward[d]`` a function of ``i_d`` alone) stays one, with
+    compact ``(1, .., n_d, .., 1)`` arrays, so a design found at small N transfers to any N.
+    Entries that name no edge of the source lattice (and reference vehicles' own gains) are
+    first replaced by their nearest used neighbour.  Interpolation never leaves the range of
+    the samples, so a design inside ``|k - k0| <= eps`` stays inside.
+
+    Parameters
+    ----------
+    gains : Gains or GainDesign
+        The design to resample (a GainDesign's ``gains``).
+    lattice : Lattice or shape
+        The target lattice, with the same dimension.
+
+    Returns
+    -------
+    Gains
+
+    Examples
+    --------
+    A linear profile is reproduced exactly on a finer lattice where the source has samples;
+    beyond the last used forward gain (``x1 = 3/4``: the node at ``x1 = 1`` is a reference
+    vehicle, whose gains are not part of the design) it is held constant:
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> import lattice_control.design as lcd
+    >>> small = lc.profile_gains(lc.Lattice((5, 3)), forward=[lambda x1, x2: 1 + 0.2 * x1, 1.0],
+    ...                          backward=1.0, damping=0.5)
+    >>> big = lcd.transfer_gains(small, lc.Lattice((41, 30)))
+    >>> x1 = big.lattice.axis_positions(0)
+    >>> forward = big.forward[0].ravel()
+    >>> bool(np.allclose(forward[x1 <= 0.75], 1 + 0.2 * x1[x1 <= 0.75]))
+    True
+    >>> bool(np.allclose(forward[x1 > 0.75], 1.15))
+    True
+    >>> big.forward[0].shape, big.is_separable
+    ((41, 1), True)
+    """
+    if isinstance(gains, GainDesign):
+        gains = gains.gains
+    if not isinstance(gains, Gains):
+        raise TypeError(f"gains must be a lattice_control.Gains or GainDesign, got "
+                        f"{type(gains).__name__}")
+    if isinstance(lattice, Lattice):
+        target = lattice
+    else:
+        target = Lattice(lattice, references=gains.lattice.faces or 'x1+') \
+            if isinstance(lattice, (numbers.Integral, tuple, list)) \
+            and not isinstance(lattice, bool) else None
+        if target is None:
+            raise TypeError(f"lattice must be a lattice_control.Lattice or a shape, got "
+                            f"{type(lattice).__name__}")
+    source = gains.lattice
+    if target.ndim != source.ndim:
+        raise ValueError(f"lattice must have the dimension of the gains' lattice "
+                         f"({source.ndim}), got a {target.ndim}-D lattice {target!r}")
+    forward_used, backward_used, vehicle = _edge_masks(source)
+
+    def resample(array, used):
+        # Reduce the used mask to the compact shape of the array, fill, then interpolate.
+        axes = tuple(e for e in range(source.ndim) if array.shape[e] == 1)
+        compact_used = used.any(axis=axes, keepdims=True) if axes else used
+        values = array.copy()
+        if compact_used.any():
+            values = values.ravel()[_nearest_fill_index(compact_used)].reshape(array.shape)
+        for e in range(source.ndim):
+            if values.shape[e] == 1:
+                continue
+            x_old = np.linspace(0.0, 1.0, source.shape[e])
+            x_new = target.axis_positions(e) if target.shape[e] > 1 else np.zeros(1)
+            values = np.apply_along_axis(lambda v: np.interp(x_new, x_old, v), e, values)
+        return values
+
+    D = source.ndim
+    forward = [resample(gains.forward[d], forward_used[d]) for d in range(D)]
+    backward = [resample(gains.backward[d], backward_used[d]) for d in range(D)]
+    damping = resample(gains.damping, vehicle)
+    shape = ' x '.join(map(str, source.shape))
+    return Gains(target, forward, backward, damping,
+                 description=f"{gains.description} resampled from {shape}",
+                 parameters={**gains.parameters, 'resampled_from': source.shape})
+
+
+def asymmetric_margin_limit(k0, b0, eps):
+    """Size-independent margin of constant mistuning at fixed ``eps`` (``n1 -> infinity``).
+
+    With Theorem 2's gains ``k0 +- eps`` held fixed as the formation grows, the least
+    eigenvalue of the 1-D grounded operator tends to the bottom of the symmetrized Toeplitz
+    band, ``lambda_inf = 2 k0 - 2 sqrt(k0^2 - eps^2) = 2 eps^2 / (k0 + sqrt(k0^2 - eps^2))``
+    (no boundary mode lies below it), and the margin to ``-Re s+`` of
+    ``s^2 + b0 s + lambda_inf = 0``, ``~ eps^2 / (k0 b0)`` for ``eps << k0`` and
+    ``lambda_inf << b0^2``: the size-independent margin of Hao and Barooah (arXiv
+    1108.1844).  It holds for any ``D`` with the paper's Assumption 2 (the other axes are
+    Neumann-Neumann and add 0 to ``lambda_min``).  Theorem 2's ``2 eps / (b0 (n1 - 1))`` is the
+    opposite regime, ``eps n1 / k0 << 1``.
+
+    Parameters
+    ----------
+    k0, b0 : float
+    eps : float or array_like
+        ``0 <= eps < k0``.
+
+    Returns
+    -------
+    float or ndarray
+
+    Examples
+    --------
+    Against the exact margin of a long mistuned platoon (which approaches the limit from
+    above):
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> import lattice_control.design as lcd
+    >>> limit = lcd.asymmetric_margin_limit(0.01, 0.5, 0.001)
+    >>> print(f"{limit:.4e} {0.001 ** 2 / (0.01 * 0.5):.4e}")
+    2.0058e-04 2.0000e-04
+    >>> S = lc.stability_margin(lc.lattice_formation(2001, k0=0.01, b0=0.5, eps=0.001)).margin
+    >>> bool(limit < S < 1.01 * limit)
+    True
+    """
+    k0 = check_positive_scalar('k0', k0)
+    b0 = check_positive_scalar('b0', b0)
+    eps_array = np.asarray(eps, dtype=float)
+    if not np.all(np.isfinite(eps_array) & (eps_array >= 0) & (eps_array < k0)):
+        raise ValueError(f"eps must be in [0, k0) = [0, {k0!r}), got eps={eps!r}")
+    lam = 2 * eps_array ** 2 / (k0 + np.sqrt(k0 * k0 - eps_array ** 2))
+    result = _spectral.margin_from_eigenvalue(lam, b0)
+    return float(result) if result.ndim == 0 else result
+
+
+def hinf_growth_rate(k0, b0, eps):
+    """Exponential growth rate of ``||G_we||_inf`` along ``x1`` for Theorem 2's design.
+
+    With the constant mistuning ``k0 +- eps`` (Assumption 2, uniform damping ``b0``), the
+    transfer function at ``j w`` is ``(L - z)^{-1}`` with ``z = w^2 - j w b0``; in the block of
+    modes constant along ``x2..xD`` (the worst one) ``L`` is the 1-D tridiagonal Toeplitz
+    operator with symbol ``f(t) = 2 k0 - (k0 + eps) t - (k0 - eps) / t``, whose image of the unit
+    circle is the ellipse ``2 k0 - 2 k0 cos(theta) - 2 j eps sin(theta)``.  For ``z`` inside it
+    both roots of ``(k0 + eps) r^2 - (2 k0 - z) r + (k0 - eps) = 0`` lie inside the unit circle
+    and the resolvent norm grows like ``rho(z)^(-n1)``, ``rho = max |r|`` (Reichel and
+    Trefethen, "Eigenvalues and pseudo-eigenvalues of Toeplitz matrices", 1992).  The
+    frequency curve enters the ellipse iff ``eps > b0 sqrt(k0) / 2``: then
+    ``||G_we||_inf ~ C exp(rate * n1)`` with ``rate = max_w -log rho(w^2 - j w b0)``, the
+    exponential growth of asymmetric platoons (Herman, Martinec, Hurak and Sebek, arXiv
+    1409.4605); below the threshold the peak stays at DC and grows only polynomially.
+
+    Parameters
+    ----------
+    k0, b0 : float
+    eps : float
+        ``0 <= eps < k0``.
+
+    Returns
+    -------
+    rate : float
+        Per node along ``x1`` (0 below the threshold).
+    frequency : float
+        The frequency ``w`` attaining it, where the peak of ``||G_we(j w)||`` settles as
+        ``n1 -> infinity`` (0 below the threshold).
+
+    Notes
+    -----
+    Asymptotic in ``n1 -> infinity`` at fixed ``eps``; the prefactor is not predicted.
+
+    Examples
+    --------
+    The paper's H-infinity gains at ``eps = 0.5 k0``, against the growth of the exact norm
+    between ``n1 = 81`` and ``161`` (a factor of about ``exp(17)``):
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> import lattice_control.design as lcd
+    >>> rate, w = lcd.hinf_growth_rate(0.01, 0.05, 0.005)
+    >>> print(f"{rate:.4f} {w:.4f}")
+    0.2137 0.0898
+    >>> g = [lc.hinfnorm(lc.lattice_formation(n, k0=0.01, b0=0.05, eps=0.005)).gain
+    ...      for n in (81, 161)]
+    >>> print(f"{np.log(g[1] / g[0]) / 80:.4f}")
+    0.2137
+    >>> lcd.hinf_growth_rate(0.01, 0.05, 0.002)     # below b0 sqrt(k0) / 2 = 0.0025
+    (0.0, 0.0)
+    """
+    k0 = check_positive_scalar('k0', k0)
+    b0 = check_positive_scalar('b0', b0)
+    if isinstance(eps, bool) or not isinstance(eps, numbers.Real) or not 0 <= eps < k0:
+        raise ValueError(f"eps must be in [0, k0) = [0, {k0!r}), got eps={eps!r}")
+    eps = float(eps)
+    if 4 * eps * eps <= k0 * b0 * b0:
+        return 0.0, 0.0
+    u, l = k0 + eps, k0 - eps
+
+    def rho(w):
+        c = 2 * k0 - (w * w - 1j * w * b0)
+        root = np.sqrt(c * c - 4 * u * l)
+        return np.maximum(np.abs(c + root), np.abs(c - root)) / (2 * u)
+
+    # z is inside the ellipse only for w^2 < 4 k0; scan, then refine the best bracket.
+    grid = np.linspace(0.0, 2 * math.sqrt(k0), 2001)[1:]
+    values = rho(grid)
+    i = int(np.argmin(values))
+    low, high = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    best = minimize_scalar(lambda w: float(rho(w)), bounds=(low, high), method='bounded',
+                           options={'xatol': 1e-12})
+    w, value = (float(best.x), float(best.fun)) if best.fun < values[i] else \
+        (float(grid[i]), float(values[i]))
+    if value >= 1.0:
+        return 0.0, 0.0
+    return -math.log(value), w
+
+
+@dataclasses.dataclass(eq=False, repr=False)
+class ScalingStudy:
+    """Result of :func:`scaling_study`.
+
+    Attributes
+    ----------
+    shapes : list of tuple
+    N : ndarray of int
+        Vehicles per shape.
+    n1 : ndarray of int
+        Nodes along ``x1`` per shape.
+    margin, hinf : dict of str to ndarray
+        Per design, the stability margin and ``||G_we||_inf`` per shape (NaN when not asked
+        for).
+    """
+
+    shapes: list
+    N: np.ndarray
+    n1: np.ndarray
+    margin: dict
+    hinf: dict
+
+    def slope(self, design, quantity='margin', *, scale='loglog', tail=3):
+        """Fitted growth of a quantity over the last `tail` sizes.
+
+        ``scale='loglog'``: the exponent ``p`` of ``q ~ N^p``; ``'semilog'``: the rate ``r``
+        of ``q ~ exp(r n1)`` (exponential growth along ``x1``).
+        """
+        values = getattr(self, _choice('quantity', quantity, _OBJECTIVES))[design]
+        scale = _choice('scale', scale, ('loglog', 'semilog'))
+        x = np.log(self.N) if scale == 'loglog' else self.n1.astype(float)
+        return float(np.polyfit(x[-tail:], np.log(values[-tail:]), 1)[0])
+
+    def to_pandas(self):
+        """The study as a ``pandas.DataFrame`` (one row per shape)."""
+        try:
+            import pandas as pd
+        except ImportError as exc:   # pragma: no cover - pandas is a dev dependency
+            raise ImportError("ScalingStudy.to_pandas needs pandas: pip install pandas") \
+                from exc
+        columns = {'N': self.N, 'n1': self.n1}
+        for name, values in self.margin.items():
+            columns[f"margin {name}"] = values
+        for name, values in self.hinf.items():
+            columns[f"hinf {name}"] = values
+        return pd.DataFrame(columns)
+
+    def __repr__(self):
+        return (f"<ScalingStudy of {len(self.margin)} designs over N={self.N.tolist()}>")
+
+
+def scaling_study(shapes, designs, *, references='x1+', hinf=True):
+    """Stability margin and ``||G_we||_inf`` of several designs across lattice sizes.
+
+    Parameters
+    ----------
+    shapes : sequence of shapes
+        The lattice sizes, in increasing order.
+    designs : dict
+        Name to design: a callable ``f(lattice) -> Gains`` (e.g. ``lambda lat:
+        lc.mistuned_gains(lat, k0, b0, eps)``), or a :class:`~lattice_control.Gains` /
+        :class:`GainDesign`, resampled to each shape with :func:`transfer_gains`.
+    references : see :class:`~lattice_control.Lattice`, optional
+    hinf : bool, optional
+        Also compute the H-infinity norms (:func:`lattice_control.hinfnorm`; the costly part
+        for non-separable designs on large lattices).
+
+    Returns
+    -------
+    ScalingStudy
+
+    Examples
+    --------
+    Lightly damped platoons (the paper's ``b0 = 0.05``): Theorem 2's design at
+    ``eps = 0.5 k0`` keeps the largest possible margin ``b0 / 2`` while its resonant H-infinity
+    peak grows exponentially with ``n1`` (arXiv 1409.4605); symmetric gains give a DC peak
+    ``1 / lambda_min ~ n1^2``:
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> import lattice_control.design as lcd
+    >>> k0, b0, eps = 0.01, 0.05, 0.005
+    >>> study = lcd.scaling_study([11, 21, 31, 41], {
+    ...     'paper': lambda lat: lc.mistuned_gains(lat, k0, b0, eps),
+    ...     'symmetric': lambda lat: lc.symmetric_gains(lat, k0, b0)})
+    >>> study.margin['paper'].round(6).tolist()
+    [0.025, 0.025, 0.025, 0.025]
+    >>> print(f"{study.slope('paper', 'hinf', scale='semilog'):.3f}")
+    0.213
+    >>> print(f"{study.slope('symmetric', 'hinf'):.2f}")
+    1.96
+    """
+    if not isinstance(designs, dict) or not designs:
+        raise TypeError(f"designs must be a non-empty dict of name -> design, got "
+                        f"{type(designs).__name__}")
+    lattices = [Lattice(shape, references=references) for shape in shapes]
+    if not lattices:
+        raise ValueError("shapes must name at least one lattice shape, got an empty sequence")
+    margins = {name: np.full(len(lattices), np.nan) for name in designs}
+    norms = {name: np.full(len(lattices), np.nan) for name in designs}
+    for k, lattice in enumerate(lattices):
+        for name, design in designs.items():
+            if isinstance(design, (Gains, GainDesign)):
+                gains = transfer_gains(design, lattice)
+            elif callable(design):
+                gains = design(lattice)
+            else:
+                raise TypeError(f"design {name!r} must be a callable, Gains or GainDesign, "
+                                f"got {type(design).__name__}")
+            formation = Formation(lattice, gains)
+            margins[name][k] = stability_margin(formation).margin
+            if hinf:
+                norms[name][k] = hinfnorm(formation).gain
+    return ScalingStudy(shapes=[lat.shape for lat in lattices],
+                        N=np.array([lat.N for lat in lattices]),
+                        n1=np.array([lat.shape[0] for lat in lattices]),
+                        margin=margins, hinf=norms)

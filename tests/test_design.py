@@ -1,0 +1,543 @@
+"""Tests of gain design (lattice_control.design, issue 6).
+
+Independent references: the margin is -max Re of numpy's dense eigenvalues of A (through
+lc.stability_margin(method='dense'), which is eig and nothing else), the H-infinity norm is
+SLICOT AB13DD through control.linfnorm, and 1-D spectra are LAPACK's symmetric tridiagonal
+solver on the hand-symmetrized operator.  Sensitivities are checked against central
+differences of those references, not of the code under test.
+"""
+
+import warnings
+
+import control as ct
+import numpy as np
+import pytest
+import scipy.linalg as la
+from hypothesis import assume, given, settings, strategies as st
+
+import lattice_control as lc
+from lattice_control.design import (GainDesign, asymmetric_margin_limit, design_gains,
+                                    gain_sensitivity, hinf_growth_rate, scaling_study,
+                                    transfer_gains)
+from lattice_control import design as _design
+
+K0, B0 = 0.01, 0.5          # the paper's margin figures (Figs. Eig-trend-early, mistuned)
+B0_LIGHT = 0.05             # the paper's H-infinity figure (lightly damped)
+
+SHAPES = [(5,), (6,), (3, 3), (4, 3), (3, 4), (3, 2, 2)]
+REFERENCES = ['x1+', ['x1+', 'x2-'], 'all']
+
+
+def random_gains(lattice, rng, eps, damping_spread=0.0, b0=B0):
+    D = lattice.ndim
+    forward = [K0 + eps * rng.uniform(-1, 1, lattice.shape) for _ in range(D)]
+    backward = [K0 + eps * rng.uniform(-1, 1, lattice.shape) for _ in range(D)]
+    damping = b0 * (1 + damping_spread * rng.uniform(-1, 1, lattice.shape))
+    return lc.Gains(lattice, forward, backward, damping)
+
+
+def dense_margin(formation):
+    return -np.linalg.eigvals(formation.state_matrix().toarray()).real.max()
+
+
+def slycot_hinf(formation):
+    return ct.linfnorm(formation.to_ss(), tol=1e-12)[0]
+
+
+def perturbed(gains, which, axis, index, h):
+    """Copy of `gains` with one entry of forward/backward[axis] (or damping) moved by h."""
+    lattice = gains.lattice
+    arrays = {'forward': [np.broadcast_to(a, lattice.shape).copy() for a in gains.forward],
+              'backward': [np.broadcast_to(a, lattice.shape).copy() for a in gains.backward],
+              'damping': np.broadcast_to(gains.damping, lattice.shape).copy()}
+    if which == 'damping':
+        arrays['damping'][index] += h
+    else:
+        arrays[which][axis][index] += h
+    return lc.Gains(lattice, arrays['forward'], arrays['backward'], arrays['damping'])
+
+
+def used_entries(lattice, rng, count):
+    """A few (which, axis, index) naming gains that exist, drawn with rng."""
+    forward, backward, vehicle = _design._edge_masks(lattice)
+    entries = []
+    for which, masks in (('forward', forward), ('backward', backward)):
+        for d, mask in enumerate(masks):
+            entries += [(which, d, tuple(i)) for i in np.argwhere(mask)]
+    entries += [('damping', None, tuple(i)) for i in np.argwhere(vehicle)]
+    pick = rng.choice(len(entries), size=min(count, len(entries)), replace=False)
+    return [entries[k] for k in pick]
+
+
+# -- sensitivities against finite differences of the dense references ---------------------------
+@given(shape=st.sampled_from(SHAPES), references=st.sampled_from(REFERENCES),
+       seed=st.integers(0, 10**6), spread=st.sampled_from([0.0, 0.4]))
+def test_margin_sensitivity_matches_dense_finite_differences(shape, references, seed, spread):
+    if len(shape) == 1 and references == ['x1+', 'x2-']:
+        references = ['x1+', 'x1-']
+    assume(not (references == 'all' and min(shape) < 3))     # no vehicles left
+    lattice = lc.Lattice(shape, references=references)
+    assume(lattice.N >= 2)
+    rng = np.random.default_rng(seed)
+    gains = random_gains(lattice, rng, 0.5 * K0, damping_spread=spread)
+    formation = lc.Formation(lattice, gains)
+    values = np.sort(np.linalg.eigvals(formation.state_matrix().toarray()).real)[::-1]
+    assume(values[0] - values[1] > 1e-6)          # a simple, isolated least stable mode
+    sens = gain_sensitivity(formation, 'margin')
+    assert np.isclose(sens.value, dense_margin(formation), rtol=1e-10)
+    h = 1e-7
+    for which, axis, index in used_entries(lattice, rng, 6):
+        fd = (dense_margin(lc.Formation(lattice, perturbed(gains, which, axis, index, h)))
+              - dense_margin(lc.Formation(lattice, perturbed(gains, which, axis, index, -h)))) \
+            / (2 * h)
+        analytic = sens.damping[index] if which == 'damping' else \
+            getattr(sens, which)[axis][index]
+        # Central differences: O(h^2) truncation, rounding ~1e-16 / h of the margin.
+        assert analytic == pytest.approx(fd, rel=1e-5, abs=1e-7), (which, axis, index)
+
+
+@settings(max_examples=30)
+@given(shape=st.sampled_from([(5,), (3, 3), (4, 3)]), seed=st.integers(0, 10**6),
+       spread=st.sampled_from([0.0, 0.4]), b0=st.sampled_from([B0, B0_LIGHT]))
+def test_hinf_sensitivity_matches_slycot_finite_differences(shape, seed, spread, b0):
+    lattice = lc.Lattice(shape)
+    rng = np.random.default_rng(seed)
+    gains = random_gains(lattice, rng, 0.5 * K0, damping_spread=spread, b0=b0)
+    formation = lc.Formation(lattice, gains)
+    peaks = [p for p in _design._HinfScanner(96).pieces(formation, 3, True) if p.peak]
+    assume(len(peaks) < 2 or peaks[1].value < 0.99 * peaks[0].value)   # one dominant peak
+    sens = gain_sensitivity(formation, 'hinf')
+    reference = slycot_hinf(formation)
+    assert sens.value == pytest.approx(reference, rel=1e-9)
+    h = 1e-7
+    for which, axis, index in used_entries(lattice, rng, 4):
+        up = slycot_hinf(lc.Formation(lattice, perturbed(gains, which, axis, index, h)))
+        down = slycot_hinf(lc.Formation(lattice, perturbed(gains, which, axis, index, -h)))
+        analytic = sens.damping[index] if which == 'damping' else \
+            getattr(sens, which)[axis][index]
+        # AB13DD's 1e-12 relative accuracy of gamma ~ 1e3 over 2h: 1e-2 absolute.
+        assert analytic == pytest.approx((up - down) / (2 * h), rel=1e-5, abs=5e-2)
+
+
+def test_profile_sensitivity_is_the_derivative_of_a_profile_value():
+    """Moving k_1^f(x_1) at one i_1 for all i_2 at once: the sum over the other axis."""
+    lattice = lc.Lattice((6, 4))
+    rng = np.random.default_rng(1234)
+    gains = lc.Gains(lattice, [K0 + 0.005 * rng.uniform(-1, 1, (6, 1)),
+                               K0 + 0.005 * rng.uniform(-1, 1, (1, 4))],
+                     [K0 + 0.005 * rng.uniform(-1, 1, (6, 1)),
+                      K0 + 0.005 * rng.uniform(-1, 1, (1, 4))], B0)
+    formation = lc.Formation(lattice, gains)
+    sens = gain_sensitivity(formation)                      # structured (separable)
+    dense = gain_sensitivity(formation, solver='dense')
+    for d in range(2):
+        np.testing.assert_allclose(sens.forward[d], dense.forward[d], rtol=1e-6, atol=1e-12)
+        np.testing.assert_allclose(sens.backward[d], dense.backward[d], rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(sens.damping, dense.damping, rtol=1e-6, atol=1e-12)
+    dforward, _ = sens.profile(0)
+    h = 1e-7
+    for a in (0, 2, 4):
+        shifted = []
+        for s in (h, -h):
+            f0 = np.array(gains.forward[0])
+            f0[a] += s
+            shifted.append(dense_margin(lc.Formation(
+                lattice, lc.Gains(lattice, [f0, gains.forward[1]], gains.backward, B0))))
+        assert dforward[a] == pytest.approx((shifted[0] - shifted[1]) / (2 * h), rel=1e-5)
+
+
+@pytest.mark.parametrize('kind', ['edge', 'profile'])
+@pytest.mark.parametrize('damping', [False, True])
+@pytest.mark.parametrize('quantity', ['margin', 'hinf'])
+def test_design_variables_gradient_matches_finite_differences(kind, damping, quantity):
+    """The scaled-variable gradient the optimizer sees (structured, dense, H-inf scan)."""
+    lattice = lc.Lattice((5, 3))
+    param = _design._Parametrization(lattice, kind, K0, B0_LIGHT if quantity == 'hinf' else B0,
+                                     0.5 * K0, (0.03, 0.6) if damping else None, 0)
+    evaluate = _design._Evaluator(param, {quantity}, 2, 2, 'auto')
+    if kind == 'profile' and not damping and quantity == 'margin':
+        assert evaluate.margin_solver == 'structured'
+    z = np.random.default_rng(1234).uniform(-0.8, 0.8, param.n)
+    gradient = evaluate(z)[quantity][1][0]
+    h = 1e-6
+    for k in np.linspace(0, param.n - 1, 7).astype(int):
+        step = np.zeros(param.n)
+        step[k] = h
+        fresh = _design._Evaluator(param, {quantity}, 2, 2, 'auto')
+        up, down = fresh(z + step)[quantity][0][0], fresh(z - step)[quantity][0][0]
+        scale = np.abs(gradient).max()
+        assert gradient[k] == pytest.approx((up - down) / (2 * h), rel=1e-5, abs=1e-6 * scale)
+
+
+def test_sparse_pieces_match_dense_pieces():
+    lattice = lc.Lattice((7, 5))
+    rng = np.random.default_rng(1234)
+    for spread in (0.0, 0.3):
+        formation = lc.Formation(lattice, random_gains(lattice, rng, 0.005, spread))
+        damping = spread > 0
+        dense = _design._dense_margin_pieces(formation, 3, damping)
+        sparse = _design._sparse_margin_pieces(formation, 3, damping)
+        for a, b in zip(dense, sparse):
+            assert a.value == pytest.approx(b.value, rel=1e-10)
+            for d in range(2):
+                scale = np.abs(a.gradient.forward[d]).max()
+                np.testing.assert_allclose(a.gradient.forward[d], b.gradient.forward[d],
+                                           rtol=1e-6, atol=1e-9 * scale)
+
+
+# -- Theorem 2 recovered ------------------------------------------------------------------
+@pytest.mark.parametrize('eps_ratio', [1e-3, 1e-2, 0.5])
+def test_recovers_theorem2_on_a_platoon_from_random_gains(eps_ratio):
+    eps = eps_ratio * K0
+    design = design_gains(lc.Lattice(16), K0, B0, eps, start='random', rng=1234)
+    forward, backward = design.gains.axis_profile(0)
+    # Used gains: forward at i = 0..14 (14 -> reference), backward at 1..14.
+    np.testing.assert_allclose(forward[:15] - K0, eps, rtol=0, atol=1e-6 * eps)
+    np.testing.assert_allclose(backward[1:15] - K0, -eps, rtol=0, atol=1e-6 * eps)
+    assert design.margin == pytest.approx(design.paper_margin, rel=1e-10)
+
+
+@pytest.mark.parametrize('eps_ratio', [1e-3, 0.1])
+def test_recovers_theorem2_on_a_2d_lattice(eps_ratio):
+    """From symmetric gains: +-eps along x1, x2 gains untouched (their gradient vanishes)."""
+    eps = eps_ratio * K0
+    lattice = lc.Lattice((9, 6))
+    design = design_gains(lattice, K0, B0, eps, start='symmetric')
+    forward, backward, _ = _design._edge_masks(lattice)
+    f1 = np.broadcast_to(design.gains.forward[0], lattice.shape)
+    b1 = np.broadcast_to(design.gains.backward[0], lattice.shape)
+    np.testing.assert_allclose((f1 - b1)[backward[0]], 2 * eps, rtol=0, atol=1e-6 * eps)
+    np.testing.assert_allclose((f1 + b1)[backward[0]], 2 * K0, rtol=0, atol=1e-6 * eps)
+    np.testing.assert_allclose(f1[forward[0]], K0 + eps, rtol=0, atol=1e-6 * eps)
+    for array in (design.gains.forward[1], design.gains.backward[1]):
+        np.testing.assert_allclose(array, K0, rtol=0, atol=1e-9 * eps)
+    assert design.margin == pytest.approx(design.paper_margin, rel=1e-10)
+    # and the margin is Theorem 2's to first order in eps (the regime eps n1 / k0 << 1):
+    if eps_ratio == 1e-3:
+        symmetric = lc.stability_margin(lc.lattice_formation((9, 6), k0=K0, b0=B0)).margin
+        slope = (design.margin - symmetric) / eps
+        assert slope == pytest.approx(lc.theorem2_margin(9, K0, B0, eps) / eps, rel=0.1)
+
+
+def test_2d_random_start_reaches_the_paper_margin():
+    """Per-edge from random gains: the x1 gains reach +-eps; x2 gains are free at the optimum."""
+    lattice = lc.Lattice((7, 5))
+    design = design_gains(lattice, K0, B0, 0.5 * K0, start='random', rng=1234)
+    forward, backward, _ = _design._edge_masks(lattice)
+    f1 = np.broadcast_to(design.gains.forward[0], lattice.shape)
+    b1 = np.broadcast_to(design.gains.backward[0], lattice.shape)
+    np.testing.assert_allclose(f1[forward[0]], 1.5 * K0, atol=1e-6 * K0)
+    np.testing.assert_allclose(b1[backward[0]], 0.5 * K0, atol=1e-6 * K0)
+    assert design.margin == pytest.approx(design.paper_margin, rel=1e-9)
+    assert design.margin == pytest.approx(dense_margin(design.formation), rel=1e-10)
+
+
+# -- finite eps on the 10 x 10 lattice --------------------------------------------------------
+def test_eps_half_k0_on_10x10_gains_reach_the_paper_optimum():
+    """Improvement of the optimized gains over Theorem 2 at eps = 0.5 k0, measured.
+
+    The Collatz-Wielandt bound of the module docstring says Theorem 2's design is the exact
+    optimum over the box for Assumption 2 with fixed uniform damping: the measured
+    improvement must be 0 up to rounding, reached here from symmetric gains (margin 15x
+    smaller) and, on a 7 x 5 lattice above, from random gains.
+    """
+    lattice = lc.Lattice((11, 10))              # 10 x 10 vehicles, references on x1+
+    design = design_gains(lattice, K0, B0, 0.5 * K0, start='symmetric')
+    exact = dense_margin(design.formation)
+    print(f"10x10, eps=0.5 k0, gains: S={design.margin:.10g}, paper {design.paper_margin:.10g}, "
+          f"improvement {design.improvement:+.3e}")
+    assert design.margin == pytest.approx(exact, rel=1e-10)
+    assert design.margin >= design.paper_margin * (1 - 1e-9), design.improvement
+    assert abs(design.improvement) < 1e-8, design.improvement
+    assert design.history[0] < 0.1 * design.paper_margin      # it started far away
+    assert design.value == pytest.approx(max(design.history), rel=1e-9)
+
+
+def test_eps_half_k0_with_damping_improves_the_margin():
+    """Damping within [0.8 b0, 1.2 b0] as well (6 x 5 vehicles; the 10 x 10 case is in the
+    benchmarks: +26.0% measured)."""
+    lattice = lc.Lattice((7, 5))
+    bounds = (0.4, 0.6)
+    design = design_gains(lattice, K0, B0, 0.5 * K0, damping_bounds=bounds)
+    exact = dense_margin(design.formation)
+    # Lower bound: Theorem 2's gains with the smallest allowed uniform damping (the slow,
+    # overdamped mode s ~ -lambda / b speeds up as b decreases).
+    uniform_low = lc.stability_margin(lc.lattice_formation(
+        lattice.shape, k0=K0, b0=bounds[0], eps=0.5 * K0)).margin
+    print(f"6x5, eps=0.5 k0, b in {bounds}: S={design.margin:.6g}, paper "
+          f"{design.paper_margin:.6g}, improvement {100 * design.improvement:+.2f}%")
+    assert design.margin == pytest.approx(exact, rel=1e-9)
+    assert design.margin >= uniform_low * (1 - 1e-9)
+    assert design.improvement > 0.2, design.improvement
+    damping = np.broadcast_to(design.gains.damping, lattice.shape)
+    assert damping.min() >= bounds[0] - 1e-12 and damping.max() <= bounds[1] + 1e-12
+
+
+# -- H-infinity -----------------------------------------------------------------------------
+@pytest.mark.parametrize('parametrization', ['edge', 'profile'])
+def test_hinf_objective_lowers_the_norm_where_it_can(parametrization):
+    """Light damping: the paper's design peaks at a resonance; the design lowers it."""
+    lattice = lc.Lattice((8, 4))
+    design = design_gains(lattice, K0, B0_LIGHT, 0.5 * K0, objective='hinf',
+                          parametrization=parametrization)
+    optimized, paper = slycot_hinf(design.formation), slycot_hinf(lc.Formation(
+        lattice, design.paper_gains))
+    print(f"8x4, b0=0.05, eps=0.5 k0 ({parametrization}): hinf {optimized:.6g} vs paper "
+          f"{paper:.6g} ({100 * design.improvement:.1f}% lower)")
+    assert design.hinf == pytest.approx(optimized, rel=1e-6)
+    assert design.paper_hinf == pytest.approx(paper, rel=1e-6)
+    # Measured 32.8% on this machine (640.46 vs 953.07); require a clear reduction.
+    assert optimized < 0.75 * paper
+    # The margin is b0/2 (underdamped) for both: lowering the peak cost nothing here.
+    assert design.margin == pytest.approx(B0_LIGHT / 2, rel=1e-9)
+    if parametrization == 'profile':
+        assert design.gains.is_separable
+
+
+def test_hinf_objective_keeps_the_paper_design_where_it_is_stationary():
+    """Heavy damping: a DC peak 1/sigma_min(L) at which Theorem 2's design is a KKT point."""
+    design = design_gains(lc.Lattice((6, 5)), K0, B0, 0.5 * K0, objective='hinf')
+    assert design.improvement >= -1e-12
+    assert design.hinf <= design.paper_hinf * (1 + 1e-9)
+
+
+def test_weighted_and_callable_objectives_agree():
+    lattice = lc.Lattice((8, 4))
+    weighted = design_gains(lattice, K0, B0_LIGHT, 0.5 * K0,
+                            objective={'margin': 1.0, 'hinf': 1.0}, parametrization='profile')
+
+    def log_ratio(margin, hinf):
+        return -np.log(margin) + np.log(hinf)
+
+    custom = design_gains(lattice, K0, B0_LIGHT, 0.5 * K0, objective=log_ratio,
+                          parametrization='profile')
+    expected = -np.log(weighted.margin / weighted.paper_margin) + np.log(
+        weighted.hinf / weighted.paper_hinf)
+    assert weighted.value == pytest.approx(expected, rel=1e-12)
+    assert weighted.paper_value == 0.0 and weighted.value < -0.3    # measured -0.398
+    assert custom.value - custom.paper_value == pytest.approx(weighted.value, abs=1e-3)
+    assert custom.objective == 'log_ratio'
+
+
+def test_lbfgsb_matches_slsqp_on_a_smooth_problem():
+    lattice = lc.Lattice((8, 4))
+    slsqp = design_gains(lattice, K0, B0_LIGHT, 0.5 * K0, objective='hinf',
+                         parametrization='profile')
+    lbfgsb = design_gains(lattice, K0, B0_LIGHT, 0.5 * K0, objective='hinf',
+                          parametrization='profile', method='lbfgsb', smoothing=1e-4)
+    assert lbfgsb.method == 'lbfgsb'
+    assert lbfgsb.hinf == pytest.approx(slsqp.hinf, rel=2e-3)
+
+
+# -- profiles and transfer --------------------------------------------------------------------
+def test_profile_design_transfers_to_a_larger_lattice():
+    small = design_gains((8, 4), K0, B0_LIGHT, 0.5 * K0, objective='hinf',
+                         parametrization='profile')
+    big_lattice = lc.Lattice((29, 12))
+    big = transfer_gains(small, big_lattice)
+    # The design keeps every forward x1 gain at k0 + eps (compressed to one value) and
+    # varies the backward ones along x1.
+    assert big.is_separable and big.backward[0].shape == (29, 1)
+    np.testing.assert_array_equal(big.forward[0], [[1.5 * K0]])
+    for array in big.forward + big.backward:
+        assert array.min() >= 0.5 * K0 - 1e-15 and array.max() <= 1.5 * K0 + 1e-15
+    # x2 gains stay exactly k0 (symmetric), so hinfnorm's structured 1-D reduction applies.
+    assert np.array_equal(big.forward[1], [[K0]]) and np.array_equal(big.backward[1], [[K0]])
+    # Transferred, the design still beats Theorem 2's at the larger size (336 vehicles;
+    # measured 7.3e3 against 8.7e4).
+    moved = lc.hinfnorm(lc.Formation(big_lattice, big))
+    paper = lc.hinfnorm(lc.Formation(big_lattice, lc.mistuned_gains(big_lattice, K0,
+                                                                   B0_LIGHT, 0.5 * K0)))
+    assert moved.method == paper.method == 'structured'
+    assert moved.gain < 0.2 * paper.gain
+
+
+def test_transfer_reproduces_bilinear_per_edge_gains():
+    source = lc.Lattice((5, 4), references='x1+')
+    x1, x2 = source.grid()
+    forward = K0 * (1 + 0.2 * x1 + 0.1 * x2 + 0.05 * x1 * x2)
+    gains = lc.Gains(source, forward, K0, B0)
+    target = lc.Lattice((9, 7), references='x1+')
+    moved = transfer_gains(gains, target)
+    y1, y2 = target.grid()
+    expected = np.broadcast_to(K0 * (1 + 0.2 * y1 + 0.1 * y2 + 0.05 * y1 * y2), target.shape)
+    # Exact where the source has used samples on both sides (x1 <= 3/4, x2 < 1).
+    inside = (np.broadcast_to(y1, target.shape) <= 0.75) & (np.broadcast_to(y2, target.shape) < 1)
+    np.testing.assert_allclose(np.broadcast_to(moved.forward[0], target.shape)[inside],
+                               expected[inside], rtol=1e-13)
+
+
+def test_transfer_of_the_paper_design_is_the_paper_design():
+    lattice = lc.Lattice((30, 20))
+    moved = transfer_gains(lc.mistuned_gains(lc.Lattice((5, 4)), K0, B0, 0.001), lattice)
+    assert lc.stability_margin(lc.Formation(lattice, moved)).margin == pytest.approx(
+        lc.stability_margin(lc.lattice_formation((30, 20), k0=K0, b0=B0, eps=0.001)).margin,
+        rel=1e-14)
+
+
+def test_profile_and_edge_designs_compare():
+    """Edge gains include every profile, so the edge optimum is at least as good."""
+    lattice = lc.Lattice((7, 4))
+    edge = design_gains(lattice, K0, B0_LIGHT, 0.5 * K0, objective='hinf')
+    profile = design_gains(lattice, K0, B0_LIGHT, 0.5 * K0, objective='hinf',
+                           parametrization='profile')
+    assert edge.hinf <= profile.hinf * (1 + 1e-4)
+    assert profile.nfev > 0 and edge.nfev > 0
+
+
+# -- study helpers ---------------------------------------------------------------------------
+def exact_platoon_margin(n1, eps, k0=K0, b0=B0):
+    """Margin of Theorem 2's 1-D design from the symmetrized operator (LAPACK stebz)."""
+    diagonal = np.full(n1 - 1, 2 * k0)
+    diagonal[0] = k0 + eps
+    off = np.full(n1 - 2, -np.sqrt((k0 + eps) * (k0 - eps)))
+    lam = la.eigh_tridiagonal(diagonal, off, eigvals_only=True, select='i',
+                              select_range=(0, 0))[0]
+    return 2 * lam / (b0 + np.sqrt(b0 ** 2 - 4 * lam))
+
+
+@pytest.mark.parametrize('eps_ratio', [0.05, 0.2, 0.5])
+def test_asymmetric_margin_limit_is_the_large_platoon_margin(eps_ratio):
+    eps = eps_ratio * K0
+    limit = asymmetric_margin_limit(K0, B0, eps)
+    margins = [exact_platoon_margin(n, eps) for n in (200, 800, 3200)]
+    assert all(m > limit for m in margins)                   # approached from above
+    assert np.all(np.diff(margins) < 0)
+    assert margins[-1] == pytest.approx(limit, rel=2e-3)
+    # eps^2 / (k0 b0) for eps << k0 (Hao and Barooah, arXiv 1108.1844).
+    if eps_ratio == 0.05:
+        assert limit == pytest.approx(eps ** 2 / (K0 * B0), rel=0.01)
+
+
+@pytest.mark.parametrize('k0, b0', [(K0, B0_LIGHT), (1.0, 0.5)])
+def test_hinf_growth_rate_threshold_and_rate(k0, b0):
+    threshold = b0 * np.sqrt(k0) / 2           # eps* of the symbol-curve argument
+    assert hinf_growth_rate(k0, b0, 0.95 * threshold) == (0.0, 0.0)
+    eps = min(1.6 * threshold, 0.9 * k0)
+    rate, frequency = hinf_growth_rate(k0, b0, eps)
+    assert rate > 0 and 0 < frequency < 2 * np.sqrt(k0)
+    # Fitted growth of the exact norm (hinfnorm's structured 1-D path) over n1 = 160 .. 320.
+    gains = [lc.hinfnorm(lc.lattice_formation(n, k0=k0, b0=b0, eps=eps)) for n in (161, 321)]
+    assert np.log(gains[1].gain / gains[0].gain) / 160 == pytest.approx(rate, rel=0.02)
+    assert gains[1].frequency == pytest.approx(frequency, rel=0.05)
+    # Below the threshold the peak stays at DC and grows linearly.
+    below = [lc.hinfnorm(lc.lattice_formation(n, k0=k0, b0=b0, eps=0.8 * threshold))
+             for n in (161, 321)]
+    assert below[1].frequency == 0.0
+    assert below[1].gain / below[0].gain == pytest.approx(2.0, rel=0.02)
+
+
+def test_hinf_growth_rate_is_the_2d_rate():
+    """With Assumption 2 the worst block is constant along x2: same growth in 2-D."""
+    rate, _ = hinf_growth_rate(K0, B0_LIGHT, 0.5 * K0)
+    gains = [lc.hinfnorm(lc.lattice_formation((n, 4), k0=K0, b0=B0_LIGHT, eps=0.5 * K0)).gain
+             for n in (41, 61)]
+    assert np.log(gains[1] / gains[0]) / 20 == pytest.approx(rate, rel=0.02)
+
+
+def test_scaling_study_uses_the_package_values():
+    study = scaling_study([(6, 3), (11, 3)], {
+        'paper': lambda lat: lc.mistuned_gains(lat, K0, B0, 0.002),
+        'designed': design_gains((6, 3), K0, B0, 0.002, parametrization='profile')})
+    f = lc.lattice_formation((11, 3), k0=K0, b0=B0, eps=0.002)
+    assert study.margin['paper'][1] == lc.stability_margin(f).margin
+    assert study.hinf['paper'][1] == lc.hinfnorm(f).gain
+    np.testing.assert_allclose(study.margin['designed'], study.margin['paper'], rtol=1e-12)
+    assert study.N.tolist() == [15, 30]
+    assert 'ScalingStudy' in repr(study)
+    table = study.to_pandas()
+    assert list(table.columns[:3]) == ['N', 'n1', 'margin paper']
+
+
+# -- results ---------------------------------------------------------------------------------
+def test_result_repr_and_fields():
+    design = design_gains((6, 4), K0, B0, 0.005, maxiter=5, start='symmetric')
+    assert isinstance(design, GainDesign)
+    text = repr(design)
+    assert text.startswith('<GainDesign margin (edge):') and len(text) < 200
+    assert design.nit <= 5 and len(design.history) == design.nit + 1
+    assert design.hinf is None and design.solver == 'dense'
+    assert isinstance(design.formation, lc.Formation)
+    sens = gain_sensitivity(design.formation)
+    assert repr(sens).startswith('<GainSensitivity of the margin')
+
+
+def test_start_gains_are_honoured():
+    lattice = lc.Lattice((6, 4))
+    start = lc.mistuned_gains(lattice, K0, B0, 0.002)
+    design = design_gains(lattice, K0, B0, 0.005, start=start, maxiter=0)
+    assert design.history[0] == pytest.approx(
+        lc.stability_margin(lc.Formation(lattice, start)).margin, rel=1e-10)
+
+
+# -- errors ----------------------------------------------------------------------------------
+@pytest.mark.parametrize('kwargs, error, match', [
+    (dict(eps=0.0), ValueError, r"eps must be in \(0, k0\)"),
+    (dict(eps=0.02), ValueError, r"eps must be in \(0, k0\)"),
+    (dict(eps='0.1'), TypeError, "eps must be a real number"),
+    (dict(objective='h2'), ValueError, "Unknown value 'h2' for objective"),
+    (dict(objective={'margin': -1}), ValueError, "objective weight 'margin' must be"),
+    (dict(objective={'speed': 1}), ValueError, r"unknown key\(s\) \['speed'\]"),
+    (dict(objective={'margin': 0}), ValueError, "must include a positive one"),
+    (dict(objective=3), TypeError, "objective must be 'margin', 'hinf'"),
+    (dict(parametrization='node'), ValueError, "Unknown value 'node' for parametrization"),
+    (dict(method='bfgs'), ValueError, "Unknown value 'bfgs' for method"),
+    (dict(solver='magic'), ValueError, "Unknown value 'magic' for solver"),
+    (dict(solver='structured'), ValueError, "solver='structured' needs"),
+    (dict(damping_bounds=(0.6, 0.8)), ValueError, "must contain b0=0.5"),
+    (dict(damping_bounds=(0.8, 0.6)), ValueError, "0 < low < high"),
+    (dict(damping_bounds=3), TypeError, "damping_bounds must be a pair"),
+    (dict(axis=2), ValueError, r"axis must be an integer in 0..1"),
+    (dict(start='best'), ValueError, "Unknown value 'best' for start"),
+    (dict(k_rightmost=0), ValueError, "k_rightmost must be an integer >= 1"),
+    (dict(maxiter=-1), ValueError, "maxiter must be an integer >= 0"),
+    (dict(tol=0), ValueError, "tol must be positive"),
+    (dict(speed=1), TypeError, "unrecognized keyword"),
+])
+def test_design_errors(kwargs, error, match):
+    arguments = dict(lattice=lc.Lattice((4, 3)), k0=K0, b0=B0, eps=0.005)
+    arguments.update(kwargs)
+    with pytest.raises(error, match=match):
+        design_gains(**arguments)
+
+
+def test_design_errors_on_lattices_and_starts():
+    with pytest.raises(ValueError, match="has no reference vehicles"):
+        design_gains(lc.Lattice((4, 3), references=None), K0, B0, 0.005)
+    with pytest.raises(TypeError, match="lattice must be a lattice_control.Lattice"):
+        design_gains('4x3', K0, B0, 0.005)
+    lattice = lc.Lattice((4, 3))
+    with pytest.raises(ValueError, match=r"outside the box \|k - k0\| <= eps"):
+        design_gains(lattice, K0, B0, 0.001, start=lc.mistuned_gains(lattice, K0, B0, 0.005))
+    with pytest.raises(ValueError, match="start gains were made for"):
+        design_gains(lattice, K0, B0, 0.005, start=lc.symmetric_gains(lc.Lattice(5), K0, B0))
+    with pytest.raises(ValueError, match="must depend on x_d alone"):
+        design_gains(lattice, K0, B0, 0.005, parametrization='profile',
+                     start=random_gains(lattice, np.random.default_rng(1234), 0.005))
+    with pytest.raises(ValueError, match=r"limited to N <= 600 vehicles, got N=650"):
+        design_gains(lc.Lattice((27, 25)), K0, B0, 0.005, objective='hinf')
+
+
+def test_helper_errors():
+    formation = lc.lattice_formation((4, 3), k0=K0, b0=B0)
+    with pytest.raises(TypeError, match="formation must be a lattice_control.Formation"):
+        gain_sensitivity(formation.to_ss())
+    with pytest.raises(ValueError, match="Unknown value 'h2' for quantity"):
+        gain_sensitivity(formation, 'h2')
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        ungrounded = lc.lattice_formation((4, 3), k0=K0, b0=B0, references=None)
+    with pytest.raises(ValueError, match="not grounded"):
+        gain_sensitivity(ungrounded)
+    with pytest.raises(TypeError, match="gains must be a lattice_control.Gains"):
+        transfer_gains(formation, lc.Lattice((5, 3)))
+    with pytest.raises(ValueError, match="must have the dimension of the gains' lattice"):
+        transfer_gains(formation.gains, lc.Lattice(7))
+    with pytest.raises(ValueError, match=r"eps must be in \[0, k0\)"):
+        asymmetric_margin_limit(K0, B0, 0.02)
+    with pytest.raises(ValueError, match=r"eps must be in \[0, k0\)"):
+        hinf_growth_rate(K0, B0, -0.001)
+    with pytest.raises(TypeError, match="designs must be a non-empty dict"):
+        scaling_study([(4, 3)], [])
+    with pytest.raises(TypeError, match="design 'x' must be a callable, Gains or GainDesign"):
+        scaling_study([(4, 3)], {'x': 3})
