@@ -205,6 +205,15 @@ def sweep(function, grid, *, executor=None, progress=True, max_workers=None):
             exc.add_note(f"while evaluating grid point {points[index]}")
         raise exc
 
+    def collect(futures, as_completed):
+        for future in as_completed(list(futures)):
+            index = futures[future]
+            try:
+                value = future.result()
+            except Exception as exc:
+                failed(index, exc)
+            record(index, value)
+
     if executor == 'serial':
         for index, point in enumerate(points):
             try:
@@ -214,15 +223,8 @@ def sweep(function, grid, *, executor=None, progress=True, max_workers=None):
             record(index, value)
     elif _is_dask_client(executor):
         from distributed import as_completed
-        futures = {executor.submit(function, pure=False, **point): index
-                   for index, point in enumerate(points)}
-        for future in as_completed(list(futures)):
-            index = futures[future]
-            try:
-                value = future.result()
-            except Exception as exc:
-                failed(index, exc)
-            record(index, value)
+        collect({executor.submit(function, pure=False, **point): index
+                 for index, point in enumerate(points)}, as_completed)
     else:
         owned = executor is None
         if owned:
@@ -239,15 +241,8 @@ def sweep(function, grid, *, executor=None, progress=True, max_workers=None):
             raise TypeError("executor must be None, 'serial', a concurrent.futures.Executor "
                             f"or a dask.distributed.Client, got {executor!r}")
         try:
-            futures = {executor.submit(function, **point): index
-                       for index, point in enumerate(points)}
-            for future in concurrent.futures.as_completed(futures):
-                index = futures[future]
-                try:
-                    value = future.result()
-                except Exception as exc:
-                    failed(index, exc)
-                record(index, value)
+            collect({executor.submit(function, **point): index
+                     for index, point in enumerate(points)}, concurrent.futures.as_completed)
         finally:
             if owned:
                 executor.shutdown(cancel_futures=True)
