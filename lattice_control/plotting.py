@@ -1,7 +1,7 @@
 """Plots of lattice_control results (matplotlib).
 
 Every function draws into a given ``ax`` (or a new figure), returns a ``control.ControlPlot``
-holding the lines, axes and figure, and never calls ``plt.show()``.  Computation modules do
+holding the lines, axes and figure, and never calls pyplot's ``show``.  Computation modules do
 not import this one; these functions take the arrays and results the analyses return.
 """
 
