@@ -53,16 +53,38 @@ H-infinity norm (:func:`hinfnorm`)
     covered by this argument and go to ``"sparse"``.
 ``"sparse"``: any formation, any subsets
     ``sigma_max(G_we(j w))`` from one sparse LU of ``M(w)`` per frequency
-    (``scipy.sparse.linalg.splu``) and Lanczos (ARPACK ``eigsh`` on ``G^H G`` applied
-    through the LU; small systems use a dense inverse and SVD).  The peak is searched over
-    ``w = 0``, the frequencies of the lowest modes (a few eigenvalues of ``L`` closest to 0;
-    all modes of a small system) and a log-spaced scan up to ``w_hi``, above which the gain
-    provably falls below its value at ``w = 0``; the best few local maxima are refined by a
-    root search on the analytic derivative ``d sigma / d w = Re(u^H G'(w) v)`` (Brent),
-    falling back to bounded Brent on the gain.  The search is exact for every peak it
-    brackets; it can miss a narrow peak that falls between scan points and is not at a
-    modal frequency (strongly non-normal ``L`` with non-uniform damping is where that can
-    happen).  ``scan_points`` controls the density.
+    (``scipy.sparse.linalg.splu``, minimum degree on ``M + M^T``) and Lanczos on ``G^H G``
+    applied through the LU (ARPACK for the refinement, 8 fully reorthogonalised steps for
+    scan points); systems of up to 200 vehicles use a dense inverse and SVD.  The peak is
+    searched over
+
+    * ``w = 0``;
+    * the modes: all of them for up to 200 vehicles, else the 6 eigenvalues of ``L``
+      nearest 0 (shift-invert) and, at every scan point ``w_s``, the poles nearest
+      ``j w_s`` (16 shift-invert Arnoldi steps on the state matrix, reusing the LU of
+      ``M(w_s)``; converged Ritz values only), of which the 12 least damped by the
+      normal-mode peak height ``1/(2 |Re s| |s|)`` are added;
+    * a log-spaced scan from below the lowest mode to ``w_hi = sqrt(2 G)`` (``G`` the
+      Gershgorin bound of ``L``; ``sqrt(2 G + G^2)`` with velocity outputs), above which
+      ``sigma_min(M) >= w^2 - ||L||`` puts the gain below its value at ``w = 0``.
+
+    The best local maxima of the samples (up to 3, within a factor 4 of the best) are
+    refined by a root search (Brent) on the analytic derivative
+    ``d sigma/d w = -Re(q^H M'(w) p)`` (``p = M^{-1} B v``, ``q = M^{-H} C^T u`` from the
+    singular triple), falling back to bounded Brent on the gain.  Every bracketed peak is
+    found to rounding; what the search can miss is a narrow peak between scan points that
+    is neither at a mode it found nor near one of the 12 least damped: possible for large,
+    strongly non-normal, lightly and non-uniformly damped formations.  ``scan_points``
+    makes the scan denser.
+
+Accuracy.  LU with pivoting is backward stable, so ``"sparse"`` and ``"slycot"`` (which
+also start from the assembled ``L``, whose row sums carry rounding errors ``~ eps k0``)
+lose about ``eps * kappa`` relative accuracy, ``kappa = gain * ||L||``; mistuned platoons
+whose gains point away from the reference reach ``kappa ~ 1e13`` at 20 vehicles.  The
+1-D blocks of ``"structured"`` are factored without pivoting in the row-sum
+parametrisation of :func:`lattice_control._spectral.ldl_factor` (all terms positive at
+``w = 0``), which keeps full relative accuracy there: checked against exact rational
+arithmetic at gains up to 1e17.
 
 An ungrounded formation (some vehicles see no reference) has a pole at ``s = 0``: both
 norms are infinite, reported as ``inf`` with a warning and peak frequency 0, as MATLAB's
@@ -109,6 +131,18 @@ _H2_METHODS = ('auto', 'structured', 'lyapunov', 'slycot')
 
 #: Systems up to this many vehicles are evaluated with a dense inverse and SVD.
 _DENSE_VEHICLES = 200
+
+#: Restricted transfers with at most this many inputs or outputs are formed explicitly.
+_EXPLICIT_MAX = 48
+
+#: 1-D blocks longer than this use LAPACK ``zgttrf`` (partial pivoting) at scan points.
+_TRIDIAGONAL_SCAN_LAPACK = 5000
+
+#: Poles found near the scan frequencies (large systems) that become candidates.
+_POLE_CANDIDATES = 12
+
+#: Shift-invert Arnoldi steps per scan point to find the poles nearest ``j w``.
+_POLE_STEPS = 16
 
 #: Largest number of dense 2n_a x 2n_a Lyapunov flops the structured H2 path accepts.
 _H2_BLOCK_FLOPS = 2e11
@@ -223,7 +257,7 @@ def _warn_ungrounded():
 
 
 def _foreign_unstable(sys):
-    poles = ct.ss(sys).poles() if not isinstance(sys, ct.StateSpace) else sys.poles()
+    poles = np.asarray(sys.poles())
     return poles.size > 0 and np.max(poles.real) >= 0
 
 
@@ -315,6 +349,7 @@ class _Response:
         self.n_in = n if inputs is None else len(inputs)
         self.n_out = n if outputs is None else len(outputs)
         self._start = None
+        self._rng = np.random.default_rng(1234)
         self.evaluations = 0
 
     # Subclasses: factor(w) -> (solve, solve_adjoint) acting on (n,) or (n, k) arrays.
@@ -335,7 +370,7 @@ class _Response:
         apply = lambda v: self._restrict(solve(self._embed(v, self.inputs)), self.outputs)
         apply_adjoint = lambda u: self._restrict(solve_adjoint(self._embed(u, self.outputs)),
                                                  self.inputs)
-        sigma, u, v = self._top_singular(apply, apply_adjoint, accurate, tol)
+        sigma, u, v = self._top_singular(apply, apply_adjoint, accurate, tol, derivative)
         weight = np.sqrt(1.0 + w * w) if self.velocity else 1.0
         if not derivative or not np.isfinite(sigma) or sigma == 0:
             return weight * sigma, None
@@ -347,22 +382,29 @@ class _Response:
             return weight * sigma, w / weight * sigma + weight * dsigma
         return sigma, dsigma
 
-    def _top_singular(self, apply, apply_adjoint, accurate, tol):
-        if min(self.n_in, self.n_out) <= 48:
+    def _top_singular(self, apply, apply_adjoint, accurate, tol, vectors=True):
+        if min(self.n_in, self.n_out) <= _EXPLICIT_MAX:
             if self.n_in <= self.n_out:
                 G = apply(np.eye(self.n_in, dtype=complex))
             else:
                 G = apply_adjoint(np.eye(self.n_out, dtype=complex)).conj().T
             if not np.all(np.isfinite(G)):
                 return np.inf, None, None
-            U, s, Vh = la.svd(G)
+            if not vectors:
+                return float(np.linalg.svd(G, compute_uv=False)[0]), None, None
+            U, s, Vh = np.linalg.svd(G)
             return float(s[0]), U[:, 0], Vh[0].conj()
         if self.n_in <= self.n_out:
             size, first, second = self.n_in, apply, apply_adjoint
         else:
             size, first, second = self.n_out, apply_adjoint, apply
-        start = self._start if self._start is not None and self._start.size == size else \
-            np.random.default_rng(1234).standard_normal(size) + 0j
+        # Warm start from the previous frequency's vector, mixed with a fresh random one: the
+        # previous vector alone can lie in an invariant subspace (a formation in several
+        # disconnected pieces) and hide the largest singular value from the Krylov space.
+        start = self._rng.standard_normal(size) + 1j * self._rng.standard_normal(size)
+        start /= np.linalg.norm(start)
+        if self._start is not None and self._start.size == size:
+            start = start + self._start
         scale = np.linalg.norm(first(start)) / np.linalg.norm(start)
         if not np.isfinite(scale):
             return np.inf, None, None
@@ -372,7 +414,7 @@ class _Response:
             # Scan points need the gain to a few digits only: a short Lanczos run from the
             # previous frequency's vector (its Ritz value is a lower bound on sigma^2).
             x, theta = _short_lanczos(lambda x: second(first(x / scale)) / scale, start,
-                                      min(size, 10))
+                                      min(size, 8))
             self._start = x
             return float(scale * np.sqrt(max(theta, 0.0))), None, None
 
@@ -385,7 +427,7 @@ class _Response:
         try:
             _, vector = spla.eigsh(operator, k=1, which='LA',
                                    v0=np.concatenate([start.real, start.imag]),
-                                   tol=tol if accurate else 1e-4, maxiter=100 * size)
+                                   tol=tol, maxiter=100 * size)
         except spla.ArpackNoConvergence as exc:
             if len(exc.eigenvalues) == 0:
                 raise
@@ -404,20 +446,21 @@ class _Response:
 
 def _short_lanczos(matvec, start, steps):
     """Largest Ritz pair of a Hermitian operator after `steps` fully reorthogonalised steps."""
-    basis = [start / np.linalg.norm(start)]
+    basis = np.zeros((start.size, steps), dtype=complex)
+    basis[:, 0] = start / np.linalg.norm(start)
     alpha, beta = [], []
     for k in range(steps):
-        w = matvec(basis[k])
-        alpha.append(float(np.real(np.vdot(basis[k], w))))
-        for vector in basis:
-            w = w - np.vdot(vector, w) * vector
+        w = matvec(basis[:, k])
+        alpha.append(float(np.real(np.vdot(basis[:, k], w))))
+        for _ in range(2):
+            w = w - basis[:, :k + 1] @ (basis[:, :k + 1].conj().T @ w)
         norm = float(np.linalg.norm(w))
         if k == steps - 1 or norm <= 1e-12 * abs(alpha[0]):
             break
         beta.append(norm)
-        basis.append(w / norm)
+        basis[:, k + 1] = w / norm
     values, vectors = la.eigh_tridiagonal(np.array(alpha), np.array(beta[:len(alpha) - 1]))
-    ritz = np.array(basis[:len(alpha)]).T @ vectors[:, -1]
+    ritz = basis[:, :len(alpha)] @ vectors[:, -1]
     return ritz / np.linalg.norm(ritz), float(values[-1])
 
 
@@ -439,8 +482,8 @@ class _DenseResponse(_Response):
         if not np.all(np.isfinite(G)):
             return np.inf, None
         if not derivative:
-            return weight * float(la.svdvals(G)[0]), None
-        U, s, Vh = la.svd(G)
+            return weight * float(np.linalg.svd(G, compute_uv=False)[0]), None
+        U, s, Vh = np.linalg.svd(G)
         sigma, u, v = float(s[0]), U[:, 0], Vh[0].conj()
         p = X[:, self.cols] @ v
         q = X[self.rows].conj().T @ u
@@ -456,6 +499,8 @@ class _SparseResponse(_Response):
     def __init__(self, L, damping, inputs, outputs, velocity):
         super().__init__(L.shape[0], damping, inputs, outputs, velocity)
         self.L = sp.csc_matrix(L)
+        self.poles = []
+        self._seed = 1234
 
     def factor(self, w, accurate=True):
         M = sp.csc_matrix(self.L + sp.diags_array(-w * w + 1j * w * self.damping,
@@ -463,8 +508,48 @@ class _SparseResponse(_Response):
         # Diagonal pivots are preferred (threshold 0.1) so the symmetric ordering holds.
         lu = spla.splu(M, permc_spec='MMD_AT_PLUS_A', diag_pivot_thresh=0.1,
                        options={'SymmetricMode': True})
+        if not accurate and w > 0:
+            self.poles.append(self._nearest_poles(lu, w))
         return (lambda x: lu.solve(np.ascontiguousarray(x)),
                 lambda x: lu.solve(np.ascontiguousarray(x), trans='H'))
+
+    def _nearest_poles(self, lu, w):
+        """Ritz values of ``(A - j w I)^{-1}`` after a few Arnoldi steps: the poles near ``j w``.
+
+        ``(A - s I)^{-1} [f; g] = [x; f + s x]`` with ``x = -M^{-1} (g + (B + s) f)``, and
+        ``M = L + s B + s^2 I`` is the matrix just factorised, so each step costs one solve.
+        """
+        s = 1j * w
+        n = self.n
+
+        def apply(v):
+            f, g = v[:n], v[n:]
+            x = -lu.solve(np.ascontiguousarray(g + (self.damping + s) * f))
+            return np.concatenate([x, f + s * x])
+
+        start = np.random.default_rng(self._seed).standard_normal(2 * n) + 0j
+        self._seed += 1
+        basis = np.zeros((2 * n, _POLE_STEPS + 1), dtype=complex)
+        basis[:, 0] = start / np.linalg.norm(start)
+        H = np.zeros((_POLE_STEPS + 1, _POLE_STEPS), dtype=complex)
+        steps = _POLE_STEPS
+        for k in range(_POLE_STEPS):
+            v = apply(basis[:, k])
+            for _ in range(2):      # classical Gram-Schmidt, twice
+                h = basis[:, :k + 1].conj().T @ v
+                v = v - basis[:, :k + 1] @ h
+                H[:k + 1, k] += h
+            H[k + 1, k] = np.linalg.norm(v)
+            if H[k + 1, k] <= 1e-12 * abs(H[0, 0]):
+                steps = k + 1
+                break
+            basis[:, k + 1] = v / H[k + 1, k]
+        theta, vectors = np.linalg.eig(H[:steps, :steps])
+        # Keep converged Ritz values only (residual |h_(k+1,k) y_k| small): unconverged ones
+        # are spurious "poles" that can sit arbitrarily close to the imaginary axis.
+        residual = np.abs(H[steps, steps - 1] * vectors[-1])
+        keep = (np.abs(theta) > 0) & (residual <= 1e-4 * np.abs(theta))
+        return s + 1.0 / theta[keep]
 
 
 class _TridiagonalResponse(_Response):
@@ -505,7 +590,7 @@ class _TridiagonalResponse(_Response):
 
     def factor(self, w, accurate=True):
         n = self.n
-        if not accurate and n > 5000:
+        if not accurate and n > _TRIDIAGONAL_SCAN_LAPACK:
             diagonal = (self.g + self.mu - w * w + 1j * w * self.b)
             diagonal[:-1] += self.u
             diagonal[1:] += self.l
@@ -540,22 +625,63 @@ class _TridiagonalResponse(_Response):
 
 
 # -- the frequency search ------------------------------------------------------------------
+def _merge(scan, candidates, w_low, w_high):
+    """Scan points and candidate frequencies as one sorted grid starting at 0.
+
+    Candidates below the scan range are indistinguishable from 0 and dropped.  Candidates
+    from different formulas can coincide to rounding, and scan points can fall next to a
+    candidate: brackets are kept distinct (to 0.1 %), preferring the candidates.
+    """
+    candidates = np.unique(np.asarray([c for c in candidates if w_low <= c < w_high],
+                                      dtype=float))
+    if candidates.size:
+        candidates = candidates[np.concatenate([[True], np.diff(candidates)
+                                                > 1e-3 * candidates[1:]])]
+        if scan.size:
+            nearest = np.min(np.abs(scan[:, None] - candidates[None, :]), axis=1)
+            scan = scan[nearest > 1e-3 * scan]
+    return np.unique(np.concatenate([[0.0], scan, candidates]))
+
+
 def _maximize(response, candidates, w_low, w_high, scan_points, tol):
     """Global-by-scan, local-by-derivative maximisation of ``response`` over ``w >= 0``."""
-    grid = np.geomspace(w_low, w_high, scan_points) if scan_points > 0 else np.array([])
-    candidates = np.asarray([c for c in candidates if 0 < c < w_high], dtype=float)
-    grid = np.unique(np.concatenate([[0.0], grid, candidates]))
-    # Candidates from different formulas can coincide to rounding: keep distinct brackets.
-    keep = np.concatenate([[True], np.diff(grid) > 1e-3 * grid[1:]])
-    grid = grid[keep]
-    values = np.array([response(w, accurate=False, derivative=False, tol=tol)[0]
-                       for w in grid])
+    scan = np.geomspace(w_low, w_high, scan_points) if scan_points > 0 else np.array([])
+    grid = _merge(scan, candidates, w_low, w_high)
+    gains = {w: response(w, accurate=False, derivative=False, tol=tol)[0] for w in grid}
+    poles = getattr(response, 'poles', None)
+    if poles:
+        # The least damped of the poles seen near the scan frequencies: their normal-mode
+        # peak height 1/(2 |Re s| |s|) (times |1 + s^2|^(1/2) with velocity outputs) ranks
+        # them; the top ones join the grid.
+        poles = np.concatenate(poles)
+        poles = poles[(poles.imag > 1e-8 * np.abs(poles)) & (poles.real < 0)]
+        height = 1.0 / (np.abs(poles.real) * np.abs(poles))
+        if response.velocity:
+            height *= np.sqrt(1.0 + np.abs(poles) ** 2)
+        ranked = []
+        for pole in poles[np.argsort(height)[::-1]]:
+            # The same pole is found from several neighbouring scan points.
+            if all(abs(pole - other) > 1e-3 * abs(other) for other in ranked):
+                ranked.append(pole)
+                if len(ranked) == _POLE_CANDIDATES:
+                    break
+        grid = _merge(np.asarray(sorted(gains)[1:]), np.imag(ranked), w_low, w_high)
+        for w in grid:
+            if w not in gains:
+                gains[w] = response(w, accurate=False, derivative=False, tol=tol)[0]
+    values = np.array([gains[w] for w in grid])
     if not np.all(np.isfinite(values)):
         k = int(np.flatnonzero(~np.isfinite(values))[0])
+        warnings.warn(f"the gain of G_we overflows double precision near w = {grid[k]:.4g} "
+                      "rad/s (it exceeds 1.8e308): reporting inf", RuntimeWarning,
+                      stacklevel=4)
         return np.inf, float(grid[k])
     padded = np.concatenate([[-np.inf], values, [-np.inf]])
     peaks = np.flatnonzero((padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:]))
     peaks = peaks[np.argsort(values[peaks])[::-1][:3]]
+    # A local maximum sampled below a quarter of the best is not refined: narrow peaks sit
+    # at candidate frequencies (modes, poles), so their samples are near their tops.
+    peaks = peaks[values[peaks] >= 0.25 * values[peaks].max()]
     cache = {}
 
     def evaluate(w):
@@ -563,12 +689,15 @@ def _maximize(response, candidates, w_low, w_high, scan_points, tol):
             cache[w] = response(w, accurate=True, derivative=True, tol=tol)
         return cache[w]
 
-    found = []
+    found = [0.0]
     for k in peaks:
         found.append(_refine(evaluate, grid, k, tol))
         if k > 0:
             found.append(float(grid[k]))    # evaluated accurately by the refinement
-    best_w = max(found, key=lambda w: evaluate(w)[0])
+    best = max(evaluate(w)[0] for w in found)
+    # Among gains equal to rounding, report the lowest frequency (a DC peak found as a
+    # root of the derivative at w ~ 1e-12 is reported as w = 0).
+    best_w = min(w for w in found if evaluate(w)[0] >= best * (1 - 1e-13))
     return float(evaluate(best_w)[0]), float(best_w)
 
 
@@ -629,7 +758,7 @@ def _modal_frequencies(eigenvalues, mean_damping):
 def _default_scan(n, dense):
     if dense:
         return 400
-    return int(np.clip(2e5 / max(n, 1), 16, 200))
+    return int(np.clip(2e5 / max(n, 1), 12, 200))
 
 
 def _sparse_hinf(m, tol, scan_points):
@@ -638,30 +767,33 @@ def _sparse_hinf(m, tol, scan_points):
     damping = np.asarray(f.damping, dtype=float)
     mean_damping = float(np.mean(damping))
     N = f.N
-    if N <= _DENSE_VEHICLES:
-        dense_L = L.toarray()
-        response = _DenseResponse(dense_L, damping, m.inputs, m.outputs, m.velocity)
-        A = np.block([[np.zeros((N, N)), np.eye(N)], [-dense_L, -np.diag(damping)]])
-        poles = np.linalg.eigvals(A)
-        lam = np.linalg.eigvals(dense_L)
-        candidates = np.concatenate([np.abs(poles.imag), _modal_frequencies(lam, mean_damping)])
-        lam_low = float(np.min(np.abs(lam)))
+    dense = N <= _DENSE_VEHICLES
+    if dense:
+        response = _DenseResponse(L.toarray(), damping, m.inputs, m.outputs, m.velocity)
     else:
+        response = _SparseResponse(L, damping, m.inputs, m.outputs, m.velocity)
+    if N <= max(_DENSE_VEHICLES, 8):
+        # Every mode of a small system is a candidate.
+        dense_L = L.toarray()
+        A = np.block([[np.zeros((N, N)), np.eye(N)], [-dense_L, -np.diag(damping)]])
+        lam = np.linalg.eigvals(dense_L)
+        candidates = np.concatenate([np.abs(np.linalg.eigvals(A).imag),
+                                     _modal_frequencies(lam, mean_damping)])
+    else:
+        # The lowest modes: a few eigenvalues of L nearest 0, by shift-invert.
         Lc = sp.csc_matrix(L)
         lu = spla.splu(Lc, permc_spec='MMD_AT_PLUS_A')
-        k = min(6, N - 2)
         inverse = spla.LinearOperator((N, N), matvec=lu.solve, dtype=float)
         if (L != L.T).nnz == 0:
-            lam = spla.eigsh(Lc, k=k, sigma=0.0, which='LM', OPinv=inverse,
+            lam = spla.eigsh(Lc, k=6, sigma=0.0, which='LM', OPinv=inverse,
                              return_eigenvectors=False)
         else:
-            lam = spla.eigs(Lc, k=k, sigma=0.0, which='LM', OPinv=inverse,
+            lam = spla.eigs(Lc, k=6, sigma=0.0, which='LM', OPinv=inverse,
                             return_eigenvectors=False)
-        response = _SparseResponse(L, damping, m.inputs, m.outputs, m.velocity)
         candidates = _modal_frequencies(lam, mean_damping)
-        lam_low = float(np.min(np.abs(lam)))
+    lam_low = float(np.min(np.abs(lam)))
     if scan_points is None:
-        scan_points = _default_scan(N, N <= _DENSE_VEHICLES)
+        scan_points = _default_scan(N, dense)
     w_low, w_high = _frequency_range(_gershgorin(L), m.velocity, lam_low)
     return _maximize(response, candidates, w_low, w_high, scan_points, tol)
 
@@ -681,8 +813,10 @@ def _structured_hinf(m, case, tol, scan_points):
     if n == 1:
         lam = diagonal + mu
     else:
+        # Every mode of a short block is a candidate; the lowest 8 of a long one.
+        count = n if n <= 400 else 8
         lam = la.eigh_tridiagonal(diagonal, off, eigvals_only=True, select='i',
-                                  select_range=(0, min(8, n) - 1)) + mu
+                                  select_range=(0, count - 1)) + mu
     rows = np.abs(np.asarray(op.diagonal, dtype=float) + mu)
     rows[:-1] += np.abs(op.upper)
     rows[1:] += np.abs(op.lower)
@@ -690,7 +824,7 @@ def _structured_hinf(m, case, tol, scan_points):
     lam_low = float(max(lam[0], 0.0))
     w_low, w_high = _frequency_range(bound, False, lam_low)
     if scan_points is None:
-        scan_points = int(np.clip(4e5 / n, 48, 400))
+        scan_points = 64 if n <= 400 else int(np.clip(4e5 / n, 48, 400))
     return _maximize(response, _modal_frequencies(lam, b), w_low, w_high, scan_points, tol)
 
 
@@ -716,8 +850,10 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         ``1e-8`` relative where the peak is sharp.
     scan_points : int, optional
         Number of log-spaced scan frequencies for the ``'sparse'`` search and the 1-D
-        search of structured case (b).  Default: 400 for systems of up to 200 vehicles and
-        1-D blocks, about ``4e6 / N`` (16 to 200) for larger sparse systems.
+        search of structured case (b), on top of ``w = 0`` and the modal candidates.
+        Default: 400 for systems of up to 200 vehicles, 64 for 1-D blocks of up to 400
+        vehicles (all their modes are candidates too), ``4e5 / n_a`` (48 to 400) for longer
+        blocks and ``2e5 / N`` (12 to 200) for larger sparse systems.
 
     Returns
     -------
@@ -743,6 +879,19 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
     The paper's Fig. H-infinity (computed with MATLAB) uses ``k0 = 0.01``, ``b0 = 0.05``:
     there ``lambda_min < b0^2/2`` for all but tiny formations, so the symmetric peak is at
     DC with gain ``1/lambda_min``, and the norm inherits the stability margin's scaling.
+
+    Its mistuned curve lies below the symmetric one only for small enough ``eps``.  The
+    mistuned axis operator behaves like a non-normal Toeplitz operator whose symbol traces
+    the ellipse ``2 k0 (1 - cos t) - 2 j eps sin t``; the curve ``z = w^2 - j w b0`` of the
+    resolvent argument (``mu_min -> 0``) enters that ellipse if and only if
+    ``eps > b0 sqrt(k0) / 2``.  Below this threshold the peak stays at DC and the mistuned
+    norm grows only like ``N_a / eps`` (``N_a`` vehicles along the mistuned axis), so
+    mistuning helps at every size; above it a resonance (at 0.05 to 0.09 rad/s for the
+    gains below) grows exponentially in ``N_a``, as for the asymmetric platoons of arXiv
+    1409.4605, and overtakes the symmetric ``~ 4 N_a^2 / (pi^2 k0)``: with ``k0 = 0.01``,
+    ``b0 = 0.05`` (threshold ``0.25 k0``) at ``eps = 0.3 k0`` between 200 and 400 vehicles
+    on a platoon, and at ``eps = 0.5 k0`` between ``N = 400`` and ``900`` on a square
+    lattice (whose norm equals that of its ``n``-vehicle x1 platoon).
 
     Examples
     --------

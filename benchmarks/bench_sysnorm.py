@@ -1,0 +1,93 @@
+"""Benchmarks of the H-infinity norm of G_we (issue 4) against python-control.
+
+Run with ``asv run --python=same --quick -b Hinf`` from ``benchmarks/``.  Each class keeps
+``ct.norm(sys, 'inf')`` (slycot AB13DD on the dense model) in its own parameter grid where
+it can run at all (it needs minutes at N = 400 and a dense 2N x 2N model), so ratios read
+off one run.
+"""
+
+import control as ct
+import numpy as np
+
+import lattice_control as lc
+
+
+def _random_edge_formation(n, k0=0.01, b0=0.05):
+    """(n+1) x n lattice, x1+ references, independent random forward/backward gains."""
+    rng = np.random.default_rng(1234)
+    shape = (n + 1, n)
+    lattice = lc.Lattice(shape)
+    forward = [rng.uniform(0.5, 1.5, shape) * k0 for _ in range(2)]
+    backward = [rng.uniform(0.5, 1.5, shape) * k0 for _ in range(2)]
+    return lc.Formation(lattice, lc.Gains(lattice, forward, backward, b0))
+
+
+class HinfMistunedSquare:
+    """2-D square mistuned formation, k0 = 0.01, b0 = 0.05, eps = 0.001, N = 400."""
+
+    params = [['structured', 'sparse', 'ct.norm']]
+    param_names = ['method']
+    timeout = 900
+
+    def setup(self, method):
+        self.formation = lc.lattice_formation((21, 20), k0=0.01, b0=0.05, eps=0.001)
+        self.sys = self.formation.to_ss()
+
+    def _run(self, method):
+        if method == 'ct.norm':
+            return ct.norm(self.sys, 'inf')
+        return lc.hinfnorm(self.sys, method=method)
+
+    def time_hinfnorm(self, method):
+        self._run(method)
+
+    def peakmem_hinfnorm(self, method):
+        self._run(method)
+
+
+class HinfStructured:
+    """Structured case (b) on the mistuned (n+1) x n formation (N = n^2 up to 10^6)."""
+
+    params = [[100, 316, 1000]]
+    param_names = ['n']
+    timeout = 300
+
+    def setup(self, n):
+        self.formation = lc.lattice_formation((n + 1, n), k0=0.01, b0=0.05, eps=0.001)
+
+    def time_hinfnorm(self, n):
+        lc.hinfnorm(self.formation, method='structured')
+
+    def peakmem_hinfnorm(self, n):
+        lc.hinfnorm(self.formation, method='structured')
+
+
+class HinfSparseRandomGains:
+    """Sparse method, random per-edge gains on the (n+1) x n lattice (N = n^2).
+
+    The python-control baseline runs at N = 400 only: at N = 10^4 its dense model alone
+    would need 3.2 GB and AB13DD hours.
+    """
+
+    params = [[20, 100, 316], ['sparse', 'ct.norm']]
+    param_names = ['n', 'method']
+    timeout = 900
+
+    def setup(self, n, method):
+        if method == 'ct.norm' and n > 20:
+            raise NotImplementedError("dense slycot baseline only at N = 400")
+        self.formation = _random_edge_formation(n)
+        self.formation.laplacian   # assembly is benchmarked in bench_formation
+        if method == 'ct.norm':
+            self.sys = self.formation.to_ss()
+
+    def _run(self, n, method):
+        if method == 'ct.norm':
+            return ct.norm(self.sys, 'inf')
+        return lc.hinfnorm(self.formation, method='sparse')
+
+    def time_hinfnorm(self, n, method):
+        self._run(n, method)
+
+    def peakmem_hinfnorm(self, n, method):
+        self._run(n, method)

@@ -1,0 +1,573 @@
+"""H-infinity and H2 norms of G_we against python-control/slycot, closed forms and exact
+arithmetic, and the paper's Fig. H-infinity trends."""
+
+import pickle
+import time
+import warnings
+from fractions import Fraction
+from unittest import mock
+
+import control as ct
+import networkx as nx
+import numpy as np
+import pytest
+import scipy.linalg as la
+from hypothesis import assume, given, settings, strategies as st
+
+import lattice_control as lc
+from lattice_control import sysnorm
+
+
+# -- references -------------------------------------------------------------------------------
+def dense_gain(sys, w):
+    """sigma_max(C (j w I - A)^{-1} B + D) from the dense matrices."""
+    A, B, C, D = sys.A, sys.B, sys.C, sys.D
+    G = C @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, B) + D
+    return float(la.svdvals(G)[0])
+
+
+def condition(formation, gain):
+    """kappa = gain * ||L||_inf: slycot and any LU of the assembled L (whose row sums carry
+    rounding errors ~ eps k0) lose about eps * kappa relative accuracy.  Measured here on
+    reversed-drift mistuned platoons: slycot is off by 5e-10 at kappa = 3e7, 2.4e-6 at
+    kappa = 2e10, 4e-5 at kappa = 1e13 against exact rational arithmetic (see
+    test_structured_is_exact_where_slycot_loses_digits)."""
+    return gain * float(abs(formation.laplacian).sum(axis=1).max())
+
+
+def tolerance(kappa, floor):
+    return max(floor, 1e-14 * kappa)
+
+
+def check_against_slycot(sys, result, gpeak, fpeak, rtol):
+    assert result.gain == pytest.approx(gpeak, rel=rtol)
+    # Frequencies are compared where the peak is unique and sharp.  Otherwise (a flat peak,
+    # where slycot's fpeak is only good to ~sqrt(tol), or two tied peaks) both frequencies
+    # must attain the same gain to 1e-9: the guard still fails on a wrong local maximum.
+    if abs(result.frequency - fpeak) > 1e-6 * max(fpeak, result.frequency):
+        ours, theirs = dense_gain(sys, result.frequency), dense_gain(sys, fpeak)
+        assert ours == pytest.approx(theirs, rel=max(1e-9, rtol))
+
+
+# -- random formations --------------------------------------------------------------------------
+SIZES = {1: (2, 31), 2: (2, 6), 3: (2, 4)}
+
+
+@st.composite
+def lattices(draw, faces_only=False):
+    D = draw(st.integers(1, 3))
+    shape = tuple(draw(st.lists(st.integers(*SIZES[D]), min_size=D, max_size=D)))
+    kinds = ['x1+', 'x1-', 'all', 'faces'] + ([] if faces_only else ['nodes'])
+    kind = draw(st.sampled_from(kinds))
+    if kind == 'faces':
+        references = draw(st.lists(st.sampled_from([f"x{d + 1}{s}" for d in range(D)
+                                                    for s in '+-']), min_size=1, max_size=3,
+                                   unique=True))
+    elif kind == 'nodes':
+        size = int(np.prod(shape))
+        references = draw(st.lists(st.integers(0, size - 1), min_size=1, max_size=size - 1,
+                                   unique=True))
+    else:
+        references = kind
+    try:
+        lat = lc.Lattice(shape, references=references)
+    except ValueError:
+        assume(False)
+    assume(lat.N <= 30)
+    return lat
+
+
+def separable_profile(rng, lat, k0, symmetric_axes):
+    forward, backward = [], []
+    for d, n in enumerate(lat.shape):
+        profile_shape = [1] * lat.ndim
+        profile_shape[d] = n
+        f = rng.uniform(0.5, 1.5, profile_shape) * k0
+        forward.append(f)
+        # A symmetric axis has k_(a+1 -> a) = k_(a -> a+1): backward[a + 1] = forward[a].
+        backward.append(np.roll(f, 1, axis=d) if d in symmetric_axes
+                        else rng.uniform(0.5, 1.5, profile_shape) * k0)
+    return forward, backward
+
+
+@st.composite
+def structured_cases(draw):
+    """Formations the structured method covers, with the model options it honours."""
+    lat = draw(lattices(faces_only=True))
+    k0 = draw(st.sampled_from([0.01, 1.0]))
+    b0 = draw(st.sampled_from([0.05, 0.5]))
+    kind = draw(st.sampled_from(['symmetric', 'mistuned', 'profile-symmetric',
+                                 'profile-one-axis']))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    axis = draw(st.integers(0, lat.ndim - 1))
+    if kind == 'symmetric':
+        gains = lc.symmetric_gains(lat, k0, b0)
+    elif kind == 'mistuned':
+        gains = lc.mistuned_gains(lat, k0, b0, draw(st.floats(0.0, 0.6)) * k0, axis=axis)
+    else:
+        symmetric_axes = set(range(lat.ndim)) - ({axis} if kind == 'profile-one-axis' else set())
+        gains = lc.Gains(lat, *separable_profile(rng, lat, k0, symmetric_axes), b0)
+    formation = lc.Formation(lat, gains)
+    L = formation.laplacian.toarray()
+    symmetric = np.array_equal(L, L.T)
+    options = {'spatial_dim': draw(st.sampled_from([1, 1, 2]))}
+    if symmetric:
+        options['velocity_outputs'] = draw(st.booleans())
+    return formation, options
+
+
+@st.composite
+def general_cases(draw):
+    """Any formation: per-edge gains, non-uniform damping, graphs, subsets, velocity, D_s."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    k0 = draw(st.sampled_from([0.01, 1.0]))
+    b0 = draw(st.sampled_from([0.05, 0.5]))
+    kind = draw(st.sampled_from(['edge', 'edge', 'mistuned', 'profile', 'graph']))
+    if kind == 'graph':
+        n = draw(st.integers(3, 25))
+        graph = nx.connected_watts_strogatz_graph(n, 2 if n < 5 else 4, 0.3,
+                                                  seed=int(rng.integers(2**31)))
+        references = rng.choice(n, size=draw(st.integers(1, min(3, n - 1))), replace=False).tolist()
+        info = lc.InformationGraph(graph, references=references)
+        symmetric = draw(st.booleans())
+        table = {}
+        for u, v in graph.edges():
+            table[u, v] = rng.uniform(0.5, 1.5) * k0
+            table[v, u] = table[u, v] if symmetric else rng.uniform(0.5, 1.5) * k0
+        damping = rng.uniform(0.5, 1.5, n) * b0 if draw(st.booleans()) else b0
+        formation = lc.Formation(info, lc.GraphGains(info, table, damping))
+    else:
+        lat = draw(lattices())
+        if kind == 'edge':
+            forward = [rng.uniform(0.5, 1.5, lat.shape) * k0 for _ in range(lat.ndim)]
+            backward = [rng.uniform(0.5, 1.5, lat.shape) * k0 for _ in range(lat.ndim)]
+        elif kind == 'mistuned':
+            g = lc.mistuned_gains(lat, k0, b0, draw(st.floats(0.0, 0.6)) * k0,
+                                  axis=draw(st.integers(0, lat.ndim - 1)))
+            forward, backward = list(g.forward), list(g.backward)
+        else:
+            forward, backward = separable_profile(rng, lat, k0, set())
+        damping = rng.uniform(0.5, 1.5, lat.shape) * b0 if draw(st.booleans()) else b0
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')     # explicit references may leave it ungrounded
+            formation = lc.Formation(lat, lc.Gains(lat, forward, backward, damping))
+    assume(formation.is_grounded)
+    N = formation.N
+    options = {'velocity_outputs': draw(st.booleans()),
+               'spatial_dim': draw(st.sampled_from([1, 1, 1, 2]))}
+    if draw(st.booleans()):
+        options['disturbance_vehicles'] = sorted(rng.choice(N, size=int(rng.integers(1, N + 1)),
+                                                            replace=False).tolist())
+    if draw(st.booleans()):
+        options['output_vehicles'] = sorted(rng.choice(N, size=int(rng.integers(1, N + 1)),
+                                                       replace=False).tolist())
+    return formation, options
+
+
+# -- H-infinity: every method against slycot -------------------------------------------------
+@settings(max_examples=100)
+@given(structured_cases())
+def test_structured_and_sparse_match_slycot(case):
+    formation, options = case
+    sys = formation.to_ss(**options)
+    gpeak, fpeak = ct.linfnorm(sys, 1e-13)
+    rtol = tolerance(condition(formation, gpeak), 1e-6)
+    structured = lc.hinfnorm(sys, method='structured')
+    check_against_slycot(sys, structured, gpeak, fpeak, rtol)
+    check_against_slycot(sys, lc.hinfnorm(sys, method='sparse'), gpeak, fpeak, rtol)
+    assert lc.hinfnorm(sys).method == 'structured'
+
+
+@settings(max_examples=100)
+@given(general_cases())
+def test_sparse_matches_slycot_on_general_formations(case):
+    formation, options = case
+    sys = formation.to_ss(**options)
+    gpeak, fpeak = ct.linfnorm(sys, 1e-13)
+    rtol = tolerance(condition(formation, gpeak), 1e-6)
+    check_against_slycot(sys, lc.hinfnorm(sys, method='sparse'), gpeak, fpeak, rtol)
+    try:
+        structured = lc.hinfnorm(sys, method='structured')
+    except ValueError as exc:
+        assert 'does not apply' in str(exc)
+    else:
+        check_against_slycot(sys, structured, gpeak, fpeak, rtol)
+
+
+@settings(max_examples=40)
+@given(general_cases())
+def test_sparse_factorisation_and_lanczos_paths_match_slycot(case):
+    # Force the large-system code (splu per frequency, shift-invert modes, Lanczos on G^H G)
+    # onto small systems, where slycot is the reference.
+    formation, options = case
+    sys = formation.to_ss(**options)
+    gpeak, fpeak = ct.linfnorm(sys, 1e-13)
+    rtol = tolerance(condition(formation, gpeak), 1e-6)
+    with mock.patch.object(sysnorm, '_DENSE_VEHICLES', 0), \
+            mock.patch.object(sysnorm, '_EXPLICIT_MAX', 0):
+        result = lc.hinfnorm(sys, method='sparse', scan_points=60)
+    check_against_slycot(sys, result, gpeak, fpeak, rtol)
+
+
+def test_underdamped_formation_with_many_resonant_peaks():
+    # k0 = 1, b0 = 0.05: every mode resonates (lambda_i > b0^2/2) with a peak ~1/(b0 w_i);
+    # random per-edge gains and damping make L non-normal, so the tallest peak is not
+    # known in advance.
+    rng = np.random.default_rng(1234)
+    lat = lc.Lattice((6, 5))
+    gains = lc.Gains(lat, [rng.uniform(0.5, 1.5, (6, 5)) for _ in range(2)],
+                     [rng.uniform(0.5, 1.5, (6, 5)) for _ in range(2)],
+                     rng.uniform(0.025, 0.075, (6, 5)))
+    sys = lc.Formation(lat, gains).to_ss()
+    frequencies = np.linspace(0.01, 3.0, 3000)
+    gains_curve = np.array([dense_gain(sys, w) for w in frequencies])
+    peaks = np.flatnonzero((gains_curve[1:-1] > gains_curve[:-2])
+                           & (gains_curve[1:-1] > gains_curve[2:]))
+    assert len(peaks) >= 5
+    gpeak, fpeak = ct.linfnorm(sys, 1e-13)
+    check_against_slycot(sys, lc.hinfnorm(sys, method='sparse'), gpeak, fpeak, 1e-6)
+
+
+# -- closed forms and the structure behind them ------------------------------------------------
+@pytest.mark.parametrize('b', [0.05, 0.2, 0.3, 0.5, 1.0])
+def test_symmetric_regimes_against_brute_force(b):
+    # 1-D symmetric platoon with k0 = 0.05: lambda_min = 4 k0 sin^2(pi/(2(2m+1))) (the
+    # paper's Lemma) with m = 3 gives 0.0239, so b^2/2 crosses it between b = 0.2 and 0.3.
+    k0, m = 0.05, 3
+    f = lc.lattice_formation((m + 1,), k0=k0, b0=b)
+    lam = 4 * k0 * np.sin(np.pi / (2 * (2 * m + 1))) ** 2
+    expected = (1 / lam, 0.0) if lam <= b * b / 2 else (
+        1 / (b * np.sqrt(lam - b * b / 4)), np.sqrt(lam - b * b / 2))
+    result = lc.hinfnorm(f)
+    assert result.method == 'structured'
+    assert result.gain == pytest.approx(expected[0], rel=1e-13)
+    assert result.frequency == pytest.approx(expected[1], rel=1e-12)
+    gpeak, fpeak = ct.linfnorm(f.to_ss(), 1e-13)
+    assert gpeak == pytest.approx(expected[0], rel=1e-10)
+
+
+def test_peak_over_eigenvalues_is_attained_by_the_least():
+    # max over x = w^2 of 1/|lam - x + j sqrt(x) b| (and of (1+x)/... with velocity outputs),
+    # by brute force on a fine grid, is the closed form and decreases in lam.
+    b = 0.3
+    lams = np.linspace(0.005, 0.5, 60)
+    x = np.linspace(0, 1.0, 400001)
+    for velocity in (False, True):
+        brute = []
+        for lam in lams:
+            values = 1 / np.abs(lam - x + 1j * np.sqrt(x) * b)
+            if velocity:
+                values *= np.sqrt(1 + x)
+            brute.append(values.max())
+            gain, w = sysnorm._symmetric_peak(lam, b, velocity)
+            assert gain == pytest.approx(values.max(), rel=1e-7)
+            assert gain >= values.max()
+        assert np.all(np.diff(brute) < 0)
+
+
+def test_one_axis_norm_decreases_in_the_symmetric_shift():
+    # The maximum-principle argument of case (b): ||(s^2 + b s + mu + L_a)^{-1}||_inf is
+    # nonincreasing in mu, for a strongly non-normal random 1-D operator (slycot reference).
+    rng = np.random.default_rng(1234)
+    lat = lc.Lattice((12,))
+    gains = lc.Gains(lat, [rng.uniform(0.2, 1.8, 12)], [rng.uniform(0.2, 1.8, 12)], 0.05)
+    La = lc.Formation(lat, gains).laplacian.toarray()
+    n = La.shape[0]
+    norms = []
+    for mu in [0.0, 0.001, 0.01, 0.05, 0.2, 1.0]:
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-(La + mu * np.eye(n)), -0.05 * np.eye(n)]])
+        B = np.vstack([np.zeros((n, n)), np.eye(n)])
+        C = np.hstack([np.eye(n), np.zeros((n, n))])
+        norms.append(ct.linfnorm(ct.ss(A, B, C, 0), 1e-12)[0])
+    assert np.all(np.diff(norms) <= 1e-9 * np.array(norms[1:]))
+
+
+def test_one_axis_blocks_reach_their_peak_at_the_least_shift():
+    # A 2-D mistuned formation (x2 axis symmetric, grounded on x2-) split by hand into its
+    # 1-D blocks L_1 + mu_j I: the block norms fall with mu_j and the largest is the norm.
+    f = lc.lattice_formation((6, 5), k0=1.0, b0=0.05, eps=0.4, references=['x1+', 'x2-'])
+    L1, L2 = (op.toarray() for op in f.axis_operators())
+    mus = np.linalg.eigvalsh(L2)
+    n = L1.shape[0]
+    blocks = []
+    for mu in mus:
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-(L1 + mu * np.eye(n)), -0.05 * np.eye(n)]])
+        B = np.vstack([np.zeros((n, n)), np.eye(n)])
+        C = np.hstack([np.eye(n), np.zeros((n, n))])
+        blocks.append(ct.linfnorm(ct.ss(A, B, C, 0), 1e-13)[0])
+    assert np.all(np.diff(blocks) < 0)
+    assert lc.hinfnorm(f).gain == pytest.approx(blocks[0], rel=1e-9)
+    assert lc.hinfnorm(f).gain == pytest.approx(ct.linfnorm(f.to_ss(), 1e-13)[0], rel=1e-9)
+
+
+def exact_inverse(op):
+    """Exact rational inverse of a 1-D operator defined by its gains (row sums exact)."""
+    u = [Fraction(float(-x)) for x in op.upper]
+    l = [Fraction(float(-x)) for x in op.lower]
+    g = [Fraction(float(x)) for x in op.ground]
+    n = len(g)
+    rows = []
+    for i in range(n):
+        row = [Fraction(0)] * (2 * n)
+        row[i] = g[i] + (u[i] if i < n - 1 else 0) + (l[i - 1] if i > 0 else 0)
+        if i < n - 1:
+            row[i + 1] = -u[i]
+        if i > 0:
+            row[i - 1] = -l[i - 1]
+        row[n + i] = Fraction(1)
+        rows.append(row)
+    for c in range(n):
+        rows[c] = [x / rows[c][c] for x in rows[c]]
+        for r in range(n):
+            if r != c and rows[r][c] != 0:
+                factor = rows[r][c]
+                rows[r] = [x - factor * y for x, y in zip(rows[r], rows[c])]
+    return np.array([[float(rows[i][n + j]) for j in range(n)] for i in range(n)])
+
+
+@pytest.mark.parametrize('n1, k0, eps', [(20, 0.01, 0.0055), (20, 0.01, 0.007),
+                                         (23, 1.0, 0.55), (23, 1.0, 0.7)])
+def test_structured_is_exact_where_slycot_loses_digits(n1, k0, eps):
+    # Mistuning that points away from the reference (x1-): ||L^{-1}|| grows like
+    # ((k0 + eps)/(k0 - eps))^N, 1e12 to 1e17 here, and the DC gain is the peak.  The
+    # structured method's subtraction-free elimination matches exact rational arithmetic on
+    # the gains to rounding; slycot on the assembled model is off by up to 4e-5 here.
+    f = lc.lattice_formation((n1,), k0=k0, b0=0.05, eps=eps, references='x1-')
+    exact = la.svdvals(exact_inverse(f.axis_operators()[0]))[0]
+    result = lc.hinfnorm(f)
+    assert result.method == 'structured' and result.frequency == 0.0
+    assert result.gain == pytest.approx(exact, rel=1e-12)
+    assert exact > 1e12
+
+
+def test_billion_vehicles_without_n_sized_arrays():
+    # 31624 x 31623 lattice, x1+ references: lambda_min = 4 k0 sin^2(pi/(2(2m+1))) with
+    # m = 31623 vehicles along x1 (the x2 axis has no references, least eigenvalue 0), far
+    # below b0^2/2, so the peak is the DC gain 1/lambda_min.
+    f = lc.lattice_formation((31624, 31623), k0=0.01, b0=0.05)
+    start = time.perf_counter()
+    result = lc.hinfnorm(f)
+    assert time.perf_counter() - start < 5
+    lam = 4 * 0.01 * np.sin(np.pi / (2 * (2 * 31623 + 1))) ** 2
+    assert result == pytest.approx((1 / lam, 0.0), rel=1e-12)
+    assert f.N == 31623 * 31623
+
+
+# -- larger systems: structured against sparse ---------------------------------------------------
+@pytest.mark.parametrize('shape, k0, eps', [((26, 25), 0.01, 0.0001), ((21, 20), 1.0, 0.3)])
+def test_structured_matches_sparse_on_larger_lattices(shape, k0, eps):
+    # N = 625 (Fig. H-infinity's largest) and an underdamped N = 400, above the dense limit.
+    f = lc.lattice_formation(shape, k0=k0, b0=0.05, eps=eps)
+    structured, sparse = lc.hinfnorm(f), lc.hinfnorm(f, method='sparse')
+    assert (structured.method, sparse.method) == ('structured', 'sparse')
+    assert structured.gain == pytest.approx(sparse.gain, rel=1e-8)
+    assert structured.frequency == pytest.approx(sparse.frequency, rel=1e-6, abs=1e-12)
+
+
+def test_long_platoon_with_a_resonant_peak():
+    # eps = 0.3 k0 exceeds b0 sqrt(k0)/2, so the peak is a non-modal resonance at w ~ 0.05;
+    # the scan switches to LAPACK zgttrf above _TRIDIAGONAL_SCAN_LAPACK vehicles (lowered
+    # here from 5000 so the test stays fast).
+    f = lc.lattice_formation((1201,), k0=0.01, b0=0.05, eps=0.003)
+    with mock.patch.object(sysnorm, '_TRIDIAGONAL_SCAN_LAPACK', 1000):
+        structured = lc.hinfnorm(f)
+    sparse = lc.hinfnorm(f, method='sparse')
+    assert structured.frequency > 0.04
+    assert structured.gain == pytest.approx(sparse.gain, rel=1e-8)
+    assert structured.frequency == pytest.approx(sparse.frequency, rel=1e-6)
+
+
+def test_non_separable_symmetric_uses_sparse_eigenvalues():
+    # References as explicit nodes (a face plus a few interior nodes): symmetric L that is
+    # not a Kronecker sum; N = 250 > the dense limit, so lambda_min comes from eigsh.
+    lat = lc.Lattice((17, 16), references=list(range(256, 272)) + [17, 100, 201])
+    f = lc.Formation(lat, lc.symmetric_gains(lat, 1.0, 0.05))
+    assert not f.is_separable and f.N > sysnorm._DENSE_VEHICLES
+    lam = np.linalg.eigvalsh(f.laplacian.toarray())[0]
+    result = lc.hinfnorm(f)
+    assert result.method == 'structured'
+    assert result.gain == pytest.approx(1 / (0.05 * np.sqrt(lam - 0.05**2 / 4)), rel=1e-10)
+    assert result.gain == pytest.approx(lc.hinfnorm(f, method='sparse').gain, rel=1e-8)
+
+
+# -- the paper's trends and where they reverse -----------------------------------------------------
+@pytest.mark.parametrize('n', [5, 10, 15, 20, 25])
+def test_fig_hinf_trends(n):
+    # Fig. H-infinity: k0 = 0.01, b0 = 0.05, eps = 0.0001, N = n^2 up to 625.
+    k0, b0 = 0.01, 0.05
+    N = n * n
+    one = lc.hinfnorm(lc.lattice_formation((N + 1,), k0=k0, b0=b0))
+    two = lc.hinfnorm(lc.lattice_formation((n + 1, n), k0=k0, b0=b0))
+    mistuned = lc.hinfnorm(lc.lattice_formation((n + 1, n), k0=k0, b0=b0, eps=1e-4))
+    # Symmetric at these gains: DC peaks 1/lambda_min with the Lemma's lambda_min (m = N
+    # vehicles along x1 in 1-D, m = n in 2-D).
+    for result, m in ((one, N), (two, n)):
+        assert result.gain == pytest.approx(1 / (4 * k0 * np.sin(np.pi / (2 * (2 * m + 1)))**2),
+                                            rel=1e-12)
+    assert two.gain < one.gain
+    assert mistuned.gain < two.gain
+
+
+def test_fig_hinf_mistuned_value_against_slycot():
+    sys = lc.formation_ss((6, 5), k0=0.01, b0=0.05, eps=1e-4)
+    assert lc.hinfnorm(sys).gain == pytest.approx(ct.linfnorm(sys, 1e-13)[0], rel=1e-9)
+
+
+def ratio(N_or_shape, eps_fraction, k0=0.01, b0=0.05):
+    shape = (N_or_shape + 1,) if np.isscalar(N_or_shape) else N_or_shape
+    mistuned = lc.hinfnorm(lc.lattice_formation(shape, k0=k0, b0=b0, eps=eps_fraction * k0))
+    return mistuned.gain / lc.hinfnorm(lc.lattice_formation(shape, k0=k0, b0=b0)).gain, mistuned
+
+
+def test_square_lattice_norm_is_the_platoon_norm():
+    # With references on x1+ only, the x2 axis' least eigenvalue is 0, so the (n+1) x n
+    # lattice's norm is exactly that of an n-vehicle platoon (case (b) with mu_min = 0).
+    for eps in (0.0, 1e-4, 0.005):
+        square = lc.hinfnorm(lc.lattice_formation((21, 20), k0=0.01, b0=0.05, eps=eps))
+        platoon = lc.hinfnorm(lc.lattice_formation((21,), k0=0.01, b0=0.05, eps=eps))
+        assert square.gain == pytest.approx(platoon.gain, rel=1e-12)
+
+
+def test_mistuning_below_the_threshold_always_helps():
+    # eps* = b0 sqrt(k0)/2 = 0.25 k0 here: below it the curve w^2 - j w b0 stays outside
+    # the ellipse {2k0(1 - cos t) - 2j eps sin t} (the mistuned operator's symbol), the
+    # peak stays at DC and mistuned/symmetric falls like 1/N (0.51, 0.32, 0.18 at eps = 0.01 k0
+    # and N = 100, 200, 400 in this implementation's exploration).
+    for eps_fraction in (0.01, 0.2, 0.25):
+        ratios = [ratio(N, eps_fraction)[0] for N in (25, 100, 400)]
+        assert ratios[0] < 1 and np.all(np.diff(ratios) < 0)
+
+
+def test_mistuning_above_the_threshold_reverses_the_ordering():
+    # Above eps* the mistuned norm grows exponentially in the mistuned axis' length
+    # (arXiv 1409.4605): a resonance near w = 0.05..0.09 takes over.  The crossings below
+    # were located by this implementation (1-D: eps = 0.3 k0 crosses between N = 200
+    # (ratio 0.75) and 400 (152); 2-D square, eps = 0.5 k0: between N = 400 (0.93) and 900
+    # (3.5)).
+    below, _ = ratio(200, 0.3)
+    above, resonant = ratio(400, 0.3)
+    assert below < 1 < above and resonant.frequency > 0.04
+    assert ratio((21, 20), 0.5)[0] < 1 < ratio((31, 30), 0.5)[0]
+    # Exponential growth: log ratio grows linearly in N (slope within 10 %).
+    logs = [np.log(ratio(N, 0.5)[0]) for N in (100, 200, 400)]
+    slopes = np.diff(logs) / np.diff([100, 200, 400])
+    assert slopes[1] == pytest.approx(slopes[0], rel=0.1)
+
+
+# -- H2 ------------------------------------------------------------------------------------------
+@settings(max_examples=40)
+@given(st.one_of(structured_cases(), general_cases()))
+def test_h2norm_matches_python_control(case):
+    formation, options = case
+    sys = formation.to_ss(**options)
+    reference = ct.norm(sys, 2)
+    kappa = condition(formation, lc.hinfnorm(sys).gain)
+    rtol = tolerance(kappa, 1e-8)
+    assert lc.h2norm(sys) == pytest.approx(reference, rel=rtol)
+    assert lc.h2norm(sys, method='lyapunov') == pytest.approx(reference, rel=rtol)
+
+
+def test_h2_closed_form_with_velocity_outputs_and_copies():
+    # ||G||_2^2 = D_s sum_i (1/(2 b lambda_i) + 1/(2 b)) for [e; edot] outputs.
+    f = lc.lattice_formation((5, 4), k0=1.0, b0=0.3)
+    lam = np.linalg.eigvalsh(f.laplacian.toarray())
+    sys = f.to_ss(velocity_outputs=True, spatial_dim=3)
+    expected = np.sqrt(3 * np.sum(1 / (2 * 0.3 * lam) + 1 / (2 * 0.3)))
+    assert lc.h2norm(sys) == pytest.approx(expected, rel=1e-12)
+    assert ct.norm(sys, 2) == pytest.approx(expected, rel=1e-9)
+
+
+def test_h2_separable_sum_against_closed_form_spectra():
+    # 1001 x 1000 lattice, x1+ references: axis spectra 4 k0 sin^2((2j-1) pi/(2(2m+1)))
+    # (Dirichlet-Neumann, m = 1000) and 4 k0 sin^2(j pi/(2n)) (Neumann-Neumann, n = 1000).
+    k0, b0, m, n = 0.01, 0.05, 1000, 1000
+    f = lc.lattice_formation((m + 1, n), k0=k0, b0=b0)
+    a = 4 * k0 * np.sin((2 * np.arange(1, m + 1) - 1) * np.pi / (2 * (2 * m + 1))) ** 2
+    c = 4 * k0 * np.sin(np.arange(n) * np.pi / (2 * n)) ** 2
+    expected = np.sqrt(np.sum(1 / (a[:, None] + c[None, :])) / (2 * b0))
+    assert lc.h2norm(f) == pytest.approx(expected, rel=1e-10)
+    # Bamieh et al.'s per-vehicle variance grows without bound in 2-D (log N for tori);
+    # here with a grounded face it is ||G||_2^2 / N.
+    small = lc.h2norm(lc.lattice_formation((101, 100), k0=k0, b0=b0)) ** 2 / 1e4
+    assert expected ** 2 / 1e6 > small
+
+
+def test_h2_one_axis_blocks_match_lyapunov():
+    f = lc.lattice_formation((6, 5, 3), k0=0.01, b0=0.05, eps=0.004, references=['x1+', 'x3-'])
+    sys = f.to_ss(velocity_outputs=True)
+    assert lc.h2norm(sys, method='structured') == pytest.approx(ct.norm(sys, 2), rel=1e-9)
+
+
+# -- infinite norms, foreign systems, results, errors ----------------------------------------------
+def test_ungrounded_formation_has_infinite_norms():
+    lat = lc.Lattice((4, 3), references=None)
+    with pytest.warns(UserWarning, match='not asymptotically stable'):
+        f = lc.Formation(lat, lc.symmetric_gains(lat, 1.0, 0.5))
+    for method in ('auto', 'structured', 'sparse', 'slycot'):
+        with pytest.warns(UserWarning, match='not grounded'):
+            assert tuple(lc.hinfnorm(f, method=method)) == (np.inf, 0.0)
+    with pytest.warns(UserWarning, match='not grounded'):
+        assert lc.h2norm(f.to_ss()) == np.inf
+
+
+def test_foreign_systems_go_to_slycot():
+    stable = ct.ss([[-1.0, 2.0], [0.0, -0.1]], [[0.0], [1.0]], [[1.0, 0.0]], 0)
+    result = lc.hinfnorm(stable)
+    assert result.method == 'slycot'
+    assert tuple(result) == pytest.approx(ct.linfnorm(stable))
+    assert lc.h2norm(ct.tf([1], [1, 2, 1])) == pytest.approx(ct.norm(ct.tf([1], [1, 2, 1]), 2))
+    with pytest.warns(UserWarning, match='unstable'):
+        assert lc.hinfnorm(ct.ss([[0.5]], [[1.0]], [[1.0]], 0)).gain == np.inf
+    # A package model whose matrices were edited is foreign too.
+    sys = lc.formation_ss((3, 2), k0=1.0, b0=0.5)
+    sys.A[0, 0] = -1.0
+    assert lc.hinfnorm(sys).method == 'slycot'
+
+
+def test_result_is_a_readable_two_tuple():
+    result = lc.hinfnorm(lc.lattice_formation((4,), k0=1.0, b0=0.05))
+    gain, frequency = result
+    assert (gain, frequency) == result
+    assert repr(result).startswith('HinfNorm(gain=') and "method='structured'" in repr(result)
+    again = pickle.loads(pickle.dumps(result))
+    assert again == result and again.method == 'structured'
+
+
+def test_empty_subsets_have_zero_norm():
+    sys = lc.formation_ss((4, 3), k0=1.0, b0=0.5, output_vehicles=[])
+    assert tuple(lc.hinfnorm(sys)) == (0.0, 0.0) and lc.h2norm(sys) == 0.0
+
+
+def test_errors_name_the_argument():
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, eps=0.1)
+    with pytest.raises(ValueError, match=r"Unknown value 'fast' for method; valid options are "
+                                         r"'auto', 'structured', 'sparse', 'slycot'"):
+        lc.hinfnorm(f, method='fast')
+    with pytest.raises(ValueError, match=r"Unknown value 'dense' for method; valid options are "
+                                         r"'auto', 'structured', 'lyapunov', 'slycot'"):
+        lc.h2norm(f, method='dense')
+    with pytest.raises(ValueError, match=r'tol must be a real number in \(0, 1\), got tol=0'):
+        lc.hinfnorm(f, tol=0)
+    with pytest.raises(ValueError, match='scan_points must be a nonnegative integer, got -1'):
+        lc.hinfnorm(f, scan_points=-1)
+    with pytest.raises(TypeError, match='sys must be a lattice_control.Formation or a '
+                                        'python-control StateSpace/TransferFunction, got str'):
+        lc.hinfnorm('formation')
+    with pytest.raises(ValueError, match='does not apply: disturbance or output subsets'):
+        lc.hinfnorm(f.to_ss(output_vehicles=[0, 1]), method='structured')
+    with pytest.raises(ValueError, match='does not apply: the damping is not uniform'):
+        lat = lc.Lattice((4, 3))
+        lc.hinfnorm(lc.Formation(lat, lc.Gains(lat, 1.0, 1.0, np.linspace(1, 2, 12).reshape(4, 3))),
+                    method='structured')
+    with pytest.raises(ValueError, match='does not apply: L is neither symmetric nor separable '
+                                         'with a single non-symmetric axis'):
+        lat = lc.Lattice((4, 3))
+        lc.hinfnorm(lc.Formation(lat, lc.Gains(lat, [1.0, 1.0], [0.5, 0.5], 1.0)),
+                    method='structured')
+    with pytest.raises(ValueError, match='does not apply: velocity outputs with a non-symmetric'):
+        lc.hinfnorm(f.to_ss(velocity_outputs=True), method='structured')
+    with pytest.raises(ValueError, match=r"method='sparse' needs a Formation or a StateSpace "
+                                         r"built by lattice_control"):
+        lc.hinfnorm(ct.ss([[-1.0]], [[1.0]], [[1.0]], 0), method='sparse')
+    with pytest.raises(ValueError, match="method='structured' for h2norm needs every vehicle"):
+        lc.h2norm(f.to_ss(disturbance_vehicles=[0]), method='structured')
