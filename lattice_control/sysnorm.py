@@ -911,7 +911,9 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
     >>> sys = lc.formation_ss((6, 5), k0=1.0, b0=0.05)
     >>> result = lc.hinfnorm(sys)
     >>> gpeak, fpeak = ct.linfnorm(sys)
-    >>> bool(np.isclose(result.gain, gpeak, rtol=1e-8)), bool(np.isclose(result.frequency, fpeak, rtol=1e-6))
+    >>> bool(np.isclose(result.gain, gpeak, rtol=1e-8))
+    True
+    >>> bool(np.isclose(result.frequency, fpeak, rtol=1e-6)), result.frequency > 0
     (True, True)
 
     Theorem 2 mistuning on a million vehicles (structured case (b), no N-sized arrays):

@@ -127,7 +127,8 @@ def general_cases(draw):
         n = draw(st.integers(3, 25))
         graph = nx.connected_watts_strogatz_graph(n, 2 if n < 5 else 4, 0.3,
                                                   seed=int(rng.integers(2**31)))
-        references = rng.choice(n, size=draw(st.integers(1, min(3, n - 1))), replace=False).tolist()
+        count = draw(st.integers(1, min(3, n - 1)))
+        references = rng.choice(n, size=count, replace=False).tolist()
         info = lc.InformationGraph(graph, references=references)
         symmetric = draw(st.booleans())
         table = {}
@@ -390,7 +391,7 @@ def test_non_separable_symmetric_uses_sparse_eigenvalues():
     assert result.gain == pytest.approx(lc.hinfnorm(f, method='sparse').gain, rel=1e-8)
 
 
-# -- the paper's trends and where they reverse -----------------------------------------------------
+# -- the paper's trends and where they reverse ---------------------------------------------------
 @pytest.mark.parametrize('n', [5, 10, 15, 20, 25])
 def test_fig_hinf_trends(n):
     # Fig. H-infinity: k0 = 0.01, b0 = 0.05, eps = 0.0001, N = n^2 up to 625.
@@ -498,7 +499,7 @@ def test_h2_one_axis_blocks_match_lyapunov():
     assert lc.h2norm(sys, method='structured') == pytest.approx(ct.norm(sys, 2), rel=1e-9)
 
 
-# -- infinite norms, foreign systems, results, errors ----------------------------------------------
+# -- infinite norms, foreign systems, results, errors --------------------------------------------
 def test_ungrounded_formation_has_infinite_norms():
     lat = lc.Lattice((4, 3), references=None)
     with pytest.warns(UserWarning, match='not asymptotically stable'):
@@ -557,8 +558,8 @@ def test_errors_name_the_argument():
         lc.hinfnorm(f.to_ss(output_vehicles=[0, 1]), method='structured')
     with pytest.raises(ValueError, match='does not apply: the damping is not uniform'):
         lat = lc.Lattice((4, 3))
-        lc.hinfnorm(lc.Formation(lat, lc.Gains(lat, 1.0, 1.0, np.linspace(1, 2, 12).reshape(4, 3))),
-                    method='structured')
+        damping = np.linspace(1, 2, 12).reshape(4, 3)
+        lc.hinfnorm(lc.Formation(lat, lc.Gains(lat, 1.0, 1.0, damping)), method='structured')
     with pytest.raises(ValueError, match='does not apply: L is neither symmetric nor separable '
                                          'with a single non-symmetric axis'):
         lat = lc.Lattice((4, 3))
