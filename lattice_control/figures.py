@@ -84,6 +84,7 @@ def _disturbance(study):
     hinf_plot(N, study.series['2D symmetric'], label='2D information graph', ax=ax)
     hinf_plot(N, study.series['2D symmetric'], label='symmetric', ax=bx)
     hinf_plot(N, study.series['2D mistuned'], label='mistuned', ax=bx)
+    hinf_plot(N, study.series['2D mistuned, eps = k0/2'], label='mistuned, eps = k0/2', ax=bx)
     return figure
 
 

@@ -319,8 +319,12 @@ def disturbance_study(sides=None, *, k0=0.01, b0=0.05, eps=0.0001):
     """
     sides = DEFAULT['hinf_sides'] if sides is None else sides
     N = np.array([m * m for m in sides], dtype=float)
-    series = {name: [] for name in ['1D symmetric', '2D symmetric', '2D mistuned']}
+    strong = 0.5 * k0
+    series = {name: [] for name in ['1D symmetric', '2D symmetric', '2D mistuned',
+                                    '2D mistuned, eps = k0/2']}
     for m in sides:
+        series['2D mistuned, eps = k0/2'].append(float(hinfnorm(lattice_formation(
+            (m + 1, m), k0=k0, b0=b0, eps=strong))[0]))
         series['1D symmetric'].append(float(hinfnorm(lattice_formation(m * m + 1, k0=k0,
                                                                        b0=b0))[0]))
         series['2D symmetric'].append(float(hinfnorm(lattice_formation((m + 1, m), k0=k0,
@@ -338,8 +342,17 @@ def disturbance_study(sides=None, *, k0=0.01, b0=0.05, eps=0.0001):
         f"({bool(np.all(series['2D symmetric'] < series['1D symmetric']))} here), and "
         "mistuning lowers the norm on the 2-D lattice "
         f"({bool(np.all(series['2D mistuned'] < series['2D symmetric']))} here). With "
-        "symmetric L and uniform damping the peak is 1/(b0 sqrt(lambda_min - b0^2/4)) at a "
-        "resonance, or 1/lambda_min at omega = 0 when lambda_min >= b0^2/2.")
+        "symmetric L and uniform damping the peak is 1/lambda_min at omega = 0 when "
+        "lambda_min <= b0^2/2, else 1/(b0 sqrt(lambda_min - b0^2/4)) at a resonance.")
+    threshold = b0 * math.sqrt(k0) / 2
+    reversed_at = [int(n) for n, a, b in zip(N, series['2D mistuned, eps = k0/2'],
+                                              series['2D symmetric']) if a > b]
+    study.notes.append(
+        "The ordering is a small-eps result. Theorem 2's gains make ||G_we|| grow "
+        f"exponentially in N once eps > b0 sqrt(k0)/2 = {threshold:g} (asymmetric platoons, "
+        "Herman et al., arXiv 1409.4605): with eps = k0/2 the mistuned norm exceeds the "
+        "symmetric one here from N = "
+        f"{reversed_at[0] if reversed_at else 'beyond the sizes computed'}.")
     return study
 
 

@@ -49,6 +49,10 @@ def test_disturbance_study_reproduces_the_paper_ordering():
     study = lp.disturbance_study([5, 10, 15])
     assert np.all(study.series['2D symmetric'] < study.series['1D symmetric'])
     assert np.all(study.series['2D mistuned'] < study.series['2D symmetric'])
+    # ... and reverses for strong mistuning (eps = k0/2 > b0 sqrt(k0)/2) at large N.
+    strong = lp.disturbance_study([5, 25]).series
+    assert strong['2D mistuned, eps = k0/2'][0] < strong['2D symmetric'][0]
+    assert strong['2D mistuned, eps = k0/2'][1] > strong['2D symmetric'][1]
     f = lc.lattice_formation(26, k0=0.01, b0=0.05)
     assert study.series['1D symmetric'][0] == pytest.approx(float(lc.hinfnorm(f)[0]), rel=1e-9)
 
