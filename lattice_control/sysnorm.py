@@ -828,6 +828,14 @@ def _structured_hinf(m, case, tol, scan_points):
     return _maximize(response, _modal_frequencies(lam, b), w_low, w_high, scan_points, tol)
 
 
+def _check_foreign_method(method):
+    """Only slycot (python-control) applies to a system lattice_control did not build."""
+    if method not in ('auto', 'slycot'):
+        raise ValueError(
+            f"method={method!r} needs a Formation or a StateSpace built by lattice_control "
+            "(formation_model(sys) is None for this system); use method='slycot'")
+
+
 def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
     """H-infinity norm of ``G_we`` (disturbance to position error) and its peak frequency.
 
@@ -929,10 +937,7 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         raise ValueError(f"scan_points must be a nonnegative integer, got {scan_points!r}")
     m = _Model(sys)
     if m.foreign:
-        if method not in ('auto', 'slycot'):
-            raise ValueError(
-                f"method={method!r} needs a Formation or a StateSpace built by lattice_control "
-                "(formation_model(sys) is None for this system); use method='slycot'")
+        _check_foreign_method(method)
         if _foreign_unstable(sys):
             warnings.warn("the system is unstable: its H-infinity norm is infinite",
                           UserWarning, stacklevel=2)
@@ -1107,10 +1112,7 @@ def h2norm(sys, method='auto'):
     _check_method(method, _H2_METHODS)
     m = _Model(sys)
     if m.foreign:
-        if method not in ('auto', 'slycot'):
-            raise ValueError(
-                f"method={method!r} needs a Formation or a StateSpace built by lattice_control "
-                "(formation_model(sys) is None for this system); use method='slycot'")
+        _check_foreign_method(method)
         return float(ct.norm(sys, 2))
     if not m.formation.is_grounded:
         _warn_ungrounded()
