@@ -18,7 +18,7 @@ Stability margin, the paper's Definition 1 (:mod:`lattice_control.stability`)
     stability_margin, least_stable_eigenvalues, StabilityMargin, MarginNoConvergence,
     MODE_SHAPE_MAX_NODES
 Disturbance norms of G_we (:mod:`lattice_control.sysnorm`)
-    hinfnorm, HinfNorm, h2norm
+    hinfnorm, HinfNorm, h2norm, H2Norm
 Time responses (:mod:`lattice_control.timeresp`)
     initial_response, step_response, forced_response, random_initial_state,
     physical_positions, MODAL_MAX_CONDITION, DENSE_AUTO_STATES

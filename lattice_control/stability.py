@@ -110,7 +110,6 @@ The margin of the paper's Example (symmetric gains, Assumption 2), against dense
 True
 """
 
-import dataclasses
 import math
 import numbers
 import warnings
@@ -125,6 +124,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components
 from scipy.spatial import cKDTree
 
 from . import _spectral
+from ._results import ScalarResult
 from ._validation import check_keywords
 from .formation import AxisOperator, Formation
 from .statesp import DENSE_MAX_STATES, formation_model
@@ -177,15 +177,18 @@ class _Unconverged(Exception):
         self.partial = np.asarray(partial)
 
 
-@dataclasses.dataclass(frozen=True, eq=False, repr=False)
-class StabilityMargin:
-    """Result of :func:`stability_margin`.
+class StabilityMargin(ScalarResult):
+    """Result of :func:`stability_margin`: the margin as a ``float``, with how it was found.
+
+    A frozen ``float`` subclass, so ``margin > 0``, ``2 * margin``, ``f"{margin:.3g}"`` and
+    ``np.log(margin)`` work on the number while the attributes stay on the result.
 
     Attributes
     ----------
     margin : float
         ``-Re`` of the least stable closed-loop eigenvalue (the paper's Definition 1; 0 for an
-        ungrounded formation, negative for an unstable system).  ``float(result)`` gives it.
+        ungrounded formation, negative for an unstable system).  Also ``value`` and
+        ``float(result)``.
     eigenvalue : complex
         The least stable eigenvalue (the first of :func:`least_stable_eigenvalues`).
     method : str
@@ -193,15 +196,29 @@ class StabilityMargin:
     mode_shape : ndarray of complex or None
         The eigenvector's position part on the lattice (see the module docstring), when
         asked for.
+
+    Examples
+    --------
+    >>> import numpy as np, lattice_control as lc
+    >>> m = lc.stability_margin(lc.lattice_formation(10, k0=0.01, b0=0.5))
+    >>> dense = -np.linalg.eigvals(lc.formation_ss(10, k0=0.01, b0=0.5).A).real.max()
+    >>> bool(m > 0), bool(np.isclose(2 * m, 2 * dense, rtol=1e-10)), f"{m:.3g}" == f"{dense:.3g}"
+    (True, True, True)
     """
 
-    margin: float
-    eigenvalue: complex
-    method: str
-    mode_shape: np.ndarray = None
+    __slots__ = _fields = ('eigenvalue', 'method', 'mode_shape')
 
-    def __float__(self):
-        return float(self.margin)
+    def __new__(cls, margin, eigenvalue, method, mode_shape=None):
+        return super().__new__(cls, margin, eigenvalue=complex(eigenvalue), method=method,
+                               mode_shape=mode_shape)
+
+    @property
+    def margin(self):
+        """The margin as a plain ``float``."""
+        return float(self)
+
+    def __reduce__(self):
+        return (type(self), (float(self), self.eigenvalue, self.method, self.mode_shape))
 
     def __repr__(self):
         shape = '' if self.mode_shape is None else \

@@ -110,7 +110,6 @@ small Lyapunov equation; otherwise the dense controllability Gramian
 
 import numbers
 import warnings
-from collections import namedtuple
 
 import control as ct
 import numpy as np
@@ -121,10 +120,11 @@ from scipy.linalg.lapack import zgttrf, zgttrs
 from scipy.optimize import brentq, minimize_scalar
 
 from . import _spectral
+from ._results import PeakResult, ScalarResult
 from .formation import Formation
 from .statesp import DENSE_MAX_STATES, FormationTooLargeError, formation_model
 
-__all__ = ['HinfNorm', 'hinfnorm', 'h2norm']
+__all__ = ['HinfNorm', 'H2Norm', 'hinfnorm', 'h2norm']
 
 _HINF_METHODS = ('auto', 'structured', 'sparse', 'slycot')
 _H2_METHODS = ('auto', 'structured', 'lyapunov', 'slycot')
@@ -148,16 +148,19 @@ _POLE_STEPS = 16
 _H2_BLOCK_FLOPS = 2e11
 
 
-class HinfNorm(namedtuple('HinfNorm', ['gain', 'frequency'])):
+class HinfNorm(PeakResult):
     """The peak gain of ``G_we`` and the frequency (rad/s) where it occurs.
 
-    A 2-tuple, so ``gpeak, fpeak = lc.hinfnorm(sys)`` reads like ``ct.linfnorm``; the
-    method that produced it is kept in :attr:`method`.
+    A 2-tuple, so ``gpeak, fpeak = lc.hinfnorm(sys)`` reads like ``ct.linfnorm``, that acts
+    as its gain in arithmetic, comparisons and conversions (``float(result)``,
+    ``result > 100``, ``20 * np.log10(result)``, ``f"{result:.4g}"``); the method that
+    produced it is kept in :attr:`method`.
 
     Attributes
     ----------
     gain : float
-        ``sup_w sigma_max(G_we(j w))`` (``inf`` for an ungrounded formation).
+        ``sup_w sigma_max(G_we(j w))`` (``inf`` for an ungrounded formation).  Also
+        ``value`` and ``float(result)``.
     frequency : float
         A frequency where the supremum is attained (0 when it is at DC or infinite).
     method : str
@@ -170,12 +173,24 @@ class HinfNorm(namedtuple('HinfNorm', ['gain', 'frequency'])):
     >>> gain, frequency = result
     >>> result
     HinfNorm(gain=2.5, frequency=0.1, method='sparse')
+    >>> float(result), 2 * result, bool(result > 2), f"{result:.2f}"
+    (2.5, 5.0, True, '2.50')
     """
 
     def __new__(cls, gain, frequency, method=None):
-        self = super().__new__(cls, float(gain), float(frequency))
-        self.method = method
+        self = super().__new__(cls, (float(gain), float(frequency)))
+        object.__setattr__(self, 'method', method)
         return self
+
+    @property
+    def gain(self):
+        """The peak gain as a plain ``float``."""
+        return self[0]
+
+    @property
+    def frequency(self):
+        """A frequency (rad/s) where the peak is attained."""
+        return self[1]
 
     def __reduce__(self):
         return (type(self), (self.gain, self.frequency, self.method))
@@ -183,6 +198,32 @@ class HinfNorm(namedtuple('HinfNorm', ['gain', 'frequency'])):
     def __repr__(self):
         return (f"HinfNorm(gain={self.gain!r}, frequency={self.frequency!r}, "
                 f"method={self.method!r})")
+
+
+class H2Norm(ScalarResult):
+    """Result of :func:`h2norm`: ``||G_we||_2`` as a ``float``, with the method used.
+
+    A frozen ``float`` subclass (``h2 ** 2 / N`` is the per-vehicle steady-state variance).
+
+    Attributes
+    ----------
+    value : float
+        ``||G_we||_2`` (``inf`` for an ungrounded or unstable formation).
+    method : str
+        The method that computed it.
+
+    Examples
+    --------
+    >>> import lattice_control as lc
+    >>> h2 = lc.H2Norm(3.0, method='structured')
+    >>> h2 ** 2, h2
+    (9.0, H2Norm(3.0, method='structured'))
+    """
+
+    __slots__ = _fields = ('method',)
+
+    def __repr__(self):
+        return f"H2Norm({float(self)!r}, method={self.method!r})"
 
 
 # -- models --------------------------------------------------------------------------------
