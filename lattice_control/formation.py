@@ -297,6 +297,38 @@ class Formation:
         from .statesp import formation_to_ss
         return formation_to_ss(self, **kwargs)
 
+    # python-control's block-diagram functions call these (``ct.feedback(formation, K)`` calls
+    # ``formation.feedback(K)``, ``ct.series`` multiplies): they work on the dense
+    # StateSpace, which refuses above DENSE_MAX_STATES and names the sparse path.
+    def feedback(self, other=1, sign=-1, **kwargs):
+        """Feedback interconnection with `other`, as ``control.feedback(self.to_ss(), ...)``."""
+        return self.to_ss().feedback(other, sign, **kwargs)
+
+    def poles(self):
+        """All closed-loop poles (dense); :func:`stability_margin` gives the rightmost ones."""
+        return self.to_ss().poles()
+
+    def __mul__(self, other):
+        return self.to_ss() * other
+
+    def __rmul__(self, other):
+        return other * self.to_ss()
+
+    def __add__(self, other):
+        return self.to_ss() + other
+
+    def __radd__(self, other):
+        return other + self.to_ss()
+
+    def __sub__(self, other):
+        return self.to_ss() - other
+
+    def __rsub__(self, other):
+        return other - self.to_ss()
+
+    def __neg__(self):
+        return -self.to_ss()
+
     def __repr__(self):
         if self.is_lattice:
             shape = ' x '.join(map(str, self.lattice.shape))

@@ -132,3 +132,18 @@ def test_formation_argument_errors():
         lc.Formation(lat, 1.0)
     with pytest.raises(ValueError, match='gains were made for'):
         lc.Formation(lat, lc.symmetric_gains(lc.Lattice((4, 3)), 1.0, 1.0))
+
+
+def test_python_control_block_diagrams_accept_a_formation():
+    import control as ct
+    formation = lc.lattice_formation((4, 3), k0=0.01, b0=0.05)
+    sys = formation.to_ss()
+    K = ct.ss([], [], [], 0.5 * np.eye(sys.noutputs))
+    closed, expected = ct.feedback(formation, K), ct.feedback(sys, K)
+    assert np.array_equal(closed.A, expected.A) and np.array_equal(closed.B, expected.B)
+    assert np.array_equal(ct.series(formation, K).A, ct.series(sys, K).A)
+    assert np.array_equal(ct.series(K, formation).C, ct.series(K, sys).C)
+    assert np.array_equal(ct.parallel(formation, K).D, ct.parallel(sys, K).D)
+    assert np.array_equal((formation - K).D, (sys - K).D)
+    assert np.array_equal((-formation).C, (-sys).C)
+    assert np.allclose(np.sort_complex(ct.poles(formation)), np.sort_complex(sys.poles()))
