@@ -24,7 +24,8 @@ Time responses (:mod:`lattice_control.timeresp`)
     physical_positions, MODAL_MAX_CONDITION, DENSE_AUTO_STATES
 The paper's closed forms (:mod:`lattice_control.formulas`)
     theorem1_margin, corollary1_margin, theorem2_margin, corollary2_margin,
-    dirichlet_symmetric_margin, dirichlet_mistuned_margin, lemma_least_eigenvalue,
+    dirichlet_symmetric_margin, dirichlet_mistuned_margin, asymmetric_margin_limit,
+    hinf_growth_rate, lemma_least_eigenvalue,
     lemma_margin, theorem3_eigenvalue, symmetric_axis_eigenvalues,
     symmetric_laplacian_eigenvalues, symmetric_laplacian_eigenvalue_min,
     symmetric_margin_exact
@@ -32,7 +33,7 @@ The PDE model (:mod:`lattice_control.pde`)
     PDEModel, pde_eigenvalues
 Gain design beyond the paper (:mod:`lattice_control.design`)
     design_gains, GainDesign, gain_sensitivity, GainSensitivity, transfer_gains,
-    asymmetric_margin_limit, hinf_growth_rate, scaling_study, ScalingStudy
+    scaling_study, ScalingStudy
 Parameter sweeps (:mod:`lattice_control.sweep`)
     sweep, SweepResult, grid_points
 Plots (:mod:`lattice_control.plotting`; each returns a ``control.ControlPlot``)

@@ -19,11 +19,6 @@ Functions
 :func:`transfer_gains`
     Resample a design onto another lattice by interpolation in ``x_d = i_d / (n_d - 1)``, so a
     profile designed at small N transfers to large N.
-:func:`asymmetric_margin_limit`
-    The size-independent margin of constant mistuning at fixed ``eps`` (``n1 -> infinity``).
-:func:`hinf_growth_rate`
-    The exponential growth rate of ``||G_we||_inf`` with ``n1`` for constant mistuning, and
-    its threshold ``eps > b0 sqrt(k0) / 2``.
 :func:`scaling_study`
     Margin and H-infinity norm of several designs across lattice sizes, as a
     :class:`ScalingStudy`.
@@ -96,7 +91,7 @@ them), so the optimizer leaves them where they start.  Finite-``eps`` gains beyo
 paper come from other reference sets (e.g. ``references="all"``), from the damping
 (``damping_bounds``) and from the H-infinity objective: when ``eps > b0 sqrt(k0) / 2`` the
 paper's design has a resonant peak that grows exponentially with ``n1`` (arXiv 1409.4605;
-:func:`hinf_growth_rate`), and the H-infinity design lowers it at little or no cost in
+:func:`lattice_control.formulas.hinf_growth_rate`), and the H-infinity design lowers it at little or no cost in
 margin.
 
 The H-infinity objective uses dense SVD scans, ``O(N^3)`` per frequency (``N <= 600``); the
@@ -140,8 +135,7 @@ from .stability import stability_margin
 from .sysnorm import hinfnorm
 
 __all__ = ['GainDesign', 'GainSensitivity', 'ScalingStudy', 'design_gains',
-           'gain_sensitivity', 'transfer_gains', 'asymmetric_margin_limit', 'hinf_growth_rate',
-           'scaling_study']
+           'gain_sensitivity', 'transfer_gains', 'scaling_study']
 
 _OBJECTIVES = ('margin', 'hinf')
 _PARAMETRIZATIONS = ('edge', 'profile')
@@ -1463,134 +1457,6 @@ def transfer_gains(gains, lattice):
     return Gains(target, forward, backward, damping,
                  description=f"{gains.description} resampled from {shape}",
                  parameters={**gains.parameters, 'resampled_from': source.shape})
-
-
-def asymmetric_margin_limit(k0, b0, eps):
-    """Size-independent margin of constant mistuning at fixed ``eps`` (``n1 -> infinity``).
-
-    With Theorem 2's gains ``k0 +- eps`` held fixed as the formation grows, the least
-    eigenvalue of the 1-D grounded operator tends to the bottom of the symmetrized Toeplitz
-    band, ``lambda_inf = 2 k0 - 2 sqrt(k0^2 - eps^2) = 2 eps^2 / (k0 + sqrt(k0^2 - eps^2))``
-    (no boundary mode lies below it), and the margin to ``-Re s+`` of
-    ``s^2 + b0 s + lambda_inf = 0``, ``~ eps^2 / (k0 b0)`` for ``eps << k0`` and
-    ``lambda_inf << b0^2``: the size-independent margin of Hao and Barooah (arXiv
-    1108.1844).  It holds for any ``D`` with the paper's Assumption 2 (the other axes are
-    Neumann-Neumann and add 0 to ``lambda_min``).  Theorem 2's ``2 eps / (b0 (n1 - 1))`` is the
-    opposite regime, ``eps n1 / k0 << 1``.
-
-    Parameters
-    ----------
-    k0, b0 : float
-    eps : float or array_like
-        ``0 <= eps < k0``.
-
-    Returns
-    -------
-    float or ndarray
-
-    Examples
-    --------
-    Against the exact margin of a long mistuned platoon (which approaches the limit from
-    above):
-
-    >>> import numpy as np
-    >>> import lattice_control as lc
-    >>> import lattice_control.design as lcd
-    >>> limit = lcd.asymmetric_margin_limit(0.01, 0.5, 0.001)
-    >>> print(f"{limit:.4e} {0.001 ** 2 / (0.01 * 0.5):.4e}")
-    2.0058e-04 2.0000e-04
-    >>> S = lc.stability_margin(lc.lattice_formation(2001, k0=0.01, b0=0.5, eps=0.001)).margin
-    >>> bool(limit < S < 1.01 * limit)
-    True
-    """
-    k0 = check_positive_scalar('k0', k0)
-    b0 = check_positive_scalar('b0', b0)
-    eps_array = np.asarray(eps, dtype=float)
-    if not np.all(np.isfinite(eps_array) & (eps_array >= 0) & (eps_array < k0)):
-        raise ValueError(f"eps must be in [0, k0) = [0, {k0!r}), got eps={eps!r}")
-    lam = 2 * eps_array ** 2 / (k0 + np.sqrt(k0 * k0 - eps_array ** 2))
-    result = _spectral.margin_from_eigenvalue(lam, b0)
-    return float(result) if result.ndim == 0 else result
-
-
-def hinf_growth_rate(k0, b0, eps):
-    """Exponential growth rate of ``||G_we||_inf`` along ``x1`` for Theorem 2's design.
-
-    With the constant mistuning ``k0 +- eps`` (Assumption 2, uniform damping ``b0``), the
-    transfer function at ``j w`` is ``(L - z)^{-1}`` with ``z = w^2 - j w b0``; in the block of
-    modes constant along ``x2..xD`` (the worst one) ``L`` is the 1-D tridiagonal Toeplitz
-    operator with symbol ``f(t) = 2 k0 - (k0 + eps) t - (k0 - eps) / t``, whose image of the unit
-    circle is the ellipse ``2 k0 - 2 k0 cos(theta) - 2 j eps sin(theta)``.  For ``z`` inside it
-    both roots of ``(k0 + eps) r^2 - (2 k0 - z) r + (k0 - eps) = 0`` lie inside the unit circle
-    and the resolvent norm grows like ``rho(z)^(-n1)``, ``rho = max |r|`` (Reichel and
-    Trefethen, "Eigenvalues and pseudo-eigenvalues of Toeplitz matrices", 1992).  The
-    frequency curve enters the ellipse iff ``eps > b0 sqrt(k0) / 2``: then
-    ``||G_we||_inf ~ C exp(rate * n1)`` with ``rate = max_w -log rho(w^2 - j w b0)``, the
-    exponential growth of asymmetric platoons (Herman, Martinec, Hurak and Sebek, arXiv
-    1409.4605); below the threshold the peak stays at DC and grows only polynomially.
-
-    Parameters
-    ----------
-    k0, b0 : float
-    eps : float
-        ``0 <= eps < k0``.
-
-    Returns
-    -------
-    rate : float
-        Per node along ``x1`` (0 below the threshold).
-    frequency : float
-        The frequency ``w`` attaining it, where the peak of ``||G_we(j w)||`` settles as
-        ``n1 -> infinity`` (0 below the threshold).
-
-    Notes
-    -----
-    Asymptotic in ``n1 -> infinity`` at fixed ``eps``; the prefactor is not predicted.
-
-    Examples
-    --------
-    The paper's H-infinity gains at ``eps = 0.5 k0``, against the growth of the exact norm
-    between ``n1 = 81`` and ``161`` (a factor of about ``exp(17)``):
-
-    >>> import numpy as np
-    >>> import lattice_control as lc
-    >>> import lattice_control.design as lcd
-    >>> rate, w = lcd.hinf_growth_rate(0.01, 0.05, 0.005)
-    >>> print(f"{rate:.4f} {w:.4f}")
-    0.2137 0.0898
-    >>> g = [lc.hinfnorm(lc.lattice_formation(n, k0=0.01, b0=0.05, eps=0.005)).gain
-    ...      for n in (81, 161)]
-    >>> print(f"{np.log(g[1] / g[0]) / 80:.4f}")
-    0.2137
-    >>> lcd.hinf_growth_rate(0.01, 0.05, 0.002)     # below b0 sqrt(k0) / 2 = 0.0025
-    (0.0, 0.0)
-    """
-    k0 = check_positive_scalar('k0', k0)
-    b0 = check_positive_scalar('b0', b0)
-    if isinstance(eps, bool) or not isinstance(eps, numbers.Real) or not 0 <= eps < k0:
-        raise ValueError(f"eps must be in [0, k0) = [0, {k0!r}), got eps={eps!r}")
-    eps = float(eps)
-    if 4 * eps * eps <= k0 * b0 * b0:
-        return 0.0, 0.0
-    u, l = k0 + eps, k0 - eps
-
-    def rho(w):
-        c = 2 * k0 - (w * w - 1j * w * b0)
-        root = np.sqrt(c * c - 4 * u * l)
-        return np.maximum(np.abs(c + root), np.abs(c - root)) / (2 * u)
-
-    # z is inside the ellipse only for w^2 < 4 k0; scan, then refine the best bracket.
-    grid = np.linspace(0.0, 2 * math.sqrt(k0), 2001)[1:]
-    values = rho(grid)
-    i = int(np.argmin(values))
-    low, high = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
-    best = minimize_scalar(lambda w: float(rho(w)), bounds=(low, high), method='bounded',
-                           options={'xatol': 1e-12})
-    w, value = (float(best.x), float(best.fun)) if best.fun < values[i] else \
-        (float(grid[i]), float(values[i]))
-    if value >= 1.0:
-        return 0.0, 0.0
-    return -math.log(value), w
 
 
 @dataclasses.dataclass(eq=False, repr=False)

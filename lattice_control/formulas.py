@@ -15,6 +15,10 @@ Asymptotic formulas of the paper (each cites its equation label in the ``.tex``)
     the mistuned ones, ``eps -> 0``.  Each docstring states its regime and how far it is from
     the exact discrete margin; where they disagree with exact numerics, the numerics are
     right.
+Laws of the follow-up literature at fixed asymmetry (``n_1 -> infinity``, ``eps`` fixed)
+    :func:`asymmetric_margin_limit` (the size-independent margin of constant mistuning,
+    Hao and Barooah, arXiv 1108.1844) and :func:`hinf_growth_rate` (the exponential growth
+    of ``||G_we||_inf``, Herman, Martinec, Hurak and Sebek, arXiv 1409.4605).
 Exact discrete closed forms for symmetric gains
     :func:`symmetric_axis_eigenvalues`, :func:`symmetric_laplacian_eigenvalues`,
     :func:`symmetric_laplacian_eigenvalue_min` and :func:`symmetric_margin_exact`, valid for
@@ -37,6 +41,7 @@ import warnings
 
 import numpy as np
 import scipy.integrate as si
+from scipy.optimize import minimize_scalar
 
 from ._spectral import closed_loop_roots, margin_from_eigenvalue
 from ._validation import check_positive_scalar, check_shape
@@ -44,6 +49,7 @@ from .lattice import Lattice
 
 __all__ = ['theorem1_margin', 'corollary1_margin', 'theorem2_margin', 'corollary2_margin',
            'dirichlet_symmetric_margin', 'dirichlet_mistuned_margin',
+           'asymmetric_margin_limit', 'hinf_growth_rate',
            'lemma_least_eigenvalue', 'lemma_margin', 'theorem3_eigenvalue',
            'symmetric_axis_eigenvalues', 'symmetric_laplacian_eigenvalues',
            'symmetric_laplacian_eigenvalue_min', 'symmetric_margin_exact']
@@ -616,6 +622,129 @@ def theorem3_eigenvalue(shape, k0, b0, eps, km1=0.0, ks1=0.0, *, order=24):
     is_ = _profile_integral('ks1', ks1, lambda x: np.cos(np.pi * x / 2) ** 2, D, int(order))
     return (s0 - eps * np.pi / (2 * b0 * (n1 - 1)) * im
             - eps * np.pi ** 2 / (4 * b0 * (n1 - 1) ** 2) * is_)
+
+
+# -- laws of the follow-up literature at fixed eps ---------------------------------------
+def asymmetric_margin_limit(k0, b0, eps):
+    """Size-independent margin of constant mistuning at fixed ``eps`` (``n1 -> infinity``).
+
+    With Theorem 2's gains ``k0 +- eps`` held fixed as the formation grows, the least
+    eigenvalue of the 1-D grounded operator tends to the bottom of the symmetrized Toeplitz
+    band, ``lambda_inf = 2 k0 - 2 sqrt(k0^2 - eps^2) = 2 eps^2 / (k0 + sqrt(k0^2 - eps^2))``
+    (no boundary mode lies below it), and the margin to ``-Re s+`` of
+    ``s^2 + b0 s + lambda_inf = 0``, ``~ eps^2 / (k0 b0)`` for ``eps << k0`` and
+    ``lambda_inf << b0^2``: the size-independent margin of Hao and Barooah (arXiv
+    1108.1844).  It holds for any ``D`` with the paper's Assumption 2 (the other axes are
+    Neumann-Neumann and add 0 to ``lambda_min``).  Theorem 2's ``2 eps / (b0 (n1 - 1))`` is the
+    opposite regime, ``eps n1 / k0 << 1``.
+
+    Parameters
+    ----------
+    k0, b0 : float
+    eps : float or array_like
+        ``0 <= eps < k0``.
+
+    Returns
+    -------
+    float or ndarray
+
+    Examples
+    --------
+    Against the exact margin of a long mistuned platoon (which approaches the limit from
+    above):
+
+    >>> import lattice_control as lc
+    >>> limit = lc.asymmetric_margin_limit(0.01, 0.5, 0.001)
+    >>> print(f"{limit:.4e} {0.001 ** 2 / (0.01 * 0.5):.4e}")
+    2.0058e-04 2.0000e-04
+    >>> S = lc.stability_margin(lc.lattice_formation(2001, k0=0.01, b0=0.5, eps=0.001)).margin
+    >>> bool(limit < S < 1.01 * limit)
+    True
+    """
+    k0 = check_positive_scalar('k0', k0)
+    b0 = check_positive_scalar('b0', b0)
+    eps = _eps(eps, k0)
+    lam = 2 * eps ** 2 / (k0 + np.sqrt(k0 * k0 - eps ** 2))
+    return _out(margin_from_eigenvalue(lam, b0))
+
+
+def hinf_growth_rate(k0, b0, eps):
+    """Exponential growth rate of ``||G_we||_inf`` along ``x1`` for Theorem 2's design.
+
+    With the constant mistuning ``k0 +- eps`` (Assumption 2, uniform damping ``b0``), the
+    transfer function at ``j w`` is ``(L - z)^{-1}`` with ``z = w^2 - j w b0``; in the block of
+    modes constant along ``x2..xD`` (the worst one) ``L`` is the 1-D tridiagonal Toeplitz
+    operator with symbol ``f(t) = 2 k0 - (k0 + eps) t - (k0 - eps) / t``, whose image of the unit
+    circle is the ellipse ``2 k0 - 2 k0 cos(theta) - 2 j eps sin(theta)``.  For ``z`` inside it
+    both roots of ``(k0 + eps) r^2 - (2 k0 - z) r + (k0 - eps) = 0`` lie inside the unit circle
+    and the resolvent norm grows like ``rho(z)^(-n1)``, ``rho = max |r|`` (Reichel and
+    Trefethen, "Eigenvalues and pseudo-eigenvalues of Toeplitz matrices", 1992).  The
+    frequency curve enters the ellipse iff ``eps > b0 sqrt(k0) / 2``: then
+    ``||G_we||_inf ~ C exp(rate * n1)`` with ``rate = max_w -log rho(w^2 - j w b0)``, the
+    exponential growth of asymmetric platoons (Herman, Martinec, Hurak and Sebek, arXiv
+    1409.4605); below the threshold the peak stays at DC and grows only polynomially.
+
+    Parameters
+    ----------
+    k0, b0 : float
+    eps : float
+        ``0 <= eps < k0``.
+
+    Returns
+    -------
+    rate : float
+        Per node along ``x1`` (0 below the threshold).
+    frequency : float
+        The frequency ``w`` attaining it, where the peak of ``||G_we(j w)||`` settles as
+        ``n1 -> infinity`` (0 below the threshold).
+
+    Notes
+    -----
+    Asymptotic in ``n1 -> infinity`` at fixed ``eps``; the prefactor is not predicted.
+
+    Examples
+    --------
+    The paper's H-infinity gains at ``eps = 0.5 k0``, against the growth of the exact norm
+    between ``n1 = 81`` and ``161`` (a factor of about ``exp(17)``):
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> rate, w = lc.hinf_growth_rate(0.01, 0.05, 0.005)
+    >>> print(f"{rate:.4f} {w:.4f}")
+    0.2137 0.0898
+    >>> g = [lc.hinfnorm(lc.lattice_formation(n, k0=0.01, b0=0.05, eps=0.005)).gain
+    ...      for n in (81, 161)]
+    >>> print(f"{np.log(g[1] / g[0]) / 80:.4f}")
+    0.2137
+    >>> lc.hinf_growth_rate(0.01, 0.05, 0.002)     # below b0 sqrt(k0) / 2 = 0.0025
+    (0.0, 0.0)
+    """
+    k0 = check_positive_scalar('k0', k0)
+    b0 = check_positive_scalar('b0', b0)
+    if np.ndim(eps) != 0:
+        raise TypeError(f"eps must be a real number, got {eps!r}")
+    eps = float(_eps(eps, k0))
+    if 4 * eps * eps <= k0 * b0 * b0:
+        return 0.0, 0.0
+    u, l = k0 + eps, k0 - eps
+
+    def rho(w):
+        c = 2 * k0 - (w * w - 1j * w * b0)
+        root = np.sqrt(c * c - 4 * u * l)
+        return np.maximum(np.abs(c + root), np.abs(c - root)) / (2 * u)
+
+    # z is inside the ellipse only for w^2 < 4 k0; scan, then refine the best bracket.
+    grid = np.linspace(0.0, 2 * math.sqrt(k0), 2001)[1:]
+    values = rho(grid)
+    i = int(np.argmin(values))
+    low, high = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    best = minimize_scalar(lambda w: float(rho(w)), bounds=(low, high), method='bounded',
+                           options={'xatol': 1e-12})
+    w, value = (float(best.x), float(best.fun)) if best.fun < values[i] else \
+        (float(grid[i]), float(values[i]))
+    if value >= 1.0:
+        return 0.0, 0.0
+    return -math.log(value), w
 
 
 # -- exact discrete spectra for symmetric gains -------------------------------------------

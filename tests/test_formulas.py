@@ -462,3 +462,63 @@ def test_bad_input_errors():
         lc.symmetric_laplacian_eigenvalue_min(lc.Lattice((3, 3)), K0, references='x1-')
     with pytest.raises(ValueError, match="b0 must be positive"):
         lc.symmetric_margin_exact((3, 3), K0, 0.0)
+
+
+# -- laws of the follow-up literature at fixed eps -------------------------------------------
+B0_LIGHT = 0.05             # the paper's H-infinity figure (lightly damped)
+
+
+def exact_platoon_margin(n1, eps, k0=K0, b0=B0):
+    """Margin of Theorem 2's 1-D design from the symmetrized operator (LAPACK stebz)."""
+    diagonal = np.full(n1 - 1, 2 * k0)
+    diagonal[0] = k0 + eps
+    off = np.full(n1 - 2, -np.sqrt((k0 + eps) * (k0 - eps)))
+    lam = la.eigh_tridiagonal(diagonal, off, eigvals_only=True, select='i',
+                              select_range=(0, 0))[0]
+    return 2 * lam / (b0 + np.sqrt(b0 ** 2 - 4 * lam))
+
+
+@pytest.mark.parametrize('eps_ratio', [0.05, 0.2, 0.5])
+def test_asymmetric_margin_limit_is_the_large_platoon_margin(eps_ratio):
+    eps = eps_ratio * K0
+    limit = lc.asymmetric_margin_limit(K0, B0, eps)
+    margins = [exact_platoon_margin(n, eps) for n in (200, 800, 3200)]
+    assert all(m > limit for m in margins)                   # approached from above
+    assert np.all(np.diff(margins) < 0)
+    assert margins[-1] == pytest.approx(limit, rel=2e-3)
+    # eps^2 / (k0 b0) for eps << k0 (Hao and Barooah, arXiv 1108.1844).
+    if eps_ratio == 0.05:
+        assert limit == pytest.approx(eps ** 2 / (K0 * B0), rel=0.01)
+
+
+@pytest.mark.parametrize('k0, b0', [(K0, B0_LIGHT), (1.0, 0.5)])
+def test_hinf_growth_rate_threshold_and_rate(k0, b0):
+    threshold = b0 * np.sqrt(k0) / 2           # eps* of the symbol-curve argument
+    assert lc.hinf_growth_rate(k0, b0, 0.95 * threshold) == (0.0, 0.0)
+    eps = min(1.6 * threshold, 0.9 * k0)
+    rate, frequency = lc.hinf_growth_rate(k0, b0, eps)
+    assert rate > 0 and 0 < frequency < 2 * np.sqrt(k0)
+    # Fitted growth of the exact norm (hinfnorm's structured 1-D path) over n1 = 160 .. 320.
+    gains = [lc.hinfnorm(lc.lattice_formation(n, k0=k0, b0=b0, eps=eps)) for n in (161, 321)]
+    assert np.log(gains[1].gain / gains[0].gain) / 160 == pytest.approx(rate, rel=0.02)
+    assert gains[1].frequency == pytest.approx(frequency, rel=0.05)
+    # Below the threshold the peak stays at DC and grows linearly.
+    below = [lc.hinfnorm(lc.lattice_formation(n, k0=k0, b0=b0, eps=0.8 * threshold))
+             for n in (161, 321)]
+    assert below[1].frequency == 0.0
+    assert below[1].gain / below[0].gain == pytest.approx(2.0, rel=0.02)
+
+
+def test_hinf_growth_rate_is_the_2d_rate():
+    """With Assumption 2 the worst block is constant along x2: same growth in 2-D."""
+    rate, _ = lc.hinf_growth_rate(K0, B0_LIGHT, 0.5 * K0)
+    gains = [lc.hinfnorm(lc.lattice_formation((n, 4), k0=K0, b0=B0_LIGHT, eps=0.5 * K0)).gain
+             for n in (41, 61)]
+    assert np.log(gains[1] / gains[0]) / 20 == pytest.approx(rate, rel=0.02)
+
+
+def test_follow_up_laws_check_eps():
+    with pytest.raises(ValueError, match=r"eps must satisfy 0 <= eps < k0"):
+        lc.asymmetric_margin_limit(K0, B0, 0.02)
+    with pytest.raises(ValueError, match=r"eps must satisfy 0 <= eps < k0"):
+        lc.hinf_growth_rate(K0, B0, -0.001)
