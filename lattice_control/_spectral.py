@@ -96,8 +96,16 @@ def closed_loop_roots(lam, b):
 
     ``s_plus`` is the less stable root.  For real roots it is formed as ``lam / s_minus``
     (the product of the roots is ``lam``), avoiding the cancellation of
-    ``(-b + sqrt(b^2 - 4 lam)) / 2`` when ``lam << b^2``.
+    ``(-b + sqrt(b^2 - 4 lam)) / 2`` when ``lam << b^2``.  Complex `lam` (eigenvalues of a
+    non-symmetrisable ``L``) take the principal square root, ``Re sqrt >= 0``, so
+    ``s_minus = -(b + sqrt(b^2 - 4 lam)) / 2`` is the root further left and
+    ``s_plus = lam / s_minus`` again avoids the cancellation.
     """
+    if np.iscomplexobj(lam):
+        lam = np.asarray(lam, dtype=complex)
+        root = np.sqrt(np.asarray(b, dtype=float) ** 2 - 4.0 * lam)
+        s_minus = -(b + root) / 2.0
+        return lam / s_minus, s_minus
     lam = np.asarray(lam, dtype=float)
     b = np.asarray(b, dtype=float)
     lam, b = np.broadcast_arrays(lam, b)

@@ -122,11 +122,10 @@ import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.linalg.lapack import dpttrs
 from scipy.ndimage import distance_transform_edt
 from scipy.optimize import minimize, minimize_scalar
 
-from . import _spectral
+from . import _separable, _spectral
 from ._validation import check_keywords, check_positive_scalar
 from .formation import Formation
 from .gains import Gains, mistuned_gains
@@ -514,19 +513,10 @@ def _eigen_piece(lattice, s, x, w, damping, with_damping):
     return _Piece(float(-s.real), _Gradient(forward, backward, damping_gradient), complex(s))
 
 
-def _closed_loop_plus(lam, b):
-    """The less stable root ``s+`` of ``s^2 + b s + lam = 0``, elementwise, complex ``lam``."""
-    lam = np.asarray(lam, dtype=complex)
-    root = np.sqrt(b * b / 4 - lam)            # principal branch: Re >= 0
-    # s+ = lam / s- avoids the cancellation in -b/2 + root when |lam| << b^2.
-    return lam / (-b / 2 - root)
-
-
 def _rightmost(values, count):
-    """Indices of the `count` eigenvalues with the largest real parts (upper members only)."""
-    keep = np.flatnonzero(values.imag >= 0)
-    order = keep[np.argsort(-values[keep].real, kind='stable')]
-    return order[:count]
+    """Indices of the `count` rightmost eigenvalues (upper members of conjugate pairs only)."""
+    order = _separable.rightmost_order(values)
+    return order[values[order].imag >= 0][:count]
 
 
 def _dense_margin_pieces(formation, count, with_damping):
@@ -535,7 +525,7 @@ def _dense_margin_pieces(formation, count, with_damping):
     if b is not None and not with_damping:
         L = formation.laplacian.toarray()
         lam, left, right = la.eig(L, left=True, right=True)
-        s = _closed_loop_plus(lam, b)
+        s = _spectral.closed_loop_roots(lam.astype(complex), b)[0]
         index = _rightmost(s, count)
         return [_eigen_piece(lattice, s[k], right[:, k], left[:, k], b, False) for k in index]
     damping = formation.damping
@@ -581,7 +571,7 @@ def _sparse_margin_pieces(formation, count, with_damping):
         raise RuntimeError(f"ARPACK did not converge for the sparse margin: {exc}") from exc
     N = formation.N
     if uniform:
-        s = _closed_loop_plus(values, b)
+        s = _spectral.closed_loop_roots(values.astype(complex), b)[0]
         index = _rightmost(s, count)
         pieces = []
         for j in index:
@@ -595,25 +585,6 @@ def _sparse_margin_pieces(formation, count, with_damping):
         pieces.append(_eigen_piece(lattice, values[j], vectors[:N, j], left[N:],
                                    formation.damping, with_damping))
     return pieces
-
-
-def _axis_perron(op):
-    """``(mu_min, q)``: least eigenvalue of ``L_d``, unit eigenvector of its symmetrization."""
-    m = op.size
-    if m == 1:
-        return float(op.diagonal[0]), np.ones(1)
-    diagonal, off, _ = _spectral.symmetrize(op)
-    _, q = la.eigh_tridiagonal(diagonal, off, select='i', select_range=(0, 0))
-    if np.any(np.asarray(op.ground) > 0):
-        d, e = _spectral.ldl_factor(op)
-        for _ in range(2):   # inverse iteration with the accurate factors sharpens q
-            q = dpttrs(d, e, q)[0]
-            q /= np.linalg.norm(q)
-        mu = float(_spectral.axis_smallest_eigenvalues(op, 1)[0])
-    else:
-        mu = 0.0
-    q = q[:, 0]
-    return mu, q * np.sign(q.sum())
 
 
 def _axis_terms(op, q):
@@ -642,7 +613,7 @@ def _structured_margin_piece(formation, full=False):
     lattice = formation.lattice
     b = formation.uniform_damping
     operators = formation.axis_operators()
-    perron = [_axis_perron(op) for op in operators]
+    perron = [_separable.axis_perron(op)[:2] for op in operators]
     lam = sum(mu for mu, _ in perron)
     s_plus, _ = _spectral.closed_loop_roots(lam, b)
     s = complex(s_plus.item())

@@ -52,6 +52,7 @@ import numpy as np
 import scipy.interpolate as interpolate
 import scipy.linalg as la
 
+from . import _separable
 from ._spectral import closed_loop_roots
 from ._validation import check_keywords
 from .formation import Formation
@@ -366,31 +367,6 @@ def _basis_sizes(nbasis, model):
     return [int(s) if model.shape[d] > 1 else 1 for d, s in enumerate(sizes)]
 
 
-def _sorted(eigenvalues):
-    """Order by real part, descending; ties (the complex pairs at ``-b0/2``) by frequency.
-
-    Real parts within ``1e-10`` of the spectral radius count as equal, so that rounding does
-    not scatter the conjugate pairs: within such a group the lower ``|imag|`` comes first,
-    and of a pair the positive imaginary part.
-    """
-    order = np.argsort(-eigenvalues.real, kind='stable')
-    real = eigenvalues.real[order]
-    scale = np.max(np.abs(eigenvalues)) if eigenvalues.size else 0.0
-    group = np.concatenate([[0], np.cumsum(np.diff(-real) > 1e-10 * scale)])
-    values = eigenvalues[order]
-    frequency = np.round(np.abs(values.imag) / scale, 12) if scale else np.abs(values.imag)
-    inner = np.lexsort((-values.imag, frequency, group))
-    return order[inner]
-
-
-def _pairs(mu, b0):
-    """Both roots of ``s^2 + b0 s + mu = 0`` for complex `mu`, without cancellation."""
-    root = np.sqrt(b0 * b0 - 4.0 * mu.astype(complex))   # principal: Re(root) >= 0
-    s_minus = -(b0 + root) / 2.0
-    s_plus = -2.0 * mu / (b0 + root)
-    return s_plus, s_minus
-
-
 def pde_eigenvalues(system, *, nbasis=None, method='auto', k=None, return_modes=False,
                     quadrature=None, breakpoints=(0.5,), **kwargs):
     """Eigenvalues of the PDE model of a formation, least stable first.
@@ -524,7 +500,7 @@ def pde_eigenvalues(system, *, nbasis=None, method='auto', k=None, return_modes=
     else:
         eigenvalues, vectors = _galerkin(model, sizes, quadrature, breakpoints,
                                          vectors=return_modes)
-    order = _sorted(eigenvalues)[:k]
+    order = _separable.rightmost_order(eigenvalues)[:k]
     eigenvalues = eigenvalues[order]
     if not return_modes:
         return eigenvalues
@@ -632,7 +608,7 @@ def _galerkin(model, sizes, quadrature, breakpoints, structured=True, vectors=Tr
             mu_d, V_d = la.eig(K_d)
             factors.append(V_d)
             mu = np.add.outer(mu, mu_d)
-        s_plus, s_minus = _pairs(mu.ravel(), float(b))
+        s_plus, s_minus = closed_loop_roots(mu.ravel().astype(complex), float(b))
         return np.concatenate([s_plus, s_minus]), _kronecker_vectors(factors, B)
     K = np.zeros((B, B))
     for d, a1, a2 in terms:
@@ -644,7 +620,7 @@ def _galerkin(model, sizes, quadrature, breakpoints, structured=True, vectors=Tr
     # Eigenvectors cost about twice the eigenvalues: only computed for return_modes.
     if uniform:
         mu, V = la.eig(K, right=True) if vectors else (la.eig(K, right=False), None)
-        s_plus, s_minus = _pairs(mu, float(b))
+        s_plus, s_minus = closed_loop_roots(mu.astype(complex), float(b))
         return (np.concatenate([s_plus, s_minus]),
                 lambda indices: V[:, np.asarray(indices) % B])
     C = _tensor_matrix(b, tests, values)

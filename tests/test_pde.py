@@ -214,7 +214,11 @@ def test_structured_galerkin_equals_full_tensor_galerkin(D, seed):
     assert modes.shape == (3,) + shape
     full, full_vectors = pde_module._galerkin(model, sizes, None, np.array([0.5]),
                                               structured=False)
-    first = pde_module._sorted(full)[:1]
+    # The least stable eigenvalue: of the rightmost cluster, the lowest frequency, upper member.
+    rightmost = np.flatnonzero(full.real >= full.real.max() - 1e-12 * np.abs(full).max())
+    imag = full[rightmost].imag
+    lowest = np.abs(imag) <= np.abs(imag).min() + 1e-12 * np.abs(full).max()
+    first = [int(rightmost[lowest][np.argmax(imag[lowest])])]
     assert full[first[0]] == pytest.approx(values[0], rel=1e-11)
     reference = pde_module._modes(model, sizes, full_vectors(first))[0]
     assert np.allclose(modes[0], reference, atol=1e-9)

@@ -1,0 +1,162 @@
+"""The Kronecker-sum structure of separable formations, and the one rightmost ordering.
+
+A separable formation (:attr:`Formation.is_separable`) has ``L = L_1 (+) ... (+) L_D``, a
+Kronecker sum of 1-D tridiagonal axis operators (:meth:`Formation.axis_operators`): its
+eigenvalues are the sums ``mu_1[i_1] + ... + mu_D[i_D]`` of the axis eigenvalues and its
+eigenvectors the Kronecker products of the axis eigenvectors.  Every analysis that uses this
+structure (margins, norms, responses, the PDE comparison, gain design) calls the routines
+here, which take the relatively accurate 1-D spectra from :mod:`lattice_control._spectral`:
+
+* :func:`axis_smallest` / :func:`axis_least` — the smallest eigenvalues of one axis, also for
+  an ungrounded (Neumann-Neumann) axis, whose least eigenvalue is exactly 0;
+* :func:`least_eigenvalue` and :func:`smallest_sums` — ``lambda_min(L)`` and the ``k``
+  smallest Kronecker sums, without forming the ``N`` sums;
+* :func:`axis_perron` — the Perron pair of one axis (its least eigenvalue and the positive
+  eigenvector of the symmetrized operator, with the log-scale that maps it back);
+* :func:`rightmost_order` — the ordering of closed-loop eigenvalues every analysis reports.
+
+Ordering
+--------
+Eigenvalues are ordered by real part, descending ("rightmost first").  Real parts that agree
+to ``TIE_RTOL`` times the largest modulus count as equal, so that rounding does not scatter
+a cluster (the complex pairs at ``-b/2`` of a uniformly damped formation all share one real
+part); inside such a cluster the smaller ``|imag|`` comes first (frequencies, too, tie
+within ``TIE_RTOL`` times the largest modulus), and of a conjugate pair the member with positive
+imaginary part.
+"""
+
+import numpy as np
+import scipy.linalg as la
+from scipy.linalg.lapack import dpttrs
+
+from . import _spectral
+from .formation import AxisOperator
+
+__all__ = []
+
+#: Relative tolerance on real parts below which two eigenvalues tie in the rightmost order.
+TIE_RTOL = 1e-12
+
+
+def rightmost_order(values):
+    """Indices that sort `values` rightmost first, with the tie rule of the module docstring."""
+    values = np.asarray(values, dtype=complex).ravel()
+    if values.size == 0:
+        return np.zeros(0, dtype=int)
+    order = np.argsort(-values.real, kind='stable')
+    ordered = values[order]
+    scale = float(np.max(np.abs(ordered)))
+    cluster = np.concatenate([[0], np.cumsum(-np.diff(ordered.real) > TIE_RTOL * scale)])
+    # Frequencies are grouped to the same relative precision, so that the two members of a
+    # computed conjugate pair (equal |imag| only up to rounding) stay upper-member first.
+    frequency = np.abs(ordered.imag)
+    by_frequency = np.argsort(frequency, kind='stable')
+    band = np.empty(values.size, dtype=int)
+    band[by_frequency] = np.concatenate(
+        [[0], np.cumsum(np.diff(frequency[by_frequency]) > TIE_RTOL * scale)])
+    inner = np.lexsort((-ordered.real, -ordered.imag, band, cluster))
+    return order[inner]
+
+
+def sort_rightmost(values):
+    """`values` as a flat complex array, rightmost first (see :func:`rightmost_order`)."""
+    values = np.asarray(values, dtype=complex).ravel()
+    return values[rightmost_order(values)]
+
+
+def is_grounded_axis(op):
+    """Whether some vehicle of the axis sees a reference (nonzero row sums)."""
+    return bool(np.any(np.asarray(op.ground) > 0))
+
+
+def axis_smallest(op, count):
+    """The `count` smallest eigenvalues of one axis operator, ascending, relatively accurate."""
+    count = min(count, op.size)
+    if is_grounded_axis(op):
+        return _spectral.axis_smallest_eigenvalues(op, count)
+    values = np.zeros(count)
+    if count > 1:
+        values[1:] = _spectral.axis_smallest_eigenvalues(_difference_operator(op), count - 1)
+    return values
+
+
+def axis_least(op):
+    """The least eigenvalue of one axis operator: relatively accurate, exactly 0 if ungrounded.
+
+    An ungrounded axis operator has zero row sums, so the constant vector is an exact null
+    vector (and all its eigenvalues are real and nonnegative).
+    """
+    if not is_grounded_axis(op):
+        return 0.0
+    return float(_spectral.axis_smallest_eigenvalues(op, 1)[0])
+
+
+def least_eigenvalue(operators):
+    """``lambda_min(L)`` of the Kronecker sum of `operators` (no N-sized array)."""
+    return sum(axis_least(op) for op in operators)
+
+
+def _difference_operator(op):
+    """The grounded operator whose spectrum is that of an ungrounded ``L_d`` without its 0.
+
+    With no reference across the axis the rows of ``L_d`` sum to zero: 0 is its smallest
+    eigenvalue (eigenvector ones) and ``L_d = E D`` with the difference map
+    ``(D x)_a = x_{a+1} - x_a``.  ``D E`` has the other eigenvalues, and its transpose is a
+    tridiagonal M-matrix with nonnegative row sums (``f_0`` and ``g_{m-2}`` at its ends), so
+    the accurate grounded solver gives them to a few ulps relative, as for grounded axes.
+    """
+    forward = -np.asarray(op.upper, dtype=float)      # f_a: vehicle a toward a + 1
+    backward = -np.asarray(op.lower, dtype=float)     # g_a: vehicle a + 1 toward a
+    ground = np.zeros(forward.size)
+    ground[0] += forward[0]
+    ground[-1] += backward[-1]
+    return AxisOperator(lower=-forward[1:], diagonal=forward + backward, upper=-backward[:-1],
+                        ground=ground)
+
+
+def smallest_sums(per_axis, count):
+    """The `count` smallest sums ``a_1[i_1] + ... + a_D[i_D]`` of ascending arrays.
+
+    For two ascending arrays the `count` smallest pairwise sums lie among the pairs with
+    ``(i + 1) (j + 1) <= count`` (each pair is preceded by ``(i+1)(j+1)`` no larger sums),
+    so only ``O(count log count)`` candidates are formed per axis.
+    """
+    total = np.zeros(1)
+    for values in per_axis:
+        values = np.asarray(values[:count], dtype=float)
+        rows = np.arange(min(total.size, count))
+        counts = np.minimum(count // (rows + 1), values.size)
+        starts = np.cumsum(counts) - counts
+        row_index = np.repeat(rows, counts)
+        col_index = np.arange(int(counts.sum())) - np.repeat(starts, counts)
+        sums = total[row_index] + values[col_index]
+        if sums.size > count:
+            sums = np.partition(sums, count - 1)[:count]
+        total = np.sort(sums)
+    return total
+
+
+def axis_perron(op):
+    """``(mu_min, q, log_scale)``: the Perron pair of one axis operator.
+
+    ``mu_min`` is the least eigenvalue (relatively accurate, 0 for an ungrounded axis) and
+    ``q`` the unit, positive eigenvector of the symmetrized ``T = S L_d S^{-1}``,
+    ``S = diag(exp(log_scale))``; ``L_d``'s right eigenvector is ``exp(-log_scale) q`` and its
+    left one ``exp(log_scale) q`` (kept as logarithms: ``S`` may overflow).
+    """
+    m = op.size
+    if m == 1:
+        return float(op.diagonal[0]), np.ones(1), np.zeros(1)
+    diagonal, off, log_scale = _spectral.symmetrize(op)
+    if not is_grounded_axis(op):
+        # Zero row sums: the constant vector is the exact null vector of L_d itself.
+        q = np.exp(log_scale - log_scale.max())
+        return 0.0, q / np.linalg.norm(q), log_scale
+    _, q = la.eigh_tridiagonal(diagonal, off, select='i', select_range=(0, 0))
+    d, e = _spectral.ldl_factor(op)
+    for _ in range(2):   # inverse iteration with the accurate factors sharpens q
+        q = dpttrs(d, e, q)[0]
+        q /= np.linalg.norm(q)
+    q = q[:, 0]
+    return float(_spectral.axis_smallest_eigenvalues(op, 1)[0]), q * np.sign(q.sum()), \
+        log_scale
