@@ -36,9 +36,10 @@ Gain design beyond the paper (:mod:`lattice_control.design`)
     scaling_study, ScalingStudy
 Parameter sweeps (:mod:`lattice_control.sweep`)
     sweep, SweepResult, grid_points
-Plots (:mod:`lattice_control.plotting`; each returns a ``control.ControlPlot``)
-    margin_plot, eigenvalue_plot, error_plot, hinf_plot, lattice_plot, mode_plot,
+Fitted scaling laws (:mod:`lattice_control.fitting`)
     fitted_slope
+Plots (:mod:`lattice_control.plotting`; each returns a ``control.ControlPlot``)
+    margin_plot, eigenvalue_plot, error_plot, hinf_plot, lattice_plot, mode_plot
 
 Not star-imported: :mod:`lattice_control.paper` (the paper's experiments),
 :mod:`lattice_control.figures` (their figures), :mod:`lattice_control.report` and
@@ -62,6 +63,7 @@ from .pde import *  # noqa: F401,F403
 from .sysnorm import *  # noqa: F401,F403
 from .timeresp import *  # noqa: F401,F403
 from .sweep import *  # noqa: F401,F403
+from .fitting import *  # noqa: F401,F403
 from .plotting import *  # noqa: F401,F403
 from .design import *  # noqa: F401,F403
 

@@ -127,6 +127,7 @@ from scipy.optimize import minimize, minimize_scalar
 
 from . import _separable, _spectral
 from ._validation import check_keywords, check_positive_scalar
+from .fitting import fitted_slope
 from .formation import Formation
 from .gains import Gains, mistuned_gains
 from .lattice import Lattice
@@ -1459,9 +1460,8 @@ class ScalingStudy:
         of ``q ~ exp(r n1)`` (exponential growth along ``x1``).
         """
         values = getattr(self, _choice('quantity', quantity, _OBJECTIVES))[design]
-        scale = _choice('scale', scale, ('loglog', 'semilog'))
-        x = np.log(self.N) if scale == 'loglog' else self.n1.astype(float)
-        return float(np.polyfit(x[-tail:], np.log(values[-tail:]), 1)[0])
+        x = self.N if scale == 'loglog' else self.n1
+        return fitted_slope(x, values, tail, scale=scale)
 
     def to_pandas(self):
         """The study as a ``pandas.DataFrame`` (one row per shape)."""

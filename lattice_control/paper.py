@@ -21,7 +21,7 @@ from .formulas import (corollary1_margin, corollary2_margin, dirichlet_mistuned_
 from .gains import dirichlet_mistuned_gains, mistuned_gains, symmetric_gains
 from .lattice import Lattice
 from .pde import pde_eigenvalues
-from .plotting import fitted_slope
+from .fitting import fitted_slope
 from .stability import least_stable_eigenvalues, stability_margin
 from .sysnorm import h2norm, hinfnorm
 from .timeresp import initial_response, random_initial_state

@@ -8,8 +8,10 @@ not import this one; these functions take the arrays and results the analyses re
 import control as ct
 import numpy as np
 
+from .fitting import fitted_slope
+
 __all__ = ['margin_plot', 'eigenvalue_plot', 'error_plot', 'hinf_plot', 'lattice_plot',
-           'mode_plot', 'fitted_slope']
+           'mode_plot']
 
 
 def _axes(ax):
@@ -24,27 +26,6 @@ def _control_plot(lines, ax, legend=None):
     array[0, 0] = list(lines)
     axes = np.array([[ax]], dtype=object)
     return ct.ControlPlot(array, axes, ax.figure, legend)
-
-
-def fitted_slope(x, y, tail=None):
-    """Least-squares slope of ``log y`` against ``log x`` over the last `tail` points.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from lattice_control.plotting import fitted_slope
-    >>> N = np.array([10.0, 100.0, 1000.0])
-    >>> round(fitted_slope(N, 3 / N**2), 12)
-    -2.0
-    """
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
-    if x.shape != y.shape or x.ndim != 1 or x.size < 2:
-        raise ValueError(f"x and y must be 1-D of equal length >= 2, got shapes {x.shape} "
-                         f"and {y.shape}")
-    if tail is not None:
-        x, y = x[-tail:], y[-tail:]
-    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
 
 
 def margin_plot(N, margin, *, formula=None, formula_label='formula', label='computed',
