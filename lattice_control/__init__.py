@@ -31,8 +31,11 @@ The paper's closed forms (:mod:`lattice_control.formulas`)
     symmetric_margin_exact
 The PDE model (:mod:`lattice_control.pde`)
     PDEModel, pde_eigenvalues
+Gain sensitivities (:mod:`lattice_control.sensitivity`)
+    gain_sensitivity, GainSensitivity
 Gain design beyond the paper (:mod:`lattice_control.design`)
-    design_gains, GainDesign, gain_sensitivity, GainSensitivity, transfer_gains,
+    design_gains, GainDesign, transfer_gains
+Scaling studies of designs (:mod:`lattice_control.studies`)
     scaling_study, ScalingStudy
 Parameter sweeps (:mod:`lattice_control.sweep`)
     sweep, SweepResult, grid_points
@@ -65,6 +68,8 @@ from .timeresp import *  # noqa: F401,F403
 from .sweep import *  # noqa: F401,F403
 from .fitting import *  # noqa: F401,F403
 from .plotting import *  # noqa: F401,F403
+from .sensitivity import *  # noqa: F401,F403
 from .design import *  # noqa: F401,F403
+from .studies import *  # noqa: F401,F403
 
 __version__ = '0.1.0'

@@ -94,3 +94,11 @@ def pop_alias(kwargs, name, alias, value, default=None):
             raise TypeError(f"got both {name!r} and its alias {alias!r}; give only one")
         return kwargs.pop(alias)
     return value
+
+
+def check_choice(name, value, valid):
+    """`value` if it is one of the strings `valid`, else scipy's "Unknown value" ValueError."""
+    if not isinstance(value, str) or value not in valid:
+        raise ValueError(f"Unknown value {value!r} for {name}; valid options are "
+                         f"{', '.join(map(repr, valid))}")
+    return value

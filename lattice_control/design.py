@@ -13,53 +13,9 @@ Functions
     Optimize per-edge gains (``parametrization="edge"``) or per-axis profiles
     (``"profile"``: ``forward[d]``, ``backward[d]`` functions of ``i_d`` alone, as in the
     paper's PDE), optionally the damping within bounds; returns a :class:`GainDesign`.
-:func:`gain_sensitivity`
-    The gradient of the margin or of the H-infinity norm with respect to every gain, as a
-    :class:`GainSensitivity` (lattice-shaped arrays).
 :func:`transfer_gains`
     Resample a design onto another lattice by interpolation in ``x_d = i_d / (n_d - 1)``, so a
     profile designed at small N transfers to large N.
-:func:`scaling_study`
-    Margin and H-infinity norm of several designs across lattice sizes, as a
-    :class:`ScalingStudy`.
-
-Sensitivities
--------------
-Vehicle ``i``'s gain ``k = k_(i,j)`` toward neighbour ``j`` enters the grounded Laplacian as
-``dL = e_i (e_i - e_j)^T dk`` (``e_j = 0`` for a reference vehicle), and ``b_i`` enters
-``diag(b)`` as ``e_i e_i^T db``.  For a simple closed-loop eigenvalue ``s`` with position
-eigenvector ``x`` and left vector ``w`` of the quadratic problem ``(s^2 I + s diag(b) + L) x = 0``,
-``w^H (s^2 I + s diag(b) + L) = 0``,
-
-    ds = -w^H (dL + s d(diag b)) x / (w^H (2 s I + diag(b)) x).
-
-With uniform damping ``b`` the eigenvectors are those of ``L`` (``d lambda = y^H dL x / y^H x``)
-mapped through ``s^2 + b s + lambda = 0``, ``ds = -d lambda / (2 s + b)``.  For the H-infinity
-norm ``gamma = sup_w sigma_max(G(j w))``, ``G = M^{-1}``, ``M(w) = L - w^2 I + j w diag(b)``, at a
-peak frequency where the largest singular value is simple, ``d gamma = Re(u^H dG v)`` with
-``dG = -G dM G`` (the peak frequency moves, but ``d sigma / d w = 0`` there: the envelope
-theorem); in terms of the smallest singular triple ``M v = sigma u`` of ``M``,
-``d gamma = -gamma^2 Re(u^H dM v)``.
-
-Solvers for the objective values
---------------------------------
-``"structured"``
-    Profile gains, uniform damping and reference faces: ``L`` is a Kronecker sum of 1-D
-    tridiagonal operators with real spectra, ``Re s+`` decreases with ``lambda`` (the proof
-    of Theorem 1) and the least stable mode is the Perron mode, ``lambda_min = sum_d
-    mu_min(L_d)``, simple, so the margin is a smooth function of the profiles.  Each
-    ``mu_min`` and its eigenvector come from the symmetrized operator
-    (:mod:`lattice_control._spectral`); no N-sized array is built.
-``"dense"``
-    ``scipy.linalg.eig`` of ``L`` (uniform damping) or of ``A`` (non-uniform damping) with
-    left and right eigenvectors, all eigenvalues; for the H-infinity norm a scan of
-    ``sigma_min(M(w))`` (batched SVDs) with bounded-Brent refinement of the best local peaks.
-``"sparse"``
-    Shift-invert ARPACK at 0 on ``L`` (or ``A``) for the eigenvalues nearest the origin, left
-    vectors by inverse iteration.  Exact when the least stable modes are the slow ones
-    nearest the origin (overdamped slow modes, the paper's regime); the final margin is
-    always recomputed with :func:`lattice_control.stability_margin`, which certifies it,
-    and a disagreement is reported as a warning.
 
 Eigenvalue crossings and the optimizer
 --------------------------------------
@@ -119,48 +75,28 @@ import numbers
 import warnings
 
 import numpy as np
-import scipy.linalg as la
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from scipy.ndimage import distance_transform_edt
-from scipy.optimize import minimize, minimize_scalar
+from scipy.optimize import minimize
 
-from . import _separable, _spectral
-from ._validation import check_keywords, check_positive_scalar
-from .fitting import fitted_slope
+from . import _sensitivity
+from ._validation import check_choice, check_keywords, check_positive_scalar
 from .formation import Formation
 from .gains import Gains, mistuned_gains
 from .lattice import Lattice
 from .stability import stability_margin
 from .sysnorm import hinfnorm
 
-__all__ = ['GainDesign', 'GainSensitivity', 'ScalingStudy', 'design_gains',
-           'gain_sensitivity', 'transfer_gains', 'scaling_study']
+__all__ = ['GainDesign', 'design_gains', 'transfer_gains']
 
 _OBJECTIVES = ('margin', 'hinf')
 _PARAMETRIZATIONS = ('edge', 'profile')
 _METHODS = ('auto', 'slsqp', 'lbfgsb')
-_SOLVERS = ('auto', 'structured', 'dense', 'sparse')
 _STARTS = ('paper', 'symmetric', 'random')
-#: Above this many vehicles "auto" leaves the dense eigen-solvers for the sparse ones.
-_AUTO_DENSE_VEHICLES = 300
-#: Largest formation for the dense eigen-solvers and the H-infinity scans.
-_DENSE_MAX_VEHICLES = 2000
-_HINF_MAX_VEHICLES = 600
 #: "auto" uses SLSQP up to this many variables (its subproblem is dense, O(n^3)).
 _SLSQP_MAX_VARIABLES = 1200
-#: Frequencies per H-infinity scan (plus 0 and the previous peaks).
-_SCAN_POINTS = 48
 
 
 # -- validation ------------------------------------------------------------------------------
-def _choice(name, value, valid):
-    if not isinstance(value, str) or value not in valid:
-        raise ValueError(f"Unknown value {value!r} for {name}; valid options are "
-                         f"{', '.join(map(repr, valid))}")
-    return value
-
-
 def _as_lattice(lattice):
     if isinstance(lattice, Lattice):
         result = lattice
@@ -214,7 +150,7 @@ class _Objective:
         self.weights = None
         self.function = None
         if isinstance(spec, str):
-            self.kind = _choice('objective', spec, _OBJECTIVES)
+            self.kind = check_choice('objective', spec, _OBJECTIVES)
             self.uses = {spec}
         elif isinstance(spec, dict):
             unknown = set(spec) - set(_OBJECTIVES)
@@ -453,328 +389,25 @@ class _Parametrization:
         return np.concatenate(parts) if parts else np.zeros(0)
 
 
-# -- sensitivities of one quantity -----------------------------------------------------------
-@dataclasses.dataclass
-class _Gradient:
-    """Derivatives of a real quantity w.r.t. each node's gains.
-
-    ``profile=False``: lattice-shaped arrays, entry ``i`` of ``forward[d]`` is the derivative
-    w.r.t. ``k_(i, i^{d+})``.  ``profile=True``: 1-D arrays along each axis, the derivative
-    w.r.t. a gain shared by all nodes with that ``i_d`` (the structured solver).
-    """
-    forward: list
-    backward: list
-    damping: np.ndarray = None
-    profile: bool = False
-
-
-def _edge_bilinear(lattice, left, right):
-    """``conj(left_i) (right_i - right_j)`` for every directed edge ``i -> j = i^{d+-}``."""
-    D = lattice.ndim
-    forward, backward = [], []
-    for d in range(D):
-        f = np.zeros(lattice.shape, dtype=complex)
-        b = np.zeros(lattice.shape, dtype=complex)
-        if lattice.shape[d] > 1:
-            low = tuple(slice(None, -1) if e == d else slice(None) for e in range(D))
-            high = tuple(slice(1, None) if e == d else slice(None) for e in range(D))
-            f[low] = np.conj(left[low]) * (right[low] - right[high])
-            b[high] = np.conj(left[high]) * (right[high] - right[low])
-        forward.append(f)
-        backward.append(b)
-    return forward, backward
-
-
-def _on_nodes(lattice, vector):
-    full = np.zeros(lattice.num_nodes, dtype=complex)
-    full[lattice.vehicle_nodes] = vector
-    return full.reshape(lattice.shape)
-
-
-@dataclasses.dataclass
-class _Piece:
-    value: float
-    gradient: _Gradient
-    eigenvalue: complex = None
-    frequency: float = None
-    peak: bool = True     # False for a padding frequency that is not a local maximum
-
-
-def _eigen_piece(lattice, s, x, w, damping, with_damping):
-    """The margin ``-Re s`` and its gradient from the quadratic eigen-triple ``(s, x, w)``."""
-    denominator = np.vdot(w, (2 * s + damping) * x)
-    left, right = _on_nodes(lattice, w), _on_nodes(lattice, x)
-    forward, backward = _edge_bilinear(lattice, left, right)
-    # ds = -w^H dL x / den, and the margin is -Re s: d margin = Re(w^H dL x / den).
-    forward = [np.real(f / denominator) for f in forward]
-    backward = [np.real(b / denominator) for b in backward]
-    damping_gradient = None
-    if with_damping:
-        damping_gradient = np.real(s * np.conj(left) * right / denominator)
-    return _Piece(float(-s.real), _Gradient(forward, backward, damping_gradient), complex(s))
-
-
-def _rightmost(values, count):
-    """Indices of the `count` rightmost eigenvalues (upper members of conjugate pairs only)."""
-    order = _separable.rightmost_order(values)
-    return order[values[order].imag >= 0][:count]
-
-
-def _dense_margin_pieces(formation, count, with_damping):
-    lattice = formation.lattice
-    b = formation.uniform_damping
-    if b is not None and not with_damping:
-        L = formation.laplacian.toarray()
-        lam, left, right = la.eig(L, left=True, right=True)
-        s = _spectral.closed_loop_roots(lam.astype(complex), b)[0]
-        index = _rightmost(s, count)
-        return [_eigen_piece(lattice, s[k], right[:, k], left[:, k], b, False) for k in index]
-    damping = formation.damping
-    A = formation.state_matrix().toarray()
-    values, left, right = la.eig(A, left=True, right=True)
-    N = formation.N
-    index = _rightmost(values, count)
-    return [_eigen_piece(lattice, values[k], right[:N, k], left[N:, k], damping, with_damping)
-            for k in index]
-
-
-def _left_vector(matrix, value, start):
-    """Left eigenvector ``w^H matrix = value w^H`` of a real matrix, by inverse iteration.
-
-    ``matrix^T w = conj(value) w``: iterate with ``matrix^T - conj(value) I`` (shifted off
-    the eigenvalue by a relative 1e-10 so that the factorization exists).
-    """
-    n = matrix.shape[0]
-    value = np.conj(value)
-    shift = value * (1 + 1e-10) + 1e-14 * max(abs(value), 1e-300)
-    dtype = complex if np.iscomplexobj(shift) and shift.imag != 0 else float
-    shifted = (matrix.T - (shift.real if dtype is float else shift) * sp.identity(n)).tocsc()
-    solve = spla.splu(shifted.astype(dtype)).solve
-    vector = start.astype(dtype)
-    for _ in range(3):
-        vector = solve(vector)
-        vector /= np.linalg.norm(vector)
-    return vector.astype(complex)
-
-
-def _sparse_margin_pieces(formation, count, with_damping):
-    lattice = formation.lattice
-    b = formation.uniform_damping
-    uniform = b is not None and not with_damping
-    matrix = formation.laplacian if uniform else formation.state_matrix()
-    matrix = sp.csc_matrix(matrix)
-    n = matrix.shape[0]
-    k = min(max(2 * count + 2, 6), n - 2)
-    start = np.ones(n) / math.sqrt(n)           # overlaps the positive Perron vector
-    try:
-        values, vectors = spla.eigs(matrix, k=k, sigma=0, which='LM', v0=start, tol=1e-13)
-    except spla.ArpackNoConvergence as exc:     # pragma: no cover - not seen in the tests
-        raise RuntimeError(f"ARPACK did not converge for the sparse margin: {exc}") from exc
-    N = formation.N
-    if uniform:
-        s = _spectral.closed_loop_roots(values.astype(complex), b)[0]
-        index = _rightmost(s, count)
-        pieces = []
-        for j in index:
-            left = _left_vector(matrix, values[j], start)
-            pieces.append(_eigen_piece(lattice, s[j], vectors[:, j], left, b, False))
-        return pieces
-    index = _rightmost(values, count)
-    pieces = []
-    for j in index:
-        left = _left_vector(matrix, values[j], start)
-        pieces.append(_eigen_piece(lattice, values[j], vectors[:N, j], left[N:],
-                                   formation.damping, with_damping))
-    return pieces
-
-
-def _axis_terms(op, q):
-    """``d mu_min`` w.r.t. each vehicle's forward and backward gain along the axis.
-
-    With ``x = S^{-1} q``, ``y = S q`` (``y^T x = 1``): ``d mu / d u_a = y_a (x_a - x_{a+1}) =
-    q_a^2 - q_a q_{a+1} sqrt(l_a / u_a)`` and ``d mu / d l_a = q_a^2 - q_a q_{a-1}
-    sqrt(u_{a-1} / l_{a-1})``, free of the (possibly huge) scaling ``S``.
-    """
-    u = -np.asarray(op.upper, dtype=float)
-    l = -np.asarray(op.lower, dtype=float)
-    forward = q * q
-    backward = q * q
-    if q.size > 1:
-        forward[:-1] -= q[:-1] * q[1:] * np.sqrt(l / u)
-        backward[1:] -= q[1:] * q[:-1] * np.sqrt(u / l)
-    return forward, backward
-
-
-def _structured_margin_piece(formation, full=False):
-    """The Perron mode's margin and gradient for a separable, uniformly damped formation.
-
-    With ``full=False`` the gradient is per profile value (1-D arrays, what the profile
-    parametrization needs, O(n_d) work); with ``full=True`` per node, with the damping.
-    """
-    lattice = formation.lattice
-    b = formation.uniform_damping
-    operators = formation.axis_operators()
-    perron = [_separable.axis_perron(op)[:2] for op in operators]
-    lam = sum(mu for mu, _ in perron)
-    s_plus, _ = _spectral.closed_loop_roots(lam, b)
-    s = complex(s_plus.item())
-    # d margin / d lambda = Re(1 / (2 s+ + b)): 1/sqrt(b^2 - 4 lam) overdamped, 0 otherwise.
-    slope = 1.0 / math.sqrt(b * b - 4 * lam) if b * b > 4 * lam else 0.0
-    forward, backward, weights = [], [], []
-    for d, (op, (_, q)) in enumerate(zip(operators, perron)):
-        first, stop = lattice.vehicle_box[d]
-        n = lattice.shape[d]
-        f = np.zeros(n)
-        bk = np.zeros(n)
-        if np.any(np.asarray(op.ground) > 0):
-            f_terms, b_terms = _axis_terms(op, q)
-            f[first:stop] = slope * f_terms
-            bk[first:stop] = slope * b_terms
-        # else: rows of L_d sum to 0 for all gains, mu_min = 0 identically: zero gradient.
-        f[n - 1] = 0.0   # no edge beyond the last node, nor before the first
-        bk[0] = 0.0
-        forward.append(f)
-        backward.append(bk)
-        w = np.zeros(n)
-        w[first:stop] = q * q   # y_a x_a of the 1-D Perron pair (y^T x = 1)
-        weights.append(w)
-    if not full:
-        return _Piece(float(-s.real), _Gradient(forward, backward, None, profile=True), s)
-    # Per node: the Kronecker eigenvector pair has y_i x_i = prod_e q_e[i_e]^2.
-    D = lattice.ndim
-
-    def outer(arrays):
-        result = np.ones(())
-        for array in arrays:
-            result = np.multiply.outer(result, array)
-        return result
-
-    full_forward = [outer([weights[e] if e != d else forward[d] for e in range(D)])
-                    for d in range(D)]
-    full_backward = [outer([weights[e] if e != d else backward[d] for e in range(D)])
-                     for d in range(D)]
-    # ds/db_i = -s y_i x_i / ((2 s + b) y^T x): d margin / d b_i = Re(s / (2 s + b)) y_i x_i.
-    damping = (s / (2 * s + b)).real * outer(weights)
-    return _Piece(float(-s.real), _Gradient(full_forward, full_backward, damping), s)
-
-
-# -- H-infinity ------------------------------------------------------------------------------
-class _HinfScanner:
-    """Peaks of ``sigma_max(G(j w)) = 1 / sigma_min(M(w))`` for a dense formation."""
-
-    def __init__(self, scan_points=_SCAN_POINTS):
-        self.scan_points = scan_points
-        self.previous = np.zeros(0)
-
-    def pieces(self, formation, count, with_damping):
-        lattice = formation.lattice
-        L = formation.laplacian.toarray()
-        b = formation.damping
-        N = L.shape[0]
-        identity = np.eye(N)
-        B = np.diag(b)
-
-        def sigma_min(w):
-            w = np.atleast_1d(np.asarray(w, dtype=float))
-            out = np.empty(w.size)
-            for start in range(0, w.size, 16):   # bounded memory for the batched SVDs
-                part = w[start:start + 16, None, None]
-                M = L[None] - part ** 2 * identity + 1j * part * B
-                out[start:start + 16] = np.linalg.svd(M, compute_uv=False)[:, -1]
-            return out
-
-        dc = float(sigma_min(0.0)[0])
-        norm_bound = math.sqrt(np.abs(L).sum(axis=0).max() * np.abs(L).sum(axis=1).max())
-        # Above w_hi, sigma_min(M) >= w^2 - ||L|| > sigma_min(L): no peak there.
-        w_hi = 1.05 * math.sqrt(norm_bound + dc)
-        w_lo = 0.05 * min(dc / b.max(), math.sqrt(dc), w_hi / 10)
-        grid = np.unique(np.concatenate([
-            [0.0], np.geomspace(w_lo, w_hi, self.scan_points),
-            self.previous[(self.previous > 0) & (self.previous < w_hi)]]))
-        values = sigma_min(grid)
-        values[0] = dc
-        # Local minima of sigma_min (maxima of the gain) on the grid.
-        interior = np.r_[values[0] <= values[1],
-                         (values[1:-1] <= values[:-2]) & (values[1:-1] <= values[2:]),
-                         values[-1] < values[-2]]
-        candidates = np.flatnonzero(interior)
-        candidates = candidates[np.argsort(values[candidates])][:max(count, 1)]
-        peaks = []
-        for i in candidates:
-            low = grid[i - 1] if i > 0 else 0.0
-            high = grid[i + 1] if i + 1 < grid.size else grid[i]
-            best_w, best = grid[i], values[i]
-            if high > low:
-                result = minimize_scalar(lambda w: float(sigma_min(w)[0]), bounds=(low, high),
-                                         method='bounded',
-                                         options={'xatol': 1e-10 * max(high, 1e-300)})
-                if result.fun < best:
-                    best_w, best = float(result.x), float(result.fun)
-            if not any(abs(best_w - w) <= 1e-8 * w_hi for w, _, _ in peaks):
-                peaks.append((best_w, best, True))
-        peaks.sort(key=lambda p: p[1])
-        # Pad with the next-best grid frequencies: sigma(w_fixed) <= gamma is still valid.
-        for i in np.argsort(values):
-            if len(peaks) >= count:
-                break
-            if not any(abs(grid[i] - w) <= 1e-8 * w_hi for w, _, _ in peaks):
-                peaks.append((float(grid[i]), float(values[i]), False))
-        self.previous = np.array([w for w, _, _ in peaks])
-        result = []
-        for w, _, is_peak in peaks[:count]:
-            M = L - w * w * identity + 1j * w * B
-            U, S, Vh = np.linalg.svd(M)
-            u, v, sigma = U[:, -1], np.conj(Vh[-1]), S[-1]
-            gamma = 1.0 / sigma
-            left, right = _on_nodes(lattice, u), _on_nodes(lattice, v)
-            forward, backward = _edge_bilinear(lattice, left, right)
-            # d gamma = -gamma^2 Re(u^H dM v), dM = dL (gains) or j w e_i e_i^T (damping).
-            forward = [-gamma ** 2 * np.real(f) for f in forward]
-            backward = [-gamma ** 2 * np.real(g) for g in backward]
-            damping = None
-            if with_damping:
-                damping = -gamma ** 2 * np.real(1j * w * np.conj(left) * right)
-            result.append(_Piece(float(gamma), _Gradient(forward, backward, damping),
-                                 frequency=float(w), peak=is_peak))
-        return result
-
-
 # -- the evaluator ---------------------------------------------------------------------------
-def _margin_solver(formation, solver, with_damping, profile):
-    structured = (profile and formation.is_separable and not with_damping
-                  and formation.uniform_damping is not None)
-    if solver == 'auto':
-        if structured:
-            return 'structured'
-        return 'dense' if formation.N <= _AUTO_DENSE_VEHICLES else 'sparse'
-    if solver == 'structured' and not structured:
-        raise ValueError(
-            "solver='structured' needs parametrization='profile', reference faces and fixed "
-            "uniform damping (a separable formation); use solver='dense' or 'sparse'")
-    if solver == 'dense' and formation.N > _DENSE_MAX_VEHICLES:
-        raise ValueError(f"solver='dense' is limited to N <= {_DENSE_MAX_VEHICLES} vehicles, "
-                         f"got N={formation.N}; use solver='sparse'")
-    return solver
-
-
 class _Evaluator:
     """Pieces of the margin and of the H-infinity norm at ``z``, cached."""
 
     def __init__(self, param, uses, k_rightmost, n_peaks, solver):
         self.param, self.uses = param, uses
         self.k_rightmost, self.n_peaks = k_rightmost, n_peaks
-        self.scanner = _HinfScanner()
+        self.scanner = _sensitivity.HinfScanner()
         self.cache = {}
         self.solver = solver
         formation = Formation(param.lattice, param.to_gains(np.zeros(param.n)))
-        self.margin_solver = _margin_solver(formation, solver, param.optimizes_damping,
+        self.margin_solver = _sensitivity.margin_solver(formation, solver, param.optimizes_damping,
                                             param.kind == 'profile')
         if self.margin_solver == 'structured':
             self.k_rightmost = 1   # the Perron mode alone: exact and smooth
-        if 'hinf' in uses and formation.N > _HINF_MAX_VEHICLES:
+        if 'hinf' in uses and formation.N > _sensitivity.HINF_MAX_VEHICLES:
             raise ValueError(
                 f"the H-infinity objective scans dense SVDs (O(N^3) per frequency) and is "
-                f"limited to N <= {_HINF_MAX_VEHICLES} vehicles, got N={formation.N}; design "
+                f"limited to N <= {_sensitivity.HINF_MAX_VEHICLES} vehicles, got N={formation.N}; design "
                 "at a smaller size with parametrization='profile' and resample the result "
                 "with transfer_gains")
         self.count = 0
@@ -795,11 +428,11 @@ class _Evaluator:
         damping = param.optimizes_damping
         if 'margin' in self.uses:
             if self.margin_solver == 'structured':
-                pieces = [_structured_margin_piece(formation)]
+                pieces = [_sensitivity.structured_margin_piece(formation)]
             elif self.margin_solver == 'dense':
-                pieces = _dense_margin_pieces(formation, self.k_rightmost, damping)
+                pieces = _sensitivity.dense_margin_pieces(formation, self.k_rightmost, damping)
             else:
-                pieces = _sparse_margin_pieces(formation, self.k_rightmost, damping)
+                pieces = _sensitivity.sparse_margin_pieces(formation, self.k_rightmost, damping)
             out['margin'] = ([p.value for p in pieces],
                              [param.reduce(p.gradient) for p in pieces])
         if 'hinf' in self.uses:
@@ -878,128 +511,7 @@ class GainDesign:
                 f"{self.gains.lattice!r}>")
 
 
-@dataclasses.dataclass(eq=False, repr=False)
-class GainSensitivity:
-    """Result of :func:`gain_sensitivity`: derivatives of a quantity w.r.t. every gain.
-
-    Attributes
-    ----------
-    quantity : str
-        ``'margin'`` or ``'hinf'``.
-    value : float
-        The quantity itself.
-    forward, backward : tuple of ndarray
-        Lattice-shaped: entry ``i`` of ``forward[d]`` is ``d value / d k_(i, i^{d+})``, of
-        ``backward[d]`` is ``d value / d k_(i, i^{d-})``; 0 where there is no such edge and at
-        reference vehicles (whose gains play no role).
-    damping : ndarray
-        Lattice-shaped ``d value / d b_i`` (0 at reference vehicles).
-    eigenvalue : complex or None
-        The least stable eigenvalue (margin).
-    frequency : float or None
-        The peak frequency (hinf).
-    """
-
-    quantity: str
-    value: float
-    forward: tuple
-    backward: tuple
-    damping: np.ndarray
-    eigenvalue: complex = None
-    frequency: float = None
-
-    def profile(self, axis):
-        """``(d value / d k_d^f[i_d], d value / d k_d^b[i_d])`` for gains that depend on ``x_d``.
-
-        The derivatives w.r.t. a profile value shared by all nodes with the same ``i_d``:
-        sums of ``forward[axis]`` and ``backward[axis]`` over the other axes (1-D arrays).
-        """
-        other = tuple(e for e in range(self.forward[0].ndim) if e != axis)
-        return self.forward[axis].sum(axis=other), self.backward[axis].sum(axis=other)
-
-    def __repr__(self):
-        where = (f"eigenvalue={self.eigenvalue:.6g}" if self.frequency is None
-                 else f"frequency={self.frequency:.6g}")
-        shape = ' x '.join(map(str, self.damping.shape))
-        return (f"<GainSensitivity of the {self.quantity}: value={self.value:.6g}, {where}, "
-                f"{shape} arrays>")
-
-
 # -- public functions ------------------------------------------------------------------------
-def gain_sensitivity(formation, quantity='margin', *, solver='auto'):
-    """Gradient of the stability margin or the H-infinity norm w.r.t. every gain.
-
-    Parameters
-    ----------
-    formation : Formation
-        A formation on a :class:`~lattice_control.Lattice`.
-    quantity : {'margin', 'hinf'}, optional
-        The stability margin ``-Re s_1`` (the paper's Definition 1) or
-        ``||G_we||_inf`` (every vehicle disturbed, position errors out).
-    solver : {'auto', 'structured', 'dense', 'sparse'}, optional
-        For the margin (see the module docstring); ``'auto'`` takes ``'structured'`` for
-        separable formations with uniform damping.  The norm always uses the dense scan.
-
-    Returns
-    -------
-    GainSensitivity
-
-    Notes
-    -----
-    Valid where the least stable eigenvalue (the peak's largest singular value) is simple;
-    at a crossing the quantity has only one-sided derivatives, and this returns those of the
-    first mode (peak) found.  The margin of a uniformly damped formation in the underdamped
-    regime (``lambda_min > b^2/4``) is ``b/2`` whatever the gains: its gain sensitivities
-    are then 0.
-
-    Examples
-    --------
-    Theorem 2's first-order claim: at symmetric gains, shifting the x1 gains by ``+-eps``
-    changes the margin by ``sum(dS/dk^f) - sum(dS/dk^b)`` times ``eps``, compared here with
-    an exact finite difference:
-
-    >>> import numpy as np
-    >>> import lattice_control as lc
-    >>> import lattice_control.design as lcd
-    >>> lat = lc.Lattice((9, 4))
-    >>> sens = lcd.gain_sensitivity(lc.Formation(lat, lc.symmetric_gains(lat, 0.01, 0.5)))
-    >>> predicted = sens.forward[0].sum() - sens.backward[0].sum()
-    >>> h = 1e-9
-    >>> up = lc.stability_margin(lc.lattice_formation((9, 4), k0=0.01, b0=0.5, eps=h)).margin
-    >>> bool(np.isclose((up - sens.value) / h, predicted, rtol=1e-5))
-    True
-    >>> bool(np.allclose(sens.forward[1], 0, atol=1e-15))   # x2 gains: no first-order effect
-    True
-    """
-    if not isinstance(formation, Formation) or not formation.is_lattice:
-        raise TypeError(f"formation must be a lattice_control.Formation on a Lattice, got "
-                        f"{type(formation).__name__}")
-    quantity = _choice('quantity', quantity, _OBJECTIVES)
-    solver = _choice('solver', solver, _SOLVERS)
-    if not formation.is_grounded:
-        raise ValueError("the formation is not grounded: its margin is 0 and its norm "
-                         "infinite whatever the gains; there is no sensitivity")
-    lattice = formation.lattice
-    if quantity == 'margin':
-        solver = _margin_solver(formation, solver, False, True)
-        if solver == 'structured':
-            piece = _structured_margin_piece(formation, full=True)
-        else:
-            pieces = (_dense_margin_pieces if solver == 'dense' else _sparse_margin_pieces)(
-                formation, 1, True)
-            piece = pieces[0]
-    else:
-        if formation.N > _HINF_MAX_VEHICLES:
-            raise ValueError(f"quantity='hinf' is limited to N <= {_HINF_MAX_VEHICLES} "
-                             f"vehicles (dense SVD scans), got N={formation.N}")
-        piece = _HinfScanner(scan_points=2 * _SCAN_POINTS).pieces(formation, 3, True)[0]
-    gradient = piece.gradient
-    damping = gradient.damping
-    return GainSensitivity(quantity, piece.value, tuple(gradient.forward),
-                           tuple(gradient.backward), np.asarray(damping),
-                           piece.eigenvalue, piece.frequency)
-
-
 def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='edge',
                  damping_bounds=None, axis=0, start='paper', k_rightmost=4, n_peaks=3,
                  method='auto', solver='auto', maxiter=200, tol=1e-9, smoothing=1e-3,
@@ -1112,9 +624,9 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     b0 = check_positive_scalar('b0', b0)
     eps = _check_eps(k0, eps)
     goal = _Objective(objective)
-    parametrization = _choice('parametrization', parametrization, _PARAMETRIZATIONS)
-    method = _choice('method', method, _METHODS)
-    solver = _choice('solver', solver, _SOLVERS)
+    parametrization = check_choice('parametrization', parametrization, _PARAMETRIZATIONS)
+    method = check_choice('method', method, _METHODS)
+    solver = check_choice('solver', solver, _sensitivity.SOLVERS)
     bounds = _check_damping_bounds(damping_bounds, b0)
     if isinstance(axis, bool) or not isinstance(axis, numbers.Integral) \
             or not 0 <= axis < lattice.ndim:
@@ -1137,7 +649,7 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
             raise ValueError(f"start gains were made for {start.lattice!r}, not {lattice!r}")
         z0 = param.from_gains(start)
     else:
-        start = _choice('start', start, _STARTS)
+        start = check_choice('start', start, _STARTS)
         if start == 'paper':
             z0 = z_paper.copy()
         elif start == 'symmetric':
@@ -1431,119 +943,3 @@ def transfer_gains(gains, lattice):
                  parameters={**gains.parameters, 'resampled_from': source.shape})
 
 
-@dataclasses.dataclass(eq=False, repr=False)
-class ScalingStudy:
-    """Result of :func:`scaling_study`.
-
-    Attributes
-    ----------
-    shapes : list of tuple
-    N : ndarray of int
-        Vehicles per shape.
-    n1 : ndarray of int
-        Nodes along ``x1`` per shape.
-    margin, hinf : dict of str to ndarray
-        Per design, the stability margin and ``||G_we||_inf`` per shape (NaN when not asked
-        for).
-    """
-
-    shapes: list
-    N: np.ndarray
-    n1: np.ndarray
-    margin: dict
-    hinf: dict
-
-    def slope(self, design, quantity='margin', *, scale='loglog', tail=3):
-        """Fitted growth of a quantity over the last `tail` sizes.
-
-        ``scale='loglog'``: the exponent ``p`` of ``q ~ N^p``; ``'semilog'``: the rate ``r``
-        of ``q ~ exp(r n1)`` (exponential growth along ``x1``).
-        """
-        values = getattr(self, _choice('quantity', quantity, _OBJECTIVES))[design]
-        x = self.N if scale == 'loglog' else self.n1
-        return fitted_slope(x, values, tail, scale=scale)
-
-    def to_pandas(self):
-        """The study as a ``pandas.DataFrame`` (one row per shape)."""
-        try:
-            import pandas as pd
-        except ImportError as exc:   # pragma: no cover - pandas is a dev dependency
-            raise ImportError("ScalingStudy.to_pandas needs pandas: pip install pandas") \
-                from exc
-        columns = {'N': self.N, 'n1': self.n1}
-        for name, values in self.margin.items():
-            columns[f"margin {name}"] = values
-        for name, values in self.hinf.items():
-            columns[f"hinf {name}"] = values
-        return pd.DataFrame(columns)
-
-    def __repr__(self):
-        return (f"<ScalingStudy of {len(self.margin)} designs over N={self.N.tolist()}>")
-
-
-def scaling_study(shapes, designs, *, references='x1+', hinf=True):
-    """Stability margin and ``||G_we||_inf`` of several designs across lattice sizes.
-
-    Parameters
-    ----------
-    shapes : sequence of shapes
-        The lattice sizes, in increasing order.
-    designs : dict
-        Name to design: a callable ``f(lattice) -> Gains`` (e.g. ``lambda lat:
-        lc.mistuned_gains(lat, k0, b0, eps)``), or a :class:`~lattice_control.Gains` /
-        :class:`GainDesign`, resampled to each shape with :func:`transfer_gains`.
-    references : see :class:`~lattice_control.Lattice`, optional
-    hinf : bool, optional
-        Also compute the H-infinity norms (:func:`lattice_control.hinfnorm`; the costly part
-        for non-separable designs on large lattices).
-
-    Returns
-    -------
-    ScalingStudy
-
-    Examples
-    --------
-    Lightly damped platoons (the paper's ``b0 = 0.05``): Theorem 2's design at
-    ``eps = 0.5 k0`` keeps the largest possible margin ``b0 / 2`` while its resonant H-infinity
-    peak grows exponentially with ``n1`` (arXiv 1409.4605); symmetric gains give a DC peak
-    ``1 / lambda_min ~ n1^2``:
-
-    >>> import numpy as np
-    >>> import lattice_control as lc
-    >>> import lattice_control.design as lcd
-    >>> k0, b0, eps = 0.01, 0.05, 0.005
-    >>> study = lcd.scaling_study([11, 21, 31, 41], {
-    ...     'paper': lambda lat: lc.mistuned_gains(lat, k0, b0, eps),
-    ...     'symmetric': lambda lat: lc.symmetric_gains(lat, k0, b0)})
-    >>> study.margin['paper'].round(6).tolist()
-    [0.025, 0.025, 0.025, 0.025]
-    >>> print(f"{study.slope('paper', 'hinf', scale='semilog'):.3f}")
-    0.213
-    >>> print(f"{study.slope('symmetric', 'hinf'):.2f}")
-    1.96
-    """
-    if not isinstance(designs, dict) or not designs:
-        raise TypeError(f"designs must be a non-empty dict of name -> design, got "
-                        f"{type(designs).__name__}")
-    lattices = [Lattice(shape, references=references) for shape in shapes]
-    if not lattices:
-        raise ValueError("shapes must name at least one lattice shape, got an empty sequence")
-    margins = {name: np.full(len(lattices), np.nan) for name in designs}
-    norms = {name: np.full(len(lattices), np.nan) for name in designs}
-    for k, lattice in enumerate(lattices):
-        for name, design in designs.items():
-            if isinstance(design, (Gains, GainDesign)):
-                gains = transfer_gains(design, lattice)
-            elif callable(design):
-                gains = design(lattice)
-            else:
-                raise TypeError(f"design {name!r} must be a callable, Gains or GainDesign, "
-                                f"got {type(design).__name__}")
-            formation = Formation(lattice, gains)
-            margins[name][k] = stability_margin(formation).margin
-            if hinf:
-                norms[name][k] = hinfnorm(formation).gain
-    return ScalingStudy(shapes=[lat.shape for lat in lattices],
-                        N=np.array([lat.N for lat in lattices]),
-                        n1=np.array([lat.shape[0] for lat in lattices]),
-                        margin=margins, hinf=norms)

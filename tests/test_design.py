@@ -15,10 +15,10 @@ import pytest
 from hypothesis import assume, given, settings, strategies as st
 
 import lattice_control as lc
-from lattice_control.design import (GainDesign, design_gains,
-                                    gain_sensitivity, scaling_study,
-                                    transfer_gains)
-from lattice_control import design as _design
+from lattice_control.design import GainDesign, design_gains, transfer_gains
+from lattice_control.sensitivity import gain_sensitivity
+from lattice_control.studies import scaling_study
+from lattice_control import _sensitivity, design as _design
 
 K0, B0 = 0.01, 0.5          # the paper's margin figures (Figs. Eig-trend-early, mistuned)
 B0_LIGHT = 0.05             # the paper's H-infinity figure (lightly damped)
@@ -103,7 +103,7 @@ def test_hinf_sensitivity_matches_slycot_finite_differences(shape, seed, spread,
     rng = np.random.default_rng(seed)
     gains = random_gains(lattice, rng, 0.5 * K0, damping_spread=spread, b0=b0)
     formation = lc.Formation(lattice, gains)
-    peaks = [p for p in _design._HinfScanner(96).pieces(formation, 3, True) if p.peak]
+    peaks = [p for p in _sensitivity.HinfScanner(96).pieces(formation, 3, True) if p.peak]
     assume(len(peaks) < 2 or peaks[1].value < 0.99 * peaks[0].value)   # one dominant peak
     sens = gain_sensitivity(formation, 'hinf')
     reference = slycot_hinf(formation)
@@ -174,8 +174,8 @@ def test_sparse_pieces_match_dense_pieces():
     for spread in (0.0, 0.3):
         formation = lc.Formation(lattice, random_gains(lattice, rng, 0.005, spread))
         damping = spread > 0
-        dense = _design._dense_margin_pieces(formation, 3, damping)
-        sparse = _design._sparse_margin_pieces(formation, 3, damping)
+        dense = _sensitivity.dense_margin_pieces(formation, 3, damping)
+        sparse = _sensitivity.sparse_margin_pieces(formation, 3, damping)
         for a, b in zip(dense, sparse):
             assert a.value == pytest.approx(b.value, rel=1e-10)
             for d in range(2):
