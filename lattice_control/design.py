@@ -407,8 +407,8 @@ class _Evaluator:
         if 'hinf' in uses and formation.N > _sensitivity.HINF_MAX_VEHICLES:
             raise ValueError(
                 f"the H-infinity objective scans dense SVDs (O(N^3) per frequency) and is "
-                f"limited to N <= {_sensitivity.HINF_MAX_VEHICLES} vehicles, got N={formation.N}; design "
-                "at a smaller size with parametrization='profile' and resample the result "
+                f"limited to N <= {_sensitivity.HINF_MAX_VEHICLES} vehicles, got "
+                f"N={formation.N}; design at a smaller size with parametrization='profile' and resample the result "
                 "with transfer_gains")
         self.count = 0
 

@@ -130,9 +130,11 @@ def gain_sensitivity(formation, quantity='margin', *, solver='auto'):
             piece = pieces[0]
     else:
         if formation.N > _sensitivity.HINF_MAX_VEHICLES:
-            raise ValueError(f"quantity='hinf' is limited to N <= {_sensitivity.HINF_MAX_VEHICLES} "
-                             f"vehicles (dense SVD scans), got N={formation.N}")
-        piece = _sensitivity.HinfScanner(scan_points=2 * _sensitivity.SCAN_POINTS).pieces(formation, 3, True)[0]
+            raise ValueError(f"quantity='hinf' is limited to N <= "
+                             f"{_sensitivity.HINF_MAX_VEHICLES} vehicles (dense SVD scans), "
+                             f"got N={formation.N}")
+        scanner = _sensitivity.HinfScanner(scan_points=2 * _sensitivity.SCAN_POINTS)
+        piece = scanner.pieces(formation, 3, True)[0]
     gradient = piece.gradient
     damping = gradient.damping
     return GainSensitivity(quantity, piece.value, tuple(gradient.forward),

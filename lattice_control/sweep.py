@@ -12,10 +12,11 @@ import itertools
 import numbers
 import os
 import pickle
-import sys
 import time
 
 import numpy as np
+
+from ._progress import progress_bar
 
 __all__ = ['sweep', 'SweepResult', 'grid_points']
 
@@ -123,38 +124,12 @@ class SweepResult:
                 f"{self.elapsed:.3g} s>")
 
 
-class _Progress:
-    """A one-line progress bar on stderr (redrawn with carriage returns: Jupyter-friendly)."""
-
-    def __init__(self, total, enabled, stream=None):
-        self.total, self.enabled = total, enabled
-        self.stream = stream or sys.stderr
-        self.done = 0
-        self.start = time.perf_counter()
-
-    def advance(self):
-        self.done += 1
-        if not self.enabled:
-            return
-        if callable(self.enabled):
-            self.enabled(self.done, self.total)
-            return
-        width = 30
-        filled = int(width * self.done / max(self.total, 1))
-        elapsed = time.perf_counter() - self.start
-        self.stream.write(f"\rsweep [{'#' * filled}{'.' * (width - filled)}] "
-                          f"{self.done}/{self.total} {elapsed:.1f} s")
-        if self.done == self.total:
-            self.stream.write('\n')
-        self.stream.flush()
-
-
 def _is_dask_client(executor):
     return type(executor).__module__.split('.')[0] == 'distributed' and \
         hasattr(executor, 'gather') and hasattr(executor, 'submit')
 
 
-def sweep(function, grid, *, executor=None, progress=True, max_workers=None):
+def sweep(function, grid, *, executor=None, progress=None, max_workers=None):
     """Evaluate ``function(**point)`` on every point of a parameter grid.
 
     Parameters
@@ -170,8 +145,10 @@ def sweep(function, grid, *, executor=None, progress=True, max_workers=None):
         Where to run: None starts (and shuts down) a local ``ProcessPoolExecutor``;
         ``'serial'`` runs in this process; an Executor or a Dask client is used as given, so
         a sweep that outgrows one machine runs on a Dask cluster unchanged.
-    progress : bool or callable, optional
-        Show a progress bar on stderr, or call ``progress(done, total)`` after each point.
+    progress : None, bool or callable, optional
+        A tqdm progress bar (a widget in Jupyter): None (default) shows it in interactive
+        sessions only, True always, False never; a callable is called as
+        ``progress(done, total)`` after each point instead.
     max_workers : int, optional
         Processes of the default executor (default: the number of CPUs).
 
@@ -192,13 +169,12 @@ def sweep(function, grid, *, executor=None, progress=True, max_workers=None):
     if not callable(function):
         raise TypeError(f"function must be callable, got {type(function).__name__}")
     points = grid_points(grid)
-    bar = _Progress(len(points), progress)
     start = time.perf_counter()
     results = [None] * len(points)
 
     def record(index, value):
         results[index] = _as_record(points[index], value)
-        bar.advance()
+        bar.update()
 
     def failed(index, exc):
         if hasattr(exc, 'add_note'):
@@ -214,36 +190,37 @@ def sweep(function, grid, *, executor=None, progress=True, max_workers=None):
                 failed(index, exc)
             record(index, value)
 
-    if executor == 'serial':
-        for index, point in enumerate(points):
-            try:
-                value = function(**point)
-            except Exception as exc:
-                failed(index, exc)
-            record(index, value)
-    elif _is_dask_client(executor):
-        from distributed import as_completed
-        collect({executor.submit(function, pure=False, **point): index
-                 for index, point in enumerate(points)}, as_completed)
-    else:
-        owned = executor is None
-        if owned:
-            try:
-                pickle.dumps(function)
-            except Exception as exc:
-                raise TypeError(
-                    "function must be picklable to run in worker processes (define it at "
-                    "module level or use functools.partial); or pass executor='serial'; "
-                    f"pickling it raised {exc!r}") from exc
-            executor = concurrent.futures.ProcessPoolExecutor(
-                max_workers=max_workers or os.cpu_count())
-        elif not isinstance(executor, concurrent.futures.Executor):
-            raise TypeError("executor must be None, 'serial', a concurrent.futures.Executor "
-                            f"or a dask.distributed.Client, got {executor!r}")
-        try:
-            collect({executor.submit(function, **point): index
-                     for index, point in enumerate(points)}, concurrent.futures.as_completed)
-        finally:
+    with progress_bar(len(points), 'sweep', progress, unit='point') as bar:
+        if executor == 'serial':
+            for index, point in enumerate(points):
+                try:
+                    value = function(**point)
+                except Exception as exc:
+                    failed(index, exc)
+                record(index, value)
+        elif _is_dask_client(executor):
+            from distributed import as_completed
+            collect({executor.submit(function, pure=False, **point): index
+                     for index, point in enumerate(points)}, as_completed)
+        else:
+            owned = executor is None
             if owned:
-                executor.shutdown(cancel_futures=True)
+                try:
+                    pickle.dumps(function)
+                except Exception as exc:
+                    raise TypeError(
+                        "function must be picklable to run in worker processes (define it at "
+                        "module level or use functools.partial); or pass executor='serial'; "
+                        f"pickling it raised {exc!r}") from exc
+                executor = concurrent.futures.ProcessPoolExecutor(
+                    max_workers=max_workers or os.cpu_count())
+            elif not isinstance(executor, concurrent.futures.Executor):
+                raise TypeError("executor must be None, 'serial', a concurrent.futures.Executor "
+                                f"or a dask.distributed.Client, got {executor!r}")
+            try:
+                collect({executor.submit(function, **point): index
+                         for index, point in enumerate(points)}, concurrent.futures.as_completed)
+            finally:
+                if owned:
+                    executor.shutdown(cancel_futures=True)
     return SweepResult(results, elapsed=time.perf_counter() - start)

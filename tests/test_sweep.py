@@ -69,12 +69,19 @@ def test_progress_bar_and_callback():
     lc.sweep(vehicle_count, {'n1': [3, 4], 'n2': [2]}, executor='serial',
              progress=lambda done, total: calls.append((done, total)))
     assert calls == [(1, 2), (2, 2)]
+    from lattice_control._progress import progress_bar
     stream = io.StringIO()
-    bar = lc.sweep.__globals__['_Progress'](2, True, stream)
-    bar.advance()
-    bar.advance()
+    with progress_bar(2, 'sweep', True, unit='point', file=stream) as bar:
+        bar.update()
+        bar.update()
     text = stream.getvalue()
-    assert '\rsweep [' in text and ' 1/2 ' in text and ' 2/2 ' in text and text.endswith('\n')
+    assert 'sweep' in text and '2/2' in text
+
+
+def test_progress_is_quiet_when_nobody_watches(capfd):
+    # pytest's captured stderr is no terminal and no Jupyter kernel runs: no bar by default.
+    lc.sweep(vehicle_count, {'n1': [3, 4], 'n2': [2]}, executor='serial')
+    assert capfd.readouterr().err == ''
 
 
 def test_errors_name_the_grid_point():
