@@ -1,4 +1,4 @@
-"""Tests of gain design (lattice_control.design, issue 6).
+"""Tests of gain design (lattice_control.design).
 
 Independent references: the margin is -max Re of numpy's dense eigenvalues of A (through
 lc.stability_margin(method='dense'), which is eig and nothing else), the H-infinity norm is
@@ -7,142 +7,14 @@ solver on the hand-symmetrized operator.  Sensitivities are checked against cent
 differences of those references, not of the code under test.
 """
 
-import warnings
-
-import control as ct
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings, strategies as st
 
 import lattice_control as lc
 from lattice_control.design import GainDesign, design_gains, transfer_gains
 from lattice_control.sensitivity import gain_sensitivity
-from lattice_control.studies import scaling_study
-from lattice_control import _sensitivity, design as _design
-
-K0, B0 = 0.01, 0.5          # the paper's margin figures (Figs. Eig-trend-early, mistuned)
-B0_LIGHT = 0.05             # the paper's H-infinity figure (lightly damped)
-
-SHAPES = [(5,), (6,), (3, 3), (4, 3), (3, 4), (3, 2, 2)]
-REFERENCES = ['x1+', ['x1+', 'x2-'], 'all']
-
-
-def random_gains(lattice, rng, eps, damping_spread=0.0, b0=B0):
-    D = lattice.ndim
-    forward = [K0 + eps * rng.uniform(-1, 1, lattice.shape) for _ in range(D)]
-    backward = [K0 + eps * rng.uniform(-1, 1, lattice.shape) for _ in range(D)]
-    damping = b0 * (1 + damping_spread * rng.uniform(-1, 1, lattice.shape))
-    return lc.Gains(lattice, forward, backward, damping)
-
-
-def dense_margin(formation):
-    return -np.linalg.eigvals(formation.state_matrix().toarray()).real.max()
-
-
-def slycot_hinf(formation):
-    return ct.linfnorm(formation.to_ss(), tol=1e-12)[0]
-
-
-def perturbed(gains, which, axis, index, h):
-    """Copy of `gains` with one entry of forward/backward[axis] (or damping) moved by h."""
-    lattice = gains.lattice
-    arrays = {'forward': [np.broadcast_to(a, lattice.shape).copy() for a in gains.forward],
-              'backward': [np.broadcast_to(a, lattice.shape).copy() for a in gains.backward],
-              'damping': np.broadcast_to(gains.damping, lattice.shape).copy()}
-    if which == 'damping':
-        arrays['damping'][index] += h
-    else:
-        arrays[which][axis][index] += h
-    return lc.Gains(lattice, arrays['forward'], arrays['backward'], arrays['damping'])
-
-
-def used_entries(lattice, rng, count):
-    """A few (which, axis, index) naming gains that exist, drawn with rng."""
-    forward, backward, vehicle = _design._edge_masks(lattice)
-    entries = []
-    for which, masks in (('forward', forward), ('backward', backward)):
-        for d, mask in enumerate(masks):
-            entries += [(which, d, tuple(i)) for i in np.argwhere(mask)]
-    entries += [('damping', None, tuple(i)) for i in np.argwhere(vehicle)]
-    pick = rng.choice(len(entries), size=min(count, len(entries)), replace=False)
-    return [entries[k] for k in pick]
-
-
-# -- sensitivities against finite differences of the dense references ---------------------------
-@given(shape=st.sampled_from(SHAPES), references=st.sampled_from(REFERENCES),
-       seed=st.integers(0, 10**6), spread=st.sampled_from([0.0, 0.4]))
-def test_margin_sensitivity_matches_dense_finite_differences(shape, references, seed, spread):
-    if len(shape) == 1 and references == ['x1+', 'x2-']:
-        references = ['x1+', 'x1-']
-    assume(not (references == 'all' and min(shape) < 3))     # no vehicles left
-    lattice = lc.Lattice(shape, references=references)
-    assume(lattice.N >= 2)
-    rng = np.random.default_rng(seed)
-    gains = random_gains(lattice, rng, 0.5 * K0, damping_spread=spread)
-    formation = lc.Formation(lattice, gains)
-    values = np.sort(np.linalg.eigvals(formation.state_matrix().toarray()).real)[::-1]
-    assume(values[0] - values[1] > 1e-6)          # a simple, isolated least stable mode
-    sens = gain_sensitivity(formation, 'margin')
-    assert np.isclose(sens.value, dense_margin(formation), rtol=1e-10)
-    h = 1e-7
-    for which, axis, index in used_entries(lattice, rng, 6):
-        fd = (dense_margin(lc.Formation(lattice, perturbed(gains, which, axis, index, h)))
-              - dense_margin(lc.Formation(lattice, perturbed(gains, which, axis, index, -h)))) \
-            / (2 * h)
-        analytic = sens.damping[index] if which == 'damping' else \
-            getattr(sens, which)[axis][index]
-        # Central differences: O(h^2) truncation, rounding ~1e-16 / h of the margin.
-        assert analytic == pytest.approx(fd, rel=1e-5, abs=1e-7), (which, axis, index)
-
-
-@settings(max_examples=30)
-@given(shape=st.sampled_from([(5,), (3, 3), (4, 3)]), seed=st.integers(0, 10**6),
-       spread=st.sampled_from([0.0, 0.4]), b0=st.sampled_from([B0, B0_LIGHT]))
-def test_hinf_sensitivity_matches_slycot_finite_differences(shape, seed, spread, b0):
-    lattice = lc.Lattice(shape)
-    rng = np.random.default_rng(seed)
-    gains = random_gains(lattice, rng, 0.5 * K0, damping_spread=spread, b0=b0)
-    formation = lc.Formation(lattice, gains)
-    peaks = [p for p in _sensitivity.HinfScanner(96).pieces(formation, 3, True) if p.peak]
-    assume(len(peaks) < 2 or peaks[1].value < 0.99 * peaks[0].value)   # one dominant peak
-    sens = gain_sensitivity(formation, 'hinf')
-    reference = slycot_hinf(formation)
-    assert sens.value == pytest.approx(reference, rel=1e-9)
-    h = 1e-7
-    for which, axis, index in used_entries(lattice, rng, 4):
-        up = slycot_hinf(lc.Formation(lattice, perturbed(gains, which, axis, index, h)))
-        down = slycot_hinf(lc.Formation(lattice, perturbed(gains, which, axis, index, -h)))
-        analytic = sens.damping[index] if which == 'damping' else \
-            getattr(sens, which)[axis][index]
-        # AB13DD's 1e-12 relative accuracy of gamma ~ 1e3 over 2h: 1e-2 absolute.
-        assert analytic == pytest.approx((up - down) / (2 * h), rel=1e-5, abs=5e-2)
-
-
-def test_profile_sensitivity_is_the_derivative_of_a_profile_value():
-    """Moving k_1^f(x_1) at one i_1 for all i_2 at once: the sum over the other axis."""
-    lattice = lc.Lattice((6, 4))
-    rng = np.random.default_rng(1234)
-    gains = lc.Gains(lattice, [K0 + 0.005 * rng.uniform(-1, 1, (6, 1)),
-                               K0 + 0.005 * rng.uniform(-1, 1, (1, 4))],
-                     [K0 + 0.005 * rng.uniform(-1, 1, (6, 1)),
-                      K0 + 0.005 * rng.uniform(-1, 1, (1, 4))], B0)
-    formation = lc.Formation(lattice, gains)
-    sens = gain_sensitivity(formation)                      # structured (separable)
-    dense = gain_sensitivity(formation, solver='dense')
-    for d in range(2):
-        np.testing.assert_allclose(sens.forward[d], dense.forward[d], rtol=1e-6, atol=1e-12)
-        np.testing.assert_allclose(sens.backward[d], dense.backward[d], rtol=1e-6, atol=1e-12)
-    np.testing.assert_allclose(sens.damping, dense.damping, rtol=1e-6, atol=1e-12)
-    dforward, _ = sens.profile(0)
-    h = 1e-7
-    for a in (0, 2, 4):
-        shifted = []
-        for s in (h, -h):
-            f0 = np.array(gains.forward[0])
-            f0[a] += s
-            shifted.append(dense_margin(lc.Formation(
-                lattice, lc.Gains(lattice, [f0, gains.forward[1]], gains.backward, B0))))
-        assert dforward[a] == pytest.approx((shifted[0] - shifted[1]) / (2 * h), rel=1e-5)
+from design_cases import B0, B0_LIGHT, K0, dense_margin, random_gains, slycot_hinf
+from lattice_control import design as _design
 
 
 @pytest.mark.parametrize('kind', ['edge', 'profile'])
@@ -166,22 +38,6 @@ def test_design_variables_gradient_matches_finite_differences(kind, damping, qua
         up, down = fresh(z + step)[quantity][0][0], fresh(z - step)[quantity][0][0]
         scale = np.abs(gradient).max()
         assert gradient[k] == pytest.approx((up - down) / (2 * h), rel=1e-5, abs=1e-6 * scale)
-
-
-def test_sparse_pieces_match_dense_pieces():
-    lattice = lc.Lattice((7, 5))
-    rng = np.random.default_rng(1234)
-    for spread in (0.0, 0.3):
-        formation = lc.Formation(lattice, random_gains(lattice, rng, 0.005, spread))
-        damping = spread > 0
-        dense = _sensitivity.dense_margin_pieces(formation, 3, damping)
-        sparse = _sensitivity.sparse_margin_pieces(formation, 3, damping)
-        for a, b in zip(dense, sparse):
-            assert a.value == pytest.approx(b.value, rel=1e-10)
-            for d in range(2):
-                scale = np.abs(a.gradient.forward[d]).max()
-                np.testing.assert_allclose(a.gradient.forward[d], b.gradient.forward[d],
-                                           rtol=1e-6, atol=1e-9 * scale)
 
 
 # -- Theorem 2 recovered ------------------------------------------------------------------
@@ -384,21 +240,6 @@ def test_profile_and_edge_designs_compare():
     assert profile.nfev > 0 and edge.nfev > 0
 
 
-# -- study helpers ---------------------------------------------------------------------------
-def test_scaling_study_uses_the_package_values():
-    study = scaling_study([(6, 3), (11, 3)], {
-        'paper': lambda lat: lc.mistuned_gains(lat, K0, B0, 0.002),
-        'designed': design_gains((6, 3), K0, B0, 0.002, parametrization='profile')})
-    f = lc.lattice_formation((11, 3), k0=K0, b0=B0, eps=0.002)
-    assert study.margin['paper'][1] == lc.stability_margin(f).margin
-    assert study.hinf['paper'][1] == lc.hinfnorm(f).gain
-    np.testing.assert_allclose(study.margin['designed'], study.margin['paper'], rtol=1e-12)
-    assert study.N.tolist() == [15, 30]
-    assert 'ScalingStudy' in repr(study)
-    table = study.to_pandas()
-    assert list(table.columns[:3]) == ['N', 'n1', 'margin paper']
-
-
 # -- results ---------------------------------------------------------------------------------
 def test_result_repr_and_fields():
     design = design_gains((6, 4), K0, B0, 0.005, maxiter=5, start='symmetric')
@@ -468,22 +309,9 @@ def test_design_errors_on_lattices_and_starts():
         design_gains(lc.Lattice((27, 25)), K0, B0, 0.005, objective='hinf')
 
 
-def test_helper_errors():
+def test_transfer_errors():
     formation = lc.lattice_formation((4, 3), k0=K0, b0=B0)
-    with pytest.raises(TypeError, match="formation must be a lattice_control.Formation"):
-        gain_sensitivity(formation.to_ss())
-    with pytest.raises(ValueError, match="Unknown value 'h2' for quantity"):
-        gain_sensitivity(formation, 'h2')
-    with warnings.catch_warnings():
-        warnings.simplefilter('ignore')
-        ungrounded = lc.lattice_formation((4, 3), k0=K0, b0=B0, references=None)
-    with pytest.raises(ValueError, match="not grounded"):
-        gain_sensitivity(ungrounded)
     with pytest.raises(TypeError, match="gains must be a lattice_control.Gains"):
         transfer_gains(formation, lc.Lattice((5, 3)))
     with pytest.raises(ValueError, match="must have the dimension of the gains' lattice"):
         transfer_gains(formation.gains, lc.Lattice(7))
-    with pytest.raises(TypeError, match="designs must be a non-empty dict"):
-        scaling_study([(4, 3)], [])
-    with pytest.raises(TypeError, match="design 'x' must be a callable, Gains or GainDesign"):
-        scaling_study([(4, 3)], {'x': 3})
