@@ -1,4 +1,4 @@
-"""Benchmarks of gain design (issue 6): time to design, against one dense evaluation.
+"""Benchmarks of gain design: time to design, against one dense evaluation.
 
 Each parameter ``N`` is a square ``(n + 1) x n`` lattice with Assumption 2 references
 (``N = n^2`` vehicles: 100, 400, 2500) at the paper's margin gains ``k0 = 0.01``,

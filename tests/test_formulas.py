@@ -247,7 +247,7 @@ def test_dirichlet_mistuned_derivative_and_factor_4():
     relative = derivative / formula - 1
     assert slope(m, relative) == pytest.approx(-1, abs=0.05)
     assert relative[-1] * m[-1] == pytest.approx(-1, abs=0.03)      # 8/(b0 (sqrt(N)+1))
-    # The factory's gains give the same derivative (one-sided, as in issue 3).
+    # The factory's gains give the same derivative (one-sided, as for the margin).
     lat = lc.Lattice((m[0] + 2, m[0] + 2), references='all')
     one_sided = (exact_margin(lc.Formation(lat, lc.dirichlet_mistuned_gains(lat, K0, B0, eps)),
                               B0) - exact_margin(dirichlet_formation(m[0], 0.0), B0)) / eps
