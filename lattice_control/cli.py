@@ -7,10 +7,24 @@ bad options give a one-line message and a non-zero exit status, never a tracebac
 
 import argparse
 import json
+import math
+import pathlib
+import re
 import sys
 import time
 
 __all__ = ['main']
+
+
+#: Formation defaults of ``margin``, ``hinf``, ``simulate`` and ``sweep``: those of the README's
+#: Python example (``lc.lattice_formation((26, 25), k0=0.01, b0=0.05, eps=0.001)`` is
+#: ``lattice-control margin 26x25 --eps 0.001``).  The paper's margin figures use b0 = 0.5.
+DEFAULTS = {'k0': 0.01, 'b0': 0.05, 'eps': 0.0, 'axis': 0, 'references': 'x1+'}
+
+_MARGIN_METHODS = ('auto', 'exact', 'sparse', 'dense')
+_HINF_METHODS = ('auto', 'structured', 'sparse', 'slycot')
+
+_SHAPE = re.compile(r'[0-9]+([x,][0-9]+)*')
 
 
 class _Parser(argparse.ArgumentParser):
@@ -22,15 +36,48 @@ class _UsageError(Exception):
     pass
 
 
+class _Help(argparse.RawDescriptionHelpFormatter):
+    pass
+
+
 def _shape(text):
-    try:
-        shape = tuple(int(part) for part in text.lower().replace(',', 'x').split('x') if part)
-    except ValueError:
+    compact = text.strip().lower().replace(' ', '')
+    if not _SHAPE.fullmatch(compact):
         raise argparse.ArgumentTypeError(
-            f"shape must look like 26x25 or 26,25, got {text!r}") from None
-    if not shape:
-        raise argparse.ArgumentTypeError(f"shape must look like 26x25 or 26,25, got {text!r}")
-    return shape
+            f"shape must look like 26x25 or 26,25 (positive integers joined by single x or "
+            f"commas), got {text!r}")
+    return tuple(int(part) for part in compact.replace(',', 'x').split('x'))
+
+
+def _points(text):
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or value < 2:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 2 (the first and the last "
+                                         f"time point at least), got {text!r}")
+    return value
+
+
+def _positive(text):
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not value > 0 or math.isinf(value):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
+    return value
+
+
+def _method(valid):
+    def check(text):
+        if text not in valid:
+            raise argparse.ArgumentTypeError(
+                f"Unknown value {text!r} for method; valid options are "
+                + ', '.join(repr(name) for name in valid))
+        return text
+    return check
 
 
 def _references(text):
@@ -41,58 +88,185 @@ def _references(text):
 
 def _formation_options(parser):
     parser.add_argument('shape', type=_shape, help='lattice shape n1xn2x..., e.g. 26x25')
-    parser.add_argument('--k0', type=float, default=0.01, help='nominal proportional gain')
-    parser.add_argument('--b0', type=float, default=0.5, help='velocity damping gain')
-    parser.add_argument('--eps', type=float, default=0.0, help='Theorem 2 mistuning')
-    parser.add_argument('--axis', type=int, default=0, help='mistuned axis (0-based)')
-    parser.add_argument('--references', type=_references, default=['x1+'],
-                        help="faces such as x1+,x2- or 'all', or node numbers 0,5,9")
+    parser.add_argument('--k0', type=float, default=DEFAULTS['k0'],
+                        help='nominal proportional gain (default: %(default)s)')
+    parser.add_argument('--b0', type=float, default=DEFAULTS['b0'],
+                        help='velocity damping gain (default: %(default)s)')
+    parser.add_argument('--eps', type=float, default=DEFAULTS['eps'],
+                        help='Theorem 2 mistuning, 0 <= eps < k0 (default: %(default)s, '
+                             'symmetric gains)')
+    parser.add_argument('--axis', type=int, default=DEFAULTS['axis'],
+                        help='mistuned axis, 0-based, below the number of dimensions '
+                             '(default: %(default)s)')
+    parser.add_argument('--references', type=_references,
+                        default=_references(DEFAULTS['references']),
+                        help="faces such as x1+,x2- or 'all', or node numbers 0,5,9 "
+                             f"(default: {DEFAULTS['references']})")
     parser.add_argument('--json', action='store_true', help='print JSON')
+    parser.add_argument('--quiet', action='store_true',
+                        help='no start and finish lines on stderr')
+
+
+def _subparser(commands, name, help):
+    return commands.add_parser(name, help=help, description=help[0].upper() + help[1:] + '.',
+                               formatter_class=_Help)
 
 
 def _parser():
-    parser = _Parser(prog='lattice-control', description=__doc__.split('\n')[0])
+    parser = _Parser(prog='lattice-control', description=_DESCRIPTION,
+                     epilog=_EPILOG, formatter_class=_Help)
+    parser.add_argument('--version', action=_Version, nargs=0,
+                        help='print the versions of lattice_control, python-control, numpy '
+                             'and scipy, and exit')
     commands = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
 
-    reproduce = commands.add_parser('reproduce', help="regenerate the paper's figures and a "
-                                                      'report')
+    reproduce = _subparser(commands, 'reproduce', "regenerate the paper's figures and a report")
     reproduce.add_argument('--out', default='lattice-control-report',
-                           help='output folder (created if missing)')
+                           help='output folder, created if missing (default: %(default)s)')
     reproduce.add_argument('--full', action='store_true', help="the paper's sizes")
     reproduce.add_argument('--preset', choices=['default', 'full', 'tiny'], default=None,
-                           help='sizes: default, full (same as --full) or tiny (a smoke test)')
+                           help='sizes: default, full (same as --full) or tiny (a smoke test); '
+                                'default: default')
     reproduce.add_argument('--force', action='store_true', help='overwrite an existing report')
     reproduce.add_argument('--only', nargs='+', metavar='STUDY',
-                           help='run only these studies')
+                           help='run only these studies (default: all)')
     reproduce.add_argument('--quiet', action='store_true', help='no progress lines')
 
-    margin = commands.add_parser('margin', help='stability margin of a lattice formation')
+    margin = _subparser(commands, 'margin', 'stability margin of a lattice formation')
     _formation_options(margin)
-    margin.add_argument('--method', default='auto', help='auto, exact, sparse or dense')
+    margin.add_argument('--method', type=_method(_MARGIN_METHODS), default='auto',
+                        help=f"{', '.join(_MARGIN_METHODS)} (default: %(default)s)")
 
-    hinf = commands.add_parser('hinf', help='H-infinity (and H2) norm of G_we')
+    hinf = _subparser(commands, 'hinf', 'H-infinity (and H2) norm of G_we')
     _formation_options(hinf)
-    hinf.add_argument('--method', default='auto', help='auto, structured, sparse or slycot')
+    hinf.add_argument('--method', type=_method(_HINF_METHODS), default='auto',
+                      help=f"{', '.join(_HINF_METHODS)} (default: %(default)s)")
     hinf.add_argument('--h2', action='store_true', help='also the H2 norm')
 
-    simulate = commands.add_parser('simulate', help='response to the random initial condition')
+    simulate = _subparser(commands, 'simulate', 'response to the random initial condition')
     _formation_options(simulate)
-    simulate.add_argument('--final-time', type=float, default=None, help='simulation horizon')
-    simulate.add_argument('--points', type=int, default=1001, help='number of time points')
-    simulate.add_argument('--seed', type=int, default=1234, help='random seed')
-    simulate.add_argument('--csv', default=None, help='write the position errors to this CSV')
+    simulate.add_argument('--final-time', type=_positive, default=None,
+                          help='simulation horizon (default: 8 / margin, at most 1e5)')
+    simulate.add_argument('--points', type=_points, default=1001,
+                          help='number of time points, at least 2 (default: %(default)s)')
+    simulate.add_argument('--seed', type=int, default=1234,
+                          help='random seed (default: %(default)s)')
+    simulate.add_argument('--csv', default=None,
+                          help='write the position errors to this CSV (default: none)')
 
-    sweep = commands.add_parser('sweep', help='an analysis over a grid of sizes and gains')
+    sweep = _subparser(commands, 'sweep', 'an analysis over a grid of sizes and gains')
     sweep.add_argument('analysis', choices=['margin', 'hinf'], help='what to compute')
     sweep.add_argument('--shapes', type=_shape, nargs='+', required=True,
                        help='lattice shapes, e.g. 11x10 21x20')
-    sweep.add_argument('--k0', type=float, nargs='+', default=[0.01])
-    sweep.add_argument('--b0', type=float, nargs='+', default=[0.5])
-    sweep.add_argument('--eps', type=float, nargs='+', default=[0.0])
-    sweep.add_argument('--references', type=_references, default=['x1+'])
+    sweep.add_argument('--k0', type=float, nargs='+', default=[DEFAULTS['k0']],
+                       help=f"nominal proportional gains (default: {DEFAULTS['k0']})")
+    sweep.add_argument('--b0', type=float, nargs='+', default=[DEFAULTS['b0']],
+                       help=f"velocity damping gains (default: {DEFAULTS['b0']})")
+    sweep.add_argument('--eps', type=float, nargs='+', default=[DEFAULTS['eps']],
+                       help=f"Theorem 2 mistunings (default: {DEFAULTS['eps']})")
+    sweep.add_argument('--references', type=_references,
+                       default=_references(DEFAULTS['references']),
+                       help=f"reference faces or node numbers (default: "
+                            f"{DEFAULTS['references']})")
     sweep.add_argument('--serial', action='store_true', help='run in this process')
     sweep.add_argument('--json', action='store_true', help='print JSON')
+    sweep.add_argument('--quiet', action='store_true', help='no progress on stderr')
     return parser
+
+
+_DESCRIPTION = ("Stability margins, H-infinity norms and responses of vehicle formations on "
+                "D-dimensional lattices,\nand the figures and report of Hao, Barooah and "
+                "Mehta's paper.")
+
+_EPILOG = (
+    f"Formation defaults: k0 = {DEFAULTS['k0']}, b0 = {DEFAULTS['b0']}, eps = {DEFAULTS['eps']}, "
+    f"references {DEFAULTS['references']},\nthose of the README's Python example; the paper's "
+    "margin figures use --b0 0.5.\nProgress goes to stderr, results to stdout.")
+
+
+class _Version(argparse.Action):
+    """``--version``, importing python-control only when asked."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import numpy
+        import scipy
+
+        import control
+
+        from . import __version__
+        print(f"lattice-control {__version__} (python-control {control.__version__}, "
+              f"numpy {numpy.__version__}, scipy {scipy.__version__})")
+        parser.exit()
+
+
+def _check_options(options):
+    """Reject option combinations argparse cannot see, before any work starts."""
+    command = f"lattice-control {options.command}"
+    shape = getattr(options, 'shape', None)
+    if shape is not None and not 0 <= options.axis < len(shape):
+        raise _UsageError(
+            f"{command}: error: argument --axis: must be an integer in 0..{len(shape) - 1} "
+            f"for the {len(shape)}-D shape {_cell(shape)}, got {options.axis}")
+    if getattr(options, 'csv', None):
+        _check_writable_file(options.csv, f"{command}: error: argument --csv")
+
+
+def _check_writable_file(name, context):
+    """Fail now, not after the work, if `name` cannot be written."""
+    path = pathlib.Path(name)
+    if path.is_dir():
+        raise _UsageError(f"{context}: {name} is a folder, expected a file name")
+    existed = path.exists()
+    try:
+        with open(path, 'a'):
+            pass
+    except OSError as exc:
+        raise _UsageError(f"{context}: cannot write {name}: "
+                          f"{exc.strerror or type(exc).__name__}") from None
+    if not existed:
+        path.unlink()
+
+
+def _check_writable_folder(name, context):
+    """Create folder `name` if missing and make sure a file can be written in it."""
+    import tempfile
+    path = pathlib.Path(name)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise _UsageError(f"{context}: cannot write in {name}: "
+                          f"{exc.strerror or type(exc).__name__}") from None
+
+
+class _Progress:
+    """Start and finish lines on stderr, so that stdout (and --json) stays clean."""
+
+    def __init__(self, options, what):
+        self.command = f"lattice-control {options.command}"
+        self.enabled = not options.quiet
+        self.what = what
+
+    def __enter__(self):
+        self.start = time.perf_counter()
+        if self.enabled:
+            print(f"{self.command}: {self.what} ...", file=sys.stderr, flush=True)
+        return self
+
+    def __exit__(self, kind, value, traceback):
+        if self.enabled and kind is None:
+            print(f"{self.command}: done in {time.perf_counter() - self.start:.2f} s",
+                  file=sys.stderr, flush=True)
+        return False
+
+
+def _parameters(options, *names):
+    """The parameters a result was computed with, for printing beside it."""
+    record = {'shape': tuple(options.shape), 'k0': options.k0, 'b0': options.b0,
+              'eps': options.eps, 'axis': options.axis, 'references': options.references}
+    record.update({name: getattr(options, name) for name in names})
+    return record
 
 
 def _formation(options):
@@ -101,11 +275,17 @@ def _formation(options):
                              references=options.references, axis=options.axis)
 
 
+def _size(formation):
+    return f"{_cell(tuple(formation.lattice.shape))} lattice, N = {formation.N} vehicles"
+
+
 def _print(record, as_json):
     if as_json:
         print(json.dumps(record, default=_jsonable))
     else:
         for key, value in record.items():
+            if isinstance(value, dict):
+                value = ', '.join(f"{name} = {_cell(item)}" for name, item in value.items())
             print(f"{key}: {value}")
 
 
@@ -120,19 +300,25 @@ def _jsonable(value):
 def _margin(options):
     from .stability import stability_margin
     formation = _formation(options)
-    result = stability_margin(formation, method=options.method)
+    with _Progress(options, f"stability margin of the {_size(formation)}, method "
+                            f"{options.method}"):
+        result = stability_margin(formation, method=options.method)
     _print({'formation': repr(formation), 'N': formation.N, 'margin': result.margin,
-            'eigenvalue': complex(result.eigenvalue), 'method': result.method}, options.json)
+            'eigenvalue': complex(result.eigenvalue), 'method': result.method,
+            'parameters': _parameters(options, 'method')}, options.json)
 
 
 def _hinf(options):
     from .sysnorm import h2norm, hinfnorm
     formation = _formation(options)
-    gain, frequency = hinfnorm(formation, method=options.method)[:2]
-    record = {'formation': repr(formation), 'N': formation.N, 'hinf': float(gain),
-              'peak_frequency': float(frequency)}
-    if options.h2:
-        record['h2'] = float(h2norm(formation))
+    with _Progress(options, f"H-infinity {'and H2 norms' if options.h2 else 'norm'} of the "
+                            f"{_size(formation)}, method {options.method}"):
+        gain, frequency = hinfnorm(formation, method=options.method)[:2]
+        record = {'formation': repr(formation), 'N': formation.N, 'hinf': float(gain),
+                  'peak_frequency': float(frequency)}
+        if options.h2:
+            record['h2'] = float(h2norm(formation))
+    record['parameters'] = _parameters(options, 'method')
     _print(record, options.json)
 
 
@@ -142,17 +328,22 @@ def _simulate(options):
     from .stability import stability_margin
     from .timeresp import initial_response
     formation = _formation(options)
-    margin = stability_margin(formation).margin
-    final = options.final_time or (min(8.0 / margin, 1e5) if margin > 0 else 1000.0)
-    timepts = np.linspace(0.0, final, options.points)
-    response = initial_response(formation, timepts, initial_state='random', rng=options.seed)
-    outputs = np.asarray(response.outputs).reshape(-1, timepts.size)
-    if options.csv:
-        response.to_pandas().to_csv(options.csv, index=False)
+    with _Progress(options, f"response of the {_size(formation)} ({2 * formation.N} states) "
+                            f"at {options.points} time points"):
+        margin = stability_margin(formation).margin
+        final = options.final_time or (min(8.0 / margin, 1e5) if margin > 0 else 1000.0)
+        timepts = np.linspace(0.0, final, options.points)
+        response = initial_response(formation, timepts, initial_state='random',
+                                    rng=options.seed)
+        outputs = np.asarray(response.outputs).reshape(-1, timepts.size)
+        if options.csv:
+            response.to_pandas().to_csv(options.csv, index=False)
     _print({'formation': repr(formation), 'N': formation.N, 'final_time': final,
             'max_initial_error': float(np.abs(outputs[:, 0]).max()),
             'max_final_error': float(np.abs(outputs[:, -1]).max()),
-            'stability_margin': margin, 'csv': options.csv}, options.json)
+            'stability_margin': margin, 'csv': options.csv,
+            'parameters': _parameters(options, 'points', 'seed') | {'final_time': final}},
+           options.json)
 
 
 def _sweep(options):
@@ -160,12 +351,17 @@ def _sweep(options):
     from .sweep import sweep
     grid = {'analysis': [options.analysis], 'shape': options.shapes, 'k0': options.k0,
             'b0': options.b0, 'eps': options.eps, 'references': [options.references]}
-    table = sweep(analysis_point, grid, executor='serial' if options.serial else None,
-                  progress=not options.json)
+    points = math.prod(len(values) for values in grid.values())
+    with _Progress(options, f"{options.analysis} at {points} point{'s' * (points != 1)} (shapes "
+                            f"{', '.join(map(_cell, options.shapes))})"):
+        table = sweep(analysis_point, grid, executor='serial' if options.serial else None,
+                      progress=not options.quiet)
     if options.json:
         print(json.dumps(table.records, default=_jsonable))
     else:
         columns = [c for c in table.columns if c not in ('analysis', 'references')]
+        print(f"parameters: analysis = {options.analysis}, references = "
+              f"{_cell(options.references)}")
         print('  '.join(f"{c:>14}" for c in columns))
         for record in table:
             print('  '.join(f"{_cell(record.get(c)):>14}" for c in columns))
@@ -176,12 +372,12 @@ def _cell(value):
         return f"{value:.6g}"
     if isinstance(value, tuple):
         return 'x'.join(map(str, value))
+    if isinstance(value, list):
+        return ','.join(map(str, value))
     return str(value)
 
 
 def _reproduce(options):
-    import pathlib
-
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -189,7 +385,7 @@ def _reproduce(options):
     from . import __version__
     from .figures import kopt_mistuned_figure, study_figure
     from .paper import DEFAULT, FULL, STUDIES, TINY
-    from .report import report_markdown
+    from .report import environment_info, report_markdown
 
     out = pathlib.Path(options.out)
     report = out / 'report.md'
@@ -201,10 +397,15 @@ def _reproduce(options):
     if unknown:
         raise _UsageError(f"lattice-control: error: unknown study {unknown[0]!r}; valid "
                           f"options are {', '.join(STUDIES)}")
-    out.mkdir(parents=True, exist_ok=True)
+    _check_writable_folder(out, 'lattice-control reproduce: error: argument --out')
+    if report.exists():
+        _check_writable_file(report, 'lattice-control reproduce: error: argument --out')
     preset_name = options.preset or ('full' if options.full else 'default')
     preset = {'default': DEFAULT, 'full': FULL, 'tiny': TINY}[preset_name]
     start = time.perf_counter()
+    if not options.quiet:
+        print(f"lattice-control reproduce: {len(names)} studies, preset {preset_name}, "
+              f"into {out}", file=sys.stderr, flush=True)
 
     def save(figure, name):
         for suffix in ('png', 'svg'):
@@ -224,10 +425,15 @@ def _reproduce(options):
         figure_names[name] = name
         if not options.quiet:
             print(f" {time.perf_counter() - began:.1f} s", file=sys.stderr, flush=True)
-    text = report_markdown(studies, figure_names, preset=preset_name,
-                           elapsed=time.perf_counter() - start, version=__version__)
+    elapsed = time.perf_counter() - start
+    text = report_markdown(studies, figure_names, preset=preset_name, elapsed=elapsed,
+                           version=__version__, environment=environment_info())
     report.write_text(text)
-    print(f"wrote {report} and {2 * (len(names) + 1)} figures in {out}")
+    if not options.quiet:
+        print(f"lattice-control reproduce: done in {elapsed:.1f} s", file=sys.stderr,
+              flush=True)
+    print(f"wrote {report} and {2 * (len(names) + 1)} figures in {out} (preset "
+          f"{preset_name})")
 
 
 _COMMANDS = {'reproduce': _reproduce, 'margin': _margin, 'hinf': _hinf,
@@ -235,10 +441,25 @@ _COMMANDS = {'reproduce': _reproduce, 'margin': _margin, 'hinf': _hinf,
 
 
 def main(argv=None):
-    """Run the command line; returns the exit status."""
+    """Run the command line; returns the exit status.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 on success (also for ``--help`` and ``--version``), 2 for bad options or an output
+        path that cannot be written (checked before any work), 1 for other errors.
+    """
     try:
         options = _parser().parse_args(argv)
+        _check_options(options)
         _COMMANDS[options.command](options)
+    except SystemExit as exc:       # --help and --version
+        return exc.code if isinstance(exc.code, int) else 0
     except _UsageError as exc:
         print(str(exc).splitlines()[0], file=sys.stderr)
         return 2

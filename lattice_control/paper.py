@@ -26,10 +26,47 @@ from .stability import least_stable_eigenvalues, stability_margin
 from .sysnorm import h2norm, hinfnorm
 from .timeresp import initial_response, random_initial_state
 
-__all__ = ['Study', 'Comparison', 'DEFAULT', 'FULL', 'TINY', 'STUDIES', 'aspect_ratio_study',
+__all__ = ['Study', 'Comparison', 'DEFAULT', 'FULL', 'TINY', 'STUDIES', 'FIGURE_NUMBERS',
+           'EQUATION_NUMBERS', 'aspect_ratio_study',
            'eigenvalue_comparison_study', 'margin_trend_study', 'mistuning_study',
            'simulation_study', 'disturbance_study', 'boundary_study', 'large_scale_study',
            'analysis_point']
+
+
+#: The paper's figure numbers, by LaTeX label (``fig:<label>``), for the figures this module
+#: recomputes.  Derived from the paper's source (stability-margin-scaling-laws.tex): figures
+#: are numbered in the order of their ``\begin{figure}`` environments that carry a
+#: ``\caption``, ignoring commented-out ones.
+FIGURE_NUMBERS = {
+    'Eig-trend-early': 4, 'kopt-mistuned': 5, 'Eig_comparison': 8, 'Eig-trend': 9,
+    'mistuned-lseig-compare': 10, 'simulation-symmetric': 12, 'simulation-mistuned': 13,
+    'H-infinity': 14, 'bc': 15,
+}
+
+#: The paper's equation numbers, by LaTeX label (``eq:<label>``), for the equations the report
+#: cites.  Derived from the same source: every row of an ``equation``, ``align`` (and the
+#: like) environment gets the next number unless it carries ``\notag``, ``\nonumber`` or
+#: ``\tag``; a label on an unnumbered row names the number printed beside its display.
+EQUATION_NUMBERS = {
+    'less_stable_eigenvalue': 4, 'stability-margin-symmetric-square': 5,
+    'optimal-mistuned-gains': 6, 'stability-margin-mistuned': 7,
+    'stability-margin-asymmetric-square': 8, 'lamda-symmetric': 35, 's-quad': 36,
+}
+
+
+def _fig(*labels):
+    """``'Fig. 4'`` or ``'Figs. 12 and 13'``: the paper's names for figure `labels`."""
+    numbers = [str(FIGURE_NUMBERS[label]) for label in labels]
+    return f"Fig. {numbers[0]}" if len(numbers) == 1 else f"Figs. {' and '.join(numbers)}"
+
+
+def _eq(label):
+    """``'eq. (7)'``: the paper's name for equation `label`."""
+    return f"eq. ({EQUATION_NUMBERS[label]})"
+
+
+_COROLLARY1 = f"Corollary 1, {_eq('stability-margin-symmetric-square')}"
+_COROLLARY2 = f"Corollary 2, {_eq('stability-margin-asymmetric-square')}"
 
 
 @dataclasses.dataclass
@@ -114,7 +151,7 @@ def _pde_margin(formation, nbasis):
 
 
 def aspect_ratio_study(sides=None, *, k0=0.01, b0=0.5):
-    """Fig. Eig-trend-early: the margin of three 2-D lattice shapes against N.
+    """Fig. 4 (``fig:Eig-trend-early``): the margin of three 2-D lattice shapes against N.
 
     Shapes (Assumption 2 references, symmetric gains): ``n1 - 1 = 5`` with ``n2 = N/5``;
     ``n1 - 1 = N/5`` with ``n2 = 5``; square ``n1 - 1 = n2 = sqrt(N)``, for ``N = m^2`` with
@@ -134,7 +171,8 @@ def aspect_ratio_study(sides=None, *, k0=0.01, b0=0.5):
     shapes = {'n1 - 1 = 5': lambda n: (6, n // 5), 'n1 - 1 = N/5': lambda n: (n // 5 + 1, 5),
               'square': lambda n: (math.isqrt(n) + 1, math.isqrt(n))}
     expected = {'n1 - 1 = 5': 0.0, 'n1 - 1 = N/5': -2.0, 'square': -1.0}
-    study = Study('aspect_ratio', 'Stability margin and the aspect ratio (Fig. Eig-trend-early)',
+    study = Study('aspect_ratio',
+                  f"Stability margin and the aspect ratio ({_fig('Eig-trend-early')})",
                   {'k0': k0, 'b0': b0, 'N': N.astype(int).tolist()}, series={'N': N})
     for name, shape_of in shapes.items():
         margins, formula = [], []
@@ -147,7 +185,8 @@ def aspect_ratio_study(sides=None, *, k0=0.01, b0=0.5):
         study.series[name + ' (Theorem 1)'] = formula
         study.slopes[name] = (fitted_slope(N, margins, tail=3), expected[name])
         study.comparisons.append(Comparison(
-            f"S, {name}, N={int(N[-1])}", 'Theorem 1: pi^2 k0/(4 b0 (n1-1)^2)',
+            f"S, {name}, N={int(N[-1])}",
+            f"Theorem 1, {_eq('less_stable_eigenvalue')}: pi^2 k0/(4 b0 (n1-1)^2)",
             float(formula[-1]), float(margins[-1])))
     study.series = {key: study.series[key] for key in ['N', *shapes]} | {
         key: value for key, value in study.series.items() if key.endswith('(Theorem 1)')}
@@ -163,7 +202,7 @@ def aspect_ratio_study(sides=None, *, k0=0.01, b0=0.5):
 
 
 def eigenvalue_comparison_study(shape=None, *, k0=0.01, b0=0.05, count=None, nbasis=None):
-    """Fig. Eig_comparison: closed-loop eigenvalues of the state space and of the PDE.
+    """Fig. 8 (``fig:Eig_comparison``): closed-loop eigenvalues of the state space and of the PDE.
 
     The least stable `count` eigenvalues of the ``26 x 25`` symmetric formation and of its
     PDE model (Galerkin with `nbasis` functions per axis; exact in the basis for symmetric
@@ -176,11 +215,12 @@ def eigenvalue_comparison_study(shape=None, *, k0=0.01, b0=0.05, count=None, nba
     state_space = np.asarray(least_stable_eigenvalues(formation, count))
     pde = np.asarray(pde_eigenvalues(formation, nbasis=nbasis, k=count))
     study = Study('eigenvalue_comparison',
-                  'State-space and PDE eigenvalues (Fig. Eig_comparison)',
+                  f"State-space and PDE eigenvalues ({_fig('Eig_comparison')})",
                   {'shape': shape, 'k0': k0, 'b0': b0, 'count': count, 'nbasis': nbasis},
                   series={'state space': state_space, 'PDE': pde})
     study.comparisons.append(Comparison(
-        'least stable eigenvalue (real part)', 'PDE model, eq. s-quad with eq. lamda-symmetric',
+        'least stable eigenvalue (real part)',
+        f"PDE model, {_eq('s-quad')} with {_eq('lamda-symmetric')}",
         float(pde[0].real), float(state_space[0].real)))
     study.notes.append(
         "The PDE eigenvalues match the state-space ones best near the imaginary axis (low "
@@ -189,7 +229,7 @@ def eigenvalue_comparison_study(shape=None, *, k0=0.01, b0=0.05, count=None, nba
 
 
 def margin_trend_study(sides=None, *, k0=0.01, b0=0.5, nbasis=None):
-    """Fig. Eig-trend: square symmetric formations, state space, PDE and Corollary 1."""
+    """Fig. 9 (``fig:Eig-trend``): square symmetric formations, state space, PDE, Corollary 1."""
     sides = DEFAULT['square_sides'] if sides is None else sides
     nbasis = DEFAULT['pde_basis'] if nbasis is None else nbasis
     N = np.array([m * m for m in sides], dtype=float)
@@ -201,11 +241,11 @@ def margin_trend_study(sides=None, *, k0=0.01, b0=0.5, nbasis=None):
     exact, pde = np.array(exact), np.array(pde)
     formula = corollary1_margin(N, 2, k0, b0)
     study = Study('margin_trend', 'Symmetric square lattices: SSM, PDE and Corollary 1 '
-                  '(Fig. Eig-trend)', {'k0': k0, 'b0': b0, 'N': N.astype(int).tolist()},
+                  f"({_fig('Eig-trend')})", {'k0': k0, 'b0': b0, 'N': N.astype(int).tolist()},
                   series={'N': N, 'state space': exact, 'PDE': pde, 'Corollary 1': formula})
     study.slopes['state space'] = (fitted_slope(N, exact, tail=3), -1.0)
     study.comparisons.append(Comparison(f"S, square, N={int(N[-1])}",
-                                        'Corollary 1: pi^2 k0/(4 b0 N^(2/D))',
+                                        f"{_COROLLARY1}: pi^2 k0/(4 b0 N^(2/D))",
                                         float(formula[-1]), float(exact[-1])))
     study.comparisons.append(Comparison(f"S, square, N={int(N[-1])}", 'PDE model',
                                         float(pde[-1]), float(exact[-1])))
@@ -213,7 +253,7 @@ def margin_trend_study(sides=None, *, k0=0.01, b0=0.5, nbasis=None):
 
 
 def mistuning_study(sides=None, *, k0=0.01, b0=0.5, eps=0.001, nbasis=None):
-    """Fig. mistuned-lseig-compare: nominal and mistuned square lattices.
+    """Fig. 10 (``fig:mistuned-lseig-compare``): nominal and mistuned square lattices.
 
     Series: exact and PDE margins, symmetric and mistuned (Theorem 2 gains), Corollary 2,
     and the exact first-order content of Theorem 2, ``(S(eps') - S(0)) / eps'`` at
@@ -240,7 +280,7 @@ def mistuning_study(sides=None, *, k0=0.01, b0=0.5, eps=0.001, nbasis=None):
         series['derivative'].append((_margin(slightly) - series['nominal'][-1]) / tiny)
     series = {name: np.array(values) for name, values in series.items()}
     formula = corollary2_margin(N, 2, k0, b0, eps)
-    study = Study('mistuning', 'Mistuning (Fig. mistuned-lseig-compare)',
+    study = Study('mistuning', f"Mistuning ({_fig('mistuned-lseig-compare')})",
                   {'k0': k0, 'b0': b0, 'eps': eps, 'N': N.astype(int).tolist()},
                   series={'N': N, **series, 'Corollary 2': formula})
     n1 = np.array(sides) + 1
@@ -249,18 +289,29 @@ def mistuning_study(sides=None, *, k0=0.01, b0=0.5, eps=0.001, nbasis=None):
     study.slopes['mistuned'] = (fitted_slope(N, series['mistuned'], tail=3), -0.5)
     study.slopes['nominal'] = (fitted_slope(N, series['nominal'], tail=3), -1.0)
     study.comparisons.append(Comparison(
-        f"S mistuned, N={int(N[-1])}", 'Corollary 2: 2 eps/(b0 N^(1/D))',
+        f"S mistuned, N={int(N[-1])}",
+        f"{_COROLLARY2}: 2 eps/(b0 N^(1/D))",
         float(formula[-1]), float(series['mistuned'][-1]),
         note='asymptotic in eps -> 0: departs at fixed eps as N grows'))
     study.comparisons.append(Comparison(
-        f"dS/deps at eps=0, N={int(N[-1])}", 'Theorem 2: 2/(b0 (n1-1))',
+        f"dS/deps at eps=0, N={int(N[-1])}",
+        f"Theorem 2, {_eq('stability-margin-mistuned')}: 2/(b0 (n1-1))",
         float(derivative_formula[-1]), float(series['derivative'][-1])))
+    law = study.comparisons[1]
     study.notes.append(
-        "Theorem 2 and Corollary 2 are first order in eps (eps -> 0 before n1 -> infinity). "
-        "At a fixed eps the exact margin leaves 2 eps/(b0 (n1-1)) once eps (n1-1)/k0 is no "
-        "longer small and levels off near eps^2/(k0 b0), the size-independent margin of "
-        "Hao and Barooah (arXiv 1108.1844); the derivative dS/deps at eps = 0 is what the "
-        "theorem predicts, and it matches with error O(1/n1).")
+        "What matches: Theorem 2 and Corollary 2 are first order in eps (eps -> 0 before "
+        "n1 -> infinity), and their first-order content, the exact derivative dS/deps at "
+        "eps = 0, follows Theorem 2's 2/(b0 (n1-1)) with error O(1/n1): "
+        f"{law.relative_difference:+.2%} at N = {int(N[-1])} (right panel).")
+    study.notes.append(
+        f"The fixed-eps departure: at eps = {eps:g} the exact margin leaves 2 eps/(b0 (n1-1)) "
+        "once eps (n1-1)/k0 is no longer small (it is "
+        f"{eps * (n1[-1] - 1) / k0:.3g} at N = {int(N[-1])}) and levels off near "
+        f"eps^2/(k0 b0) = {eps**2 / (k0 * b0):.3g}, the size-independent margin of Hao and "
+        "Barooah (arXiv 1108.1844). So the mistuned slope flattens "
+        f"({study.slopes['mistuned'][0]:.2f} against Corollary 2's -0.5) and Corollary 2 "
+        "falls below the exact margin: the regime the first-order theorem leaves out, not "
+        "a failed reproduction.")
     return study
 
 
@@ -276,7 +327,7 @@ def _decay_rate(response):
 
 
 def simulation_study(*, k0=0.01, b0=0.05, eps=0.001, points=None, final_time=None, rng=1234):
-    """Figs. simulation-symmetric and simulation-mistuned: initial-condition responses.
+    """Figs. 12 and 13 (``fig:simulation-symmetric``, ``-mistuned``): initial-condition responses.
 
     Four formations from the paper's random initial condition (positions and velocities
     uniform on [-0.01, 0.01], seeded by `rng`): 25 vehicles on a 1-D lattice and on a
@@ -291,8 +342,9 @@ def simulation_study(*, k0=0.01, b0=0.05, eps=0.001, points=None, final_time=Non
              '16 x 15 symmetric': lattice_formation((16, 15), k0=k0, b0=b0),
              '16 x 15 mistuned': lattice_formation((16, 15), k0=k0, b0=b0, eps=eps)}
     shared = random_initial_state(cases['1D, 26 nodes'], rng=generator)
-    study = Study('simulation', 'Initial-condition responses (Figs. simulation-symmetric and '
-                  'simulation-mistuned)', {'k0': k0, 'b0': b0, 'eps': eps, 'rng': rng})
+    study = Study('simulation', 'Initial-condition responses '
+                  f"({_fig('simulation-symmetric', 'simulation-mistuned')})",
+                  {'k0': k0, 'b0': b0, 'eps': eps, 'rng': rng})
     large = random_initial_state(cases['16 x 15 symmetric'], rng=generator)
     for name, formation in cases.items():
         margin = _margin(formation)
@@ -312,7 +364,7 @@ def simulation_study(*, k0=0.01, b0=0.05, eps=0.001, points=None, final_time=Non
 
 
 def disturbance_study(sides=None, *, k0=0.01, b0=0.05, eps=0.0001):
-    """Fig. H-infinity: the H-infinity norm of ``G_we`` against N.
+    """Fig. 14 (``fig:H-infinity``): the H-infinity norm of ``G_we`` against N.
 
     (a) the same N vehicles on a 1-D lattice and on a square 2-D lattice, symmetric gains;
     (b) the square 2-D lattice, symmetric against mistuned (Theorem 2, ``eps``).
@@ -332,7 +384,8 @@ def disturbance_study(sides=None, *, k0=0.01, b0=0.05, eps=0.0001):
         series['2D mistuned'].append(float(hinfnorm(lattice_formation(
             (m + 1, m), k0=k0, b0=b0, eps=eps))[0]))
     series = {name: np.array(values) for name, values in series.items()}
-    study = Study('disturbance', 'Disturbance amplification ||G_we||_inf (Fig. H-infinity)',
+    study = Study('disturbance',
+                  f"Disturbance amplification ||G_we||_inf ({_fig('H-infinity')})",
                   {'k0': k0, 'b0': b0, 'eps': eps, 'N': N.astype(int).tolist()},
                   series={'N': N, **series})
     for name, values in series.items():
@@ -429,15 +482,15 @@ def large_scale_study(sides=None, *, k0=0.01, b0=0.5, eps=0.001):
     study.slopes['2D symmetric'] = (fitted_slope(N2, study.series['2D symmetric']), -1.0)
     study.slopes['3D symmetric'] = (fitted_slope(N3, study.series['3D symmetric']), -2 / 3)
     study.comparisons.append(Comparison(
-        f"S 2D square, N={int(N2[-1])}", 'Corollary 1', float(corollary1_margin(N2[-1], 2, k0,
+        f"S 2D square, N={int(N2[-1])}", _COROLLARY1, float(corollary1_margin(N2[-1], 2, k0,
                                                                                b0)),
         float(study.series['2D symmetric'][-1])))
     study.comparisons.append(Comparison(
-        f"S 3D cube, N={int(N3[-1])}", 'Corollary 1', float(corollary1_margin(N3[-1], 3, k0,
+        f"S 3D cube, N={int(N3[-1])}", _COROLLARY1, float(corollary1_margin(N3[-1], 3, k0,
                                                                              b0)),
         float(study.series['3D symmetric'][-1])))
     study.comparisons.append(Comparison(
-        f"S 2D mistuned, N={int(N2[-1])}", 'Corollary 2', float(corollary2_margin(
+        f"S 2D mistuned, N={int(N2[-1])}", _COROLLARY2, float(corollary2_margin(
             N2[-1], 2, k0, b0, eps)), float(study.series['2D mistuned'][-1]),
         note='fixed eps: far outside the eps -> 0 regime at this N'))
     h2_sides = {1: [16, 64, 256, 1024], 2: [4, 8, 16, 32], 3: [3, 4, 6, 8]}

@@ -1,8 +1,46 @@
-"""The Markdown report of ``lattice-control reproduce`` (formatting only, no numerics)."""
+"""The Markdown report of ``lattice-control reproduce`` (formatting only, no numerics).
 
+Figures and equations are named as the paper numbers them (``Fig. 4``, ``eq. (7)``; the
+table is :data:`lattice_control.paper.FIGURE_NUMBERS`).
+"""
+
+import datetime
 import math
+import pathlib
+import platform
+import subprocess
 
-__all__ = ['study_markdown', 'report_markdown']
+from .paper import EQUATION_NUMBERS, FIGURE_NUMBERS
+
+__all__ = ['study_markdown', 'report_markdown', 'environment_info']
+
+#: One sentence under each study's figure: what is drawn (see :mod:`lattice_control.figures`).
+CAPTIONS = {
+    'aspect_ratio': "The exact margin of the state-space model (SSM) for the three lattice "
+                    "shapes against N on log-log axes, with Theorem 1 beside each.",
+    'eigenvalue_comparison': "The least stable closed-loop eigenvalues in the complex plane, "
+                             "from the state-space model (SSM) and from the PDE model.",
+    'margin_trend': "The exact margin (SSM), the PDE model's margin and Corollary 1 against N "
+                    "on log-log axes, for square lattices with symmetric gains.",
+    'mistuning': "Left: nominal and mistuned margins (SSM and PDE) at a fixed eps, with "
+                 "Corollary 2; right: the exact derivative dS/deps at eps = 0 with Theorem 2's "
+                 "2/(b0 (n1-1)).",
+    'simulation': "Position errors p~_i(t) of the first ten vehicles of each formation after "
+                  "the same random initial condition.",
+    'disturbance': "Left: ||G_we||_inf of the same N vehicles on a 1-D and on a square 2-D "
+                   "lattice (symmetric gains); right: the 2-D lattice with symmetric and with "
+                   "mistuned gains, small eps and eps = k0/2.",
+    'boundary': "Left: the all-Dirichlet over Assumption 2 ratios of the margin (symmetric "
+                "gains) and of dS/deps (mistuned), approaching the paper's 8 and 4; right: the "
+                "all-Dirichlet margin with 2 pi^2 k0/(b0 N). All-Dirichlet is the paper's "
+                f"Fig. {FIGURE_NUMBERS['bc']}(c).",
+    'large_scale': "Left: exact margins of square 2-D (symmetric and mistuned) and cubic 3-D "
+                   "lattices up to N ~ 10^9; right: the H2 norm squared per vehicle against "
+                   "N in 1-D, 2-D and 3-D.",
+}
+
+#: What the fitted slopes of a study's series are slopes of (default: the margin S).
+SLOPE_QUANTITIES = {'disturbance': 'log ||G_we||_inf'}
 
 
 def _number(value):
@@ -13,8 +51,38 @@ def _number(value):
     return f"{value:.4g}"
 
 
+def _cell(text):
+    """Table cell text: Markdown tables split at unescaped ``|``."""
+    return str(text).replace('|', '\\|')
+
+
+def _mistuning_layout(study):
+    # Theorem 2 is a first-order law: its derivative is what must match, and does; the
+    # fixed-eps margin departs by design.  Say the first, then the second.
+    rows = sorted(study.comparisons, key=lambda row: not row.quantity.startswith('dS/deps'))
+    return study.notes[:1], rows, study.notes[1:]
+
+
+def _layout(study):
+    """(paragraphs before the table, table rows, notes after it) for one study."""
+    if study.key == 'mistuning':
+        return _mistuning_layout(study)
+    return [], study.comparisons, study.notes
+
+
 def study_markdown(study, figure_name=None):
-    """One study's section: figure, comparison table, fitted slopes and notes."""
+    """One study's section: figure, comparison table, fitted slopes and notes.
+
+    Parameters
+    ----------
+    study : lattice_control.paper.Study
+    figure_name : str, optional
+        The figure's file name without suffix (``<figure_name>.png``); None for no figure.
+
+    Returns
+    -------
+    str
+    """
     lines = [f"## {study.title}", '']
     parameters = ', '.join(f"{key} = {value}" for key, value in study.parameters.items()
                            if key != 'N')
@@ -24,33 +92,132 @@ def study_markdown(study, figure_name=None):
         lines += [f"Sizes N: {', '.join(map(str, study.parameters['N']))}.", '']
     if figure_name:
         lines += [f"![{study.title}]({figure_name}.png)", '']
-    if study.comparisons:
+        lines += [CAPTIONS.get(study.key, 'The figure draws the series of the tables below.'),
+                  '']
+    lead, rows, notes = _layout(study)
+    for paragraph in lead:
+        lines += [paragraph, '']
+    if rows:
         lines += ['| result | formula | formula value | computed | relative difference | note |',
                   '|---|---|---|---|---|---|']
-        for row in study.comparisons:
-            lines.append(f"| {row.quantity} | {row.formula} | {_number(row.predicted)} | "
-                         f"{_number(row.computed)} | {_number(row.relative_difference)} | "
-                         f"{row.note} |")
+        for row in rows:
+            lines.append(f"| {_cell(row.quantity)} | {_cell(row.formula)} | "
+                         f"{_number(row.predicted)} | {_number(row.computed)} | "
+                         f"{_number(row.relative_difference)} | {_cell(row.note)} |")
         lines.append('')
     if study.slopes:
-        lines += ['| series | fitted slope of log S vs log N | expected |', '|---|---|---|']
-        for name, (slope, expected) in study.slopes.items():
-            lines.append(f"| {name} | {slope:.3f} | {_number(expected)} |")
+        quantity = _cell(SLOPE_QUANTITIES.get(study.key, 'log S'))
+        expected = [value for _, value in study.slopes.values()
+                    if not (isinstance(value, float) and math.isnan(value))]
+        if expected:
+            lines += [f"| series | fitted slope of {quantity} against log N | formula's slope |",
+                      '|---|---|---|']
+            for name, (slope, value) in study.slopes.items():
+                lines.append(f"| {_cell(name)} | {slope:.3f} | {_number(value)} |")
+        else:
+            lines += ['The paper draws these curves without stating a scaling law; the fitted '
+                      'slopes describe the computed trend.', '',
+                      f"| series | fitted slope of {quantity} against log N |", '|---|---|']
+            for name, (slope, _) in study.slopes.items():
+                lines.append(f"| {_cell(name)} | {slope:.3f} |")
         lines.append('')
-    lines += [f"- {note}" for note in study.notes]
+    lines += [f"- {note}" for note in notes]
     lines.append('')
     return '\n'.join(lines)
 
 
-def report_markdown(studies, figure_names, *, preset, elapsed, version):
-    """The whole report."""
+def _git_commit():
+    """The commit of the checkout this package runs from, or None outside a git checkout."""
+    package = pathlib.Path(__file__).resolve().parent
+    try:
+        def git(*args):
+            return subprocess.run(['git', *args], cwd=package, capture_output=True,
+                                  text=True, timeout=10, check=True).stdout.strip()
+        top = pathlib.Path(git('rev-parse', '--show-toplevel')).resolve()
+        # An installed copy inside some other repository is not that repository's code.
+        if package.parent != top:
+            return None
+        commit = git('rev-parse', 'HEAD')
+        changed = git('status', '--porcelain', '--untracked-files=no')
+    except (OSError, subprocess.SubprocessError, ValueError):
+        return None
+    return commit + (' (with uncommitted changes)' if changed else '')
+
+
+def environment_info():
+    """What a report was computed with: date, versions and the git commit.
+
+    Returns
+    -------
+    dict
+        ``date`` (UTC), ``lattice_control``, ``python-control``, ``numpy``, ``scipy``,
+        ``python`` versions and ``commit`` (``'unknown'`` outside a git checkout).
+
+    Examples
+    --------
+    >>> from lattice_control.report import environment_info
+    >>> sorted(environment_info())
+    ['commit', 'date', 'lattice_control', 'numpy', 'python', 'python-control', 'scipy']
+    """
+    import numpy
+    import scipy
+
+    import control
+
+    from . import __version__
+    return {'date': datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC'),
+            'lattice_control': __version__, 'python-control': control.__version__,
+            'numpy': numpy.__version__, 'scipy': scipy.__version__,
+            'python': platform.python_version(), 'commit': _git_commit() or 'unknown'}
+
+
+def report_markdown(studies, figure_names, *, preset, elapsed, version, environment=None):
+    """The whole report.
+
+    Parameters
+    ----------
+    studies : list of lattice_control.paper.Study
+    figure_names : dict
+        Study key -> figure file name without suffix.
+    preset : str
+        The size preset's name.
+    elapsed : float
+        Seconds the run took.
+    version : str
+        lattice_control's version.
+    environment : dict, optional
+        As returned by :func:`environment_info` (collected now if None).
+
+    Returns
+    -------
+    str
+    """
+    info = environment_info() if environment is None else environment
+    versions = ', '.join(f"{name} {info[name]}" for name in
+                         ('python-control', 'numpy', 'scipy', 'python') if name in info)
     header = [
         '# Stability margin scaling laws, recomputed by lattice_control', '',
-        f"lattice_control {version}, preset `{preset}`, {elapsed:.1f} s.", '',
+        f"- date: {info.get('date', 'unknown')}",
+        f"- package: lattice_control {version}, preset `{preset}`, {elapsed:.1f} s",
+        f"- with: {versions or 'unknown'}",
+        f"- commit: {info.get('commit', 'unknown')}", '',
         'Each table sets an asymptotic formula of Hao, Barooah and Mehta beside the exact '
         'value computed by the package; the relative difference is (formula - computed) / '
-        'computed. The formulas hold as n1 -> infinity (and eps -> 0 for mistuning): where '
-        'they depart from the exact values the notes say why.', '',
-        '![Fig. kopt-mistuned](kopt_mistuned.png)', '']
-    body = [study_markdown(study, figure_names.get(study.key)) for study in studies]
-    return '\n'.join(header + body)
+        'computed. Figures and equations are numbered as in the paper. The formulas hold as '
+        'n1 -> infinity (and eps -> 0 for mistuning): where they depart from the exact values '
+        'the notes say why.', '']
+    gains = [
+        f"## Theorem 2's mistuned gains (Fig. {FIGURE_NUMBERS['kopt-mistuned']})", '',
+        f"![Theorem 2's mistuned gains (Fig. {FIGURE_NUMBERS['kopt-mistuned']})]"
+        '(kopt_mistuned.png)', '',
+        "The 3 x 3 lattice with the gains of Theorem 2, "
+        f"eq. ({EQUATION_NUMBERS['optimal-mistuned-gains']}): k0 + eps toward the x1+ "
+        'neighbour, k0 - eps toward the x1- neighbour, k0 along x2.', '']
+    body = []
+    for study in studies:
+        # The gains figure introduces the mistuning section, as in the paper.
+        if study.key == 'mistuning':
+            body += gains
+            gains = []
+        body.append(study_markdown(study, figure_names.get(study.key)))
+    return '\n'.join(header + body + gains)

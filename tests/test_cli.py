@@ -34,8 +34,8 @@ def test_simulate_and_sweep(capsys, tmp_path):
                             '--csv', str(csv), '--json'])
     assert record['final_time'] == 100 and csv.exists()
     assert 0 < record['max_initial_error'] <= 0.01
-    rows = _json(capsys, ['sweep', 'margin', '--shapes', '6x5', '11x10', '--eps', '0',
-                          '0.001', '--serial', '--json'])
+    rows = _json(capsys, ['sweep', 'margin', '--shapes', '6x5', '11x10', '--b0', '0.5',
+                          '--eps', '0', '0.001', '--serial', '--json'])
     assert [(tuple(r['shape']), r['eps']) for r in rows] == [
         ((6, 5), 0.0), ((6, 5), 0.001), ((11, 10), 0.0), ((11, 10), 0.001)]
     expected = lc.stability_margin(lc.lattice_formation((11, 10), k0=0.01, b0=0.5,
