@@ -1,4 +1,6 @@
 import json
+import math
+import pathlib
 import re
 import subprocess
 import sys
@@ -7,6 +9,7 @@ import numpy as np
 import pytest
 
 import lattice_control as lc
+import lattice_control.cli as cli
 import lattice_control.paper as lp
 from lattice_control.cli import main
 
@@ -89,3 +92,182 @@ def test_python_dash_m_runs_the_command():
     done = subprocess.run([sys.executable, '-m', 'lattice_control', 'margin', '6x5', '--json'],
                           capture_output=True, text=True, check=True)
     assert json.loads(done.stdout)['N'] == 25
+
+
+# -- strict options --------------------------------------------------------------------------
+
+@pytest.mark.parametrize('text', ['5x', 'x5', '5xx5', ',5', '5,', '5x,5', '5 x', 'x', '5x5x',
+                                  '5x-5', '5.0x5'])
+def test_malformed_shapes_are_rejected_like_argparse(capsys, text):
+    assert main(['margin', text]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and re.search(r"shape must look like 26x25 or 26,25.*got "
+                                         + re.escape(repr(text)), lines[0]), lines
+
+
+@pytest.mark.parametrize('text, shape', [('26x25', (26, 25)), ('26,25', (26, 25)),
+                                         ('26X25', (26, 25)), ('7', (7,)),
+                                         ('4x3x2', (4, 3, 2))])
+def test_well_formed_shapes(capsys, text, shape):
+    record = _json(capsys, ['margin', text, '--json', '--quiet'])
+    # Assumption 2: the n1 = 0 face holds the references, so N = (n1 - 1) n2 ... nD.
+    assert record['N'] == (shape[0] - 1) * math.prod(shape[1:])
+    assert tuple(record['parameters']['shape']) == shape
+
+
+@pytest.mark.parametrize('argv, pattern', [
+    (['margin', '6x5', '--axis', '2'], r'argument --axis: must be an integer in 0\.\.1 for the '
+                                       r'2-D shape 6x5, got 2'),
+    (['margin', '6x5', '--axis', '-1'], r'argument --axis: .* got -1'),
+    (['hinf', '26', '--axis', '1', '--eps', '0.001'], r'argument --axis: .*0\.\.0 .* got 1'),
+    (['simulate', '6x5', '--points', '1'], r"argument --points: must be an integer >= 2.*'1'"),
+    (['simulate', '6x5', '--points', '0'], r"argument --points: .*'0'"),
+    (['simulate', '6x5', '--points', 'many'], r"argument --points: .*'many'"),
+    (['simulate', '6x5', '--final-time', '0'], r"argument --final-time: must be a positive"),
+    (['simulate', '6x5', '--final-time', 'inf'], r"argument --final-time: must be a positive"),
+    (['hinf', '6x5', '--method', 'exact'], r"Unknown value 'exact' for method; valid options "
+                                           r"are 'auto', 'structured', 'sparse', 'slycot'"),
+    (['sweep', 'margin', '--shapes', '6x5', '5xx5'], r"shape must look like 26x25"),
+])
+def test_inconsistent_options_exit_2_with_one_line(capsys, argv, pattern):
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and re.search(pattern, lines[0]), captured.err
+    assert captured.out == ''
+
+
+def test_axis_inside_the_shape_is_the_library_axis(capsys):
+    record = _json(capsys, ['margin', '6x7', '--axis', '1', '--eps', '0.002', '--json'])
+    formation = lc.lattice_formation((6, 7), k0=0.01, b0=0.05, eps=0.002, axis=1)
+    assert record['margin'] == lc.stability_margin(formation).margin
+    assert record['parameters']['axis'] == 1
+
+
+# -- one default set, shown in --help and printed with every result ----------------------------
+
+def test_defaults_are_the_readme_example(capsys):
+    # The README's Python example and `lattice-control margin 26x25 --eps 0.001` are one
+    # formation, so they print one margin.
+    readme = pathlib.Path(__file__).resolve().parents[1] / 'README.md'
+    if readme.exists():
+        example = re.search(r"lattice_formation\(\(26, 25\), k0=([0-9.]+), b0=([0-9.]+), "
+                            r"eps=([0-9.]+)\)", readme.read_text())
+        assert example, 'README lost its Python example'
+        k0, b0, eps = map(float, example.groups())
+        assert (k0, b0) == (cli.DEFAULTS['k0'], cli.DEFAULTS['b0'])
+        assert 'lattice-control margin 26x25 --eps 0.001' in readme.read_text()
+    else:
+        k0, b0, eps = 0.01, 0.05, 0.001
+    record = _json(capsys, ['margin', '26x25', '--eps', str(eps), '--json', '--quiet'])
+    formation = lc.lattice_formation((26, 25), k0=k0, b0=b0, eps=eps)
+    assert record['margin'] == lc.stability_margin(formation).margin
+    assert record['parameters'] == {'shape': [26, 25], 'k0': k0, 'b0': b0, 'eps': eps,
+                                    'axis': 0, 'references': ['x1+'], 'method': 'auto'}
+
+
+@pytest.mark.parametrize('command', ['margin', 'hinf', 'simulate', 'sweep'])
+def test_help_shows_the_defaults(capsys, command):
+    assert main([command, '--help']) == 0
+    text = ' '.join(capsys.readouterr().out.split())
+    for name in ('k0', 'b0', 'eps'):
+        assert re.search(rf"--{name} .*?\(default: {cli.DEFAULTS[name]}\b", text), name
+    assert 'default: x1+' in text
+
+
+def test_every_result_prints_its_parameters(capsys, tmp_path):
+    record = _json(capsys, ['hinf', '6x5', '--k0', '0.02', '--h2', '--json', '--quiet'])
+    assert record['parameters'] == {'shape': [6, 5], 'k0': 0.02, 'b0': cli.DEFAULTS['b0'],
+                                    'eps': 0.0, 'axis': 0, 'references': ['x1+'],
+                                    'method': 'auto'}
+    record = _json(capsys, ['simulate', '6x5', '--points', '21', '--seed', '7', '--json',
+                            '--quiet'])
+    assert record['parameters']['points'] == 21 and record['parameters']['seed'] == 7
+    assert record['parameters']['final_time'] == record['final_time']
+    assert main(['margin', '6x5', '--b0', '0.5', '--eps', '0.002', '--quiet']) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert ('parameters: shape = 6x5, k0 = 0.01, b0 = 0.5, eps = 0.002, axis = 0, '
+            'references = x1+, method = auto') in lines
+    assert main(['sweep', 'hinf', '--shapes', '6x5', '--serial', '--quiet']) == 0
+    out = capsys.readouterr().out
+    assert 'parameters: analysis = hinf, references = x1+' in out
+    rows = _json(capsys, ['sweep', 'hinf', '--shapes', '6x5', '--serial', '--json', '--quiet'])
+    assert {key: rows[0][key] for key in ('k0', 'b0', 'eps', 'references')} == {
+        'k0': cli.DEFAULTS['k0'], 'b0': cli.DEFAULTS['b0'], 'eps': cli.DEFAULTS['eps'],
+        'references': ['x1+']}
+
+
+# -- version, progress, output paths -----------------------------------------------------------
+
+def test_version(capsys):
+    import control
+    import scipy
+    assert main(['--version']) == 0
+    out = capsys.readouterr().out.strip()
+    assert out == (f"lattice-control {lc.__version__} (python-control {control.__version__}, "
+                   f"numpy {np.__version__}, scipy {scipy.__version__})")
+    done = subprocess.run([sys.executable, '-m', 'lattice_control', '--version'],
+                          capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == out
+
+
+def test_progress_goes_to_stderr_and_json_stays_clean():
+    done = subprocess.run([sys.executable, '-m', 'lattice_control', 'simulate', '6x5',
+                           '--points', '11', '--json'], capture_output=True, text=True,
+                          check=True)
+    assert json.loads(done.stdout)['N'] == 25
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 2, done.stderr
+    assert re.search(r'simulate: response of the 6x5 lattice, N = 25 vehicles .*11 time points',
+                     lines[0])
+    assert re.search(r'simulate: done in [0-9.]+ s', lines[1])
+    quiet = subprocess.run([sys.executable, '-m', 'lattice_control', 'margin', '6x5',
+                            '--quiet'], capture_output=True, text=True, check=True)
+    assert quiet.stderr == '' and 'margin: 0.025' in quiet.stdout
+
+
+def _no_work(monkeypatch):
+    import lattice_control.figures
+    import lattice_control.stability
+    import lattice_control.timeresp
+
+    def fail(*args, **kwargs):
+        raise AssertionError('work started before the output path was checked')
+    monkeypatch.setattr(lattice_control.stability, 'stability_margin', fail)
+    monkeypatch.setattr(lattice_control.timeresp, 'initial_response', fail)
+    monkeypatch.setattr(lattice_control.figures, 'kopt_mistuned_figure', fail)
+
+
+def test_output_paths_are_checked_before_the_work(capsys, tmp_path, monkeypatch):
+    _no_work(monkeypatch)
+    blocker = tmp_path / 'a-file'
+    blocker.write_text('not a folder')
+    cases = [
+        (['simulate', '6x5', '--csv', str(blocker / 'x.csv')], r'argument --csv: cannot write'),
+        (['simulate', '6x5', '--csv', str(tmp_path / 'missing' / 'x.csv')],
+         r'argument --csv: cannot write'),
+        (['simulate', '6x5', '--csv', str(tmp_path)], r'argument --csv: .* is a folder'),
+        (['reproduce', '--out', str(blocker / 'report')], r'argument --out: cannot write in'),
+        (['reproduce', '--out', str(blocker)], r'argument --out: cannot write in'),
+    ]
+    for argv, pattern in cases:
+        assert main(argv) == 2, argv
+        lines = capsys.readouterr().err.strip().splitlines()
+        assert len(lines) == 1 and re.search(pattern, lines[0]), lines
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['a-file']
+    assert blocker.read_text() == 'not a folder'
+
+
+def test_writable_output_check_leaves_no_file_and_keeps_existing_ones(capsys, tmp_path):
+    existing = tmp_path / 'old.csv'
+    existing.write_text('kept')
+    cli._check_writable_file(existing, 'test')
+    assert existing.read_text() == 'kept'
+    fresh = tmp_path / 'new.csv'
+    cli._check_writable_file(fresh, 'test')
+    assert not fresh.exists()
+
+
+def test_help_and_version_return_0_from_main(capsys):
+    assert main(['--help']) == 0
+    assert 'Formation defaults' in capsys.readouterr().out
