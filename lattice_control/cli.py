@@ -2,7 +2,10 @@
 
 Subcommands: ``reproduce`` (the paper's figures and a report), ``margin``, ``hinf``,
 ``simulate`` and ``sweep``.  The command only parses options, calls the library and prints;
-bad options give a one-line message and a non-zero exit status, never a traceback.
+results go to stdout (``--json`` for JSON), with the parameters they were computed with, and
+start and finish lines to stderr (``--quiet`` drops them).  Bad options give a one-line message
+and a non-zero exit status, never a traceback: 2 for malformed or inconsistent options and
+unwritable output paths (checked before any work), 1 for values the library rejects.
 """
 
 import argparse
@@ -21,6 +24,8 @@ __all__ = ['main']
 #: ``lattice-control margin 26x25 --eps 0.001``).  The paper's margin figures use b0 = 0.5.
 DEFAULTS = {'k0': 0.01, 'b0': 0.05, 'eps': 0.0, 'axis': 0, 'references': 'x1+'}
 
+# The library's method names, checked while parsing (with the library's message) so that a
+# typo fails before the start line and the work.
 _MARGIN_METHODS = ('auto', 'exact', 'sparse', 'dense')
 _HINF_METHODS = ('auto', 'structured', 'sparse', 'slycot')
 
@@ -33,10 +38,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 class _UsageError(Exception):
-    pass
-
-
-class _Help(argparse.RawDescriptionHelpFormatter):
     pass
 
 
@@ -109,12 +110,12 @@ def _formation_options(parser):
 
 def _subparser(commands, name, help):
     return commands.add_parser(name, help=help, description=help[0].upper() + help[1:] + '.',
-                               formatter_class=_Help)
+                               formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
 def _parser():
     parser = _Parser(prog='lattice-control', description=_DESCRIPTION,
-                     epilog=_EPILOG, formatter_class=_Help)
+                     epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--version', action=_Version, nargs=0,
                         help='print the versions of lattice_control, python-control, numpy '
                              'and scipy, and exit')

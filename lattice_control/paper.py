@@ -6,7 +6,7 @@ formula beside the exact value with their relative difference.  The command line
 (``lattice-control reproduce``) and the notebooks draw and tabulate these; nothing here
 plots.
 
-:data:`DEFAULT` sizes finish in a few minutes on a 2-core machine; :data:`FULL` uses the
+:data:`DEFAULT` sizes finish in 10 to 20 seconds on a 2-core machine; :data:`FULL` uses the
 paper's sizes (and more: the exact methods reach ``N = 10^9``).
 """
 
@@ -119,7 +119,7 @@ class Study:
                 f"comparisons, slopes {', '.join(self.slopes) or 'none'}>")
 
 
-#: Sizes of the default run (a few minutes on two cores).
+#: Sizes of the default run (10 to 20 seconds on two cores, figures included).
 DEFAULT = {
     'aspect_sides': [5, 10, 15, 20, 25, 50, 100, 200, 400],
     'square_sides': [5, 10, 15, 20, 25, 40, 60],

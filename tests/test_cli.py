@@ -271,3 +271,115 @@ def test_writable_output_check_leaves_no_file_and_keeps_existing_ones(capsys, tm
 def test_help_and_version_return_0_from_main(capsys):
     assert main(['--help']) == 0
     assert 'Formation defaults' in capsys.readouterr().out
+
+
+# -- the report ----------------------------------------------------------------------------------
+
+@pytest.fixture(scope='module')
+def tiny_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp('report')
+    assert main(['reproduce', '--out', str(out), '--preset', 'tiny', '--quiet']) == 0
+    return (out / 'report.md').read_text()
+
+
+def _section(text, start):
+    """The report section whose heading starts with `start`."""
+    heading = next(line for line in text.splitlines() if line.startswith(f'## {start}'))
+    rest = text.split(heading, 1)[1]
+    return heading + rest.split('\n## ', 1)[0]
+
+
+def test_report_header_names_the_versions_and_the_commit(tiny_report):
+    import control
+    import scipy
+    header = tiny_report.split('\n## ', 1)[0]
+    assert re.search(r'^- date: \d{4}-\d\d-\d\d \d\d:\d\d UTC$', header, re.M)
+    assert f'lattice_control {lc.__version__}, preset `tiny`' in header
+    for name, module in [('python-control', control), ('numpy', np), ('scipy', scipy)]:
+        assert f'{name} {module.__version__}' in header
+    commit = re.search(r'^- commit: (.*)$', header, re.M).group(1)
+    root = pathlib.Path(lc.__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(['git', 'rev-parse', 'HEAD'], cwd=root, capture_output=True,
+                              text=True, check=True).stdout.strip()
+        top = subprocess.run(['git', 'rev-parse', '--show-toplevel'], cwd=root,
+                             capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        head = top = None
+    if head and pathlib.Path(top).resolve() == root:
+        assert commit.split()[0] == head
+    else:
+        assert commit == 'unknown'
+
+
+def test_report_commit_is_unknown_without_git(monkeypatch):
+    import lattice_control.report as report
+
+    def no_git(*args, **kwargs):
+        raise FileNotFoundError('git')
+    monkeypatch.setattr(report.subprocess, 'run', no_git)
+    assert report.environment_info()['commit'] == 'unknown'
+
+    def not_a_checkout(*args, **kwargs):
+        raise subprocess.CalledProcessError(128, args[0])
+    monkeypatch.setattr(report.subprocess, 'run', not_a_checkout)
+    assert report.environment_info()['commit'] == 'unknown'
+
+
+def test_report_uses_the_papers_numbers_not_latex_labels(tiny_report):
+    assert not re.search(r'\bFigs?\. [A-Za-z]', tiny_report)
+    assert not re.search(r'\beqs?\. (?!\()', tiny_report)
+    for label in ['Eig-trend', 'Eig_comparison', 'mistuned-lseig-compare', 'kopt-mistuned',
+                  'H-infinity', 'simulation-symmetric', 's-quad', 'lamda-symmetric']:
+        assert label not in tiny_report, label
+    numbers = lp.FIGURE_NUMBERS
+    assert _section(tiny_report, 'Stability margin and the aspect ratio').splitlines()[0] \
+        .endswith(f"(Fig. {numbers['Eig-trend-early']})")
+    assert f"(Figs. {numbers['simulation-symmetric']} and {numbers['simulation-mistuned']})" \
+        in tiny_report
+    assert f"eq. ({lp.EQUATION_NUMBERS['stability-margin-mistuned']}): 2/(b0 (n1-1))" \
+        in _section(tiny_report, 'Mistuning')
+
+
+def test_every_figure_has_a_heading_and_a_sentence(tiny_report):
+    lines = tiny_report.splitlines()
+    images = [index for index, line in enumerate(lines) if line.startswith('![')]
+    assert len(images) == len(lp.STUDIES) + 1
+    for previous, index in zip([0, *images], images):
+        # A heading of its own: between the previous figure and this one.
+        assert any(line.startswith('## ') for line in lines[previous + 1:index]), lines[index]
+        below = next(line for line in lines[index + 1:] if line.strip())
+        # The sentence under the figure: prose, not a table or another heading.
+        assert below[0].isalpha() and below.endswith('.') and len(below.split()) > 6, below
+
+
+def test_hinf_slopes_are_not_margin_slopes(tiny_report):
+    section = _section(tiny_report, 'Disturbance amplification')
+    assert 'log S' not in section and 'n/a' not in section
+    assert '| series | fitted slope of log \\|\\|G_we\\|\\|_inf against log N |' in section
+    study = lp.disturbance_study(lp.TINY['hinf_sides'])
+    for name, (slope, _) in study.slopes.items():
+        assert f"| {name} | {slope:.3f} |\n" in section
+
+
+def test_mistuning_section_leads_with_the_derivative_law(tiny_report):
+    section = _section(tiny_report, 'Mistuning')
+    matches = section.index('What matches')
+    departure = section.index('The fixed-eps departure')
+    derivative_row = section.index('| dS/deps at eps=0')
+    corollary_row = section.index('| S mistuned')
+    assert matches < derivative_row < corollary_row < departure
+    study = lp.mistuning_study(lp.TINY['mistuning_sides'], nbasis=lp.TINY['pde_basis'])
+    law = [row for row in study.comparisons if row.quantity.startswith('dS/deps')][0]
+    assert f"{law.relative_difference:+.2%}" in section.split('|', 1)[0]
+
+
+@pytest.mark.parametrize('command, analysis', [('margin', lc.stability_margin),
+                                               ('hinf', lc.hinfnorm)])
+def test_method_names_are_the_librarys(capsys, command, analysis):
+    formation = lc.lattice_formation((6, 5), k0=0.01, b0=0.05)
+    with pytest.raises(ValueError, match="Unknown value 'magic' for method") as library:
+        analysis(formation, method='magic')
+    assert main([command, '6x5', '--method', 'magic']) == 2
+    message = capsys.readouterr().err.strip()
+    assert message.endswith(str(library.value)), message

@@ -1,3 +1,7 @@
+import os
+import pathlib
+import re
+
 import numpy as np
 import pytest
 
@@ -75,3 +79,95 @@ def test_analysis_point_and_comparison():
         lp.analysis_point('x', (6, 5), k0=0.01, b0=0.05)
     row = lp.Comparison('q', 'f', 1.1, 1.0)
     assert row.relative_difference == pytest.approx(0.1)
+
+
+# -- the paper's figure and equation numbers -------------------------------------------------
+
+_TEX_NAME = 'stability-margin-scaling-laws.tex'
+
+
+def _paper_source():
+    """The paper's LaTeX source, if this checkout can see it (else the test skips)."""
+    root = pathlib.Path(__file__).resolve().parents[1]
+    candidates = [os.environ.get('LATTICE_CONTROL_PAPER_TEX', ''),
+                  root / 'shared' / 'paper' / _TEX_NAME,
+                  root.parent / 'shared' / 'paper' / _TEX_NAME]
+    for candidate in candidates:
+        if candidate and pathlib.Path(candidate).is_file():
+            return pathlib.Path(candidate).read_text()
+    pytest.skip(f'the paper source {_TEX_NAME} is not available')
+
+
+def _uncommented(text):
+    return '\n'.join(re.sub(r'(?<!\\)%.*', '', line) for line in text.splitlines())
+
+
+def _tex_figure_numbers(text):
+    """LaTeX's numbering: each figure environment with a caption takes the next number."""
+    numbers, count = {}, 0
+    for body in re.findall(r'\\begin\{figure\*?\}(.*?)\\end\{figure\*?\}', text, re.S):
+        if '\\caption' in body:
+            count += 1
+            for label in re.findall(r'\\label\s*\{fig:([^}]*)\}', body):
+                numbers[label] = count
+    return numbers
+
+
+def _tex_equation_numbers(text):
+    """amsmath's numbering: every row of a numbered display not marked notag/nonumber/tag.
+
+    Rows end at ``\\\\`` outside braces and inner environments (``split``, matrices); a
+    label on an unnumbered row is given the number printed beside its display.
+    """
+    numbers, count = {}, 0
+    environments = 'equation|align|gather|multline|eqnarray|alignat|flalign'
+    for name, body in re.findall(rf'\\begin\{{({environments})\}}(.*?)\\end\{{\1\}}', text,
+                                 re.S):
+        rows, depth = [''], 0
+        for token in re.split(r'(\\begin\{[^}]*\}|\\end\{[^}]*\}|\\\\|(?<!\\)[{}])', body):
+            if token.startswith('\\begin') or token == '{':
+                depth += 1
+            elif token.startswith('\\end') or token == '}':
+                depth -= 1
+            if token == '\\\\' and depth == 0 and name not in ('equation', 'multline'):
+                rows.append('')
+            else:
+                rows[-1] += token
+        if len(rows) > 1 and not rows[-1].strip():
+            rows.pop()
+        printed = []
+        for row in rows:
+            if re.search(r'\\(notag|nonumber)\b|\\tag\*?\s*\{', row):
+                printed.append(None)
+            else:
+                count += 1
+                printed.append(count)
+        shown = next((number for number in printed if number), None)
+        for row, number in zip(rows, printed):
+            for label in re.findall(r'\\label\s*\{eq:([^}]*)\}', row):
+                numbers[label] = number or shown
+    return numbers
+
+
+def test_figure_and_equation_numbers_follow_the_paper_source():
+    text = _uncommented(_paper_source())
+    figures = _tex_figure_numbers(text)
+    assert {label: figures.get(label) for label in lp.FIGURE_NUMBERS} == lp.FIGURE_NUMBERS
+    equations = _tex_equation_numbers(text)
+    assert {label: equations.get(label) for label in lp.EQUATION_NUMBERS} == \
+        lp.EQUATION_NUMBERS
+    # Spot checks of the parser on displays read by eye: eq. (1) is the vehicle dynamics, and
+    # the closed-loop system with its matrix rows inside \matt{...} is a single number.
+    assert equations['vehicle-dynamics'] == 1
+    assert equations['new_dynamics'] + 1 == equations['closedloop-wholeplatoon']
+
+
+def test_titles_and_formulas_cite_the_papers_numbers():
+    study = lp.aspect_ratio_study([5, 10])
+    assert study.title.endswith(f"(Fig. {lp.FIGURE_NUMBERS['Eig-trend-early']})")
+    assert study.comparisons[0].formula.startswith(
+        f"Theorem 1, eq. ({lp.EQUATION_NUMBERS['less_stable_eigenvalue']}): ")
+    study = lp.eigenvalue_comparison_study((6, 5), count=2, nbasis=4)
+    assert study.comparisons[0].formula == (
+        f"PDE model, eq. ({lp.EQUATION_NUMBERS['s-quad']}) with "
+        f"eq. ({lp.EQUATION_NUMBERS['lamda-symmetric']})")
