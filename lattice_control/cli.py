@@ -126,8 +126,8 @@ def _parser():
                            help='output folder, created if missing (default: %(default)s)')
     reproduce.add_argument('--full', action='store_true', help="the paper's sizes")
     reproduce.add_argument('--preset', choices=['default', 'full', 'tiny'], default=None,
-                           help='sizes: default, full (same as --full) or tiny (a smoke test); '
-                                'default: default')
+                           help='sizes: default, full (same as --full) or tiny (a smoke '
+                                'test); default: the default preset, or full with --full')
     reproduce.add_argument('--force', action='store_true', help='overwrite an existing report')
     reproduce.add_argument('--only', nargs='+', metavar='STUDY',
                            help='run only these studies (default: all)')

@@ -151,7 +151,7 @@ def study_figure(study):
 
 
 def kopt_mistuned_figure(k0=0.01, b0=0.5, eps=0.001):
-    """Fig. kopt-mistuned: the 3 x 3 lattice with Theorem 2's gains drawn as arrows."""
+    """Fig. 5 (``fig:kopt-mistuned``): the 3 x 3 lattice with Theorem 2's gains drawn as arrows."""
     from .formation import Formation
     from .gains import mistuned_gains
     from .lattice import Lattice
