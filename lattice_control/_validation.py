@@ -1,7 +1,17 @@
 """Argument validation shared by every lattice_control module.
 
 Each check raises :class:`ValueError` or :class:`TypeError` with a message that names the
-argument, what was expected and what was received.
+argument, what was expected and what was received.  The conventions, the same for every
+builder:
+
+- Numbers: a real number of any Python or numpy type; ``bool`` and ``numpy.bool_`` are not
+  numbers here (``True`` for a gain or a lattice size is almost always a mistake).
+- Integers (lattice sizes, axes, node and vehicle numbers, counts): any Python or numpy
+  number with an integral value, so ``4``, ``np.int64(4)``, ``4.0`` and ``np.float64(4.0)``
+  are all 4; ``4.5``, ``nan``, ``inf`` and booleans are rejected with a TypeError.
+- Flags: ``True``/``False`` or ``numpy.bool_``; anything else is a TypeError (a string such
+  as ``'no'`` would otherwise be truthy).
+- Gains and damping: finite, > 0 and inside :data:`GAIN_RANGE`.
 """
 
 import numbers
@@ -11,11 +21,46 @@ import numpy as np
 
 __all__ = []
 
+#: The valid range ``[low, high]`` of every proportional gain ``k_(i,j)`` and damping ``b_i``.
+#:
+#: The analyses form products and squares of two gains (``k_f k_b`` in the symmetrised 1-D
+#: operators, ``b^2 - 4 lambda`` in the modal roots, ``lambda^2`` in norms); with both
+#: factors in ``[1e-150, 1e150]`` these stay in ``[1e-300, 1e300]``, normal float64 numbers
+#: (no overflow to inf, no underflow to subnormals or 0).  Wider values silently lose
+#: accuracy or raise deep inside scipy, so they are refused up front.
+GAIN_RANGE = (1e-150, 1e150)
+
+
+def is_bool(value):
+    """True for Python and numpy booleans."""
+    return isinstance(value, (bool, np.bool_))
+
+
+def integral_value(value):
+    """`value` as an int when it is a non-boolean number with an integral value, else None.
+
+    Accepts Python and numpy integers, integral floats of any real type (``5.0``,
+    ``np.float64(4.0)``) and 0-d numeric arrays holding one of those.
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype != object:
+        value = value[()]
+    if is_bool(value):
+        return None
+    if isinstance(value, (numbers.Integral, np.integer)):
+        return operator.index(value)
+    if isinstance(value, (numbers.Real, np.floating)):
+        value = float(value)
+        if np.isfinite(value) and value.is_integer():
+            return int(value)
+    return None
+
 
 def check_shape(shape):
     """Return `shape` as a tuple of ints >= 1, or raise naming the offending entries."""
-    if isinstance(shape, numbers.Integral) and not isinstance(shape, bool):
+    if integral_value(shape) is not None:
         shape = (shape,)
+    if isinstance(shape, np.ndarray) and shape.ndim == 0:
+        raise TypeError(f"shape must be an int or a sequence of ints, got {shape!r}")
     try:
         entries = tuple(shape)
     except TypeError:
@@ -25,28 +70,84 @@ def check_shape(shape):
         raise ValueError("shape must have at least one entry (a 1-D lattice), got ()")
     result = []
     for entry in entries:
-        if isinstance(entry, bool) or not isinstance(entry, numbers.Integral):
-            # Accept integral floats such as 5.0 only if they are exact integers.
-            if isinstance(entry, numbers.Real) and float(entry).is_integer():
-                entry = int(entry)
-            else:
-                raise TypeError(
-                    f"shape entries must be integers, got {entry!r} in shape={entries!r}")
-        entry = operator.index(entry)
-        if entry < 1:
+        value = integral_value(entry)
+        if value is None:
+            raise TypeError(
+                f"shape entries must be integers, got {entry!r} in shape={entries!r}")
+        if value < 1:
             raise ValueError(
-                f"shape entries must be >= 1, got {entry} in shape={entries!r}")
-        result.append(entry)
+                f"shape entries must be >= 1, got {value} in shape={entries!r}")
+        result.append(value)
     return tuple(result)
+
+
+def check_integer(name, value, minimum=None):
+    """Return `value` as an int (see :func:`integral_value`), at least `minimum` if given."""
+    result = integral_value(value)
+    expected = "an integer" if minimum is None else f"an integer >= {minimum}"
+    if result is None:
+        raise TypeError(f"{name} must be {expected}, got {name}={value!r}")
+    if minimum is not None and result < minimum:
+        raise ValueError(f"{name} must be {expected}, got {name}={value!r}")
+    return result
+
+
+def check_flag(name, value):
+    """Return `value` as a bool; only ``True``/``False`` (Python or numpy) are flags."""
+    if not is_bool(value):
+        raise TypeError(f"{name} must be True or False, got {name}={value!r}")
+    return bool(value)
+
+
+def as_index_array(name, values, what="integers"):
+    """Return `values` (an integer or a 1-D sequence of them) as a 1-D int64 array.
+
+    Integral floats are accepted (the integer rule of the module docstring); booleans,
+    strings, non-integral or non-finite numbers and nested sequences raise TypeError.
+    """
+    single = integral_value(values)
+    if single is not None:
+        return np.array([single], dtype=np.int64)
+    try:
+        array = np.asarray(values)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.ndim != 1 or not (
+            array.size == 0 or np.issubdtype(array.dtype, np.integer)
+            or np.issubdtype(array.dtype, np.floating)):
+        raise TypeError(f"{name} must be a 1-D sequence of {what}, got {values!r}")
+    if array.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if np.issubdtype(array.dtype, np.floating):
+        if not (np.all(np.isfinite(array)) and np.all(array == np.round(array))):
+            raise TypeError(f"{name} must be a 1-D sequence of {what}, got {values!r}")
+    if np.abs(array).max() >= 2.0**62:
+        raise ValueError(f"{name} must be {what}, got {values!r}: too large for any node")
+    return array.astype(np.int64)
 
 
 def check_positive_scalar(name, value):
     """Return `value` as a float after checking it is real, finite and > 0."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if is_bool(value) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
         raise TypeError(f"{name} must be a positive real number, got {value!r}")
     value = float(value)
     if not np.isfinite(value) or value <= 0:
         raise ValueError(f"{name} must be positive and finite, got {name}={value!r}")
+    return value
+
+
+def _range_text():
+    low, high = GAIN_RANGE
+    return f"[{low:g}, {high:g}]"
+
+
+def check_gain(name, value):
+    """Return a gain or damping value as a float: real, finite, > 0 and in :data:`GAIN_RANGE`."""
+    value = check_positive_scalar(name, value)
+    low, high = GAIN_RANGE
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be in the valid gain range {_range_text()} "
+                         f"(lattice_control.gains.GAIN_RANGE), got {name}={value!r}")
     return value
 
 
@@ -64,18 +165,46 @@ def check_positive_array(name, values):
             f"for example {first!r}")
 
 
-def as_real_array(name, values):
-    """Return `values` as a float64 array, rejecting complex and non-numeric input."""
+def check_gain_array(name, values):
+    """Raise unless every entry of `values` is finite, > 0 and in :data:`GAIN_RANGE`."""
+    check_positive_array(name, values)
+    values = np.asarray(values)
+    if values.size == 0:
+        return
+    low, high = GAIN_RANGE
+    bad = (values < low) | (values > high)
+    if bad.any():
+        count = int(bad.sum())
+        raise ValueError(
+            f"{name} must be in the valid gain range {_range_text()} "
+            f"(lattice_control.gains.GAIN_RANGE) everywhere it is used; found {count} "
+            f"entr{'y' if count == 1 else 'ies'} outside it, for example "
+            f"{float(values[bad].ravel()[0])!r}")
+
+
+def as_real_array(name, values, *, allow_bool=True):
+    """Return `values` as a float64 array, rejecting complex and non-numeric input.
+
+    With ``allow_bool=False`` boolean entries are rejected too (where numbers are meant).
+    """
     try:
         array = np.asarray(values)
-    except Exception as exc:  # pragma: no cover - numpy raises many types here
-        raise TypeError(f"{name} must be array-like, got {type(values).__name__}") from exc
+    except Exception as exc:  # numpy raises several types (ragged lists: ValueError)
+        raise TypeError(f"{name} must be array-like (a real number or a rectangular "
+                        f"array of them), got {values!r}") from exc
+    if not allow_bool and (array.dtype == bool or (
+            not isinstance(values, np.ndarray) and array.dtype != object
+            and any(is_bool(entry) for entry in np.asarray(values, dtype=object).ravel()))):
+        # A list such as [True, 2.0] converts to floats silently; look at its entries.
+        raise TypeError(f"{name} must be a real number or array of real numbers, not "
+                        f"booleans, got {values!r}")
     if array.dtype == object or not (np.issubdtype(array.dtype, np.number)
                                      or array.dtype == bool):
         raise TypeError(f"{name} must be numeric, got dtype {array.dtype} from {values!r}")
     if np.iscomplexobj(array):
         raise TypeError(f"{name} must be real, got a complex array")
-    return array.astype(float, copy=False)
+    with np.errstate(over='ignore'):
+        return array.astype(float, copy=False)
 
 
 def check_keywords(kwargs):

@@ -24,7 +24,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from .gains import Gains, GraphGains, mistuned_gains, symmetric_gains
+from ._validation import check_gain
+from .gains import (Gains, GraphGains, _check_axis, _check_eps, mistuned_gains,
+                    symmetric_gains)
 from .lattice import InformationGraph, Lattice
 
 __all__ = ['Formation', 'AxisOperator', 'lattice_formation']
@@ -129,14 +131,33 @@ class Formation:
 
     @property
     def is_separable(self):
-        """True when ``L`` is a Kronecker sum of 1-D operators (see the module docstring)."""
+        """True when ``L`` is a Kronecker sum of 1-D operators (see the module docstring).
+
+        Gain entries that name no edge play no part (:attr:`Gains.is_separable`).
+        """
         return (self.is_lattice and self.lattice.face_sides is not None
                 and self.gains.is_separable)
 
-    @property
+    @functools.cached_property
     def uniform_damping(self):
-        """The common damping ``b0`` if every vehicle has the same ``b_i``, else None."""
-        return self.gains.uniform_damping
+        """The common damping ``b0`` if every vehicle has the same ``b_i``, else None.
+
+        The damping of reference vehicles enters no equation and is not compared.
+        """
+        common = self.gains.uniform_damping
+        if common is not None or not self.is_lattice:
+            return common
+        damping = self.gains.damping
+        if self.lattice.face_sides is not None:
+            # The vehicles are a box: compare on the compact array, never an N-sized one.
+            window = tuple(slice(first, stop) if size > 1 else slice(None)
+                           for (first, stop), size in zip(self.lattice.vehicle_box,
+                                                          damping.shape))
+            values = damping[window]
+        else:
+            values = self.damping
+        first = values.reshape(-1)[0]
+        return float(first) if np.all(values == first) else None
 
     @functools.cached_property
     def is_grounded(self):
@@ -314,12 +335,12 @@ def lattice_formation(shape, *, k0, b0, eps=0.0, references='x1+', axis=0):
     ----------
     shape : int or sequence of int
     k0, b0 : float
-        Nominal proportional and damping gains.
+        Nominal proportional and damping gains, in :data:`lattice_control.GAIN_RANGE`.
     eps : float, optional
         Mistuning of Theorem 2 along `axis` (``0 <= eps < k0``); 0 gives symmetric gains.
     references : see :class:`Lattice`
     axis : int, optional
-        The mistuned axis.
+        The mistuned axis (checked even when ``eps = 0``).
 
     Returns
     -------
@@ -334,6 +355,9 @@ def lattice_formation(shape, *, k0, b0, eps=0.0, references='x1+', axis=0):
     <Formation 1001 x 1000 lattice, N=1000000 vehicles, references x1+, gains mistuned(k0=0.01, b0=0.5, eps=0.001, axis=0)>
     """
     lattice = Lattice(shape, references=references)
+    k0, b0 = check_gain('k0', k0), check_gain('b0', b0)
+    eps = _check_eps(k0, eps)
+    axis = _check_axis(axis, lattice)
     if eps == 0:
         gains = symmetric_gains(lattice, k0, b0)
     else:

@@ -8,18 +8,28 @@ On a lattice (:class:`Gains`) the gain vehicle ``i`` applies to its neighbour ``
 Each array is stored in its most compact broadcastable shape: a gain that depends only on
 ``i_d`` is kept as a ``(1, .., n_d, .., 1)`` array and a constant as ``(1, .., 1)``.  That is
 what lets a 10^9-vehicle formation with per-axis profiles exist without any N-sized array,
-and what the structured (Kronecker-sum) analyses test for.
+and what the structured (Kronecker-sum) analyses test for.  Entries that name no edge
+(``forward[d]`` on the face ``i_d = n_d - 1``, ``backward[d]`` on ``i_d = 0``, either along
+an axis of length 1) are kept as given but play no part: neither in the checks nor in
+deciding whether the gains are separable.
+
+Valid values
+------------
+Every gain that names an edge, and every damping ``b_i``, must be finite and in
+:data:`GAIN_RANGE` (``[1e-150, 1e150]``), where squares and products of two gains stay
+normal float64 numbers; booleans are refused wherever a number is expected.
 """
 
 import numbers
 
 import numpy as np
 
-from ._validation import as_real_array, check_positive_array, check_positive_scalar
+from ._validation import (GAIN_RANGE, as_real_array, check_gain, check_gain_array,
+                          integral_value, is_bool)
 from .lattice import InformationGraph, Lattice
 
 __all__ = ['Gains', 'GraphGains', 'symmetric_gains', 'mistuned_gains',
-           'dirichlet_mistuned_gains', 'profile_gains']
+           'dirichlet_mistuned_gains', 'profile_gains', 'GAIN_RANGE']
 
 
 def _compress(array):
@@ -33,7 +43,7 @@ def _compress(array):
 
 
 def _as_lattice_array(name, value, lattice):
-    array = as_real_array(name, value)
+    array = as_real_array(name, value, allow_bool=False)
     if array.ndim > lattice.ndim:
         raise ValueError(f"{name} must be shaped like the lattice {lattice.shape} (or "
                          f"broadcastable to it), got shape {array.shape}")
@@ -58,13 +68,28 @@ def _per_axis(name, value, ndim):
     return [value] * ndim
 
 
-def _used(array, axis, direction):
-    """The entries of a forward (+1) or backward (-1) gain array that name existing edges."""
+def _used(array, axis, direction, n):
+    """The entries of a forward (+1) or backward (-1) gain array that name existing edges.
+
+    `n` is the lattice's length along `axis`; with ``n == 1`` no entry names an edge.
+    """
+    if n == 1:
+        return array.take([], axis=axis)
     if array.shape[axis] == 1:
         return array
     index = [slice(None)] * array.ndim
     index[axis] = slice(None, -1) if direction > 0 else slice(1, None)
     return array[tuple(index)]
+
+
+def _varies_only_along(array, axis):
+    """True when `array` is constant along every axis other than `axis`."""
+    for other in range(array.ndim):
+        if other != axis and array.shape[other] > 1:
+            if not np.array_equal(array, np.broadcast_to(array.take([0], axis=other),
+                                                          array.shape)):
+                return False
+    return True
 
 
 class Gains:
@@ -77,9 +102,12 @@ class Gains:
         ``forward[d]`` holds ``k_(i,i^{d+})`` at node ``i`` and ``backward[d]`` holds
         ``k_(i,i^{d-})``, each shaped like the lattice (or broadcastable to it).  A single
         scalar or array (not in a list) applies to every axis.  Entries that name no edge
-        (``forward[d]`` on the face ``i_d = n_d - 1``) are ignored.
+        (``forward[d]`` on the face ``i_d = n_d - 1``, ``backward[d]`` on ``i_d = 0``, both
+        along an axis of length 1) are ignored; every other entry must be finite and in
+        :data:`GAIN_RANGE`.
     damping : float or array_like
-        ``b_i`` at every node, shaped like the lattice or broadcastable to it.
+        ``b_i`` at every node, shaped like the lattice or broadcastable to it; finite and
+        in :data:`GAIN_RANGE`.
     description : str, optional
         A short text for ``repr`` (the factory functions set it).
 
@@ -114,30 +142,35 @@ class Gains:
                               for d, value in enumerate(_per_axis('backward', backward, D)))
         self.damping = _as_lattice_array('damping', damping, lattice)
         for d in range(D):
-            if lattice.shape[d] > 1:
-                check_positive_array(f"forward[{d}]", _used(self.forward[d], d, +1))
-                check_positive_array(f"backward[{d}]", _used(self.backward[d], d, -1))
-        check_positive_array('damping', self.damping)
+            n = lattice.shape[d]
+            check_gain_array(f"forward[{d}]", _used(self.forward[d], d, +1, n))
+            check_gain_array(f"backward[{d}]", _used(self.backward[d], d, -1, n))
+        check_gain_array('damping', self.damping)
         self.description = description or 'custom'
         self.parameters = dict(parameters or {})
 
     def axis_profile(self, axis):
         """Return ``(forward, backward)`` along `axis` as 1-D arrays of length ``n_d``.
 
-        Returns None unless both depend on ``i_d`` alone.
+        Returns None unless both depend on ``i_d`` alone on the entries that name edges
+        (the others may hold anything; the profile then carries the value at the first
+        node of the face without an edge).
         """
         n = self.lattice.shape[axis]
         profiles = []
-        for array in (self.forward[axis], self.backward[axis]):
-            if any(size != 1 for e, size in enumerate(array.shape) if e != axis):
+        for array, direction in ((self.forward[axis], +1), (self.backward[axis], -1)):
+            if not _varies_only_along(_used(array, axis, direction, n), axis):
                 return None
-            profiles.append(np.broadcast_to(array.reshape(-1), (n,)).copy()
-                            if array.size == 1 else array.reshape(-1).copy())
+            line = array[tuple(slice(None) if e == axis else 0 for e in range(array.ndim))]
+            profiles.append(np.broadcast_to(line, (n,)).copy())
         return tuple(profiles)
 
     @property
     def is_separable(self):
-        """True when direction d's gains depend only on ``i_d`` for every axis d."""
+        """True when direction d's gains depend only on ``i_d`` for every axis d.
+
+        Only entries that name an edge count (see the module docstring).
+        """
         return all(self.axis_profile(d) is not None for d in range(self.lattice.ndim))
 
     @property
@@ -189,13 +222,22 @@ class GraphGains:
         edges = graph.edges()
         source = np.concatenate([edges[:, 0], edges[:, 1]])
         target = np.concatenate([edges[:, 1], edges[:, 0]])
-        if isinstance(edge_gains, numbers.Real) and not isinstance(edge_gains, bool):
-            values = np.full(source.size, check_positive_scalar('edge_gains', edge_gains))
+        if isinstance(edge_gains, numbers.Real) and not is_bool(edge_gains):
+            values = np.full(source.size, check_gain('edge_gains', edge_gains))
         elif hasattr(edge_gains, 'items'):
             position = {label: k for k, label in enumerate(graph.labels)}
             table = {}
-            for (u, v), k in edge_gains.items():
-                if u not in position or v not in position:
+            for pair, k in edge_gains.items():
+                try:
+                    u, v = pair
+                    known = u in position and v in position
+                except (TypeError, ValueError):
+                    raise TypeError(f"edge_gains keys must be pairs (i, j) of node labels, "
+                                    f"got {pair!r}") from None
+                if is_bool(k) or not isinstance(k, numbers.Real):
+                    raise TypeError(f"edge_gains[{pair!r}] must be a positive real number, "
+                                    f"got {k!r}")
+                if not known:
                     raise ValueError(f"edge_gains names ({u!r}, {v!r}), which is not an edge "
                                      "of the graph")
                 table[position[u], position[v]] = k
@@ -213,25 +255,39 @@ class GraphGains:
                         f"edge_gains has no gain for the edge ({graph.labels[a]!r}, "
                         f"{graph.labels[b]!r})")
                 values.append(k)
-            values = as_real_array('edge_gains', values)
+            values = as_real_array('edge_gains', values, allow_bool=False)
         else:
             raise TypeError("edge_gains must be a positive number or a mapping "
                             f"{{(i, j): k}}, got {type(edge_gains).__name__}")
-        check_positive_array('edge_gains', values)
+        check_gain_array('edge_gains', values)
         self.source, self.target, self.values = source, target, values
         if hasattr(damping, 'items'):
             position = {label: k for k, label in enumerate(graph.labels)}
             array = np.full(graph.num_nodes, np.nan)
             for label, b in damping.items():
+                try:
+                    known = label in position
+                except TypeError:
+                    known = False
+                if not known:
+                    raise ValueError(f"damping names {label!r}, which is not a node of the "
+                                     "graph")
+                if is_bool(b) or not isinstance(b, numbers.Real):
+                    raise TypeError(f"damping[{label!r}] must be a positive real number, "
+                                    f"got {b!r}")
                 array[position[label]] = b
+            missing = [graph.labels[i] for i in graph.vehicle_nodes if np.isnan(array[i])]
+            if missing:
+                raise ValueError(f"damping given as a mapping has no value for the vehicle "
+                                 f"{missing[0]!r} ({len(missing)} vehicles missing)")
             damping = array
-        damping = as_real_array('damping', damping)
+        damping = as_real_array('damping', damping, allow_bool=False)
         if damping.ndim == 0:
             damping = np.full(graph.num_nodes, float(damping))
         if damping.shape != (graph.num_nodes,):
             raise ValueError(f"damping must have one entry per node ({graph.num_nodes}), "
                              f"got shape {damping.shape}")
-        check_positive_array('damping', damping[graph.vehicle_nodes])
+        check_gain_array('damping', damping[graph.vehicle_nodes])
         self.damping = damping
         self.description = description or 'custom'
         self.parameters = dict(parameters or {})
@@ -249,11 +305,18 @@ class GraphGains:
 
 
 def _check_eps(k0, eps):
-    if isinstance(eps, bool) or not isinstance(eps, numbers.Real):
+    """`eps` as a float in ``[0, k0)`` that keeps ``k0 +- eps`` in :data:`GAIN_RANGE`."""
+    if is_bool(eps) or not isinstance(eps, numbers.Real):
         raise TypeError(f"eps must be a real number, got {eps!r}")
     eps = float(eps)
     if not (np.isfinite(eps) and 0 <= eps < k0):
         raise ValueError(f"eps must be in [0, k0) = [0, {k0!r}), got eps={eps!r}")
+    low, high = GAIN_RANGE
+    if eps > 0 and not (k0 - eps >= low and k0 + eps <= high):
+        raise ValueError(
+            f"eps must keep the gains k0 - eps = {k0 - eps!r} and k0 + eps = {k0 + eps!r} in "
+            f"the valid gain range [{low:g}, {high:g}] (GAIN_RANGE); got k0={k0!r}, "
+            f"eps={eps!r}")
     return eps
 
 
@@ -264,7 +327,7 @@ def symmetric_gains(graph, k0, b0):
     ----------
     graph : Lattice or InformationGraph
     k0, b0 : float
-        Positive proportional and damping gains.
+        Positive proportional and damping gains, in :data:`GAIN_RANGE`.
 
     Returns
     -------
@@ -276,8 +339,8 @@ def symmetric_gains(graph, k0, b0):
     >>> lc.symmetric_gains(lc.Lattice((5, 4)), k0=0.01, b0=0.5)
     <Gains symmetric(k0=0.01, b0=0.5) on <Lattice 5 x 4: N=16 vehicles, references x1+>>
     """
-    k0 = check_positive_scalar('k0', k0)
-    b0 = check_positive_scalar('b0', b0)
+    k0 = check_gain('k0', k0)
+    b0 = check_gain('b0', b0)
     parameters = {'kind': 'symmetric', 'k0': k0, 'b0': b0, 'eps': 0.0}
     description = f"symmetric(k0={k0:g}, b0={b0:g})"
     if isinstance(graph, InformationGraph):
@@ -299,7 +362,7 @@ def mistuned_gains(lattice, k0, b0, eps, axis=0):
     k0, b0 : float
         Nominal gains.
     eps : float
-        Amount of mistuning, ``0 <= eps < k0``.
+        Amount of mistuning, ``0 <= eps < k0``, with ``k0 +- eps`` in :data:`GAIN_RANGE`.
     axis : int, optional
         The mistuned axis, 0-based.
 
@@ -315,8 +378,8 @@ def mistuned_gains(lattice, k0, b0, eps, axis=0):
                          "unavailable for a general InformationGraph; give per-edge gains "
                          "with GraphGains instead")
     _check_lattice(lattice, 'mistuned_gains')
-    k0 = check_positive_scalar('k0', k0)
-    b0 = check_positive_scalar('b0', b0)
+    k0 = check_gain('k0', k0)
+    b0 = check_gain('b0', b0)
     eps = _check_eps(k0, eps)
     axis = _check_axis(axis, lattice)
     forward = [k0] * lattice.ndim
@@ -348,8 +411,8 @@ def dirichlet_mistuned_gains(lattice, k0, b0, eps):
         raise ValueError("dirichlet_mistuned_gains needs lattice axes: direction-dependent "
                          "gains are unavailable for a general InformationGraph")
     _check_lattice(lattice, 'dirichlet_mistuned_gains')
-    k0 = check_positive_scalar('k0', k0)
-    b0 = check_positive_scalar('b0', b0)
+    k0 = check_gain('k0', k0)
+    b0 = check_gain('b0', b0)
     eps = _check_eps(k0, eps)
     shift = [2.0 * eps * (np.heaviside(x - 0.5, 0.5) - 0.5) for x in lattice.grid()]
     return Gains(lattice, [k0 + s for s in shift], [k0 - s for s in shift], b0,
@@ -412,8 +475,11 @@ def _check_lattice(lattice, caller):
 
 
 def _check_axis(axis, lattice):
-    if isinstance(axis, bool) or not isinstance(axis, numbers.Integral) \
-            or not 0 <= axis < lattice.ndim:
-        raise ValueError(f"axis must be an integer in 0..{lattice.ndim - 1} for a "
-                         f"{lattice.ndim}-D lattice, got axis={axis!r}")
-    return int(axis)
+    index = integral_value(axis)
+    message = (f"axis must be an integer in 0..{lattice.ndim - 1} for a {lattice.ndim}-D "
+               f"lattice, got axis={axis!r}")
+    if index is None:
+        raise TypeError(message)
+    if not 0 <= index < lattice.ndim:
+        raise ValueError(message)
+    return index

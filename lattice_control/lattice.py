@@ -28,7 +28,7 @@ import numbers
 
 import numpy as np
 
-from ._validation import check_shape
+from ._validation import as_index_array, check_shape, integral_value, is_bool
 
 __all__ = ['Lattice', 'InformationGraph']
 
@@ -38,7 +38,9 @@ def _parse_face(face, ndim):
     valid = ', '.join(f"x{d + 1}{s}" for d in range(ndim) for s in '-+')
     if isinstance(face, str) and len(face) >= 3 and face[0] == 'x' and face[-1] in '+-':
         digits = face[1:-1]
-        if digits.isdigit() and 1 <= int(digits) <= ndim:
+        # ASCII digits without a leading zero: one spelling per face.
+        if (digits.isascii() and digits.isdigit() and digits[0] != '0'
+                and 1 <= int(digits) <= ndim):
             return int(digits) - 1, 1 if face[-1] == '+' else 0
     raise ValueError(
         f"Unknown face {face!r} for a {ndim}-D lattice; valid faces are {valid} and 'all'")
@@ -51,12 +53,13 @@ class Lattice:
     ----------
     shape : int or sequence of int
         Number of nodes ``n_d >= 1`` along each axis, reference vehicles included.
-    references : str, sequence of str, array_like of int, or None, optional
+    references : str, sequence of str, int, array_like of int, or None, optional
         Which nodes are reference vehicles.  A face name ``"x1+"`` (the default, the paper's
         Assumption 2: every node with ``i_1 = n_1 - 1``), ``"x1-"``, ``"x2+"``, ...; a list of
-        face names; ``"all"`` for every face (the all-Dirichlet corollaries); an array of node
-        numbers (C order, see the module docstring); or ``None`` / ``[]`` for no references
-        (an ungrounded formation).
+        face names; ``"all"`` for every face (the all-Dirichlet corollaries); a node number
+        or an array of node numbers (C order, see the module docstring; integral values of
+        any numeric type, such as ``4.0``, count as integers, booleans do not); or ``None`` /
+        ``[]`` for no references (an ungrounded formation).
 
     Attributes
     ----------
@@ -93,10 +96,22 @@ class Lattice:
         given = references
         if references is None:
             references = ()
-        if isinstance(references, str):
+        if isinstance(references, np.ndarray) and references.ndim == 0:
+            references = references[()]
+        if isinstance(references, str) or integral_value(references) is not None:
+            # One face name, or one node number.
             references = [references]
-        references = list(references) if not isinstance(references, np.ndarray) \
-            else references
+        elif is_bool(references) or isinstance(references, numbers.Number):
+            raise TypeError(
+                "references must be a face name, a sequence of face names, node numbers or "
+                f"None, got references={references!r}")
+        if not isinstance(references, np.ndarray):
+            try:
+                references = list(references)
+            except TypeError:
+                raise TypeError(
+                    "references must be a face name, a sequence of face names, node numbers "
+                    f"or None, got {type(references).__name__} {references!r}") from None
         if len(references) > 0 and all(isinstance(r, str) for r in references):
             sides = [[False, False] for _ in range(self.ndim)]
             for face in references:
@@ -113,11 +128,7 @@ class Lattice:
                 raise TypeError(
                     "references must be face names or node numbers, not a mixture; "
                     f"got {references!r}")
-            nodes = np.asarray(references)
-            if not np.issubdtype(nodes.dtype, np.integer) or nodes.ndim != 1:
-                raise TypeError(
-                    "references given as nodes must be a 1-D sequence of integers, "
-                    f"got {references!r}")
+            nodes = as_index_array('references given as nodes', references)
             if nodes.size and (nodes.min() < 0 or nodes.max() >= self.num_nodes):
                 bad = nodes[(nodes < 0) | (nodes >= self.num_nodes)][0]
                 raise ValueError(
@@ -232,9 +243,11 @@ class Lattice:
 
         `node` may be an int or an array of node numbers; `axis` is 0-based (``x1`` is 0).
         """
-        if not 0 <= axis < self.ndim:
-            raise ValueError(f"axis must be in 0..{self.ndim - 1}, got axis={axis}")
-        if direction not in (1, -1):
+        index = integral_value(axis)
+        if index is None or not 0 <= index < self.ndim:
+            raise ValueError(f"axis must be in 0..{self.ndim - 1}, got axis={axis!r}")
+        axis = index
+        if is_bool(direction) or direction not in (1, -1):
             raise ValueError(f"direction must be +1 or -1, got direction={direction!r}")
         nodes = np.asarray(node)
         self._check_nodes(nodes)
@@ -319,8 +332,10 @@ class InformationGraph:
         Any undirected graph (an object with ``nodes``, ``edges`` and ``is_directed()``).
         Node order is ``list(graph.nodes)``; the node numbers of lattice_control are the
         positions in that list.
-    references : iterable
-        Node labels of `graph` that are reference vehicles.
+    references : node label, iterable of node labels, or None
+        Node labels of `graph` that are reference vehicles (a single label that is a string
+        or a number is one reference); ``None`` or ``[]`` for none.  Booleans are refused
+        unless the graph's labels are booleans (``True == 1`` would pick node 1).
 
     Examples
     --------
@@ -346,11 +361,26 @@ class InformationGraph:
         self.labels = list(graph.nodes)
         position = {label: k for k, label in enumerate(self.labels)}
         self.num_nodes = len(self.labels)
-        if isinstance(references, (str, numbers.Number)):
+        if references is None:
+            references = ()
+        if isinstance(references, (str, numbers.Number, np.generic)):
             references = [references]
+        try:
+            references = list(references)
+        except TypeError:
+            raise TypeError("references must be a node label or an iterable of node labels, "
+                            f"got {type(references).__name__} {references!r}") from None
+        boolean_labels = any(is_bool(label) for label in self.labels)
         mask = np.zeros(self.num_nodes, dtype=bool)
         for label in references:
-            if label not in position:
+            if is_bool(label) and not boolean_labels:
+                raise TypeError(f"references must be node labels, got the boolean {label!r}")
+            try:
+                known = label in position
+            except TypeError:
+                raise TypeError(f"references must be node labels (hashable), got "
+                                f"{label!r}") from None
+            if not known:
                 raise ValueError(f"reference {label!r} is not a node of the graph")
             mask[position[label]] = True
         self.reference_mask = mask

@@ -23,7 +23,7 @@ import zlib
 import control as ct
 import numpy as np
 
-from ._validation import check_keywords
+from ._validation import as_index_array, check_flag, check_integer, check_keywords
 from .formation import Formation, lattice_formation
 
 __all__ = ['DENSE_MAX_STATES', 'FormationTooLargeError', 'FormationModel',
@@ -73,12 +73,7 @@ def _fingerprint(sys):
 def _vehicle_subset(name, vehicles, N):
     if vehicles is None:
         return np.arange(N)
-    array = np.asarray(vehicles)
-    if array.ndim == 0:
-        array = array.reshape(1)
-    if array.ndim != 1 or not (np.issubdtype(array.dtype, np.integer) or array.size == 0):
-        raise TypeError(f"{name} must be a sequence of vehicle numbers, got {vehicles!r}")
-    array = array.astype(np.int64)
+    array = as_index_array(name, vehicles, 'vehicle numbers')
     if array.size and (array.min() < 0 or array.max() >= N):
         bad = array[(array < 0) | (array >= N)][0]
         raise ValueError(f"{name} must be vehicle numbers in 0..{N - 1}, got {int(bad)}")
@@ -96,10 +91,11 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
     ----------
     formation : Formation
     velocity_outputs : bool, optional
-        Also output the velocity errors ``edot[i]`` after the position errors.
-    disturbance_vehicles : sequence of int, optional
+        Also output the velocity errors ``edot[i]`` after the position errors
+        (``True``/``False`` or a ``numpy.bool_``; anything else is a TypeError).
+    disturbance_vehicles : int or sequence of int, optional
         Vehicles with a disturbance input ``w[i]`` (default: all).
-    output_vehicles : sequence of int, optional
+    output_vehicles : int or sequence of int, optional
         Vehicles whose errors are outputs (default: all).
     spatial_dim : int, optional
         ``D_s``: the number of independent spatial coordinates (Remark 1).
@@ -107,6 +103,9 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
         System name (python-control's default naming when omitted).
     max_states : int, optional
         Refuse to build more states than this (default :data:`DENSE_MAX_STATES`).
+
+    Integer arguments accept integral values of any numeric type (``2.0``,
+    ``np.int64(2)``), but not booleans.
 
     Returns
     -------
@@ -131,9 +130,11 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
     if not isinstance(formation, Formation):
         raise TypeError(f"formation must be a lattice_control.Formation, got "
                         f"{type(formation).__name__}")
-    if isinstance(spatial_dim, bool) or not isinstance(spatial_dim, (int, np.integer)) \
-            or spatial_dim < 1:
-        raise ValueError(f"spatial_dim must be an integer >= 1, got spatial_dim={spatial_dim!r}")
+    spatial_dim = check_integer('spatial_dim', spatial_dim, minimum=1)
+    max_states = check_integer('max_states', max_states, minimum=0)
+    velocity_outputs = check_flag('velocity_outputs', velocity_outputs)
+    if name is not None and not isinstance(name, str):
+        raise TypeError(f"name must be a string or None, got name={name!r}")
     N = formation.N
     states = 2 * N * spatial_dim
     if states > max_states:
