@@ -264,6 +264,7 @@ class GraphGains:
         if hasattr(damping, 'items'):
             position = {label: k for k, label in enumerate(graph.labels)}
             array = np.full(graph.num_nodes, np.nan)
+            given = np.zeros(graph.num_nodes, dtype=bool)
             for label, b in damping.items():
                 try:
                     known = label in position
@@ -276,7 +277,8 @@ class GraphGains:
                     raise TypeError(f"damping[{label!r}] must be a positive real number, "
                                     f"got {b!r}")
                 array[position[label]] = b
-            missing = [graph.labels[i] for i in graph.vehicle_nodes if np.isnan(array[i])]
+                given[position[label]] = True
+            missing = [graph.labels[i] for i in graph.vehicle_nodes if not given[i]]
             if missing:
                 raise ValueError(f"damping given as a mapping has no value for the vehicle "
                                  f"{missing[0]!r} ({len(missing)} vehicles missing)")

@@ -132,3 +132,72 @@ def test_formation_argument_errors():
         lc.Formation(lat, 1.0)
     with pytest.raises(ValueError, match='gains were made for'):
         lc.Formation(lat, lc.symmetric_gains(lc.Lattice((4, 3)), 1.0, 1.0))
+
+
+def _dense_margin(L, b):
+    """-max Re of the eigenvalues of [[0, I], [-L, -diag(b)]], by dense numpy."""
+    N = L.shape[0]
+    A = np.block([[np.zeros((N, N)), np.eye(N)], [-L, -np.diag(b)]])
+    return -np.linalg.eigvals(A).real.max()
+
+
+def test_gains_differing_only_where_no_edge_is_named_stay_separable():
+    # Axis x2 has length 1 (no edge along it at all); forward[d] on i_d = n_d - 1 and
+    # backward[d] on i_d = 0 name no edge.  Junk there must not change anything.
+    lat = lc.Lattice((5, 1, 4), references=['x1+', 'x3-'])
+    k0, eps, b0 = 1.0, 0.3, 0.4
+    twin = lc.Formation(lat, lc.mistuned_gains(lat, k0=k0, b0=b0, eps=eps))
+    rng = np.random.default_rng(1234)
+    forward = [np.full(lat.shape, k0 + eps), rng.uniform(0.5, 2.0, lat.shape),
+               np.full(lat.shape, k0)]
+    backward = [np.full(lat.shape, k0 - eps), rng.uniform(0.5, 2.0, lat.shape),
+                np.full(lat.shape, k0)]
+    forward[0][-1] = rng.uniform(0.5, 2.0, (1, 4))
+    backward[0][0] = rng.uniform(0.5, 2.0, (1, 4))
+    forward[2][..., -1] = rng.uniform(0.5, 2.0, (5, 1))
+    backward[2][..., 0] = rng.uniform(0.5, 2.0, (5, 1))
+    f = lc.Formation(lat, lc.Gains(lat, forward, backward, damping=b0))
+    assert twin.is_separable and f.is_separable
+    L = brute_force_laplacian(lat.shape, lat.reference_mask, forward, backward)
+    assert np.array_equal(f.laplacian.toarray(), L)
+    assert np.array_equal(twin.laplacian.toarray(), L)
+    expected = _dense_margin(L, np.full(f.N, b0))
+    result, result_twin = lc.stability_margin(f), lc.stability_margin(twin)
+    assert result.method == result_twin.method == 'exact'
+    assert result.margin == result_twin.margin
+    assert result.margin == pytest.approx(expected, rel=1e-10)
+
+
+def test_damping_of_reference_vehicles_does_not_break_uniform_damping():
+    lat = lc.Lattice((4, 3))
+    damping = np.full(lat.shape, 0.5)
+    damping[-1] = [7.0, 8.0, 9.0]                      # the reference face x1+
+    f = lc.Formation(lat, lc.Gains(lat, 1.0, 1.0, damping))
+    assert f.uniform_damping == 0.5 and f.is_separable
+    L = brute_force_laplacian(lat.shape, lat.reference_mask, [1.0, 1.0], [1.0, 1.0])
+    result = lc.stability_margin(f)
+    assert result.method == 'exact'
+    assert result.margin == pytest.approx(_dense_margin(L, np.full(f.N, 0.5)), rel=1e-10)
+    explicit = lc.Lattice((4, 3), references=[9, 10, 11])
+    assert lc.Formation(explicit, lc.Gains(explicit, 1.0, 1.0, damping)).uniform_damping == 0.5
+    damping[0, 0] = 0.6                                # a vehicle: no longer uniform
+    assert lc.Formation(lat, lc.Gains(lat, 1.0, 1.0, damping)).uniform_damping is None
+
+
+def test_lattice_formation_checks_every_argument():
+    with pytest.raises(ValueError, match=r'k0 must be in the valid gain range \[1e-150, '
+                                         r'1e\+150\].*got k0=1e-300'):
+        lc.lattice_formation(4, k0=1e-300, b0=1.0)
+    with pytest.raises(ValueError, match=r'b0 must be in the valid gain range.*got b0=1e\+200'):
+        lc.lattice_formation(4, k0=1.0, b0=1e200)
+    with pytest.raises(ValueError, match=r'axis must be an integer in 0..0 for a 1-D lattice, '
+                                         r'got axis=3'):
+        lc.lattice_formation(4, k0=1.0, b0=1.0, axis=3)
+    with pytest.raises(TypeError, match='eps must be a real number, got False'):
+        lc.lattice_formation(4, k0=1.0, b0=1.0, eps=False)
+    with pytest.raises(TypeError, match=r"shape entries must be integers, got True in "
+                                        r"shape=\(True, 3\)"):
+        lc.lattice_formation((True, 3), k0=1.0, b0=1.0)
+    f = lc.lattice_formation(np.float64(5.0), k0=np.float64(1.0), b0=1, eps=np.float32(0.25),
+                             axis=np.int64(0))
+    assert f.lattice.shape == (5,) and f.gains.parameters['eps'] == 0.25
