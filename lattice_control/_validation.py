@@ -116,6 +116,10 @@ def as_index_array(name, values, what="integers"):
             array.size == 0 or np.issubdtype(array.dtype, np.integer)
             or np.issubdtype(array.dtype, np.floating)):
         raise TypeError(f"{name} must be a 1-D sequence of {what}, got {values!r}")
+    if not isinstance(values, np.ndarray) and any(is_bool(entry) for entry in values):
+        # [True, 2] converts to integers silently; look at the entries.
+        raise TypeError(f"{name} must be a 1-D sequence of {what}, not booleans, got "
+                        f"{values!r}")
     if array.size == 0:
         return np.zeros(0, dtype=np.int64)
     if np.issubdtype(array.dtype, np.floating):
@@ -146,8 +150,8 @@ def check_gain(name, value):
     value = check_positive_scalar(name, value)
     low, high = GAIN_RANGE
     if not low <= value <= high:
-        raise ValueError(f"{name} must be in the valid gain range {_range_text()} "
-                         f"(lattice_control.gains.GAIN_RANGE), got {name}={value!r}")
+        raise ValueError(f"{name} must be in the valid gain range {_range_text()}, got "
+                         f"{name}={value!r} (see lattice_control.GAIN_RANGE)")
     return value
 
 
@@ -176,10 +180,9 @@ def check_gain_array(name, values):
     if bad.any():
         count = int(bad.sum())
         raise ValueError(
-            f"{name} must be in the valid gain range {_range_text()} "
-            f"(lattice_control.gains.GAIN_RANGE) everywhere it is used; found {count} "
-            f"entr{'y' if count == 1 else 'ies'} outside it, for example "
-            f"{float(values[bad].ravel()[0])!r}")
+            f"{name} must be in the valid gain range {_range_text()} everywhere it is "
+            f"used; found {count} entr{'y' if count == 1 else 'ies'} outside it, for "
+            f"example {float(values[bad].ravel()[0])!r} (see lattice_control.GAIN_RANGE)")
 
 
 def as_real_array(name, values, *, allow_bool=True):

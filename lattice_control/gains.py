@@ -317,8 +317,8 @@ def _check_eps(k0, eps):
     if eps > 0 and not (k0 - eps >= low and k0 + eps <= high):
         raise ValueError(
             f"eps must keep the gains k0 - eps = {k0 - eps!r} and k0 + eps = {k0 + eps!r} in "
-            f"the valid gain range [{low:g}, {high:g}] (GAIN_RANGE); got k0={k0!r}, "
-            f"eps={eps!r}")
+            f"the valid gain range [{low:g}, {high:g}]; got k0={k0!r}, eps={eps!r} (see "
+            "lattice_control.GAIN_RANGE)")
     return eps
 
 

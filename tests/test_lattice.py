@@ -114,3 +114,73 @@ def test_repr_is_short_for_huge_lattices():
     lat = lc.Lattice((100000, 10000))
     assert len(repr(lat)) < 100
     assert lat.N == 99999 * 10000
+
+
+@pytest.mark.parametrize('shape, expected', [
+    (5.0, (5,)), ((5.0,), (5,)), (np.float64(4.0), (4,)), (np.int64(4), (4,)),
+    ((np.int32(3), 2.0), (3, 2)), (np.array([3, 4]), (3, 4)), (np.array(4), (4,))])
+def test_integral_values_of_any_numeric_type_are_sizes(shape, expected):
+    assert lc.Lattice(shape).shape == expected
+
+
+@pytest.mark.parametrize('shape, match', [
+    ((True, 3), r'shape entries must be integers, got True in shape=\(True, 3\)'),
+    ((np.bool_(True), 3), r'shape entries must be integers, got np.True_'),
+    (True, r'shape must be an int or a sequence of ints, got True'),
+    (4.5, r'shape must be an int or a sequence of ints, got 4.5'),
+    ((4.5,), r'shape entries must be integers, got 4.5'),
+    ((np.float64(np.nan),), r'shape entries must be integers, got np.float64\(nan\)'),
+    ((np.inf, 2), r'shape entries must be integers, got inf'),
+])
+def test_booleans_and_non_integral_sizes_are_refused(shape, match):
+    with pytest.raises(TypeError, match=match):
+        lc.Lattice(shape)
+
+
+@pytest.mark.parametrize('references, nodes', [
+    (4, [4]), (np.int64(4), [4]), (4.0, [4]), ([1.0, 2], [1, 2]), (np.array([7, 3]), [3, 7]),
+    (np.array(5), [5]), ({2, 8}, [2, 8])])
+def test_node_numbers_as_references(references, nodes):
+    assert lc.Lattice((3, 3), references=references).reference_nodes.tolist() == nodes
+
+
+@pytest.mark.parametrize('references, error, match', [
+    (True, TypeError, r'references must be a face name, a sequence of face names, node '
+                      r'numbers or None, got references=True'),
+    (3.5, TypeError, r'references must be a face name.*got references=3.5'),
+    (object(), TypeError, r'references must be a face name.*got object'),
+    ([True, 2], TypeError, r'references given as nodes must be a 1-D sequence of integers'),
+    ([1.5], TypeError, r'references given as nodes must be a 1-D sequence of integers'),
+    ([[1, 2]], TypeError, r'references given as nodes must be a 1-D sequence of integers'),
+    ([None], TypeError, r'references given as nodes must be a 1-D sequence of integers'),
+    (9, ValueError, r'reference node 9 is outside 0..8'),
+    ('x01+', ValueError, r"Unknown face 'x01\+' for a 2-D lattice"),
+    ('x\uff11+', ValueError, r"Unknown face 'x\uff11\+' for a 2-D lattice"),
+])
+def test_bad_reference_types(references, error, match):
+    with pytest.raises(error, match=match):
+        lc.Lattice((3, 3), references=references)
+
+
+def test_neighbors_argument_types():
+    lat = lc.Lattice((3, 4))
+    assert lat.neighbors(5, np.int64(1), 1) == lat.neighbors(5, 1.0, 1) == 6
+    with pytest.raises(ValueError, match=r'axis must be in 0..1, got axis=True'):
+        lat.neighbors(5, True, 1)
+    with pytest.raises(ValueError, match=r'direction must be \+1 or -1, got direction=True'):
+        lat.neighbors(5, 0, True)
+
+
+def test_information_graph_references():
+    nx = pytest.importorskip('networkx')
+    assert lc.InformationGraph(nx.path_graph(3), references=None).N == 3
+    assert lc.InformationGraph(nx.path_graph(3), references=np.int64(2)).N == 2
+    with pytest.raises(TypeError, match='references must be node labels, got the boolean True'):
+        lc.InformationGraph(nx.path_graph(3), references=True)
+    with pytest.raises(TypeError, match=r'references must be node labels \(hashable\), '
+                                        r'got \[0\]'):
+        lc.InformationGraph(nx.path_graph(3), references=[[0]])
+    with pytest.raises(TypeError, match='references must be a node label or an iterable'):
+        lc.InformationGraph(nx.path_graph(3), references=object())
+    boolean = lc.InformationGraph(nx.Graph([(False, True)]), references=[True])
+    assert boolean.reference_nodes.tolist() == [1]

@@ -108,3 +108,37 @@ def test_formation_ss_errors():
         lc.formation_ss(4, k0=1.0, b0=1.0, spatial_dim=0)
     with pytest.raises(ValueError, match=r'eps must be in \[0, k0\)'):
         lc.formation_ss(4, k0=1.0, b0=1.0, eps=2.0)
+
+
+@pytest.mark.parametrize('flag, rows', [(True, 8), (False, 4), (np.bool_(True), 8)])
+def test_velocity_outputs_is_a_flag(flag, rows):
+    assert lc.formation_ss(5, k0=1.0, b0=1.0, velocity_outputs=flag).noutputs == rows
+
+
+@pytest.mark.parametrize('flag', ['no', 'yes', 1, 0, None, np.array([True])])
+def test_velocity_outputs_refuses_other_values(flag):
+    with pytest.raises(TypeError, match='velocity_outputs must be True or False, got '
+                                        'velocity_outputs='):
+        lc.formation_ss(5, k0=1.0, b0=1.0, velocity_outputs=flag)
+
+
+def test_integer_options_accept_integral_values_only():
+    assert lc.formation_ss(3, k0=1.0, b0=1.0, spatial_dim=np.int64(2)).nstates == 8
+    assert lc.formation_ss(3, k0=1.0, b0=1.0, spatial_dim=2.0).nstates == 8
+    assert lc.formation_ss(3, k0=1.0, b0=1.0, output_vehicles=1.0).output_labels == ['e[1]']
+    assert lc.formation_ss(3, k0=1.0, b0=1.0, output_vehicles=np.array([1.0, 0.0])
+                           ).output_labels == ['e[1]', 'e[0]']
+    for value in (True, '2', 2.5):
+        with pytest.raises(TypeError, match=r'spatial_dim must be an integer >= 1, got '
+                                            r'spatial_dim='):
+            lc.formation_ss(3, k0=1.0, b0=1.0, spatial_dim=value)
+    with pytest.raises(TypeError, match='max_states must be an integer >= 0, got max_states=True'):
+        lc.formation_ss(3, k0=1.0, b0=1.0, max_states=True)
+    with pytest.raises(ValueError, match='max_states must be an integer >= 0, got max_states=-1'):
+        lc.formation_ss(3, k0=1.0, b0=1.0, max_states=-1)
+    for value in ([True], [0.5], 'a', [[0]]):
+        with pytest.raises(TypeError, match='disturbance_vehicles must be a 1-D sequence of '
+                                            'vehicle numbers'):
+            lc.formation_ss(3, k0=1.0, b0=1.0, disturbance_vehicles=value)
+    with pytest.raises(TypeError, match='name must be a string or None, got name=3'):
+        lc.formation_ss(3, k0=1.0, b0=1.0, name=3)
