@@ -33,8 +33,11 @@ from ._validation import as_index_array, check_shape, integral_value, is_bool
 __all__ = ['Lattice', 'InformationGraph']
 
 
-def _parse_face(face, ndim):
-    """Return (axis, side) for a face name such as 'x2-' (side 0 is i_d = 0, side 1 is n_d-1)."""
+def _parse_face(face, ndim, given):
+    """Return (axis, side) for a face name such as 'x2-' (side 0 is i_d = 0, side 1 is n_d-1).
+
+    `given` is the `references` argument, quoted in the error message.
+    """
     valid = ', '.join(f"x{d + 1}{s}" for d in range(ndim) for s in '-+')
     if isinstance(face, str) and len(face) >= 3 and face[0] == 'x' and face[-1] in '+-':
         digits = face[1:-1]
@@ -43,7 +46,8 @@ def _parse_face(face, ndim):
                 and 1 <= int(digits) <= ndim):
             return int(digits) - 1, 1 if face[-1] == '+' else 0
     raise ValueError(
-        f"Unknown face {face!r} for a {ndim}-D lattice; valid faces are {valid} and 'all'")
+        f"Unknown face {face!r} for a {ndim}-D lattice; valid faces are {valid} and 'all' "
+        f"(got references={given!r})")
 
 
 class Lattice:
@@ -118,7 +122,7 @@ class Lattice:
                 if face == 'all':
                     sides = [[True, True] for _ in range(self.ndim)]
                     continue
-                axis, side = _parse_face(face, self.ndim)
+                axis, side = _parse_face(face, self.ndim, given)
                 sides[axis][side] = True
             self._face_sides = tuple(tuple(s) for s in sides)
         elif len(references) == 0:

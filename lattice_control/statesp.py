@@ -147,6 +147,11 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
             "the Formation itself to the lattice_control analyses")
     inputs = _vehicle_subset('disturbance_vehicles', disturbance_vehicles, N)
     outputs = _vehicle_subset('output_vehicles', output_vehicles, N)
+    if inputs.size == 0 and outputs.size * (2 if velocity_outputs else 1) * spatial_dim == 1:
+        # python-control 0.10.2 reads the empty 1 x 0 D matrix as 0 x 0 and refuses it.
+        raise ValueError(
+            "disturbance_vehicles=[] with a single output is a system python-control cannot "
+            "represent (a 1 x 0 D matrix); give disturbance_vehicles at least one vehicle")
 
     laplacian = formation.laplacian.toarray()
     A1 = np.zeros((2 * N, 2 * N))

@@ -142,3 +142,12 @@ def test_integer_options_accept_integral_values_only():
             lc.formation_ss(3, k0=1.0, b0=1.0, disturbance_vehicles=value)
     with pytest.raises(TypeError, match='name must be a string or None, got name=3'):
         lc.formation_ss(3, k0=1.0, b0=1.0, name=3)
+
+
+def test_empty_vehicle_subsets():
+    sys = lc.formation_ss((3, 2), k0=1.0, b0=1.0, disturbance_vehicles=[])
+    assert sys.ninputs == 0 and sys.noutputs == 4
+    assert lc.formation_ss((3, 2), k0=1.0, b0=1.0, output_vehicles=[]).noutputs == 0
+    with pytest.raises(ValueError, match=r'disturbance_vehicles=\[\] with a single output is a '
+                                         r'system python-control cannot represent'):
+        lc.formation_ss((3, 2), k0=1.0, b0=1.0, disturbance_vehicles=[], output_vehicles=[2])
