@@ -284,3 +284,47 @@ def test_profile_gains(profile, which):
         assert which in str(error)
         return
     check_gains(gains)
+
+
+@pytest.mark.parametrize('k0', [LOW, HIGH])
+@pytest.mark.parametrize('b0', [LOW, HIGH])
+def test_exact_analyses_stay_accurate_at_the_limits_of_the_gain_range(k0, b0):
+    # The structured analyses square and multiply gains; at the corners of GAIN_RANGE they
+    # must neither overflow nor underflow.  References: the 1-D spectrum in closed form
+    # (Yueh's tridiagonal formula: 4 k0 sin^2((2j - 1) pi / (2 (2 n1 - 1))), j = 1..n1-1) and
+    # the modal roots of s^2 + b0 s + mu, in mpmath at 60 digits.
+    mp = pytest.importorskip('mpmath')
+    n1 = 7
+    with mp.workdps(60):
+        k, b = mp.mpf(k0), mp.mpf(b0)
+        mus = [4 * k * mp.sin((2 * j - 1) * mp.pi / (2 * (2 * n1 - 1))) ** 2
+               for j in range(1, n1)]
+
+        def decay(mu):
+            if b * b < 4 * mu:
+                return b / 2
+            return 2 * mu / (b + mp.sqrt(b * b - 4 * mu))
+
+        def peak(mu):
+            return 1 / mu if mu <= b * b / 2 else 1 / (b * mp.sqrt(mu - b * b / 4))
+
+        margin = float(min(decay(mu) for mu in mus))
+        hinf = float(max(peak(mu) for mu in mus))
+        # Theorem 2 gains k0 +- eps with the larger (smaller) one at the range limit: L is
+        # similar to the symmetric tridiagonal matrix with off-diagonal
+        # -sqrt((k0 + eps)(k0 - eps)); its eigenvalues by mpmath.
+        km = k0 / 1.25 if k0 == HIGH else k0 / 0.75
+        k, eps = mp.mpf(km), mp.mpf(0.25) * mp.mpf(km)
+        T = mp.matrix(n1 - 1, n1 - 1)
+        for i in range(n1 - 1):
+            T[i, i] = k + eps if i == 0 else 2 * k
+            if i + 1 < n1 - 1:
+                T[i, i + 1] = T[i + 1, i] = -mp.sqrt((k + eps) * (k - eps))
+        mistuned = float(min(decay(mp.re(mu)) for mu in mp.eigsy(T)[0]))
+    symmetric = lc.lattice_formation(n1, k0=k0, b0=b0)
+    assert lc.stability_margin(symmetric).margin == pytest.approx(margin, rel=1e-12)
+    assert lc.hinfnorm(symmetric).gain == pytest.approx(hinf, rel=1e-12)
+    f = lc.lattice_formation(n1, k0=km, b0=b0, eps=0.25 * km)
+    assert max(f.gains.forward[0].item(), f.gains.backward[0].item()) <= HIGH
+    assert min(f.gains.forward[0].item(), f.gains.backward[0].item()) >= LOW
+    assert lc.stability_margin(f).margin == pytest.approx(mistuned, rel=1e-12)
