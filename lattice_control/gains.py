@@ -20,6 +20,7 @@ Every gain that names an edge, and every damping ``b_i``, must be finite and in
 normal float64 numbers; booleans are refused wherever a number is expected.
 """
 
+import functools
 import numbers
 
 import numpy as np
@@ -165,7 +166,7 @@ class Gains:
             profiles.append(np.broadcast_to(line, (n,)).copy())
         return tuple(profiles)
 
-    @property
+    @functools.cached_property
     def is_separable(self):
         """True when direction d's gains depend only on ``i_d`` for every axis d.
 
