@@ -57,6 +57,8 @@ class Lattice:
     ----------
     shape : int or sequence of int
         Number of nodes ``n_d >= 1`` along each axis, reference vehicles included.
+        Integral values of any numeric type count as integers (``4``, ``4.0``,
+        ``np.int64(4)``, ``np.float64(4.0)``); ``4.5`` and booleans raise TypeError.
     references : str, sequence of str, int, array_like of int, or None, optional
         Which nodes are reference vehicles.  A face name ``"x1+"`` (the default, the paper's
         Assumption 2: every node with ``i_1 = n_1 - 1``), ``"x1-"``, ``"x2+"``, ...; a list of
