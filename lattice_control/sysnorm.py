@@ -108,6 +108,8 @@ small Lyapunov equation; otherwise the dense controllability Gramian
 ``A P + P A^T + B B^T = 0`` gives ``trace(C P C^T)``.
 """
 
+import copy
+import math
 import numbers
 import warnings
 from collections import namedtuple
@@ -122,6 +124,8 @@ from scipy.optimize import brentq, minimize_scalar
 
 from . import _spectral
 from .formation import Formation
+from .formulas import symmetric_axis_eigenvalues
+from .stability import MarginNoConvergence, stability_margin
 from .statesp import DENSE_MAX_STATES, FormationTooLargeError, formation_model
 
 __all__ = ['HinfNorm', 'hinfnorm', 'h2norm']
@@ -146,6 +150,15 @@ _POLE_STEPS = 16
 
 #: Largest number of dense 2n_a x 2n_a Lyapunov flops the structured H2 path accepts.
 _H2_BLOCK_FLOPS = 2e11
+
+#: A stability margin within this fraction of ``||L||_inf + max b`` (the scale of ``A``) is
+#: zero to the accuracy of the eigenvalue computation (backward stable eigenvalue solvers
+#: are accurate to ``eps ||A||`` times the condition of the eigenvalue).
+_MARGIN_RTOL = 1e-10
+
+#: Gains (and squared dampings) outside ``[1/_EXTREME_GAIN, _EXTREME_GAIN]`` are rescaled
+#: to O(1) before a norm is computed (see `_gain_scale`).
+_EXTREME_GAIN = 1e100
 
 
 class HinfNorm(namedtuple('HinfNorm', ['gain', 'frequency'])):
@@ -221,6 +234,16 @@ class _Model:
         self.spatial_dim = model.spatial_dim
         self.empty = (len(model.disturbance_vehicles) == 0 or len(model.output_vehicles) == 0)
 
+    def rescale(self):
+        """Replace the formation by its O(1) rescaling (see `_gain_scale`); return ``c``.
+
+        Velocity outputs do not scale like positions, so they keep the gains as they are.
+        """
+        c = 1.0 if self.velocity else _gain_scale(self.formation)
+        if c != 1.0:
+            self.formation = _scaled_formation(self.formation, c)
+        return c
+
     def vehicles(self):
         """(disturbed, observed) vehicle numbers."""
         every = np.arange(self.N)
@@ -256,9 +279,143 @@ def _warn_ungrounded():
                   stacklevel=3)
 
 
-def _foreign_unstable(sys):
-    poles = np.asarray(sys.poles())
-    return poles.size > 0 and np.max(poles.real) >= 0
+# -- stability -----------------------------------------------------------------------------
+class _Unstable(namedtuple('_Unstable', ['kind', 'message'])):
+    """Why a norm is not finite (or not certified): ``kind`` is 'unstable', 'marginal' or
+    'unknown' (stability could not be established)."""
+
+
+def _symmetrisable(formation):
+    """True when ``L`` is diagonally similar to a symmetric matrix, without assembling it.
+
+    Separable formations are (each axis operator is, through ``S = exp(log_scale)`` of
+    :func:`lattice_control._spectral.symmetrize`), and so is a symmetric ``L``.
+    """
+    if formation.is_separable:
+        return True
+    L = formation.laplacian
+    return (L != L.T).nnz == 0
+
+
+def _formation_stability(formation):
+    """None when the grounded formation is asymptotically stable, else an `_Unstable`.
+
+    Structure first: if ``S L S^{-1} = T`` is symmetric for a diagonal ``S`` (which commutes
+    with ``diag(b)``), ``A`` is similar to ``[[0, I], [-T, -diag(b)]]`` with ``T`` positive
+    definite (grounded) and ``b > 0``, which is stable (``V = x^T T x + v^T v`` decreases
+    along trajectories, strictly by LaSalle).  Otherwise the margin of
+    :func:`lattice_control.stability_margin` decides; one within ``_MARGIN_RTOL`` of the
+    scale ``||L||_inf + max b`` of ``A`` is zero to the accuracy of the eigenvalues.
+    """
+    if _symmetrisable(formation):
+        return None
+    try:
+        result = stability_margin(formation)
+    except MarginNoConvergence as exc:
+        return _Unstable('unknown', f"its stability could not be established (the sparse "
+                                    f"eigenvalue search did not converge: {exc})")
+    scale = _gershgorin(formation.laplacian) + float(np.max(formation.damping))
+    return _margin_verdict(result.margin, result.eigenvalue, scale * _MARGIN_RTOL,
+                           'the formation')
+
+
+def _margin_verdict(margin, eigenvalue, accuracy, what):
+    if margin > accuracy:
+        return None
+    s = f"{eigenvalue.real:.6g}{eigenvalue.imag:+.6g}j"
+    if margin < -accuracy:
+        return _Unstable('unstable', f"{what} is unstable (stability margin {margin:.6g} < 0, "
+                                     f"least stable eigenvalue {s})")
+    return _Unstable('marginal', f"the stability margin of {what}, {margin:.3g}, is zero to "
+                                 f"within its accuracy ({accuracy:.1g}; least stable "
+                                 f"eigenvalue {s}): its stability cannot be established")
+
+
+def _foreign_stability(sys):
+    """None for a stable python-control system, else an `_Unstable`.
+
+    Continuous time: the margin of :func:`lattice_control.stability_margin` (dense
+    eigenvalues of ``A``).  Discrete time: the spectral radius of ``A`` against 1.
+    """
+    ss = sys if isinstance(sys, ct.StateSpace) else ct.ss(sys)
+    if ss.nstates == 0:
+        return None
+    scale = max(float(np.max(np.abs(ss.A).sum(axis=1))), np.finfo(float).tiny)
+    if not sys.isctime():
+        poles = np.asarray(ss.poles())
+        pole = poles[np.argmax(np.abs(poles))]
+        radius = float(abs(pole))
+        accuracy = _MARGIN_RTOL * max(scale, 1.0)
+        if radius < 1 - accuracy:
+            return None
+        p = f"{pole.real:.6g}{pole.imag:+.6g}j"
+        if radius > 1 + accuracy:
+            return _Unstable('unstable', f"the discrete-time system (dt={sys.dt!r}) is unstable "
+                                         f"(pole {p} outside the unit circle, |z| = {radius:.6g})")
+        return _Unstable('marginal', f"the discrete-time system (dt={sys.dt!r}) has a pole {p} "
+                                     f"on the unit circle to within {accuracy:.1g}: its "
+                                     "stability cannot be established")
+    result = stability_margin(ss)
+    return _margin_verdict(result.margin, result.eigenvalue, scale * _MARGIN_RTOL,
+                           'the system')
+
+
+def _warn_unstable(verdict, norm, stacklevel=3):
+    """Warn for `verdict` (an `_Unstable`); True when the norm is to be reported as inf."""
+    if verdict.kind == 'unknown':
+        warnings.warn(f"{verdict.message}; the value returned is the peak of the gain over "
+                      f"the frequency axis, the {norm} norm only if the system is stable",
+                      UserWarning, stacklevel=stacklevel)
+        return False
+    extra = (": its H-infinity norm is infinite (ct.linfnorm gives the L-infinity norm, the "
+             "peak of |G(jw)|)" if norm == 'H-infinity' else ": its H2 norm is infinite")
+    if verdict.kind == 'marginal':
+        extra = "; its " + norm + " norm is reported as inf"
+    warnings.warn(verdict.message + extra, UserWarning, stacklevel=stacklevel)
+    return True
+
+
+# -- extreme gains -------------------------------------------------------------------------
+def _gain_scale(formation):
+    """``c = 16^k`` bringing the gains to O(1), or 1 when they are moderate.
+
+    With every ``k`` divided by ``c`` and every ``b`` by ``sqrt(c) = 4^k`` (exact in binary),
+    ``G_we(s) = G_1(s / sqrt(c)) / c`` for the scaled formation's ``G_1`` (substitute
+    ``s = sqrt(c) sigma`` in ``(s^2 I + s B + L)^{-1}``), so ``||G_we||_inf = ||G_1||_inf / c``
+    at ``sqrt(c)`` times the frequency, and ``||G_we||_2 = c^(-3/4) ||G_1||_2 = 8^(-k)
+    ||G_1||_2`` (the velocity outputs' part scales as ``c^(-1/4)``).  Products such as
+    ``sqrt(u l)`` of gains near 1e-300 or 1e200 would under- or overflow otherwise.
+    """
+    gains = formation.gains
+    if formation.is_lattice:
+        values = np.concatenate([np.ravel(a) for a in gains.forward + gains.backward])
+    else:
+        values = np.asarray(gains.values)
+    values = values[np.isfinite(values) & (values > 0)]
+    damping = np.asarray(gains.damping, dtype=float)
+    damping = damping[np.isfinite(damping) & (damping > 0)]
+    if values.size == 0:
+        return 1.0
+    low, high = float(values.min()), float(values.max())
+    squares = (damping.min() ** 2, damping.max() ** 2) if damping.size else (1.0, 1.0)
+    if all(_EXTREME_GAIN ** -1 <= v <= _EXTREME_GAIN for v in (low, high) + squares):
+        return 1.0
+    # Centre the gains (logarithmically) at 1.
+    k = round((math.log(low) + math.log(high)) / (2 * math.log(16.0)))
+    return 16.0 ** k
+
+
+def _scaled_formation(formation, c):
+    """The formation with every gain divided by `c` and every damping by ``sqrt(c)``."""
+    gains = copy.copy(formation.gains)
+    root = math.sqrt(c)
+    if formation.is_lattice:
+        gains.forward = tuple(a / c for a in formation.gains.forward)
+        gains.backward = tuple(a / c for a in formation.gains.backward)
+    else:
+        gains.values = formation.gains.values / c
+    gains.damping = formation.gains.damping / root
+    return Formation(formation.lattice, gains)
 
 
 # -- spectra -------------------------------------------------------------------------------
@@ -938,9 +1095,8 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
     m = _Model(sys)
     if m.foreign:
         _check_foreign_method(method)
-        if _foreign_unstable(sys):
-            warnings.warn("the system is unstable: its H-infinity norm is infinite",
-                          UserWarning, stacklevel=2)
+        verdict = _foreign_stability(sys)
+        if verdict is not None and _warn_unstable(verdict, 'H-infinity'):
             return HinfNorm(np.inf, 0.0, 'slycot')
         return HinfNorm(*ct.linfnorm(sys, tol), 'slycot')
     if not m.formation.is_grounded:
@@ -948,14 +1104,45 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         return HinfNorm(np.inf, 0.0, method if method != 'auto' else 'structured')
     if m.empty:
         return HinfNorm(0.0, 0.0, method if method != 'auto' else 'sparse')
-    if method == 'slycot':
-        return HinfNorm(*ct.linfnorm(m.dense_ss(), tol), 'slycot')
     case = _structured_case(m)
     if method == 'structured' and isinstance(case, str):
         raise ValueError(f"method='structured' does not apply: {case}; use method='sparse'")
-    if method in ('auto', 'structured') and not isinstance(case, str):
-        return HinfNorm(*_structured_hinf(m, case, tol, scan_points), 'structured')
-    return HinfNorm(*_sparse_hinf(m, tol, scan_points), 'sparse')
+    if method == 'auto':
+        method = 'sparse' if isinstance(case, str) else 'structured'
+    c = m.rescale()
+    verdict = _formation_stability(m.formation)
+    if verdict is not None and _warn_unstable(verdict, 'H-infinity'):
+        return HinfNorm(np.inf, 0.0, method)
+    if method == 'slycot':
+        return HinfNorm(*_slycot_hinf(m, case, tol, verdict), 'slycot')
+    if method == 'structured':
+        gain, frequency = _structured_hinf(m, case, tol, scan_points)
+    else:
+        gain, frequency = _sparse_hinf(m, tol, scan_points)
+    return HinfNorm(gain / c, frequency * math.sqrt(c), method)
+
+
+def _alternative(case):
+    return "method='sparse'" if isinstance(case, str) else "method='structured' or 'sparse'"
+
+
+def _slycot_hinf(m, case, tol, verdict):
+    """python-control's ``linfnorm`` on the dense model, with its failures explained."""
+    from slycot.exceptions import SlycotArithmeticError
+    try:
+        gpeak, fpeak = ct.linfnorm(m.dense_ss(), tol)
+    except SlycotArithmeticError as exc:
+        raise ArithmeticError(
+            f"method='slycot': SLICOT AB13DD failed on this formation ({str(exc).strip()}), "
+            "as it does for lightly damped ones (b0 <= 1e-6); use " + _alternative(case)) \
+            from exc
+    if not np.isfinite(gpeak) and verdict is None:
+        warnings.warn(
+            "method='slycot': python-control reports an infinite norm for a stable formation "
+            f"(stability margin {stability_margin(m.sys).margin:.3g}; python-control's "
+            "tests take poles with |Re s| < 1e-8 as on the imaginary axis); "
+            + _alternative(case) + " gives the finite value", UserWarning, stacklevel=3)
+    return gpeak, fpeak
 
 
 # -- H2 ------------------------------------------------------------------------------------
