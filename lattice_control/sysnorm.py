@@ -151,6 +151,25 @@ _POLE_STEPS = 16
 #: Largest number of dense 2n_a x 2n_a Lyapunov flops the structured H2 path accepts.
 _H2_BLOCK_FLOPS = 2e11
 
+#: Cost model of the structured H2 sum (seconds on one core, measured): all eigenvalues of
+#: an order-n axis operator (``x n^2``), one term of the Kronecker sum, one term of the
+#: resolvent-trace recurrence, and the per-step overhead of the recurrence's array calls.
+_SECONDS_SPECTRUM = 1.3e-8
+_SECONDS_SUM = 4e-9
+_SECONDS_RECURRENCE = 1.2e-8
+_SECONDS_STEP = 1.5e-5
+#: The structured H2 norm refuses plans estimated above this.
+_H2_MAX_SECONDS = 120.0
+#: Axes longer than this use their closed-form spectrum (uniform symmetric gains) or the
+#: resolvent-trace recurrence instead of LAPACK's O(n^2) eigenvalues.
+_CLOSED_FORM_AXIS = 2048
+#: Longest axis whose full spectrum is formed (8 bytes per eigenvalue).
+_SPECTRUM_MAX_LENGTH = 1 << 26
+#: ``method='auto'`` refuses a dense Lyapunov solve estimated above this many seconds
+#: (``_SECONDS_LYAPUNOV (2N)^3``); ``method='lyapunov'`` warns instead.
+_SECONDS_LYAPUNOV = 3e-9
+_LYAPUNOV_AUTO_SECONDS = 30.0
+
 #: A stability margin within this fraction of ``||L||_inf + max b`` (the scale of ``A``) is
 #: zero to the accuracy of the eigenvalue computation (backward stable eigenvalue solvers
 #: are accurate to ``eps ||A||`` times the condition of the eigenvalue).
@@ -1157,13 +1176,150 @@ def _kronecker_inverse_sum(spectra, chunk=1 << 22):
         return float(np.sum(1.0 / spectra[0]))
     *head, second, last = spectra
     rows = max(chunk // last.size, 1)
+    buffer = np.empty((min(rows, second.size), last.size))
     total = 0.0
     for index in np.ndindex(*[len(v) for v in head]):
         shift = sum(float(v[i]) for v, i in zip(head, index))
         for start in range(0, second.size, rows):
             block = second[start:start + rows] + shift
-            total += float(np.sum(1.0 / (block[:, None] + last[None, :])))
+            out = buffer[:block.size]
+            np.add(block[:, None], last[None, :], out=out)
+            np.divide(1.0, out, out=out)
+            total += float(np.sum(out))
     return total
+
+
+def _resolvent_traces(op, shifts, chunk=1 << 14):
+    """``trace((x I + L_d)^{-1})`` for each shift ``x >= 0``, without the spectrum of ``L_d``.
+
+    ``trace((x I + M)^{-1}) = d/dx log det(x I + M) = sum_a p_a' / p_a`` over the pivots
+    ``p_a`` of Gaussian elimination on ``x I + M``.  In the row-sum parametrisation of
+    :func:`lattice_control._spectral.ldl_factor` (``s_a = g_a + x + l_(a-1) s_(a-1) /
+    p_(a-1)``, ``p_a = s_a + u_a``) the derivative obeys ``s_a' = 1 + l_(a-1) u_(a-1)
+    s_(a-1)' / p_(a-1)^2`` (``p' = s'``): every term is positive, so each trace is
+    relatively accurate (errors ``O(n eps)``) for any grounded operator, however small its
+    least eigenvalue.  ``O(n)`` per shift, vectorised over the shifts.
+    """
+    u = (-np.asarray(op.upper, dtype=float)).tolist() + [0.0]
+    l = (-np.asarray(op.lower, dtype=float)).tolist()
+    g = np.asarray(op.ground, dtype=float).tolist()
+    n = len(g)
+    product = [a * b for a, b in zip(l, u)]
+    shifts = np.asarray(shifts, dtype=float)
+    if shifts.size == 1:
+        # One shift (a 1-D formation): Python floats beat numpy calls on length-1 arrays.
+        x = float(shifts[0])
+        s = g[0] + x
+        p = s + u[0]
+        y = 1.0 / p
+        values = [y]
+        for a in range(1, n):
+            derivative = 1.0 + product[a - 1] * y / p
+            s = g[a] + x + l[a - 1] * (s / p)
+            p = s + u[a]
+            y = derivative / p
+            values.append(y)
+        return np.array([math.fsum(values)])
+    result = np.empty(shifts.size)
+    for start in range(0, shifts.size, chunk):
+        x = shifts[start:start + chunk]
+        s = x + g[0]
+        p = s + u[0]
+        y = 1.0 / p
+        total = y.copy()
+        derivative, scratch = np.empty_like(x), np.empty_like(x)
+        for a in range(1, n):
+            np.divide(y, p, out=derivative)
+            derivative *= product[a - 1]
+            derivative += 1.0
+            np.divide(s, p, out=scratch)
+            scratch *= l[a - 1]
+            scratch += x
+            scratch += g[a]
+            s, scratch = scratch, s
+            np.add(s, u[a], out=p)
+            np.divide(derivative, p, out=y)
+            total += y
+        result[start:start + chunk] = total
+    return result
+
+
+def _uniform_axis_spectrum(op):
+    """The closed-form spectrum of an axis with one symmetric gain everywhere, or None.
+
+    :func:`lattice_control.symmetric_axis_eigenvalues`, relatively accurate in every
+    eigenvalue, for the Neumann/Dirichlet ends that ``ground`` shows.
+    """
+    upper, lower = -np.asarray(op.upper, dtype=float), -np.asarray(op.lower, dtype=float)
+    if upper.size == 0:
+        return None
+    k = float(upper[0])
+    if not (np.all(upper == k) and np.all(lower == k)):
+        return None
+    ground = np.asarray(op.ground, dtype=float)
+    faces = (bool(ground[0] > 0), bool(ground[-1] > 0))
+    expected = np.zeros(ground.size)
+    expected[0] += k if faces[0] else 0.0
+    expected[-1] += k if faces[1] else 0.0
+    diagonal = np.full(ground.size, 2.0 * k)
+    diagonal[0] -= 0.0 if faces[0] else k
+    diagonal[-1] -= 0.0 if faces[1] else k
+    if not (np.array_equal(ground, expected)
+            and np.array_equal(np.asarray(op.diagonal, dtype=float), diagonal)):
+        return None
+    return np.asarray(symmetric_axis_eigenvalues(ground.size + sum(faces), k, faces),
+                      dtype=float)
+
+
+def _symmetric_inverse_trace(operators):
+    """``trace(L^{-1})`` of a symmetric separable ``L``: the sum over its Kronecker spectrum.
+
+    Two plans, sized before anything runs (see `_h2_plan`): the sum of ``1/(lam_1 + ... +
+    lam_D)`` over all 1-D eigenvalues (:func:`_kronecker_inverse_sum`), or, to avoid the
+    ``O(n^2)`` spectrum of a long axis ``r``, ``sum_mu trace((mu I + L_r)^{-1})`` over the
+    Kronecker spectrum ``mu`` of the other axes (:func:`_resolvent_traces`).  Both are
+    exact sums of positive terms.
+    """
+    plan, axis, spectra = _h2_plan(operators)
+    if plan == 'sum':
+        return _kronecker_inverse_sum(spectra)
+    mus = np.zeros(1)
+    for d, values in enumerate(spectra):
+        if d != axis:
+            mus = (mus[:, None] + values[None, :]).ravel()
+    return math.fsum(_resolvent_traces(operators[axis], mus).tolist())
+
+
+def _h2_plan(operators):
+    """('sum' or 'trace', axis, spectra): the cheaper plan, or ValueError with the estimate."""
+    sizes = [int(op.size) for op in operators]
+    N = math.prod(sizes)
+    closed = [_uniform_axis_spectrum(op) if n > _CLOSED_FORM_AXIS else None
+              for op, n in zip(operators, sizes)]
+    costs = [0.0 if c is not None else _SECONDS_SPECTRUM * n * n
+             for c, n in zip(closed, sizes)]
+    sum_cost = sum(costs) + _SECONDS_SUM * N
+    if max(sizes) > _SPECTRUM_MAX_LENGTH:
+        sum_cost = np.inf     # the spectrum alone would not fit in memory
+    axis = int(max(range(len(sizes)), key=lambda d: (costs[d], sizes[d])))
+    other = N // sizes[axis]
+    trace_cost = (sum(costs) - costs[axis] + _SECONDS_RECURRENCE * N
+                  + _SECONDS_STEP * sizes[axis] * math.ceil(other / (1 << 14)))
+    long_axes = [n for c, n in zip(closed, sizes) if c is None and n > _CLOSED_FORM_AXIS]
+    plan = 'sum' if not long_axes or sum_cost <= trace_cost else 'trace'
+    cost = sum_cost if plan == 'sum' else trace_cost
+    if cost > _H2_MAX_SECONDS:
+        raise ValueError(
+            f"method='structured' for h2norm would take about {cost:.3g} s on this formation "
+            f"(axis lengths {tuple(sizes)}, N = {N}): an exact sum of N terms over the "
+            "Kronecker spectrum, each axis' eigenvalues costing O(n^2) unless its gains are "
+            f"uniform; more than _H2_MAX_SECONDS = {_H2_MAX_SECONDS} s.  h2norm(f)**2 / N, "
+            "the per-vehicle variance, can be computed on a smaller formation")
+    if plan == 'trace':
+        return plan, axis, [c if c is not None else (None if d == axis else _axis_spectrum(op))
+                            for d, (c, op) in enumerate(zip(closed, operators))]
+    return plan, None, [c if c is not None else _axis_spectrum(op)
+                        for c, op in zip(closed, operators)]
 
 
 def _axis_spectrum(op):
@@ -1178,29 +1334,46 @@ def _axis_spectrum(op):
 
 
 def _block_h2_squared(op, mu, b, velocity):
-    """``||(s^2 + b s + mu + L_a)^{-1}||_2^2`` (times ``[1; s]`` with `velocity`) by Lyapunov."""
+    """``||(s^2 + b s + mu + L_a)^{-1}||_2^2`` and, with `velocity`, ``||s (...)^{-1}||_2^2``."""
     La = op.toarray() + mu * np.eye(len(op.diagonal))
     n = La.shape[0]
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-La, -b * np.eye(n)]])
     B = np.vstack([np.zeros((n, n)), np.eye(n)])
     P = la.solve_continuous_lyapunov(A, -B @ B.T)
-    return float(np.trace(P) if velocity else np.trace(P[:n, :n]))
+    return float(np.trace(P[:n, :n])), float(np.trace(P[n:, n:])) if velocity else 0.0
 
 
-def _structured_h2_squared(m):
+def _structured_h2_reason(m):
+    """Why the structured H2 method does not apply to `m`, or None."""
+    f = m.formation
+    if f.uniform_damping is None:
+        return "method='structured' for h2norm needs uniform damping; use method='lyapunov'"
+    if not (m.full_inputs and m.full_outputs):
+        return ("method='structured' for h2norm needs every vehicle disturbed and "
+                "observed (subsets break the modal sum); use method='lyapunov'")
+    if _symmetric_structure(f) is None:
+        return ("method='structured' for h2norm needs L symmetric or separable with "
+                "one non-symmetric axis; use method='lyapunov'")
+    return None
+
+
+def _structured_h2_squared(m, c=1.0):
+    """``(position part, velocity part)`` of ``||G_we||_2^2`` by the modal sums.
+
+    With rescaled gains (`c` of `_gain_scale`) the position part is that of the original
+    formation times ``c^(3/2)`` (it is rescaled by the caller); the velocity part is computed
+    from the original damping.
+    """
+    reason = _structured_h2_reason(m)
+    if reason is not None:
+        raise ValueError(reason)
     f = m.formation
     b = f.uniform_damping
-    if b is None:
-        raise ValueError("method='structured' for h2norm needs uniform damping; "
-                         "use method='lyapunov'")
-    if not (m.full_inputs and m.full_outputs):
-        raise ValueError("method='structured' for h2norm needs every vehicle disturbed and "
-                         "observed (subsets break the modal sum); use method='lyapunov'")
     case = _symmetric_structure(f)
-    velocity_term = f.N / (2.0 * b) if m.velocity else 0.0
+    velocity_term = f.N / (2.0 * b * math.sqrt(c)) if m.velocity else 0.0
     if case == 'symmetric':
         if f.is_separable:
-            total = _kronecker_inverse_sum([_axis_spectrum(op) for op in f.axis_operators()])
+            total = _symmetric_inverse_trace(f.axis_operators())
         elif f.N <= 4096:
             total = float(np.sum(1.0 / la.eigvalsh(f.laplacian.toarray())))
         else:
@@ -1211,10 +1384,7 @@ def _structured_h2_squared(m):
                 rhs = np.zeros((f.N, stop - start))
                 rhs[np.arange(start, stop), np.arange(stop - start)] = 1.0
                 total += float(np.trace(lu.solve(rhs)[start:stop]))
-        return (total / (2.0 * b) + velocity_term) * m.spatial_dim
-    if case is None:
-        raise ValueError("method='structured' for h2norm needs L symmetric or separable with "
-                         "one non-symmetric axis; use method='lyapunov'")
+        return total / (2.0 * b) * m.spatial_dim, velocity_term * m.spatial_dim
     axis = case[1]
     operators = f.axis_operators()
     op = operators[axis]
@@ -1226,11 +1396,17 @@ def _structured_h2_squared(m):
     if mus.size * (2 * n) ** 3 * 10 > _H2_BLOCK_FLOPS:
         raise ValueError(f"method='structured' for h2norm would solve {mus.size} Lyapunov "
                          f"equations of order {2 * n}; too large")
-    total = sum(_block_h2_squared(op, float(mu), b, m.velocity) for mu in mus)
-    return total * m.spatial_dim
+    parts = [_block_h2_squared(op, float(mu), b, m.velocity) for mu in mus]
+    return (sum(p for p, _ in parts) * m.spatial_dim,
+            sum(v for _, v in parts) * m.spatial_dim)
+
+
+def _lyapunov_seconds(N):
+    return _SECONDS_LYAPUNOV * (2.0 * N) ** 3
 
 
 def _lyapunov_h2_squared(m):
+    """``(position part, velocity part)`` of ``||G_we||_2^2`` from the dense Gramian."""
     f = m.formation
     N = f.N
     if 2 * N > DENSE_MAX_STATES:
@@ -1243,10 +1419,9 @@ def _lyapunov_h2_squared(m):
     B = np.zeros((2 * N, len(inputs)))
     B[N + inputs, np.arange(len(inputs))] = 1.0
     P = la.solve_continuous_lyapunov(A, -B @ B.T)
-    total = float(np.sum(np.diag(P)[outputs]))
-    if m.velocity:
-        total += float(np.sum(np.diag(P)[N + outputs]))
-    return total * m.spatial_dim
+    position = float(np.sum(np.diag(P)[outputs]))
+    velocity = float(np.sum(np.diag(P)[N + outputs])) if m.velocity else 0.0
+    return position * m.spatial_dim, velocity * m.spatial_dim
 
 
 def h2norm(sys, method='auto'):
@@ -1300,19 +1475,64 @@ def h2norm(sys, method='auto'):
     m = _Model(sys)
     if m.foreign:
         _check_foreign_method(method)
+        verdict = _foreign_stability(sys)
+        if verdict is not None and _warn_unstable(verdict, 'H2'):
+            return float('inf')
         return float(ct.norm(sys, 2))
     if not m.formation.is_grounded:
         _warn_ungrounded()
         return float('inf')
     if m.empty:
         return 0.0
+    reason = _structured_h2_reason(m)
+    if method == 'auto':
+        method = 'structured' if reason is None else 'lyapunov'
+        if method == 'lyapunov' and 2 * m.formation.N <= DENSE_MAX_STATES \
+                and _lyapunov_seconds(m.formation.N) > _LYAPUNOV_AUTO_SECONDS:
+            raise ValueError(
+                f"h2norm: the structured method does not apply ({reason.split(';')[0]}) and "
+                f"the dense Lyapunov solve of order {2 * m.formation.N} would take about "
+                f"{_lyapunov_seconds(m.formation.N):.3g} s; pass method='lyapunov' to run it "
+                "anyway")
+    elif method == 'lyapunov' and 2 * m.formation.N <= DENSE_MAX_STATES \
+            and _lyapunov_seconds(m.formation.N) > _LYAPUNOV_AUTO_SECONDS:
+        warnings.warn(f"h2norm: the dense Lyapunov solve of order {2 * m.formation.N} will "
+                      f"take about {_lyapunov_seconds(m.formation.N):.3g} s", UserWarning,
+                      stacklevel=2)
+    if method == 'structured' and reason is not None:
+        raise ValueError(reason)
+    c = m.rescale()
+    # The structured cases (symmetric or separable L) are stable by structure.
+    verdict = None if method == 'structured' else _formation_stability(m.formation)
+    if verdict is not None and _warn_unstable(verdict, 'H2'):
+        return float('inf')
     if method == 'slycot':
-        return float(ct.norm(m.dense_ss(), 2))
+        return _slycot_h2(m, reason, verdict)
     if method == 'lyapunov':
-        return float(np.sqrt(_lyapunov_h2_squared(m)))
-    if method == 'structured':
-        return float(np.sqrt(_structured_h2_squared(m)))
-    try:
-        return float(np.sqrt(_structured_h2_squared(m)))
-    except ValueError:
-        return float(np.sqrt(_lyapunov_h2_squared(m)))
+        position, velocity = _lyapunov_h2_squared(m)
+    else:
+        position, velocity = _structured_h2_squared(m, c)
+    if c != 1.0:
+        # Only positions are rescaled (`_Model.rescale`): ||G||_2 = c^(-3/4) ||G_1||_2, with
+        # c = 16^k = 2^(4k) exactly, applied after the root (||G||_2^2 may not fit).
+        return math.ldexp(math.sqrt(position), -3 * (math.frexp(c)[1] - 1) // 4)
+    return float(np.sqrt(position + velocity))
+
+
+def _slycot_h2(m, reason, verdict):
+    """``ct.norm(sys, 2)`` on the dense model, with its infinite answers explained."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        value = float(ct.norm(m.dense_ss(), 2))
+    if not np.isfinite(value) and verdict is None:
+        alternative = "method='structured'" if reason is None else "method='lyapunov'"
+        warnings.warn(
+            "method='slycot': python-control reports an infinite H2 norm for a stable "
+            f"formation (stability margin {stability_margin(m.sys).margin:.3g}; its test "
+            "ct.norm takes poles with |Re s| < 1e-8 as on the imaginary axis); "
+            f"{alternative} gives the finite value", UserWarning, stacklevel=3)
+        return value
+    for warning in caught:
+        warnings.warn_explicit(warning.message, warning.category, warning.filename,
+                               warning.lineno)
+    return value
