@@ -39,6 +39,33 @@ def tolerance(kappa, floor):
     return max(floor, 1e-14 * kappa)
 
 
+def dense_state_matrix(formation):
+    """A = [[0, I], [-L, -diag(b)]] assembled here from the formation's L and damping."""
+    L = formation.laplacian.toarray()
+    N = L.shape[0]
+    return np.block([[np.zeros((N, N)), np.eye(N)], [-L, -np.diag(formation.damping)]])
+
+
+def dense_abscissa(formation):
+    """max Re of the eigenvalues of A (numpy), and the scale ||L||_inf + max b of A."""
+    A = dense_state_matrix(formation)
+    scale = float(abs(formation.laplacian).sum(axis=1).max()) + float(formation.damping.max())
+    return float(np.linalg.eigvals(A).real.max()), scale
+
+
+def is_stable(formation):
+    """Stable by dense eigenvalues; a margin within 1e-9 of the scale of A is not drawn."""
+    abscissa, scale = dense_abscissa(formation)
+    assume(abs(abscissa) > 1e-9 * scale)
+    return abscissa < 0
+
+
+def check_infinite(compute, match='unstable'):
+    with pytest.warns(UserWarning, match=match):
+        value = compute()
+    assert np.all(np.isinf(np.atleast_1d(value)[:1]))
+
+
 def check_against_slycot(sys, result, gpeak, fpeak, rtol):
     assert result.gain == pytest.approx(gpeak, rel=rtol)
     # Frequencies are compared where the peak is unique and sharp.  Otherwise (a flat peak,
@@ -184,6 +211,12 @@ def test_structured_and_sparse_match_slycot(case):
 def test_sparse_matches_slycot_on_general_formations(case):
     formation, options = case
     sys = formation.to_ss(**options)
+    if not is_stable(formation):
+        # Direction-dependent gains can destabilise a grounded formation: every method
+        # reports an infinite norm (ct.linfnorm would give the finite L-infinity norm).
+        for method in ('auto', 'sparse', 'slycot'):
+            check_infinite(lambda: lc.hinfnorm(sys, method=method).gain)
+        return
     gpeak, fpeak = ct.linfnorm(sys, 1e-13)
     rtol = tolerance(condition(formation, gpeak), 1e-6)
     check_against_slycot(sys, lc.hinfnorm(sys, method='sparse'), gpeak, fpeak, rtol)
@@ -202,11 +235,15 @@ def test_sparse_factorisation_and_lanczos_paths_match_slycot(case):
     # onto small systems, where slycot is the reference.
     formation, options = case
     sys = formation.to_ss(**options)
-    gpeak, fpeak = ct.linfnorm(sys, 1e-13)
-    rtol = tolerance(condition(formation, gpeak), 1e-6)
+    stable = is_stable(formation)
     with mock.patch.object(sysnorm, '_DENSE_VEHICLES', 0), \
             mock.patch.object(sysnorm, '_EXPLICIT_MAX', 0):
+        if not stable:
+            check_infinite(lambda: lc.hinfnorm(sys, method='sparse', scan_points=60).gain)
+            return
         result = lc.hinfnorm(sys, method='sparse', scan_points=60)
+    gpeak, fpeak = ct.linfnorm(sys, 1e-13)
+    rtol = tolerance(condition(formation, gpeak), 1e-6)
     check_against_slycot(sys, result, gpeak, fpeak, rtol)
 
 
@@ -461,6 +498,10 @@ def test_mistuning_above_the_threshold_reverses_the_ordering():
 def test_h2norm_matches_python_control(case):
     formation, options = case
     sys = formation.to_ss(**options)
+    if not is_stable(formation):
+        for method in ('auto', 'lyapunov', 'slycot'):
+            check_infinite(lambda: lc.h2norm(sys, method=method))
+        return
     reference = ct.norm(sys, 2)
     kappa = condition(formation, lc.hinfnorm(sys).gain)
     rtol = tolerance(kappa, 1e-8)
