@@ -1152,7 +1152,7 @@ def _slycot_hinf(m, case, tol, verdict):
         gpeak, fpeak = ct.linfnorm(m.dense_ss(), tol)
     except SlycotArithmeticError as exc:
         raise ArithmeticError(
-            f"method='slycot': SLICOT AB13DD failed on this formation ({str(exc).strip()}), "
+            f"method='slycot': SLICOT AB13DD failed on this formation ({' '.join(str(exc).split())}), "
             "as it does for lightly damped ones (b0 <= 1e-6); use " + _alternative(case)) \
             from exc
     if not np.isfinite(gpeak) and verdict is None:
@@ -1250,6 +1250,15 @@ def _uniform_axis_spectrum(op):
     :func:`lattice_control.symmetric_axis_eigenvalues`, relatively accurate in every
     eigenvalue, for the Neumann/Dirichlet ends that ``ground`` shows.
     """
+    uniform = _uniform_axis(op)
+    if uniform is None:
+        return None
+    nodes, k, faces = uniform
+    return np.asarray(symmetric_axis_eigenvalues(nodes, k, faces), dtype=float)
+
+
+def _uniform_axis(op):
+    """``(nodes, k, faces)`` of an axis with one symmetric gain ``k`` everywhere, or None."""
     upper, lower = -np.asarray(op.upper, dtype=float), -np.asarray(op.lower, dtype=float)
     if upper.size == 0:
         return None
@@ -1267,8 +1276,7 @@ def _uniform_axis_spectrum(op):
     if not (np.array_equal(ground, expected)
             and np.array_equal(np.asarray(op.diagonal, dtype=float), diagonal)):
         return None
-    return np.asarray(symmetric_axis_eigenvalues(ground.size + sum(faces), k, faces),
-                      dtype=float)
+    return ground.size + sum(faces), k, faces
 
 
 def _symmetric_inverse_trace(operators):
@@ -1294,10 +1302,9 @@ def _h2_plan(operators):
     """('sum' or 'trace', axis, spectra): the cheaper plan, or ValueError with the estimate."""
     sizes = [int(op.size) for op in operators]
     N = math.prod(sizes)
-    closed = [_uniform_axis_spectrum(op) if n > _CLOSED_FORM_AXIS else None
-              for op, n in zip(operators, sizes)]
-    costs = [0.0 if c is not None else _SECONDS_SPECTRUM * n * n
-             for c, n in zip(closed, sizes)]
+    closed = [n > _CLOSED_FORM_AXIS and _uniform_axis(op) is not None for op, n in
+              zip(operators, sizes)]
+    costs = [0.0 if c else _SECONDS_SPECTRUM * n * n for c, n in zip(closed, sizes)]
     sum_cost = sum(costs) + _SECONDS_SUM * N
     if max(sizes) > _SPECTRUM_MAX_LENGTH:
         sum_cost = np.inf     # the spectrum alone would not fit in memory
@@ -1305,7 +1312,7 @@ def _h2_plan(operators):
     other = N // sizes[axis]
     trace_cost = (sum(costs) - costs[axis] + _SECONDS_RECURRENCE * N
                   + _SECONDS_STEP * sizes[axis] * math.ceil(other / (1 << 14)))
-    long_axes = [n for c, n in zip(closed, sizes) if c is None and n > _CLOSED_FORM_AXIS]
+    long_axes = [n for c, n in zip(closed, sizes) if not c and n > _CLOSED_FORM_AXIS]
     plan = 'sum' if not long_axes or sum_cost <= trace_cost else 'trace'
     cost = sum_cost if plan == 'sum' else trace_cost
     if cost > _H2_MAX_SECONDS:
@@ -1315,11 +1322,10 @@ def _h2_plan(operators):
             "Kronecker spectrum, each axis' eigenvalues costing O(n^2) unless its gains are "
             f"uniform; more than _H2_MAX_SECONDS = {_H2_MAX_SECONDS} s.  h2norm(f)**2 / N, "
             "the per-vehicle variance, can be computed on a smaller formation")
-    if plan == 'trace':
-        return plan, axis, [c if c is not None else (None if d == axis else _axis_spectrum(op))
-                            for d, (c, op) in enumerate(zip(closed, operators))]
-    return plan, None, [c if c is not None else _axis_spectrum(op)
-                        for c, op in zip(closed, operators)]
+    spectra = [None if plan == 'trace' and d == axis else
+               _uniform_axis_spectrum(op) if c else _axis_spectrum(op)
+               for d, (c, op) in enumerate(zip(closed, operators))]
+    return plan, axis, spectra
 
 
 def _axis_spectrum(op):

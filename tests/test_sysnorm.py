@@ -613,3 +613,244 @@ def test_errors_name_the_argument():
         lc.hinfnorm(ct.ss([[-1.0]], [[1.0]], [[1.0]], 0), method='sparse')
     with pytest.raises(ValueError, match="method='structured' for h2norm needs every vehicle"):
         lc.h2norm(f.to_ss(disturbance_vehicles=[0]), method='structured')
+
+
+# -- stability first: unstable, marginal and discrete-time systems -------------------------------
+def unstable_platoon_lattice():
+    """The 4 x 5 formation with direction-dependent gains in [0.5, 2] and b0 = 0.01."""
+    rng = np.random.default_rng(0)
+    lat = lc.Lattice((4, 5))
+    return lc.Formation(lat, lc.Gains(lat, [rng.uniform(.5, 2, (4, 5)) for _ in range(2)],
+                                      [rng.uniform(.5, 2, (4, 5)) for _ in range(2)], 0.01))
+
+
+def test_unstable_direction_dependent_gains_have_infinite_norms():
+    f = unstable_platoon_lattice()
+    # Dense numpy eigenvalues of the assembled A: a pair in the right half-plane.
+    abscissa, _ = dense_abscissa(f)
+    assert abscissa > 0.02
+    assert lc.stability_margin(f).margin == pytest.approx(-abscissa, rel=1e-9)
+    for sys in (f, f.to_ss(), f.to_ss(velocity_outputs=True, spatial_dim=2)):
+        for method in ('auto', 'sparse', 'slycot'):
+            with pytest.warns(UserWarning, match=r'unstable \(stability margin -0.029'):
+                result = lc.hinfnorm(sys, method=method)
+            assert tuple(result) == (np.inf, 0.0)
+        for method in ('auto', 'lyapunov', 'slycot'):
+            check_infinite(lambda: lc.h2norm(sys, method=method))
+    with pytest.raises(ValueError, match='does not apply'):
+        lc.hinfnorm(f, method='structured')
+    # The same system handed over as a foreign StateSpace.
+    foreign = f.to_ss()
+    foreign = ct.ss(foreign.A.copy(), foreign.B, foreign.C, foreign.D)
+    assert lc.formation_model(foreign) is None
+    check_infinite(lambda: lc.hinfnorm(foreign).gain)
+    check_infinite(lambda: lc.h2norm(foreign))
+    # The L-infinity norm stays available from python-control.
+    assert np.isfinite(ct.linfnorm(foreign)[0])
+
+
+def test_stability_of_large_unstable_formations_uses_the_sparse_margin():
+    # N = 210 > the dense limit of the norm (200 vehicles): the margin comes from the
+    # sparse eigenvalue search; dense numpy eigenvalues of A are the reference.
+    rng = np.random.default_rng(3)
+    lat = lc.Lattice((15, 15))
+    f = lc.Formation(lat, lc.Gains(lat, [rng.uniform(.5, 2, (15, 15)) for _ in range(2)],
+                                   [rng.uniform(.5, 2, (15, 15)) for _ in range(2)], 0.01))
+    abscissa, scale = dense_abscissa(f)
+    assert f.N == 210 and abscissa > 1e-6 * scale
+    check_infinite(lambda: lc.hinfnorm(f).gain)
+
+
+def test_marginal_margins_are_not_trusted():
+    # A margin inside the accuracy band (here widened to the whole margin) is neither stable
+    # nor unstable: inf with a warning that says so.
+    rng = np.random.default_rng(1234)
+    lat = lc.Lattice((4, 3))
+    f = lc.Formation(lat, lc.Gains(lat, [rng.uniform(.5, 1.5, (4, 3)) for _ in range(2)],
+                                   [rng.uniform(.5, 1.5, (4, 3)) for _ in range(2)], 0.5))
+    abscissa, scale = dense_abscissa(f)
+    assert abscissa < 0
+    with mock.patch.object(sysnorm, '_MARGIN_RTOL', 2 * -abscissa / scale):
+        check_infinite(lambda: lc.hinfnorm(f).gain, 'zero to within its accuracy')
+        check_infinite(lambda: lc.h2norm(f), 'zero to within its accuracy')
+    # A foreign system with a pole 1e-14 off the imaginary axis (scale 1).
+    sys = ct.ss([[-1e-14, 1.0], [-1.0, -1e-14]], [[0.0], [1.0]], [[1.0, 0.0]], 0)
+    check_infinite(lambda: lc.hinfnorm(sys).gain, 'zero to within its accuracy')
+    check_infinite(lambda: lc.h2norm(ct.tf([1.0], [1.0, 0.0])), 'zero to within')
+
+
+def test_unknown_stability_is_said():
+    f = unstable_platoon_lattice()
+    error = lc.MarginNoConvergence("no convergence", [])
+    with mock.patch.object(sysnorm, 'stability_margin', side_effect=error):
+        with pytest.warns(UserWarning, match='stability could not be established'):
+            result = lc.hinfnorm(f, method='sparse')
+    assert np.isfinite(result.gain)
+
+
+def test_discrete_time_foreign_systems():
+    # c2d of a stable Theorem 2 formation: every pole inside the unit circle.
+    d = ct.c2d(lc.lattice_formation((6, 5), k0=0.01, b0=0.05, eps=0.001).to_ss(), 1.0)
+    assert np.max(np.abs(np.linalg.eigvals(d.A))) < 1
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        result = lc.hinfnorm(d)
+        h2 = lc.h2norm(d)
+    assert result.gain == pytest.approx(ct.norm(d, 'inf'), rel=1e-9)
+    assert result.gain == pytest.approx(832.41, rel=1e-5)     # the value python-control gives
+    assert h2 == pytest.approx(ct.norm(d, 2), rel=1e-12)
+    unstable = ct.ss([[1.5]], [[1.0]], [[1.0]], 0, dt=0.1)
+    check_infinite(lambda: lc.hinfnorm(unstable).gain, r'discrete-time system \(dt=0.1\) is '
+                                                       'unstable')
+    check_infinite(lambda: lc.h2norm(unstable), 'outside the unit circle')
+    marginal = ct.tf([1.0], [1.0, -1.0], dt=True)
+    check_infinite(lambda: lc.hinfnorm(marginal).gain, 'on the unit circle')
+
+
+# -- python-control's own limits, explained ------------------------------------------------------
+def test_slycot_failure_for_light_damping_names_the_alternative():
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=1e-7)
+    with pytest.raises(ArithmeticError, match=r"method='slycot': SLICOT AB13DD failed .*use "
+                                              r"method='structured' or 'sparse'"):
+        lc.hinfnorm(f, method='slycot')
+    # The structured closed form of the symmetric case: 1/(b sqrt(lam - b^2/4)) at lam_min.
+    lam = np.linalg.eigvalsh(f.laplacian.toarray())[0]
+    assert lc.hinfnorm(f).gain == pytest.approx(1 / (1e-7 * np.sqrt(lam - 1e-14 / 4)),
+                                                rel=1e-12)
+
+
+def test_slycot_h2_infinite_for_poles_near_the_axis_is_explained():
+    # |Re s| = b0/2 = 5e-10 < 1e-8: python-control's test calls the poles imaginary.
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=1e-9)
+    with pytest.warns(UserWarning, match=r"python-control reports an infinite H2 norm for a "
+                                         r"stable formation .*method='structured' gives"):
+        assert lc.h2norm(f, method='slycot') == np.inf
+    lam = np.linalg.eigvalsh(f.laplacian.toarray())
+    assert lc.h2norm(f) == pytest.approx(np.sqrt(np.sum(1 / (2e-9 * lam))), rel=1e-12)
+
+
+# -- extreme gains: the scaling law ---------------------------------------------------------------
+# Dividing every k by c and every b by sqrt(c) and substituting s = sqrt(c) sigma in
+# (s^2 I + s B + L)^{-1} gives G_c(s) = G_1(s / sqrt(c)) / c, so ||G_c||_inf = ||G_1||_inf / c
+# at sqrt(c) times the frequency, and ||G_c||_2^2 = (1/2 pi) int |G_1(j w / sqrt(c))|^2 / c^2 dw
+# = c^(-3/2) ||G_1||_2^2.  The references are python-control's norms of the O(1) formation.
+@pytest.mark.parametrize('c', [1e-300, 1e200])
+@pytest.mark.parametrize('kind', ['symmetric', 'mistuned', 'edge'])
+def test_extreme_gains_follow_the_scaling_law(c, kind):
+    rng = np.random.default_rng(7)
+    lat = lc.Lattice((4, 3))
+    if kind == 'symmetric':
+        forward = backward = [np.ones((4, 3)), np.ones((4, 3))]
+    elif kind == 'mistuned':
+        forward, backward = [np.full((4, 3), 1.3), np.ones((4, 3))], [np.full((4, 3), 0.7),
+                                                                      np.ones((4, 3))]
+    else:
+        forward = [rng.uniform(.5, 1.5, (4, 3)) for _ in range(2)]
+        backward = [rng.uniform(.5, 1.5, (4, 3)) for _ in range(2)]
+    unit = lc.Formation(lat, lc.Gains(lat, forward, backward, 0.4))
+    extreme = lc.Formation(lat, lc.Gains(lat, [a * c for a in forward],
+                                         [a * c for a in backward], 0.4 * np.sqrt(c)))
+    gpeak, fpeak = ct.linfnorm(unit.to_ss(), 1e-13)
+    result = lc.hinfnorm(extreme)
+    assert result.gain == pytest.approx(gpeak / c, rel=1e-8)
+    assert result.frequency == pytest.approx(fpeak * np.sqrt(c), rel=1e-6, abs=1e-300)
+    expected_h2 = ct.norm(unit.to_ss(), 2) * c ** -0.75
+    assert lc.h2norm(extreme) == pytest.approx(expected_h2, rel=1e-8)
+    assert lc.hinfnorm(extreme, method='sparse').gain == pytest.approx(gpeak / c, rel=1e-8)
+
+
+# -- H2: fast exact sums, estimates before long runs ----------------------------------------------
+def test_h2_long_platoon_closed_form():
+    # A symmetric platoon with m vehicles and its reference at one end: (L^{-1})_ii = (i+1)/k
+    # (the resistance to the reference), so trace(L^{-1}) = m (m + 1) / (2 k) and
+    # ||G_we||_2^2 = trace(L^{-1}) / (2 b).
+    k0, b0, m = 0.01, 0.05, 300_000
+    f = lc.lattice_formation((m + 1,), k0=k0, b0=b0)
+    start = time.perf_counter()
+    value = lc.h2norm(f)
+    assert time.perf_counter() - start < 5
+    assert value == pytest.approx(np.sqrt(m * (m + 1) / (2 * k0) / (2 * b0)), rel=1e-11)
+
+
+def test_h2_hundred_million_vehicles_exact_in_seconds():
+    # 10001 x 10000, x1+ references: the closed-form axis spectra of
+    # test_h2_separable_sum_against_closed_form_spectra, summed here by numpy in blocks.
+    k0, b0, m, n = 0.01, 0.05, 10_000, 10_000
+    f = lc.lattice_formation((m + 1, n), k0=k0, b0=b0)
+    start = time.perf_counter()
+    value = lc.h2norm(f)
+    assert time.perf_counter() - start < 20
+    a = 4 * k0 * np.sin((2 * np.arange(1, m + 1) - 1) * np.pi / (2 * (2 * m + 1))) ** 2
+    c = 4 * k0 * np.sin(np.arange(n) * np.pi / (2 * n)) ** 2
+    total = sum(float(np.sum(1 / (a[i:i + 500, None] + c[None, :]))) for i in range(0, m, 500))
+    assert value == pytest.approx(np.sqrt(total / (2 * b0)), rel=1e-11)
+
+
+@settings(max_examples=40)
+@given(structured_cases())
+def test_h2_resolvent_trace_plan_matches_python_control(case):
+    # Force the recurrence along the longest axis (used for long axes without a closed form)
+    # onto small formations, where python-control's Gramian is the reference.
+    formation, options = case
+    sys = formation.to_ss(**options)
+    with mock.patch.object(sysnorm, '_CLOSED_FORM_AXIS', 1):
+        value = lc.h2norm(sys, method='structured')
+    kappa = condition(formation, lc.hinfnorm(sys).gain)
+    assert value == pytest.approx(ct.norm(sys, 2), rel=tolerance(kappa, 1e-8))
+
+
+def test_h2_resolvent_traces_against_dense_inverses():
+    # Profile gains (symmetric, non-uniform), some of them 1e-6 (L^{-1} ~ 1e7, condition
+    # ~ 1e8: numpy's inverse loses digits), against 40-digit mpmath inverses of x I + L
+    # assembled from the gains (row sums exact at that precision).
+    mpmath = pytest.importorskip('mpmath')
+    rng = np.random.default_rng(5)
+    lat = lc.Lattice((41,))
+    forward = rng.uniform(0.5, 1.5, 41)
+    forward[::7] = 1e-6
+    f = lc.Formation(lat, lc.Gains(lat, [forward], [np.roll(forward, 1)], 0.5))
+    op = f.axis_operators()[0]
+    shifts = np.array([0.0, 1e-9, 1e-3, 1.0])
+    n = op.size
+    expected = []
+    with mpmath.workdps(40):
+        for x in shifts:
+            M = mpmath.zeros(n, n)
+            for a in range(n):
+                M[a, a] = mpmath.mpf(float(op.ground[a])) + mpmath.mpf(float(x))
+                if a < n - 1:
+                    M[a, a + 1] = mpmath.mpf(float(op.upper[a]))
+                    M[a, a] -= M[a, a + 1]
+                if a > 0:
+                    M[a, a - 1] = mpmath.mpf(float(op.lower[a - 1]))
+                    M[a, a] -= M[a, a - 1]
+            inverse = M ** -1
+            expected.append(float(sum(inverse[a, a] for a in range(n))))
+    assert sysnorm._resolvent_traces(op, shifts) == pytest.approx(expected, rel=1e-13)
+    assert sysnorm._resolvent_traces(op, shifts[:1]) == pytest.approx(expected[:1], rel=1e-13)
+
+
+def test_h2_refuses_a_trillion_terms_up_front():
+    f = lc.lattice_formation((10**6 + 1, 10**6), k0=0.01, b0=0.05)
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"would take about .* s on this formation \(axis "
+                                         r"lengths \(1000000, 1000000\), N = 1000000000000\)"):
+        lc.h2norm(f)
+    assert time.perf_counter() - start < 10
+
+
+def test_dense_lyapunov_cost_is_estimated_before_it_runs():
+    rng = np.random.default_rng(2)
+    lat = lc.Lattice((5, 4))
+    f = lc.Formation(lat, lc.Gains(lat, [rng.uniform(.5, 1.5, (5, 4)) for _ in range(2)],
+                                   [rng.uniform(.5, 1.5, (5, 4)) for _ in range(2)], 0.5))
+    assert lc.stability_margin(f).margin > 0
+    # Pretend the machine is 3e5 times slower: order 32 is estimated like order 2200.
+    with mock.patch.object(sysnorm, '_SECONDS_LYAPUNOV', 1e-3):
+        with pytest.raises(ValueError, match=r"structured method does not apply .* dense "
+                                             r"Lyapunov solve of order 32 would take about 32.8 "
+                                             r"s; pass method='lyapunov'"):
+            lc.h2norm(f)
+        with pytest.warns(UserWarning, match='Lyapunov solve of order 32 will take about 32.8 s'):
+            value = lc.h2norm(f, method='lyapunov')
+    assert value == pytest.approx(ct.norm(f.to_ss(), 2), rel=1e-9)
