@@ -12,7 +12,7 @@ import networkx as nx
 import numpy as np
 import pytest
 import scipy.linalg as la
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import assume, event, given, settings, strategies as st
 
 import lattice_control as lc
 from lattice_control import sysnorm
@@ -854,3 +854,55 @@ def test_dense_lyapunov_cost_is_estimated_before_it_runs():
         with pytest.warns(UserWarning, match='Lyapunov solve of order 32 will take about 32.8 s'):
             value = lc.h2norm(f, method='lyapunov')
     assert value == pytest.approx(ct.norm(f.to_ss(), 2), rel=1e-9)
+
+
+# -- property: random direction-dependent gains, tiny gains, extreme damping and scale ------------
+@st.composite
+def adversarial_cases(draw):
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    D = draw(st.integers(1, 2))
+    shape = (draw(st.integers(3, 12)),) if D == 1 else (draw(st.integers(3, 5)),
+                                                        draw(st.integers(3, 5)))
+    lat = lc.Lattice(shape, references=draw(st.sampled_from(['x1+', 'x1-', 'all'])))
+    forward = [rng.uniform(0.5, 2.0, shape) for _ in range(D)]
+    backward = [rng.uniform(0.5, 2.0, shape) for _ in range(D)]
+    if draw(st.booleans()):
+        # Tiny gains on a few edges.
+        for arrays in (forward, backward):
+            arrays[0][rng.random(shape) < 0.2] = 1e-8
+    b0 = draw(st.sampled_from([0.01, 0.01, 0.05, 0.5, 1e3]))
+    damping = b0 * rng.uniform(0.5, 1.5, shape) if draw(st.booleans()) else b0
+    c = draw(st.sampled_from([1.0, 1.0, 1e-200, 1e150]))
+    formation = lc.Formation(lat, lc.Gains(lat, [a * c for a in forward],
+                                           [a * c for a in backward],
+                                           np.multiply(damping, np.sqrt(c))))
+    unit = lc.Formation(lat, lc.Gains(lat, forward, backward, damping))
+    return formation, unit, c
+
+
+@settings(max_examples=60, deadline=None)
+@given(adversarial_cases())
+def test_norms_of_random_direction_dependent_gains(case):
+    # References on the O(1) formation (numpy eigenvalues of the assembled A, slycot, scipy's
+    # Lyapunov solver), carried to the scaled one by the scaling law above.
+    formation, unit, c = case
+    stable = is_stable(unit)
+    event('stable' if stable else 'unstable')
+    if not stable:
+        for method in ('auto', 'sparse', 'slycot'):
+            check_infinite(lambda: lc.hinfnorm(formation, method=method).gain)
+        for method in ('auto', 'lyapunov'):
+            check_infinite(lambda: lc.h2norm(formation, method=method))
+        return
+    sys = unit.to_ss()
+    gpeak, fpeak = ct.linfnorm(sys, 1e-13)
+    rtol = tolerance(condition(unit, gpeak), 1e-6)
+    for method in ('auto', 'sparse'):
+        result = lc.hinfnorm(formation, method=method)
+        assert result.gain == pytest.approx(gpeak / c, rel=rtol)
+    A = dense_state_matrix(unit)
+    N = unit.N
+    B = np.vstack([np.zeros((N, N)), np.eye(N)])
+    P = la.solve_continuous_lyapunov(A, -B @ B.T)
+    reference = np.sqrt(np.trace(P[:N, :N])) * c ** -0.75
+    assert lc.h2norm(formation) == pytest.approx(reference, rel=max(rtol, 1e-8))
