@@ -1,4 +1,4 @@
-"""Benchmarks of the H-infinity norm of G_we (issue 4) against python-control.
+"""Benchmarks of the H-infinity norm of G_we against python-control.
 
 Run with ``asv run --python=same --quick -b Hinf`` from ``benchmarks/``.  Each class keeps
 ``ct.norm(sys, 'inf')`` (slycot AB13DD on the dense model) in its own parameter grid where
@@ -91,3 +91,78 @@ class HinfSparseRandomGains:
 
     def peakmem_hinfnorm(self, n, method):
         self._run(n, method)
+
+
+def _profile_square(n, k0=0.01, b0=0.05):
+    """(n+1) x n lattice, x1+ references, symmetric gains that vary along x1 (seeded)."""
+    rng = np.random.default_rng(1234)
+    lattice = lc.Lattice((n + 1, n))
+    forward = rng.uniform(0.5, 1.5, (n + 1, 1)) * k0
+    backward = np.roll(forward, 1, axis=0)
+    return lc.Formation(lattice, lc.Gains(lattice, [forward, k0], [backward, k0], b0))
+
+
+class H2Structured:
+    """Structured H2 (exact sums over the Kronecker spectrum) of (n+1) x n formations.
+
+    ``symmetric``: uniform gains (closed-form axis spectra, blocked sum of N terms);
+    ``profile``: gains varying along x1 (above 2048 vehicles per axis the resolvent-trace
+    recurrence replaces that axis' O(n^2) spectrum).  The dense baselines (python-control's
+    Gramian-based ``ct.norm(sys, 2)`` and scipy's Lyapunov solver) run at N = 400 only: at
+    N = 10^4 the dense model alone needs 3.2 GB.  N = n^2 from 400 to about 10^9.
+    """
+
+    params = [[20, 100, 1000, 10000, 31623],
+              ['symmetric', 'profile', 'ct.norm', 'lyapunov']]
+    param_names = ['n', 'method']
+    timeout = 900
+
+    def setup(self, n, method):
+        if method in ('ct.norm', 'lyapunov') and n > 20:
+            raise NotImplementedError("dense baselines only at N = 400")
+        if method == 'profile' and n > 10000:
+            raise NotImplementedError("profile gains up to N = 10^8")
+        if method == 'symmetric':
+            self.formation = lc.lattice_formation((n + 1, n), k0=0.01, b0=0.05)
+        else:
+            self.formation = _profile_square(n)
+        if method == 'ct.norm':
+            self.sys = self.formation.to_ss()
+
+    def _run(self, n, method):
+        if method == 'ct.norm':
+            return ct.norm(self.sys, 2)
+        return lc.h2norm(self.formation,
+                         method='lyapunov' if method == 'lyapunov' else 'structured')
+
+    def time_h2norm(self, n, method):
+        self._run(n, method)
+
+    def peakmem_h2norm(self, n, method):
+        self._run(n, method)
+
+
+class H2Platoon:
+    """Structured H2 of 1-D platoons with profile gains: O(n) resolvent trace above 2048
+    vehicles, against LAPACK's spectrum below (and the dense baseline at n = 200)."""
+
+    params = [[200, 2000, 20000, 10**6], ['structured', 'ct.norm']]
+    param_names = ['n', 'method']
+    timeout = 900
+
+    def setup(self, n, method):
+        if method == 'ct.norm' and n > 200:
+            raise NotImplementedError("dense baseline only at n = 200")
+        rng = np.random.default_rng(1234)
+        lattice = lc.Lattice(n + 1)
+        forward = rng.uniform(0.5, 1.5, n + 1) * 0.01
+        self.formation = lc.Formation(lattice, lc.Gains(lattice, forward,
+                                                        np.roll(forward, 1), 0.05))
+        if method == 'ct.norm':
+            self.sys = self.formation.to_ss()
+
+    def time_h2norm(self, n, method):
+        if method == 'ct.norm':
+            ct.norm(self.sys, 2)
+        else:
+            lc.h2norm(self.formation)

@@ -1,4 +1,4 @@
-"""H-infinity and H2 norms of the disturbance-to-error transfer ``G_we`` (issue 4).
+"""H-infinity and H2 norms of the disturbance-to-error transfer ``G_we``.
 
 With a disturbance ``w_i`` on each vehicle's acceleration and the position errors ``e = p~``
 as outputs (the paper's eq. (error)), the transfer function of a formation is
@@ -86,11 +86,27 @@ parametrisation of :func:`lattice_control._spectral.ldl_factor` (all terms posit
 ``w = 0``), which keeps full relative accuracy there: checked against exact rational
 arithmetic at gains up to 1e17.
 
-An ungrounded formation (some vehicles see no reference) has a pole at ``s = 0``: both
-norms are infinite, reported as ``inf`` with a warning and peak frequency 0, as MATLAB's
-``hinfnorm`` does for unstable systems.  Foreign (not lattice_control-built) unstable
-systems are reported the same way, whereas ``ct.linfnorm`` returns their (finite) L-inf
-norm.
+Stability first.  Every norm, by every method, first establishes that the system is
+asymptotically stable; otherwise it is infinite, reported as ``inf`` with a warning and peak
+frequency 0, as MATLAB's ``hinfnorm`` does.  An ungrounded formation (some vehicles see no
+reference) has a pole at ``s = 0``.  A grounded formation whose ``L`` is diagonally similar
+to a symmetric matrix (symmetric gains, and every separable formation: the structured
+cases) is stable by structure: with ``S L S^{-1} = T`` symmetric positive definite and
+``S`` commuting with ``diag(b)``, the energy ``x^T T x + v^T v`` decays.  Direction-dependent
+gains can destabilise a formation; for those the margin of
+:func:`lattice_control.stability_margin` decides, and a margin within ``1e-10 (||L||_inf +
+max b)`` of 0 (the accuracy of the eigenvalues) is reported as marginal (``inf``, with a
+warning).  Foreign (not lattice_control-built) systems are checked the same way
+(continuous time: the margin of ``A``; discrete time, ``dt > 0``: the spectral radius of
+``A`` against 1, and python-control's discrete-time norms).  The L-infinity norm of an
+unstable system (the peak of ``|G(j w)|``) is python-control's ``ct.linfnorm``.
+
+Extreme gains.  Dividing every ``k`` by ``c`` and every ``b`` by ``sqrt(c)`` gives
+``G_we(s) = G_1(s / sqrt(c)) / c`` (substitute ``s = sqrt(c) sigma``), so the H-infinity norm
+scales by ``1/c`` at ``sqrt(c)`` times the frequency and the H2 norm by ``c^(-3/4)``.  Gains
+beyond ``1e-100 .. 1e100`` (where products such as ``sqrt(k_ij k_ji)`` would under- or
+overflow) are rescaled by a power of 16, exactly, before any method runs (position outputs;
+velocity outputs do not scale like positions).
 
 H2 norm (:func:`h2norm`)
 ------------------------
@@ -103,9 +119,23 @@ For symmetric ``L`` and uniform ``b`` each mode ``q_i`` of ``L`` is the scalar s
 ``||G_we||_2^2 / N`` is the per-vehicle steady-state variance of the position error under
 unit white disturbances: the H2 ("coherence") measure of Bamieh, Jovanovic, Mitra and
 Patterson (the paper's ref. bamjovmitCDC08), here for the grounded formation's absolute
-errors.  With one non-symmetric axis the sum runs over the 1-D blocks of case (b), each a
-small Lyapunov equation; otherwise the dense controllability Gramian
-``A P + P A^T + B B^T = 0`` gives ``trace(C P C^T)``.
+errors.  ``sum_i 1/lambda_i = trace(L^{-1})``; for a separable ``L`` it is the sum of
+``1 / (lambda_1 + ... + lambda_D)`` over the Kronecker spectrum, evaluated exactly in one of
+two ways, whichever is estimated cheaper (and refused up front, with the estimate, above
+``_H2_MAX_SECONDS``):
+
+* all 1-D spectra (closed forms for axes with uniform symmetric gains, else LAPACK's
+  ``O(n^2)`` eigenvalues) and a blocked numpy sum of the ``N`` terms (about 4 ns each: a
+  10^9-vehicle square lattice in seconds);
+* for a long axis ``r`` without closed form, ``sum_mu trace((mu I + L_r)^{-1})`` over the
+  Kronecker spectrum ``mu`` of the other axes, each trace from a subtraction-free
+  recurrence of Gaussian elimination (``d/dx log det``, relatively accurate however small
+  ``lambda_min``): ``O(N)`` with no spectrum of ``L_r``, and ``O(n)`` for a 1-D formation.
+
+With one non-symmetric axis the sum runs over the 1-D blocks of case (b), each a small
+Lyapunov equation; otherwise the dense controllability Gramian ``A P + P A^T + B B^T = 0``
+gives ``trace(C P C^T)`` (``O(N^3)``: ``'auto'`` refuses it when it is estimated above
+``_LYAPUNOV_AUTO_SECONDS``, naming ``method='lyapunov'``, which warns instead).
 """
 
 import copy
@@ -1052,11 +1082,17 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         apply (the message says why) or ``'structured'``/``'sparse'`` on a foreign system.
     TypeError
         When `sys` is neither a Formation nor a python-control system.
+    ArithmeticError
+        When SLICOT fails with ``method='slycot'`` (lightly damped formations, ``b0 <=
+        1e-6``); the message names the package's methods, which apply.
 
     Warns
     -----
     UserWarning
-        For an ungrounded formation or an unstable foreign system (norm ``inf``).
+        For an ungrounded, unstable or marginally stable system (norm ``inf``; see the
+        module docstring), and when stability could not be established (the sparse
+        eigenvalue search did not converge: the value is the peak gain over the frequency
+        axis).
 
     Notes
     -----
@@ -1439,7 +1475,8 @@ def h2norm(sys, method='auto'):
         As for :func:`hinfnorm`.
     method : {'auto', 'structured', 'lyapunov', 'slycot'}, optional
         ``'structured'``: the modal sum of the module docstring (symmetric ``L`` or one
-        non-symmetric axis, uniform damping, every vehicle disturbed and observed);
+        non-symmetric axis, uniform damping, every vehicle disturbed and observed; exact,
+        10^9 vehicles in seconds);
         ``'lyapunov'``: the controllability Gramian of the dense model
         (``scipy.linalg.solve_continuous_lyapunov``, ``O(N^3)``); ``'slycot'``:
         ``ct.norm(sys, 2)`` on the dense model.  ``'auto'`` takes the first that applies;
@@ -1455,12 +1492,17 @@ def h2norm(sys, method='auto'):
     Raises
     ------
     ValueError
-        For an unknown `method` or a method that does not apply (the message says why).
+        For an unknown `method` or a method that does not apply (the message says why);
+        for ``'structured'`` on a formation whose exact sum is estimated above
+        ``_H2_MAX_SECONDS``; for ``'auto'`` when only a dense Lyapunov solve applies and it
+        is estimated above ``_LYAPUNOV_AUTO_SECONDS`` (``method='lyapunov'`` runs it).
 
     Warns
     -----
     UserWarning
-        For an ungrounded formation.
+        For an ungrounded, unstable or marginally stable system (norm ``inf``), for a long
+        ``method='lyapunov'`` solve (with its estimate), and for ``method='slycot'`` where
+        python-control reports ``inf`` for a stable formation.
 
     Examples
     --------
