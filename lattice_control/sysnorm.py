@@ -288,7 +288,13 @@ class _Model:
 
         Velocity outputs do not scale like positions, so they keep the gains as they are.
         """
-        c = 1.0 if self.velocity else _gain_scale(self.formation)
+        c = _gain_scale(self.formation)
+        if c != 1.0 and self.velocity:
+            warnings.warn("velocity outputs with gains or dampings beyond 1e-100 .. 1e100 "
+                          "are computed without rescaling and may have lost accuracy; the "
+                          "position outputs alone are rescaled exactly", UserWarning,
+                          stacklevel=3)
+            return 1.0
         if c != 1.0:
             self.formation = _scaled_formation(self.formation, c)
         return c
@@ -1393,22 +1399,27 @@ def _structured_h2_reason(m):
     if not (m.full_inputs and m.full_outputs):
         return ("method='structured' for h2norm needs every vehicle disturbed and "
                 "observed (subsets break the modal sum); use method='lyapunov'")
-    if _symmetric_structure(f) is None:
+    case = _symmetric_structure(f)
+    if case is None:
         return ("method='structured' for h2norm needs L symmetric or separable with "
                 "one non-symmetric axis; use method='lyapunov'")
+    if case != 'symmetric':
+        sizes = [len(op.diagonal) for op in f.axis_operators()]
+        n = sizes.pop(case[1])
+        blocks = math.prod(sizes)
+        if blocks * (2 * n) ** 3 * 10 > _H2_BLOCK_FLOPS:
+            return (f"method='structured' for h2norm would solve {blocks} Lyapunov "
+                    f"equations of order {2 * n}; too large; use method='lyapunov'")
     return None
 
 
 def _structured_h2_squared(m, c=1.0):
     """``(position part, velocity part)`` of ``||G_we||_2^2`` by the modal sums.
 
-    With rescaled gains (`c` of `_gain_scale`) the position part is that of the original
+    The caller has checked that the method applies (`_structured_h2_reason`).  With rescaled gains (`c` of `_gain_scale`) the position part is that of the original
     formation times ``c^(3/2)`` (it is rescaled by the caller); the velocity part is computed
     from the original damping.
     """
-    reason = _structured_h2_reason(m)
-    if reason is not None:
-        raise ValueError(reason)
     f = m.formation
     b = f.uniform_damping
     case = _symmetric_structure(f)
@@ -1434,13 +1445,16 @@ def _structured_h2_squared(m, c=1.0):
     mus = np.zeros(1)
     for values in others:
         mus = (mus[:, None] + values[None, :]).ravel()
-    n = len(op.diagonal)
-    if mus.size * (2 * n) ** 3 * 10 > _H2_BLOCK_FLOPS:
-        raise ValueError(f"method='structured' for h2norm would solve {mus.size} Lyapunov "
-                         f"equations of order {2 * n}; too large")
     parts = [_block_h2_squared(op, float(mu), b, m.velocity) for mu in mus]
     return (sum(p for p, _ in parts) * m.spatial_dim,
             sum(v for _, v in parts) * m.spatial_dim)
+
+
+def _check_lyapunov_size(N):
+    if 2 * N > DENSE_MAX_STATES:
+        raise FormationTooLargeError(
+            f"method='lyapunov' needs a dense {2 * N} x {2 * N} state matrix, more than "
+            f"DENSE_MAX_STATES={DENSE_MAX_STATES}; use method='structured' where it applies")
 
 
 def _lyapunov_seconds(N):
@@ -1451,10 +1465,7 @@ def _lyapunov_h2_squared(m):
     """``(position part, velocity part)`` of ``||G_we||_2^2`` from the dense Gramian."""
     f = m.formation
     N = f.N
-    if 2 * N > DENSE_MAX_STATES:
-        raise FormationTooLargeError(
-            f"method='lyapunov' needs a dense {2 * N} x {2 * N} state matrix, more than "
-            f"DENSE_MAX_STATES={DENSE_MAX_STATES}; use method='structured' where it applies")
+    _check_lyapunov_size(N)
     L = f.laplacian.toarray()
     A = np.block([[np.zeros((N, N)), np.eye(N)], [-L, -np.diag(f.damping)]])
     inputs, outputs = m.vehicles()
@@ -1549,6 +1560,8 @@ def h2norm(sys, method='auto'):
                       stacklevel=2)
     if method == 'structured' and reason is not None:
         raise ValueError(reason)
+    if method == 'lyapunov':
+        _check_lyapunov_size(m.formation.N)
     c = m.rescale()
     # The structured cases (symmetric or separable L) are stable by structure.
     verdict = None if method == 'structured' else _formation_stability(m.formation)

@@ -906,3 +906,19 @@ def test_norms_of_random_direction_dependent_gains(case):
     P = la.solve_continuous_lyapunov(A, -B @ B.T)
     reference = np.sqrt(np.trace(P[:N, :N])) * c ** -0.75
     assert lc.h2norm(formation) == pytest.approx(reference, rel=max(rtol, 1e-8))
+
+
+def test_velocity_outputs_with_extreme_gains_are_flagged():
+    f = lc.lattice_formation((4, 3), k0=1e-300, b0=1e-151)
+    with pytest.warns(UserWarning, match='velocity outputs with gains or dampings beyond'):
+        lc.h2norm(f.to_ss(velocity_outputs=True))
+
+
+def test_one_axis_blocks_too_costly_fall_back_to_lyapunov_estimate():
+    # A 1-D mistuned platoon of 3000 vehicles: one Lyapunov block of order 6000 (2e12 flops
+    # > _H2_BLOCK_FLOPS), so 'auto' goes to the dense solve, whose estimate refuses it.
+    f = lc.lattice_formation((3001,), k0=0.01, b0=0.05, eps=0.001)
+    with pytest.raises(ValueError, match=r"would solve 1 Lyapunov equations of order 6000"):
+        lc.h2norm(f, method='structured')
+    with pytest.raises(ValueError, match=r"Lyapunov solve of order 6000 would take about"):
+        lc.h2norm(f)
