@@ -1193,10 +1193,10 @@ def _slycot_hinf(m, case, tol, verdict):
     try:
         gpeak, fpeak = ct.linfnorm(m.dense_ss(), tol)
     except SlycotArithmeticError as exc:
+        reason = ' '.join(str(exc).split())
         raise ArithmeticError(
-            f"method='slycot': SLICOT AB13DD failed on this formation ({' '.join(str(exc).split())}), "
-            "as it does for lightly damped ones (b0 <= 1e-6); use " + _alternative(case)) \
-            from exc
+            f"method='slycot': SLICOT AB13DD failed on this formation ({reason}), as it does "
+            "for lightly damped ones (b0 <= 1e-6); use " + _alternative(case)) from exc
     if not np.isfinite(gpeak) and verdict is None:
         warnings.warn(
             "method='slycot': python-control reports an infinite norm for a stable formation "
@@ -1416,9 +1416,10 @@ def _structured_h2_reason(m):
 def _structured_h2_squared(m, c=1.0):
     """``(position part, velocity part)`` of ``||G_we||_2^2`` by the modal sums.
 
-    The caller has checked that the method applies (`_structured_h2_reason`).  With rescaled gains (`c` of `_gain_scale`) the position part is that of the original
-    formation times ``c^(3/2)`` (it is rescaled by the caller); the velocity part is computed
-    from the original damping.
+    The caller has checked that the method applies (`_structured_h2_reason`).  With
+    rescaled gains (`c` of `_gain_scale`) the position part is that of the original
+    formation times ``c^(3/2)`` (the caller rescales it); the velocity part is computed from
+    the original damping.
     """
     f = m.formation
     b = f.uniform_damping
