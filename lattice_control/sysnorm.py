@@ -1,4 +1,4 @@
-"""H-infinity and H2 norms of the disturbance-to-error transfer ``G_we`` (issue 4).
+"""H-infinity and H2 norms of the disturbance-to-error transfer ``G_we``.
 
 With a disturbance ``w_i`` on each vehicle's acceleration and the position errors ``e = p~``
 as outputs (the paper's eq. (error)), the transfer function of a formation is
@@ -86,11 +86,27 @@ parametrisation of :func:`lattice_control._spectral.ldl_factor` (all terms posit
 ``w = 0``), which keeps full relative accuracy there: checked against exact rational
 arithmetic at gains up to 1e17.
 
-An ungrounded formation (some vehicles see no reference) has a pole at ``s = 0``: both
-norms are infinite, reported as ``inf`` with a warning and peak frequency 0, as MATLAB's
-``hinfnorm`` does for unstable systems.  Foreign (not lattice_control-built) unstable
-systems are reported the same way, whereas ``ct.linfnorm`` returns their (finite) L-inf
-norm.
+Stability first.  Every norm, by every method, first establishes that the system is
+asymptotically stable; otherwise it is infinite, reported as ``inf`` with a warning and peak
+frequency 0, as MATLAB's ``hinfnorm`` does.  An ungrounded formation (some vehicles see no
+reference) has a pole at ``s = 0``.  A grounded formation whose ``L`` is diagonally similar
+to a symmetric matrix (symmetric gains, and every separable formation: the structured
+cases) is stable by structure: with ``S L S^{-1} = T`` symmetric positive definite and
+``S`` commuting with ``diag(b)``, the energy ``x^T T x + v^T v`` decays.  Direction-dependent
+gains can destabilise a formation; for those the margin of
+:func:`lattice_control.stability_margin` decides, and a margin within ``1e-10 (||L||_inf +
+max b)`` of 0 (the accuracy of the eigenvalues) is reported as marginal (``inf``, with a
+warning).  Foreign (not lattice_control-built) systems are checked the same way
+(continuous time: the margin of ``A``; discrete time, ``dt > 0``: the spectral radius of
+``A`` against 1, and python-control's discrete-time norms).  The L-infinity norm of an
+unstable system (the peak of ``|G(j w)|``) is python-control's ``ct.linfnorm``.
+
+Extreme gains.  Dividing every ``k`` by ``c`` and every ``b`` by ``sqrt(c)`` gives
+``G_we(s) = G_1(s / sqrt(c)) / c`` (substitute ``s = sqrt(c) sigma``), so the H-infinity norm
+scales by ``1/c`` at ``sqrt(c)`` times the frequency and the H2 norm by ``c^(-3/4)``.  Gains
+beyond ``1e-100 .. 1e100`` (where products such as ``sqrt(k_ij k_ji)`` would under- or
+overflow) are rescaled by a power of 16, exactly, before any method runs (position outputs;
+velocity outputs do not scale like positions).
 
 H2 norm (:func:`h2norm`)
 ------------------------
@@ -103,11 +119,27 @@ For symmetric ``L`` and uniform ``b`` each mode ``q_i`` of ``L`` is the scalar s
 ``||G_we||_2^2 / N`` is the per-vehicle steady-state variance of the position error under
 unit white disturbances: the H2 ("coherence") measure of Bamieh, Jovanovic, Mitra and
 Patterson (the paper's ref. bamjovmitCDC08), here for the grounded formation's absolute
-errors.  With one non-symmetric axis the sum runs over the 1-D blocks of case (b), each a
-small Lyapunov equation; otherwise the dense controllability Gramian
-``A P + P A^T + B B^T = 0`` gives ``trace(C P C^T)``.
+errors.  ``sum_i 1/lambda_i = trace(L^{-1})``; for a separable ``L`` it is the sum of
+``1 / (lambda_1 + ... + lambda_D)`` over the Kronecker spectrum, evaluated exactly in one of
+two ways, whichever is estimated cheaper (and refused up front, with the estimate, above
+``_H2_MAX_SECONDS``):
+
+* all 1-D spectra (closed forms for axes with uniform symmetric gains, else LAPACK's
+  ``O(n^2)`` eigenvalues) and a blocked numpy sum of the ``N`` terms (about 4 ns each: a
+  10^9-vehicle square lattice in seconds);
+* for a long axis ``r`` without closed form, ``sum_mu trace((mu I + L_r)^{-1})`` over the
+  Kronecker spectrum ``mu`` of the other axes, each trace from a subtraction-free
+  recurrence of Gaussian elimination (``d/dx log det``, relatively accurate however small
+  ``lambda_min``): ``O(N)`` with no spectrum of ``L_r``, and ``O(n)`` for a 1-D formation.
+
+With one non-symmetric axis the sum runs over the 1-D blocks of case (b), each a small
+Lyapunov equation; otherwise the dense controllability Gramian ``A P + P A^T + B B^T = 0``
+gives ``trace(C P C^T)`` (``O(N^3)``: ``'auto'`` refuses it when it is estimated above
+``_LYAPUNOV_AUTO_SECONDS``, naming ``method='lyapunov'``, which warns instead).
 """
 
+import copy
+import math
 import numbers
 import warnings
 
@@ -122,6 +154,8 @@ from scipy.optimize import brentq, minimize_scalar
 from . import _spectral
 from ._results import PeakResult, ScalarResult
 from .formation import Formation
+from .formulas import symmetric_axis_eigenvalues
+from .stability import MarginNoConvergence, stability_margin
 from .statesp import DENSE_MAX_STATES, FormationTooLargeError, formation_model
 
 __all__ = ['HinfNorm', 'H2Norm', 'hinfnorm', 'h2norm']
@@ -146,6 +180,34 @@ _POLE_STEPS = 16
 
 #: Largest number of dense 2n_a x 2n_a Lyapunov flops the structured H2 path accepts.
 _H2_BLOCK_FLOPS = 2e11
+
+#: Cost model of the structured H2 sum (seconds on one core, measured): all eigenvalues of
+#: an order-n axis operator (``x n^2``), one term of the Kronecker sum, one term of the
+#: resolvent-trace recurrence, and the per-step overhead of the recurrence's array calls.
+_SECONDS_SPECTRUM = 1.3e-8
+_SECONDS_SUM = 4e-9
+_SECONDS_RECURRENCE = 1.2e-8
+_SECONDS_STEP = 1.5e-5
+#: The structured H2 norm refuses plans estimated above this.
+_H2_MAX_SECONDS = 120.0
+#: Axes longer than this use their closed-form spectrum (uniform symmetric gains) or the
+#: resolvent-trace recurrence instead of LAPACK's O(n^2) eigenvalues.
+_CLOSED_FORM_AXIS = 2048
+#: Longest axis whose full spectrum is formed (8 bytes per eigenvalue).
+_SPECTRUM_MAX_LENGTH = 1 << 26
+#: ``method='auto'`` refuses a dense Lyapunov solve estimated above this many seconds
+#: (``_SECONDS_LYAPUNOV (2N)^3``); ``method='lyapunov'`` warns instead.
+_SECONDS_LYAPUNOV = 3e-9
+_LYAPUNOV_AUTO_SECONDS = 30.0
+
+#: A stability margin within this fraction of ``||L||_inf + max b`` (the scale of ``A``) is
+#: zero to the accuracy of the eigenvalue computation (backward stable eigenvalue solvers
+#: are accurate to ``eps ||A||`` times the condition of the eigenvalue).
+_MARGIN_RTOL = 1e-10
+
+#: Gains (and squared dampings) outside ``[1/_EXTREME_GAIN, _EXTREME_GAIN]`` are rescaled
+#: to O(1) before a norm is computed (see `_gain_scale`).
+_EXTREME_GAIN = 1e100
 
 
 class HinfNorm(PeakResult):
@@ -262,6 +324,22 @@ class _Model:
         self.spatial_dim = model.spatial_dim
         self.empty = (len(model.disturbance_vehicles) == 0 or len(model.output_vehicles) == 0)
 
+    def rescale(self):
+        """Replace the formation by its O(1) rescaling (see `_gain_scale`); return ``c``.
+
+        Velocity outputs do not scale like positions, so they keep the gains as they are.
+        """
+        c = _gain_scale(self.formation)
+        if c != 1.0 and self.velocity:
+            warnings.warn("velocity outputs with gains or dampings beyond 1e-100 .. 1e100 "
+                          "are computed without rescaling and may have lost accuracy; the "
+                          "position outputs alone are rescaled exactly", UserWarning,
+                          stacklevel=3)
+            return 1.0
+        if c != 1.0:
+            self.formation = _scaled_formation(self.formation, c)
+        return c
+
     def vehicles(self):
         """(disturbed, observed) vehicle numbers."""
         every = np.arange(self.N)
@@ -297,9 +375,143 @@ def _warn_ungrounded():
                   stacklevel=3)
 
 
-def _foreign_unstable(sys):
-    poles = np.asarray(sys.poles())
-    return poles.size > 0 and np.max(poles.real) >= 0
+# -- stability -----------------------------------------------------------------------------
+class _Unstable(namedtuple('_Unstable', ['kind', 'message'])):
+    """Why a norm is not finite (or not certified): ``kind`` is 'unstable', 'marginal' or
+    'unknown' (stability could not be established)."""
+
+
+def _symmetrisable(formation):
+    """True when ``L`` is diagonally similar to a symmetric matrix, without assembling it.
+
+    Separable formations are (each axis operator is, through ``S = exp(log_scale)`` of
+    :func:`lattice_control._spectral.symmetrize`), and so is a symmetric ``L``.
+    """
+    if formation.is_separable:
+        return True
+    L = formation.laplacian
+    return (L != L.T).nnz == 0
+
+
+def _formation_stability(formation):
+    """None when the grounded formation is asymptotically stable, else an `_Unstable`.
+
+    Structure first: if ``S L S^{-1} = T`` is symmetric for a diagonal ``S`` (which commutes
+    with ``diag(b)``), ``A`` is similar to ``[[0, I], [-T, -diag(b)]]`` with ``T`` positive
+    definite (grounded) and ``b > 0``, which is stable (``V = x^T T x + v^T v`` decreases
+    along trajectories, strictly by LaSalle).  Otherwise the margin of
+    :func:`lattice_control.stability_margin` decides; one within ``_MARGIN_RTOL`` of the
+    scale ``||L||_inf + max b`` of ``A`` is zero to the accuracy of the eigenvalues.
+    """
+    if _symmetrisable(formation):
+        return None
+    try:
+        result = stability_margin(formation)
+    except MarginNoConvergence as exc:
+        return _Unstable('unknown', f"its stability could not be established (the sparse "
+                                    f"eigenvalue search did not converge: {exc})")
+    scale = _gershgorin(formation.laplacian) + float(np.max(formation.damping))
+    return _margin_verdict(result.margin, result.eigenvalue, scale * _MARGIN_RTOL,
+                           'the formation')
+
+
+def _margin_verdict(margin, eigenvalue, accuracy, what):
+    if margin > accuracy:
+        return None
+    s = f"{eigenvalue.real:.6g}{eigenvalue.imag:+.6g}j"
+    if margin < -accuracy:
+        return _Unstable('unstable', f"{what} is unstable (stability margin {margin:.6g} < 0, "
+                                     f"least stable eigenvalue {s})")
+    return _Unstable('marginal', f"the stability margin of {what}, {margin:.3g}, is zero to "
+                                 f"within its accuracy ({accuracy:.1g}; least stable "
+                                 f"eigenvalue {s}): its stability cannot be established")
+
+
+def _foreign_stability(sys):
+    """None for a stable python-control system, else an `_Unstable`.
+
+    Continuous time: the margin of :func:`lattice_control.stability_margin` (dense
+    eigenvalues of ``A``).  Discrete time: the spectral radius of ``A`` against 1.
+    """
+    ss = sys if isinstance(sys, ct.StateSpace) else ct.ss(sys)
+    if ss.nstates == 0:
+        return None
+    scale = max(float(np.max(np.abs(ss.A).sum(axis=1))), np.finfo(float).tiny)
+    if not sys.isctime():
+        poles = np.asarray(ss.poles())
+        pole = poles[np.argmax(np.abs(poles))]
+        radius = float(abs(pole))
+        accuracy = _MARGIN_RTOL * max(scale, 1.0)
+        if radius < 1 - accuracy:
+            return None
+        p = f"{pole.real:.6g}{pole.imag:+.6g}j"
+        if radius > 1 + accuracy:
+            return _Unstable('unstable', f"the discrete-time system (dt={sys.dt!r}) is unstable "
+                                         f"(pole {p} outside the unit circle, |z| = {radius:.6g})")
+        return _Unstable('marginal', f"the discrete-time system (dt={sys.dt!r}) has a pole {p} "
+                                     f"on the unit circle to within {accuracy:.1g}: its "
+                                     "stability cannot be established")
+    result = stability_margin(ss)
+    return _margin_verdict(result.margin, result.eigenvalue, scale * _MARGIN_RTOL,
+                           'the system')
+
+
+def _warn_unstable(verdict, norm, stacklevel=3):
+    """Warn for `verdict` (an `_Unstable`); True when the norm is to be reported as inf."""
+    if verdict.kind == 'unknown':
+        warnings.warn(f"{verdict.message}; the value returned is the peak of the gain over "
+                      f"the frequency axis, the {norm} norm only if the system is stable",
+                      UserWarning, stacklevel=stacklevel)
+        return False
+    extra = (": its H-infinity norm is infinite (ct.linfnorm gives the L-infinity norm, the "
+             "peak of |G(jw)|)" if norm == 'H-infinity' else ": its H2 norm is infinite")
+    if verdict.kind == 'marginal':
+        extra = "; its " + norm + " norm is reported as inf"
+    warnings.warn(verdict.message + extra, UserWarning, stacklevel=stacklevel)
+    return True
+
+
+# -- extreme gains -------------------------------------------------------------------------
+def _gain_scale(formation):
+    """``c = 16^k`` bringing the gains to O(1), or 1 when they are moderate.
+
+    With every ``k`` divided by ``c`` and every ``b`` by ``sqrt(c) = 4^k`` (exact in binary),
+    ``G_we(s) = G_1(s / sqrt(c)) / c`` for the scaled formation's ``G_1`` (substitute
+    ``s = sqrt(c) sigma`` in ``(s^2 I + s B + L)^{-1}``), so ``||G_we||_inf = ||G_1||_inf / c``
+    at ``sqrt(c)`` times the frequency, and ``||G_we||_2 = c^(-3/4) ||G_1||_2 = 8^(-k)
+    ||G_1||_2`` (the velocity outputs' part scales as ``c^(-1/4)``).  Products such as
+    ``sqrt(u l)`` of gains near 1e-300 or 1e200 would under- or overflow otherwise.
+    """
+    gains = formation.gains
+    if formation.is_lattice:
+        values = np.concatenate([np.ravel(a) for a in gains.forward + gains.backward])
+    else:
+        values = np.asarray(gains.values)
+    values = values[np.isfinite(values) & (values > 0)]
+    damping = np.asarray(gains.damping, dtype=float)
+    damping = damping[np.isfinite(damping) & (damping > 0)]
+    if values.size == 0:
+        return 1.0
+    low, high = float(values.min()), float(values.max())
+    squares = (damping.min() ** 2, damping.max() ** 2) if damping.size else (1.0, 1.0)
+    if all(_EXTREME_GAIN ** -1 <= v <= _EXTREME_GAIN for v in (low, high) + squares):
+        return 1.0
+    # Centre the gains (logarithmically) at 1.
+    k = round((math.log(low) + math.log(high)) / (2 * math.log(16.0)))
+    return 16.0 ** k
+
+
+def _scaled_formation(formation, c):
+    """The formation with every gain divided by `c` and every damping by ``sqrt(c)``."""
+    gains = copy.copy(formation.gains)
+    root = math.sqrt(c)
+    if formation.is_lattice:
+        gains.forward = tuple(a / c for a in formation.gains.forward)
+        gains.backward = tuple(a / c for a in formation.gains.backward)
+    else:
+        gains.values = formation.gains.values / c
+    gains.damping = formation.gains.damping / root
+    return Formation(formation.lattice, gains)
 
 
 # -- spectra -------------------------------------------------------------------------------
@@ -917,11 +1129,17 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         apply (the message says why) or ``'structured'``/``'sparse'`` on a foreign system.
     TypeError
         When `sys` is neither a Formation nor a python-control system.
+    ArithmeticError
+        When SLICOT fails with ``method='slycot'`` (lightly damped formations, ``b0 <=
+        1e-6``); the message names the package's methods, which apply.
 
     Warns
     -----
     UserWarning
-        For an ungrounded formation or an unstable foreign system (norm ``inf``).
+        For an ungrounded, unstable or marginally stable system (norm ``inf``; see the
+        module docstring), and when stability could not be established (the sparse
+        eigenvalue search did not converge: the value is the peak gain over the frequency
+        axis).
 
     Notes
     -----
@@ -979,9 +1197,8 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
     m = _Model(sys)
     if m.foreign:
         _check_foreign_method(method)
-        if _foreign_unstable(sys):
-            warnings.warn("the system is unstable: its H-infinity norm is infinite",
-                          UserWarning, stacklevel=2)
+        verdict = _foreign_stability(sys)
+        if verdict is not None and _warn_unstable(verdict, 'H-infinity'):
             return HinfNorm(np.inf, 0.0, 'slycot')
         return HinfNorm(*ct.linfnorm(sys, tol), 'slycot')
     if not m.formation.is_grounded:
@@ -989,14 +1206,45 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         return HinfNorm(np.inf, 0.0, method if method != 'auto' else 'structured')
     if m.empty:
         return HinfNorm(0.0, 0.0, method if method != 'auto' else 'sparse')
-    if method == 'slycot':
-        return HinfNorm(*ct.linfnorm(m.dense_ss(), tol), 'slycot')
     case = _structured_case(m)
     if method == 'structured' and isinstance(case, str):
         raise ValueError(f"method='structured' does not apply: {case}; use method='sparse'")
-    if method in ('auto', 'structured') and not isinstance(case, str):
-        return HinfNorm(*_structured_hinf(m, case, tol, scan_points), 'structured')
-    return HinfNorm(*_sparse_hinf(m, tol, scan_points), 'sparse')
+    if method == 'auto':
+        method = 'sparse' if isinstance(case, str) else 'structured'
+    c = m.rescale()
+    verdict = _formation_stability(m.formation)
+    if verdict is not None and _warn_unstable(verdict, 'H-infinity'):
+        return HinfNorm(np.inf, 0.0, method)
+    if method == 'slycot':
+        return HinfNorm(*_slycot_hinf(m, case, tol, verdict), 'slycot')
+    if method == 'structured':
+        gain, frequency = _structured_hinf(m, case, tol, scan_points)
+    else:
+        gain, frequency = _sparse_hinf(m, tol, scan_points)
+    return HinfNorm(gain / c, frequency * math.sqrt(c), method)
+
+
+def _alternative(case):
+    return "method='sparse'" if isinstance(case, str) else "method='structured' or 'sparse'"
+
+
+def _slycot_hinf(m, case, tol, verdict):
+    """python-control's ``linfnorm`` on the dense model, with its failures explained."""
+    from slycot.exceptions import SlycotArithmeticError
+    try:
+        gpeak, fpeak = ct.linfnorm(m.dense_ss(), tol)
+    except SlycotArithmeticError as exc:
+        reason = ' '.join(str(exc).split())
+        raise ArithmeticError(
+            f"method='slycot': SLICOT AB13DD failed on this formation ({reason}), as it does "
+            "for lightly damped ones (b0 <= 1e-6); use " + _alternative(case)) from exc
+    if not np.isfinite(gpeak) and verdict is None:
+        warnings.warn(
+            "method='slycot': python-control reports an infinite norm for a stable formation "
+            f"(stability margin {stability_margin(m.sys).margin:.3g}; python-control's "
+            "tests take poles with |Re s| < 1e-8 as on the imaginary axis); "
+            + _alternative(case) + " gives the finite value", UserWarning, stacklevel=3)
+    return gpeak, fpeak
 
 
 # -- H2 ------------------------------------------------------------------------------------
@@ -1011,13 +1259,156 @@ def _kronecker_inverse_sum(spectra, chunk=1 << 22):
         return float(np.sum(1.0 / spectra[0]))
     *head, second, last = spectra
     rows = max(chunk // last.size, 1)
+    buffer = np.empty((min(rows, second.size), last.size))
     total = 0.0
     for index in np.ndindex(*[len(v) for v in head]):
         shift = sum(float(v[i]) for v, i in zip(head, index))
         for start in range(0, second.size, rows):
             block = second[start:start + rows] + shift
-            total += float(np.sum(1.0 / (block[:, None] + last[None, :])))
+            out = buffer[:block.size]
+            np.add(block[:, None], last[None, :], out=out)
+            np.divide(1.0, out, out=out)
+            total += float(np.sum(out))
     return total
+
+
+def _resolvent_traces(op, shifts, chunk=1 << 14):
+    """``trace((x I + L_d)^{-1})`` for each shift ``x >= 0``, without the spectrum of ``L_d``.
+
+    ``trace((x I + M)^{-1}) = d/dx log det(x I + M) = sum_a p_a' / p_a`` over the pivots
+    ``p_a`` of Gaussian elimination on ``x I + M``.  In the row-sum parametrisation of
+    :func:`lattice_control._spectral.ldl_factor` (``s_a = g_a + x + l_(a-1) s_(a-1) /
+    p_(a-1)``, ``p_a = s_a + u_a``) the derivative obeys ``s_a' = 1 + l_(a-1) u_(a-1)
+    s_(a-1)' / p_(a-1)^2`` (``p' = s'``): every term is positive, so each trace is
+    relatively accurate (errors ``O(n eps)``) for any grounded operator, however small its
+    least eigenvalue.  ``O(n)`` per shift, vectorised over the shifts.
+    """
+    u = (-np.asarray(op.upper, dtype=float)).tolist() + [0.0]
+    l = (-np.asarray(op.lower, dtype=float)).tolist()
+    g = np.asarray(op.ground, dtype=float).tolist()
+    n = len(g)
+    product = [a * b for a, b in zip(l, u)]
+    shifts = np.asarray(shifts, dtype=float)
+    if shifts.size == 1:
+        # One shift (a 1-D formation): Python floats beat numpy calls on length-1 arrays.
+        x = float(shifts[0])
+        s = g[0] + x
+        p = s + u[0]
+        y = 1.0 / p
+        values = [y]
+        for a in range(1, n):
+            derivative = 1.0 + product[a - 1] * y / p
+            s = g[a] + x + l[a - 1] * (s / p)
+            p = s + u[a]
+            y = derivative / p
+            values.append(y)
+        return np.array([math.fsum(values)])
+    result = np.empty(shifts.size)
+    for start in range(0, shifts.size, chunk):
+        x = shifts[start:start + chunk]
+        s = x + g[0]
+        p = s + u[0]
+        y = 1.0 / p
+        total = y.copy()
+        derivative, scratch = np.empty_like(x), np.empty_like(x)
+        for a in range(1, n):
+            np.divide(y, p, out=derivative)
+            derivative *= product[a - 1]
+            derivative += 1.0
+            np.divide(s, p, out=scratch)
+            scratch *= l[a - 1]
+            scratch += x
+            scratch += g[a]
+            s, scratch = scratch, s
+            np.add(s, u[a], out=p)
+            np.divide(derivative, p, out=y)
+            total += y
+        result[start:start + chunk] = total
+    return result
+
+
+def _uniform_axis_spectrum(op):
+    """The closed-form spectrum of an axis with one symmetric gain everywhere, or None.
+
+    :func:`lattice_control.symmetric_axis_eigenvalues`, relatively accurate in every
+    eigenvalue, for the Neumann/Dirichlet ends that ``ground`` shows.
+    """
+    uniform = _uniform_axis(op)
+    if uniform is None:
+        return None
+    nodes, k, faces = uniform
+    return np.asarray(symmetric_axis_eigenvalues(nodes, k, faces), dtype=float)
+
+
+def _uniform_axis(op):
+    """``(nodes, k, faces)`` of an axis with one symmetric gain ``k`` everywhere, or None."""
+    upper, lower = -np.asarray(op.upper, dtype=float), -np.asarray(op.lower, dtype=float)
+    if upper.size == 0:
+        return None
+    k = float(upper[0])
+    if not (np.all(upper == k) and np.all(lower == k)):
+        return None
+    ground = np.asarray(op.ground, dtype=float)
+    faces = (bool(ground[0] > 0), bool(ground[-1] > 0))
+    expected = np.zeros(ground.size)
+    expected[0] += k if faces[0] else 0.0
+    expected[-1] += k if faces[1] else 0.0
+    diagonal = np.full(ground.size, 2.0 * k)
+    diagonal[0] -= 0.0 if faces[0] else k
+    diagonal[-1] -= 0.0 if faces[1] else k
+    if not (np.array_equal(ground, expected)
+            and np.array_equal(np.asarray(op.diagonal, dtype=float), diagonal)):
+        return None
+    return ground.size + sum(faces), k, faces
+
+
+def _symmetric_inverse_trace(operators):
+    """``trace(L^{-1})`` of a symmetric separable ``L``: the sum over its Kronecker spectrum.
+
+    Two plans, sized before anything runs (see `_h2_plan`): the sum of ``1/(lam_1 + ... +
+    lam_D)`` over all 1-D eigenvalues (:func:`_kronecker_inverse_sum`), or, to avoid the
+    ``O(n^2)`` spectrum of a long axis ``r``, ``sum_mu trace((mu I + L_r)^{-1})`` over the
+    Kronecker spectrum ``mu`` of the other axes (:func:`_resolvent_traces`).  Both are
+    exact sums of positive terms.
+    """
+    plan, axis, spectra = _h2_plan(operators)
+    if plan == 'sum':
+        return _kronecker_inverse_sum(spectra)
+    mus = np.zeros(1)
+    for d, values in enumerate(spectra):
+        if d != axis:
+            mus = (mus[:, None] + values[None, :]).ravel()
+    return math.fsum(_resolvent_traces(operators[axis], mus).tolist())
+
+
+def _h2_plan(operators):
+    """('sum' or 'trace', axis, spectra): the cheaper plan, or ValueError with the estimate."""
+    sizes = [int(op.size) for op in operators]
+    N = math.prod(sizes)
+    closed = [n > _CLOSED_FORM_AXIS and _uniform_axis(op) is not None for op, n in
+              zip(operators, sizes)]
+    costs = [0.0 if c else _SECONDS_SPECTRUM * n * n for c, n in zip(closed, sizes)]
+    sum_cost = sum(costs) + _SECONDS_SUM * N
+    if max(sizes) > _SPECTRUM_MAX_LENGTH:
+        sum_cost = np.inf     # the spectrum alone would not fit in memory
+    axis = int(max(range(len(sizes)), key=lambda d: (costs[d], sizes[d])))
+    other = N // sizes[axis]
+    trace_cost = (sum(costs) - costs[axis] + _SECONDS_RECURRENCE * N
+                  + _SECONDS_STEP * sizes[axis] * math.ceil(other / (1 << 14)))
+    long_axes = [n for c, n in zip(closed, sizes) if not c and n > _CLOSED_FORM_AXIS]
+    plan = 'sum' if not long_axes or sum_cost <= trace_cost else 'trace'
+    cost = sum_cost if plan == 'sum' else trace_cost
+    if cost > _H2_MAX_SECONDS:
+        raise ValueError(
+            f"method='structured' for h2norm would take about {cost:.3g} s on this formation "
+            f"(axis lengths {tuple(sizes)}, N = {N}): an exact sum of N terms over the "
+            "Kronecker spectrum, each axis' eigenvalues costing O(n^2) unless its gains are "
+            f"uniform; more than _H2_MAX_SECONDS = {_H2_MAX_SECONDS} s.  h2norm(f)**2 / N, "
+            "the per-vehicle variance, can be computed on a smaller formation")
+    spectra = [None if plan == 'trace' and d == axis else
+               _uniform_axis_spectrum(op) if c else _axis_spectrum(op)
+               for d, (c, op) in enumerate(zip(closed, operators))]
+    return plan, axis, spectra
 
 
 def _axis_spectrum(op):
@@ -1032,29 +1423,52 @@ def _axis_spectrum(op):
 
 
 def _block_h2_squared(op, mu, b, velocity):
-    """``||(s^2 + b s + mu + L_a)^{-1}||_2^2`` (times ``[1; s]`` with `velocity`) by Lyapunov."""
+    """``||(s^2 + b s + mu + L_a)^{-1}||_2^2`` and, with `velocity`, ``||s (...)^{-1}||_2^2``."""
     La = op.toarray() + mu * np.eye(len(op.diagonal))
     n = La.shape[0]
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-La, -b * np.eye(n)]])
     B = np.vstack([np.zeros((n, n)), np.eye(n)])
     P = la.solve_continuous_lyapunov(A, -B @ B.T)
-    return float(np.trace(P) if velocity else np.trace(P[:n, :n]))
+    return float(np.trace(P[:n, :n])), float(np.trace(P[n:, n:])) if velocity else 0.0
 
 
-def _structured_h2_squared(m):
+def _structured_h2_reason(m):
+    """Why the structured H2 method does not apply to `m`, or None."""
+    f = m.formation
+    if f.uniform_damping is None:
+        return "method='structured' for h2norm needs uniform damping; use method='lyapunov'"
+    if not (m.full_inputs and m.full_outputs):
+        return ("method='structured' for h2norm needs every vehicle disturbed and "
+                "observed (subsets break the modal sum); use method='lyapunov'")
+    case = _symmetric_structure(f)
+    if case is None:
+        return ("method='structured' for h2norm needs L symmetric or separable with "
+                "one non-symmetric axis; use method='lyapunov'")
+    if case != 'symmetric':
+        sizes = [len(op.diagonal) for op in f.axis_operators()]
+        n = sizes.pop(case[1])
+        blocks = math.prod(sizes)
+        if blocks * (2 * n) ** 3 * 10 > _H2_BLOCK_FLOPS:
+            return (f"method='structured' for h2norm would solve {blocks} Lyapunov "
+                    f"equations of order {2 * n}; too large; use method='lyapunov'")
+    return None
+
+
+def _structured_h2_squared(m, c=1.0):
+    """``(position part, velocity part)`` of ``||G_we||_2^2`` by the modal sums.
+
+    The caller has checked that the method applies (`_structured_h2_reason`).  With
+    rescaled gains (`c` of `_gain_scale`) the position part is that of the original
+    formation times ``c^(3/2)`` (the caller rescales it); the velocity part is computed from
+    the original damping.
+    """
     f = m.formation
     b = f.uniform_damping
-    if b is None:
-        raise ValueError("method='structured' for h2norm needs uniform damping; "
-                         "use method='lyapunov'")
-    if not (m.full_inputs and m.full_outputs):
-        raise ValueError("method='structured' for h2norm needs every vehicle disturbed and "
-                         "observed (subsets break the modal sum); use method='lyapunov'")
     case = _symmetric_structure(f)
-    velocity_term = f.N / (2.0 * b) if m.velocity else 0.0
+    velocity_term = f.N / (2.0 * b * math.sqrt(c)) if m.velocity else 0.0
     if case == 'symmetric':
         if f.is_separable:
-            total = _kronecker_inverse_sum([_axis_spectrum(op) for op in f.axis_operators()])
+            total = _symmetric_inverse_trace(f.axis_operators())
         elif f.N <= 4096:
             total = float(np.sum(1.0 / la.eigvalsh(f.laplacian.toarray())))
         else:
@@ -1065,10 +1479,7 @@ def _structured_h2_squared(m):
                 rhs = np.zeros((f.N, stop - start))
                 rhs[np.arange(start, stop), np.arange(stop - start)] = 1.0
                 total += float(np.trace(lu.solve(rhs)[start:stop]))
-        return (total / (2.0 * b) + velocity_term) * m.spatial_dim
-    if case is None:
-        raise ValueError("method='structured' for h2norm needs L symmetric or separable with "
-                         "one non-symmetric axis; use method='lyapunov'")
+        return total / (2.0 * b) * m.spatial_dim, velocity_term * m.spatial_dim
     axis = case[1]
     operators = f.axis_operators()
     op = operators[axis]
@@ -1076,31 +1487,36 @@ def _structured_h2_squared(m):
     mus = np.zeros(1)
     for values in others:
         mus = (mus[:, None] + values[None, :]).ravel()
-    n = len(op.diagonal)
-    if mus.size * (2 * n) ** 3 * 10 > _H2_BLOCK_FLOPS:
-        raise ValueError(f"method='structured' for h2norm would solve {mus.size} Lyapunov "
-                         f"equations of order {2 * n}; too large")
-    total = sum(_block_h2_squared(op, float(mu), b, m.velocity) for mu in mus)
-    return total * m.spatial_dim
+    parts = [_block_h2_squared(op, float(mu), b, m.velocity) for mu in mus]
+    return (sum(p for p, _ in parts) * m.spatial_dim,
+            sum(v for _, v in parts) * m.spatial_dim)
 
 
-def _lyapunov_h2_squared(m):
-    f = m.formation
-    N = f.N
+def _check_lyapunov_size(N):
     if 2 * N > DENSE_MAX_STATES:
         raise FormationTooLargeError(
             f"method='lyapunov' needs a dense {2 * N} x {2 * N} state matrix, more than "
             f"DENSE_MAX_STATES={DENSE_MAX_STATES}; use method='structured' where it applies")
+
+
+def _lyapunov_seconds(N):
+    return _SECONDS_LYAPUNOV * (2.0 * N) ** 3
+
+
+def _lyapunov_h2_squared(m):
+    """``(position part, velocity part)`` of ``||G_we||_2^2`` from the dense Gramian."""
+    f = m.formation
+    N = f.N
+    _check_lyapunov_size(N)
     L = f.laplacian.toarray()
     A = np.block([[np.zeros((N, N)), np.eye(N)], [-L, -np.diag(f.damping)]])
     inputs, outputs = m.vehicles()
     B = np.zeros((2 * N, len(inputs)))
     B[N + inputs, np.arange(len(inputs))] = 1.0
     P = la.solve_continuous_lyapunov(A, -B @ B.T)
-    total = float(np.sum(np.diag(P)[outputs]))
-    if m.velocity:
-        total += float(np.sum(np.diag(P)[N + outputs]))
-    return total * m.spatial_dim
+    position = float(np.sum(np.diag(P)[outputs]))
+    velocity = float(np.sum(np.diag(P)[N + outputs])) if m.velocity else 0.0
+    return position * m.spatial_dim, velocity * m.spatial_dim
 
 
 def h2norm(sys, method='auto'):
@@ -1112,7 +1528,8 @@ def h2norm(sys, method='auto'):
         As for :func:`hinfnorm`.
     method : {'auto', 'structured', 'lyapunov', 'slycot'}, optional
         ``'structured'``: the modal sum of the module docstring (symmetric ``L`` or one
-        non-symmetric axis, uniform damping, every vehicle disturbed and observed);
+        non-symmetric axis, uniform damping, every vehicle disturbed and observed; exact,
+        10^9 vehicles in seconds);
         ``'lyapunov'``: the controllability Gramian of the dense model
         (``scipy.linalg.solve_continuous_lyapunov``, ``O(N^3)``); ``'slycot'``:
         ``ct.norm(sys, 2)`` on the dense model.  ``'auto'`` takes the first that applies;
@@ -1128,12 +1545,17 @@ def h2norm(sys, method='auto'):
     Raises
     ------
     ValueError
-        For an unknown `method` or a method that does not apply (the message says why).
+        For an unknown `method` or a method that does not apply (the message says why);
+        for ``'structured'`` on a formation whose exact sum is estimated above
+        ``_H2_MAX_SECONDS``; for ``'auto'`` when only a dense Lyapunov solve applies and it
+        is estimated above ``_LYAPUNOV_AUTO_SECONDS`` (``method='lyapunov'`` runs it).
 
     Warns
     -----
     UserWarning
-        For an ungrounded formation.
+        For an ungrounded, unstable or marginally stable system (norm ``inf``), for a long
+        ``method='lyapunov'`` solve (with its estimate), and for ``method='slycot'`` where
+        python-control reports ``inf`` for a stable formation.
 
     Examples
     --------
@@ -1154,19 +1576,66 @@ def h2norm(sys, method='auto'):
     m = _Model(sys)
     if m.foreign:
         _check_foreign_method(method)
+        verdict = _foreign_stability(sys)
+        if verdict is not None and _warn_unstable(verdict, 'H2'):
+            return float('inf')
         return float(ct.norm(sys, 2))
     if not m.formation.is_grounded:
         _warn_ungrounded()
         return float('inf')
     if m.empty:
         return 0.0
-    if method == 'slycot':
-        return float(ct.norm(m.dense_ss(), 2))
+    reason = _structured_h2_reason(m)
+    if method == 'auto':
+        method = 'structured' if reason is None else 'lyapunov'
+        if method == 'lyapunov' and 2 * m.formation.N <= DENSE_MAX_STATES \
+                and _lyapunov_seconds(m.formation.N) > _LYAPUNOV_AUTO_SECONDS:
+            raise ValueError(
+                f"h2norm: the structured method does not apply ({reason.split(';')[0]}) and "
+                f"the dense Lyapunov solve of order {2 * m.formation.N} would take about "
+                f"{_lyapunov_seconds(m.formation.N):.3g} s; pass method='lyapunov' to run it "
+                "anyway")
+    elif method == 'lyapunov' and 2 * m.formation.N <= DENSE_MAX_STATES \
+            and _lyapunov_seconds(m.formation.N) > _LYAPUNOV_AUTO_SECONDS:
+        warnings.warn(f"h2norm: the dense Lyapunov solve of order {2 * m.formation.N} will "
+                      f"take about {_lyapunov_seconds(m.formation.N):.3g} s", UserWarning,
+                      stacklevel=2)
+    if method == 'structured' and reason is not None:
+        raise ValueError(reason)
     if method == 'lyapunov':
-        return float(np.sqrt(_lyapunov_h2_squared(m)))
-    if method == 'structured':
-        return float(np.sqrt(_structured_h2_squared(m)))
-    try:
-        return float(np.sqrt(_structured_h2_squared(m)))
-    except ValueError:
-        return float(np.sqrt(_lyapunov_h2_squared(m)))
+        _check_lyapunov_size(m.formation.N)
+    c = m.rescale()
+    # The structured cases (symmetric or separable L) are stable by structure.
+    verdict = None if method == 'structured' else _formation_stability(m.formation)
+    if verdict is not None and _warn_unstable(verdict, 'H2'):
+        return float('inf')
+    if method == 'slycot':
+        return _slycot_h2(m, reason, verdict)
+    if method == 'lyapunov':
+        position, velocity = _lyapunov_h2_squared(m)
+    else:
+        position, velocity = _structured_h2_squared(m, c)
+    if c != 1.0:
+        # Only positions are rescaled (`_Model.rescale`): ||G||_2 = c^(-3/4) ||G_1||_2, with
+        # c = 16^k = 2^(4k) exactly, applied after the root (||G||_2^2 may not fit).
+        return math.ldexp(math.sqrt(position), -3 * (math.frexp(c)[1] - 1) // 4)
+    return float(np.sqrt(position + velocity))
+
+
+def _slycot_h2(m, reason, verdict):
+    """``ct.norm(sys, 2)`` on the dense model, with its infinite answers explained."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        value = float(ct.norm(m.dense_ss(), 2))
+    if not np.isfinite(value) and verdict is None:
+        alternative = "method='structured'" if reason is None else "method='lyapunov'"
+        warnings.warn(
+            "method='slycot': python-control reports an infinite H2 norm for a stable "
+            f"formation (stability margin {stability_margin(m.sys).margin:.3g}; its test "
+            "ct.norm takes poles with |Re s| < 1e-8 as on the imaginary axis); "
+            f"{alternative} gives the finite value", UserWarning, stacklevel=3)
+        return value
+    for warning in caught:
+        warnings.warn_explicit(warning.message, warning.category, warning.filename,
+                               warning.lineno)
+    return value
