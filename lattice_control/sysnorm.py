@@ -142,6 +142,7 @@ import copy
 import math
 import numbers
 import warnings
+from collections import namedtuple
 
 import control as ct
 import numpy as np
@@ -1537,10 +1538,11 @@ def h2norm(sys, method='auto'):
 
     Returns
     -------
-    float
-        ``||G_we||_2`` (``inf`` for an ungrounded formation).  ``h2norm(sys)**2 / N`` is the
-        per-vehicle error variance under unit white disturbances, the coherence measure of
-        Bamieh et al. (see the module docstring).
+    H2Norm
+        ``||G_we||_2`` as a ``float`` (``inf`` for an ungrounded or unstable formation), with
+        the method that computed it.  ``h2norm(sys)**2 / N`` is the per-vehicle error
+        variance under unit white disturbances, the coherence measure of Bamieh et al. (see
+        the module docstring).
 
     Raises
     ------
@@ -1571,20 +1573,28 @@ def h2norm(sys, method='auto'):
     True
     >>> bool(np.isclose(h2, ct.norm(sys, 2), rtol=1e-9))
     True
+    >>> h2.method
+    'structured'
     """
     _check_method(method, _H2_METHODS)
+    value, used = _h2norm(sys, method)
+    return H2Norm(value, method=used)
+
+
+def _h2norm(sys, method):
+    """``(value, method used)`` of :func:`h2norm`."""
     m = _Model(sys)
     if m.foreign:
         _check_foreign_method(method)
         verdict = _foreign_stability(sys)
         if verdict is not None and _warn_unstable(verdict, 'H2'):
-            return float('inf')
-        return float(ct.norm(sys, 2))
+            return float('inf'), 'slycot'
+        return float(ct.norm(sys, 2)), 'slycot'
     if not m.formation.is_grounded:
         _warn_ungrounded()
-        return float('inf')
+        return float('inf'), method if method != 'auto' else 'structured'
     if m.empty:
-        return 0.0
+        return 0.0, method if method != 'auto' else 'structured'
     reason = _structured_h2_reason(m)
     if method == 'auto':
         method = 'structured' if reason is None else 'lyapunov'
@@ -1608,9 +1618,9 @@ def h2norm(sys, method='auto'):
     # The structured cases (symmetric or separable L) are stable by structure.
     verdict = None if method == 'structured' else _formation_stability(m.formation)
     if verdict is not None and _warn_unstable(verdict, 'H2'):
-        return float('inf')
+        return float('inf'), method
     if method == 'slycot':
-        return _slycot_h2(m, reason, verdict)
+        return _slycot_h2(m, reason, verdict), method
     if method == 'lyapunov':
         position, velocity = _lyapunov_h2_squared(m)
     else:
@@ -1618,8 +1628,8 @@ def h2norm(sys, method='auto'):
     if c != 1.0:
         # Only positions are rescaled (`_Model.rescale`): ||G||_2 = c^(-3/4) ||G_1||_2, with
         # c = 16^k = 2^(4k) exactly, applied after the root (||G||_2^2 may not fit).
-        return math.ldexp(math.sqrt(position), -3 * (math.frexp(c)[1] - 1) // 4)
-    return float(np.sqrt(position + velocity))
+        return math.ldexp(math.sqrt(position), -3 * (math.frexp(c)[1] - 1) // 4), method
+    return float(np.sqrt(position + velocity)), method
 
 
 def _slycot_h2(m, reason, verdict):

@@ -734,7 +734,9 @@ def test_slycot_h2_infinite_for_poles_near_the_axis_is_explained():
 # (s^2 I + s B + L)^{-1} gives G_c(s) = G_1(s / sqrt(c)) / c, so ||G_c||_inf = ||G_1||_inf / c
 # at sqrt(c) times the frequency, and ||G_c||_2^2 = (1/2 pi) int |G_1(j w / sqrt(c))|^2 / c^2 dw
 # = c^(-3/2) ||G_1||_2^2.  The references are python-control's norms of the O(1) formation.
-@pytest.mark.parametrize('c', [1e-300, 1e200])
+# The scales reach the ends of lc.GAIN_RANGE (gains 5e-150 .. 1.5e149), where sqrt(u l) and
+# lambda^2 would underflow or overflow without the rescaling.
+@pytest.mark.parametrize('c', [1e-149, 1e149])
 @pytest.mark.parametrize('kind', ['symmetric', 'mistuned', 'edge'])
 def test_extreme_gains_follow_the_scaling_law(c, kind):
     rng = np.random.default_rng(7)
@@ -872,7 +874,8 @@ def adversarial_cases(draw):
             arrays[0][rng.random(shape) < 0.2] = 1e-8
     b0 = draw(st.sampled_from([0.01, 0.01, 0.05, 0.5, 1e3]))
     damping = b0 * rng.uniform(0.5, 1.5, shape) if draw(st.booleans()) else b0
-    c = draw(st.sampled_from([1.0, 1.0, 1e-200, 1e150]))
+    # Scales that keep every gain (1e-8 .. 2 times c) inside lc.GAIN_RANGE.
+    c = draw(st.sampled_from([1.0, 1.0, 1e-140, 1e149]))
     formation = lc.Formation(lat, lc.Gains(lat, [a * c for a in forward],
                                            [a * c for a in backward],
                                            np.multiply(damping, np.sqrt(c))))
@@ -909,7 +912,7 @@ def test_norms_of_random_direction_dependent_gains(case):
 
 
 def test_velocity_outputs_with_extreme_gains_are_flagged():
-    f = lc.lattice_formation((4, 3), k0=1e-300, b0=1e-151)
+    f = lc.lattice_formation((4, 3), k0=1e-140, b0=1e-71)
     with pytest.warns(UserWarning, match='velocity outputs with gains or dampings beyond'):
         lc.h2norm(f.to_ss(velocity_outputs=True))
 
