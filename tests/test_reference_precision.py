@@ -37,14 +37,19 @@ NORM_RTOL = 1e-9
 # Eigenvalue lists: ARPACK's backward error 1e-8 on the shifted-inverted operator.
 LIST_RTOL = 1e-8
 RESPONSE_RTOL = 1e-8
+MARGIN_METHODS = ('auto', 'exact', 'sparse', 'dense')
+HINF_METHODS = ('auto', 'structured', 'sparse', 'slycot')
+H2_METHODS = ('auto', 'structured', 'lyapunov', 'slycot')
+RESPONSE_METHODS = ('auto', 'modal', 'sparse', 'dense')
 # Methods that claim backward stability only (their documentation): they are held to the
 # first-order perturbation bound of that claim instead of relative accuracy.
 BACKWARD_STABLE = {'margin': ('sparse', 'dense'), 'hinf': ('sparse', 'slycot'),
                    'h2': ('lyapunov', 'slycot')}
 
+
 def property_settings(examples):
-    """Seeded, database-free hypothesis runs (each example costs mpmath time)."""
-    # No shrinking: a failing example costs mpmath time, and its label already says what it is.
+    """Seeded, database-free hypothesis runs without shrinking (a failing example costs
+    mpmath time, and its label already says what it is)."""
     return settings(max_examples=examples, deadline=None, derandomize=True, database=None,
                     phases=[Phase.explicit, Phase.generate], report_multiple_bugs=False,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
@@ -352,44 +357,46 @@ def response_failures(case, formation, method, T, x0, inputs, ordinary=False,
 
 
 # -- property tests --------------------------------------------------------------------------
-# Every parametrisation of a test draws the same examples (derandomized by the test's
-# source), so the mpmath references, cached per case, are computed once per example.
-@pytest.mark.parametrize('method', ['auto', 'exact', 'sparse', 'dense'])
+# Each example is checked with every method, and the failures of all methods are reported
+# together: the mpmath reference of an example is computed once.
 @property_settings(25)
 @given(drawn=cases())
-def test_margin_and_least_stable_eigenvalues_match_mpmath(method, drawn):
+def test_margin_and_least_stable_eigenvalues_match_mpmath(drawn):
     case, formation, ordinary = drawn
-    failures = margin_failures(case, formation, method, ordinary)
-    failures += eigenvalue_failures(case, formation, method, min(6, 2 * case.N), ordinary)
+    failures = []
+    for method in MARGIN_METHODS:
+        failures += margin_failures(case, formation, method, ordinary)
+        failures += eigenvalue_failures(case, formation, method, min(6, 2 * case.N), ordinary)
     check_all(case, failures)
 
 
-@pytest.mark.parametrize('method', ['auto', 'structured', 'sparse', 'slycot'])
 @property_settings(20)
 @given(drawn=cases(max_vehicles=8))
-def test_hinfnorm_matches_mpmath(method, drawn):
+def test_hinfnorm_matches_mpmath(drawn):
     case, formation, ordinary = drawn
-    check_all(case, norm_failures(case, formation, 'hinf', method, ordinary))
+    check_all(case, [text for method in HINF_METHODS
+                     for text in norm_failures(case, formation, 'hinf', method, ordinary)])
 
 
-@pytest.mark.parametrize('method', ['auto', 'structured', 'lyapunov', 'slycot'])
 @property_settings(20)
 @given(drawn=cases(max_vehicles=8))
-def test_h2norm_matches_mpmath(method, drawn):
+def test_h2norm_matches_mpmath(drawn):
     case, formation, ordinary = drawn
-    check_all(case, norm_failures(case, formation, 'h2', method, ordinary))
+    check_all(case, [text for method in H2_METHODS
+                     for text in norm_failures(case, formation, 'h2', method, ordinary)])
 
 
-@pytest.mark.parametrize('method', ['auto', 'modal', 'sparse', 'dense'])
 @property_settings(12)
 @given(drawn=cases(max_vehicles=8), seed=st.integers(0, 2**32 - 1))
-def test_initial_and_step_responses_match_mpmath(method, drawn, seed):
+def test_initial_and_step_responses_match_mpmath(drawn, seed):
     case, formation, ordinary = drawn
     rng = np.random.default_rng(seed)
     x0 = rng.standard_normal(2 * case.N)
     inputs = sorted(set(rng.integers(0, case.N, 2).tolist()))
-    check_all(case, response_failures(case, formation, method, response_times(case), x0,
-                                      inputs, ordinary))
+    T = response_times(case)
+    check_all(case, [text for method in RESPONSE_METHODS
+                     for text in response_failures(case, formation, method, T, x0, inputs,
+                                                   ordinary)])
 
 
 # -- the references against plain numpy / slycot on well-conditioned cases --------------------
@@ -523,7 +530,6 @@ def test_validate_mask_matches_the_lattice_definition():
 
 
 # -- regression cases ------------------------------------------------------------------------
-MARGIN_METHODS = ('auto', 'exact', 'sparse', 'dense')
 
 
 def _random_case(shape, references, b0, seed=0):
@@ -535,8 +541,7 @@ def _random_case(shape, references, b0, seed=0):
 
 
 @pytest.mark.parametrize('which, method', [('margin', m) for m in MARGIN_METHODS]
-                         + [('hinf', m) for m in ('auto', 'structured', 'sparse', 'slycot')]
-                         + [('h2', m) for m in ('auto', 'structured', 'lyapunov', 'slycot')])
+                         + [('hinf', m) for m in HINF_METHODS] + [('h2', m) for m in H2_METHODS])
 def test_norms_of_an_unstable_formation_are_infinite_with_a_warning(which, method):
     case = cached_case(_random_case, (4, 5), 'x1+', 0.01)
     formation = build(case)
@@ -547,7 +552,7 @@ def test_norms_of_an_unstable_formation_are_infinite_with_a_warning(which, metho
         check_all(case, norm_failures(case, formation, which, method))
 
 
-@pytest.mark.parametrize('method', ['auto', 'modal', 'sparse', 'dense'])
+@pytest.mark.parametrize('method', RESPONSE_METHODS)
 def test_response_of_a_stable_strongly_mistuned_platoon_is_not_blown_up(method):
     k0, b0, eps = 6.3, 0.2, 0.999 * 6.3
     case = cached_case(Case, (26,), 'x1+', [np.full(26, k0 + eps)], [np.full(26, k0 - eps)],
