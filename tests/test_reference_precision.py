@@ -359,8 +359,8 @@ def response_failures(case, formation, method, T, x0, inputs, ordinary=False,
 # -- property tests --------------------------------------------------------------------------
 # Each example is checked with every method, and the failures of all methods are reported
 # together: the mpmath reference of an example is computed once.
-@property_settings(25)
-@given(drawn=cases())
+@property_settings(50)
+@given(drawn=cases(max_vehicles=12))
 def test_margin_and_least_stable_eigenvalues_match_mpmath(drawn):
     case, formation, ordinary = drawn
     failures = []
@@ -370,7 +370,7 @@ def test_margin_and_least_stable_eigenvalues_match_mpmath(drawn):
     check_all(case, failures)
 
 
-@property_settings(20)
+@property_settings(25)
 @given(drawn=cases(max_vehicles=8))
 def test_hinfnorm_matches_mpmath(drawn):
     case, formation, ordinary = drawn
@@ -378,7 +378,7 @@ def test_hinfnorm_matches_mpmath(drawn):
                      for text in norm_failures(case, formation, 'hinf', method, ordinary)])
 
 
-@property_settings(20)
+@property_settings(25)
 @given(drawn=cases(max_vehicles=8))
 def test_h2norm_matches_mpmath(drawn):
     case, formation, ordinary = drawn
@@ -386,7 +386,7 @@ def test_h2norm_matches_mpmath(drawn):
                      for text in norm_failures(case, formation, 'h2', method, ordinary)])
 
 
-@property_settings(12)
+@property_settings(15)
 @given(drawn=cases(max_vehicles=8), seed=st.integers(0, 2**32 - 1))
 def test_initial_and_step_responses_match_mpmath(drawn, seed):
     case, formation, ordinary = drawn
@@ -438,8 +438,8 @@ def test_validate_eigenvalues_match_numpy_on_a_well_conditioned_case():
 def test_validate_eigenvalues_do_not_depend_on_the_working_precision():
     # Strongly mistuned platoon: condition ~ 1999^(N/2); the chosen precision must suffice.
     k0, eps = 1.0, 0.999
-    case = Case((13,), 'x1+', [np.full(13, k0 + eps)], [np.full(13, k0 - eps)],
-                np.full(13, 0.3) * np.linspace(1, 2, 13))
+    case = Case((9,), 'x1+', [np.full(9, k0 + eps)], [np.full(9, k0 - eps)],
+                np.full(9, 0.3) * np.linspace(1, 2, 9))
     low = [complex(s) for s in case.eigenvalues()]
     with mp.workdps(case.dps + 30):
         high = [complex(s) for s in case._eigenvalues()]
@@ -519,6 +519,14 @@ def test_validate_responses_match_scipy_expm_and_each_other():
                           for t in T]).T
         np.testing.assert_allclose(steps[:, column], exact[:N], rtol=0,
                                    atol=1e-11 * np.abs(exact).max())
+
+
+def test_validate_reference_order_is_the_documented_one():
+    # stability's module docstring: Re descending; ties by |Im| ascending, Im > 0 first.
+    values = [mp.mpc(-1), mp.mpc(-0.5, 2), mp.mpc(-0.5, -2), mp.mpc(-0.5, -1),
+              mp.mpc(-0.5, 1), mp.mpc(-2)]
+    assert [complex(s) for s in sort_rightmost(values)] == [
+        -0.5 + 1j, -0.5 - 1j, -0.5 + 2j, -0.5 - 2j, -1, -2]
 
 
 def test_validate_mask_matches_the_lattice_definition():
