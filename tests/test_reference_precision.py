@@ -106,17 +106,25 @@ def faces_of(D, draw):
 @st.composite
 def cases(draw, max_vehicles=10):
     """A Case, its Formation, and whether it is ordinary (see the module docstring)."""
-    D = draw(st.integers(1, 3))
+    kind = draw(st.sampled_from(['symmetric', 'mistuned', 'strongly mistuned', 'random',
+                                 'random', 'lightly damped random', 'lightly damped random',
+                                 'lightly damped random', 'separable']))
+    # Lightly damped direction-dependent gains on lattices with cycles (D >= 2, no axis of
+    # length 1): about a quarter of them are unstable.  A tree is always symmetrisable.
+    cycles = kind == 'lightly damped random'
+    D = draw(st.integers(2 if cycles else 1, 3))
     if D == 1:
         shape = (draw(st.integers(2, max_vehicles + 2)),)
     elif D == 2:
-        shape = (draw(st.integers(1, 5)), draw(st.integers(1, 5)))
+        low = 3 if cycles else 1
+        shape = (draw(st.integers(low, 5)), draw(st.integers(low, 5)))
     else:
-        shape = tuple(draw(st.lists(st.integers(1, 3), min_size=3, max_size=3)))
+        shape = tuple(draw(st.lists(st.integers(2 if cycles else 1, 3), min_size=3,
+                                    max_size=3)))
     nodes = math.prod(shape)
     seed = draw(st.integers(0, 2**32 - 1))
     rng = np.random.default_rng(seed)
-    where = draw(st.sampled_from(['faces', 'faces', 'nodes', 'none']))
+    where = draw(st.sampled_from(['faces', 'faces', 'faces', 'nodes', 'nodes', 'none']))
     if where == 'faces':
         references = faces_of(D, draw)
     elif where == 'nodes':
@@ -127,11 +135,12 @@ def cases(draw, max_vehicles=10):
     N = int((~reference_mask(shape, references)).sum())
     assume(1 <= N <= max_vehicles)
 
-    kind = draw(st.sampled_from(['symmetric', 'mistuned', 'strongly mistuned', 'random',
-                                 'random', 'separable']))
     k0 = 10.0 ** draw(st.floats(-2, 1))
     b0 = 10.0 ** draw(st.one_of(st.sampled_from([-4.0, -2.0, -1.0, 0.0, 2.0, 6.0]),
                                 st.floats(-4, 6)))
+    if cycles:
+        kind = 'random'
+        b0 = math.sqrt(k0) * 10.0 ** draw(st.floats(-3, -1.3))
     tiny = draw(st.booleans()) and kind in ('random', 'separable')
     nonuniform = draw(st.booleans())
     axis = draw(st.integers(0, D - 1))
@@ -359,7 +368,7 @@ def response_failures(case, formation, method, T, x0, inputs, ordinary=False,
 # -- property tests --------------------------------------------------------------------------
 # Each example is checked with every method, and the failures of all methods are reported
 # together: the mpmath reference of an example is computed once.
-@property_settings(50)
+@property_settings(60)
 @given(drawn=cases(max_vehicles=12))
 def test_margin_and_least_stable_eigenvalues_match_mpmath(drawn):
     case, formation, ordinary = drawn
@@ -370,7 +379,7 @@ def test_margin_and_least_stable_eigenvalues_match_mpmath(drawn):
     check_all(case, failures)
 
 
-@property_settings(25)
+@property_settings(40)
 @given(drawn=cases(max_vehicles=8))
 def test_hinfnorm_matches_mpmath(drawn):
     case, formation, ordinary = drawn
@@ -378,7 +387,7 @@ def test_hinfnorm_matches_mpmath(drawn):
                      for text in norm_failures(case, formation, 'hinf', method, ordinary)])
 
 
-@property_settings(25)
+@property_settings(40)
 @given(drawn=cases(max_vehicles=8))
 def test_h2norm_matches_mpmath(drawn):
     case, formation, ordinary = drawn
@@ -386,7 +395,7 @@ def test_h2norm_matches_mpmath(drawn):
                      for text in norm_failures(case, formation, 'h2', method, ordinary)])
 
 
-@property_settings(15)
+@property_settings(25)
 @given(drawn=cases(max_vehicles=8), seed=st.integers(0, 2**32 - 1))
 def test_initial_and_step_responses_match_mpmath(drawn, seed):
     case, formation, ordinary = drawn
