@@ -106,11 +106,11 @@ def faces_of(D, draw):
 @st.composite
 def cases(draw, max_vehicles=10):
     """A Case, its Formation, and whether it is ordinary (see the module docstring)."""
-    kind = draw(st.sampled_from(['symmetric', 'mistuned', 'strongly mistuned', 'random',
-                                 'random', 'lightly damped random', 'lightly damped random',
-                                 'lightly damped random', 'separable']))
-    # Lightly damped direction-dependent gains on lattices with cycles (D >= 2, no axis of
-    # length 1): about a quarter of them are unstable.  A tree is always symmetrisable.
+    kind = draw(st.sampled_from(['lightly damped random', 'symmetric', 'mistuned',
+                                 'lightly damped random', 'strongly mistuned', 'random',
+                                 'lightly damped random', 'separable', 'random']))
+    # Direction-dependent gains on lattices with cycles (D >= 2, no axis of length 1; on a
+    # tree any gains are symmetrisable), damped near the threshold of instability.
     cycles = kind == 'lightly damped random'
     D = draw(st.integers(2 if cycles else 1, 3))
     if D == 1:
@@ -124,7 +124,8 @@ def cases(draw, max_vehicles=10):
     nodes = math.prod(shape)
     seed = draw(st.integers(0, 2**32 - 1))
     rng = np.random.default_rng(seed)
-    where = draw(st.sampled_from(['faces', 'faces', 'faces', 'nodes', 'nodes', 'none']))
+    where = draw(st.sampled_from(['faces', 'nodes', 'faces', 'nodes', 'faces', 'faces',
+                                  'nodes', 'none']))
     if where == 'faces':
         references = faces_of(D, draw)
     elif where == 'nodes':
@@ -138,9 +139,9 @@ def cases(draw, max_vehicles=10):
     k0 = 10.0 ** draw(st.floats(-2, 1))
     b0 = 10.0 ** draw(st.one_of(st.sampled_from([-4.0, -2.0, -1.0, 0.0, 2.0, 6.0]),
                                 st.floats(-4, 6)))
+    threshold = draw(st.floats(0.2, 2.0)) if cycles else None
     if cycles:
         kind = 'random'
-        b0 = math.sqrt(k0) * 10.0 ** draw(st.floats(-3, -1.3))
     tiny = draw(st.booleans()) and kind in ('random', 'separable')
     nonuniform = draw(st.booleans())
     axis = draw(st.integers(0, D - 1))
@@ -158,8 +159,19 @@ def cases(draw, max_vehicles=10):
             factory = (lambda lattice: lc.mistuned_gains(lattice, k0, b0, eps, axis=axis)) \
                 if eps > 0 else (lambda lattice: lc.symmetric_gains(lattice, k0, b0))
     elif kind == 'random':
-        forward = [k0 * rng.uniform(0.5, 2.0, shape) for _ in range(D)]
-        backward = [k0 * rng.uniform(0.5, 2.0, shape) for _ in range(D)]
+        for _ in range(8):
+            forward = [k0 * rng.uniform(0.5, 2.0, shape) for _ in range(D)]
+            backward = [k0 * rng.uniform(0.5, 2.0, shape) for _ in range(D)]
+            if threshold is None:
+                break
+            # With uniform damping b the pair of a non-real eigenvalue lambda of L is
+            # -b/2 +- j sqrt(lambda) to first order: unstable for b < 2 |Im sqrt(lambda)|.
+            # Scale b0 around the largest such threshold (a fraction below 1: unstable).
+            L = Case(shape, references, forward, backward, 1.0).L
+            growth = np.abs(np.sqrt(np.linalg.eigvals(L).astype(complex)).imag).max()
+            if growth > 1e-3 * math.sqrt(k0):
+                b0 = 2 * growth * threshold
+                break
     else:
         def profile(d):
             axis_shape = [1] * D
@@ -241,9 +253,9 @@ def eigenvalue_failures(case, formation, method, k, ordinary=False):
     if error is not None:
         return [f"eigenvalues {method}: raised {error!r} on an ordinary case"] \
             if method == 'auto' and ordinary else []
-    if warned and case.grounded:
+    if warned:
         return [f"eigenvalues {method}: warned on an ordinary case"] \
-            if method == 'auto' and ordinary else []
+            if method == 'auto' and ordinary and case.grounded else []
     spectrum = case.eigenvalues()
     spectrum_c = np.array([complex(s) for s in spectrum])
     values = np.asarray(values, dtype=complex)
