@@ -631,9 +631,9 @@ def test_auto_margin_of_random_gains_with_heavy_damping_is_accurate():
 
 def test_auto_margin_of_a_mistuned_platoon_with_nonuniform_damping_keeps_its_sign():
     # Reference at x1-, gains pointing away from it, damping varying along the platoon:
-    # truly, if barely, stable.
-    n, k0, eps = 12, 1.0, 0.9
-    damping = 0.02 * (1 + np.linspace(0, 1, n))
+    # truly, if barely, stable (margin about 1e-29 by mpmath).
+    n, k0, eps = 10, 1.0, 0.999
+    damping = 0.2 * (1 + np.linspace(0, 1, n))
     case = cached_case(Case, (n,), 'x1-', [np.full(n, k0 + eps)], [np.full(n, k0 - eps)],
                        damping, 'mistuned x1- nonuniform damping')
     assert case.margin() > 0
