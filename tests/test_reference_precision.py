@@ -321,9 +321,9 @@ def norm_failures(case, formation, which, method, ordinary=False):
         reference = max(reference, at_frequency)
         tolerance = NORM_RTOL
         if method in BACKWARD_STABLE['hinf']:
-            # Documented: about u kappa relative, kappa = gain ||L||; slycot works on A.
+            # Documented (sysnorm): about u kappa relative, kappa = gain ||L||_inf.
             tolerance = max(tolerance, 100 * UNIT_ROUNDOFF * reference
-                            * np.abs(case.A).sum(axis=1).max())
+                            * np.abs(case.L).sum(axis=1).max())
         if not abs(gain / reference - 1) <= tolerance:
             return [f"hinf {method}: gain {gain!r}, reference {reference!r} (relative error "
                     f"{abs(gain / reference - 1):.3g})"]
@@ -654,11 +654,12 @@ def test_hinfnorm_with_extreme_gain_scales(scale):
                                                                     abs=1e-12)
 
 
+@pytest.mark.parametrize('k0', [1e-10, 1e-12])
 @pytest.mark.parametrize('method', ['auto', 'slycot'])
-def test_hinfnorm_of_a_stable_formation_with_a_tiny_margin_is_not_silently_inf(method):
-    case = cached_case(Case, (6,), 'x1+', [np.full(6, 1e-10)], [np.full(6, 1e-10)],
-                       np.full(6, 1.0), 'tiny gains')
+def test_hinfnorm_of_a_stable_formation_with_a_tiny_margin_is_not_silently_inf(method, k0):
+    # Margins 8e-12 and 8e-14: python-control's linfnorm is 4e-6 off at the first and
+    # calls the second unstable (inf).
+    case = cached_case(Case, (6,), 'x1+', [np.full(6, k0)], [np.full(6, k0)], np.full(6, 1.0),
+                       f"tiny gains k0={k0}")
     assert 0 < case.margin() < 1e-10
-    result, warned, error = run(lambda: lc.hinfnorm(build(case), method))
-    if error is None and not warned:
-        assert result.gain == pytest.approx(case.hinf()[0], rel=NORM_RTOL)
+    check_all(case, norm_failures(case, build(case), 'hinf', method))
