@@ -13,6 +13,15 @@ RuntimeError, ArithmeticError).  A wrong value without a warning is a failure.  
 unstable or ungrounded formation the norms are infinite, and must be reported as ``inf`` with
 a warning.  On ordinary cases (moderate gains and damping, no tiny gains, mild mistuning)
 ``method='auto'`` must return the value without a warning.
+
+Accuracy claimed: ``'auto'``, ``'exact'`` and ``'structured'`` are held to full relative
+accuracy (margins 3e-10, norms 1e-9; eigenvalue lists 1e-8 of their largest modulus,
+responses 1e-8 of their largest value).  The methods documented as backward stable only
+(``'dense'`` and ``'sparse'`` eigenvalues, ``'sparse'`` and ``'slycot'`` H-infinity,
+``'lyapunov'`` and ``'slycot'`` H2) are held to the first-order perturbation bound of that
+claim, computed from the reference (eigenvalue condition numbers, ``gain ||L||``, the
+Lyapunov operator's conditioning): the rounding of the assembled Laplacian alone can cost
+them many digits on tiny ground gains or heavy damping, which the reference does not have.
 """
 
 import math
@@ -649,7 +658,8 @@ def test_hinfnorm_with_extreme_gain_scales(scale):
     gain, frequency = unit.hinf()
     result, warned, error = run(lambda: lc.hinfnorm(build(case)))
     if error is None and not warned:
-        assert result.gain * scale == pytest.approx(gain, rel=NORM_RTOL)
+        assert abs(result.gain * scale / gain - 1) <= NORM_RTOL, \
+            f"gain {result.gain!r}, expected {gain / scale!r} (the unit-scale peak / {scale})"
         assert result.frequency / math.sqrt(scale) == pytest.approx(frequency, rel=1e-6,
                                                                     abs=1e-12)
 
