@@ -29,7 +29,8 @@ from collections import deque
 import mpmath as mp
 import numpy as np
 
-__all__ = ['Case', 'BASE_DPS']
+__all__ = ['Case', 'BASE_DPS', 'reference_mask', 'sort_rightmost', 'solve_triangular_lyapunov',
+           'similarity_digits']
 
 #: Digits carried beyond what the gain ratios can cost (see :func:`similarity_digits`).
 BASE_DPS = 40

@@ -15,8 +15,8 @@ a warning.  On ordinary cases (moderate gains and damping, no tiny gains, mild m
 ``method='auto'`` must return the value without a warning.
 
 Accuracy claimed: ``'auto'``, ``'exact'`` and ``'structured'`` are held to full relative
-accuracy (margins 3e-10, norms 1e-9; eigenvalue lists 1e-8 of their largest modulus,
-responses 1e-8 of their largest value).  The methods documented as backward stable only
+accuracy (margins 3e-10, norms 1e-9, eigenvalue lists 1e-8 of their largest modulus), and
+every time-response method to 1e-8 of the response's largest value.  The methods documented as backward stable only
 (``'dense'`` and ``'sparse'`` eigenvalues, ``'sparse'`` and ``'slycot'`` H-infinity,
 ``'lyapunov'`` and ``'slycot'`` H2) are held to the first-order perturbation bound of that
 claim, computed from the reference (eigenvalue condition numbers, ``gain ||L||``, the
