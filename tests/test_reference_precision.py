@@ -92,8 +92,8 @@ def build(case, gains=None):
     return formation
 
 
-# Cases and formations by content, so that the parametrisations of a property test (which
-# draw the same examples) and the regression tests compute each mpmath reference once.
+# Cases and formations by content: an example that hypothesis draws again, or a regression
+# case shared by several parametrisations, computes its mpmath references once.
 _DRAWN = {}
 
 
