@@ -1217,12 +1217,45 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
     if verdict is not None and _warn_unstable(verdict, 'H-infinity'):
         return HinfNorm(np.inf, 0.0, method)
     if method == 'slycot':
-        return HinfNorm(*_slycot_hinf(m, case, tol, verdict), 'slycot')
+        gpeak, fpeak = _slycot_hinf(m, case, tol, verdict)
+        if np.isfinite(gpeak):
+            _compare_with_package(gpeak, _package_hinf(m, case, tol, scan_points, c), case)
+        return HinfNorm(gpeak, fpeak, 'slycot')
+    gain, frequency = _package_hinf(m, case, tol, scan_points, c, method)
+    return HinfNorm(gain, frequency, method)
+
+
+def _package_hinf(m, case, tol, scan_points, c, method=None):
+    """The structured or sparse ``(gain, frequency)``, mapped back from the rescaling ``c``."""
+    if method is None:
+        method = 'sparse' if isinstance(case, str) else 'structured'
     if method == 'structured':
         gain, frequency = _structured_hinf(m, case, tol, scan_points)
     else:
         gain, frequency = _sparse_hinf(m, tol, scan_points)
-    return HinfNorm(gain / c, frequency * math.sqrt(c), method)
+    return gain / c, frequency * math.sqrt(c)
+
+
+def _compare_with_package(gpeak, package, case):
+    """Warn when python-control's peak disagrees with the package's (checked) value.
+
+    AB13DD's answer is backward stable, which for formations with tiny margins or stiff
+    damping is far from relatively accurate (errors of 1e-6 and more were measured against
+    40-digit references); the package's value is the one its tests hold to full accuracy.
+    """
+    gain = package[0]
+    difference = abs(gpeak - gain) / gain if gain > 0 else abs(gpeak)
+    if difference > _SLYCOT_AGREEMENT:
+        warnings.warn(
+            f"method='slycot': python-control's linfnorm gives {gpeak:.10g}, "
+            f"{difference:.2g} relative from the package's value {gain:.10g} (frequency "
+            f"{package[1]:.6g} rad/s); AB13DD is only backward stable here; "
+            + _alternative(case) + " gives the accurate value", UserWarning, stacklevel=3)
+
+
+#: Relative disagreement between python-control's H-infinity norm and the package's above
+#: which method='slycot' warns (AB13DD's own tolerance is about 1e-10 relative).
+_SLYCOT_AGREEMENT = 1e-8
 
 
 def _alternative(case):
