@@ -38,7 +38,30 @@ Methods (``method=``)
     python-control's ``forced_response`` on the dense ``StateSpace``; the reference.
 ``'auto'``
     ``'modal'`` where it applies, else ``'dense'`` for at most :data:`DENSE_AUTO_STATES`
-    states per coordinate, else ``'sparse'``.
+    states per coordinate when the formation is well conditioned (its eigenvector basis, or
+    the diagonal scaling that symmetrizes ``L``, has condition number at most
+    :data:`MODAL_MAX_CONDITION`), else ``'sparse'``.  ``'dense'`` works in the formation's
+    own coordinates with normwise-accurate matrix exponentials, whose errors the transient
+    growth of a strongly mistuned formation amplifies beyond any accuracy; the sparse Taylor
+    steps make componentwise-small errors, which a diagonal scaling leaves small.
+
+Checks
+------
+Before any work, the memory a request needs is estimated and a request needing more than
+:data:`MAX_MEMORY_FRACTION` of the available memory is refused
+(:class:`ResponseTooLargeError`); a request estimated to take more than
+:data:`LONG_RUN_SECONDS` warns (:class:`LongRunWarning`).  After the simulation every
+method's result is checked against what is known of the exact solution
+(:class:`ResponseBoundError` when violated): it must be finite, and where ``L`` is
+diagonally symmetrizable (``S L S^{-1} = T`` symmetric, ``S = diag(s)``; every separable
+formation, every formation with symmetric gains) it must satisfy a rigorous bound on
+``||x(t)||_2``.  In ``y = S x`` the energy ``||y'||^2 + y^T T y`` grows at most by the
+input, which bounds ``||x(t)||_2 <= cond(S) (...)`` for any damping.  With uniform damping
+``b0`` the modes ``z'' + b0 z' + lambda z = 0`` give in addition
+``||x(t)||_2 <= cond(S) exp(-sigma t) (1 + K t) ||S x0||_2 / max(s)`` (plus the input
+term), ``sigma`` the decay rate of the least stable mode (exact for separable formations)
+and ``K = sqrt(lambda_max) + sqrt(1 + lambda_max^2 + b0^2)``: the response must decay at
+least like the stability margin.
 
 Times must be equally spaced (as in python-control); every method samples the same exact
 solution.  Only the requested outputs (and, when asked for, the states) are stored, in time
@@ -47,25 +70,46 @@ chunks, so N = 10^6 vehicles with 100 chosen outputs never creates an N x len(ti
 
 import math
 import numbers
+import os
+import warnings
 
 import control as ct
 import numpy as np
+import scipy.sparse as sp
 
 from . import _spectral
 from ._validation import as_real_array, check_keywords, pop_alias
 from .formation import Formation
+from .stability import _symmetrizing_potential
 from .statesp import DENSE_MAX_STATES, _vehicle_subset, formation_model, formation_to_ss
 
 __all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
-           'physical_positions', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES']
+           'physical_positions', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES',
+           'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS', 'MethodNotApplicableError',
+           'ResponseTooLargeError', 'ResponseBoundError', 'LongRunWarning']
 
 #: Largest rounding-error amplification ``prod_d max(S_d) / min(S_d)`` accepted by ``'modal'``
-#: (a product of 1e6 with the unit roundoff keeps responses good to about 1e-10 relative).
+#: (a product of 1e6 with the unit roundoff keeps responses good to about 1e-10 relative), and
+#: the largest condition number (of the symmetrizing scaling, or of the eigenvector matrix)
+#: for which ``'auto'`` uses ``'dense'``.
 MODAL_MAX_CONDITION = 1e6
 
 #: ``'auto'`` hands formations with at most this many states per spatial coordinate, which the
-#: modal method cannot take, to python-control (dense ``expm``), and larger ones to ``'sparse'``.
+#: modal method cannot take, to python-control (dense ``expm``) when they are well conditioned,
+#: and the others to ``'sparse'``.
 DENSE_AUTO_STATES = 800
+
+#: Largest fraction (dimensionless) of the memory available when a response is requested
+#: (``MemAvailable`` of ``/proc/meminfo`` where it exists, else the physical memory from
+#: ``os.sysconf``) that its estimated arrays may take, in bytes; larger requests are refused
+#: before any work, since the operating system would otherwise kill the process or swap for
+#: hours.  Three quarters leave room for the interpreter and the rest of the session.
+MAX_MEMORY_FRACTION = 0.75
+
+#: Estimated run time in seconds above which a response warns with :class:`LongRunWarning`
+#: (an estimate from operation counts at an optimistic speed, so it fires only for runs that
+#: are certainly long).
+LONG_RUN_SECONDS = 60.0
 
 # Time vectors chosen by python-control (dense eigendecomposition) up to this many states.
 _DEFAULT_TIME_DENSE_STATES = 1000
@@ -75,6 +119,15 @@ _CHUNK_BYTES = 2 ** 26
 _MODE_BLOCK = 16384
 # Largest step_response result (outputs x traces x times) built one trace per input.
 _MAX_TRACE_VALUES = 2 ** 28
+# Memory assumed where the platform reports none (bytes).
+_ASSUMED_MEMORY = 2 ** 34
+# Multiply-adds per second assumed by the run-time estimate: faster than sparse products and
+# elementwise updates run on one core, so the estimate is a lower bound.
+_OPERATIONS_PER_SECOND = 2e9
+# Relative and absolute (times the data's scale) allowance for rounding in the bound check;
+# the bounds themselves over-estimate the exact solution by cond(S) (1 + K t).
+_BOUND_RTOL = 1e-6
+_BOUND_FLOOR = 1e-250
 
 # theta_m of Al-Mohy and Higham (2011), Table 3.1 (unit roundoff 2^-53): the Taylor polynomial
 # of degree m, applied s times, is accurate when ||h A||_1 / s <= theta_m.
@@ -83,8 +136,31 @@ _THETA = {5: 2.40e-3, 10: 1.44e-1, 15: 6.41e-1, 20: 1.44, 25: 2.43, 30: 3.54, 35
 _METHODS = ('auto', 'modal', 'sparse', 'dense')
 
 
-class _NotApplicable(ValueError):
-    """The modal method cannot treat this formation (the message says why)."""
+class MethodNotApplicableError(ValueError):
+    """The requested ``method`` cannot treat this formation; the message names one that can."""
+
+
+class ResponseTooLargeError(ValueError):
+    """A response would need more memory than :data:`MAX_MEMORY_FRACTION` allows.
+
+    Raised before any work; the message gives the estimate, the limit and the ways to ask
+    for less (fewer outputs with `output_indices` or `output_vehicles`, fewer times).
+    """
+
+
+class ResponseBoundError(ArithmeticError):
+    """A computed response violates a bound that the exact solution satisfies.
+
+    The method lost accuracy (or produced non-finite values); the message gives the time,
+    the computed norm, the bound and the method to use instead.
+    """
+
+
+class LongRunWarning(UserWarning):
+    """A response is estimated to take longer than :data:`LONG_RUN_SECONDS`."""
+
+
+_NotApplicable = MethodNotApplicableError
 
 
 # ---------------------------------------------------------------------------------------------
@@ -212,7 +288,8 @@ def _time_vector(timepts, transpose, name='timepts'):
     if T.ndim != 1 or T.size < 1:
         raise ValueError(f"{name} must be a 1-D array of times, got shape {T.shape}")
     if not np.all(np.isfinite(T)):
-        raise ValueError(f"{name} must be finite")
+        bad = int(np.flatnonzero(~np.isfinite(T))[0])
+        raise ValueError(f"{name} must be finite times, got {name}[{bad}]={T[bad]!r}")
     if T.size > 1:
         dt = (T[-1] - T[0]) / (T.size - 1)
         if not dt > 0 or not np.allclose(np.diff(T), dt):
@@ -254,9 +331,7 @@ def _slowest_decay_rate(formation):
     if formation.is_separable and b0 is not None:
         if not formation.is_grounded:
             return 0.0
-        # An axis with no reference face is a Neumann Laplacian: its least eigenvalue is 0.
-        lam = sum(_spectral.axis_smallest_eigenvalues(op, 1)[0] if np.any(op.ground > 0)
-                  else 0.0 for op in formation.axis_operators())
+        lam = _separable_smallest_eigenvalue(formation)
         return float(_spectral.margin_from_eigenvalue(lam, b0))
     import scipy.sparse.linalg as spla
     try:
@@ -267,14 +342,163 @@ def _slowest_decay_rate(formation):
     return float(-value.real)
 
 
-def _resolve_times(model, timepts, timepts_num, transpose, is_step, required=False):
+def _final_time(timepts):
+    """A final time given as a number: finite and > 0."""
+    value = float(as_real_array('timepts', timepts))
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError("timepts must be an array of times or a final time that is finite "
+                         f"and > 0, got timepts={value!r}")
+    return value
+
+
+def _time_count(timepts_num):
+    """`timepts_num` as an int >= 1 (integral floats accepted), or None."""
+    if timepts_num is None:
+        return None
+    value = timepts_num
+    if isinstance(value, numbers.Real) and not isinstance(value, (bool, numbers.Integral)) \
+            and float(value).is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"timepts_num must be an integer >= 1 (the number of times), got "
+                        f"timepts_num={timepts_num!r}")
+    if value < 1:
+        raise ValueError(f"timepts_num must be an integer >= 1 (the number of times), got "
+                         f"timepts_num={timepts_num!r}")
+    return int(value)
+
+
+def _separable_smallest_eigenvalue(formation):
+    """The least eigenvalue of a separable formation's ``L``, to high relative accuracy."""
+    # An axis with no reference face is a Neumann Laplacian: its least eigenvalue is 0.
+    return float(sum(_spectral.axis_smallest_eigenvalues(op, 1)[0] if np.any(op.ground > 0)
+                     else 0.0 for op in formation.axis_operators()))
+
+
+class _GrowthBound:
+    """A rigorous bound on ``||x(t)||_2`` for formations with a diagonally symmetrizable ``L``.
+
+    ``S L S^{-1} = T`` is symmetric positive semidefinite for ``S = diag(exp(phi))`` (``L``
+    has nonnegative row sums, so its real spectrum is >= 0).  In ``y = S x`` the closed loop
+    is ``y'' + diag(b) y' + T y = S B w``, and two facts hold for any input:
+
+    * the energy ``E = ||y'||^2 + y^T T y`` satisfies ``d sqrt(E) / dt <= ||S B w||`` (the
+      damping only removes energy), so ``||y'|| <= sqrt(E)``, ``||y(t)|| <= ||y0|| +
+      int sqrt(E)`` and, with ``lambda_min(T) > 0``, ``||y|| <= sqrt(E / lambda_min)``;
+    * with uniform damping ``b``, ``Q^T T Q = diag(lambda)`` splits the model into modes
+      ``M = [[0, 1], [-lambda, -b]]`` whose ``exp(M t) = c0 I + c1 M`` has ``|c1| <= t
+      exp(-sigma_lambda t)`` and ``|c0| <= exp(-sigma_lambda t) + |s_+| |c1|``, hence
+      ``||exp(M t)||_2 <= exp(-sigma t) (1 + K t)`` with ``sigma`` the least decay rate and
+      ``K = sqrt(lambda_max) + sqrt(1 + lambda_max^2 + b^2)``.
+
+    ``lambda_max`` is bounded by Gershgorin's discs of ``T`` and ``lambda_min`` from below
+    by the accurate per-axis eigenvalues of a separable formation (else by 0).  Everything
+    is computed in logarithms: ``cond(S)`` may exceed the floating-point range.
+    """
+
+    def __init__(self, phi, lam_low, lam_high, damping, N):
+        self.shift = float(phi.max())
+        self.weight = np.exp(phi - self.shift)          # S / max(s): entries in (0, 1]
+        self.log_condition = float(self.shift - phi.min())
+        self.lam_low, self.lam_high = float(lam_low), float(lam_high)
+        self.damping = damping                          # uniform b, or None
+        self.N = N
+
+    @classmethod
+    def of(cls, formation):
+        """The bound of `formation`, or None when no diagonal scaling symmetrizes ``L``."""
+        b0 = formation.uniform_damping
+        if formation.is_separable:
+            operators = formation.axis_operators()
+            phi = np.zeros(())
+            lam_high = 0.0
+            for op in operators:
+                diagonal, off, log_scale = _spectral.symmetrize(op)
+                phi = np.add.outer(phi, log_scale)
+                radius = np.abs(np.concatenate([[0.0], off])) + np.abs(np.r_[off, 0.0])
+                lam_high += float(np.max(diagonal + radius))
+            # Relative accuracy of a few ulps (axis_smallest_eigenvalues); 1e-9 is margin.
+            lam_low = _separable_smallest_eigenvalue(formation) * (1.0 - 1e-9)
+            return cls(phi.reshape(-1), lam_low, lam_high, b0, formation.N)
+        L = sp.csr_array(formation.laplacian)
+        phi = _symmetrizing_potential(L)
+        if phi is None:
+            return None
+        off = L - sp.diags_array(L.diagonal())
+        root = sp.csr_array(off.multiply(sp.csr_array(off.T))).sqrt()
+        lam_high = float(np.max(L.diagonal() + np.asarray(root.sum(axis=1)).reshape(-1)))
+        return cls(np.asarray(phi, dtype=float), 0.0, lam_high, b0, formation.N)
+
+    @property
+    def condition(self):
+        return math.exp(min(self.log_condition, 700.0))
+
+    def log_bound(self, T, x0, U, disturbance):
+        """``log`` of the bound on ``||x(t_k)||_2`` for one coordinate, for every time."""
+        N = self.N
+        w = self.weight
+        t = np.asarray(T, dtype=float) - float(T[0])
+        a_p = float(np.linalg.norm(w * x0[:N]))
+        a_v = float(np.linalg.norm(w * x0[N:]))
+        if U is None:
+            u_max = np.zeros(t.size)
+        else:
+            weighted = w[disturbance][:, None] * U
+            # First-order hold: between samples ||w(s)|| is at most the larger end's norm.
+            u_max = np.maximum.accumulate(np.sqrt(np.einsum('ij,ij->j', weighted, weighted)))
+        lam_high, lam_low = self.lam_high, self.lam_low
+        # Energy bound (any damping).
+        root_e = math.sqrt(a_v ** 2 + lam_high * a_p ** 2) + t * u_max
+        y_bound = a_p + t * math.sqrt(a_v ** 2 + lam_high * a_p ** 2) + 0.5 * t * t * u_max
+        if lam_low > 0:
+            y_bound = np.minimum(y_bound, root_e / math.sqrt(lam_low))
+        with np.errstate(divide='ignore'):
+            log_bound = np.log(np.hypot(y_bound, root_e))
+            if self.damping is not None:
+                b = float(self.damping)
+                sigma = float(_spectral.margin_from_eigenvalue(max(lam_low, 0.0), b))
+                K = math.sqrt(lam_high) + math.sqrt(1.0 + lam_high ** 2 + b * b)
+                log_g = -sigma * t + np.log1p(K * t)
+                # G(t) = int_0^t exp(-sigma s) (1 + K s) ds, or its upper bound t + K t^2 / 2.
+                G = t + 0.5 * K * t * t
+                if sigma > 0:
+                    x = sigma * t
+                    exact = -np.expm1(-x) / sigma + K * (-np.expm1(-x) - x * np.exp(-x)) \
+                        / sigma ** 2
+                    G = np.where(x > 1e-3, np.minimum(G, exact * (1 + 1e-12)), G)
+                modal = np.logaddexp(log_g + np.log(math.hypot(a_p, a_v)),
+                                     np.log(G) + np.log(u_max))
+                log_bound = np.minimum(log_bound, modal)
+        return log_bound + self.log_condition
+
+
+def _column_norms(Y):
+    """``||Y[:, k]||_2`` for every column, overflow-safe and without a copy of `Y`."""
+    norms = np.empty(Y.shape[1])
+    step = max(1, 2 ** 20 // max(Y.shape[0], 1))
+    for start in range(0, Y.shape[1], step):
+        block = Y[:, start:start + step]
+        scale = np.maximum(np.abs(block.max(axis=0, initial=0.0)),
+                           np.abs(block.min(axis=0, initial=0.0)))
+        scale = np.where(np.isfinite(scale) & (scale > 0), scale, 1.0)
+        with np.errstate(over='ignore', invalid='ignore'):
+            norms[start:start + step] = scale * np.sqrt(((block / scale) ** 2).sum(axis=0))
+    return norms
+
+
+def _resolve_times(model, timepts, timepts_num, transpose, is_step, check=None):
+    """The time vector; `check(count)` runs on the number of times before it is built."""
+    num = _time_count(timepts_num)
     if timepts is None or np.ndim(timepts) == 0:
-        if required:
-            raise ValueError("timepts is required for a continuous-time forced response "
-                             "(as in python-control)")
-        tfinal = None if timepts is None else float(timepts)
-        return _default_timepts(model, tfinal, timepts_num, is_step)
-    return _time_vector(timepts, transpose)
+        tfinal = None if timepts is None else _final_time(timepts)
+        if check is not None and num is not None:
+            check(num)
+        T = _default_timepts(model, tfinal, num, is_step)
+    else:
+        T = _time_vector(timepts, transpose)
+    if check is not None:
+        check(T.size)
+    return T
 
 
 def _initial_state(model, initial_state, rng):
@@ -383,7 +607,10 @@ class _Gather:
         self.flat = np.ravel_multi_index(tuple(coords.T), shape)
         self.levels = _levels(coords)
         self.dense = math.prod(shape) * sum(shape) <= _plan_cost(self.levels, shape)
-        self.heads = [matrices[d][coords[level[0], d]] for d, level in enumerate(self.levels)]
+        # The per-prefix rows (len(coords) x n_D on the last axis) serve only the contraction;
+        # the full products never read them.
+        self.heads = None if self.dense else [
+            matrices[d][coords[level[0], d]] for d, level in enumerate(self.levels)]
 
     def __call__(self, Z, time_last=False):
         """`Z` is (chunk, *shape), or (*shape, chunk) if `time_last`; returns (len, chunk)."""
@@ -414,10 +641,12 @@ class _Scatter:
         self.flat = np.ravel_multi_index(tuple(coords.T), shape)
         self.levels = _levels(coords)
         self.dense = math.prod(shape) * sum(shape) <= _plan_cost(self.levels, shape)
-        self.heads = [matrices[d][coords[level[0], d]] for d, level in enumerate(self.levels)]
-        self.starts = [None] + [
-            np.flatnonzero(np.r_[True, level[2][1:] != level[2][:-1]])
-            for level in self.levels[1:]]
+        if not self.dense:
+            self.heads = [matrices[d][coords[level[0], d]]
+                          for d, level in enumerate(self.levels)]
+            self.starts = [None] + [
+                np.flatnonzero(np.r_[True, level[2][1:] != level[2][:-1]])
+                for level in self.levels[1:]]
 
     def __call__(self, U):
         """`U` is (len(coords), chunk); returns (*shape, chunk)."""
@@ -526,6 +755,24 @@ class _ModalSolver:
         self.b0 = b0
         self.N = formation.N
         self._propagators = {}
+
+    name = 'modal'
+
+    def work_bytes(self, n, rows, forced):
+        """Bytes of the work arrays beyond the result, for `n` times and `rows` outputs."""
+        N = self.N
+        chunk = _chunk_length(N, n)
+        # Z, Zd and their time-last copies and per-axis intermediates (at most _CHUNK_BYTES
+        # each), the propagators and their powers, the per-axis bases, the input chunk.
+        per_mode = 16 + 4 * max(1, math.ceil(math.log2(max(chunk, 2))))
+        bases = sum(4 * m * m for m in self.shape)
+        heads = rows * sum(self.shape)
+        return 8 * (per_mode * N + bases + heads) + 6 * _CHUNK_BYTES \
+            + (2 * _CHUNK_BYTES if forced else 0)
+
+    def operations(self, n, h, rows, forced):
+        """Multiply-adds of one coordinate's simulation."""
+        return n * (self.N * (12 if forced else 6) + max(rows, 1) * sum(self.shape))
 
     def _coords(self, vehicles):
         return np.stack(np.unravel_index(vehicles, self.shape), axis=-1).reshape(-1, len(
@@ -668,6 +915,17 @@ class _SparseSolver:
     def __init__(self, formation):
         self.A = formation.state_matrix().tocsr()
         self.N = formation.N
+        self.norm1 = float(abs(self.A).sum(axis=0).max()) if self.A.nnz else 0.0
+
+    name = 'sparse'
+
+    def work_bytes(self, n, rows, forced):
+        # A, h A and its scaled copy (CSR), and about ten state vectors.
+        return 3 * (12 * self.A.nnz + 4 * (2 * self.N + 1)) + 8 * 10 * 2 * self.N
+
+    def operations(self, n, h, rows, forced):
+        degree, substeps = _taylor_parameters(h * self.norm1)
+        return max(n - 1, 0) * substeps * max(degree, 1) * (self.A.nnz + 6 * self.N)
 
     def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states):
         N, n = self.N, T.size
@@ -729,6 +987,21 @@ class _DenseSolver:
         self.N = formation.N
         self._systems = {}
 
+    name = 'dense'
+
+    def _size(self, forced):
+        return 2 * self.N + (2 * self.N if forced else 0)
+
+    def work_bytes(self, n, rows, forced):
+        # python-control: the dense model, expm of the input-augmented matrix (about a
+        # dozen square temporaries) and its states, outputs (all positions) and inputs.
+        size = self._size(forced)
+        return 8 * (12 * size * size + (4 * self.N) * n)
+
+    def operations(self, n, h, rows, forced):
+        size = self._size(forced)
+        return 30 * size ** 3 + n * size * size
+
     def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states):
         key = tuple(disturbance.tolist())
         if key not in self._systems:
@@ -741,23 +1014,150 @@ class _DenseSolver:
         return x[pos_vehicles], x[self.N + vel_vehicles], (x if keep_states else None)
 
 
+def _eigenvector_condition(formation):
+    """2-norm condition number of the eigenvector matrix of the dense ``A`` (inf if defective)."""
+    A = formation.state_matrix().toarray()
+    try:
+        _, vectors = np.linalg.eig(A)
+        return float(np.linalg.cond(vectors))
+    except np.linalg.LinAlgError:
+        return math.inf
+
+
 def _solver(model, method):
+    """The solver for `method`, with the growth bound of its formation attached (or None)."""
     formation = model.formation
+    bound = _GrowthBound.of(formation)
+    solver = None
     if method in ('modal', 'auto'):
         try:
-            return _ModalSolver(formation)
-        except _NotApplicable:
+            solver = _ModalSolver(formation)
+        except MethodNotApplicableError:
             if method == 'modal':
                 raise
-    if method == 'dense' or (method == 'auto' and 2 * model.N <= DENSE_AUTO_STATES):
-        return _DenseSolver(formation)
-    return _SparseSolver(formation)
+    if solver is None:
+        if method == 'auto' and 2 * model.N <= DENSE_AUTO_STATES:
+            # Accuracy, not size, decides: dense exponentials lose what the transient growth
+            # of an ill-conditioned formation amplifies (up to cond(S)^2 relative).
+            condition = bound.condition if bound is not None else \
+                _eigenvector_condition(formation)
+            dense = condition <= MODAL_MAX_CONDITION
+        else:
+            dense = method == 'dense'
+        solver = _DenseSolver(formation) if dense else _SparseSolver(formation)
+    solver.bound = bound
+    return solver
+
+
+def _available_memory():
+    """Bytes of memory available now (Linux ``MemAvailable``, else physical, else assumed)."""
+    try:
+        with open('/proc/meminfo') as meminfo:
+            for line in meminfo:
+                if line.startswith('MemAvailable:'):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf('SC_PAGE_SIZE')) * int(os.sysconf('SC_PHYS_PAGES'))
+    except (AttributeError, ValueError, OSError):
+        return _ASSUMED_MEMORY
+
+
+def _gib(nbytes):
+    return f"{nbytes / 2 ** 30:.3g} GiB"
+
+
+def _check_request(model, n, rows, keep, solver=None, h=0.0, traces=1, forced=False,
+                   input_rows=0):
+    """Refuse a request whose memory estimate is too large; warn when it will run long.
+
+    Called with the number of times `n` before the time vector exists, and again with the
+    solver (its work arrays and operation count) before the simulation.
+    """
+    nrows = rows.size
+    result = nrows * traces * n + input_rows * traces * n
+    if keep:
+        result += model.nstates * traces * n
+    # One coordinate's solver rows (and states) exist beside the result while it is filled.
+    transient = nrows * n + (2 * model.N * n if keep else 0)
+    work = 0 if solver is None else solver.work_bytes(n, nrows, forced)
+    needed = 8 * (result + transient) + work
+    limit = MAX_MEMORY_FRACTION * _available_memory()
+    if needed > limit:
+        per_time = 8 * (nrows * traces + (model.nstates * traces if keep else 0))
+        raise ResponseTooLargeError(
+            f"this response needs about {_gib(needed)} ({nrows} outputs"
+            + (f" x {traces} traces" if traces > 1 else "")
+            + (f", {model.nstates} states" if keep else "")
+            + f" x {n} times, {_gib(8 * result)} for the result, and the work arrays), more "
+            f"than MAX_MEMORY_FRACTION = {MAX_MEMORY_FRACTION:g} of the {_gib(limit / MAX_MEMORY_FRACTION)}"
+            f" available ({_gib(limit)}). Ask for less: fewer outputs with output_indices= or "
+            "output_vehicles=, fewer times (timepts or timepts_num; about "
+            f"{max(1, int(limit // max(per_time, 1)))} times fit at these outputs)"
+            + (", return_states=False" if keep else "") + ", or fewer traces")
+    if solver is None:
+        return
+    coordinates = model.spatial_dim * traces
+    seconds = coordinates * solver.operations(n, h, nrows, forced) / _OPERATIONS_PER_SECOND
+    if seconds > LONG_RUN_SECONDS:
+        advice = {'sparse': "fewer or shorter time steps (the sparse method takes about "
+                            "||h A||_1 matrix products per step of length h)",
+                  'modal': "fewer times or fewer outputs",
+                  'dense': "method='sparse' or 'modal'"}[solver.name]
+        warnings.warn(
+            f"this response is estimated to take at least {seconds:.3g} s ({n} times, N="
+            f"{model.N} vehicles, method={solver.name!r}), more than LONG_RUN_SECONDS = "
+            f"{LONG_RUN_SECONDS:g}; consider {advice}", LongRunWarning, stacklevel=3)
+
+
+def _check_response(solver, T, x0, U, disturbance, outputs, states):
+    """Raise unless one coordinate's response is finite and within the growth bound."""
+    data = outputs if states is None else (states,)
+    if not any(part.size for part in data):
+        return
+    norms = np.zeros(T.size)
+    for part in data:
+        if part.size:
+            norms = np.hypot(norms, _column_norms(part))
+    finite = np.isfinite(norms)
+    alternative = ("; use method='sparse', whose componentwise-accurate steps keep "
+                   "ill-conditioned formations accurate" if solver.name != 'sparse' else
+                   "; no method is more accurate for this formation (use fewer or shorter "
+                   "time steps)")
+    if not np.all(finite):
+        k = int(np.flatnonzero(~finite)[0])
+        raise ResponseBoundError(
+            f"method={solver.name!r} produced non-finite values at t={T[k]:.6g}"
+            + alternative)
+    bound = solver.bound
+    if bound is None:
+        return
+    log_bound = bound.log_bound(T, x0, U, disturbance)
+    scale = float(np.linalg.norm(x0))
+    if U is not None:
+        scale += float(np.abs(U).max())
+    with np.errstate(divide='ignore'):
+        log_norms = np.log(norms)
+        allowed = np.logaddexp(log_bound + math.log1p(_BOUND_RTOL),
+                               math.log(_BOUND_FLOOR) + math.log(scale) if scale > 0
+                               else -np.inf)
+    excess = log_norms - allowed
+    if np.any(excess > 0):
+        k = int(np.argmax(excess))
+        raise ResponseBoundError(
+            f"method={solver.name!r} returned ||x(t)||_2 >= {norms[k]:.3g} at t={T[k]:.6g}, "
+            f"but the exact response is at most {math.exp(min(log_bound[k], 709.0)):.3g} "
+            f"there (bound exp({log_bound[k]:.4g}) from the energy of the symmetrized model "
+            + ("and its decay at the stability margin; " if bound.damping is not None else
+               "; ") + f"cond(S) = exp({bound.log_condition:.4g})): the computation lost "
+            "accuracy" + alternative)
 
 
 def _simulate(model, solver, T, x0, U, rows, keep_states):
     """Outputs `rows` (and all states if `keep_states`) for full-model x0 and inputs U."""
     N, Ds, nd = model.N, model.spatial_dim, model.disturbance.size
-    Y = np.zeros((rows.size, T.size))
+    Y = None
     X = np.zeros((model.nstates, T.size)) if keep_states else None
     for c in range(Ds):
         x0c = x0[2 * N * c:2 * N * (c + 1)]
@@ -773,15 +1173,24 @@ def _simulate(model, solver, T, x0, U, rows, keep_states):
         pos_v, pos_at = np.unique(vehicles[kinds == 0], return_inverse=True)
         vel_v, vel_at = np.unique(vehicles[kinds == 1], return_inverse=True)
         Yp, Yv, Xc = solver.solve(T, x0c, Uc, model.disturbance, pos_v, vel_v, keep_states)
+        _check_response(solver, T, x0c, Uc, model.disturbance, (Yp, Yv), Xc)
         if Ds == 1 and not vel_v.size and np.array_equal(pos_at.reshape(-1),
                                                          np.arange(rows.size)):
             return Yp, Xc                # the rows are the solver's, in order: no copies
+        if Y is None:
+            Y = np.zeros((rows.size, T.size))
         where = np.flatnonzero(mine)
         Y[where[kinds == 0]] = Yp[pos_at.reshape(-1)]
         Y[where[kinds == 1]] = Yv[vel_at.reshape(-1)]
         if keep_states:
             X[2 * N * c:2 * N * (c + 1)] = Xc
+    if Y is None:
+        Y = np.zeros((rows.size, T.size))
     return Y, X
+
+
+def _step(T):
+    return float(T[1] - T[0]) if T.size > 1 else 0.0
 
 
 def _states(X, Y):
@@ -979,11 +1388,14 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
                              "use method='auto' or 'dense'")
         return ct.initial_response(sysdata, T_, _foreign_initial_state(sysdata, X0, rng),
                                    output, T_num, params, transpose, return_x, squeeze)
-    T = _resolve_times(model, T_, T_num, transpose, is_step=False)
-    x0 = _initial_state(model, X0, rng)
     rows, single = _select_outputs(model, output, output_vehicles)
     keep = _keep_states(model, return_x, output is not None or output_vehicles is not None)
-    Y, X = _simulate(model, _solver(model, method), T, x0, None, rows, keep)
+    T = _resolve_times(model, T_, T_num, transpose, is_step=False,
+                       check=lambda n: _check_request(model, n, rows, keep))
+    x0 = _initial_state(model, X0, rng)
+    solver = _solver(model, method)
+    _check_request(model, T.size, rows, keep, solver, _step(T))
+    Y, X = _simulate(model, solver, T, x0, None, rows, keep)
     issiso = single or (model.noutputs == 1 and model.ninputs == 1)
     return ct.TimeResponseData(
         T, Y, _states(X, Y), None, params=params, issiso=issiso,
@@ -1092,7 +1504,12 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
     rows, single = _select_outputs(model, output_indices, output_vehicles)
     keep = _keep_states(model, return_x,
                         output_indices is not None or output_vehicles is not None)
-    Y, X = _simulate(model, _solver(model, method), T, x0, U, rows, keep)
+    forced = U is not None
+    _check_request(model, T.size, rows, keep, input_rows=0 if forced else model.ninputs)
+    solver = _solver(model, method)
+    _check_request(model, T.size, rows, keep, solver, _step(T), forced=forced,
+                   input_rows=0 if forced else model.ninputs)
+    Y, X = _simulate(model, solver, T, x0, U, rows, keep)
     inputs_out = np.zeros((model.ninputs, T.size)) if U is None else U
     issiso = (single and model.ninputs == 1) or (model.noutputs == 1 and model.ninputs == 1)
     return ct.TimeResponseData(
@@ -1187,12 +1604,33 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
                                 params)
     if vehicles is not None and inputs_sel is not None:
         raise TypeError("give vehicles or input_indices, not both")
-    T = _resolve_times(model, T_, T_num, transpose, is_step=True)
-    x0 = _initial_state(model, X0, rng)
     rows, single_out = _select_outputs(model, output, output_vehicles)
     subset = output is not None or output_vehicles is not None
     keep = _keep_states(model, return_x, subset)
+    single_in = isinstance(inputs_sel, numbers.Integral)
+    if vehicles is None:
+        traces = np.arange(model.ninputs) if inputs_sel is None else \
+            _index_list('input_indices', inputs_sel, model.ninputs)
+        ntraces, input_rows = traces.size, (traces.size if single_in else model.ninputs) + \
+            model.ninputs
+    else:
+        ntraces, input_rows = 1, model.ninputs
+
+    def check(n, solver=None, h=0.0):
+        _check_request(model, n, rows, keep, solver, h, traces=ntraces, forced=True,
+                       input_rows=input_rows)
+
+    T = _resolve_times(model, T_, T_num, transpose, is_step=True, check=check)
+    x0 = _initial_state(model, X0, rng)
+    if vehicles is None:
+        size = rows.size * traces.size * T.size
+        if size > _MAX_TRACE_VALUES:
+            raise ValueError(
+                f"step_response would return {rows.size} outputs x {traces.size} traces x "
+                f"{T.size} times = {size:.3g} values; choose input_indices, output_vehicles, "
+                "or vehicles=[...] for one simultaneous step")
     solver = _solver(model, method)
+    check(T.size, solver, _step(T))
     labels = [model.output_label(r) for r in rows]
     nd = model.disturbance.size
     if vehicles is not None:
@@ -1212,15 +1650,6 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
             input_labels=model.input_labels, state_labels=model.state_labels if keep else None,
             sysname=model.name, plot_inputs=False, title="Step response for " + model.name,
             trace_types=['step'], transpose=transpose, return_x=return_x, squeeze=squeeze)
-    single_in = isinstance(inputs_sel, numbers.Integral)
-    traces = np.arange(model.ninputs) if inputs_sel is None else \
-        _index_list('input_indices', inputs_sel, model.ninputs)
-    size = rows.size * traces.size * T.size
-    if size > _MAX_TRACE_VALUES:
-        raise ValueError(
-            f"step_response would return {rows.size} outputs x {traces.size} traces x "
-            f"{T.size} times = {size:.3g} values; choose input_indices, output_vehicles, or "
-            "vehicles=[...] for one simultaneous step")
     Y = np.empty((rows.size, traces.size, T.size))
     X = np.empty((model.nstates, traces.size, T.size)) if keep else None
     U_out = np.zeros((traces.size if single_in else model.ninputs, traces.size, T.size))
