@@ -38,9 +38,9 @@ Methods (``method=``)
     python-control's ``forced_response`` on the dense ``StateSpace``; the reference.
 ``'auto'``
     ``'modal'`` where it applies, else ``'dense'`` for at most :data:`DENSE_AUTO_STATES`
-    states per coordinate when the formation is well conditioned (its eigenvector basis, or
-    the diagonal scaling that symmetrizes ``L``, has condition number at most
-    :data:`MODAL_MAX_CONDITION`), else ``'sparse'``.  ``'dense'`` works in the formation's
+    states per coordinate when the formation is well conditioned (the diagonal scaling that
+    symmetrizes ``L``, else the eigenvector matrix of ``A``, has condition number at most
+    :data:`DENSE_AUTO_MAX_CONDITION`), else ``'sparse'``.  ``'dense'`` works in the formation's
     own coordinates with normwise-accurate matrix exponentials, whose errors the transient
     growth of a strongly mistuned formation amplifies beyond any accuracy; the sparse Taylor
     steps make componentwise-small errors, which a diagonal scaling leaves small.
@@ -85,14 +85,18 @@ from .statesp import DENSE_MAX_STATES, _vehicle_subset, formation_model, formati
 
 __all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
            'physical_positions', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES',
-           'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS', 'MethodNotApplicableError',
+           'DENSE_AUTO_MAX_CONDITION', 'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS', 'MethodNotApplicableError',
            'ResponseTooLargeError', 'ResponseBoundError', 'LongRunWarning']
 
 #: Largest rounding-error amplification ``prod_d max(S_d) / min(S_d)`` accepted by ``'modal'``
-#: (a product of 1e6 with the unit roundoff keeps responses good to about 1e-10 relative), and
-#: the largest condition number (of the symmetrizing scaling, or of the eigenvector matrix)
-#: for which ``'auto'`` uses ``'dense'``.
+#: (a product of 1e6 with the unit roundoff keeps responses good to about 1e-10 relative).
 MODAL_MAX_CONDITION = 1e6
+
+#: Largest condition number (of the diagonal scaling that symmetrizes ``L``, else of the
+#: eigenvector matrix of ``A``) for which ``'auto'`` uses ``'dense'``.  Measured against
+#: 60-digit references on mistuned platoons over 100 steps: 6e-12 relative at 2.6e4, 7e-8 at
+#: 5.9e5, 7e-5 at 1.1e9 (the sparse method: 2e-12 to 4e-12 on all of them).
+DENSE_AUTO_MAX_CONDITION = 1e4
 
 #: ``'auto'`` hands formations with at most this many states per spatial coordinate, which the
 #: modal method cannot take, to python-control (dense ``expm``) when they are well conditioned,
@@ -115,6 +119,8 @@ LONG_RUN_SECONDS = 60.0
 _DEFAULT_TIME_DENSE_STATES = 1000
 # Bytes of modal or output work arrays per time chunk.
 _CHUNK_BYTES = 2 ** 26
+# Largest per-prefix rows of an output contraction (bytes; beyond, full products).
+_HEAD_BYTES = 2 ** 28
 # Modes advanced together (a few cache-resident arrays of this length).
 _MODE_BLOCK = 16384
 # Largest step_response result (outputs x traces x times) built one trace per input.
@@ -589,6 +595,17 @@ def _plan_cost(levels, shape):
     return sum(levels[d][0].size * math.prod(shape[d:]) for d in range(len(shape)))
 
 
+def _full_products(levels, shape):
+    """Whether full per-axis products beat the contraction on distinct prefixes.
+
+    They do when they cost fewer multiply-adds, or when the contraction's per-prefix rows
+    (``sum_d #prefixes_d * n_d`` values) would exceed ``_HEAD_BYTES``.
+    """
+    heads = sum(level[0].size * n for level, n in zip(levels, shape))
+    return (math.prod(shape) * sum(shape) <= _plan_cost(levels, shape)
+            or 8 * heads > _HEAD_BYTES)
+
+
 class _Gather:
     """Rows ``(kron_d M_d) z`` at chosen multi-indices, for a chunk of vectors ``z``.
 
@@ -606,7 +623,7 @@ class _Gather:
             return
         self.flat = np.ravel_multi_index(tuple(coords.T), shape)
         self.levels = _levels(coords)
-        self.dense = math.prod(shape) * sum(shape) <= _plan_cost(self.levels, shape)
+        self.dense = _full_products(self.levels, shape)
         # The per-prefix rows (len(coords) x n_D on the last axis) serve only the contraction;
         # the full products never read them.
         self.heads = None if self.dense else [
@@ -640,7 +657,7 @@ class _Scatter:
         self.shape = shape
         self.flat = np.ravel_multi_index(tuple(coords.T), shape)
         self.levels = _levels(coords)
-        self.dense = math.prod(shape) * sum(shape) <= _plan_cost(self.levels, shape)
+        self.dense = _full_products(self.levels, shape)
         if not self.dense:
             self.heads = [matrices[d][coords[level[0], d]]
                           for d, level in enumerate(self.levels)]
@@ -766,7 +783,7 @@ class _ModalSolver:
         # each), the propagators and their powers, the per-axis bases, the input chunk.
         per_mode = 16 + 4 * max(1, math.ceil(math.log2(max(chunk, 2))))
         bases = sum(4 * m * m for m in self.shape)
-        heads = rows * sum(self.shape)
+        heads = min(rows * sum(self.shape), 3 * _HEAD_BYTES // 8)  # outputs and inputs
         return 8 * (per_mode * N + bases + heads) + 6 * _CHUNK_BYTES \
             + (2 * _CHUNK_BYTES if forced else 0)
 
@@ -927,6 +944,35 @@ class _SparseSolver:
         degree, substeps = _taylor_parameters(h * self.norm1)
         return max(n - 1, 0) * substeps * max(degree, 1) * (self.A.nnz + 6 * self.N)
 
+    @staticmethod
+    def _advance(hA, x, degree, substeps, h, rows_b=None, alpha=None, beta=None):
+        """``x`` after one time step (`substeps` Taylor substeps); inputs when `alpha` given."""
+        tol = 2.0 ** -53
+        forced = alpha is not None
+        for _ in range(substeps):
+            # One substep of exp(M / s) on (x, alpha, beta) with
+            # M (x, alpha, beta) = (h A x + h B alpha, beta, 0): the input-augmented
+            # matrix of python-control's first-order hold.
+            term = hA @ x
+            if forced:
+                term[rows_b] += (h / substeps) * alpha
+            total = x + term
+            previous = np.inf
+            for j in range(2, degree + 1):
+                new = hA @ term
+                if forced and j == 2:
+                    new[rows_b] += (h / substeps) * beta / substeps
+                term = new / j
+                total += term
+                size = np.abs(term).max()
+                if size + previous <= tol * np.abs(total).max():
+                    break
+                previous = size
+            x = total
+            if forced:
+                alpha = alpha + beta / substeps
+        return x
+
     def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states):
         N, n = self.N, T.size
         h = float(T[1] - T[0]) if n > 1 else 0.0
@@ -940,7 +986,6 @@ class _SparseSolver:
         Yv = np.empty((vel.size, n))
         X = np.empty((2 * N, n)) if keep_states else None
         x = x0.astype(float).copy()
-        tol = 2.0 ** -53
 
         def record(k, x):
             Yp[:, k] = x[pos]
@@ -949,34 +994,64 @@ class _SparseSolver:
                 X[:, k] = x
 
         record(0, x)
+        if U is not None and getattr(self, 'split', False) and n > 1:
+            self._solve_split(hA, x, U, disturbance, h, degree, substeps, record)
+            return Yp, Yv, X
         for k in range(1, n):
             if U is not None:
-                alpha = U[:, k - 1].copy()
-                beta = U[:, k] - U[:, k - 1]
-            for _ in range(substeps):
-                # One substep of exp(M / s) on (x, alpha, beta) with
-                # M (x, alpha, beta) = (h A x + h B alpha, beta, 0): the input-augmented
-                # matrix of python-control's first-order hold.
-                term = hA @ x
-                if U is not None:
-                    term[rows_b] += (h / substeps) * alpha
-                total = x + term
-                previous = np.inf
-                for j in range(2, degree + 1):
-                    new = hA @ term
-                    if U is not None and j == 2:
-                        new[rows_b] += (h / substeps) * beta / substeps
-                    term = new / j
-                    total += term
-                    size = np.abs(term).max()
-                    if size + previous <= tol * np.abs(total).max():
-                        break
-                    previous = size
-                x = total
-                if U is not None:
-                    alpha = alpha + beta / substeps
+                x = self._advance(hA, x, degree, substeps, h, rows_b, U[:, k - 1].copy(),
+                                  U[:, k] - U[:, k - 1])
+            else:
+                x = self._advance(hA, x, degree, substeps, h)
             record(k, x)
         return Yp, Yv, X
+
+    def _solve_split(self, hA, x, U, disturbance, h, degree, substeps, record):
+        """Forced response as a particular solution plus a free transient.
+
+        On each step the input ``alpha + beta s`` (first-order hold) has the particular
+        solution ``P0 + P1 s`` with ``P1 = -A^{-1} B beta`` and ``P0 = A^{-1} (P1 - B alpha)``;
+        the rest ``z = x - P0`` evolves freely, ``z <- exp(A h) z``, and at the next step it
+        changes by ``A^{-1} (P1_k - P1_{k+1})``, formed from input differences.  Stepping
+        ``x`` itself cancels the large transient of a strongly mistuned formation against its
+        steady state at every step and loses all digits of the latter; here the two are added
+        once per output.  ``A^{-1} [a; b] = [-L^{-1} (b + diag(b_i) a); a]``.
+        """
+        import scipy.sparse.linalg as spla
+        N = self.N
+        damping = np.asarray(self.formation.damping, dtype=float)
+        if getattr(self, '_laplacian_lu', None) is None:
+            self._laplacian_lu = spla.splu(sp.csc_array(self.formation.laplacian))
+        solve = self._laplacian_lu.solve
+
+        def A_inverse(p_part, v_part):
+            return np.concatenate([-solve(v_part + damping * p_part), p_part])
+
+        def particular_rate(beta):             # P1 = -A^{-1} B beta = [L^{-1} B beta; 0]
+            force = np.zeros(N)
+            force[disturbance] = beta
+            return np.concatenate([solve(force), np.zeros(N)])
+
+        def inputs_at(values):
+            force = np.zeros(N)
+            force[disturbance] = values
+            return force
+
+        beta = (U[:, 1] - U[:, 0]) / h
+        P1 = particular_rate(beta)
+        P0 = A_inverse(P1[:N], P1[N:] - inputs_at(U[:, 0]))
+        z = x - P0
+        for k in range(1, U.shape[1]):
+            z = self._advance(hA, z, degree, substeps, h)
+            # The particular solution at the end of this step, P0 + P1 h.
+            record(k, (P0 + P1 * h) + z)
+            if k + 1 < U.shape[1]:
+                beta_next = (U[:, k + 1] - U[:, k]) / h
+                P1_next = particular_rate(beta_next)
+                P0 = A_inverse(P1_next[:N], P1_next[N:] - inputs_at(U[:, k]))
+                jump = P1 - P1_next
+                z = z + A_inverse(jump[:N], jump[N:])
+                P1 = P1_next
 
 
 class _DenseSolver:
@@ -1041,11 +1116,16 @@ def _solver(model, method):
             # of an ill-conditioned formation amplifies (up to cond(S)^2 relative).
             condition = bound.condition if bound is not None else \
                 _eigenvector_condition(formation)
-            dense = condition <= MODAL_MAX_CONDITION
+            dense = condition <= DENSE_AUTO_MAX_CONDITION
         else:
             dense = method == 'dense'
         solver = _DenseSolver(formation) if dense else _SparseSolver(formation)
     solver.bound = bound
+    if solver.name == 'sparse' and bound is not None and formation.is_grounded \
+            and bound.condition > DENSE_AUTO_MAX_CONDITION:
+        # Strong transient growth: forced responses as steady part plus free transient.
+        solver.split = True
+        solver.formation = formation
     return solver
 
 
@@ -1499,16 +1579,16 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
         raise ValueError("timepts is required for a continuous-time forced response (as in "
                          "python-control)")
     T = _time_vector(T_, transpose)
-    U = _inputs(model, U_, T, transpose)
-    x0 = _initial_state(model, X0, rng)
     rows, single = _select_outputs(model, output_indices, output_vehicles)
     keep = _keep_states(model, return_x,
                         output_indices is not None or output_vehicles is not None)
-    forced = U is not None
-    _check_request(model, T.size, rows, keep, input_rows=0 if forced else model.ninputs)
+    # The returned inputs: the caller's array, or one built from a number.
+    _check_request(model, T.size, rows, keep, input_rows=model.ninputs)
+    U = _inputs(model, U_, T, transpose)
+    x0 = _initial_state(model, X0, rng)
     solver = _solver(model, method)
-    _check_request(model, T.size, rows, keep, solver, _step(T), forced=forced,
-                   input_rows=0 if forced else model.ninputs)
+    _check_request(model, T.size, rows, keep, solver, _step(T), forced=U is not None,
+                   input_rows=model.ninputs)
     Y, X = _simulate(model, solver, T, x0, U, rows, keep)
     inputs_out = np.zeros((model.ninputs, T.size)) if U is None else U
     issiso = (single and model.ninputs == 1) or (model.noutputs == 1 and model.ninputs == 1)

@@ -405,3 +405,224 @@ def test_physical_positions():
                                                   output_indices=[8]), formation)
     with pytest.raises(ValueError, match=r'desired must have shape \(N,\)'):
         lc.physical_positions(one, formation, desired=np.ones(3))
+
+
+# ---------------------------------------------------------------------------------------------
+# Accuracy of ill-conditioned formations, the growth-bound check, resource estimates, errors
+# ---------------------------------------------------------------------------------------------
+def _mpmath_foh_reference(formation, t, x0, vehicle, u, dps=50):
+    """Initial, forced and step responses (positions) from a 50-digit exponential.
+
+    ``expm([[A h, b h, 0], [0, 0, 1], [0, 0, 0]])`` holds ``exp(A h)`` and the integrals of
+    the exact solution for an input linear between samples (the first-order hold): with its
+    blocks ``E``, ``g1``, ``g2``, ``x_{k+1} = E x_k + (g1 - g2) u_k + g2 u_{k+1}``.
+    """
+    import mpmath
+    A = formation.state_matrix().toarray()
+    n, N = A.shape[0], formation.N
+    h = t[1] - t[0]
+    with mpmath.workdps(dps):
+        M = mpmath.zeros(n + 2, n + 2)
+        for i, j in zip(*np.nonzero(A)):
+            M[i, j] = mpmath.mpf(A[i, j]) * mpmath.mpf(h)
+        M[N + vehicle, n] = mpmath.mpf(h)
+        M[n, n + 1] = 1
+        expM = mpmath.expm(M)
+        E = expM[:n, :n]
+        g1, g2 = expM[:n, n], expM[:n, n + 1]
+        results = []
+        for x, inputs in ((x0, None), (x0, u), (np.zeros(n), np.ones(t.size))):
+            state = mpmath.matrix([mpmath.mpf(v) for v in x])
+            columns = [state]
+            for k in range(t.size - 1):
+                state = E * state
+                if inputs is not None:
+                    state += (g1 - g2) * mpmath.mpf(inputs[k]) + g2 * mpmath.mpf(inputs[k + 1])
+                columns.append(state)
+            results.append(np.array([[float(c[i]) for c in columns] for i in range(N)]))
+    return results
+
+
+def _relative_error_per_time(got, reference):
+    scale = np.abs(reference).max(axis=0)
+    return (np.abs(np.asarray(got) - reference).max(axis=0) / np.where(scale, scale, 1)).max()
+
+
+def test_strongly_mistuned_platoon_auto_matches_extended_precision():
+    # Margin 0.1, eigenvector scaling cond(S) = (1999 / 0.001)^(25/2) ~ 1e41: the response
+    # grows transiently to 4e25 before it decays.  python-control's dense stepping returned
+    # 3e286 at t = 2000 for this formation; the reference is a 50-digit exponential.
+    f = lc.lattice_formation(26, k0=6.3, b0=0.2, eps=0.999 * 6.3)
+    x0 = lc.random_initial_state(f, rng=1)
+    t = np.linspace(0, 2000, 101)
+    u = 0.01 * np.sin(0.3 * t)
+    initial, forced, step = _mpmath_foh_reference(f, t, x0, 12, u)
+    assert abs(initial[:, -1]).max() < 1e-40 and abs(initial).max() > 1e20
+    model = timeresp._resolve(f, None, None, None)
+    assert timeresp._solver(model, 'auto').name == 'sparse'
+    got = lc.initial_response(f, t, x0)
+    assert _relative_error_per_time(got.outputs, initial) < RTOL
+    got = lc.forced_response(f, t, u[None, :], x0, disturbance_vehicles=[12])
+    assert _relative_error_per_time(got.outputs, forced) < RTOL
+    got = lc.step_response(f, t, input_indices=12)
+    assert _relative_error_per_time(np.reshape(got.outputs, (f.N, t.size)), step) < RTOL
+    # The dense path violates the bound the exact response obeys, and says so.
+    with pytest.raises(lc.ResponseBoundError, match=r"method='dense'.*use method='sparse'"):
+        lc.initial_response(f, t, x0, method='dense')
+
+
+@pytest.mark.parametrize('ratio', [0.99, 0.9])
+def test_mistuned_platoons_auto_choice_is_accurate(ratio):
+    # 0.99 k0: dense gave 1e231 at t = 2000; 0.9 k0 (cond(S) = 19^12.5 ~ 1e16): dense is off
+    # by orders of magnitude.  Both against a 50-digit exponential.
+    f = lc.lattice_formation(26, k0=6.3, b0=0.2, eps=ratio * 6.3)
+    x0 = lc.random_initial_state(f, rng=1)
+    t = np.linspace(0, 2000, 101)
+    initial, _, _ = _mpmath_foh_reference(f, t, x0, 0, np.zeros(t.size))
+    assert _relative_error_per_time(lc.initial_response(f, t, x0).outputs, initial) < RTOL
+
+
+def test_growth_bound_holds_for_python_control_and_catches_blowups():
+    # The bound is rigorous: python-control's accurate responses of well-conditioned
+    # formations (symmetric, mistuned, non-uniform damping, node references) satisfy it.
+    lattice = lc.Lattice((5, 4))
+    cases = [lc.lattice_formation((5, 4), k0=0.5, b0=0.3, eps=0.2),
+             lc.Formation(lattice, lc.Gains(lattice, 1.0, 1.0, np.linspace(0.1, 2, 20)
+                                            .reshape(5, 4))),
+             lc.Formation(lc.Lattice((5, 4), references=[0, 7]),
+                          lc.symmetric_gains(lc.Lattice((5, 4), references=[0, 7]), 1.0, 0.5))]
+    t = np.linspace(0, 300, 301)
+    rng = np.random.default_rng(1234)
+    for f in cases:
+        bound = timeresp._GrowthBound.of(f)
+        assert bound is not None
+        sys = f.to_ss(disturbance_vehicles=[3])
+        x0 = lc.random_initial_state(f, rng=rng)
+        u = rng.standard_normal(t.size)
+        ref = ct.forced_response(sys, t, u, x0, return_states=True)
+        log_bound = bound.log_bound(t, x0, u[None, :], np.array([3]))
+        assert np.all(np.log(np.linalg.norm(ref.states, axis=0)) <= log_bound + 1e-12)
+    # The uniform-damping bound decays at the stability margin: a response that stopped
+    # decaying (a corrupted late sample) is caught.
+    f = cases[0]
+    solver = timeresp._solver(timeresp._resolve(f, None, None, None), 'modal')
+    x0 = lc.random_initial_state(f, rng=1)
+    Yp, Yv, _ = solver.solve(t, x0, None, np.arange(f.N), np.arange(f.N), np.array([], int),
+                             False)
+    timeresp._check_response(solver, t, x0, None, np.arange(f.N), (Yp, Yv), None)
+    margin = lc.stability_margin(f)
+    Yp[:, -1] = Yp[:, 0] * np.exp(-0.5 * margin * t[-1])     # decays at half the margin
+    with pytest.raises(lc.ResponseBoundError, match=r"method='modal'.*at t=300"):
+        timeresp._check_response(solver, t, x0, None, np.arange(f.N), (Yp, Yv), None)
+    Yp[:, 5] = np.nan
+    with pytest.raises(lc.ResponseBoundError, match='non-finite values at t=5'):
+        timeresp._check_response(solver, t, x0, None, np.arange(f.N), (Yp, Yv), None)
+
+
+def test_requests_needing_too_much_memory_are_refused_before_any_work():
+    import tracemalloc
+    f = lc.lattice_formation((101, 100), k0=0.01, b0=0.05)    # N = 10^4
+    tracemalloc.start()
+    try:
+        # 10^4 outputs x 10^7 times: 800 GB.
+        with pytest.raises(lc.ResponseTooLargeError,
+                           match=r'needs about 7.*e\+02 GiB.*output_vehicles=.*fewer times'):
+            lc.initial_response(f, 1e4, 0.01, timepts_num=10 ** 7)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 50 * 2 ** 20            # no array of the request was allocated
+    t = np.linspace(0, 1, 10 ** 7)
+    with pytest.raises(lc.ResponseTooLargeError, match='MAX_MEMORY_FRACTION'):
+        lc.forced_response(f, t, 1.0, method='sparse')
+    with pytest.raises(lc.ResponseTooLargeError, match='MAX_MEMORY_FRACTION'):
+        lc.step_response(f, t, vehicles=[0])
+
+
+def test_memory_estimate_bounds_the_peak(monkeypatch):
+    # The estimate is an upper bound of what the simulation allocates, and the modal outputs
+    # of every vehicle need no per-vehicle basis rows (formerly N x n_D values).
+    import tracemalloc
+    f = lc.lattice_formation((51, 50), k0=0.01, b0=0.05)
+    t = np.linspace(0, 500, 501)
+    x0 = lc.random_initial_state(f, rng=1234)
+    model = timeresp._resolve(f, None, None, None)
+    rows = np.arange(f.N)
+    for method in ('modal', 'sparse'):
+        estimates = []
+        original = timeresp._check_request
+
+        def spy(*args, **kwargs):
+            estimates.append((args, kwargs))
+            return original(*args, **kwargs)
+
+        monkeypatch.setattr(timeresp, '_check_request', spy)
+        tracemalloc.start()
+        try:
+            lc.initial_response(f, t, x0, method=method)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+            monkeypatch.setattr(timeresp, '_check_request', original)
+        args, kwargs = estimates[-1]
+        solver = args[4]
+        result = 8 * f.N * t.size
+        estimate = 16 * f.N * t.size + solver.work_bytes(t.size, f.N, False)
+        assert peak <= estimate, method
+        assert peak < 3 * result + 2 ** 27, method
+    gather = timeresp._Gather(timeresp._ModalSolver(f).right,
+                              timeresp._ModalSolver(f)._coords(rows), (51, 50))
+    assert gather.dense and gather.heads is None
+    # A small limit refuses a request that would otherwise run.
+    monkeypatch.setattr(timeresp, '_available_memory', lambda: 2 ** 20)
+    with pytest.raises(lc.ResponseTooLargeError, match=r'times fit at these outputs'):
+        lc.initial_response(f, t, x0)
+    assert lc.initial_response(f, t, x0, output_vehicles=[0]).outputs.shape == (1, 501)
+    del model
+
+
+def test_long_runs_warn_before_work():
+    # Step 2e4 s of a formation whose ||A||_1 ~ 1: about 2500 Taylor substeps of degree 55
+    # per step, 5000 steps.
+    f = lc.lattice_formation((101, 100), k0=0.01, b0=0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', lc.LongRunWarning)
+        with pytest.raises(lc.LongRunWarning, match=r"method='sparse'.*LONG_RUN_SECONDS"):
+            lc.initial_response(f, np.linspace(0, 1e8, 5000), 0.01, output_vehicles=[0],
+                                method='sparse')
+        # The default grid of a million vehicles: 5000 times over log(1000) / sigma.
+        big = lc.lattice_formation((1001, 1000), k0=0.01, b0=0.05)
+        with pytest.raises(lc.LongRunWarning, match=r'5000 times, N=1000000'):
+            lc.initial_response(big, initial_state=0.01, output_vehicles=[0],
+                                method='sparse')
+        # An ordinary request does not warn.
+        lc.initial_response(f, np.linspace(0, 100, 101), 0.01, output_vehicles=[0],
+                            method='sparse')
+
+
+def test_argument_errors_name_the_argument():
+    f = lc.lattice_formation((4, 3), k0=0.5, b0=0.5)
+    t = np.linspace(0, 10, 11)
+    with pytest.raises(ValueError, match=r'timepts_num must be an integer >= 1 .*got '
+                                         r'timepts_num=0'):
+        lc.initial_response(f, 10.0, 0.01, timepts_num=0)
+    with pytest.raises(ValueError, match=r'timepts_num=-3'):
+        lc.step_response(f, 10.0, timepts_num=-3)
+    with pytest.raises(TypeError, match=r"timepts_num must be an integer >= 1 .*got "
+                                        r"timepts_num='5'"):
+        lc.initial_response(f, 10.0, 0.01, timepts_num='5')
+    assert lc.initial_response(f, 10.0, 0.01, timepts_num=5.0).time.size == 5
+    for bad in (np.nan, np.inf, 0.0, -5.0):
+        with pytest.raises(ValueError, match=r'timepts must be an array of times or a final '
+                                             rf'time that is finite and > 0, got timepts={bad}'):
+            lc.initial_response(f, bad, 0.01)
+    with pytest.raises(ValueError, match=r'timepts must be finite times, got timepts\[2\]=nan'):
+        lc.initial_response(f, [0, 1, np.nan], 0.01)
+    lattice = lc.Lattice((4, 3))
+    general = lc.Formation(lattice, lc.Gains(lattice, [np.linspace(1, 2, 12).reshape(4, 3)] * 2,
+                                             1.0, 0.5))
+    assert not general.is_separable
+    with pytest.raises(lc.MethodNotApplicableError,
+                       match=r"method='modal' needs a separable formation.*method='sparse'"):
+        lc.initial_response(general, t, 0.01, method='modal')
+    assert issubclass(lc.MethodNotApplicableError, ValueError)
