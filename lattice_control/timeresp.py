@@ -295,7 +295,7 @@ def _time_vector(timepts, transpose, name='timepts'):
         raise ValueError(f"{name} must be a 1-D array of times, got shape {T.shape}")
     if not np.all(np.isfinite(T)):
         bad = int(np.flatnonzero(~np.isfinite(T))[0])
-        raise ValueError(f"{name} must be finite times, got {name}[{bad}]={T[bad]!r}")
+        raise ValueError(f"{name} must be finite times, got {name}[{bad}]={float(T[bad])!r}")
     if T.size > 1:
         dt = (T[-1] - T[0]) / (T.size - 1)
         if not dt > 0 or not np.allclose(np.diff(T), dt):
@@ -779,13 +779,12 @@ class _ModalSolver:
         """Bytes of the work arrays beyond the result, for `n` times and `rows` outputs."""
         N = self.N
         chunk = _chunk_length(N, n)
-        # Z, Zd and their time-last copies and per-axis intermediates (at most _CHUNK_BYTES
-        # each), the propagators and their powers, the per-axis bases, the input chunk.
+        # Z, Zd and their time-last copies and per-axis intermediates (chunk x N each), the
+        # propagators and their powers, the per-axis bases, the input chunk, the plans' rows.
         per_mode = 16 + 4 * max(1, math.ceil(math.log2(max(chunk, 2))))
         bases = sum(4 * m * m for m in self.shape)
         heads = min(rows * sum(self.shape), 3 * _HEAD_BYTES // 8)  # outputs and inputs
-        return 8 * (per_mode * N + bases + heads) + 6 * _CHUNK_BYTES \
-            + (2 * _CHUNK_BYTES if forced else 0)
+        return 8 * (per_mode * N + bases + heads + (8 if forced else 6) * chunk * N)
 
     def operations(self, n, h, rows, forced):
         """Multiply-adds of one coordinate's simulation."""
@@ -1159,23 +1158,31 @@ def _check_request(model, n, rows, keep, solver=None, h=0.0, traces=1, forced=Fa
     result = nrows * traces * n + input_rows * traces * n
     if keep:
         result += model.nstates * traces * n
-    # One coordinate's solver rows (and states) exist beside the result while it is filled.
+    # One coordinate's solver rows (and states) exist beside the result while it is filled,
+    # and control.TimeResponseData copies the result.
     transient = nrows * n + (2 * model.N * n if keep else 0)
     work = 0 if solver is None else solver.work_bytes(n, nrows, forced)
-    needed = 8 * (result + transient) + work
-    limit = MAX_MEMORY_FRACTION * _available_memory()
-    if needed > limit:
-        per_time = 8 * (nrows * traces + (model.nstates * traces if keep else 0))
-        raise ResponseTooLargeError(
-            f"this response needs about {_gib(needed)} ({nrows} outputs"
-            + (f" x {traces} traces" if traces > 1 else "")
-            + (f", {model.nstates} states" if keep else "")
-            + f" x {n} times, {_gib(8 * result)} for the result, and the work arrays), more "
-            f"than MAX_MEMORY_FRACTION = {MAX_MEMORY_FRACTION:g} of the {_gib(limit / MAX_MEMORY_FRACTION)}"
-            f" available ({_gib(limit)}). Ask for less: fewer outputs with output_indices= or "
-            "output_vehicles=, fewer times (timepts or timepts_num; about "
-            f"{max(1, int(limit // max(per_time, 1)))} times fit at these outputs)"
-            + (", return_states=False" if keep else "") + ", or fewer traces")
+    needed = 8 * (2 * result + transient) + work
+    available = _available_memory()
+    limit = MAX_MEMORY_FRACTION * available
+    if needed <= limit:
+        _warn_long_run(model, n, nrows, solver, h, traces, forced)
+        return needed
+    per_time = 8 * 3 * (nrows * traces + (model.nstates * traces if keep else 0))
+    raise ResponseTooLargeError(
+        f"this response needs about {_gib(needed)} ({nrows} outputs"
+        + (f" x {traces} traces" if traces > 1 else "")
+        + (f" and {model.nstates} states" if keep else "")
+        + f" x {n} times: {_gib(8 * result)} for the result, and work arrays), more than "
+        f"MAX_MEMORY_FRACTION = {MAX_MEMORY_FRACTION:g} of the {_gib(available)} available "
+        f"({_gib(limit)}). Ask for less: fewer outputs with output_indices= or "
+        "output_vehicles=, or fewer times (timepts or timepts_num; about "
+        f"{max(1, int(limit // max(per_time, 1)))} times fit at these outputs)"
+        + (", return_states=False" if keep else "")
+        + (", fewer traces with input_indices=" if traces > 1 else ""))
+
+
+def _warn_long_run(model, n, nrows, solver, h, traces, forced):
     if solver is None:
         return
     coordinates = model.spatial_dim * traces
@@ -1188,7 +1195,7 @@ def _check_request(model, n, rows, keep, solver=None, h=0.0, traces=1, forced=Fa
         warnings.warn(
             f"this response is estimated to take at least {seconds:.3g} s ({n} times, N="
             f"{model.N} vehicles, method={solver.name!r}), more than LONG_RUN_SECONDS = "
-            f"{LONG_RUN_SECONDS:g}; consider {advice}", LongRunWarning, stacklevel=3)
+            f"{LONG_RUN_SECONDS:g}; consider {advice}", LongRunWarning, stacklevel=4)
 
 
 def _check_response(solver, T, x0, U, disturbance, outputs, states):
@@ -1237,8 +1244,7 @@ def _check_response(solver, T, x0, U, disturbance, outputs, states):
 def _simulate(model, solver, T, x0, U, rows, keep_states):
     """Outputs `rows` (and all states if `keep_states`) for full-model x0 and inputs U."""
     N, Ds, nd = model.N, model.spatial_dim, model.disturbance.size
-    Y = None
-    X = np.zeros((model.nstates, T.size)) if keep_states else None
+    Y = X = None
     for c in range(Ds):
         x0c = x0[2 * N * c:2 * N * (c + 1)]
         Uc = None if U is None else U[nd * c:nd * (c + 1)]
@@ -1263,9 +1269,13 @@ def _simulate(model, solver, T, x0, U, rows, keep_states):
         Y[where[kinds == 0]] = Yp[pos_at.reshape(-1)]
         Y[where[kinds == 1]] = Yv[vel_at.reshape(-1)]
         if keep_states:
+            if X is None:
+                X = np.zeros((model.nstates, T.size))
             X[2 * N * c:2 * N * (c + 1)] = Xc
     if Y is None:
         Y = np.zeros((rows.size, T.size))
+    if keep_states and X is None:
+        X = np.zeros((model.nstates, T.size))
     return Y, X
 
 

@@ -510,7 +510,7 @@ def test_growth_bound_holds_for_python_control_and_catches_blowups():
     Yp, Yv, _ = solver.solve(t, x0, None, np.arange(f.N), np.arange(f.N), np.array([], int),
                              False)
     timeresp._check_response(solver, t, x0, None, np.arange(f.N), (Yp, Yv), None)
-    margin = lc.stability_margin(f)
+    margin = -np.linalg.eigvals(f.state_matrix().toarray()).real.max()
     Yp[:, -1] = Yp[:, 0] * np.exp(-0.5 * margin * t[-1])     # decays at half the margin
     with pytest.raises(lc.ResponseBoundError, match=r"method='modal'.*at t=300"):
         timeresp._check_response(solver, t, x0, None, np.arange(f.N), (Yp, Yv), None)
@@ -526,7 +526,8 @@ def test_requests_needing_too_much_memory_are_refused_before_any_work():
     try:
         # 10^4 outputs x 10^7 times: 800 GB.
         with pytest.raises(lc.ResponseTooLargeError,
-                           match=r'needs about 7.*e\+02 GiB.*output_vehicles=.*fewer times'):
+                           match=r'needs about .* GiB .*745 GiB for the result.*'
+                                 r'output_vehicles=.*fewer times'):
             lc.initial_response(f, 1e4, 0.01, timepts_num=10 ** 7)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
@@ -553,8 +554,8 @@ def test_memory_estimate_bounds_the_peak(monkeypatch):
         original = timeresp._check_request
 
         def spy(*args, **kwargs):
-            estimates.append((args, kwargs))
-            return original(*args, **kwargs)
+            estimates.append(original(*args, **kwargs))
+            return estimates[-1]
 
         monkeypatch.setattr(timeresp, '_check_request', spy)
         tracemalloc.start()
@@ -564,17 +565,17 @@ def test_memory_estimate_bounds_the_peak(monkeypatch):
         finally:
             tracemalloc.stop()
             monkeypatch.setattr(timeresp, '_check_request', original)
-        args, kwargs = estimates[-1]
-        solver = args[4]
-        result = 8 * f.N * t.size
-        estimate = 16 * f.N * t.size + solver.work_bytes(t.size, f.N, False)
-        assert peak <= estimate, method
+        # Outputs and states (N + 2 N rows) are returned.
+        result = 8 * 3 * f.N * t.size
+        assert peak <= estimates[-1], method
         assert peak < 3 * result + 2 ** 27, method
-    gather = timeresp._Gather(timeresp._ModalSolver(f).right,
-                              timeresp._ModalSolver(f)._coords(rows), (51, 50))
+    modal = timeresp._ModalSolver(f)
+    gather = timeresp._Gather(modal.right, modal._coords(rows), modal.shape)
     assert gather.dense and gather.heads is None
     # A small limit refuses a request that would otherwise run.
-    monkeypatch.setattr(timeresp, '_available_memory', lambda: 2 ** 20)
+    # (The full request's estimate is about 150 MB, one output's about 60 MB.)
+    monkeypatch.setattr(timeresp, '_available_memory',
+                        lambda: 100 * 2 ** 20 / timeresp.MAX_MEMORY_FRACTION)
     with pytest.raises(lc.ResponseTooLargeError, match=r'times fit at these outputs'):
         lc.initial_response(f, t, x0)
     assert lc.initial_response(f, t, x0, output_vehicles=[0]).outputs.shape == (1, 501)
