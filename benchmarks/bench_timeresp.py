@@ -1,4 +1,4 @@
-"""Benchmarks of the time responses (issue 4) against python-control's ``initial_response``.
+"""Benchmarks of the time responses against python-control's ``initial_response``.
 
 The horizon is that of the paper's Figs. simulation-symmetric / simulation-mistuned: the
 random initial condition (uniform on [-0.01, 0.01]) with ``k0 = 0.01``, ``b0 = 0.05`` decays
@@ -90,3 +90,52 @@ class InitialResponseN1e6:
 
     def peakmem_initial_response(self, outputs):
         lc.initial_response(self.formation, TIMES, self.x0, output_vehicles=self.vehicles)
+
+
+class InitialResponseAllOutputsN1e6:
+    """N = 10^6 (1001 x 1000 lattice), every output at 10 times: the modal peak memory.
+
+    The result is 10^6 x 10 values (80 MB); the modal method's work arrays are a few chunks
+    of the modal state, with no per-vehicle basis rows (10^6 x 1000 values before).
+    """
+
+    params = [['modal']]
+    param_names = ['method']
+    timeout = 900
+
+    def setup(self, method):
+        self.formation = _formation(1000, 'symmetric')
+        self.x0 = lc.random_initial_state(self.formation, rng=1234)
+        self.times = np.linspace(0.0, 2000.0, 10)
+
+    def peakmem_initial_response(self, method):
+        lc.initial_response(self.formation, self.times, self.x0, method=method)
+
+
+class MistunedPlatoon:
+    """A strongly mistuned platoon (eps = 0.999 k0, cond(S) ~ 1e41) with 101 times.
+
+    ``'auto'`` takes the sparse Taylor steps here (python-control's dense stepping returns
+    values near 1e286 for it); the python-control row is the cost of that wrong answer.
+    """
+
+    params = [['lattice_control', 'python-control'], ['initial', 'step']]
+    param_names = ['implementation', 'response']
+    timeout = 300
+
+    def setup(self, implementation, response):
+        self.formation = lc.lattice_formation(26, k0=6.3, b0=0.2, eps=0.999 * 6.3)
+        self.x0 = lc.random_initial_state(self.formation, rng=1)
+        self.times = np.linspace(0.0, 2000.0, 101)
+        self.sys = self.formation.to_ss(disturbance_vehicles=[12])
+
+    def time_response(self, implementation, response):
+        if implementation == 'python-control':
+            if response == 'initial':
+                ct.initial_response(self.sys, self.times, self.x0)
+            else:
+                ct.step_response(self.sys, self.times)
+        elif response == 'initial':
+            lc.initial_response(self.formation, self.times, self.x0)
+        else:
+            lc.step_response(self.formation, self.times, input_indices=12)

@@ -33,7 +33,12 @@ Methods (``method=``)
     time by a truncated Taylor series of the exponential of the input-augmented matrix (the
     algorithm of Al-Mohy and Higham, "Computing the action of the matrix exponential", 2011,
     with their parameter selection), which is python-control's exact discretization without
-    forming ``expm(A h)``.
+    forming ``expm(A h)``.  Its rounding errors are componentwise small, so a diagonal
+    scaling (the eigenvector scaling ``S`` of a mistuned formation) leaves them small.  When
+    ``cond(S)`` exceeds :data:`DENSE_AUTO_MAX_CONDITION` on a grounded formation, forced
+    responses are formed as the particular solution of each step's linear input (sparse
+    solves with ``L``) plus the freely decaying transient: stepping the state itself would
+    cancel a transient of up to ``cond(S)`` times the steady state at every step.
 ``'dense'``
     python-control's ``forced_response`` on the dense ``StateSpace``; the reference.
 ``'auto'``
@@ -1417,6 +1422,19 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
     ------
     TypeError
         For an unrecognized keyword, or an option and its alias both given.
+    ValueError
+        For invalid times (a final time that is not finite and > 0, `timepts_num` < 1,
+        unequal steps); :class:`MethodNotApplicableError` when `method` cannot treat the
+        formation; :class:`ResponseTooLargeError` before any work when the request needs more
+        than :data:`MAX_MEMORY_FRACTION` of the available memory.
+    ResponseBoundError
+        When the computed response is not finite or violates the growth bound of the exact
+        response (see the module docstring); the message names the method to use instead.
+
+    Warns
+    -----
+    LongRunWarning
+        When the run is estimated to take more than :data:`LONG_RUN_SECONDS`.
 
     Notes
     -----
@@ -1538,6 +1556,16 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
     -------
     control.TimeResponseData
 
+    Raises
+    ------
+    ValueError, ResponseBoundError
+        As in :func:`initial_response`.
+
+    Warns
+    -----
+    LongRunWarning
+        As in :func:`initial_response`.
+
     Examples
     --------
     A sinusoidal disturbance on vehicle 0 of a 2-D formation, against python-control:
@@ -1648,6 +1676,16 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
     Returns
     -------
     control.TimeResponseData
+
+    Raises
+    ------
+    ValueError, ResponseBoundError
+        As in :func:`initial_response`.
+
+    Warns
+    -----
+    LongRunWarning
+        As in :func:`initial_response`.
 
     Examples
     --------
