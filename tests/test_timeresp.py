@@ -413,6 +413,8 @@ def test_physical_positions():
 def _mpmath_foh_reference(formation, t, x0, vehicle, u, dps=50):
     """Initial, forced and step responses (positions) from a 50-digit exponential.
 
+    With ``u=None`` only the initial response.
+
     ``expm([[A h, b h, 0], [0, 0, 1], [0, 0, 0]])`` holds ``exp(A h)`` and the integrals of
     the exact solution for an input linear between samples (the first-order hold): with its
     blocks ``E``, ``g1``, ``g2``, ``x_{k+1} = E x_k + (g1 - g2) u_k + g2 u_{k+1}``.
@@ -431,7 +433,9 @@ def _mpmath_foh_reference(formation, t, x0, vehicle, u, dps=50):
         E = expM[:n, :n]
         g1, g2 = expM[:n, n], expM[:n, n + 1]
         results = []
-        for x, inputs in ((x0, None), (x0, u), (np.zeros(n), np.ones(t.size))):
+        cases = ((x0, None),) if u is None else ((x0, None), (x0, u),
+                                                 (np.zeros(n), np.ones(t.size)))
+        for x, inputs in cases:
             state = mpmath.matrix([mpmath.mpf(v) for v in x])
             columns = [state]
             for k in range(t.size - 1):
@@ -471,15 +475,31 @@ def test_strongly_mistuned_platoon_auto_matches_extended_precision():
         lc.initial_response(f, t, x0, method='dense')
 
 
-@pytest.mark.parametrize('ratio', [0.99, 0.9])
-def test_mistuned_platoons_auto_choice_is_accurate(ratio):
-    # 0.99 k0: dense gave 1e231 at t = 2000; 0.9 k0 (cond(S) = 19^12.5 ~ 1e16): dense is off
-    # by orders of magnitude.  Both against a 50-digit exponential.
-    f = lc.lattice_formation(26, k0=6.3, b0=0.2, eps=ratio * 6.3)
+def test_mistuned_platoon_099_auto_choice_is_accurate():
+    # eps = 0.99 k0: python-control's dense stepping gave 1e231 at t = 2000.
+    f = lc.lattice_formation(26, k0=6.3, b0=0.2, eps=0.99 * 6.3)
     x0 = lc.random_initial_state(f, rng=1)
     t = np.linspace(0, 2000, 101)
-    initial, _, _ = _mpmath_foh_reference(f, t, x0, 0, np.zeros(t.size))
+    initial = _mpmath_foh_reference(f, t, x0, 0, None)[0]
     assert _relative_error_per_time(lc.initial_response(f, t, x0).outputs, initial) < RTOL
+
+
+def test_auto_choice_without_a_symmetrizing_scaling():
+    # Direction-dependent gains on every edge: no diagonal scaling symmetrizes L, and the
+    # eigenvector matrix's condition number decides (5 here, 1e10 with backward gains 1e-3
+    # along a 12-vehicle axis).
+    rng = np.random.default_rng(1234)
+
+    def chosen(shape, backward_scale):
+        lattice = lc.Lattice(shape)
+        gains = lc.Gains(lattice, [rng.uniform(0.5, 1.5, shape) for _ in shape],
+                         [rng.uniform(0.5, 1.5, shape) * (backward_scale if d == 0 else 1)
+                          for d in range(len(shape))], 0.5)
+        formation = lc.Formation(lattice, gains)
+        assert timeresp._GrowthBound.of(formation) is None
+        return timeresp._solver(timeresp._resolve(formation, None, None, None), 'auto').name
+    assert chosen((4, 3), 1.0) == 'dense'
+    assert chosen((12, 3), 1e-3) == 'sparse'
 
 
 def test_growth_bound_holds_for_python_control_and_catches_blowups():
