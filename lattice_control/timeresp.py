@@ -91,7 +91,8 @@ from .statesp import DENSE_MAX_STATES, _vehicle_subset, formation_model, formati
 __all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
            'physical_positions', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES',
            'DENSE_AUTO_MAX_CONDITION', 'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS',
-           'MethodNotApplicableError', 'ResponseTooLargeError', 'ResponseBoundError', 'LongRunWarning']
+           'MethodNotApplicableError', 'ResponseTooLargeError', 'ResponseBoundError',
+           'LongRunWarning']
 
 #: Largest rounding-error amplification ``prod_d max(S_d) / min(S_d)`` accepted by ``'modal'``
 #: (a product of 1e6 with the unit roundoff keeps responses good to about 1e-10 relative).
