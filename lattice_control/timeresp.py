@@ -172,8 +172,6 @@ class LongRunWarning(UserWarning):
     """A response is estimated to take longer than :data:`LONG_RUN_SECONDS`."""
 
 
-_NotApplicable = MethodNotApplicableError
-
 
 # ---------------------------------------------------------------------------------------------
 # What is simulated: a formation and its model options
@@ -746,19 +744,20 @@ class _ModalSolver:
 
     def __init__(self, formation):
         if not formation.is_separable:
-            raise _NotApplicable(
+            raise MethodNotApplicableError(
                 "method='modal' needs a separable formation (a lattice with reference faces "
                 "and per-axis gain profiles); use method='sparse'")
         b0 = formation.uniform_damping
         if b0 is None:
-            raise _NotApplicable("method='modal' needs uniform damping (every b_i equal): "
-                                 "non-uniform damping couples the modes; use method='sparse'")
+            raise MethodNotApplicableError(
+                "method='modal' needs uniform damping (every b_i equal): non-uniform damping "
+                "couples the modes; use method='sparse'")
         operators = formation.axis_operators()
         scales = [_spectral.symmetrize(op)[2] for op in operators]
         spread = sum(float(ls.max() - ls.min()) for ls in scales)
         self.condition = math.exp(min(spread, 700.0))
         if self.condition > MODAL_MAX_CONDITION:
-            raise _NotApplicable(
+            raise MethodNotApplicableError(
                 f"method='modal' would amplify rounding errors by prod_d max(S_d)/min(S_d) = "
                 f"{self.condition:.3g} > MODAL_MAX_CONDITION = {MODAL_MAX_CONDITION:g} (the "
                 "eigenvectors of the mistuned axes are that ill-conditioned); use "
