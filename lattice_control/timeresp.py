@@ -66,7 +66,11 @@ input, which bounds ``||x(t)||_2 <= cond(S) (...)`` for any damping.  With unifo
 ``||x(t)||_2 <= cond(S) exp(-sigma t) (1 + K t) ||S x0||_2 / max(s)`` (plus the input
 term), ``sigma`` the decay rate of the least stable mode (exact for separable formations)
 and ``K = sqrt(lambda_max) + sqrt(1 + lambda_max^2 + b0^2)``: the response must decay at
-least like the stability margin.
+least like the stability margin.  Other formations with at most :data:`DENSE_AUTO_STATES`
+states are held to the Kreiss-type bound ``cond(V) exp(alpha t) ||x0||_2`` (plus the input
+term) of a dense eigendecomposition ``A = V diag(lambda) V^{-1}``, ``alpha = max Re lambda``
+(an estimate in floating point, so a factor 1e3 is allowed; unstable formations grow within
+it); larger ones are checked for finiteness only.
 
 Times must be equally spaced (as in python-control); every method samples the same exact
 solution.  Only the requested outputs (and, when asked for, the states) are stored, in time
@@ -140,6 +144,8 @@ _OPERATIONS_PER_SECOND = 2e9
 # the bounds themselves over-estimate the exact solution by cond(S) (1 + K t).
 _BOUND_RTOL = 1e-6
 _BOUND_FLOOR = 1e-250
+# Factor allowed beyond the Kreiss-type bound computed in floating point (_EigenBound).
+_EIGEN_SLACK = 1e3
 
 # theta_m of Al-Mohy and Higham (2011), Table 3.1 (unit roundoff 2^-53): the Taylor polynomial
 # of degree m, applied s times, is accurate when ||h A||_1 / s <= theta_m.
@@ -439,9 +445,16 @@ class _GrowthBound:
         lam_high = float(np.max(L.diagonal() + np.asarray(root.sum(axis=1)).reshape(-1)))
         return cls(np.asarray(phi, dtype=float), 0.0, lam_high, b0, formation.N)
 
+    slack = 0.0
+
     @property
     def condition(self):
         return math.exp(min(self.log_condition, 700.0))
+
+    @property
+    def description(self):
+        return "the energy of the symmetrized model" + (
+            " and its decay at the stability margin" if self.damping is not None else "")
 
     def log_bound(self, T, x0, U, disturbance):
         """``log`` of the bound on ``||x(t_k)||_2`` for one coordinate, for every time."""
@@ -1093,20 +1106,54 @@ class _DenseSolver:
         return x[pos_vehicles], x[self.N + vel_vehicles], (x if keep_states else None)
 
 
-def _eigenvector_condition(formation):
-    """2-norm condition number of the eigenvector matrix of the dense ``A`` (inf if defective)."""
-    A = formation.state_matrix().toarray()
-    try:
-        _, vectors = np.linalg.eig(A)
-        return float(np.linalg.cond(vectors))
-    except np.linalg.LinAlgError:
-        return math.inf
+class _EigenBound:
+    """Kreiss-type bound ``||exp(A t)||_2 <= cond(V) exp(alpha t)`` from a dense ``A = V D V^-1``.
+
+    For formations without a symmetrizing scaling and at most :data:`DENSE_AUTO_STATES`
+    states.  ``cond(V)`` and ``alpha`` (the largest real part, raised by the eigenvalues'
+    error bound ``cond(V) u ||A||_2``) are computed in floating point, so the bound is a
+    sound estimate rather than a proof; the check allows a factor :data:`_EIGEN_SLACK`.
+    With inputs, ``int_0^t cond(V) exp(alpha (t - s)) ||w(s)|| ds`` is added.
+    """
+
+    description = "the eigenvector condition number of A (a Kreiss-type bound)"
+    slack = math.log(_EIGEN_SLACK)
+
+    def __init__(self, formation):
+        A = formation.state_matrix().toarray()
+        try:
+            values, vectors = np.linalg.eig(A)
+            condition = float(np.linalg.cond(vectors))
+        except np.linalg.LinAlgError:
+            values, condition = np.zeros(1), math.inf
+        self.log_condition = math.log(condition) if condition > 0 else 0.0
+        self.condition = condition
+        error = condition * np.finfo(float).eps * float(np.linalg.norm(A, 2)) \
+            if math.isfinite(condition) else math.inf
+        self.alpha = float(values.real.max()) + error
+
+    def log_bound(self, T, x0, U, disturbance):
+        if not math.isfinite(self.condition):
+            return np.full(T.size, np.inf)
+        t = np.asarray(T, dtype=float) - float(T[0])
+        alpha = self.alpha
+        u_max = np.zeros(t.size) if U is None else \
+            np.maximum.accumulate(np.sqrt(np.einsum('ij,ij->j', U, U)))
+        # int_0^t exp(alpha s) ds, without cancellation for small alpha t.
+        growth = t if alpha == 0 else np.expm1(alpha * t) / alpha
+        with np.errstate(divide='ignore'):
+            log_bound = np.logaddexp(alpha * t + math.log(max(np.linalg.norm(x0), 0.0))
+                                     if np.any(x0) else np.full(t.size, -np.inf),
+                                     np.log(growth) + np.log(u_max))
+        return log_bound + self.log_condition + self.slack
 
 
 def _solver(model, method):
     """The solver for `method`, with the growth bound of its formation attached (or None)."""
     formation = model.formation
     bound = _GrowthBound.of(formation)
+    if bound is None and 2 * model.N <= DENSE_AUTO_STATES:
+        bound = _EigenBound(formation)
     solver = None
     if method in ('modal', 'auto'):
         try:
@@ -1118,15 +1165,13 @@ def _solver(model, method):
         if method == 'auto' and 2 * model.N <= DENSE_AUTO_STATES:
             # Accuracy, not size, decides: dense exponentials lose what the transient growth
             # of an ill-conditioned formation amplifies (up to cond(S)^2 relative).
-            condition = bound.condition if bound is not None else \
-                _eigenvector_condition(formation)
-            dense = condition <= DENSE_AUTO_MAX_CONDITION
+            dense = bound.condition <= DENSE_AUTO_MAX_CONDITION
         else:
             dense = method == 'dense'
         solver = _DenseSolver(formation) if dense else _SparseSolver(formation)
     solver.bound = bound
-    if solver.name == 'sparse' and bound is not None and formation.is_grounded \
-            and bound.condition > DENSE_AUTO_MAX_CONDITION:
+    if solver.name == 'sparse' and isinstance(bound, _GrowthBound) \
+            and formation.is_grounded and bound.condition > DENSE_AUTO_MAX_CONDITION:
         # Strong transient growth: forced responses as steady part plus free transient.
         solver.split = True
         solver.formation = formation
@@ -1240,10 +1285,9 @@ def _check_response(solver, T, x0, U, disturbance, outputs, states):
         raise ResponseBoundError(
             f"method={solver.name!r} returned ||x(t)||_2 >= {norms[k]:.3g} at t={T[k]:.6g}, "
             f"but the exact response is at most {math.exp(min(log_bound[k], 709.0)):.3g} "
-            f"there (bound exp({log_bound[k]:.4g}) from the energy of the symmetrized model "
-            + ("and its decay at the stability margin; " if bound.damping is not None else
-               "; ") + f"cond(S) = exp({bound.log_condition:.4g})): the computation lost "
-            "accuracy" + alternative)
+            f"there (bound exp({log_bound[k]:.4g}) from {bound.description}, condition "
+            f"number exp({bound.log_condition:.4g})): the computation lost accuracy"
+            + alternative)
 
 
 def _simulate(model, solver, T, x0, U, rows, keep_states):

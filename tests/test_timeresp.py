@@ -502,6 +502,30 @@ def test_auto_choice_without_a_symmetrizing_scaling():
     assert chosen((12, 3), 1e-3) == 'sparse'
 
 
+def test_kreiss_bound_of_a_formation_without_a_symmetrizing_scaling():
+    # Direction-dependent gains that make a grounded formation unstable (margin -0.0295,
+    # from dense eigenvalues below): the responses grow, within the Kreiss-type bound, and
+    # python-control, 'sparse' and 'auto' pass the check.
+    rng = np.random.default_rng(0)
+    lattice = lc.Lattice((4, 5))
+    f = lc.Formation(lattice, lc.Gains(lattice, [rng.uniform(.5, 2, (4, 5)) for _ in range(2)],
+                                       [rng.uniform(.5, 2, (4, 5)) for _ in range(2)], 0.01))
+    alpha = np.linalg.eigvals(f.state_matrix().toarray()).real.max()
+    assert alpha == pytest.approx(0.0295, abs=1e-4)
+    bound = timeresp._EigenBound(f)
+    t = np.linspace(0, 200, 201)
+    x0 = lc.random_initial_state(f, rng=1)
+    u = np.sin(t)
+    ref = ct.forced_response(f.to_ss(disturbance_vehicles=[2]), t, u, x0, return_states=True)
+    norms = np.linalg.norm(ref.states, axis=0)
+    assert norms[-1] > 100 * norms[0]                          # it grows
+    log_bound = bound.log_bound(t, x0, u[None, :], np.array([2]))
+    assert np.all(np.log(norms) <= log_bound - timeresp._EigenBound.slack + 1e-12)
+    for method in ('sparse', 'auto', 'dense'):
+        got = lc.forced_response(f, t, u[None, :], x0, disturbance_vehicles=[2], method=method)
+        assert _relative_error(got.outputs, ref.outputs) < RTOL, method
+
+
 def test_growth_bound_holds_for_python_control_and_catches_blowups():
     # The bound is rigorous: python-control's accurate responses of well-conditioned
     # formations (symmetric, mistuned, non-uniform damping, node references) satisfy it.
