@@ -13,7 +13,7 @@ from lattice_control import timeresp
 
 matplotlib.use('Agg')
 
-# The accuracy target for responses against python-control.
+# Accuracy target (relative) for responses against python-control and mpmath references.
 RTOL = 1e-8
 
 
