@@ -87,7 +87,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _spectral
-from ._validation import as_real_array, check_keywords, pop_alias
+from ._validation import as_real_array, check_flag, check_keywords, pop_alias
 from .formation import Formation
 from .stability import _symmetrizing_potential
 from .statesp import DENSE_MAX_STATES, _vehicle_subset, formation_model, formation_to_ss
@@ -237,8 +237,10 @@ def _resolve(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim):
         Ds = 1 if spatial_dim is None else spatial_dim
         if isinstance(Ds, bool) or not isinstance(Ds, numbers.Integral) or Ds < 1:
             raise ValueError(f"spatial_dim must be an integer >= 1, got spatial_dim={Ds!r}")
+        velocity = False if velocity_outputs is None else \
+            check_flag('velocity_outputs', velocity_outputs)
         return _Model(sysdata, _vehicle_subset('disturbance_vehicles', disturbance_vehicles, N),
-                      np.arange(N), bool(velocity_outputs), int(Ds), 'formation')
+                      np.arange(N), velocity, int(Ds), 'formation')
     model = formation_model(sysdata) if isinstance(sysdata, ct.StateSpace) else None
     given = [key for key, value in options.items() if value is not None]
     if model is not None:

@@ -671,3 +671,12 @@ def test_argument_errors_name_the_argument():
                        match=r"method='modal' needs a separable formation.*method='sparse'"):
         lc.initial_response(general, t, 0.01, method='modal')
     assert issubclass(lc.MethodNotApplicableError, ValueError)
+
+
+def test_velocity_outputs_must_be_a_flag():
+    formation = lc.lattice_formation((3, 2), k0=0.01, b0=0.05)
+    T = np.linspace(0, 10, 5)
+    with pytest.raises(TypeError, match="velocity_outputs must be True or False"):
+        lc.initial_response(formation, T, 'random', velocity_outputs='no', rng=1)
+    with_velocity = lc.initial_response(formation, T, 'random', velocity_outputs=True, rng=1)
+    assert with_velocity.noutputs == 2 * formation.N
