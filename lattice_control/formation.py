@@ -306,6 +306,10 @@ class Formation:
             where = f"graph of {self.lattice.num_nodes} nodes, N={self.N} vehicles"
         return f"<Formation {where}, gains {self.gains.description}>"
 
+    def _repr_html_(self):
+        from ._display import formation_html
+        return formation_html(self)
+
 
 def lattice_formation(shape, *, k0, b0, eps=0.0, references='x1+', axis=0):
     """A lattice formation with the paper's symmetric (``eps = 0``) or mistuned gains.

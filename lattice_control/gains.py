@@ -157,6 +157,10 @@ class Gains:
     def __repr__(self):
         return f"<Gains {self.description} on {self.lattice!r}>"
 
+    def _repr_html_(self):
+        from ._display import gains_html
+        return gains_html(self)
+
 
 class GraphGains:
     """Per-edge gains on a general :class:`InformationGraph`.
@@ -246,6 +250,10 @@ class GraphGains:
 
     def __repr__(self):
         return f"<GraphGains {self.description} on {self.graph!r}>"
+
+    def _repr_html_(self):
+        from ._display import gains_html
+        return gains_html(self)
 
 
 def _check_eps(k0, eps):

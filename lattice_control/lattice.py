@@ -305,6 +305,10 @@ class Lattice:
     def __hash__(self):
         return hash((self.shape, self.faces))
 
+    def _repr_html_(self):
+        from ._display import lattice_html
+        return lattice_html(self)
+
 
 class InformationGraph:
     """A general undirected information graph with a set of reference vehicles.
@@ -376,3 +380,7 @@ class InformationGraph:
     def __repr__(self):
         return (f"<InformationGraph: {self.num_nodes} nodes, {len(self._edges)} edges, "
                 f"N={self.N} vehicles, {self.reference_nodes.size} references>")
+
+    def _repr_html_(self):
+        from ._display import lattice_html
+        return lattice_html(self)

@@ -17,6 +17,7 @@ than :data:`DENSE_MAX_STATES` states; use the sparse operators of
 :class:`lattice_control.Formation` (``laplacian``, ``state_matrix()``) beyond that.
 """
 
+import collections
 import dataclasses
 import zlib
 
@@ -26,7 +27,7 @@ import numpy as np
 from ._validation import check_keywords
 from .formation import Formation, lattice_formation
 
-__all__ = ['DENSE_MAX_STATES', 'FormationTooLargeError', 'FormationModel',
+__all__ = ['DENSE_MAX_STATES', 'FormationTooLargeError', 'FormationModel', 'FormationStateSpace',
            'formation_to_ss', 'formation_ss', 'formation_model']
 
 #: Largest state dimension converted to a dense ``StateSpace`` (8192 states: a 512 MB A).
@@ -35,6 +36,70 @@ DENSE_MAX_STATES = 8192
 
 class FormationTooLargeError(ValueError):
     """Raised when a dense conversion would exceed :data:`DENSE_MAX_STATES`."""
+
+
+class FormationStateSpace(ct.StateSpace):
+    """The ``control.StateSpace`` that :func:`formation_to_ss` returns: a short display.
+
+    A ``control.StateSpace`` in every respect (matrices, signals, python-control's functions
+    and operators) except its displays: ``repr(sys)`` is one line (size, signal patterns such
+    as ``w[0..624]``, the formation's parameters) instead of python-control's loadable
+    listing of every matrix and signal, and Jupyter shows a small table (``_repr_html_``).
+    ``print(sys)`` (``str``) is python-control's, with the matrices; so is ``repr`` when a
+    ``repr_format`` is set on the system itself (``sys.repr_format = 'eval'``).  It also
+    pickles (python-control 0.10.2's ``StateSpace`` does not).  Systems that python-control
+    derives from it (``ct.feedback``, ``ct.interconnect``, ``ct.c2d``, ``sys[i, j]``,
+    ``ct.ss(sys)``) are plain ``StateSpace`` objects.
+
+    Examples
+    --------
+    >>> import lattice_control as lc
+    >>> sys = lc.formation_ss((26, 25), k0=0.01, b0=0.05, eps=0.001, name='f')
+    >>> sys
+    <FormationStateSpace f: 1250 states [p[0..624], v[0..624]], 625 inputs [w[0..624]] -> 625 outputs [e[0..624]]; 26 x 25 lattice, N=625 vehicles, references x1+, gains mistuned(k0=0.01, b0=0.05, eps=0.001, axis=0)>
+    """
+
+    def __repr__(self):
+        if self._repr_format is not None:
+            return super().__repr__()
+        from ._display import system_text
+        return system_text(self, formation_model(self))
+
+    def _repr_html_(self):
+        from ._display import system_html
+        return system_html(self, formation_model(self))
+
+    def __getstate__(self):
+        # python-control's update and output functions are closures over self, which
+        # pickle cannot store; they are rebuilt from the matrices on loading.
+        state = self.__dict__.copy()
+        state.pop('updfcn', None)
+        state.pop('outfcn', None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self.updfcn = lambda t, x, u, params: \
+            self.A @ np.atleast_1d(x) + self.B @ np.atleast_1d(u)
+        self.outfcn = lambda t, x, u, params: \
+            self.C @ np.atleast_1d(x) + self.D @ np.atleast_1d(u)
+
+
+_names_issued = collections.Counter()
+
+
+def _default_name(formation):
+    """``'formation 26x25'``, then ``'formation 26x25 (2)'``, ...: distinct within a session.
+
+    python-control warns when two systems of one ``ct.interconnect`` share a name.
+    """
+    lattice = formation.lattice
+    shape = getattr(lattice, 'shape', None)
+    base = (f"formation {'x'.join(map(str, shape))}" if shape is not None
+            else f"formation graph {lattice.num_nodes}")
+    _names_issued[base] += 1
+    count = _names_issued[base]
+    return base if count == 1 else f"{base} ({count})"
 
 
 @dataclasses.dataclass(frozen=True, repr=False)
@@ -104,14 +169,15 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
     spatial_dim : int, optional
         ``D_s``: the number of independent spatial coordinates (Remark 1).
     name : str, optional
-        System name (python-control's default naming when omitted).
+        System name (default ``'formation 26x25'`` from the lattice shape, with
+        `` (2)``, `` (3)``, ... appended to later systems of the same shape).
     max_states : int, optional
         Refuse to build more states than this (default :data:`DENSE_MAX_STATES`).
 
     Returns
     -------
-    control.StateSpace
-        ``A = [[0, I], [-L, -diag(b)]]``, ``B = [0; I]``, ``C = [I, 0]``, ``D = 0`` (restricted
+    FormationStateSpace
+        A ``control.StateSpace`` with a short display: ``A = [[0, I], [-L, -diag(b)]]``, ``B = [0; I]``, ``C = [I, 0]``, ``D = 0`` (restricted
         to the chosen vehicles), with the signal names of the module docstring.
 
     Raises
@@ -177,9 +243,9 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
     else:
         A, B, C = A1, B1, C1
     D = np.zeros((C.shape[0], B.shape[1]))
-    options = {} if name is None else {'name': name}
-    sys = ct.ss(A, B, C, D, states=state_names, inputs=input_names, outputs=output_names,
-                **options)
+    sys = FormationStateSpace(A, B, C, D, states=state_names, inputs=input_names,
+                              outputs=output_names,
+                              name=_default_name(formation) if name is None else name)
     model = FormationModel(formation, inputs, outputs, bool(velocity_outputs),
                            int(spatial_dim), _fingerprint(sys))
     sys._lattice_control_model = model
