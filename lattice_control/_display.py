@@ -315,12 +315,12 @@ class FormationResponse(ct.TimeResponseData):
     >>> import numpy as np, control as ct
     >>> from lattice_control._display import FormationResponse
     >>> t = np.linspace(0, 1, 11)
-    >>> response = FormationResponse(t, np.outer(np.arange(1, 31), t),
-    ...                              output_labels=[f"e[{i}]" for i in range(30)])
-    >>> response.plot().axes.shape                   # one panel: the envelope of 30 vehicles
+    >>> response = FormationResponse(t, np.outer(np.arange(1, 9), t), issiso=False,
+    ...                              output_labels=[f"e[{i}]" for i in range(8)])
+    >>> response.plot().axes.shape                    # one panel: the envelope of 8 vehicles
     (1, 1)
     >>> response.plot(envelope=False).axes.shape     # python-control's: one per output
-    (30, 1)
+    (8, 1)
     """
 
     def plot(self, *args, envelope=None, **kwargs):

@@ -116,31 +116,65 @@ def hinf_plot(N, norms, *, label='$\\|G_{we}\\|_\\infty$', ax=None, **kwargs):
     return _control_plot(lines, ax, ax.legend())
 
 
-def eigenvalue_plot(eigenvalues, *, reference=None, labels=('state space', 'PDE'), ax=None):
+#: Formations and systems with at most this many states have all their eigenvalues drawn
+#: by :func:`eigenvalue_plot`; larger ones their ``count`` rightmost.
+EIGENVALUE_PLOT_ALL_STATES = 2000
+
+
+def _eigenvalues(name, data, count):
+    """The eigenvalues to draw: given values, or those of a formation or an LTI system."""
+    from .formation import Formation
+    if isinstance(data, ct.LTI) and not isinstance(data, ct.StateSpace):
+        data = ct.ss(data)
+    if isinstance(data, (Formation, ct.StateSpace)):
+        from .stability import least_stable_eigenvalues
+        states = 2 * data.N if isinstance(data, Formation) else data.nstates
+        if count is None:
+            count = states if states <= EIGENVALUE_PLOT_ALL_STATES else 200
+        return least_stable_eigenvalues(data, min(count, states))
+    try:
+        values = np.asarray(data, dtype=complex)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be an array of complex numbers, a "
+                        "lattice_control.Formation or a python-control system, got "
+                        f"{type(data).__name__}") from None
+    return values
+
+
+def eigenvalue_plot(eigenvalues, *, reference=None, labels=('state space', 'PDE'), ax=None,
+                    count=None):
     """Closed-loop eigenvalues in the complex plane, optionally against a second set.
 
     Parameters
     ----------
-    eigenvalues : array_like of complex
-        For example the state-space eigenvalues.
-    reference : array_like of complex, optional
+    eigenvalues : array_like of complex, Formation or control.StateSpace
+        The eigenvalues, or a formation or system whose closed-loop eigenvalues to draw
+        (computed by :func:`lattice_control.least_stable_eigenvalues`; a transfer function
+        is converted with ``ct.ss``).
+    reference : array_like of complex, Formation or control.StateSpace, optional
         A second set, for example the PDE's (Fig. Eig_comparison).
     labels : pair of str
+    count : int, optional
+        For a formation or system: draw its `count` rightmost eigenvalues (default all of
+        them up to :data:`EIGENVALUE_PLOT_ALL_STATES` states, else the 200 rightmost).
 
     Examples
     --------
     >>> import matplotlib
     >>> matplotlib.use('Agg')
-    >>> import lattice_control.plotting as lcp
+    >>> import lattice_control as lc, lattice_control.plotting as lcp
     >>> cplt = lcp.eigenvalue_plot([-1 + 1j, -1 - 1j], reference=[-1.01 + 1j])
     >>> len(cplt.lines[0, 0])
     2
+    >>> f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5)        # 2 N = 18 eigenvalues
+    >>> lcp.eigenvalue_plot(f).lines[0, 0][0].get_xdata().size
+    18
     """
     figure, ax = _axes(ax)
-    values = np.asarray(eigenvalues, dtype=complex)
+    values = _eigenvalues('eigenvalues', eigenvalues, count)
     lines = ax.plot(values.real, values.imag, 'o', mfc='none', label=labels[0])
     if reference is not None:
-        other = np.asarray(reference, dtype=complex)
+        other = _eigenvalues('reference', reference, count)
         lines += ax.plot(other.real, other.imag, 'x', label=labels[1])
     ax.axvline(0.0, color='0.6', lw=0.8)
     ax.set_xlabel('real part')
@@ -176,6 +210,13 @@ def error_plot(response, *, outputs=None, max_traces=50, ax=None):
     data = np.asarray(response.outputs).reshape(-1, time.size)
     labels = list(response.output_labels) if response.output_labels is not None else \
         [f"y[{i}]" for i in range(data.shape[0])]
+    what = 'vehicles'
+    traces = getattr(response, 'ntraces', 0)
+    if traces and data.shape[0] == len(labels) * traces:
+        # A response with several traces (a step from each input): rows are output-major.
+        names = response.trace_labels or [f"trace {j}" for j in range(traces)]
+        labels = [f"{label}, {name}" for label in labels for name in names]
+        what = 'traces'
     chosen = list(range(data.shape[0])) if outputs is None else list(outputs)
     lines = []
     if len(chosen) <= max_traces:
@@ -184,11 +225,14 @@ def error_plot(response, *, outputs=None, max_traces=50, ax=None):
     else:
         band = data[chosen]
         ax.fill_between(time, band.min(axis=0), band.max(axis=0), color='C0', alpha=0.25,
-                        label=f"envelope of {len(chosen)} vehicles")
+                        label=f"envelope of {len(chosen)} {what}")
         for i in chosen[:5]:
             lines += ax.plot(time, data[i], lw=1.0, label=labels[i])
     ax.set_xlabel('time $t$')
-    ax.set_ylabel('$\\tilde p_i(t) = p_i(t) - p_i^*(t)$')
+    if any(labels[i].startswith('edot[') for i in chosen):
+        ax.set_ylabel('errors $\\tilde p_i(t)$ and $\\dot{\\tilde p}_i(t)$')
+    else:
+        ax.set_ylabel('$\\tilde p_i(t) = p_i(t) - p_i^*(t)$')
     legend = ax.legend(fontsize='small', ncol=2) if len(lines) <= 10 else None
     return _control_plot(lines, ax, legend)
 
@@ -253,8 +297,14 @@ def lattice_plot(formation_or_lattice, *, arrows=True, ax=None):
     ax.set_xlabel('$x_1$')
     ax.set_ylabel('$x_2$' if lattice.ndim == 2 else '')
     ax.set_aspect('equal', adjustable='datalim')
-    legend = ax.legend(handles=[vehicles, references], loc='upper left',
-                       bbox_to_anchor=(1.0, 1.0), fontsize='small')
+    # The legend sits inside the axes, in head room above the drawing, so that a plain
+    # savefig (no bbox_inches='tight') keeps it and it never covers a vehicle.
+    low, high = float(position[:, 1].min()), float(position[:, 1].max())
+    span = max(high - low, float(np.ptp(position[:, 0])), 1.0)
+    ax.update_datalim([(float(position[0, 0]), high + 0.3 * span)])
+    ax.autoscale_view()
+    legend = ax.legend(handles=[vehicles, references], loc='upper center', ncol=2,
+                       fontsize='small')
     return _control_plot(lines, ax, legend)
 
 
