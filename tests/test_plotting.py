@@ -82,3 +82,73 @@ def test_mode_plot_blanks_references():
     assert data.shape == (3, 4) and data.mask[:, -1].all() and not data.mask[:, :-1].any()
     with pytest.raises(ValueError, match='one entry per vehicle'):
         lc.mode_plot(np.arange(5), lat)
+
+
+@pytest.mark.parametrize('shape', [(3, 3), (6, 5), (12,), (4, 12), (20, 3)])
+def test_lattice_plot_legend_survives_a_plain_savefig(shape, tmp_path):
+    lat = lc.Lattice(shape)
+    cplt = lc.lattice_plot(lc.Formation(lat, lc.mistuned_gains(lat, 0.01, 0.5, 0.001)))
+    cplt.figure.savefig(tmp_path / 'lattice.png')        # no bbox_inches='tight'
+    renderer = cplt.figure.canvas.get_renderer()
+    legend = cplt.legend.get_window_extent(renderer)
+    figure = cplt.figure.bbox
+    assert figure.x0 <= legend.x0 and legend.x1 <= figure.x1
+    assert figure.y0 <= legend.y0 and legend.y1 <= figure.y1
+    # ... and it covers no vehicle: every node is drawn outside the legend box.
+    ax = cplt.axes[0, 0]
+    position = lat.positions()
+    if lat.ndim == 1:
+        position = np.column_stack([position[:, 0], np.zeros(lat.num_nodes)])
+    pixels = ax.transData.transform(position)
+    assert not np.any((pixels[:, 0] > legend.x0 - 4) & (pixels[:, 0] < legend.x1 + 4)
+                      & (pixels[:, 1] > legend.y0 - 4) & (pixels[:, 1] < legend.y1 + 4))
+
+
+def test_eigenvalue_plot_of_a_formation_and_a_system():
+    f = lc.lattice_formation((4, 3), k0=0.5, b0=0.2, eps=0.1)
+    N = f.N
+    L = f.laplacian.toarray()
+    A = np.block([[np.zeros((N, N)), np.eye(N)], [-L, -0.2 * np.eye(N)]])
+    expected = np.linalg.eigvals(A)
+
+    def drawn(cplt, k=0):
+        line = cplt.lines[0, 0][k]
+        return line.get_xdata() + 1j * line.get_ydata()
+
+    def same(values, reference):
+        key = lambda z: (round(z.real, 9), round(z.imag, 9))  # noqa: E731
+        return np.allclose(sorted(values, key=key), sorted(reference, key=key), atol=1e-10)
+
+    cplt = lc.eigenvalue_plot(f, reference=f.to_ss())
+    assert same(drawn(cplt, 0), expected) and same(drawn(cplt, 1), expected)
+    # A foreign system (dense poles) and a transfer function.
+    foreign = ct.ss(A, np.eye(2 * N)[:, :1], np.eye(2 * N)[:1], 0)
+    assert same(drawn(lc.eigenvalue_plot(foreign)), expected)
+    assert same(drawn(lc.eigenvalue_plot(ct.tf([1.0], [1.0, 3.0, 2.0]))), [-1.0, -2.0])
+    # count: the rightmost few.
+    rightmost = expected[np.argsort(-expected.real, kind='stable')][:6]
+    assert np.allclose(np.sort(drawn(lc.eigenvalue_plot(f, count=6)).real),
+                       np.sort(rightmost.real), atol=1e-10)
+    with pytest.raises(TypeError, match='eigenvalues must be an array of complex numbers, a '
+                                        'lattice_control.Formation or a python-control '
+                                        'system, got str'):
+        lc.eigenvalue_plot('poles')
+
+
+def test_eigenvalue_plot_of_a_large_formation_draws_the_rightmost():
+    big = lc.lattice_formation((1001, 1000), k0=0.01, b0=0.5)     # 2 N = 2 10^6 states
+    cplt = lc.eigenvalue_plot(big, count=20)
+    real = cplt.lines[0, 0][0].get_xdata()
+    assert real.size == 20
+    # s = -b0/2 + sqrt(b0^2/4 - lambda_min) with lambda_min the least eigenvalue of the
+    # m = n1 - 1 vehicle path grounded at one end, 4 k0 sin^2(pi / (2 (2 m + 1))) in closed
+    # form (the x2 axis, without references, contributes its zero eigenvalue).
+    lam = 4 * 0.01 * np.sin(np.pi / (2 * (2 * 1000 + 1))) ** 2
+    assert real.max() == pytest.approx(-0.25 + np.sqrt(0.0625 - lam), rel=1e-9)
+
+
+def test_error_plot_labels_velocity_outputs():
+    sys = lc.formation_ss(4, k0=1.0, b0=1.0, velocity_outputs=True)
+    response = ct.initial_response(sys, np.linspace(0, 5, 11), np.ones(sys.nstates))
+    cplt = lc.error_plot(response)
+    assert 'dot' in cplt.axes[0, 0].get_ylabel()

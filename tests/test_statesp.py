@@ -108,3 +108,16 @@ def test_formation_ss_errors():
         lc.formation_ss(4, k0=1.0, b0=1.0, spatial_dim=0)
     with pytest.raises(ValueError, match=r'eps must be in \[0, k0\)'):
         lc.formation_ss(4, k0=1.0, b0=1.0, eps=2.0)
+
+
+def test_package_systems_are_named_state_space_subclasses():
+    f = lc.lattice_formation((4, 3), k0=0.5, b0=0.2)
+    sys = f.to_ss()
+    assert isinstance(sys, lc.FormationStateSpace) and isinstance(sys, ct.StateSpace)
+    assert sys.name.startswith('formation 4x3')
+    assert f.to_ss().name != sys.name
+    assert lc.formation_model(sys).formation is f
+    assert len(repr(sys)) < 250
+    # Systems python-control derives are plain StateSpace objects without the model.
+    derived = ct.feedback(sys, np.eye(sys.ninputs))
+    assert type(derived) is ct.StateSpace and lc.formation_model(derived) is None
