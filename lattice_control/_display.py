@@ -192,10 +192,11 @@ def lattice_svg(lattice, formation=None, size=160):
 
     parts = [f"<svg xmlns='http://www.w3.org/2000/svg' width='{width:.0f}' "
              f"height='{height:.0f}' viewBox='0 0 {width:.1f} {height:.1f}'>"]
+    # One path per colour keeps the drawing small: 'M x y L x y' per segment.
+    segments = {}
     for i, j in lattice.edges().tolist():
         (x1, y1), (x2, y2) = point(i), point(j)
-        parts.append(f"<line x1='{x1:.1f}' y1='{y1:.1f}' x2='{x2:.1f}' y2='{y2:.1f}' "
-                     "stroke='#bbb' stroke-width='1'/>")
+        segments.setdefault(('#bbb', 1), []).append(f"M{x1:.1f} {y1:.1f}L{x2:.1f} {y2:.1f}")
     if formation is not None and getattr(formation.gains, 'full', None) is not None:
         values, colour = _direction_colours(formation)
         for (axis, direction), gain in values.items():
@@ -204,10 +205,11 @@ def lattice_svg(lattice, formation=None, size=160):
                 if target < 0:
                     continue
                 (x1, y1), (x2, y2) = point(node), point(target)
-                parts.append(
-                    f"<line x1='{x1:.1f}' y1='{y1:.1f}' x2='{x1 + 0.4 * (x2 - x1):.1f}' "
-                    f"y2='{y1 + 0.4 * (y2 - y1):.1f}' stroke='{colour(gain[node])}' "
-                    "stroke-width='2'/>")
+                segments.setdefault((colour(gain[node]), 2), []).append(
+                    f"M{x1:.1f} {y1:.1f}L{x1 + 0.4 * (x2 - x1):.1f} {y1 + 0.4 * (y2 - y1):.1f}")
+    for (stroke, thickness), pieces in segments.items():
+        parts.append(f"<path d='{''.join(pieces)}' stroke='{stroke}' "
+                     f"stroke-width='{thickness}' fill='none'/>")
     mask = lattice.reference_mask.ravel().tolist()
     for node, reference in enumerate(mask):
         x, y = point(node)

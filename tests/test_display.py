@@ -197,6 +197,7 @@ def test_formation_html_table_and_thumbnail():
     lattice = lc.Lattice((6, 5))
     f = lc.Formation(lattice, lc.mistuned_gains(lattice, k0=0.01, b0=0.05, eps=0.001))
     page = f._repr_html_()
+    assert len(page) < 8000
     for row in ('6 x 5 (D = 2)', '>25<', 'x1+', 'mistuned', '>0.01<', '>0.001<'):
         assert row in page
     svg = re.search(r'<svg.*</svg>', page).group(0)
@@ -205,7 +206,7 @@ def test_formation_html_table_and_thumbnail():
     assert sum("fill='#d62728'" in c for c in circles) == lattice.reference_nodes.size
     directed = sum(lattice.neighbors(int(n), a, d) >= 0 for n in lattice.vehicle_nodes
                    for a in range(2) for d in (1, -1))
-    assert len(re.findall('<line', svg)) == len(lattice.edges()) + directed
+    assert svg.count('M') == len(lattice.edges()) + directed       # one segment each
     assert '_assembled' not in f.__dict__
     lattice_page = lattice._repr_html_()
     assert '<svg' in lattice_page and '>30<' in lattice_page and '>49<' in lattice_page
