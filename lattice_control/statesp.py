@@ -53,10 +53,15 @@ class FormationStateSpace(ct.StateSpace):
 
     Examples
     --------
+    >>> import control as ct
     >>> import lattice_control as lc
     >>> sys = lc.formation_ss((26, 25), k0=0.01, b0=0.05, eps=0.001, name='f')
     >>> sys
-    <FormationStateSpace f: 1250 states [p[0..624], v[0..624]], 625 inputs [w[0..624]] -> 625 outputs [e[0..624]]; 26 x 25 lattice, N=625 vehicles, references x1+, gains mistuned(k0=0.01, b0=0.05, eps=0.001, axis=0)>
+    <FormationStateSpace f: 1250 states [p[0..624], v[0..624]], 625 inputs [w[0..624]]
+    -> 625 outputs [e[0..624]]; 26 x 25 lattice, N=625 vehicles, references x1+,
+    gains mistuned(k0=0.01, b0=0.05, eps=0.001, axis=0)>
+    >>> len(repr(sys)) < 250 < 20000 < len(repr(ct.ss(sys)))   # a plain copy lists it all
+    True
     """
 
     def __repr__(self):
@@ -177,8 +182,9 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
     Returns
     -------
     FormationStateSpace
-        A ``control.StateSpace`` with a short display: ``A = [[0, I], [-L, -diag(b)]]``, ``B = [0; I]``, ``C = [I, 0]``, ``D = 0`` (restricted
-        to the chosen vehicles), with the signal names of the module docstring.
+        A ``control.StateSpace`` with a short display: ``A = [[0, I], [-L, -diag(b)]]``,
+        ``B = [0; I]``, ``C = [I, 0]``, ``D = 0`` (restricted to the chosen vehicles), with
+        the signal names of the module docstring.
 
     Raises
     ------
