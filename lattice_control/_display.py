@@ -24,8 +24,9 @@ THUMBNAIL_MAX_NODES = 400
 #: Largest number of nodes along one axis drawn as a thumbnail (denser drawings are noise).
 THUMBNAIL_MAX_SIDE = 40
 
-#: Responses with more outputs than this plot the envelope view by default.
-ENVELOPE_MIN_OUTPUTS = 5
+#: Responses with up to this many outputs keep python-control's plot (one panel per
+#: output) by default; larger ones plot the envelope view.
+PANEL_MAX_OUTPUTS = 5
 
 _LABEL = re.compile(r'^(?P<prefix>[^\[\]]*)\[(?P<index>\d+)(?P<rest>(,[^\]]*)?)\]$')
 
@@ -306,7 +307,7 @@ class FormationResponse(ct.TimeResponseData):
     """A ``control.TimeResponseData`` whose ``plot`` suits formations of many vehicles.
 
     Identical to python-control's response in every attribute and method except ``plot``:
-    with more than :data:`ENVELOPE_MIN_OUTPUTS` outputs (and no python-control plot options
+    with more than :data:`PANEL_MAX_OUTPUTS` outputs (and no python-control plot options
     given) it draws the envelope view of :func:`lattice_control.plotting.error_plot` in one
     panel instead of one cramped panel per output.
 
@@ -337,7 +338,7 @@ class FormationResponse(ct.TimeResponseData):
         envelope : bool, optional
             True for the envelope view, False for python-control's plot (one panel per
             output).  By default the envelope view is used when the response has more than
-            :data:`ENVELOPE_MIN_OUTPUTS` outputs and only envelope keywords are given.
+            :data:`PANEL_MAX_OUTPUTS` outputs and only envelope keywords are given.
 
         Returns
         -------
@@ -345,7 +346,7 @@ class FormationResponse(ct.TimeResponseData):
         """
         if envelope is None:
             envelope = (not args and set(kwargs) <= _ENVELOPE_OPTIONS
-                        and self.noutputs > ENVELOPE_MIN_OUTPUTS)
+                        and self.noutputs > PANEL_MAX_OUTPUTS)
         if not envelope:
             return super().plot(*args, **kwargs)
         unknown = sorted(set(kwargs) - _ENVELOPE_OPTIONS)
@@ -355,5 +356,5 @@ class FormationResponse(ct.TimeResponseData):
                 f"max_traces; got {len(args)} positional argument(s) and keyword(s) "
                 f"{unknown}; use envelope=False for python-control's plot options")
         from .plotting import error_plot
-        kwargs.setdefault('max_traces', ENVELOPE_MIN_OUTPUTS - 1)
+        kwargs.setdefault('max_traces', PANEL_MAX_OUTPUTS - 1)
         return error_plot(self, **kwargs)
