@@ -292,3 +292,17 @@ def test_multi_trace_envelope_labels():
     labels = [t.get_text() for t in cplt.legend.get_texts()]
     assert labels[0] == 'envelope of 12 traces'
     assert labels[1].startswith('e[0], ')
+
+
+def test_package_responses_plot_the_envelope():
+    f = lc.lattice_formation((6, 5), k0=0.01, b0=0.05)
+    resp = lc.initial_response(f, np.linspace(0, 50, 51), initial_state='random', rng=1234)
+    if not isinstance(resp, FormationResponse):
+        pytest.skip('lattice_control.timeresp builds plain control.TimeResponseData')
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        cplt = resp.plot()
+    assert cplt.axes.shape == (1, 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')       # python-control's cramped 25 panels
+        assert resp.plot(envelope=False).axes.shape == (25, 1)
