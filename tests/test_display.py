@@ -39,8 +39,8 @@ def plain_copy(sys, name=None):
 
 def mime_bundle(obj):
     """What Jupyter stores for a displayed object: every format IPython computes."""
-    shell = pytest.importorskip('IPython.core.interactiveshell').InteractiveShell.instance()
-    data, _ = shell.display_formatter.format(obj)
+    formatters = pytest.importorskip('IPython.core.formatters')
+    data, _ = formatters.DisplayFormatter().format(obj)
     return data
 
 
