@@ -87,6 +87,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _spectral
+from ._display import FormationResponse
 from ._validation import as_real_array, check_flag, check_keywords, pop_alias
 from .formation import Formation
 from .stability import _symmetrizing_potential
@@ -1551,7 +1552,7 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
     _check_request(model, T.size, rows, keep, solver, _step(T))
     Y, X = _simulate(model, solver, T, x0, None, rows, keep)
     issiso = single or (model.noutputs == 1 and model.ninputs == 1)
-    return ct.TimeResponseData(
+    return FormationResponse(
         T, Y, _states(X, Y), None, params=params, issiso=issiso,
         output_labels=[model.output_label(r) for r in rows], input_labels=None,
         state_labels=model.state_labels if keep else None, sysname=model.name,
@@ -1676,7 +1677,7 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
     Y, X = _simulate(model, solver, T, x0, U, rows, keep)
     inputs_out = np.zeros((model.ninputs, T.size)) if U is None else U
     issiso = (single and model.ninputs == 1) or (model.noutputs == 1 and model.ninputs == 1)
-    return ct.TimeResponseData(
+    return FormationResponse(
         T, Y, _states(X, Y), inputs_out, params=params, issiso=issiso,
         output_labels=[model.output_label(r) for r in rows], input_labels=model.input_labels,
         state_labels=model.state_labels if keep else None, sysname=model.name,
@@ -1819,7 +1820,7 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
         for c in range(model.spatial_dim):
             U[nd * c + where[chosen]] = 1.0
         Y, X = _simulate(model, solver, T, x0, U, rows, keep)
-        return ct.TimeResponseData(
+        return FormationResponse(
             T, Y, _states(X, Y), U, params=params, issiso=False, output_labels=labels,
             input_labels=model.input_labels, state_labels=model.state_labels if keep else None,
             sysname=model.name, plot_inputs=False, title="Step response for " + model.name,
@@ -1840,7 +1841,7 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
     input_labels = model.input_labels
     if single_in:
         input_labels = [input_labels[i] for i in traces]
-    return ct.TimeResponseData(
+    return FormationResponse(
         T, Y, _states(X, Y), U_out, issiso=issiso, output_labels=labels, input_labels=input_labels,
         state_labels=model.state_labels if keep else None, title="Step response for "
         + model.name, transpose=transpose, return_x=return_x, squeeze=squeeze,
