@@ -1,0 +1,32 @@
+"""The README's Jupyter example runs, and what its comments claim is what the package returns."""
+
+import pathlib
+import re
+
+import numpy as np
+import pytest
+
+README = pathlib.Path(__file__).resolve().parents[1] / 'README.md'
+
+
+@pytest.mark.skipif(not README.exists(), reason="README.md is not beside the tests")
+def test_jupyter_example_runs_and_its_comments_are_true():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    text = README.read_text()
+    block = re.search(r"## In Jupyter\n\n```python\n(.*?)```", text, re.S).group(1)
+    namespace = {}
+    exec(compile(block, str(README), 'exec'), namespace)
+    plt.close('all')
+    margin, sys = namespace['margin'], namespace['sys']
+    assert repr(margin).startswith("StabilityMargin(margin=0.00408491,")
+    assert f"{margin:.3g} s^-1, time constant {1 / margin:.0f} s" == \
+        '0.00408 s^-1, time constant 245 s'
+    # -Re of the rightmost eigenvalue of the dense A, independently.
+    assert margin == pytest.approx(-np.linalg.eigvals(sys.A).real.max(), rel=1e-9)
+    import lattice_control as lc
+    assert float(20 * np.log10(lc.hinfnorm(namespace['formation']))) == pytest.approx(76.96,
+                                                                                       abs=5e-3)
+    assert repr(sys).startswith('<FormationStateSpace formation 26x25: 1250 states '
+                                '[p[0..624], v[0..624]], 625 inputs [w[0..624]] -> ')
