@@ -56,6 +56,7 @@ Examples
 (25, 25, 50)
 """
 
+from .exceptions import *  # noqa: F401,F403
 from .lattice import *  # noqa: F401,F403
 from .gains import *  # noqa: F401,F403
 from .formation import *  # noqa: F401,F403

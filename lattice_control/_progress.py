@@ -14,8 +14,10 @@ __all__ = []
 
 def interactive():
     """Whether someone is watching: a Jupyter kernel, or a terminal on stderr."""
-    if 'ipykernel' in sys.modules:
-        return True
+    ipython = sys.modules.get('IPython')
+    shell = ipython.get_ipython() if ipython is not None else None
+    if shell is not None and getattr(shell, 'kernel', None) is not None:
+        return True     # a Jupyter kernel (importing ipykernel alone is no sign of one)
     try:
         return sys.stderr.isatty()
     except (AttributeError, ValueError):   # closed or replaced streams

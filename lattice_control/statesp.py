@@ -25,17 +25,14 @@ import control as ct
 import numpy as np
 
 from ._validation import as_index_array, check_flag, check_integer, check_keywords
+from .exceptions import FormationTooLargeError
 from .formation import Formation, lattice_formation
 
-__all__ = ['DENSE_MAX_STATES', 'FormationTooLargeError', 'FormationModel', 'FormationStateSpace',
+__all__ = ['DENSE_MAX_STATES', 'FormationModel', 'FormationStateSpace',
            'formation_to_ss', 'formation_ss', 'formation_model']
 
 #: Largest state dimension converted to a dense ``StateSpace`` (8192 states: a 512 MB A).
 DENSE_MAX_STATES = 8192
-
-
-class FormationTooLargeError(ValueError):
-    """Raised when a dense conversion would exceed :data:`DENSE_MAX_STATES`."""
 
 
 class FormationStateSpace(ct.StateSpace):

@@ -157,7 +157,8 @@ from ._results import PeakResult, ScalarResult
 from .formation import Formation
 from .formulas import symmetric_axis_eigenvalues
 from .stability import MarginNoConvergence, stability_margin
-from .statesp import DENSE_MAX_STATES, FormationTooLargeError, formation_model
+from .exceptions import FormationTooLargeError
+from .statesp import DENSE_MAX_STATES, formation_model
 
 __all__ = ['HinfNorm', 'H2Norm', 'hinfnorm', 'h2norm']
 

@@ -89,15 +89,15 @@ import scipy.sparse as sp
 from . import _spectral
 from ._display import FormationResponse
 from ._validation import as_real_array, check_flag, check_keywords, pop_alias
+from .exceptions import (LongRunWarning, MethodNotApplicableError, ResponseBoundError,
+                         ResponseTooLargeError)
 from .formation import Formation
 from .stability import _symmetrizing_potential
 from .statesp import DENSE_MAX_STATES, _vehicle_subset, formation_model, formation_to_ss
 
 __all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
            'physical_positions', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES',
-           'DENSE_AUTO_MAX_CONDITION', 'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS',
-           'MethodNotApplicableError', 'ResponseTooLargeError', 'ResponseBoundError',
-           'LongRunWarning']
+           'DENSE_AUTO_MAX_CONDITION', 'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS']
 
 #: Largest rounding-error amplification ``prod_d max(S_d) / min(S_d)`` accepted by ``'modal'``
 #: (a product of 1e6 with the unit roundoff keeps responses good to about 1e-10 relative).
@@ -153,31 +153,6 @@ _EIGEN_SLACK = 1e3
 _THETA = {5: 2.40e-3, 10: 1.44e-1, 15: 6.41e-1, 20: 1.44, 25: 2.43, 30: 3.54, 35: 4.7,
           40: 6.0, 45: 7.2, 50: 8.5, 55: 9.9}
 _METHODS = ('auto', 'modal', 'sparse', 'dense')
-
-
-class MethodNotApplicableError(ValueError):
-    """The requested ``method`` cannot treat this formation; the message names one that can."""
-
-
-class ResponseTooLargeError(ValueError):
-    """A response would need more memory than :data:`MAX_MEMORY_FRACTION` allows.
-
-    Raised before any work; the message gives the estimate, the limit and the ways to ask
-    for less (fewer outputs with `output_indices` or `output_vehicles`, fewer times).
-    """
-
-
-class ResponseBoundError(ArithmeticError):
-    """A computed response violates a bound that the exact solution satisfies.
-
-    The method lost accuracy (or produced non-finite values); the message gives the time,
-    the computed norm, the bound and the method to use instead.
-    """
-
-
-class LongRunWarning(UserWarning):
-    """A response is estimated to take longer than :data:`LONG_RUN_SECONDS`."""
-
 
 
 # ---------------------------------------------------------------------------------------------
