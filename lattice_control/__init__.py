@@ -4,6 +4,9 @@ An extension of python-control for N double-integrator vehicles whose informatio
 D-dimensional lattice (Hao, Barooah and Mehta, "Stability margin scaling laws for distributed
 formation control as a function of network structure").
 
+Errors and warnings (:mod:`lattice_control.exceptions`; each subclasses a built-in)
+    FormationTooLargeError, MethodNotApplicableError, ResponseTooLargeError,
+    ResponseBoundError, MarginNoConvergence, LongRunWarning
 Information graphs (:mod:`lattice_control.lattice`)
     Lattice, InformationGraph
 Gains (:mod:`lattice_control.gains`)
@@ -12,21 +15,21 @@ Gains (:mod:`lattice_control.gains`)
 Sparse formation model (:mod:`lattice_control.formation`)
     Formation, AxisOperator, lattice_formation
 python-control systems (:mod:`lattice_control.statesp`)
-    formation_to_ss, formation_ss, formation_model, FormationModel, DENSE_MAX_STATES,
-    FormationTooLargeError
+    formation_to_ss, formation_ss, formation_model, FormationModel, FormationStateSpace,
+    DENSE_MAX_STATES
 Stability margin, the paper's Definition 1 (:mod:`lattice_control.stability`)
-    stability_margin, least_stable_eigenvalues, StabilityMargin, MarginNoConvergence,
-    MODE_SHAPE_MAX_NODES
+    stability_margin, least_stable_eigenvalues, StabilityMargin, MODE_SHAPE_MAX_NODES
 Disturbance norms of G_we (:mod:`lattice_control.sysnorm`)
     hinfnorm, HinfNorm, h2norm, H2Norm
 Time responses (:mod:`lattice_control.timeresp`)
     initial_response, step_response, forced_response, random_initial_state,
-    physical_positions, MODAL_MAX_CONDITION, DENSE_AUTO_STATES
+    physical_positions, MODAL_MAX_CONDITION, DENSE_AUTO_STATES, DENSE_AUTO_MAX_CONDITION,
+    MAX_MEMORY_FRACTION, LONG_RUN_SECONDS
 The paper's closed forms (:mod:`lattice_control.formulas`)
     theorem1_margin, corollary1_margin, theorem2_margin, corollary2_margin,
     dirichlet_symmetric_margin, dirichlet_mistuned_margin, asymmetric_margin_limit,
-    hinf_growth_rate, lemma_least_eigenvalue,
-    lemma_margin, theorem3_eigenvalue, symmetric_axis_eigenvalues,
+    hinf_growth_rate, lemma_least_eigenvalue, lemma_margin, theorem3_eigenvalue,
+    symmetric_axis_eigenvalues,
     symmetric_laplacian_eigenvalues, symmetric_laplacian_eigenvalue_min,
     symmetric_margin_exact
 The PDE model (:mod:`lattice_control.pde`)
@@ -43,6 +46,17 @@ Fitted scaling laws (:mod:`lattice_control.fitting`)
     fitted_slope
 Plots (:mod:`lattice_control.plotting`; each returns a ``control.ControlPlot``)
     margin_plot, eigenvalue_plot, error_plot, hinf_plot, lattice_plot, mode_plot
+
+Every result is a number first: :class:`StabilityMargin` and :class:`H2Norm` are frozen
+``float`` subclasses and :class:`HinfNorm` a ``(gain, frequency)`` tuple that acts as its gain,
+each carrying the method that computed it.
+
+Private cores, imported by the public modules above and by nothing else:
+``_spectral`` (relatively accurate 1-D axis spectra and closed-loop roots), ``_separable``
+(Kronecker-sum structure: axis spectra, smallest sums, Perron pairs, the one rightmost
+ordering), ``_sensitivity`` (gradients of margin and norm, shared by sensitivity and design),
+``_results`` (number-like results), ``_validation`` (argument checks), ``_progress`` (tqdm
+bars), ``_display`` (short and HTML displays).
 
 Not star-imported: :mod:`lattice_control.paper` (the paper's experiments),
 :mod:`lattice_control.figures` (their figures), :mod:`lattice_control.report` and
