@@ -147,6 +147,17 @@ _MAX_SHIFTS = 128
 _RETRIES = 2
 # Backward error above which an ARPACK pair is not accepted as converged.
 _RESIDUAL_TOL = 1e-8
+# Rayleigh-quotient steps that refine each returned eigenvalue.
+_REFINE_STEPS = 6
+# Below this many states a failed sparse search falls back to dense eig, refined and counted.
+_RESCUE_DENSE_STATES = 1000
+# Most LU factorisations of P(s) that one argument-principle count may use.
+_COUNT_MAX_FACTORISATIONS = 3000
+# Relative accuracy (of the scale of T and B) assumed of the eigenvalue estimates that
+# flatten the argument in a count.
+_POLE_TRUST = 1e-9
+# Unit eigenvectors of numerically equal values further apart than this are independent.
+_INDEPENDENT = 1e-4
 
 
 class MarginNoConvergence(spla.ArpackNoConvergence):
@@ -167,6 +178,10 @@ class MarginNoConvergence(spla.ArpackNoConvergence):
 
     def __init__(self, msg, eigenvalues):
         super().__init__(msg, np.asarray(eigenvalues, dtype=complex), None)
+
+
+class _Incomplete(Exception):
+    """Internal: a count shows eigenvalues that the shifts did not find."""
 
 
 class _Unconverged(Exception):
@@ -215,16 +230,77 @@ def _format_complex(z):
 
 
 # -- ordering --------------------------------------------------------------------------------
+def _rightmost_order(values):
+    """The permutation that sorts eigenvalues rightmost first (the module docstring's rule)."""
+    values = np.asarray(values, dtype=complex).ravel()
+    if values.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    first = np.argsort(-values.real, kind='stable')
+    values = values[first]
+    tolerance = _TIE_RTOL * float(np.max(np.abs(values)))
+    cluster = np.concatenate([[0], np.cumsum(-np.diff(values.real) > tolerance)])
+    return first[np.lexsort((-values.real, -values.imag, np.abs(values.imag), cluster))]
+
+
 def _sort_rightmost(values):
     """Sort eigenvalues rightmost first with the tie rule of the module docstring."""
     values = np.asarray(values, dtype=complex).ravel()
-    if values.size == 0:
-        return values
-    values = values[np.argsort(-values.real, kind='stable')]
-    tolerance = _TIE_RTOL * float(np.max(np.abs(values)))
-    cluster = np.concatenate([[0], np.cumsum(-np.diff(values.real) > tolerance)])
-    order = np.lexsort((-values.real, -values.imag, np.abs(values.imag), cluster))
-    return values[order]
+    return values[_rightmost_order(values)]
+
+
+def _distinct(values, vectors, errors):
+    """Indices of the distinct eigenvalues among `values`, multiple ones by eigenvectors.
+
+    Values closer than their error estimates (and at least ``1e-9`` of the largest) form a
+    cluster; its members are taken in order of increasing error, and one is kept when its
+    unit eigenvector (a column of `vectors`) lies further than ``_INDEPENDENT`` from the span
+    of those already kept.  Two numerically equal values are thus one eigenvalue unless their
+    eigenvectors are independent.
+    """
+    values = np.asarray(values, dtype=complex)
+    if values.size < 2:
+        return np.arange(values.size)
+    errors = np.asarray(errors, dtype=float)
+    scale = max(float(np.max(np.abs(values))), 1e-300)
+    radius = max(1e-9 * scale, 100 * float(np.max(errors)))
+    pairs = cKDTree(np.column_stack([values.real, values.imag])).query_pairs(
+        radius, output_type='ndarray')
+    links = sp.coo_array((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                         shape=(values.size, values.size))
+    _, cluster = connected_components(links, directed=False)
+    keep = []
+    for label in np.unique(cluster):
+        members = np.flatnonzero(cluster == label)
+        if members.size == 1:
+            keep.append(members[0])
+            continue
+        basis = np.zeros((vectors.shape[0], 0), dtype=complex)
+        for j in members[np.argsort(errors[members], kind='stable')]:
+            v = vectors[:, j] / np.linalg.norm(vectors[:, j])
+            r = v - basis @ (basis.conj().T @ v)
+            size = np.linalg.norm(r)
+            if size > _INDEPENDENT:
+                keep.append(j)
+                basis = np.column_stack([basis, r / size])
+    return np.sort(np.array(keep, dtype=np.intp))
+
+
+def _parity(permutation):
+    """0 for an even permutation, 1 for an odd one (cycle count by pointer doubling)."""
+    p = np.asarray(permutation, dtype=np.intp)
+    n = p.size
+    label, step = np.arange(n), p.copy()
+    for _ in range(max(1, int(n).bit_length())):
+        label = np.minimum(label, label[step])
+        step = step[step]
+    return int(n - np.count_nonzero(label == np.arange(n))) % 2
+
+
+def _segment_distance(a, b, points):
+    """Distance from the segment ``[a, b]`` of the complex plane to the nearest of `points`."""
+    d = b - a
+    t = np.clip(((points - a) * np.conj(d)).real / (abs(d)**2), 0.0, 1.0)
+    return float(np.min(np.abs(points - (a + t * d))))
 
 
 # -- argument handling -----------------------------------------------------------------------
@@ -473,7 +549,11 @@ def _compute(target, method, k, want_vector):
         return _exact(target.formation, k, want_vector)
     if method == 'dense':
         return _dense(target, k, want_vector)
-    return _SparseSolver(target.formation).solve(k, want_vector)
+    solver = _SparseSolver(target.formation)
+    result = solver.solve(k, want_vector)
+    if solver.uncertified is not None:
+        warnings.warn(solver.uncertified, UserWarning, stacklevel=3)
+    return result
 
 
 # -- mode shapes -----------------------------------------------------------------------------
@@ -727,6 +807,9 @@ class _SparseSolver:
             self.T = L
         self.symmetric = phi is not None
         self.rng = np.random.default_rng(1234)
+        # Set to a message when a result could not be certified complete.
+        self.uncertified = None
+        self._pattern = None
 
     # Operators -----------------------------------------------------------------------------
     def _arpack(self, solver, operator, nev, v0):
@@ -901,7 +984,7 @@ class _SparseSolver:
         return np.concatenate([v, -(self.T @ u) - self.b * v])
 
     def _run_shift(self, sigma, nev):
-        """Eigenvalues of A nearest `sigma`, checked; returns (values, vectors, radius)."""
+        """Eigenvalues of A nearest `sigma`, checked: (values, vectors, radius, errors)."""
         n = 2 * self.N
         operator = self._shift_operator(sigma)
         # Random (seeded): any structured start vector is orthogonal to some modes.
@@ -909,30 +992,25 @@ class _SparseSolver:
         try:
             theta, vectors = self._arpack(spla.eigs, operator, nev, v0)
         except _Unconverged as exc:
-            return None, sigma + 1.0 / exc.partial[exc.partial != 0], None
+            return None, sigma + 1.0 / exc.partial[exc.partial != 0], None, None
         values = sigma + 1.0 / theta
         scale = float(abs(self.T).sum(axis=1).max()) + self.b_max + 1.0
         applied = np.column_stack([self._apply_A(vectors[:, j]) for j in range(nev)])
         residual = np.linalg.norm(applied - vectors * values, axis=0) / (
             (scale + np.abs(values)) * np.linalg.norm(vectors, axis=0))
         if np.any(residual > _RESIDUAL_TOL):
-            return None, values[residual <= _RESIDUAL_TOL], None
+            return None, values[residual <= _RESIDUAL_TOL], None, None
         radius = float(np.max(np.abs(values - sigma)))
-        return values, vectors, radius
+        # The backward error times the scale estimates each value's error (cond ~ 1).
+        return values, vectors, radius, residual * (scale + np.abs(values))
 
     def _quadratic(self, k, want_vector):
         n = 2 * self.N
         if n <= max(k, 20) + 2:
-            # Too small for ARPACK (it needs nev < n - 1): solve the same A densely.
-            values, vectors = np.linalg.eig(self._dense_A())
-            ordered = _sort_rightmost(values)[:k]
-            vector = None
-            if want_vector:
-                column = vectors[:self.N, int(np.argmin(np.abs(values - ordered[0])))]
-                vector = _on_lattice(self.formation, self._position_vector(column))
-            return ordered, vector
+            # Too small for ARPACK (it needs nev < n - 1): dense eig of the same A, refined.
+            return self._dense_refined(k, want_vector)
         box = self._enclosure()
-        discs = []          # (centre, radius, values, vectors)
+        discs = []          # (centre, radius, values, vectors, errors)
         origin = 0.0 if self.grounded else 1e-2 * self.b_min
         # Few eigenvalues at the origin (ARPACK's cost grows with them, and the origin's
         # disc only has to reach the least stable ones); more at the scanning shifts.
@@ -940,30 +1018,40 @@ class _SparseSolver:
         sigma = complex(origin)
         found = np.empty(0, dtype=complex)
         if k == 1 and self.symmetric and self.grounded:
-            values, vectors, radius = self._run_shift(sigma, 1)
+            values, vectors, radius, errors = self._run_shift(sigma, 1)
             if values is not None:
                 if self._perron_certifies(values[0], vectors[:self.N, 0]):
-                    discs.append((sigma, radius, values, vectors))
+                    discs.append((sigma, radius, values, vectors, errors))
                     vector = self._quadratic_vector(discs, values[0]) if want_vector else None
                     return _sort_rightmost(values), vector
         for _ in range(_MAX_SHIFTS):
-            values, vectors, radius = self._run_shift(sigma, nev)
+            values, vectors, radius, errors = self._run_shift(sigma, nev)
             if values is None:
                 converged = vectors
+                if n <= _RESCUE_DENSE_STATES:
+                    return self._dense_refined(k, want_vector)
                 raise MarginNoConvergence(
                     f"ARPACK did not converge at the shift {_format_complex(sigma)} "
                     f"(N={self.N}) after {_RETRIES} retries; the eigenvalues carried are the "
                     "converged ones found so far", _sort_rightmost(
                         np.concatenate([found, converged, np.conj(converged)])))
-            discs.append((sigma, radius, values, vectors))
-            found = self._merge(discs)
+            discs.append((sigma, radius, values, vectors, errors))
+            found, found_vectors, found_errors = self._merge(discs, self.N)
             ordered = _sort_rightmost(found)
             if ordered.size >= k:
                 bound = ordered[k - 1].real - _TIE_RTOL * float(np.max(np.abs(ordered)))
                 gap = self._uncovered(discs, bound, box)
                 if gap is None:
-                    return ordered[:k], self._quadratic_vector(discs, ordered[0]) \
-                        if want_vector else None
+                    try:
+                        return self._certified(found, found_vectors, found_errors, found, k,
+                                               want_vector)
+                    except _Incomplete as exc:
+                        if n <= _RESCUE_DENSE_STATES:
+                            return self._dense_refined(k, want_vector)
+                        raise MarginNoConvergence(
+                            f"{exc}; the shifts covered the enclosure but missed some "
+                            f"(N={self.N}); the eigenvalues carried are those found",
+                            _sort_rightmost(found)) from None
             else:
                 bound = -math.inf
                 gap = (0.0, origin, origin)
@@ -979,6 +1067,297 @@ class _SparseSolver:
             + ("" if self.symmetric else ", gains not symmetrisable") +
             "); the eigenvalues carried are those found; method='dense' is exact for small N",
             _sort_rightmost(found))
+
+    def _dense_refined(self, k, want_vector):
+        """All eigenvalues of the dense A, the leading ones refined and certified by a count.
+
+        Dense ``eig`` is accurate to ``eps ||A||`` only, which a large damping or a tiny
+        Laplacian eigenvalue makes relatively large; the refinement restores the digits.
+        """
+        A = self._dense_A()
+        values, vectors = np.linalg.eig(A)
+        error = np.finfo(float).eps * float(np.linalg.norm(A))
+        errors = np.full(values.size, error)
+        try:
+            return self._certified(values, vectors[:self.N], errors, values, k, want_vector)
+        except _Incomplete as exc:
+            raise MarginNoConvergence(
+                f"{exc} (N={self.N}); the eigenvalues carried are those of dense eig",
+                _sort_rightmost(values)) from None
+
+    # Refinement, distinct eigenvectors and the count -----------------------------------------
+    def _scale(self):
+        return float(abs(self.T).sum(axis=1).max()) + self.b_max + 1e-300
+
+    def _pencil_lu(self, s):
+        """Sparse LU of ``P(s) = s^2 I + s B + T`` (real for real s); None when singular."""
+        shift = s.real if s.imag == 0 else s
+        if self._pattern is None:
+            # T's CSC pattern with its diagonal: P(s) only changes the diagonal entries.
+            T = sp.csc_array(self.T + sp.diags_array(np.zeros(self.N)), copy=True)
+            T.sum_duplicates()
+            T.sort_indices()
+            rows = T.indices
+            columns = np.repeat(np.arange(self.N), np.diff(T.indptr))
+            self._pattern = T, np.flatnonzero(rows == columns)
+        T, diagonal = self._pattern
+        data = T.data.astype(complex if isinstance(shift, complex) else float)
+        data[diagonal] += shift * shift + shift * self.b
+        matrix = sp.csc_array((data, T.indices, T.indptr), shape=T.shape)
+        try:
+            return spla.splu(matrix, permc_spec='MMD_AT_PLUS_A', diag_pivot_thresh=0.1,
+                             options=dict(SymmetricMode=True))
+        except RuntimeError:
+            return None
+
+    def _rayleigh(self, s, u, w):
+        """The root nearest `s` of ``w^H P(z) u = 0``, solved without cancellation."""
+        a = np.vdot(w, u)
+        beta = np.vdot(w, self.b * u)
+        ell = np.vdot(w, self.T @ u)
+        if a == 0:
+            return None
+        if np.isrealobj(u) and np.isrealobj(w) and beta * beta >= 4 * a * ell:
+            root = math.sqrt(beta * beta - 4 * a * ell)
+            q = -(beta + math.copysign(root, beta)) / 2
+        else:
+            root = np.sqrt(complex(beta * beta - 4 * a * ell))
+            if (np.conj(beta) * root).real < 0:
+                root = -root
+            q = -(beta + root) / 2
+        candidates = [q / a] + ([ell / q] if q != 0 else [])
+        best = min(candidates, key=lambda z: abs(z - s))
+        return complex(best) if np.iscomplexobj(best) and complex(best).imag != 0 \
+            else float(np.real(best))
+
+    def _refine(self, s, u):
+        """Two-sided Rayleigh quotient iteration for ``P(s) u = 0``, from ``(s, u)``.
+
+        Each step solves with the sparse LU of ``P(s)`` (and of ``P(s)^H`` for the left
+        vector ``w`` when ``T`` is not symmetric; for a symmetric ``T`` it is ``conj(u)``)
+        and takes the nearest root of the scalar quadratic ``w^H P(z) u = 0``.  The
+        coefficients are those of ``T`` and ``B`` separately, so the eigenvalue comes out
+        accurate relative to the scale of ``T`` and ``s B``, without the ``eps ||A||`` floor
+        of ``A``'s damping entries.  Returns ``(s, u, backward_error)``.
+        """
+        real = s.imag == 0
+        u = np.asarray(u, dtype=complex)
+        if real:
+            u = (u * np.exp(-1j * np.angle(u[np.argmax(np.abs(u))]))).real
+            s = float(s.real)
+        u = u / np.linalg.norm(u)
+        w = np.conj(u) if self.symmetric else u.copy()
+        for _ in range(_REFINE_STEPS):
+            lu = self._pencil_lu(complex(s))
+            if lu is None:
+                break       # singular to working precision: s is an eigenvalue
+            derivative = 2 * s + self.b
+            rhs = derivative * u
+            if np.iscomplexobj(rhs) and lu.U.dtype.kind != 'c':
+                u_next = lu.solve(np.ascontiguousarray(rhs.real)) \
+                    + 1j * lu.solve(np.ascontiguousarray(rhs.imag))
+            else:
+                u_next = lu.solve(np.ascontiguousarray(rhs))
+            if self.symmetric:
+                w_next = np.conj(u_next)
+            else:
+                left = np.conj(derivative) * w
+                if np.iscomplexobj(left) and lu.U.dtype.kind != 'c':
+                    w_next = lu.solve(np.ascontiguousarray(left.real), trans='T') \
+                        + 1j * lu.solve(np.ascontiguousarray(left.imag), trans='T')
+                else:
+                    w_next = lu.solve(np.ascontiguousarray(left), trans='H')
+            norms = np.linalg.norm(u_next), np.linalg.norm(w_next)
+            if not (np.all(np.isfinite(norms)) and min(norms) > 0):
+                break
+            u_next, w_next = u_next / norms[0], w_next / norms[1]
+            s_next = self._rayleigh(s, u_next, w_next)
+            if s_next is None or not np.isfinite(s_next):
+                break
+            u, w = u_next, w_next
+            converged = abs(s_next - s) <= 4 * np.finfo(float).eps * abs(s_next)
+            s = s_next
+            if converged:
+                break
+        return complex(s), u, self._backward_error(complex(s), u)
+
+    def _backward_error(self, s, u):
+        residual = self.T @ u + (s * s + s * self.b) * u
+        return float(np.linalg.norm(residual) / (
+            (self._scale() + abs(s) * self.b_max + abs(s)**2) * np.linalg.norm(u)))
+
+    def _certified(self, values, vectors, errors, poles, k, want_vector):
+        """The `k` rightmost of the candidates, refined, distinct and certified complete.
+
+        `values` (with position vectors and error estimates) are the eigenvalues found; the
+        leading ones are refined (:meth:`_refine`), numerically equal ones are kept once per
+        independent eigenvector, and the eigenvalues right of a cut ``Re s = c`` just left of
+        the ``k``-th are counted (:meth:`_count_right_of`).  Raises :class:`_Incomplete`
+        when the count shows more eigenvalues than were found; records a warning (the
+        result is uncertified) when the count cannot be completed.
+        """
+        values = np.asarray(values, dtype=complex)
+        order = _rightmost_order(values)
+        values, vectors, errors = values[order], vectors[:, order], np.asarray(errors)[order]
+        scale = max(float(np.max(np.abs(values))), 1e-300) if values.size else 1.0
+        if values.size < k:
+            raise _Incomplete(f"only {values.size} eigenvalues were found, {k} asked for")
+        kth = values[k - 1].real
+        slack = _TIE_RTOL * scale + 10 * float(np.max(errors[:k]))
+        chosen = np.flatnonzero((np.arange(values.size) < k + 2) | (values.real >= kth - slack))
+        refined, refined_vectors, refined_errors = [], [], []
+        for j in chosen:
+            s = values[j]
+            real = abs(s.imag) <= max(10 * errors[j], 1e-12 * scale)
+            if not real and s.imag < 0:
+                continue        # the conjugate of an upper member, added below
+            start = complex(s.real) if real else s
+            s_new, u, error = self._refine(start, vectors[:, j])
+            if not error <= _RESIDUAL_TOL:
+                s_new, u, error = s, vectors[:, j], errors[j] / scale
+            refined.append(s_new)
+            refined_vectors.append(u)
+            refined_errors.append(error * (scale + abs(s_new)))
+            if s_new.imag != 0:
+                refined.append(np.conj(s_new))
+                refined_vectors.append(np.conj(u))
+                refined_errors.append(refined_errors[-1])
+        refined = np.array(refined, dtype=complex)
+        refined_vectors = np.column_stack(refined_vectors)
+        refined_errors = np.array(refined_errors)
+        keep = _distinct(refined, refined_vectors, refined_errors)
+        refined, refined_vectors = refined[keep], refined_vectors[:, keep]
+        order = _rightmost_order(refined)
+        refined, refined_vectors = refined[order], refined_vectors[:, order]
+        if refined.size < k:
+            raise _Incomplete(f"only {refined.size} distinct eigenvalues were found near the "
+                              f"{k} rightmost")
+        kth = refined[k - 1].real
+        tie = _TIE_RTOL * max(float(np.max(np.abs(refined))), 1e-300)
+        # The known points (refined, and the other estimates not close to a refined one) flatten
+        # the argument of det P in the count; the cut goes midway to the next one left.
+        poles = np.asarray(poles, dtype=complex)
+        if poles.size < 2 * self.N and 2 * self.N <= _RESCUE_DENSE_STATES:
+            # Cheap here, and with every eigenvalue estimated the count needs few points.
+            poles = np.concatenate([poles, np.linalg.eigvals(self._dense_A())])
+        if poles.size and refined.size:
+            near = np.min(np.abs(poles[:, None] - refined[None, :]), axis=1)
+            poles = poles[near > 1e-7 * scale]
+        poles = np.concatenate([refined, poles])
+        below = poles.real[poles.real < kth - tie - 1e-9 * scale]
+        next_re = float(below.max()) if below.size else kth - 0.2 * scale
+        cut = 0.5 * (kth + next_re)
+        count = self._count_right_of(cut, poles)
+        found = int(np.sum(refined.real > cut))
+        if count is None:
+            self.uncertified = (
+                f"the sparse eigenvalues could not be certified complete: the argument-"
+                f"principle count of the zeros of det(s^2 I + s B + L) right of Re s = "
+                f"{cut:.6g} did not converge within {self._count_budget()} factorisations "
+                f"(N={self.N}); the result is uncertified (an eigenvalue may be missing)")
+        elif count != found:
+            raise _Incomplete(f"a count of the zeros of det(s^2 I + s B + L) finds {count} "
+                              f"eigenvalues right of Re s = {cut:.6g}, the shifts found {found}")
+        vector = None
+        if want_vector:
+            vector = _on_lattice(self.formation, self._position_vector(refined_vectors[:, 0]))
+        return refined[:k], vector
+
+    def _count_budget(self):
+        return int(min(_COUNT_MAX_FACTORISATIONS, 3e7 / (self.T.nnz + self.N)))
+
+    def _count_right_of(self, cut, poles):
+        """How many eigenvalues of A have ``Re s > cut``; None when the count fails.
+
+        For a symmetric ``T`` and ``-b_min/2 < cut < 0`` only real eigenvalues lie there,
+        and they are counted by Sylvester's inertia of ``P(cut)`` (each eigenvalue branch of
+        the increasing ``P(s)`` crosses zero once between ``cut`` and 0, where ``P = T``
+        is positive semidefinite).  Otherwise by the argument principle on a rectangle that
+        holds the enclosure's part right of ``cut``: the winding of ``det P(s) / prod (s - p)``
+        over the known points ``p`` (which only flatten the argument; the count does not
+        depend on them) plus the number of ``p`` inside.  The boundary is sampled adaptively,
+        finer near the points ``p``, until each step changes ``log`` of the ratio by less
+        than ``pi/4``, and shorter than twice the distance to a point ``p`` that lies within
+        ``_POLE_TRUST`` (relative) of it: the points are estimates accurate to that.
+        """
+        scale = self._scale()
+        if self.symmetric and -self.b_min / 2 < cut < 0:
+            lu = self._pencil_lu(complex(cut))
+            if lu is not None and np.array_equal(lu.perm_r, lu.perm_c):
+                pivots = lu.U.diagonal()
+                if np.min(np.abs(pivots)) > 1e-12 * scale:
+                    return int(np.sum(pivots < 0))
+        box = self._enclosure()
+        if self.symmetric:
+            height = 1.05 * box['omega_max'] + 1e-3 * scale
+            right = 0.25 * height
+        else:
+            height = right = 1.05 * box['radius'] + 1e-3 * scale
+        if cut >= right:
+            return 0
+        budget = self._count_budget()
+        poles = np.asarray(poles, dtype=complex)
+        evaluations = [0]
+
+        def log_ratio(z):
+            evaluations[0] += 1
+            lu = self._pencil_lu(complex(z))
+            if lu is None:
+                return None
+            pivots = lu.U.diagonal()
+            if np.any(pivots == 0):
+                return None
+            modulus = float(np.sum(np.log(np.abs(pivots))))
+            angle = float(np.sum(np.angle(pivots)))
+            angle += math.pi * (_parity(lu.perm_r) + _parity(lu.perm_c))
+            if poles.size:
+                difference = z - poles
+                modulus -= float(np.sum(np.log(np.abs(difference))))
+                angle -= float(np.sum(np.angle(difference)))
+            return modulus, angle
+
+        corners = [complex(cut, -height), complex(right, -height), complex(right, height),
+                   complex(cut, height)]
+        points = []
+        for start, stop in zip(corners, corners[1:] + corners[:1]):
+            points.extend(start + (stop - start) * np.arange(8) / 8)
+        points.append(corners[0])
+        logs = []
+        for z in points[:-1]:
+            value = log_ratio(z)
+            if value is None:
+                return None
+            logs.append(value)
+        logs.append(logs[0])
+        stack = [(points[j], points[j + 1], logs[j], logs[j + 1])
+                 for j in range(len(points) - 2, -1, -1)]
+        smallest = 1e-13 * (height + abs(cut) + right)
+        guard = _POLE_TRUST * scale
+        total = 0.0
+        while stack:
+            a, b, fa, fb = stack.pop()
+            change = fb[1] - fa[1]
+            change = (change + math.pi) % (2 * math.pi) - math.pi
+            length = abs(b - a)
+            near = _segment_distance(a, b, poles) if poles.size else math.inf
+            # A point p closer than `guard` may be a zero's estimate on the other side of the
+            # boundary: the two would cancel in the sampled ratio unless steps stay short
+            # next to p.  Further away, p and its zero are on the same side.
+            if abs(change) <= math.pi / 4 and abs(fb[0] - fa[0]) <= math.pi / 4 \
+                    and (length <= 2 * near or near > guard):
+                total += change
+                continue
+            if evaluations[0] >= budget or length < smallest:
+                return None
+            middle = 0.5 * (a + b)
+            fm = log_ratio(middle)
+            if fm is None:
+                return None
+            stack.append((middle, b, fm, fb))
+            stack.append((a, middle, fa, fm))
+        inside = int(np.sum((poles.real > cut) & (poles.real < right)
+                            & (np.abs(poles.imag) < height)))
+        return int(round(total / (2 * math.pi))) + inside
 
     def _perron_certifies(self, s, x):
         """Is the real eigenvalue `s` with position vector `x` certainly the rightmost?
@@ -1006,45 +1385,37 @@ class _SparseSolver:
                          [-self.T.toarray(), -np.diag(self.b)]])
 
     @staticmethod
-    def _merge(discs):
-        """Union of the eigenvalues of all discs (with mirror images), multiplicities kept.
+    def _merge(discs, N):
+        """Union of the eigenvalues of all discs (with mirror images), once per eigenvector.
 
-        Within each disc the list is complete, so an eigenvalue's multiplicity is the largest
-        count of it in any one disc; values closer than a tolerance are the same eigenvalue.
+        Values within their error estimates of each other are one eigenvalue unless their
+        eigenvectors are independent (:func:`_distinct`): a value found in several discs, or
+        twice in one (a spurious copy of a poorly resolved Ritz value), is kept once, while a
+        multiple eigenvalue keeps one value per independent eigenvector.  Returns the values,
+        their position vectors and error estimates.
         """
-        values, owner = [], []
-        for index, (_, _, disc_values, _) in enumerate(discs):
-            for mirrored, part in ((0, disc_values), (1, np.conj(disc_values))):
-                values.append(part)
-                owner.append(np.full(part.size, 2 * index + mirrored))
-        values = np.concatenate(values)
-        owner = np.concatenate(owner)
-        scale = float(np.max(np.abs(values))) if values.size else 1.0
-        tolerance = 1e-9 * max(scale, 1e-300)
-        pairs = cKDTree(np.column_stack([values.real, values.imag])).query_pairs(
-            tolerance, output_type='ndarray')
-        links = sp.coo_array((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
-                             shape=(values.size, values.size))
-        _, cluster = connected_components(links, directed=False)
-        merged = []
-        for label in np.unique(cluster):
-            members = np.flatnonzero(cluster == label)
-            owners, counts = np.unique(owner[members], return_counts=True)
-            best = owners[np.argmax(counts)]
-            merged.append(values[members[owner[members] == best]])
-        return np.concatenate(merged)
+        values, vectors, errors = [], [], []
+        for disc in discs:
+            disc_values, disc_vectors, disc_errors = disc[2], disc[3][:N], disc[4]
+            values += [disc_values, np.conj(disc_values)]
+            vectors += [disc_vectors, np.conj(disc_vectors)]
+            errors += [disc_errors, disc_errors]
+        values, vectors, errors = np.concatenate(values), np.hstack(vectors), \
+            np.concatenate(errors)
+        keep = _distinct(values, vectors, errors)
+        return values[keep], vectors[:, keep], errors[keep]
 
     def _chords(self, discs, omega):
         """Intervals of Re s covered at heights omega by each disc and its mirror image."""
-        centres = np.array([c for c, _, _, _ in discs] + [np.conj(c) for c, _, _, _ in discs])
-        radii = np.array([r for _, r, _, _ in discs] * 2) * (1 - 1e-9)
+        centres = np.array([d[0] for d in discs] + [np.conj(d[0]) for d in discs])
+        radii = np.array([d[1] for d in discs] * 2) * (1 - 1e-9)
         half = np.sqrt(np.maximum(radii[None, :]**2 - (omega[:, None] - centres.imag)**2, 0))
         inside = radii[None, :]**2 >= (omega[:, None] - centres.imag)**2
         return centres.real - half, centres.real + half, inside
 
     def _uncovered(self, discs, bound, box):
         """Lowest point (omega, re_lo, re_hi) of the enclosure right of `bound` not covered."""
-        radii = [r for _, r, _, _ in discs]
+        radii = [d[1] for d in discs]
         omega_max = box['omega_max']
         step = max(min(radii) / 16, omega_max / 20000) if omega_max > 0 else 1.0
         count = int(min(max(omega_max / step, 1), 20000)) + 1
@@ -1083,7 +1454,7 @@ class _SparseSolver:
 
     def _quadratic_vector(self, discs, target):
         best, vector = math.inf, None
-        for _, _, values, vectors in discs:
+        for _, _, values, vectors, _ in discs:
             for mirrored in (False, True):
                 candidate = np.conj(values) if mirrored else values
                 index = int(np.argmin(np.abs(candidate - target)))
