@@ -140,6 +140,10 @@ _METHODS = ('auto', 'exact', 'sparse', 'dense')
 # "auto" uses dense eig up to this many states when the exact method does not apply:
 # below it, one LAPACK call is faster than factorising and running ARPACK.
 _AUTO_DENSE_STATES = 400
+# Estimated relative error of dense eig above which "auto" uses the sparse method, and
+# above which method='dense' warns.
+_AUTO_DENSE_RTOL = 1e-10
+_DENSE_WARN_RTOL = 1e-8
 # Real parts within this (relative to max |s|) are ties in the ordering.
 _TIE_RTOL = 1e-12
 # Shift budget of the sparse quadratic path, and ARPACK retries per shift.
@@ -294,6 +298,17 @@ def _parity(permutation):
         label = np.minimum(label, label[step])
         step = step[step]
     return int(n - np.count_nonzero(label == np.arange(n))) % 2
+
+
+def _far_from(points, others, radius):
+    """The `points` further than `radius` from every one of `others`."""
+    points = np.asarray(points, dtype=complex)
+    others = np.asarray(others, dtype=complex)
+    if points.size == 0 or others.size == 0:
+        return points
+    tree = cKDTree(np.column_stack([others.real, others.imag]))
+    distance, _ = tree.query(np.column_stack([points.real, points.imag]))
+    return points[distance > radius]
 
 
 def _segment_distance(a, b, points):
@@ -465,14 +480,15 @@ def stability_margin(sys, method='auto', *, mode_shape=False, **kwargs):
     True
     """
     check_keywords(kwargs)
-    method = _check_method(method)
+    requested = _check_method(method)
     target = _Target(sys)
-    method = target.resolve(method)
+    method = target.resolve(requested)
     if target.formation is not None and not target.formation.is_grounded:
         _warn_ungrounded()
         shape = _null_mode(target.formation) if mode_shape else None
         return StabilityMargin(0.0, 0j, method, shape)
-    values, vector = _compute(target, method, 1, bool(mode_shape))
+    values, vector, method = _compute(target, method, 1, bool(mode_shape),
+                                      auto=requested == 'auto')
     s = complex(values[0])
     return StabilityMargin(float(-s.real), s, method, vector)
 
@@ -532,28 +548,49 @@ def least_stable_eigenvalues(sys, k, method='auto', **kwargs):
     """
     check_keywords(kwargs)
     k = _check_k(k)
-    method = _check_method(method)
+    requested = _check_method(method)
     target = _Target(sys)
     if k > target.states:
         raise ValueError(f"k must be at most the number of states ({target.states}), "
                          f"got k={k}")
-    method = target.resolve(method)
+    method = target.resolve(requested)
     if target.formation is not None and not target.formation.is_grounded:
         _warn_ungrounded()
-    values, _ = _compute(target, method, k, False)
+    values, _, _ = _compute(target, method, k, False, auto=requested == 'auto')
     return values
 
 
-def _compute(target, method, k, want_vector):
+def _compute(target, method, k, want_vector, auto=False):
+    """``(values, vector, method)``: the `k` rightmost eigenvalues by `method`.
+
+    With `auto`, a dense result whose estimated relative accuracy is poor (a tiny margin
+    next to ``||A||``, or an ill-conditioned eigenvalue) is replaced by the sparse one.
+    """
     if method == 'exact':
-        return _exact(target.formation, k, want_vector)
+        return _exact(target.formation, k, want_vector) + ('exact',)
     if method == 'dense':
-        return _dense(target, k, want_vector)
+        values, vector = _dense(target, k, want_vector)
+        error = _dense_relative_error(target, values)
+        if error <= (_AUTO_DENSE_RTOL if auto else _DENSE_WARN_RTOL):
+            return values, vector, 'dense'
+        if auto and target.formation is not None:
+            try:
+                return _compute(target, 'sparse', k, want_vector)
+            except MarginNoConvergence:
+                pass
+        warnings.warn(
+            f"dense eig of A is accurate to about eps ||A|| times the eigenvalue's condition "
+            f"number; here that is {error:.2g} of |Re s| for the rightmost eigenvalues, so "
+            "the margin has lost its relative accuracy (and may have the wrong sign); use "
+            "method='sparse' (a Formation) for a relatively accurate value",
+            UserWarning, stacklevel=3)
+        return values, vector, 'dense'
     solver = _SparseSolver(target.formation)
-    result = solver.solve(k, want_vector)
-    if solver.uncertified is not None:
-        warnings.warn(solver.uncertified, UserWarning, stacklevel=3)
-    return result
+    values, vector = solver.solve(k, want_vector)
+    for message in (solver.uncertified, solver.inaccurate):
+        if message is not None:
+            warnings.warn(message, UserWarning, stacklevel=3)
+    return values, vector, 'sparse'
 
 
 # -- mode shapes -----------------------------------------------------------------------------
@@ -723,6 +760,33 @@ def _dense(target, k, want_vector):
     return ordered, vector
 
 
+def _dense_relative_error(target, values):
+    """Estimated relative error of the real parts of dense `values` (first-order bound).
+
+    ``eps ||A||_F`` (the backward error of ``eig``) times each eigenvalue's condition number
+    ``1 / |y^H x|`` (unit left and right eigenvectors), over ``|Re s|``.  Zero real parts of
+    an ungrounded formation (a structural zero eigenvalue) are not counted.
+    """
+    if target.formation is not None:
+        if not target.formation.is_grounded:
+            return 0.0
+        A = target.formation.state_matrix().toarray()
+    else:
+        A = target.A
+    all_values, left, right = la.eig(A, left=True, right=True)
+    overlap = np.abs(np.sum(np.conj(left) * right, axis=0))
+    with np.errstate(divide='ignore'):
+        condition = np.where(overlap > 0, 1.0 / overlap, np.inf)
+    backward = np.finfo(float).eps * float(np.linalg.norm(A))
+    worst = 0.0
+    for s in np.asarray(values):
+        if s.real == 0:
+            continue
+        error = backward * condition[int(np.argmin(np.abs(all_values - s)))]
+        worst = max(worst, error / abs(s.real))
+    return worst
+
+
 # -- sparse method ---------------------------------------------------------------------------
 def _symmetrizing_potential(L):
     """``phi`` with ``exp(phi) L exp(-phi)`` symmetric, or None when no diagonal scaling works.
@@ -807,9 +871,11 @@ class _SparseSolver:
             self.T = L
         self.symmetric = phi is not None
         self.rng = np.random.default_rng(1234)
-        # Set to a message when a result could not be certified complete.
+        # Set to a message when a result could not be certified complete, or accurate.
         self.uncertified = None
+        self.inaccurate = None
         self._pattern = None
+        self._norm = None
 
     # Operators -----------------------------------------------------------------------------
     def _arpack(self, solver, operator, nev, v0):
@@ -923,6 +989,12 @@ class _SparseSolver:
             lam = np.maximum(lam, 0.0)
             s_plus, s_minus = _spectral.closed_loop_roots(lam, self.b_min)
             values = _sort_rightmost(np.concatenate([s_plus, s_minus]))[:k]
+            # Lanczos gives lambda to eps ||T||; the root moves by that over |2 s + b|.
+            slope = np.abs(2 * values + self.b_min)
+            with np.errstate(divide='ignore'):
+                errors = np.where(slope > 0, np.finfo(float).eps * self._t_norm() / slope,
+                                  np.inf)
+            self._check_accuracy(values, errors)
             vector = None
             if want_vector:
                 vector = _on_lattice(self.formation, self._position_vector(q))
@@ -936,7 +1008,7 @@ class _SparseSolver:
         if self.symmetric:
             omega_max = math.sqrt(max(float(absolute_rows.max()) - self.b_min**2 / 4, 0.0))
             return dict(kappa=0.0, omega_max=omega_max, radius=math.inf, real_top=0.0,
-                        left=-self.b_max / 2)
+                        left=-self.b_max / 2, alpha_lo=0.0)
         absolute_cols = np.asarray(abs(T).sum(axis=0)).ravel()
         rho = math.sqrt(float(absolute_rows.max()) * float(absolute_cols.max()))
         radius = (self.b_max + math.sqrt(self.b_max**2 + 4 * rho)) / 2
@@ -948,7 +1020,7 @@ class _SparseSolver:
         real_top = 0.0 if alpha_lo >= 0 else \
             (-self.b_min + math.sqrt(self.b_min**2 - 4 * alpha_lo)) / 2
         return dict(kappa=kappa, omega_max=radius, radius=radius, real_top=real_top,
-                    left=-math.inf)
+                    left=-math.inf, alpha_lo=alpha_lo)
 
     def _top(self, omega, box):
         """Right edge of the enclosure at height omega >= 0 (upper half plane)."""
@@ -1086,8 +1158,13 @@ class _SparseSolver:
                 _sort_rightmost(values)) from None
 
     # Refinement, distinct eigenvectors and the count -----------------------------------------
+    def _t_norm(self):
+        if self._norm is None:
+            self._norm = float(abs(self.T).sum(axis=1).max())
+        return self._norm
+
     def _scale(self):
-        return float(abs(self.T).sum(axis=1).max()) + self.b_max + 1e-300
+        return self._t_norm() + self.b_max + 1e-300
 
     def _pencil_lu(self, s):
         """Sparse LU of ``P(s) = s^2 I + s B + T`` (real for real s); None when singular."""
@@ -1138,7 +1215,8 @@ class _SparseSolver:
         and takes the nearest root of the scalar quadratic ``w^H P(z) u = 0``.  The
         coefficients are those of ``T`` and ``B`` separately, so the eigenvalue comes out
         accurate relative to the scale of ``T`` and ``s B``, without the ``eps ||A||`` floor
-        of ``A``'s damping entries.  Returns ``(s, u, backward_error)``.
+        of ``A``'s damping entries.  Returns ``(s, u, backward_error, error)``, the last a
+        first-order estimate of the eigenvalue's error.
         """
         real = s.imag == 0
         u = np.asarray(u, dtype=complex)
@@ -1179,12 +1257,19 @@ class _SparseSolver:
             s = s_next
             if converged:
                 break
-        return complex(s), u, self._backward_error(complex(s), u)
+        s = complex(s)
+        # First-order error: eps ||P|| ||u|| ||w|| / |w^H P'(s) u| (the QEP's condition).
+        slope = abs(np.vdot(w, (2 * s + self.b) * u))
+        size = self._t_norm() + abs(s) * self.b_max + abs(s)**2
+        eps = np.finfo(float).eps
+        error = eps * size * np.linalg.norm(w) * np.linalg.norm(u) / slope if slope > 0 \
+            else math.inf
+        return s, u, self._backward_error(s, u), error
 
     def _backward_error(self, s, u):
         residual = self.T @ u + (s * s + s * self.b) * u
         return float(np.linalg.norm(residual) / (
-            (self._scale() + abs(s) * self.b_max + abs(s)**2) * np.linalg.norm(u)))
+            (self._t_norm() + abs(s) * self.b_max + abs(s)**2) * np.linalg.norm(u)))
 
     def _certified(self, values, vectors, errors, poles, k, want_vector):
         """The `k` rightmost of the candidates, refined, distinct and certified complete.
@@ -1212,12 +1297,12 @@ class _SparseSolver:
             if not real and s.imag < 0:
                 continue        # the conjugate of an upper member, added below
             start = complex(s.real) if real else s
-            s_new, u, error = self._refine(start, vectors[:, j])
-            if not error <= _RESIDUAL_TOL:
-                s_new, u, error = s, vectors[:, j], errors[j] / scale
+            s_new, u, backward, error = self._refine(start, vectors[:, j])
+            if not backward <= _RESIDUAL_TOL:
+                s_new, u, error = s, vectors[:, j], errors[j]
             refined.append(s_new)
             refined_vectors.append(u)
-            refined_errors.append(error * (scale + abs(s_new)))
+            refined_errors.append(error)
             if s_new.imag != 0:
                 refined.append(np.conj(s_new))
                 refined_vectors.append(np.conj(u))
@@ -1227,8 +1312,10 @@ class _SparseSolver:
         refined_errors = np.array(refined_errors)
         keep = _distinct(refined, refined_vectors, refined_errors)
         refined, refined_vectors = refined[keep], refined_vectors[:, keep]
+        refined_errors = refined_errors[keep]
         order = _rightmost_order(refined)
         refined, refined_vectors = refined[order], refined_vectors[:, order]
+        refined_errors = refined_errors[order]
         if refined.size < k:
             raise _Incomplete(f"only {refined.size} distinct eigenvalues were found near the "
                               f"{k} rightmost")
@@ -1236,14 +1323,14 @@ class _SparseSolver:
         tie = _TIE_RTOL * max(float(np.max(np.abs(refined))), 1e-300)
         # The known points (refined, and the other estimates not close to a refined one) flatten
         # the argument of det P in the count; the cut goes midway to the next one left.
+        # Estimates within the trusted accuracy of a better one are the same eigenvalue.
+        trust = _POLE_TRUST * self._scale()
         poles = np.asarray(poles, dtype=complex)
         if poles.size < 2 * self.N and 2 * self.N <= _RESCUE_DENSE_STATES:
             # Cheap here, and with every eigenvalue estimated the count needs few points.
-            poles = np.concatenate([poles, np.linalg.eigvals(self._dense_A())])
-        if poles.size and refined.size:
-            near = np.min(np.abs(poles[:, None] - refined[None, :]), axis=1)
-            poles = poles[near > 1e-7 * scale]
-        poles = np.concatenate([refined, poles])
+            dense = np.linalg.eigvals(self._dense_A())
+            poles = np.concatenate([poles, _far_from(dense, poles, trust)])
+        poles = np.concatenate([refined, _far_from(poles, refined, trust)])
         below = poles.real[poles.real < kth - tie - 1e-9 * scale]
         next_re = float(below.max()) if below.size else kth - 0.2 * scale
         cut = 0.5 * (kth + next_re)
@@ -1258,10 +1345,26 @@ class _SparseSolver:
         elif count != found:
             raise _Incomplete(f"a count of the zeros of det(s^2 I + s B + L) finds {count} "
                               f"eigenvalues right of Re s = {cut:.6g}, the shifts found {found}")
+        self._check_accuracy(refined[:k], refined_errors[:k])
         vector = None
         if want_vector:
             vector = _on_lattice(self.formation, self._position_vector(refined_vectors[:, 0]))
         return refined[:k], vector
+
+    def _check_accuracy(self, values, errors):
+        """Record a warning when the estimated errors are large next to ``|Re s|``."""
+        if not self.grounded:
+            return
+        real = np.abs(np.asarray(values).real)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            relative = np.where(real > 0, np.asarray(errors) / real, 0.0)
+        worst = float(np.max(relative)) if relative.size else 0.0
+        if worst > _DENSE_WARN_RTOL:
+            self.inaccurate = (
+                f"the rightmost eigenvalues are only accurate to about {worst:.2g} of |Re s| "
+                f"(their first-order error, eps times the scale of L and B times their "
+                f"condition number, is not small next to the margin); the margin may have "
+                "lost its relative accuracy and its sign")
 
     def _count_budget(self):
         return int(min(_COUNT_MAX_FACTORISATIONS, 3e7 / (self.T.nnz + self.N)))
@@ -1293,6 +1396,15 @@ class _SparseSolver:
             right = 0.25 * height
         else:
             height = right = 1.05 * box['radius'] + 1e-3 * scale
+            # Re s = (-beta + Re sqrt(beta^2 - 4 ell)) / 2 with Re ell >= alpha_lo and
+            # |Im ell| <= kappa: Re sqrt(.) <= sqrt(max(beta^2 - 4 alpha_lo, 0) + 2 kappa),
+            # largest at beta = b_min.
+            reach = max(self.b_min**2 - 4 * box['alpha_lo'], 0.0) + 2 * box['kappa']
+            right = min(right, 1.05 * (-self.b_min + math.sqrt(reach)) / 2 + 1e-3 * scale)
+        if cut > -self.b_min / 2:
+            # Right of -b_min/2 an eigenvalue has |Im s| <= kappa / (2 (Re s + b_min/2)).
+            height = min(height, 1.05 * box['kappa'] / (2 * (cut + self.b_min / 2))
+                         + 1e-3 * scale)
         if cut >= right:
             return 0
         budget = self._count_budget()
