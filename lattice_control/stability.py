@@ -1093,6 +1093,11 @@ class _SparseSolver:
             values, vectors, radius, errors = self._run_shift(sigma, 1)
             if values is not None:
                 if self._perron_certifies(values[0], vectors[:self.N, 0]):
+                    u = vectors[:self.N, 0]
+                    slope = abs(np.sum(u * (2 * values[0] + self.b) * u))
+                    error = np.finfo(float).eps * self._t_norm() * np.vdot(u, u).real / slope \
+                        if slope > 0 else math.inf
+                    self._check_accuracy(values[:1], [error])
                     discs.append((sigma, radius, values, vectors, errors))
                     vector = self._quadratic_vector(discs, values[0]) if want_vector else None
                     return _sort_rightmost(values), vector
