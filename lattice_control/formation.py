@@ -129,14 +129,62 @@ class Formation:
 
     @property
     def is_separable(self):
-        """True when ``L`` is a Kronecker sum of 1-D operators (see the module docstring)."""
-        return (self.is_lattice and self.lattice.face_sides is not None
-                and self.gains.is_separable)
+        """True when ``L`` is a Kronecker sum of 1-D operators (see the module docstring).
 
-    @property
+        Only the gain entries that enter ``L`` count: those of vehicles, on edges that exist
+        (not the forward gains on the last face of an axis, the backward ones on the first,
+        or any along an axis of length 1).
+        """
+        return self._axis_profiles is not None
+
+    @functools.cached_property
+    def _axis_profiles(self):
+        """Per axis ``(forward, backward)`` profiles of length ``n_d``, or None."""
+        if not (self.is_lattice and self.lattice.face_sides is not None):
+            return None
+        if self.gains.is_separable:
+            return [self.gains.axis_profile(d) for d in range(self.lattice.ndim)]
+        profiles = [self._used_profile(d) for d in range(self.lattice.ndim)]
+        return None if any(p is None for p in profiles) else profiles
+
+    def _used_profile(self, axis):
+        """Axis profiles read from the entries that enter ``L``; None if they vary across."""
+        box = self.lattice.vehicle_box
+        n = self.lattice.shape[axis]
+        positions = np.arange(*box[axis])
+        profiles = []
+        for array, used in ((self.gains.forward[axis], positions < n - 1),
+                            (self.gains.backward[axis], positions > 0)):
+            profile = np.zeros(n)
+            if used.any():
+                window = array[tuple(slice(*box[e]) if array.shape[e] > 1 else slice(None)
+                                     for e in range(array.ndim))]
+                if array.shape[axis] > 1:
+                    window = np.take(window, np.flatnonzero(used), axis=axis)
+                values = np.moveaxis(window, axis, 0).reshape(window.shape[axis], -1)
+                if np.any(values != values[:, :1]):
+                    return None
+                profile[positions[used]] = values[:, 0]
+            profiles.append(profile)
+        return tuple(profiles)
+
+    @functools.cached_property
     def uniform_damping(self):
-        """The common damping ``b0`` if every vehicle has the same ``b_i``, else None."""
-        return self.gains.uniform_damping
+        """The common damping ``b0`` if every vehicle has the same ``b_i``, else None.
+
+        Damping entries at reference nodes do not enter the model and are not compared.
+        """
+        b0 = self.gains.uniform_damping
+        if b0 is not None or self.N == 0:
+            return b0
+        if self.is_lattice and self.lattice.face_sides is not None:
+            full = self.gains.damping
+            vehicles = full[tuple(slice(*box) if full.shape[e] > 1 else slice(None)
+                                  for e, box in enumerate(self.lattice.vehicle_box))]
+        else:
+            vehicles = self.damping
+        first = vehicles.reshape(-1)[0]
+        return float(first) if np.all(vehicles == first) else None
 
     @functools.cached_property
     def is_grounded(self):
@@ -181,7 +229,7 @@ class Formation:
         operators = []
         for axis, (first, stop) in enumerate(self.lattice.vehicle_box):
             n = self.lattice.shape[axis]
-            forward, backward = self.gains.axis_profile(axis)
+            forward, backward = self._axis_profiles[axis]
             positions = np.arange(first, stop)
             diagonal = (np.where(positions < n - 1, forward[positions], 0.0)
                         + np.where(positions > 0, backward[positions], 0.0))
