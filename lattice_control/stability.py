@@ -1385,8 +1385,9 @@ class _SparseSolver:
         over the known points ``p`` (which only flatten the argument; the count does not
         depend on them) plus the number of ``p`` inside.  The boundary is sampled adaptively,
         finer near the points ``p``, until each step changes ``log`` of the ratio by less
-        than ``pi/4``, and shorter than twice the distance to a point ``p`` that lies within
-        ``_POLE_TRUST`` (relative) of it: the points are estimates accurate to that.
+        than ``pi/4`` on each half, the halves add up to the whole, and the step is shorter
+        than twice the distance to a point ``p`` that lies within ``_POLE_TRUST`` (relative)
+        of it: the points are estimates accurate to that.
         """
         scale = self._scale()
         if self.symmetric and -self.b_min / 2 < cut < 0:
@@ -1397,21 +1398,22 @@ class _SparseSolver:
                     return int(np.sum(pivots < 0))
         box = self._enclosure()
         if self.symmetric:
-            height = 1.05 * box['omega_max'] + 1e-3 * scale
-            right = 0.25 * height
+            re_bound, im_bound = 0.0, box['omega_max']
         else:
-            height = right = 1.05 * box['radius'] + 1e-3 * scale
             # Re s = (-beta + Re sqrt(beta^2 - 4 ell)) / 2 with Re ell >= alpha_lo and
             # |Im ell| <= kappa: Re sqrt(.) <= sqrt(max(beta^2 - 4 alpha_lo, 0) + 2 kappa),
             # largest at beta = b_min.
             reach = max(self.b_min**2 - 4 * box['alpha_lo'], 0.0) + 2 * box['kappa']
-            right = min(right, 1.05 * (-self.b_min + math.sqrt(reach)) / 2 + 1e-3 * scale)
+            re_bound = min(box['radius'], (-self.b_min + math.sqrt(reach)) / 2)
+            im_bound = box['radius']
         if cut > -self.b_min / 2:
             # Right of -b_min/2 an eigenvalue has |Im s| <= kappa / (2 (Re s + b_min/2)).
-            height = min(height, 1.05 * box['kappa'] / (2 * (cut + self.b_min / 2))
-                         + 1e-3 * scale)
-        if cut >= right:
+            im_bound = min(im_bound, box['kappa'] / (2 * (cut + self.b_min / 2)))
+        if cut >= re_bound:
             return 0
+        # The edges other than Re s = cut keep `margin` from every eigenvalue.
+        margin = 0.5 * (re_bound - cut + im_bound) + 1e-3 * scale
+        right, height = re_bound + margin, im_bound + margin
         budget = self._count_budget()
         poles = np.asarray(poles, dtype=complex)
         evaluations = [0]
@@ -1435,9 +1437,17 @@ class _SparseSolver:
 
         corners = [complex(cut, -height), complex(right, -height), complex(right, height),
                    complex(cut, height)]
+        # First steps short enough that the zeros and points not cancelled, at distance
+        # `margin` or more, cannot turn the argument by 7 pi / 4 on a half step (which the
+        # sampling would not see); closer ones show as local changes and are refined.
+        unmatched = abs(2 * self.N - poles.size) + 8
+        distances = [margin, margin, margin, right - cut]
         points = []
-        for start, stop in zip(corners, corners[1:] + corners[:1]):
-            points.extend(start + (stop - start) * np.arange(8) / 8)
+        for start, stop, distance in zip(corners, corners[1:] + corners[:1], distances):
+            steps = max(8, int(math.ceil(abs(stop - start) * unmatched / (11 * distance))))
+            if steps > budget:
+                return None
+            points.extend(start + (stop - start) * np.arange(steps) / steps)
         points.append(corners[0])
         logs = []
         for z in points[:-1]:
@@ -1450,26 +1460,32 @@ class _SparseSolver:
                  for j in range(len(points) - 2, -1, -1)]
         smallest = 1e-13 * (height + abs(cut) + right)
         guard = _POLE_TRUST * scale
+
+        def change(fa, fb):
+            angle = (fb[1] - fa[1] + math.pi) % (2 * math.pi) - math.pi
+            return complex(fb[0] - fa[0], angle)
+
         total = 0.0
         while stack:
             a, b, fa, fb = stack.pop()
-            change = fb[1] - fa[1]
-            change = (change + math.pi) % (2 * math.pi) - math.pi
-            length = abs(b - a)
-            near = _segment_distance(a, b, poles) if poles.size else math.inf
-            # A point p closer than `guard` may be a zero's estimate on the other side of the
-            # boundary: the two would cancel in the sampled ratio unless steps stay short
-            # next to p.  Further away, p and its zero are on the same side.
-            if abs(change) <= math.pi / 4 and abs(fb[0] - fa[0]) <= math.pi / 4 \
-                    and (length <= 2 * near or near > guard):
-                total += change
-                continue
-            if evaluations[0] >= budget or length < smallest:
+            if evaluations[0] >= budget or abs(b - a) < smallest:
                 return None
             middle = 0.5 * (a + b)
             fm = log_ratio(middle)
             if fm is None:
                 return None
+            whole, first, second = change(fa, fb), change(fa, fm), change(fm, fb)
+            near = _segment_distance(a, b, poles) if poles.size else math.inf
+            # Both halves small and adding up to the whole: no 2 pi slipped through unseen.
+            # A point p closer than `guard` may be a zero's estimate on the other side of the
+            # boundary: the two would cancel in the sampled ratio unless steps stay short
+            # next to p.  Further away, p and its zero are on the same side.
+            if max(abs(first.real), abs(first.imag), abs(second.real),
+                   abs(second.imag)) <= math.pi / 4 \
+                    and abs(first + second - whole) <= 1e-2 \
+                    and (abs(b - a) <= 2 * near or near > guard):
+                total += first.imag + second.imag
+                continue
             stack.append((middle, b, fm, fb))
             stack.append((a, middle, fa, fm))
         inside = int(np.sum((poles.real > cut) & (poles.real < right)

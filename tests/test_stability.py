@@ -458,3 +458,244 @@ def test_uncovered_enclosure_raises_instead_of_guessing(monkeypatch):
     with pytest.raises(lc.MarginNoConvergence, match="2 shifts did not cover") as info:
         lc.stability_margin(formation, 'sparse')
     assert info.value.eigenvalues.size > 0
+
+
+# -- no lost or repeated eigenvalues, relative accuracy, extended-precision references -------
+def mpmath_spectrum(formation, dps=40):
+    """All eigenvalues of A = [[0, I], [-L, -diag(b)]] by mpmath at `dps` digits.
+
+    A is assembled from the float entries of L and b, exactly, so the reference is free of
+    the eps ||A|| floor of double precision."""
+    import mpmath as mp
+    N = formation.N
+    L = formation.laplacian.toarray()
+    b = formation.damping
+    with mp.workdps(dps):
+        A = mp.matrix(2 * N, 2 * N)
+        for i in range(N):
+            A[i, N + i] = 1
+            A[N + i, N + i] = -mp.mpf(float(b[i]))
+            for j in np.flatnonzero(L[i]):
+                A[N + i, j] = -mp.mpf(float(L[i, j]))
+        values = mp.eig(A, left=False, right=False)
+        return np.array([complex(v) for v in values])
+
+
+def _tiny_ground_gains():
+    # Direction-dependent gains (not symmetrisable) whose edges into the reference vehicles
+    # carry 1e-8: the shift at the origin meets an eigenvalue ~1e-9 next to O(1) ones.
+    rng = np.random.default_rng(0)
+    shape = (6, 4)
+    lattice = lc.Lattice(shape, references=[2, 3, 6])
+    forward = [rng.uniform(.5, 2, shape) for _ in range(2)]
+    backward = [rng.uniform(.5, 2, shape) for _ in range(2)]
+    m = lattice.reference_mask
+    forward[0][:-1][m[1:]] = 1e-8
+    backward[0][1:][m[:-1]] = 1e-8
+    forward[1][:, :-1][m[:, 1:]] = 1e-8
+    backward[1][:, 1:][m[:, :-1]] = 1e-8
+    return lc.Formation(lattice, lc.Gains(lattice, forward, backward, 0.3))
+
+
+def test_sparse_returns_each_eigenvalue_once_and_misses_none():
+    formation = _tiny_ground_gains()
+    expected = stability._sort_rightmost(dense_spectrum(formation))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        values = lc.least_stable_eigenvalues(formation, 12, method='sparse')
+    # Certified complete; only the ~1e-9 real part of the first is not relatively accurate
+    # (eps ||L|| next to it), which a warning says.
+    assert not any("certified" in str(w.message) for w in caught)
+    assert_same_eigenvalues(values, expected[:12])
+    # The pair -0.15 +- 0.591j (Re = -b0/2 exactly: a real eigenvalue of L) sits between
+    # -0.14618 +- 1.14235j and -0.15 +- 0.745j; no value is listed twice.
+    np.testing.assert_allclose(values[7:], expected[7:12], rtol=0, atol=1e-12)
+    assert np.min(np.abs(values[:, None] - values[None, :])
+                  + np.eye(12) * 10) > 1e-6
+
+
+def test_distinct_keeps_independent_eigenvectors_of_equal_values():
+    # Two copies of one value with parallel vectors are one eigenvalue; a double eigenvalue
+    # with independent eigenvectors stays double.
+    values = np.array([1.0, 1.0 + 1e-12, 2.0, 2.0])
+    vectors = np.array([[1.0, 1.0, 1.0, 0.0], [0.0, 1e-9, 0.0, 1.0]], dtype=complex)
+    keep = stability._distinct(values, vectors, np.full(4, 1e-15))
+    assert keep.tolist() == [0, 2, 3]
+
+
+def test_count_right_of_a_cut_is_the_number_of_eigenvalues_there():
+    formation = _tiny_ground_gains()
+    expected = dense_spectrum(formation)
+    solver = stability._SparseSolver(formation)
+    # The known points only flatten the argument: exact, perturbed, partial or none.
+    perturbed = expected * (1 + 1e-10)
+    for cut, poles in ((-0.148, expected), (-0.148, perturbed), (-0.2, perturbed[::2]),
+                       (-0.1, np.empty(0)), (-0.2, expected)):
+        assert solver._count_right_of(cut, poles) == int(np.sum(expected.real > cut))
+
+
+def test_auto_is_relatively_accurate_where_dense_eig_is_not():
+    # Lattice(20, references=[19]) is the x1+ face: lambda_min = 4 k0 sin^2(pi / (2 (2 n1 -
+    # 1))) (the Lemma), S = 2 lambda / (b0 + sqrt(b0^2 - 4 lambda)) without cancellation.
+    lattice = lc.Lattice(20, references=[19])
+    for k0, b0 in ((1.0, 1e8), (1e-14, 1.0)):
+        formation = lc.Formation(lattice, lc.symmetric_gains(lattice, k0, b0))
+        lam = 4 * k0 * np.sin(np.pi / (2 * 39))**2
+        expected = 2 * lam / (b0 + np.sqrt(b0**2 - 4 * lam))
+        with warnings.catch_warnings():
+            warnings.simplefilter('error')
+            result = lc.stability_margin(formation)
+        assert result.method == 'sparse'
+        assert result.margin == pytest.approx(expected, rel=1e-12)
+        with pytest.warns(UserWarning, match="lost its relative accuracy"):
+            dense = lc.stability_margin(formation, 'dense')
+        assert abs(dense.margin / expected - 1) > 1e-3    # why auto does not use it
+
+
+def test_auto_with_huge_damping_matches_mpmath():
+    rng = np.random.default_rng(0)
+    shape = (5, 4)
+    lattice = lc.Lattice(shape, references=[19])
+    formation = lc.Formation(lattice, lc.Gains(
+        lattice, [rng.uniform(.5, 2, shape) for _ in range(2)],
+        [rng.uniform(.5, 2, shape) for _ in range(2)], 1e7))
+    expected = -mpmath_spectrum(formation, 50).real.max()       # 7.7188890101868e-09
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        result = lc.stability_margin(formation)
+    assert result.method == 'sparse'
+    assert result.margin == pytest.approx(expected, rel=1e-12)
+    with pytest.warns(UserWarning, match="lost its relative accuracy"):
+        lc.stability_margin(formation, 'dense')
+
+
+def test_marginally_stable_mistuned_platoon_warns_instead_of_a_wrong_sign():
+    # Reference at x1- with forward gains 1.9 and backward 0.1: the least stable mode lives
+    # at the far end and L's smallest eigenvalue is ~1e-17, far below eps ||L||, so no
+    # method working with L's or T's entries resolves it (the exact path would, with
+    # uniform damping); both methods must say so.
+    lattice = lc.Lattice(20, references='x1-')
+    formation = lc.Formation(lattice, lc.Gains(lattice, 1.9, 0.1, np.linspace(0.1, 0.3, 20)))
+    # T = S L S^-1 is symmetric positive definite: the formation is (marginally) stable.
+    T = stability._SparseSolver(formation).T.toarray()
+    assert np.allclose(T, T.T) and np.all(np.linalg.eigvalsh(T) > -1e-15)
+    for method in ('auto', 'sparse', 'dense'):
+        with pytest.warns(UserWarning, match="relative accuracy"):
+            lc.stability_margin(formation, method)
+
+
+def _tiny_gain_lattice(seed):
+    rng = np.random.default_rng(seed)
+    shape = tuple(int(x) for x in rng.integers(4, 8, 2))
+    references = np.sort(rng.choice(shape[0] * shape[1], size=int(rng.integers(1, 4)),
+                                    replace=False))
+    lattice = lc.Lattice(shape, references=references)
+    forward = [rng.uniform(.5, 2, shape) for _ in range(2)]
+    backward = [rng.uniform(.5, 2, shape) for _ in range(2)]
+    for array in forward + backward:
+        mask = rng.random(shape) < 0.15
+        array[mask] = 10.0**rng.uniform(-12, -8, mask.sum())
+    damping = rng.choice([0.3, 1.0, 0.05]) if rng.random() < .5 else \
+        rng.uniform(0.05, 1, shape)
+    return lc.Formation(lattice, lc.Gains(lattice, forward, backward, damping))
+
+
+@pytest.mark.parametrize('seed, k', [(3, 4), (22, 1)])
+def test_tiny_gains_at_small_n_converge(seed, k):
+    # N = 27 and 33 with gains 1e-8..1e-12 on some edges: ARPACK cannot converge the O(1)
+    # values next to an eigenvalue ~1e-10 at the origin shift; the dense, refined and
+    # counted spectrum replaces it (a warning says the tiny real part is not relatively
+    # accurate).
+    formation = _tiny_gain_lattice(seed)
+    expected = stability._sort_rightmost(dense_spectrum(formation))
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        values = lc.least_stable_eigenvalues(formation, k, 'sparse')
+    np.testing.assert_allclose(values, expected[:k], rtol=0, atol=1e-12)
+
+
+def test_gains_differing_only_where_no_edge_is_named_stay_on_the_exact_path():
+    rng = np.random.default_rng(5)
+    # A length-1 axis has no edges: its gains may be anything.
+    lattice = lc.Lattice((6, 1))
+    gains = lc.Gains(lattice, [np.linspace(1, 2, 6)[:, None], rng.uniform(.5, 2, (6, 1))],
+                     [np.linspace(.5, 1, 6)[:, None], rng.uniform(.5, 2, (6, 1))], 0.4)
+    formations = [lc.Formation(lattice, gains)]
+    # Forward gains on the last face and backward ones on the first name no edge; the
+    # damping of the reference row (x1+) enters nothing.
+    lattice = lc.Lattice((5, 4))
+    forward = np.tile(np.linspace(1, 2, 5)[:, None], (1, 4))
+    forward[-1] = rng.uniform(.5, 2, 4)
+    backward = np.tile(np.linspace(.5, 1, 5)[:, None], (1, 4))
+    backward[0] = rng.uniform(.5, 2, 4)
+    damping = np.full((5, 4), 0.4)
+    damping[-1] = rng.uniform(.5, 2, 4)
+    formations.append(lc.Formation(lattice, lc.Gains(lattice, [forward, 1.0],
+                                                     [backward, 1.0], damping)))
+    for formation in formations:
+        assert formation.is_separable and formation.uniform_damping == 0.4
+        result = lc.stability_margin(formation)
+        assert result.method == 'exact'
+        expected = stability._sort_rightmost(dense_spectrum(formation))
+        assert result.margin == pytest.approx(-expected[0].real, rel=1e-12)
+        assert_same_eigenvalues(lc.least_stable_eigenvalues(formation, 4), expected[:4])
+
+
+@st.composite
+def small_adversarial_formations(draw):
+    """At most 7 vehicles on 1-D..3-D lattices: random references, direction-dependent gains
+    (stable and unstable), gains 1e-8..1e-12 on some edges, damping 1e-6..1e7."""
+    D = draw(st.integers(1, 3))
+    shape = tuple(draw(st.lists(st.integers(1, {1: 8, 2: 4, 3: 2}[D]), min_size=D,
+                                max_size=D)))
+    nodes = int(np.prod(shape))
+    if nodes < 2:
+        shape, nodes = shape[:-1] + (2,), nodes * 2 // max(nodes, 1) + (nodes == 1)
+        nodes = int(np.prod(shape))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    count = draw(st.integers(1, max(1, min(nodes - 1, 3))))
+    references = np.sort(rng.choice(nodes, size=count, replace=False))
+    if nodes - count > 7:
+        references = np.sort(rng.choice(nodes, size=nodes - 7, replace=False))
+    lattice = lc.Lattice(shape, references=references)
+    forward = [rng.uniform(.5, 2, shape) for _ in range(D)]
+    backward = [rng.uniform(.5, 2, shape) for _ in range(D)]
+    if draw(st.booleans()):
+        for array in forward + backward:
+            mask = rng.random(shape) < 0.2
+            array[mask] = 10.0**rng.uniform(-12, -8, mask.sum())
+    scale = 10.0**draw(st.sampled_from([-6, -2, 0, 3, 7]))
+    damping = scale * (rng.uniform(0.5, 2, shape) if draw(st.booleans()) else 1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        return lc.Formation(lattice, lc.Gains(lattice, forward, backward, damping))
+
+
+@settings(max_examples=15, deadline=None)
+@given(small_adversarial_formations())
+def test_every_method_matches_mpmath_or_says_it_cannot(formation):
+    if not formation.is_grounded:
+        return
+    expected = stability._sort_rightmost(mpmath_spectrum(formation))
+    margin = -expected[0].real
+    for method in ('auto', 'sparse', 'dense'):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter('always')
+            result = lc.stability_margin(formation, method)
+            k = min(3, 2 * formation.N)
+            values = lc.least_stable_eigenvalues(formation, k, method)
+        warned = any("accura" in str(w.message) or "certified" in str(w.message)
+                     for w in caught)
+        if not warned:
+            assert result.margin == pytest.approx(margin, rel=1e-9, abs=1e-300)
+        # Absolute accuracy (eps ||A|| and the condition) holds in any case.
+        scale = float(np.max(np.abs(expected)))
+        assert abs(result.margin - margin) <= 1e-6 * scale
+        if method != 'dense':
+            # Same eigenvalues (multiset) as the k rightmost of the reference, with ties
+            # at the cut allowed to differ: compare against a slightly longer list.
+            candidates = list(expected[:k + 2])
+            for value in values:
+                j = int(np.argmin(np.abs(np.array(candidates) - value)))
+                assert abs(candidates[j] - value) <= 1e-6 * scale
+                candidates.pop(j)
