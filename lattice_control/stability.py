@@ -59,13 +59,35 @@ Methods
     the strip cannot be covered within the shift budget (likely for large, lightly damped
     formations with non-uniform damping, whose modes fill the strip), or ARPACK does not
     converge after retries, :class:`MarginNoConvergence` is raised with the eigenvalues
-    found so far; unconverged values are never returned.
+    found so far; unconverged values are never returned.  Below 1000 states a failed search
+    falls back to dense ``eig`` of ``A``, refined as follows.
+
+    The values returned by the quadratic path are then made exact and complete.  Each
+    leading one is refined by two-sided Rayleigh quotient iteration on
+    ``(s^2 I + s B + T) u = 0``, which takes the root of the scalar quadratic
+    ``w^H (s^2 I + s B + T) u = 0`` without cancellation, so that a huge damping or a tiny
+    eigenvalue of ``L`` costs no relative accuracy (dense ``eig`` of ``A`` is only accurate
+    to ``eps ||A||``).  Numerically equal values are one eigenvalue unless their eigenvectors
+    are independent.  Finally the eigenvalues right of a cut ``Re s = c`` just left of the
+    ``k``-th are counted: by Sylvester's inertia of ``c^2 I + c B + T`` where only real
+    eigenvalues can lie there (symmetrisable gains, ``c > -b_min/2``), else by the argument
+    principle, the winding of ``det(s^2 I + s B + L)`` (from sparse LU factors) around a
+    rectangle that holds the enclosure's part right of ``c``, divided by the eigenvalues
+    known (found ones, and below 1000 states all of dense ``eig``: they only flatten the
+    argument).  A count that shows more eigenvalues than were found raises
+    :class:`MarginNoConvergence`; a count that cannot be completed within its budget of
+    factorisations leaves the result with a ``UserWarning`` that it is uncertified.
 ``"dense"``
     ``numpy.linalg.eig`` of ``A``: any ``StateSpace``, or a formation with
-    ``2 N <= DENSE_MAX_STATES``.
+    ``2 N <= DENSE_MAX_STATES``.  Its error is about ``eps ||A||`` times each eigenvalue's
+    condition number; where that is more than ``1e-8`` of ``|Re s|`` (a tiny margin next to
+    a large damping or gain, or an ill-conditioned mistuned mode) a ``UserWarning`` says the
+    margin has lost its relative accuracy.
 ``"auto"`` (default)
-    ``"exact"`` where it applies, else ``"dense"`` for ``2 N <= 400``, else ``"sparse"``;
-    always ``"dense"`` for a foreign ``StateSpace``.
+    ``"exact"`` where it applies, else ``"dense"`` for ``2 N <= 400`` when dense ``eig`` is
+    estimated accurate to ``1e-10`` of ``|Re s|``, else ``"sparse"``; always ``"dense"`` for
+    a foreign ``StateSpace``.  The sparse methods, too, warn where their first-order error
+    estimate is large next to ``|Re s|``.
 
 The spectral enclosure used by the sparse method: an eigenvalue ``s`` with position vector
 ``x`` (``x^* x = 1``) satisfies ``s^2 + beta s + ell = 0`` with ``beta = x^* B x`` in
@@ -413,8 +435,8 @@ def stability_margin(sys, method='auto', *, mode_shape=False, **kwargs):
         ``StateSpace`` (dense method).
     method : {'auto', 'exact', 'sparse', 'dense'}, optional
         See the module docstring.  ``'auto'`` picks ``'exact'`` where it applies (separable
-        gains, uniform damping), else ``'dense'`` for small and ``'sparse'`` for large
-        formations.
+        gains, uniform damping), else ``'dense'`` for small formations where dense ``eig``
+        is relatively accurate, and ``'sparse'`` otherwise; ``result.method`` says which.
     mode_shape : bool, optional
         Also return the least stable mode's position part on the lattice (see the module
         docstring).  With the exact method the lattice must have at most
@@ -438,7 +460,9 @@ def stability_margin(sys, method='auto', *, mode_shape=False, **kwargs):
     -----
     UserWarning
         For an ungrounded formation (no reference vehicle reaches some vehicles): its
-        margin is 0 and its least stable eigenvalue 0.
+        margin is 0 and its least stable eigenvalue 0.  When the margin's estimated
+        relative error is large (it may then have the wrong sign), and when the sparse
+        method could not certify by a count that no eigenvalue was missed.
 
     Notes
     -----
@@ -524,7 +548,8 @@ def least_stable_eigenvalues(sys, k, method='auto', **kwargs):
     Warns
     -----
     UserWarning
-        For an ungrounded formation (the eigenvalue 0 is then among the rightmost).
+        For an ungrounded formation (the eigenvalue 0 is then among the rightmost), and as
+        for :func:`stability_margin` when accuracy or completeness is not established.
 
     Examples
     --------
@@ -764,8 +789,9 @@ def _dense_relative_error(target, values):
     """Estimated relative error of the real parts of dense `values` (first-order bound).
 
     ``eps ||A||_F`` (the backward error of ``eig``) times each eigenvalue's condition number
-    ``1 / |y^H x|`` (unit left and right eigenvectors), over ``|Re s|``.  Zero real parts of
-    an ungrounded formation (a structural zero eigenvalue) are not counted.
+    ``1 / |y^H x|`` (unit left and right eigenvectors), over ``|Re s|``.  An ungrounded
+    formation (a structural zero eigenvalue) counts as accurate, and so does an exactly zero
+    real part of a foreign system; one of a grounded formation is a lost value.
     """
     if target.formation is not None:
         if not target.formation.is_grounded:
@@ -780,10 +806,10 @@ def _dense_relative_error(target, values):
     backward = np.finfo(float).eps * float(np.linalg.norm(A))
     worst = 0.0
     for s in np.asarray(values):
-        if s.real == 0:
-            continue
+        if s.real == 0 and target.formation is None:
+            continue        # a foreign system's structural zero (an integrator)
         error = backward * condition[int(np.argmin(np.abs(all_values - s)))]
-        worst = max(worst, error / abs(s.real))
+        worst = max(worst, error / abs(s.real) if s.real != 0 else math.inf)
     return worst
 
 
