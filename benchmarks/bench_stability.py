@@ -104,3 +104,39 @@ class DenseBaseline:
 
     def time_sparse_random_damping(self, N):
         lc.stability_margin(self.random, 'sparse')
+
+
+def _direction_dependent(N, tiny=1e-8):
+    """Random direction-dependent gains (not symmetrisable) on a square lattice with one
+    reference corner, the edges into it carrying `tiny`, damping 0.3."""
+    m = math.isqrt(N)
+    shape = (m + 1, m)
+    lattice = lc.Lattice(shape, references=[shape[0] * shape[1] - 1])
+    rng = np.random.default_rng(1234)
+    forward = [rng.uniform(.5, 2, shape) for _ in range(2)]
+    backward = [rng.uniform(.5, 2, shape) for _ in range(2)]
+    mask = lattice.reference_mask
+    forward[0][:-1][mask[1:]] = tiny
+    forward[1][:, :-1][mask[:, 1:]] = tiny
+    return lc.Formation(lattice, lc.Gains(lattice, forward, backward, 0.3))
+
+
+class CertifiedRightmost:
+    """The 8 rightmost eigenvalues of non-symmetrisable formations by the sparse quadratic
+    path (shifts, Rayleigh-quotient refinement, the count that certifies them), against
+    dense ``eig`` of A at the sizes where it fits."""
+
+    params = [[100, 400]]
+    param_names = ['N']
+    timeout = 900
+
+    def setup(self, N):
+        self.formation = _direction_dependent(N)
+        self.formation.laplacian
+        self.A = self.formation.state_matrix().toarray()
+
+    def time_sparse_8_rightmost(self, N):
+        lc.least_stable_eigenvalues(self.formation, 8, 'sparse')
+
+    def time_numpy_eigvals(self, N):
+        np.linalg.eigvals(self.A)

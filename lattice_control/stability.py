@@ -173,6 +173,9 @@ _MAX_SHIFTS = 128
 _RETRIES = 2
 # Backward error above which an ARPACK pair is not accepted as converged.
 _RESIDUAL_TOL = 1e-8
+# Backward error accepted of the Ritz pairs that are refined before they are returned (an
+# eigenvalue next to the shift limits the others' accuracy to eps times its |1/(s - sigma)|).
+_RITZ_TOL = 1e-6
 # Rayleigh-quotient steps that refine each returned eigenvalue.
 _REFINE_STEPS = 6
 # Below this many states a failed sparse search falls back to dense eig, refined and counted.
@@ -904,19 +907,23 @@ class _SparseSolver:
         self._norm = None
 
     # Operators -----------------------------------------------------------------------------
-    def _arpack(self, solver, operator, nev, v0):
+    def _arpack(self, solver, operator, nev, v0, relaxed=None):
         """ARPACK's `nev` largest-magnitude eigenpairs of `operator`, with retries.
 
         Each retry doubles ``ncv``, multiplies ``maxiter`` by 5 and restarts from a new
         random vector; after the last, :class:`_Unconverged` carries the converged values.
+        With `relaxed`, one more try asks ARPACK for that relative tolerance instead of
+        machine precision, which values far below the largest cannot reach (an eigenvalue
+        very near the shift makes ``||operator||`` huge); the caller refines them.
         """
         n = operator.shape[0]
         ncv = min(n, max(2 * nev + 1, 20))
         maxiter = max(100 * n, 1000)
-        for attempt in range(_RETRIES + 1):
+        tolerances = [0] * (_RETRIES + 1) + ([relaxed] if relaxed else [])
+        for attempt, tol in enumerate(tolerances):
             try:
                 return solver(operator, k=nev, which='LM', v0=v0, ncv=ncv, maxiter=maxiter,
-                              tol=0)
+                              tol=tol)
             except spla.ArpackNoConvergence as exc:
                 partial = np.asarray(exc.eigenvalues)
                 ncv = min(n, 2 * ncv)
@@ -1081,14 +1088,14 @@ class _SparseSolver:
         u, v = z[:self.N], z[self.N:]
         return np.concatenate([v, -(self.T @ u) - self.b * v])
 
-    def _run_shift(self, sigma, nev):
+    def _run_shift(self, sigma, nev, tolerance=_RESIDUAL_TOL):
         """Eigenvalues of A nearest `sigma`, checked: (values, vectors, radius, errors)."""
         n = 2 * self.N
         operator = self._shift_operator(sigma)
         # Random (seeded): any structured start vector is orthogonal to some modes.
         v0 = (self.rng.random(n) + 0.5).astype(operator.dtype)
         try:
-            theta, vectors = self._arpack(spla.eigs, operator, nev, v0)
+            theta, vectors = self._arpack(spla.eigs, operator, nev, v0, relaxed=1e-10)
         except _Unconverged as exc:
             return None, sigma + 1.0 / exc.partial[exc.partial != 0], None, None
         values = sigma + 1.0 / theta
@@ -1096,8 +1103,8 @@ class _SparseSolver:
         applied = np.column_stack([self._apply_A(vectors[:, j]) for j in range(nev)])
         residual = np.linalg.norm(applied - vectors * values, axis=0) / (
             (scale + np.abs(values)) * np.linalg.norm(vectors, axis=0))
-        if np.any(residual > _RESIDUAL_TOL):
-            return None, values[residual <= _RESIDUAL_TOL], None, None
+        if np.any(residual > tolerance):
+            return None, values[residual <= tolerance], None, None
         radius = float(np.max(np.abs(values - sigma)))
         # The backward error times the scale estimates each value's error (cond ~ 1).
         return values, vectors, radius, residual * (scale + np.abs(values))
@@ -1128,7 +1135,8 @@ class _SparseSolver:
                     vector = self._quadratic_vector(discs, values[0]) if want_vector else None
                     return _sort_rightmost(values), vector
         for _ in range(_MAX_SHIFTS):
-            values, vectors, radius, errors = self._run_shift(sigma, nev)
+            # Looser than for a value returned as is: these are refined before they are.
+            values, vectors, radius, errors = self._run_shift(sigma, nev, _RITZ_TOL)
             if values is None:
                 converged = vectors
                 if n <= _RESCUE_DENSE_STATES:
