@@ -115,3 +115,21 @@ def closed_loop_roots(lam, b):
 def margin_from_eigenvalue(lam, b):
     """Stability margin ``-Re(s_plus)`` of the pair ``s^2 + b s + lam = 0`` (``lam >= 0``)."""
     return -closed_loop_roots(lam, b)[0].real
+
+
+def closed_loop_roots_complex(lam, b):
+    """:func:`closed_loop_roots` for complex ``lam`` too (eigenvalues of a non-symmetric ``L``).
+
+    Real ``lam`` get exactly :func:`closed_loop_roots`' values.  Otherwise ``s_minus =
+    -(b + sqrt(b^2 - 4 lam)) / 2`` (the principal root: no cancellation for ``b > 0``) and
+    ``s_plus = lam / s_minus``.
+    """
+    lam = np.asarray(lam, dtype=complex)
+    b = np.asarray(b, dtype=float)
+    lam, b = np.broadcast_arrays(lam, b)
+    real = lam.imag == 0
+    s_plus, s_minus = closed_loop_roots(np.where(real, lam.real, 0.0), b)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        q = -(b + np.sqrt(b * b - 4.0 * lam)) / 2.0
+        p = np.where(q != 0, lam / np.where(q != 0, q, 1.0), 0.0)
+    return np.where(real, s_plus, p), np.where(real, s_minus, q)

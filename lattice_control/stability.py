@@ -80,14 +80,14 @@ Methods
 ``"dense"``
     ``numpy.linalg.eig`` of ``A``: any ``StateSpace``, or a formation with
     ``2 N <= DENSE_MAX_STATES``.  Its error is about ``eps ||A||`` times each eigenvalue's
-    condition number; where that is more than ``1e-8`` of ``|Re s|`` (a tiny margin next to
+    condition number; where that is more than ``1e-6`` of ``|Re s|`` (a tiny margin next to
     a large damping or gain, or an ill-conditioned mistuned mode) a ``UserWarning`` says the
     margin has lost its relative accuracy.
 ``"auto"`` (default)
     ``"exact"`` where it applies, else ``"dense"`` for ``2 N <= 400`` when dense ``eig`` is
     estimated accurate to ``1e-10`` of ``|Re s|``, else ``"sparse"``; always ``"dense"`` for
     a foreign ``StateSpace``.  The sparse methods, too, warn where their first-order error
-    estimate is large next to ``|Re s|``.
+    estimate is more than ``1e-8`` of ``|Re s|``.
 
 The spectral enclosure used by the sparse method: an eigenvalue ``s`` with position vector
 ``x`` (``x^* x = 1``) satisfies ``s^2 + beta s + ell = 0`` with ``beta = x^* B x`` in
@@ -163,9 +163,11 @@ _METHODS = ('auto', 'exact', 'sparse', 'dense')
 # below it, one LAPACK call is faster than factorising and running ARPACK.
 _AUTO_DENSE_STATES = 400
 # Estimated relative error of dense eig above which "auto" uses the sparse method, and
-# above which method='dense' warns.
+# above which method='dense' warns (the first-order estimate is an upper bound, often 10x
+# above the error); the sparse methods warn above _SPARSE_WARN_RTOL.
 _AUTO_DENSE_RTOL = 1e-10
-_DENSE_WARN_RTOL = 1e-8
+_DENSE_WARN_RTOL = 1e-6
+_SPARSE_WARN_RTOL = 1e-8
 # Real parts within this (relative to max |s|) are ties in the ordering.
 _TIE_RTOL = 1e-12
 # Shift budget of the sparse quadratic path, and ARPACK retries per shift.
@@ -1185,12 +1187,24 @@ class _SparseSolver:
         Dense ``eig`` is accurate to ``eps ||A||`` only, which a large damping or a tiny
         Laplacian eigenvalue makes relatively large; the refinement restores the digits.
         """
-        A = self._dense_A()
-        values, vectors = np.linalg.eig(A)
-        error = np.finfo(float).eps * float(np.linalg.norm(A))
-        errors = np.full(values.size, error)
+        if self.uniform:
+            # s^2 + b0 s + lambda = 0 over the eigenvalues of L: accurate to eps ||L||, not
+            # eps ||A||, and the roots without cancellation.
+            lam, positions = np.linalg.eig(self.T.toarray())
+            s_plus, s_minus = _spectral.closed_loop_roots_complex(lam, self.b_min)
+            values = np.concatenate([s_plus, s_minus])
+            positions = np.hstack([positions, positions])
+            slope = np.abs(2 * values + self.b_min)
+            with np.errstate(divide='ignore'):
+                errors = np.where(slope > 0, np.finfo(float).eps * self._t_norm() / slope,
+                                  np.inf)
+        else:
+            A = self._dense_A()
+            values, vectors = np.linalg.eig(A)
+            positions = vectors[:self.N]
+            errors = np.full(values.size, np.finfo(float).eps * float(np.linalg.norm(A)))
         try:
-            return self._certified(values, vectors[:self.N], errors, values, k, want_vector)
+            return self._certified(values, positions, errors, values, k, want_vector)
         except _Incomplete as exc:
             raise MarginNoConvergence(
                 f"{exc} (N={self.N}); the eigenvalues carried are those of dense eig",
@@ -1264,6 +1278,11 @@ class _SparseSolver:
             s = float(s.real)
         u = u / np.linalg.norm(u)
         w = np.conj(u) if self.symmetric else u.copy()
+        # The estimate's own vector gives a better start than its value where that value
+        # is off by eps ||A|| (two tiny eigenvalues would both refine to the nearer one).
+        start = self._rayleigh(s, u, w)
+        if start is not None and np.isfinite(start):
+            s = start
         for _ in range(_REFINE_STEPS):
             lu = self._pencil_lu(complex(s))
             if lu is None:
@@ -1352,6 +1371,19 @@ class _SparseSolver:
         keep = _distinct(refined, refined_vectors, refined_errors)
         refined, refined_vectors = refined[keep], refined_vectors[:, keep]
         refined_errors = refined_errors[keep]
+        # Two candidates may refine to one eigenvalue; candidates left with no refined value
+        # near them stay, unrefined (the count below says whether they are real).
+        unmatched = []
+        for j in chosen:
+            distance = np.abs(refined - values[j])
+            nearest = int(np.argmin(distance))
+            if distance[nearest] > 10 * (errors[j] + refined_errors[nearest]) \
+                    + 1e-14 * abs(values[j]):
+                unmatched.append(j)
+        if unmatched:
+            refined = np.concatenate([refined, values[unmatched]])
+            refined_vectors = np.column_stack([refined_vectors, vectors[:, unmatched]])
+            refined_errors = np.concatenate([refined_errors, errors[unmatched]])
         order = _rightmost_order(refined)
         refined, refined_vectors = refined[order], refined_vectors[:, order]
         refined_errors = refined_errors[order]
@@ -1370,7 +1402,7 @@ class _SparseSolver:
             dense = np.linalg.eigvals(self._dense_A())
             poles = np.concatenate([poles, _far_from(dense, poles, trust)])
         poles = np.concatenate([refined, _far_from(poles, refined, trust)])
-        below = poles.real[poles.real < kth - tie - 1e-9 * scale]
+        below = poles.real[poles.real < kth - tie - refined_errors[k - 1]]
         next_re = float(below.max()) if below.size else kth - 0.2 * scale
         cut = 0.5 * (kth + next_re)
         count = self._count_right_of(cut, poles)
@@ -1395,10 +1427,11 @@ class _SparseSolver:
         if not self.grounded:
             return
         real = np.abs(np.asarray(values).real)
+        errors = np.asarray(errors, dtype=float)
         with np.errstate(divide='ignore', invalid='ignore'):
-            relative = np.where(real > 0, np.asarray(errors) / real, 0.0)
+            relative = np.where(real > 0, errors / real, np.where(errors > 0, np.inf, 0.0))
         worst = float(np.max(relative)) if relative.size else 0.0
-        if worst > _DENSE_WARN_RTOL:
+        if worst > _SPARSE_WARN_RTOL:
             self.inaccurate = (
                 f"the rightmost eigenvalues are only accurate to about {worst:.2g} of |Re s| "
                 f"(their first-order error, eps times the scale of L and B times their "

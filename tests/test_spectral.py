@@ -83,3 +83,14 @@ def test_ungrounded_operator_is_refused():
         op = lc.lattice_formation((5,), k0=1.0, b0=1.0, references=[]).axis_operators()[0]
     with pytest.raises(ValueError, match='singular'):
         _spectral.ldl_factor(op)
+
+
+@given(st.floats(1e-12, 10), st.floats(-5, 5), st.floats(1e-6, 1e7))
+def test_closed_loop_roots_of_complex_eigenvalues_solve_the_quadratic(re, im, b):
+    lam = complex(re, im)
+    s_plus, s_minus = _spectral.closed_loop_roots_complex(lam, b)
+    # Vieta: the roots multiply to lam and add to -b (each to its own rounding).
+    assert abs(s_plus * s_minus - lam) <= 1e-12 * abs(lam)
+    assert abs(s_plus + s_minus + b) <= 1e-12 * (b + abs(np.sqrt(complex(b * b - 4 * lam))))
+    real_plus, real_minus = _spectral.closed_loop_roots(re, b)
+    assert _spectral.closed_loop_roots_complex(re, b) == (real_plus, real_minus)

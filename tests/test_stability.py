@@ -687,8 +687,8 @@ def test_every_method_matches_mpmath_or_says_it_cannot(formation):
         warned = any("accura" in str(w.message) or "certified" in str(w.message)
                      for w in caught)
         if not warned:
-            # 'dense' warns from an estimated 1e-8 relative error on.
-            rtol = 1e-7 if method == 'dense' else 1e-9
+            # 'dense' warns from an estimated 1e-6 relative error on.
+            rtol = 1e-6 if method == 'dense' else 1e-9
             assert result.margin == pytest.approx(margin, rel=rtol, abs=1e-300), method
         # Absolute accuracy (eps ||A|| and the condition) holds in any case.
         scale = float(np.max(np.abs(expected)))
