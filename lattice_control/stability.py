@@ -327,15 +327,15 @@ def _parity(permutation):
     return int(n - np.count_nonzero(label == np.arange(n))) % 2
 
 
-def _far_from(points, others, radius):
-    """The `points` further than `radius` from every one of `others`."""
+def _far_from(points, others, rtol):
+    """The `points` further than `rtol` times their modulus from every one of `others`."""
     points = np.asarray(points, dtype=complex)
     others = np.asarray(others, dtype=complex)
     if points.size == 0 or others.size == 0:
         return points
     tree = cKDTree(np.column_stack([others.real, others.imag]))
     distance, _ = tree.query(np.column_stack([points.real, points.imag]))
-    return points[distance > radius]
+    return points[distance > rtol * np.abs(points)]
 
 
 def _segment_distance(a, b, points):
@@ -1394,14 +1394,13 @@ class _SparseSolver:
         tie = _TIE_RTOL * max(float(np.max(np.abs(refined))), 1e-300)
         # The known points (refined, and the other estimates not close to a refined one) flatten
         # the argument of det P in the count; the cut goes midway to the next one left.
-        # Estimates within the trusted accuracy of a better one are the same eigenvalue.
-        trust = _POLE_TRUST * self._scale()
+        # Estimates within 1e-7 (relative) of a better one are the same eigenvalue.
         poles = np.asarray(poles, dtype=complex)
         if poles.size < 2 * self.N and 2 * self.N <= _RESCUE_DENSE_STATES:
             # Cheap here, and with every eigenvalue estimated the count needs few points.
             dense = np.linalg.eigvals(self._dense_A())
-            poles = np.concatenate([poles, _far_from(dense, poles, trust)])
-        poles = np.concatenate([refined, _far_from(poles, refined, trust)])
+            poles = np.concatenate([poles, _far_from(dense, poles, 1e-7)])
+        poles = np.concatenate([refined, _far_from(poles, refined, 1e-7)])
         below = poles.real[poles.real < kth - tie - refined_errors[k - 1]]
         next_re = float(below.max()) if below.size else kth - 0.2 * scale
         cut = 0.5 * (kth + next_re)
@@ -1479,7 +1478,7 @@ class _SparseSolver:
         if cut >= re_bound:
             return 0
         # The edges other than Re s = cut keep `margin` from every eigenvalue.
-        margin = 0.5 * (re_bound - cut + im_bound) + 1e-3 * scale
+        margin = 0.5 * (re_bound - cut + im_bound) + 1e-12 * scale
         right, height = re_bound + margin, im_bound + margin
         budget = self._count_budget()
         poles = np.asarray(poles, dtype=complex)
