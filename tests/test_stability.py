@@ -648,15 +648,13 @@ def small_adversarial_formations(draw):
     D = draw(st.integers(1, 3))
     shape = tuple(draw(st.lists(st.integers(1, {1: 8, 2: 4, 3: 2}[D]), min_size=D,
                                 max_size=D)))
+    if np.prod(shape) < 2:
+        shape = shape[:-1] + (2,)
     nodes = int(np.prod(shape))
-    if nodes < 2:
-        shape, nodes = shape[:-1] + (2,), nodes * 2 // max(nodes, 1) + (nodes == 1)
-        nodes = int(np.prod(shape))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
-    count = draw(st.integers(1, max(1, min(nodes - 1, 3))))
+    # 1 to 3 references, more where needed to leave at most 7 vehicles.
+    count = max(draw(st.integers(1, min(nodes - 1, 3))), nodes - 7)
     references = np.sort(rng.choice(nodes, size=count, replace=False))
-    if nodes - count > 7:
-        references = np.sort(rng.choice(nodes, size=nodes - 7, replace=False))
     lattice = lc.Lattice(shape, references=references)
     forward = [rng.uniform(.5, 2, shape) for _ in range(D)]
     backward = [rng.uniform(.5, 2, shape) for _ in range(D)]
