@@ -1508,12 +1508,14 @@ class _SparseSolver:
         # sampling would not see); closer ones show as local changes and are refined.
         unmatched = abs(2 * self.N - poles.size) + 8
         distances = [margin, margin, margin, right - cut]
+        edges = list(zip(corners, corners[1:] + corners[:1]))
+        steps = [max(8, int(math.ceil(abs(stop - start) * unmatched / (11 * distance))))
+                 for (start, stop), distance in zip(edges, distances)]
+        if sum(steps) > budget / 2:
+            return None     # hopeless within the budget: say so at once
         points = []
-        for start, stop, distance in zip(corners, corners[1:] + corners[:1], distances):
-            steps = max(8, int(math.ceil(abs(stop - start) * unmatched / (11 * distance))))
-            if steps > budget:
-                return None
-            points.extend(start + (stop - start) * np.arange(steps) / steps)
+        for (start, stop), count in zip(edges, steps):
+            points.extend(start + (stop - start) * np.arange(count) / count)
         points.append(corners[0])
         logs = []
         for z in points[:-1]:

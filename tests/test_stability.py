@@ -477,8 +477,11 @@ def mpmath_spectrum(formation, dps=40):
             A[N + i, N + i] = -mp.mpf(float(b[i]))
             for j in np.flatnonzero(L[i]):
                 A[N + i, j] = -mp.mpf(float(L[i, j]))
-        values = mp.eig(A, left=False, right=False)
-        return np.array([complex(v) for v in values])
+        values = np.array([complex(v) for v in mp.eig(A, left=False, right=False)])
+    # Imaginary parts at the working precision's noise are zero (real eigenvalues), or the
+    # tie rule of the ordering would sort real eigenvalues by that noise.
+    values.imag[np.abs(values.imag) <= 10.0**(5 - dps) * np.abs(values).max()] = 0.0
+    return values
 
 
 def _tiny_ground_gains():
@@ -675,7 +678,7 @@ def test_every_method_matches_mpmath_or_says_it_cannot(formation):
     if not formation.is_grounded:
         return
     expected = stability._sort_rightmost(mpmath_spectrum(formation))
-    margin = -expected[0].real
+    margin = -expected.real.max()
     for method in ('auto', 'sparse', 'dense'):
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter('always')
