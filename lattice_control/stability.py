@@ -59,13 +59,35 @@ Methods
     the strip cannot be covered within the shift budget (likely for large, lightly damped
     formations with non-uniform damping, whose modes fill the strip), or ARPACK does not
     converge after retries, :class:`MarginNoConvergence` is raised with the eigenvalues
-    found so far; unconverged values are never returned.
+    found so far; unconverged values are never returned.  Below 1000 states a failed search
+    falls back to dense ``eig`` of ``A``, refined as follows.
+
+    The values returned by the quadratic path are then made exact and complete.  Each
+    leading one is refined by two-sided Rayleigh quotient iteration on
+    ``(s^2 I + s B + T) u = 0``, which takes the root of the scalar quadratic
+    ``w^H (s^2 I + s B + T) u = 0`` without cancellation, so that a huge damping or a tiny
+    eigenvalue of ``L`` costs no relative accuracy (dense ``eig`` of ``A`` is only accurate
+    to ``eps ||A||``).  Numerically equal values are one eigenvalue unless their eigenvectors
+    are independent.  Finally the eigenvalues right of a cut ``Re s = c`` just left of the
+    ``k``-th are counted: by Sylvester's inertia of ``c^2 I + c B + T`` where only real
+    eigenvalues can lie there (symmetrisable gains, ``c > -b_min/2``), else by the argument
+    principle, the winding of ``det(s^2 I + s B + L)`` (from sparse LU factors) around a
+    rectangle that holds the enclosure's part right of ``c``, divided by the eigenvalues
+    known (found ones, and below 1000 states all of dense ``eig``: they only flatten the
+    argument).  A count that shows more eigenvalues than were found raises
+    :class:`MarginNoConvergence`; a count that cannot be completed within its budget of
+    factorisations leaves the result with a ``UserWarning`` that it is uncertified.
 ``"dense"``
     ``numpy.linalg.eig`` of ``A``: any ``StateSpace``, or a formation with
-    ``2 N <= DENSE_MAX_STATES``.
+    ``2 N <= DENSE_MAX_STATES``.  Its error is about ``eps ||A||`` times each eigenvalue's
+    condition number; where that is more than ``1e-6`` of ``|Re s|`` (a tiny margin next to
+    a large damping or gain, or an ill-conditioned mistuned mode) a ``UserWarning`` says the
+    margin has lost its relative accuracy.
 ``"auto"`` (default)
-    ``"exact"`` where it applies, else ``"dense"`` for ``2 N <= 400``, else ``"sparse"``;
-    always ``"dense"`` for a foreign ``StateSpace``.
+    ``"exact"`` where it applies, else ``"dense"`` for ``2 N <= 400`` when dense ``eig`` is
+    estimated accurate to ``1e-10`` of ``|Re s|``, else ``"sparse"``; always ``"dense"`` for
+    a foreign ``StateSpace``.  The sparse methods, too, warn where their first-order error
+    estimate is more than ``1e-8`` of ``|Re s|``.
 
 The spectral enclosure used by the sparse method: an eigenvalue ``s`` with position vector
 ``x`` (``x^* x = 1``) satisfies ``s^2 + beta s + ell = 0`` with ``beta = x^* B x`` in
@@ -140,6 +162,12 @@ _METHODS = ('auto', 'exact', 'sparse', 'dense')
 # "auto" uses dense eig up to this many states when the exact method does not apply:
 # below it, one LAPACK call is faster than factorising and running ARPACK.
 _AUTO_DENSE_STATES = 400
+# Estimated relative error of dense eig above which "auto" uses the sparse method, and
+# above which method='dense' warns (the first-order estimate is an upper bound, often 10x
+# above the error); the sparse methods warn above _SPARSE_WARN_RTOL.
+_AUTO_DENSE_RTOL = 1e-10
+_DENSE_WARN_RTOL = 1e-6
+_SPARSE_WARN_RTOL = 1e-8
 # Real parts within this (relative to max |s|) are ties in the ordering.
 _TIE_RTOL = 1e-12
 # Shift budget of the sparse quadratic path, and ARPACK retries per shift.
@@ -147,14 +175,30 @@ _MAX_SHIFTS = 128
 _RETRIES = 2
 # Backward error above which an ARPACK pair is not accepted as converged.
 _RESIDUAL_TOL = 1e-8
+# Backward error accepted of the Ritz pairs that are refined before they are returned (an
+# eigenvalue next to the shift limits the others' accuracy to eps times its |1/(s - sigma)|).
+_RITZ_TOL = 1e-6
+# Rayleigh-quotient steps that refine each returned eigenvalue.
+_REFINE_STEPS = 6
+# Below this many states a failed sparse search falls back to dense eig, refined and counted.
+_RESCUE_DENSE_STATES = 1000
+# Most LU factorisations of P(s) that one argument-principle count may use.
+_COUNT_MAX_FACTORISATIONS = 3000
+# Relative accuracy (of the scale of T and B) assumed of the eigenvalue estimates that
+# flatten the argument in a count.
+_POLE_TRUST = 1e-9
+# Unit eigenvectors of numerically equal values further apart than this are independent.
+_INDEPENDENT = 1e-4
 
 
 class MarginNoConvergence(spla.ArpackNoConvergence):
     """The sparse method could not deliver converged, complete eigenvalues.
 
-    Raised when ARPACK does not converge after retries, or when the shifts could not cover
+    Raised when ARPACK does not converge after retries, when the shifts could not cover
     the part of the spectral enclosure where an unfound eigenvalue could still lie to the
-    right of the ones found.  A subclass of
+    right of the ones found, or when a count of the eigenvalues right of the ``k``-th shows
+    more than were found (for up to 1000 states these first fall back to dense ``eig``,
+    refined and counted).  A subclass of
     :class:`scipy.sparse.linalg.ArpackNoConvergence` (itself a ``RuntimeError``).
 
     Attributes
@@ -167,6 +211,10 @@ class MarginNoConvergence(spla.ArpackNoConvergence):
 
     def __init__(self, msg, eigenvalues):
         super().__init__(msg, np.asarray(eigenvalues, dtype=complex), None)
+
+
+class _Incomplete(Exception):
+    """Internal: a count shows eigenvalues that the shifts did not find."""
 
 
 class _Unconverged(Exception):
@@ -232,16 +280,88 @@ def _format_complex(z):
 
 
 # -- ordering --------------------------------------------------------------------------------
+def _rightmost_order(values):
+    """The permutation that sorts eigenvalues rightmost first (the module docstring's rule)."""
+    values = np.asarray(values, dtype=complex).ravel()
+    if values.size == 0:
+        return np.zeros(0, dtype=np.intp)
+    first = np.argsort(-values.real, kind='stable')
+    values = values[first]
+    tolerance = _TIE_RTOL * float(np.max(np.abs(values)))
+    cluster = np.concatenate([[0], np.cumsum(-np.diff(values.real) > tolerance)])
+    return first[np.lexsort((-values.real, -values.imag, np.abs(values.imag), cluster))]
+
+
 def _sort_rightmost(values):
     """Sort eigenvalues rightmost first with the tie rule of the module docstring."""
     values = np.asarray(values, dtype=complex).ravel()
-    if values.size == 0:
-        return values
-    values = values[np.argsort(-values.real, kind='stable')]
-    tolerance = _TIE_RTOL * float(np.max(np.abs(values)))
-    cluster = np.concatenate([[0], np.cumsum(-np.diff(values.real) > tolerance)])
-    order = np.lexsort((-values.real, -values.imag, np.abs(values.imag), cluster))
-    return values[order]
+    return values[_rightmost_order(values)]
+
+
+def _distinct(values, vectors, errors):
+    """Indices of the distinct eigenvalues among `values`, multiple ones by eigenvectors.
+
+    Values closer than their error estimates (and at least ``1e-9`` of the largest) form a
+    cluster; its members are taken in order of increasing error, and one is kept when its
+    unit eigenvector (a column of `vectors`) lies further than ``_INDEPENDENT`` from the span
+    of those already kept.  Two numerically equal values are thus one eigenvalue unless their
+    eigenvectors are independent.
+    """
+    values = np.asarray(values, dtype=complex)
+    if values.size < 2:
+        return np.arange(values.size)
+    errors = np.asarray(errors, dtype=float)
+    scale = max(float(np.max(np.abs(values))), 1e-300)
+    radius = max(1e-9 * scale, 100 * float(np.max(errors)))
+    pairs = cKDTree(np.column_stack([values.real, values.imag])).query_pairs(
+        radius, output_type='ndarray')
+    links = sp.coo_array((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                         shape=(values.size, values.size))
+    _, cluster = connected_components(links, directed=False)
+    keep = []
+    for label in np.unique(cluster):
+        members = np.flatnonzero(cluster == label)
+        if members.size == 1:
+            keep.append(members[0])
+            continue
+        basis = np.zeros((vectors.shape[0], 0), dtype=complex)
+        for j in members[np.argsort(errors[members], kind='stable')]:
+            v = vectors[:, j] / np.linalg.norm(vectors[:, j])
+            r = v - basis @ (basis.conj().T @ v)
+            size = np.linalg.norm(r)
+            if size > _INDEPENDENT:
+                keep.append(j)
+                basis = np.column_stack([basis, r / size])
+    return np.sort(np.array(keep, dtype=np.intp))
+
+
+def _parity(permutation):
+    """0 for an even permutation, 1 for an odd one (cycle count by pointer doubling)."""
+    p = np.asarray(permutation, dtype=np.intp)
+    n = p.size
+    label, step = np.arange(n), p.copy()
+    for _ in range(max(1, int(n).bit_length())):
+        label = np.minimum(label, label[step])
+        step = step[step]
+    return int(n - np.count_nonzero(label == np.arange(n))) % 2
+
+
+def _far_from(points, others, rtol):
+    """The `points` further than `rtol` times their modulus from every one of `others`."""
+    points = np.asarray(points, dtype=complex)
+    others = np.asarray(others, dtype=complex)
+    if points.size == 0 or others.size == 0:
+        return points
+    tree = cKDTree(np.column_stack([others.real, others.imag]))
+    distance, _ = tree.query(np.column_stack([points.real, points.imag]))
+    return points[distance > rtol * np.abs(points)]
+
+
+def _segment_distance(a, b, points):
+    """Distance from the segment ``[a, b]`` of the complex plane to the nearest of `points`."""
+    d = b - a
+    t = np.clip(((points - a) * np.conj(d)).real / (abs(d)**2), 0.0, 1.0)
+    return float(np.min(np.abs(points - (a + t * d))))
 
 
 # -- argument handling -----------------------------------------------------------------------
@@ -339,8 +459,8 @@ def stability_margin(sys, method='auto', *, mode_shape=False, **kwargs):
         ``StateSpace`` (dense method).
     method : {'auto', 'exact', 'sparse', 'dense'}, optional
         See the module docstring.  ``'auto'`` picks ``'exact'`` where it applies (separable
-        gains, uniform damping), else ``'dense'`` for small and ``'sparse'`` for large
-        formations.
+        gains, uniform damping), else ``'dense'`` for small formations where dense ``eig``
+        is relatively accurate, and ``'sparse'`` otherwise; ``result.method`` says which.
     mode_shape : bool, optional
         Also return the least stable mode's position part on the lattice (see the module
         docstring).  With the exact method the lattice must have at most
@@ -364,7 +484,9 @@ def stability_margin(sys, method='auto', *, mode_shape=False, **kwargs):
     -----
     UserWarning
         For an ungrounded formation (no reference vehicle reaches some vehicles): its
-        margin is 0 and its least stable eigenvalue 0.
+        margin is 0 and its least stable eigenvalue 0.  When the margin's estimated
+        relative error is large (it may then have the wrong sign), and when the sparse
+        method could not certify by a count that no eigenvalue was missed.
 
     Notes
     -----
@@ -406,14 +528,15 @@ def stability_margin(sys, method='auto', *, mode_shape=False, **kwargs):
     True
     """
     check_keywords(kwargs)
-    method = _check_method(method)
+    requested = _check_method(method)
     target = _Target(sys)
-    method = target.resolve(method)
+    method = target.resolve(requested)
     if target.formation is not None and not target.formation.is_grounded:
         _warn_ungrounded()
         shape = _null_mode(target.formation) if mode_shape else None
         return StabilityMargin(0.0, 0j, method, shape)
-    values, vector = _compute(target, method, 1, bool(mode_shape))
+    values, vector, method = _compute(target, method, 1, bool(mode_shape),
+                                      auto=requested == 'auto')
     s = complex(values[0])
     return StabilityMargin(float(-s.real), s, method, vector)
 
@@ -449,7 +572,8 @@ def least_stable_eigenvalues(sys, k, method='auto', **kwargs):
     Warns
     -----
     UserWarning
-        For an ungrounded formation (the eigenvalue 0 is then among the rightmost).
+        For an ungrounded formation (the eigenvalue 0 is then among the rightmost), and as
+        for :func:`stability_margin` when accuracy or completeness is not established.
 
     Examples
     --------
@@ -473,24 +597,49 @@ def least_stable_eigenvalues(sys, k, method='auto', **kwargs):
     """
     check_keywords(kwargs)
     k = _check_k(k)
-    method = _check_method(method)
+    requested = _check_method(method)
     target = _Target(sys)
     if k > target.states:
         raise ValueError(f"k must be at most the number of states ({target.states}), "
                          f"got k={k}")
-    method = target.resolve(method)
+    method = target.resolve(requested)
     if target.formation is not None and not target.formation.is_grounded:
         _warn_ungrounded()
-    values, _ = _compute(target, method, k, False)
+    values, _, _ = _compute(target, method, k, False, auto=requested == 'auto')
     return values
 
 
-def _compute(target, method, k, want_vector):
+def _compute(target, method, k, want_vector, auto=False):
+    """``(values, vector, method)``: the `k` rightmost eigenvalues by `method`.
+
+    With `auto`, a dense result whose estimated relative accuracy is poor (a tiny margin
+    next to ``||A||``, or an ill-conditioned eigenvalue) is replaced by the sparse one.
+    """
     if method == 'exact':
-        return _exact(target.formation, k, want_vector)
+        return _exact(target.formation, k, want_vector) + ('exact',)
     if method == 'dense':
-        return _dense(target, k, want_vector)
-    return _SparseSolver(target.formation).solve(k, want_vector)
+        values, vector = _dense(target, k, want_vector)
+        error = _dense_relative_error(target, values)
+        if error <= (_AUTO_DENSE_RTOL if auto else _DENSE_WARN_RTOL):
+            return values, vector, 'dense'
+        if auto and target.formation is not None:
+            try:
+                return _compute(target, 'sparse', k, want_vector)
+            except MarginNoConvergence:
+                pass
+        warnings.warn(
+            f"dense eig of A is accurate to about eps ||A|| times the eigenvalue's condition "
+            f"number; here that is {error:.2g} of |Re s| for the rightmost eigenvalues, so "
+            "the margin has lost its relative accuracy (and may have the wrong sign); use "
+            "method='sparse' (a Formation) for a relatively accurate value",
+            UserWarning, stacklevel=3)
+        return values, vector, 'dense'
+    solver = _SparseSolver(target.formation)
+    values, vector = solver.solve(k, want_vector)
+    for message in (solver.uncertified, solver.inaccurate):
+        if message is not None:
+            warnings.warn(message, UserWarning, stacklevel=3)
+    return values, vector, 'sparse'
 
 
 # -- mode shapes -----------------------------------------------------------------------------
@@ -660,6 +809,34 @@ def _dense(target, k, want_vector):
     return ordered, vector
 
 
+def _dense_relative_error(target, values):
+    """Estimated relative error of the real parts of dense `values` (first-order bound).
+
+    ``eps ||A||_F`` (the backward error of ``eig``) times each eigenvalue's condition number
+    ``1 / |y^H x|`` (unit left and right eigenvectors), over ``|Re s|``.  An ungrounded
+    formation (a structural zero eigenvalue) counts as accurate, and so does an exactly zero
+    real part of a foreign system; one of a grounded formation is a lost value.
+    """
+    if target.formation is not None:
+        if not target.formation.is_grounded:
+            return 0.0
+        A = target.formation.state_matrix().toarray()
+    else:
+        A = target.A
+    all_values, left, right = la.eig(A, left=True, right=True)
+    overlap = np.abs(np.sum(np.conj(left) * right, axis=0))
+    with np.errstate(divide='ignore'):
+        condition = np.where(overlap > 0, 1.0 / overlap, np.inf)
+    backward = np.finfo(float).eps * float(np.linalg.norm(A))
+    worst = 0.0
+    for s in np.asarray(values):
+        if s.real == 0 and target.formation is None:
+            continue        # a foreign system's structural zero (an integrator)
+        error = backward * condition[int(np.argmin(np.abs(all_values - s)))]
+        worst = max(worst, error / abs(s.real) if s.real != 0 else math.inf)
+    return worst
+
+
 # -- sparse method ---------------------------------------------------------------------------
 def _symmetrizing_potential(L):
     """``phi`` with ``exp(phi) L exp(-phi)`` symmetric, or None when no diagonal scaling works.
@@ -744,21 +921,30 @@ class _SparseSolver:
             self.T = L
         self.symmetric = phi is not None
         self.rng = np.random.default_rng(1234)
+        # Set to a message when a result could not be certified complete, or accurate.
+        self.uncertified = None
+        self.inaccurate = None
+        self._pattern = None
+        self._norm = None
 
     # Operators -----------------------------------------------------------------------------
-    def _arpack(self, solver, operator, nev, v0):
+    def _arpack(self, solver, operator, nev, v0, relaxed=None):
         """ARPACK's `nev` largest-magnitude eigenpairs of `operator`, with retries.
 
         Each retry doubles ``ncv``, multiplies ``maxiter`` by 5 and restarts from a new
         random vector; after the last, :class:`_Unconverged` carries the converged values.
+        With `relaxed`, one more try asks ARPACK for that relative tolerance instead of
+        machine precision, which values far below the largest cannot reach (an eigenvalue
+        very near the shift makes ``||operator||`` huge); the caller refines them.
         """
         n = operator.shape[0]
         ncv = min(n, max(2 * nev + 1, 20))
         maxiter = max(100 * n, 1000)
-        for attempt in range(_RETRIES + 1):
+        tolerances = [0] * (_RETRIES + 1) + ([relaxed] if relaxed else [])
+        for attempt, tol in enumerate(tolerances):
             try:
                 return solver(operator, k=nev, which='LM', v0=v0, ncv=ncv, maxiter=maxiter,
-                              tol=0)
+                              tol=tol)
             except spla.ArpackNoConvergence as exc:
                 partial = np.asarray(exc.eigenvalues)
                 ncv = min(n, 2 * ncv)
@@ -857,6 +1043,12 @@ class _SparseSolver:
             lam = np.maximum(lam, 0.0)
             s_plus, s_minus = _spectral.closed_loop_roots(lam, self.b_min)
             values = _sort_rightmost(np.concatenate([s_plus, s_minus]))[:k]
+            # Lanczos gives lambda to eps ||T||; the root moves by that over |2 s + b|.
+            slope = np.abs(2 * values + self.b_min)
+            with np.errstate(divide='ignore'):
+                errors = np.where(slope > 0, np.finfo(float).eps * self._t_norm() / slope,
+                                  np.inf)
+            self._check_accuracy(values, errors)
             vector = None
             if want_vector:
                 vector = _on_lattice(self.formation, self._position_vector(q))
@@ -870,7 +1062,7 @@ class _SparseSolver:
         if self.symmetric:
             omega_max = math.sqrt(max(float(absolute_rows.max()) - self.b_min**2 / 4, 0.0))
             return dict(kappa=0.0, omega_max=omega_max, radius=math.inf, real_top=0.0,
-                        left=-self.b_max / 2)
+                        left=-self.b_max / 2, alpha_lo=0.0)
         absolute_cols = np.asarray(abs(T).sum(axis=0)).ravel()
         rho = math.sqrt(float(absolute_rows.max()) * float(absolute_cols.max()))
         radius = (self.b_max + math.sqrt(self.b_max**2 + 4 * rho)) / 2
@@ -882,7 +1074,7 @@ class _SparseSolver:
         real_top = 0.0 if alpha_lo >= 0 else \
             (-self.b_min + math.sqrt(self.b_min**2 - 4 * alpha_lo)) / 2
         return dict(kappa=kappa, omega_max=radius, radius=radius, real_top=real_top,
-                    left=-math.inf)
+                    left=-math.inf, alpha_lo=alpha_lo)
 
     def _top(self, omega, box):
         """Right edge of the enclosure at height omega >= 0 (upper half plane)."""
@@ -917,39 +1109,34 @@ class _SparseSolver:
         u, v = z[:self.N], z[self.N:]
         return np.concatenate([v, -(self.T @ u) - self.b * v])
 
-    def _run_shift(self, sigma, nev):
-        """Eigenvalues of A nearest `sigma`, checked; returns (values, vectors, radius)."""
+    def _run_shift(self, sigma, nev, tolerance=_RESIDUAL_TOL):
+        """Eigenvalues of A nearest `sigma`, checked: (values, vectors, radius, errors)."""
         n = 2 * self.N
         operator = self._shift_operator(sigma)
         # Random (seeded): any structured start vector is orthogonal to some modes.
         v0 = (self.rng.random(n) + 0.5).astype(operator.dtype)
         try:
-            theta, vectors = self._arpack(spla.eigs, operator, nev, v0)
+            theta, vectors = self._arpack(spla.eigs, operator, nev, v0, relaxed=1e-10)
         except _Unconverged as exc:
-            return None, sigma + 1.0 / exc.partial[exc.partial != 0], None
+            return None, sigma + 1.0 / exc.partial[exc.partial != 0], None, None
         values = sigma + 1.0 / theta
         scale = float(abs(self.T).sum(axis=1).max()) + self.b_max + 1.0
         applied = np.column_stack([self._apply_A(vectors[:, j]) for j in range(nev)])
         residual = np.linalg.norm(applied - vectors * values, axis=0) / (
             (scale + np.abs(values)) * np.linalg.norm(vectors, axis=0))
-        if np.any(residual > _RESIDUAL_TOL):
-            return None, values[residual <= _RESIDUAL_TOL], None
+        if np.any(residual > tolerance):
+            return None, values[residual <= tolerance], None, None
         radius = float(np.max(np.abs(values - sigma)))
-        return values, vectors, radius
+        # The backward error times the scale estimates each value's error (cond ~ 1).
+        return values, vectors, radius, residual * (scale + np.abs(values))
 
     def _quadratic(self, k, want_vector):
         n = 2 * self.N
         if n <= max(k, 20) + 2:
-            # Too small for ARPACK (it needs nev < n - 1): solve the same A densely.
-            values, vectors = np.linalg.eig(self._dense_A())
-            ordered = _sort_rightmost(values)[:k]
-            vector = None
-            if want_vector:
-                column = vectors[:self.N, int(np.argmin(np.abs(values - ordered[0])))]
-                vector = _on_lattice(self.formation, self._position_vector(column))
-            return ordered, vector
+            # Too small for ARPACK (it needs nev < n - 1): dense eig of the same A, refined.
+            return self._dense_refined(k, want_vector)
         box = self._enclosure()
-        discs = []          # (centre, radius, values, vectors)
+        discs = []          # (centre, radius, values, vectors, errors)
         origin = 0.0 if self.grounded else 1e-2 * self.b_min
         # Few eigenvalues at the origin (ARPACK's cost grows with them, and the origin's
         # disc only has to reach the least stable ones); more at the scanning shifts.
@@ -957,30 +1144,46 @@ class _SparseSolver:
         sigma = complex(origin)
         found = np.empty(0, dtype=complex)
         if k == 1 and self.symmetric and self.grounded:
-            values, vectors, radius = self._run_shift(sigma, 1)
+            values, vectors, radius, errors = self._run_shift(sigma, 1)
             if values is not None:
                 if self._perron_certifies(values[0], vectors[:self.N, 0]):
-                    discs.append((sigma, radius, values, vectors))
+                    u = vectors[:self.N, 0]
+                    slope = abs(np.sum(u * (2 * values[0] + self.b) * u))
+                    error = np.finfo(float).eps * self._t_norm() * np.vdot(u, u).real / slope \
+                        if slope > 0 else math.inf
+                    self._check_accuracy(values[:1], [error])
+                    discs.append((sigma, radius, values, vectors, errors))
                     vector = self._quadratic_vector(discs, values[0]) if want_vector else None
                     return _sort_rightmost(values), vector
         for _ in range(_MAX_SHIFTS):
-            values, vectors, radius = self._run_shift(sigma, nev)
+            # Looser than for a value returned as is: these are refined before they are.
+            values, vectors, radius, errors = self._run_shift(sigma, nev, _RITZ_TOL)
             if values is None:
                 converged = vectors
+                if n <= _RESCUE_DENSE_STATES:
+                    return self._dense_refined(k, want_vector)
                 raise MarginNoConvergence(
                     f"ARPACK did not converge at the shift {_format_complex(sigma)} "
                     f"(N={self.N}) after {_RETRIES} retries; the eigenvalues carried are the "
                     "converged ones found so far", _sort_rightmost(
                         np.concatenate([found, converged, np.conj(converged)])))
-            discs.append((sigma, radius, values, vectors))
-            found = self._merge(discs)
+            discs.append((sigma, radius, values, vectors, errors))
+            found, found_vectors, found_errors = self._merge(discs, self.N)
             ordered = _sort_rightmost(found)
             if ordered.size >= k:
                 bound = ordered[k - 1].real - _TIE_RTOL * float(np.max(np.abs(ordered)))
                 gap = self._uncovered(discs, bound, box)
                 if gap is None:
-                    return ordered[:k], self._quadratic_vector(discs, ordered[0]) \
-                        if want_vector else None
+                    try:
+                        return self._certified(found, found_vectors, found_errors, found, k,
+                                               want_vector)
+                    except _Incomplete as exc:
+                        if n <= _RESCUE_DENSE_STATES:
+                            return self._dense_refined(k, want_vector)
+                        raise MarginNoConvergence(
+                            f"{exc}; the shifts covered the enclosure but missed some "
+                            f"(N={self.N}); the eigenvalues carried are those found",
+                            _sort_rightmost(found)) from None
             else:
                 bound = -math.inf
                 gap = (0.0, origin, origin)
@@ -996,6 +1199,385 @@ class _SparseSolver:
             + ("" if self.symmetric else ", gains not symmetrisable") +
             "); the eigenvalues carried are those found; method='dense' is exact for small N",
             _sort_rightmost(found))
+
+    def _dense_refined(self, k, want_vector):
+        """All eigenvalues of the dense A, the leading ones refined and certified by a count.
+
+        Dense ``eig`` is accurate to ``eps ||A||`` only, which a large damping or a tiny
+        Laplacian eigenvalue makes relatively large; the refinement restores the digits.
+        """
+        if self.uniform:
+            # s^2 + b0 s + lambda = 0 over the eigenvalues of L: accurate to eps ||L||, not
+            # eps ||A||, and the roots without cancellation.
+            lam, positions = np.linalg.eig(self.T.toarray())
+            s_plus, s_minus = _spectral.closed_loop_roots_complex(lam, self.b_min)
+            values = np.concatenate([s_plus, s_minus])
+            positions = np.hstack([positions, positions])
+            slope = np.abs(2 * values + self.b_min)
+            with np.errstate(divide='ignore'):
+                errors = np.where(slope > 0, np.finfo(float).eps * self._t_norm() / slope,
+                                  np.inf)
+        else:
+            A = self._dense_A()
+            values, vectors = np.linalg.eig(A)
+            positions = vectors[:self.N]
+            errors = np.full(values.size, np.finfo(float).eps * float(np.linalg.norm(A)))
+        try:
+            return self._certified(values, positions, errors, values, k, want_vector)
+        except _Incomplete as exc:
+            raise MarginNoConvergence(
+                f"{exc} (N={self.N}); the eigenvalues carried are those of dense eig",
+                _sort_rightmost(values)) from None
+
+    # Refinement, distinct eigenvectors and the count -----------------------------------------
+    def _t_norm(self):
+        if self._norm is None:
+            self._norm = float(abs(self.T).sum(axis=1).max())
+        return self._norm
+
+    def _scale(self):
+        return self._t_norm() + self.b_max + 1e-300
+
+    def _pencil_lu(self, s):
+        """Sparse LU of ``P(s) = s^2 I + s B + T`` (real for real s); None when singular."""
+        shift = s.real if s.imag == 0 else s
+        if self._pattern is None:
+            # T's CSC pattern with its diagonal: P(s) only changes the diagonal entries.
+            T = sp.csc_array(self.T + sp.diags_array(np.zeros(self.N)), copy=True)
+            T.sum_duplicates()
+            T.sort_indices()
+            rows = T.indices
+            columns = np.repeat(np.arange(self.N), np.diff(T.indptr))
+            self._pattern = T, np.flatnonzero(rows == columns)
+        T, diagonal = self._pattern
+        data = T.data.astype(complex if isinstance(shift, complex) else float)
+        data[diagonal] += shift * shift + shift * self.b
+        matrix = sp.csc_array((data, T.indices, T.indptr), shape=T.shape)
+        try:
+            return spla.splu(matrix, permc_spec='MMD_AT_PLUS_A', diag_pivot_thresh=0.1,
+                             options=dict(SymmetricMode=True))
+        except RuntimeError:
+            return None
+
+    def _rayleigh(self, s, u, w):
+        """The root nearest `s` of ``w^H P(z) u = 0``, solved without cancellation."""
+        a = np.vdot(w, u)
+        beta = np.vdot(w, self.b * u)
+        ell = np.vdot(w, self.T @ u)
+        if a == 0:
+            return None
+        if np.isrealobj(u) and np.isrealobj(w) and beta * beta >= 4 * a * ell:
+            root = math.sqrt(beta * beta - 4 * a * ell)
+            q = -(beta + math.copysign(root, beta)) / 2
+        else:
+            root = np.sqrt(complex(beta * beta - 4 * a * ell))
+            if (np.conj(beta) * root).real < 0:
+                root = -root
+            q = -(beta + root) / 2
+        candidates = [q / a] + ([ell / q] if q != 0 else [])
+        best = min(candidates, key=lambda z: abs(z - s))
+        return complex(best) if np.iscomplexobj(best) and complex(best).imag != 0 \
+            else float(np.real(best))
+
+    def _refine(self, s, u):
+        """Two-sided Rayleigh quotient iteration for ``P(s) u = 0``, from ``(s, u)``.
+
+        Each step solves with the sparse LU of ``P(s)`` (and of ``P(s)^H`` for the left
+        vector ``w`` when ``T`` is not symmetric; for a symmetric ``T`` it is ``conj(u)``)
+        and takes the nearest root of the scalar quadratic ``w^H P(z) u = 0``.  The
+        coefficients are those of ``T`` and ``B`` separately, so the eigenvalue comes out
+        accurate relative to the scale of ``T`` and ``s B``, without the ``eps ||A||`` floor
+        of ``A``'s damping entries.  Returns ``(s, u, backward_error, error)``, the last a
+        first-order estimate of the eigenvalue's error.
+        """
+        real = s.imag == 0
+        u = np.asarray(u, dtype=complex)
+        if real:
+            u = (u * np.exp(-1j * np.angle(u[np.argmax(np.abs(u))]))).real
+            s = float(s.real)
+        u = u / np.linalg.norm(u)
+        w = np.conj(u) if self.symmetric else u.copy()
+        # The estimate's own vector gives a better start than its value where that value
+        # is off by eps ||A|| (two tiny eigenvalues would both refine to the nearer one).
+        start = self._rayleigh(s, u, w)
+        if start is not None and np.isfinite(start):
+            s = start
+        for _ in range(_REFINE_STEPS):
+            lu = self._pencil_lu(complex(s))
+            if lu is None:
+                break       # singular to working precision: s is an eigenvalue
+            derivative = 2 * s + self.b
+            rhs = derivative * u
+            if np.iscomplexobj(rhs) and lu.U.dtype.kind != 'c':
+                u_next = lu.solve(np.ascontiguousarray(rhs.real)) \
+                    + 1j * lu.solve(np.ascontiguousarray(rhs.imag))
+            else:
+                u_next = lu.solve(np.ascontiguousarray(rhs))
+            if self.symmetric:
+                w_next = np.conj(u_next)
+            else:
+                left = np.conj(derivative) * w
+                if np.iscomplexobj(left) and lu.U.dtype.kind != 'c':
+                    w_next = lu.solve(np.ascontiguousarray(left.real), trans='T') \
+                        + 1j * lu.solve(np.ascontiguousarray(left.imag), trans='T')
+                else:
+                    w_next = lu.solve(np.ascontiguousarray(left), trans='H')
+            norms = np.linalg.norm(u_next), np.linalg.norm(w_next)
+            if not (np.all(np.isfinite(norms)) and min(norms) > 0):
+                break
+            u_next, w_next = u_next / norms[0], w_next / norms[1]
+            s_next = self._rayleigh(s, u_next, w_next)
+            if s_next is None or not np.isfinite(s_next):
+                break
+            u, w = u_next, w_next
+            converged = abs(s_next - s) <= 4 * np.finfo(float).eps * abs(s_next)
+            s = s_next
+            if converged:
+                break
+        s = complex(s)
+        # First-order error: eps ||P|| ||u|| ||w|| / |w^H P'(s) u| (the QEP's condition).
+        slope = abs(np.vdot(w, (2 * s + self.b) * u))
+        size = self._t_norm() + abs(s) * self.b_max + abs(s)**2
+        eps = np.finfo(float).eps
+        error = eps * size * np.linalg.norm(w) * np.linalg.norm(u) / slope if slope > 0 \
+            else math.inf
+        return s, u, self._backward_error(s, u), error
+
+    def _backward_error(self, s, u):
+        residual = self.T @ u + (s * s + s * self.b) * u
+        return float(np.linalg.norm(residual) / (
+            (self._t_norm() + abs(s) * self.b_max + abs(s)**2) * np.linalg.norm(u)))
+
+    def _certified(self, values, vectors, errors, poles, k, want_vector):
+        """The `k` rightmost of the candidates, refined, distinct and certified complete.
+
+        `values` (with position vectors and error estimates) are the eigenvalues found; the
+        leading ones are refined (:meth:`_refine`), numerically equal ones are kept once per
+        independent eigenvector, and the eigenvalues right of a cut ``Re s = c`` just left of
+        the ``k``-th are counted (:meth:`_count_right_of`).  Raises :class:`_Incomplete`
+        when the count shows more eigenvalues than were found; records a warning (the
+        result is uncertified) when the count cannot be completed.
+        """
+        values = np.asarray(values, dtype=complex)
+        order = _rightmost_order(values)
+        values, vectors, errors = values[order], vectors[:, order], np.asarray(errors)[order]
+        scale = max(float(np.max(np.abs(values))), 1e-300) if values.size else 1.0
+        if values.size < k:
+            raise _Incomplete(f"only {values.size} eigenvalues were found, {k} asked for")
+        kth = values[k - 1].real
+        slack = _TIE_RTOL * scale + 10 * float(np.max(errors[:k]))
+        chosen = np.flatnonzero((np.arange(values.size) < k + 2) | (values.real >= kth - slack))
+        refined, refined_vectors, refined_errors = [], [], []
+        for j in chosen:
+            s = values[j]
+            real = abs(s.imag) <= max(10 * errors[j], 1e-12 * scale)
+            if not real and s.imag < 0:
+                continue        # the conjugate of an upper member, added below
+            start = complex(s.real) if real else s
+            s_new, u, backward, error = self._refine(start, vectors[:, j])
+            if not backward <= _RESIDUAL_TOL:
+                s_new, u, error = s, vectors[:, j], errors[j]
+            refined.append(s_new)
+            refined_vectors.append(u)
+            refined_errors.append(error)
+            if s_new.imag != 0:
+                refined.append(np.conj(s_new))
+                refined_vectors.append(np.conj(u))
+                refined_errors.append(refined_errors[-1])
+        refined = np.array(refined, dtype=complex)
+        refined_vectors = np.column_stack(refined_vectors)
+        refined_errors = np.array(refined_errors)
+        keep = _distinct(refined, refined_vectors, refined_errors)
+        refined, refined_vectors = refined[keep], refined_vectors[:, keep]
+        refined_errors = refined_errors[keep]
+        # Two candidates may refine to one eigenvalue; candidates left with no refined value
+        # near them stay, unrefined (the count below says whether they are real).
+        unmatched = []
+        for j in chosen:
+            distance = np.abs(refined - values[j])
+            nearest = int(np.argmin(distance))
+            if distance[nearest] > 10 * (errors[j] + refined_errors[nearest]) \
+                    + 1e-14 * abs(values[j]):
+                unmatched.append(j)
+        if unmatched:
+            refined = np.concatenate([refined, values[unmatched]])
+            refined_vectors = np.column_stack([refined_vectors, vectors[:, unmatched]])
+            refined_errors = np.concatenate([refined_errors, errors[unmatched]])
+        order = _rightmost_order(refined)
+        refined, refined_vectors = refined[order], refined_vectors[:, order]
+        refined_errors = refined_errors[order]
+        if refined.size < k:
+            raise _Incomplete(f"only {refined.size} distinct eigenvalues were found near the "
+                              f"{k} rightmost")
+        kth = refined[k - 1].real
+        tie = _TIE_RTOL * max(float(np.max(np.abs(refined))), 1e-300)
+        # The known points (refined, and the other estimates not close to a refined one) flatten
+        # the argument of det P in the count; the cut goes midway to the next one left.
+        # Estimates within 1e-7 (relative) of a better one are the same eigenvalue.
+        poles = np.asarray(poles, dtype=complex)
+        if poles.size < 2 * self.N and 2 * self.N <= _RESCUE_DENSE_STATES:
+            # Cheap here, and with every eigenvalue estimated the count needs few points.
+            dense = np.linalg.eigvals(self._dense_A())
+            poles = np.concatenate([poles, _far_from(dense, poles, 1e-7)])
+        poles = np.concatenate([refined, _far_from(poles, refined, 1e-7)])
+        below = poles.real[poles.real < kth - tie - refined_errors[k - 1]]
+        next_re = float(below.max()) if below.size else kth - 0.2 * scale
+        cut = 0.5 * (kth + next_re)
+        count = self._count_right_of(cut, poles)
+        found = int(np.sum(refined.real > cut))
+        if count is None:
+            self.uncertified = (
+                f"the sparse eigenvalues could not be certified complete: the argument-"
+                f"principle count of the zeros of det(s^2 I + s B + L) right of Re s = "
+                f"{cut:.6g} did not converge within {self._count_budget()} factorisations "
+                f"(N={self.N}); the result is uncertified (an eigenvalue may be missing)")
+        elif count != found:
+            raise _Incomplete(f"a count of the zeros of det(s^2 I + s B + L) finds {count} "
+                              f"eigenvalues right of Re s = {cut:.6g}, the shifts found {found}")
+        self._check_accuracy(refined[:k], refined_errors[:k])
+        vector = None
+        if want_vector:
+            vector = _on_lattice(self.formation, self._position_vector(refined_vectors[:, 0]))
+        return refined[:k], vector
+
+    def _check_accuracy(self, values, errors):
+        """Record a warning when the estimated errors are large next to ``|Re s|``."""
+        if not self.grounded:
+            return
+        real = np.abs(np.asarray(values).real)
+        errors = np.asarray(errors, dtype=float)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            relative = np.where(real > 0, errors / real, np.where(errors > 0, np.inf, 0.0))
+        worst = float(np.max(relative)) if relative.size else 0.0
+        if worst > _SPARSE_WARN_RTOL:
+            self.inaccurate = (
+                f"the rightmost eigenvalues are only accurate to about {worst:.2g} of |Re s| "
+                f"(their first-order error, eps times the scale of L and B times their "
+                f"condition number, is not small next to the margin); the margin may have "
+                "lost its relative accuracy and its sign")
+
+    def _count_budget(self):
+        return int(min(_COUNT_MAX_FACTORISATIONS, 3e7 / (self.T.nnz + self.N)))
+
+    def _count_right_of(self, cut, poles):
+        """How many eigenvalues of A have ``Re s > cut``; None when the count fails.
+
+        For a symmetric ``T`` and ``-b_min/2 < cut < 0`` only real eigenvalues lie there,
+        and they are counted by Sylvester's inertia of ``P(cut)`` (each eigenvalue branch of
+        the increasing ``P(s)`` crosses zero once between ``cut`` and 0, where ``P = T``
+        is positive semidefinite).  Otherwise by the argument principle on a rectangle that
+        holds the enclosure's part right of ``cut``: the winding of ``det P(s) / prod (s - p)``
+        over the known points ``p`` (which only flatten the argument; the count does not
+        depend on them) plus the number of ``p`` inside.  The boundary is sampled adaptively,
+        finer near the points ``p``, until each step changes ``log`` of the ratio by less
+        than ``pi/4`` on each half, the halves add up to the whole, and the step is shorter
+        than twice the distance to a point ``p`` that lies within ``_POLE_TRUST`` (relative)
+        of it: the points are estimates accurate to that.
+        """
+        scale = self._scale()
+        if self.symmetric and -self.b_min / 2 < cut < 0:
+            lu = self._pencil_lu(complex(cut))
+            if lu is not None and np.array_equal(lu.perm_r, lu.perm_c):
+                pivots = lu.U.diagonal()
+                if np.min(np.abs(pivots)) > 1e-12 * scale:
+                    return int(np.sum(pivots < 0))
+        box = self._enclosure()
+        if self.symmetric:
+            re_bound, im_bound = 0.0, box['omega_max']
+        else:
+            # Re s = (-beta + Re sqrt(beta^2 - 4 ell)) / 2 with Re ell >= alpha_lo and
+            # |Im ell| <= kappa: Re sqrt(.) <= sqrt(max(beta^2 - 4 alpha_lo, 0) + 2 kappa),
+            # largest at beta = b_min.
+            reach = max(self.b_min**2 - 4 * box['alpha_lo'], 0.0) + 2 * box['kappa']
+            re_bound = min(box['radius'], (-self.b_min + math.sqrt(reach)) / 2)
+            im_bound = box['radius']
+        if cut > -self.b_min / 2:
+            # Right of -b_min/2 an eigenvalue has |Im s| <= kappa / (2 (Re s + b_min/2)).
+            im_bound = min(im_bound, box['kappa'] / (2 * (cut + self.b_min / 2)))
+        if cut >= re_bound:
+            return 0
+        # The edges other than Re s = cut keep `margin` from every eigenvalue.
+        margin = 0.5 * (re_bound - cut + im_bound) + 1e-12 * scale
+        right, height = re_bound + margin, im_bound + margin
+        budget = self._count_budget()
+        poles = np.asarray(poles, dtype=complex)
+        evaluations = [0]
+
+        def log_ratio(z):
+            evaluations[0] += 1
+            lu = self._pencil_lu(complex(z))
+            if lu is None:
+                return None
+            pivots = lu.U.diagonal()
+            if np.any(pivots == 0):
+                return None
+            modulus = float(np.sum(np.log(np.abs(pivots))))
+            angle = float(np.sum(np.angle(pivots)))
+            angle += math.pi * (_parity(lu.perm_r) + _parity(lu.perm_c))
+            if poles.size:
+                difference = z - poles
+                modulus -= float(np.sum(np.log(np.abs(difference))))
+                angle -= float(np.sum(np.angle(difference)))
+            return modulus, angle
+
+        corners = [complex(cut, -height), complex(right, -height), complex(right, height),
+                   complex(cut, height)]
+        # First steps short enough that the zeros and points not cancelled, at distance
+        # `margin` or more, cannot turn the argument by 7 pi / 4 on a half step (which the
+        # sampling would not see); closer ones show as local changes and are refined.
+        unmatched = abs(2 * self.N - poles.size) + 8
+        distances = [margin, margin, margin, right - cut]
+        edges = list(zip(corners, corners[1:] + corners[:1]))
+        steps = [max(8, int(math.ceil(abs(stop - start) * unmatched / (11 * distance))))
+                 for (start, stop), distance in zip(edges, distances)]
+        if sum(steps) > budget / 2:
+            return None     # hopeless within the budget: say so at once
+        points = []
+        for (start, stop), count in zip(edges, steps):
+            points.extend(start + (stop - start) * np.arange(count) / count)
+        points.append(corners[0])
+        logs = []
+        for z in points[:-1]:
+            value = log_ratio(z)
+            if value is None:
+                return None
+            logs.append(value)
+        logs.append(logs[0])
+        stack = [(points[j], points[j + 1], logs[j], logs[j + 1])
+                 for j in range(len(points) - 2, -1, -1)]
+        smallest = 1e-13 * (height + abs(cut) + right)
+        guard = _POLE_TRUST * scale
+
+        def change(fa, fb):
+            angle = (fb[1] - fa[1] + math.pi) % (2 * math.pi) - math.pi
+            return complex(fb[0] - fa[0], angle)
+
+        total = 0.0
+        while stack:
+            a, b, fa, fb = stack.pop()
+            if evaluations[0] >= budget or abs(b - a) < smallest:
+                return None
+            middle = 0.5 * (a + b)
+            fm = log_ratio(middle)
+            if fm is None:
+                return None
+            whole, first, second = change(fa, fb), change(fa, fm), change(fm, fb)
+            near = _segment_distance(a, b, poles) if poles.size else math.inf
+            # Both halves small and adding up to the whole: no 2 pi slipped through unseen.
+            # A point p closer than `guard` may be a zero's estimate on the other side of the
+            # boundary: the two would cancel in the sampled ratio unless steps stay short
+            # next to p.  Further away, p and its zero are on the same side.
+            if max(abs(first.real), abs(first.imag), abs(second.real),
+                   abs(second.imag)) <= math.pi / 4 \
+                    and abs(first + second - whole) <= 1e-2 \
+                    and (abs(b - a) <= 2 * near or near > guard):
+                total += first.imag + second.imag
+                continue
+            stack.append((middle, b, fm, fb))
+            stack.append((a, middle, fa, fm))
+        inside = int(np.sum((poles.real > cut) & (poles.real < right)
+                            & (np.abs(poles.imag) < height)))
+        return int(round(total / (2 * math.pi))) + inside
 
     def _perron_certifies(self, s, x):
         """Is the real eigenvalue `s` with position vector `x` certainly the rightmost?
@@ -1023,45 +1605,37 @@ class _SparseSolver:
                          [-self.T.toarray(), -np.diag(self.b)]])
 
     @staticmethod
-    def _merge(discs):
-        """Union of the eigenvalues of all discs (with mirror images), multiplicities kept.
+    def _merge(discs, N):
+        """Union of the eigenvalues of all discs (with mirror images), once per eigenvector.
 
-        Within each disc the list is complete, so an eigenvalue's multiplicity is the largest
-        count of it in any one disc; values closer than a tolerance are the same eigenvalue.
+        Values within their error estimates of each other are one eigenvalue unless their
+        eigenvectors are independent (:func:`_distinct`): a value found in several discs, or
+        twice in one (a spurious copy of a poorly resolved Ritz value), is kept once, while a
+        multiple eigenvalue keeps one value per independent eigenvector.  Returns the values,
+        their position vectors and error estimates.
         """
-        values, owner = [], []
-        for index, (_, _, disc_values, _) in enumerate(discs):
-            for mirrored, part in ((0, disc_values), (1, np.conj(disc_values))):
-                values.append(part)
-                owner.append(np.full(part.size, 2 * index + mirrored))
-        values = np.concatenate(values)
-        owner = np.concatenate(owner)
-        scale = float(np.max(np.abs(values))) if values.size else 1.0
-        tolerance = 1e-9 * max(scale, 1e-300)
-        pairs = cKDTree(np.column_stack([values.real, values.imag])).query_pairs(
-            tolerance, output_type='ndarray')
-        links = sp.coo_array((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
-                             shape=(values.size, values.size))
-        _, cluster = connected_components(links, directed=False)
-        merged = []
-        for label in np.unique(cluster):
-            members = np.flatnonzero(cluster == label)
-            owners, counts = np.unique(owner[members], return_counts=True)
-            best = owners[np.argmax(counts)]
-            merged.append(values[members[owner[members] == best]])
-        return np.concatenate(merged)
+        values, vectors, errors = [], [], []
+        for disc in discs:
+            disc_values, disc_vectors, disc_errors = disc[2], disc[3][:N], disc[4]
+            values += [disc_values, np.conj(disc_values)]
+            vectors += [disc_vectors, np.conj(disc_vectors)]
+            errors += [disc_errors, disc_errors]
+        values, vectors, errors = np.concatenate(values), np.hstack(vectors), \
+            np.concatenate(errors)
+        keep = _distinct(values, vectors, errors)
+        return values[keep], vectors[:, keep], errors[keep]
 
     def _chords(self, discs, omega):
         """Intervals of Re s covered at heights omega by each disc and its mirror image."""
-        centres = np.array([c for c, _, _, _ in discs] + [np.conj(c) for c, _, _, _ in discs])
-        radii = np.array([r for _, r, _, _ in discs] * 2) * (1 - 1e-9)
+        centres = np.array([d[0] for d in discs] + [np.conj(d[0]) for d in discs])
+        radii = np.array([d[1] for d in discs] * 2) * (1 - 1e-9)
         half = np.sqrt(np.maximum(radii[None, :]**2 - (omega[:, None] - centres.imag)**2, 0))
         inside = radii[None, :]**2 >= (omega[:, None] - centres.imag)**2
         return centres.real - half, centres.real + half, inside
 
     def _uncovered(self, discs, bound, box):
         """Lowest point (omega, re_lo, re_hi) of the enclosure right of `bound` not covered."""
-        radii = [r for _, r, _, _ in discs]
+        radii = [d[1] for d in discs]
         omega_max = box['omega_max']
         step = max(min(radii) / 16, omega_max / 20000) if omega_max > 0 else 1.0
         count = int(min(max(omega_max / step, 1), 20000)) + 1
@@ -1100,7 +1674,7 @@ class _SparseSolver:
 
     def _quadratic_vector(self, discs, target):
         best, vector = math.inf, None
-        for _, _, values, vectors in discs:
+        for _, _, values, vectors, _ in discs:
             for mirrored in (False, True):
                 candidate = np.conj(values) if mirrored else values
                 index = int(np.argmin(np.abs(candidate - target)))
