@@ -17,12 +17,13 @@ here, which take the relatively accurate 1-D spectra from :mod:`lattice_control.
 
 Ordering
 --------
-Eigenvalues are ordered by real part, descending ("rightmost first").  Real parts that agree
-to ``TIE_RTOL`` times the largest modulus count as equal, so that rounding does not scatter
-a cluster (the complex pairs at ``-b/2`` of a uniformly damped formation all share one real
-part); inside such a cluster the smaller ``|imag|`` comes first (frequencies, too, tie
-within ``TIE_RTOL`` times the largest modulus), and of a conjugate pair the member with positive
-imaginary part.
+Eigenvalues are ordered by real part, descending ("rightmost first").  Neighbouring real
+parts that agree to ``TIE_RTOL`` times the larger modulus of the two eigenvalues count as
+equal, so that rounding does not scatter a cluster (the complex pairs at ``-b/2`` of a
+uniformly damped formation all share one real part), while slow eigenvalues of a stiff
+spectrum (``~1e-8`` beside fast ones at ``-1e7``) keep their order; inside a cluster the
+smaller ``|imag|`` comes first (frequencies tie by the same local rule), and of a conjugate
+pair the member with positive imaginary part.
 """
 
 import numpy as np
@@ -42,20 +43,26 @@ def rightmost_order(values):
     """Indices that sort `values` rightmost first, with the tie rule of the module docstring."""
     values = np.asarray(values, dtype=complex).ravel()
     if values.size == 0:
-        return np.zeros(0, dtype=int)
+        return np.zeros(0, dtype=np.intp)
     order = np.argsort(-values.real, kind='stable')
     ordered = values[order]
-    scale = float(np.max(np.abs(ordered)))
-    cluster = np.concatenate([[0], np.cumsum(-np.diff(ordered.real) > TIE_RTOL * scale)])
+    cluster = _bands(-ordered.real, np.abs(ordered))
     # Frequencies are grouped to the same relative precision, so that the two members of a
     # computed conjugate pair (equal |imag| only up to rounding) stay upper-member first.
     frequency = np.abs(ordered.imag)
     by_frequency = np.argsort(frequency, kind='stable')
-    band = np.empty(values.size, dtype=int)
-    band[by_frequency] = np.concatenate(
-        [[0], np.cumsum(np.diff(frequency[by_frequency]) > TIE_RTOL * scale)])
+    band = np.empty(values.size, dtype=np.intp)
+    band[by_frequency] = _bands(frequency[by_frequency], np.abs(ordered[by_frequency]))
     inner = np.lexsort((-ordered.real, -ordered.imag, band, cluster))
     return order[inner]
+
+
+def _bands(ascending, modulus):
+    """Group labels of an ascending sequence: a new group where a step exceeds ``TIE_RTOL``
+    times the larger modulus of the two neighbours (a local, scale-free tie)."""
+    step = np.diff(ascending)
+    local = TIE_RTOL * np.maximum(modulus[:-1], modulus[1:])
+    return np.concatenate([[0], np.cumsum(step > local)])
 
 
 def sort_rightmost(values):

@@ -1,4 +1,4 @@
-"""Accurate spectra of the 1-D grounded axis operators, and closed-loop roots.
+"""Accurate spectra of the 1-D grounded axis operators, closed-loop roots, and symmetrization.
 
 Every 1-D operator ``L_d`` of a separable formation (:meth:`Formation.axis_operators`) is a
 tridiagonal M-matrix with negative off-diagonals ``-u_a`` (``a -> a+1``) and ``-l_a``
@@ -16,11 +16,18 @@ Two facts make its spectrum cheap and accurate:
   either.  The smallest eigenvalues are the largest of ``T^{-1}``, refined by block inverse
   iteration to relative accuracy near machine precision (the observation of Demmel and Koev
   for diagonally dominant M-matrices).
+
+The same diagonal similarity exists for a general graph Laplacian exactly when the gain ratios
+``k_ij / k_ji`` multiply to 1 around every cycle: :func:`symmetrizing_potential` finds its
+logarithm ``phi`` (or says there is none), which every analysis uses to prove stability or to
+symmetrize.
 """
 
 import numpy as np
 import scipy.linalg as la
+import scipy.sparse as sp
 from scipy.linalg.lapack import dpttrs
+from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 __all__ = []
 
@@ -141,3 +148,56 @@ def closed_loop_roots_complex(lam, b):
         q = -(b + np.sqrt(b * b - 4.0 * lam)) / 2.0
         p = np.where(q != 0, lam / np.where(q != 0, q, 1.0), 0.0)
     return np.where(real, s_plus, p), np.where(real, s_minus, q)
+
+
+def symmetrizing_potential(L):
+    """``phi`` with ``exp(phi) L exp(-phi)`` symmetric, or None when no diagonal scaling works.
+
+    ``(s_i / s_j)^2 = L_ji / L_ij`` must hold on every edge; ``phi = log s`` is propagated
+    along a breadth-first spanning forest and then checked on every edge (the cycle
+    condition).
+    """
+    N = L.shape[0]
+    coo = sp.coo_array(L)
+    off = coo.row != coo.col
+    rows, cols, vals = coo.row[off], coo.col[off], -coo.data[off]
+    if rows.size == 0:
+        return np.zeros(N)
+    if np.any(vals <= 0):
+        return None
+    W = sp.csr_array((vals, (rows, cols)), shape=(N, N))
+    W.sum_duplicates()
+    W.sort_indices()
+    Wt = sp.csr_array(W.T)
+    Wt.sort_indices()
+    if W.nnz != Wt.nnz or not (np.array_equal(W.indptr, Wt.indptr)
+                               and np.array_equal(W.indices, Wt.indices)):
+        return None
+    half_log = 0.5 * (np.log(Wt.data) - np.log(W.data))      # at (i, j): phi_i - phi_j
+    R = sp.csr_array((half_log, W.indices, W.indptr), shape=(N, N))
+    _, labels = connected_components(W, directed=False)
+    roots = np.unique(labels, return_index=True)[1]
+    # A virtual node N joined to one vehicle of each group makes one spanning tree.
+    coo_w = sp.coo_array(W)
+    forest = sp.csr_array((np.ones(coo_w.nnz + roots.size),
+                           (np.concatenate([coo_w.row, np.full(roots.size, N)]),
+                            np.concatenate([coo_w.col, roots]))), shape=(N + 1, N + 1))
+    _, predecessors = breadth_first_order(forest, N, directed=False,
+                                          return_predecessors=True)
+    parent = predecessors[:N].astype(np.int64)
+    increment = np.zeros(N + 1)
+    attached = parent != N
+    increment[:N][attached] = R[np.flatnonzero(attached), parent[attached]]
+    ancestor = np.concatenate([parent, [N]])
+    phi = increment.copy()
+    # Pointer jumping: phi becomes the sum of increments up to the root in log2(depth) steps.
+    while np.any(ancestor[:N] != N):
+        phi = phi + phi[ancestor]
+        ancestor = ancestor[ancestor]
+    phi = phi[:N]
+    row_of_entry = np.repeat(np.arange(N), np.diff(W.indptr))
+    mismatch = np.abs(phi[row_of_entry] - phi[W.indices] - half_log)
+    scale = 1.0 + float(np.max(np.abs(phi))) + float(np.max(np.abs(half_log)))
+    if mismatch.size and float(mismatch.max()) > 1e-10 * scale:
+        return None
+    return phi

@@ -53,9 +53,11 @@ class ResponseBoundError(ArithmeticError):
 class MarginNoConvergence(spla.ArpackNoConvergence):
     """The sparse method could not deliver converged, complete eigenvalues.
 
-    Raised when ARPACK does not converge after retries, or when the shifts could not cover
+    Raised when ARPACK does not converge after retries, when the shifts could not cover
     the part of the spectral enclosure where an unfound eigenvalue could still lie to the
-    right of the ones found.  A subclass of
+    right of the ones found, or when a count of the eigenvalues right of the ``k``-th shows
+    more than were found (for up to 1000 states these first fall back to dense ``eig``,
+    refined and counted).  A subclass of
     :class:`scipy.sparse.linalg.ArpackNoConvergence` (itself a ``RuntimeError``).
 
     Attributes

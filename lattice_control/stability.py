@@ -99,7 +99,8 @@ The spectral enclosure used by the sparse method: an eigenvalue ``s`` with posit
 Orderings and conventions
 -------------------------
 Eigenvalues are listed rightmost first: by real part, descending; real parts equal to within
-``1e-12 max|s|`` count as ties (with uniform damping every underdamped mode has
+``1e-12`` of the moduli of neighbouring eigenvalues count as ties (the rule of
+:mod:`lattice_control._separable`; with uniform damping every underdamped mode has
 ``Re s = -b0/2`` exactly) and are ordered by ``|Im s|`` ascending, then the member with
 ``Im s > 0`` first.  Eigenvalues are counted with multiplicity as eigenvalues of ``A``, and
 **both members of a complex-conjugate pair are included** (upper one first), in every
@@ -141,17 +142,17 @@ import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.linalg.lapack import dpttrs
-from scipy.sparse.csgraph import breadth_first_order, connected_components
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from . import _spectral
+from . import _separable, _spectral
 from ._results import ScalarResult
 from ._validation import check_keywords
-from .formation import AxisOperator, Formation
+from .exceptions import MarginNoConvergence
+from .formation import Formation
 from .statesp import DENSE_MAX_STATES, formation_model
 
-__all__ = ['StabilityMargin', 'MarginNoConvergence', 'stability_margin',
+__all__ = ['StabilityMargin', 'stability_margin',
            'least_stable_eigenvalues', 'MODE_SHAPE_MAX_NODES']
 
 #: Largest lattice (number of nodes) for which ``mode_shape=True`` builds the lattice-shaped
@@ -168,8 +169,6 @@ _AUTO_DENSE_STATES = 400
 _AUTO_DENSE_RTOL = 1e-10
 _DENSE_WARN_RTOL = 1e-6
 _SPARSE_WARN_RTOL = 1e-8
-# Real parts within this (relative to max |s|) are ties in the ordering.
-_TIE_RTOL = 1e-12
 # Shift budget of the sparse quadratic path, and ARPACK retries per shift.
 _MAX_SHIFTS = 128
 _RETRIES = 2
@@ -189,28 +188,6 @@ _COUNT_MAX_FACTORISATIONS = 3000
 _POLE_TRUST = 1e-9
 # Unit eigenvectors of numerically equal values further apart than this are independent.
 _INDEPENDENT = 1e-4
-
-
-class MarginNoConvergence(spla.ArpackNoConvergence):
-    """The sparse method could not deliver converged, complete eigenvalues.
-
-    Raised when ARPACK does not converge after retries, when the shifts could not cover
-    the part of the spectral enclosure where an unfound eigenvalue could still lie to the
-    right of the ones found, or when a count of the eigenvalues right of the ``k``-th shows
-    more than were found (for up to 1000 states these first fall back to dense ``eig``,
-    refined and counted).  A subclass of
-    :class:`scipy.sparse.linalg.ArpackNoConvergence` (itself a ``RuntimeError``).
-
-    Attributes
-    ----------
-    eigenvalues : ndarray of complex
-        Converged closed-loop eigenvalues found so far, rightmost first (a partial result:
-        eigenvalues further right may be missing).
-    eigenvectors : None
-    """
-
-    def __init__(self, msg, eigenvalues):
-        super().__init__(msg, np.asarray(eigenvalues, dtype=complex), None)
 
 
 class _Incomplete(Exception):
@@ -280,24 +257,6 @@ def _format_complex(z):
 
 
 # -- ordering --------------------------------------------------------------------------------
-def _rightmost_order(values):
-    """The permutation that sorts eigenvalues rightmost first (the module docstring's rule)."""
-    values = np.asarray(values, dtype=complex).ravel()
-    if values.size == 0:
-        return np.zeros(0, dtype=np.intp)
-    first = np.argsort(-values.real, kind='stable')
-    values = values[first]
-    tolerance = _TIE_RTOL * float(np.max(np.abs(values)))
-    cluster = np.concatenate([[0], np.cumsum(-np.diff(values.real) > tolerance)])
-    return first[np.lexsort((-values.real, -values.imag, np.abs(values.imag), cluster))]
-
-
-def _sort_rightmost(values):
-    """Sort eigenvalues rightmost first with the tie rule of the module docstring."""
-    values = np.asarray(values, dtype=complex).ravel()
-    return values[_rightmost_order(values)]
-
-
 def _distinct(values, vectors, errors):
     """Indices of the distinct eigenvalues among `values`, multiple ones by eigenvectors.
 
@@ -691,96 +650,28 @@ def _check_mode_size(formation):
 
 
 # -- exact (Kronecker-sum) method -------------------------------------------------------------
-def _axis_smallest(op, count):
-    """The `count` smallest eigenvalues of one axis operator, ascending, relatively accurate."""
-    count = min(count, op.size)
-    if np.any(np.asarray(op.ground) > 0):
-        return _spectral.axis_smallest_eigenvalues(op, count)
-    values = np.zeros(count)
-    if count > 1:
-        values[1:] = _spectral.axis_smallest_eigenvalues(_difference_operator(op), count - 1)
-    return values
-
-
-def _difference_operator(op):
-    """The grounded operator whose spectrum is that of an ungrounded ``L_d`` without its 0.
-
-    With no reference across the axis the rows of ``L_d`` sum to zero: 0 is its smallest
-    eigenvalue (eigenvector ones) and ``L_d = E D`` with the difference map
-    ``(D x)_a = x_{a+1} - x_a``.  ``D E`` has the other eigenvalues, and its transpose is a
-    tridiagonal M-matrix with nonnegative row sums (``f_0`` and ``g_{m-2}`` at its ends), so
-    the accurate grounded solver gives them to a few ulps relative, as for grounded axes.
-    """
-    forward = -np.asarray(op.upper, dtype=float)      # f_a: vehicle a toward a + 1
-    backward = -np.asarray(op.lower, dtype=float)     # g_a: vehicle a + 1 toward a
-    ground = np.zeros(forward.size)
-    ground[0] += forward[0]
-    ground[-1] += backward[-1]
-    return AxisOperator(lower=-forward[1:], diagonal=forward + backward, upper=-backward[:-1],
-                        ground=ground)
-
-
-def _smallest_sums(per_axis, count):
-    """The `count` smallest sums ``a_1[i_1] + ... + a_D[i_D]`` of ascending arrays.
-
-    For two ascending arrays the `count` smallest pairwise sums lie among the pairs with
-    ``(i + 1) (j + 1) <= count`` (each pair is preceded by ``(i+1)(j+1)`` no larger sums),
-    so only ``O(count log count)`` candidates are formed per axis.
-    """
-    total = np.zeros(1)
-    for values in per_axis:
-        values = np.asarray(values[:count], dtype=float)
-        rows = np.arange(min(total.size, count))
-        counts = np.minimum(count // (rows + 1), values.size)
-        starts = np.cumsum(counts) - counts
-        row_index = np.repeat(rows, counts)
-        col_index = np.arange(int(counts.sum())) - np.repeat(starts, counts)
-        sums = total[row_index] + values[col_index]
-        if sums.size > count:
-            sums = np.partition(sums, count - 1)[:count]
-        total = np.sort(sums)
-    return total
-
-
 def _exact(formation, k, want_vector):
     b = formation.uniform_damping
     operators = formation.axis_operators()
     count = min(k, formation.N)
-    per_axis = [_axis_smallest(op, count) for op in operators]
-    lam = _smallest_sums(per_axis, count)
+    per_axis = [_separable.axis_smallest(op, count) for op in operators]
+    lam = _separable.smallest_sums(per_axis, count)
     # Every root of the lambdas beyond the `count` smallest is preceded, in the order of
     # the module docstring, by the s+ roots of all `count` smallest (Re s+ decreases with
     # lambda; among complex roots |Im| grows with lambda): the candidates suffice.
     s_plus, s_minus = _spectral.closed_loop_roots(lam, b)
-    values = _sort_rightmost(np.concatenate([s_plus, s_minus]))[:k]
+    values = _separable.sort_rightmost(np.concatenate([s_plus, s_minus]))[:k]
     vector = _exact_mode(formation, operators) if want_vector else None
     return values, vector
-
-
-def _axis_ground_vector(op):
-    """Log-magnitudes and signs of the right eigenvector of ``L_d`` for its smallest eigenvalue."""
-    m = op.size
-    if m == 1:
-        return np.zeros(1), np.ones(1)
-    if not np.any(np.asarray(op.ground) > 0):
-        return np.zeros(m), np.ones(m)
-    diagonal, off, log_scale = _spectral.symmetrize(op)
-    _, q = la.eigh_tridiagonal(diagonal, off, select='i', select_range=(0, 0))
-    d, e = _spectral.ldl_factor(op)
-    for _ in range(2):   # inverse iteration with the accurate factors sharpens q
-        q = dpttrs(d, e, q)[0]
-        q /= np.linalg.norm(q)
-    q = q[:, 0]
-    with np.errstate(divide='ignore'):
-        return -log_scale + np.log(np.abs(q)), np.sign(q)
 
 
 def _exact_mode(formation, operators):
     _check_mode_size(formation)
     mode = np.ones(())
     for op in operators:
-        log_magnitude, sign = _axis_ground_vector(op)
-        axis_vector = _from_log(log_magnitude, sign)
+        _, q, log_scale = _separable.axis_perron(op)
+        with np.errstate(divide='ignore'):
+            axis_vector = _from_log(-log_scale + np.log(np.abs(q)), np.sign(q))
         mode = np.multiply.outer(mode, axis_vector / np.linalg.norm(axis_vector))
     return _on_lattice(formation, mode.ravel())
 
@@ -797,7 +688,7 @@ def _dense(target, k, want_vector):
         values, vectors = np.linalg.eig(A)
     else:
         values = np.linalg.eigvals(A)
-    ordered = _sort_rightmost(values)[:k]
+    ordered = _separable.sort_rightmost(values)[:k]
     vector = None
     if want_vector:
         index = int(np.argmin(np.abs(values - ordered[0])))
@@ -838,59 +729,6 @@ def _dense_relative_error(target, values):
 
 
 # -- sparse method ---------------------------------------------------------------------------
-def _symmetrizing_potential(L):
-    """``phi`` with ``exp(phi) L exp(-phi)`` symmetric, or None when no diagonal scaling works.
-
-    ``(s_i / s_j)^2 = L_ji / L_ij`` must hold on every edge; ``phi = log s`` is propagated
-    along a breadth-first spanning forest and then checked on every edge (the cycle
-    condition).
-    """
-    N = L.shape[0]
-    coo = sp.coo_array(L)
-    off = coo.row != coo.col
-    rows, cols, vals = coo.row[off], coo.col[off], -coo.data[off]
-    if rows.size == 0:
-        return np.zeros(N)
-    if np.any(vals <= 0):
-        return None
-    W = sp.csr_array((vals, (rows, cols)), shape=(N, N))
-    W.sum_duplicates()
-    W.sort_indices()
-    Wt = sp.csr_array(W.T)
-    Wt.sort_indices()
-    if W.nnz != Wt.nnz or not (np.array_equal(W.indptr, Wt.indptr)
-                               and np.array_equal(W.indices, Wt.indices)):
-        return None
-    half_log = 0.5 * (np.log(Wt.data) - np.log(W.data))      # at (i, j): phi_i - phi_j
-    R = sp.csr_array((half_log, W.indices, W.indptr), shape=(N, N))
-    _, labels = connected_components(W, directed=False)
-    roots = np.unique(labels, return_index=True)[1]
-    # A virtual node N joined to one vehicle of each group makes one spanning tree.
-    coo_w = sp.coo_array(W)
-    forest = sp.csr_array((np.ones(coo_w.nnz + roots.size),
-                           (np.concatenate([coo_w.row, np.full(roots.size, N)]),
-                            np.concatenate([coo_w.col, roots]))), shape=(N + 1, N + 1))
-    _, predecessors = breadth_first_order(forest, N, directed=False,
-                                          return_predecessors=True)
-    parent = predecessors[:N].astype(np.int64)
-    increment = np.zeros(N + 1)
-    attached = parent != N
-    increment[:N][attached] = R[np.flatnonzero(attached), parent[attached]]
-    ancestor = np.concatenate([parent, [N]])
-    phi = increment.copy()
-    # Pointer jumping: phi becomes the sum of increments up to the root in log2(depth) steps.
-    while np.any(ancestor[:N] != N):
-        phi = phi + phi[ancestor]
-        ancestor = ancestor[ancestor]
-    phi = phi[:N]
-    row_of_entry = np.repeat(np.arange(N), np.diff(W.indptr))
-    mismatch = np.abs(phi[row_of_entry] - phi[W.indices] - half_log)
-    scale = 1.0 + float(np.max(np.abs(phi))) + float(np.max(np.abs(half_log)))
-    if mismatch.size and float(mismatch.max()) > 1e-10 * scale:
-        return None
-    return phi
-
-
 def _splu(matrix, symmetric):
     """Sparse LU with a symmetric fill-reducing ordering (and diagonal pivots when allowed)."""
     return spla.splu(sp.csc_array(matrix), permc_spec='MMD_AT_PLUS_A',
@@ -909,7 +747,7 @@ class _SparseSolver:
         self.uniform = formation.uniform_damping is not None
         self.grounded = formation.is_grounded
         L = sp.csr_array(formation.laplacian)
-        phi = _symmetrizing_potential(L)
+        phi = _spectral.symmetrizing_potential(L)
         self.phi = phi
         if phi is not None:
             # T = S L S^-1 with S = exp(phi), formed entrywise as -sqrt(k_ij k_ji): exactly
@@ -987,7 +825,14 @@ class _SparseSolver:
                 continue
             if count == 1 or self._inertia_confirms(lam, count):
                 return lam[:count], (q[:, 0] if want_vector else None)
+            if nev == N - 1:
+                break       # ARPACK cannot hold more: a multiple eigenvalue may be cut
             nev = min(N - 1, 2 * nev)
+        if 2 * N <= _RESCUE_DENSE_STATES:
+            # Small enough for the whole spectrum (highly symmetric lattices have eigenvalues
+            # of multiplicity D or more, which Lanczos with nev <= N - 1 can cut).
+            lam, q = la.eigh(T.toarray())
+            return lam[:count], (q[:, 0] if want_vector else None)
         raise MarginNoConvergence(
             f"the Lanczos eigenvalues of L (N={N}) could not be certified complete by an "
             "inertia count (a repeated eigenvalue may have been missed); the eigenvalues "
@@ -1021,7 +866,7 @@ class _SparseSolver:
 
     def _roots_of(self, lam):
         s_plus, s_minus = _spectral.closed_loop_roots(lam, self.b_min)
-        return _sort_rightmost(np.concatenate([s_plus, s_minus]))
+        return _separable.sort_rightmost(np.concatenate([s_plus, s_minus]))
 
     def _position_vector(self, q):
         """Right eigenvector of L from an eigenvector of T (``x = exp(-phi) q``), in log space."""
@@ -1042,7 +887,7 @@ class _SparseSolver:
                 lam = np.where(np.abs(lam) < 1e-12 * float(np.max(np.abs(lam))), 0.0, lam)
             lam = np.maximum(lam, 0.0)
             s_plus, s_minus = _spectral.closed_loop_roots(lam, self.b_min)
-            values = _sort_rightmost(np.concatenate([s_plus, s_minus]))[:k]
+            values = _separable.sort_rightmost(np.concatenate([s_plus, s_minus]))[:k]
             # Lanczos gives lambda to eps ||T||; the root moves by that over |2 s + b|.
             slope = np.abs(2 * values + self.b_min)
             with np.errstate(divide='ignore'):
@@ -1154,7 +999,7 @@ class _SparseSolver:
                     self._check_accuracy(values[:1], [error])
                     discs.append((sigma, radius, values, vectors, errors))
                     vector = self._quadratic_vector(discs, values[0]) if want_vector else None
-                    return _sort_rightmost(values), vector
+                    return _separable.sort_rightmost(values), vector
         for _ in range(_MAX_SHIFTS):
             # Looser than for a value returned as is: these are refined before they are.
             values, vectors, radius, errors = self._run_shift(sigma, nev, _RITZ_TOL)
@@ -1165,13 +1010,13 @@ class _SparseSolver:
                 raise MarginNoConvergence(
                     f"ARPACK did not converge at the shift {_format_complex(sigma)} "
                     f"(N={self.N}) after {_RETRIES} retries; the eigenvalues carried are the "
-                    "converged ones found so far", _sort_rightmost(
+                    "converged ones found so far", _separable.sort_rightmost(
                         np.concatenate([found, converged, np.conj(converged)])))
             discs.append((sigma, radius, values, vectors, errors))
             found, found_vectors, found_errors = self._merge(discs, self.N)
-            ordered = _sort_rightmost(found)
+            ordered = _separable.sort_rightmost(found)
             if ordered.size >= k:
-                bound = ordered[k - 1].real - _TIE_RTOL * float(np.max(np.abs(ordered)))
+                bound = ordered[k - 1].real - _separable.TIE_RTOL * float(np.max(np.abs(ordered)))
                 gap = self._uncovered(discs, bound, box)
                 if gap is None:
                     try:
@@ -1183,7 +1028,7 @@ class _SparseSolver:
                         raise MarginNoConvergence(
                             f"{exc}; the shifts covered the enclosure but missed some "
                             f"(N={self.N}); the eigenvalues carried are those found",
-                            _sort_rightmost(found)) from None
+                            _separable.sort_rightmost(found)) from None
             else:
                 bound = -math.inf
                 gap = (0.0, origin, origin)
@@ -1198,7 +1043,7 @@ class _SparseSolver:
             f"damping in [{self.b_min:.6g}, {self.b_max:.6g}]"
             + ("" if self.symmetric else ", gains not symmetrisable") +
             "); the eigenvalues carried are those found; method='dense' is exact for small N",
-            _sort_rightmost(found))
+            _separable.sort_rightmost(found))
 
     def _dense_refined(self, k, want_vector):
         """All eigenvalues of the dense A, the leading ones refined and certified by a count.
@@ -1227,7 +1072,7 @@ class _SparseSolver:
         except _Incomplete as exc:
             raise MarginNoConvergence(
                 f"{exc} (N={self.N}); the eigenvalues carried are those of dense eig",
-                _sort_rightmost(values)) from None
+                _separable.sort_rightmost(values)) from None
 
     # Refinement, distinct eigenvectors and the count -----------------------------------------
     def _t_norm(self):
@@ -1359,13 +1204,13 @@ class _SparseSolver:
         result is uncertified) when the count cannot be completed.
         """
         values = np.asarray(values, dtype=complex)
-        order = _rightmost_order(values)
+        order = _separable.rightmost_order(values)
         values, vectors, errors = values[order], vectors[:, order], np.asarray(errors)[order]
         scale = max(float(np.max(np.abs(values))), 1e-300) if values.size else 1.0
         if values.size < k:
             raise _Incomplete(f"only {values.size} eigenvalues were found, {k} asked for")
         kth = values[k - 1].real
-        slack = _TIE_RTOL * scale + 10 * float(np.max(errors[:k]))
+        slack = _separable.TIE_RTOL * scale + 10 * float(np.max(errors[:k]))
         chosen = np.flatnonzero((np.arange(values.size) < k + 2) | (values.real >= kth - slack))
         refined, refined_vectors, refined_errors = [], [], []
         for j in chosen:
@@ -1403,14 +1248,14 @@ class _SparseSolver:
             refined = np.concatenate([refined, values[unmatched]])
             refined_vectors = np.column_stack([refined_vectors, vectors[:, unmatched]])
             refined_errors = np.concatenate([refined_errors, errors[unmatched]])
-        order = _rightmost_order(refined)
+        order = _separable.rightmost_order(refined)
         refined, refined_vectors = refined[order], refined_vectors[:, order]
         refined_errors = refined_errors[order]
         if refined.size < k:
             raise _Incomplete(f"only {refined.size} distinct eigenvalues were found near the "
                               f"{k} rightmost")
         kth = refined[k - 1].real
-        tie = _TIE_RTOL * max(float(np.max(np.abs(refined))), 1e-300)
+        tie = _separable.TIE_RTOL * max(float(np.max(np.abs(refined))), 1e-300)
         # The known points (refined, and the other estimates not close to a refined one) flatten
         # the argument of det P in the count; the cut goes midway to the next one left.
         # Estimates within 1e-7 (relative) of a better one are the same eigenvalue.

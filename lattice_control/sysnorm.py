@@ -152,7 +152,7 @@ import scipy.sparse.linalg as spla
 from scipy.linalg.lapack import zgttrf, zgttrs
 from scipy.optimize import brentq, minimize_scalar
 
-from . import _spectral
+from . import _separable, _spectral
 from ._results import PeakResult, ScalarResult
 from .formation import Formation
 from .formulas import symmetric_axis_eigenvalues
@@ -517,17 +517,6 @@ def _scaled_formation(formation, c):
 
 
 # -- spectra -------------------------------------------------------------------------------
-def _axis_least_eigenvalue(op):
-    """Relatively accurate least eigenvalue of a 1-D operator; 0 when it is ungrounded.
-
-    An ungrounded axis operator has zero row sums, so the constant vector is an exact null
-    vector (and all its eigenvalues are real and nonnegative).
-    """
-    if not np.any(np.asarray(op.ground) > 0):
-        return 0.0
-    return float(_spectral.axis_smallest_eigenvalues(op, 1)[0])
-
-
 def _is_symmetric_axis(op):
     return np.array_equal(np.asarray(op.upper), np.asarray(op.lower))
 
@@ -535,7 +524,7 @@ def _is_symmetric_axis(op):
 def _least_eigenvalue(formation):
     """``lambda_min`` of a symmetric grounded ``L`` (separable: no N-sized arrays)."""
     if formation.is_separable:
-        return sum(_axis_least_eigenvalue(op) for op in formation.axis_operators())
+        return _separable.least_eigenvalue(formation.axis_operators())
     L = formation.laplacian
     if formation.N <= _DENSE_VEHICLES:
         return float(la.eigvalsh(L.toarray())[0])
@@ -1060,7 +1049,7 @@ def _structured_hinf(m, case, tol, scan_points):
         return _symmetric_peak(_least_eigenvalue(f), b, m.velocity)
     axis = case[1]
     operators = f.axis_operators()
-    mu = sum(_axis_least_eigenvalue(op) for d, op in enumerate(operators) if d != axis)
+    mu = _separable.least_eigenvalue(op for d, op in enumerate(operators) if d != axis)
     op = operators[axis]
     n = len(op.diagonal)
     response = _TridiagonalResponse(op, mu, b)

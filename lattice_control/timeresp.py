@@ -86,13 +86,12 @@ import control as ct
 import numpy as np
 import scipy.sparse as sp
 
-from . import _spectral
+from . import _separable, _spectral
 from ._display import FormationResponse
 from ._validation import as_real_array, check_flag, check_keywords, pop_alias
 from .exceptions import (LongRunWarning, MethodNotApplicableError, ResponseBoundError,
                          ResponseTooLargeError)
 from .formation import Formation
-from .stability import _symmetrizing_potential
 from .statesp import DENSE_MAX_STATES, _vehicle_subset, formation_model, formation_to_ss
 
 __all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
@@ -364,9 +363,7 @@ def _time_count(timepts_num):
 
 def _separable_smallest_eigenvalue(formation):
     """The least eigenvalue of a separable formation's ``L``, to high relative accuracy."""
-    # An axis with no reference face is a Neumann Laplacian: its least eigenvalue is 0.
-    return float(sum(_spectral.axis_smallest_eigenvalues(op, 1)[0] if np.any(op.ground > 0)
-                     else 0.0 for op in formation.axis_operators()))
+    return float(_separable.least_eigenvalue(formation.axis_operators()))
 
 
 class _GrowthBound:
@@ -415,7 +412,7 @@ class _GrowthBound:
             lam_low = _separable_smallest_eigenvalue(formation) * (1.0 - 1e-9)
             return cls(phi.reshape(-1), lam_low, lam_high, b0, formation.N)
         L = sp.csr_array(formation.laplacian)
-        phi = _symmetrizing_potential(L)
+        phi = _spectral.symmetrizing_potential(L)
         if phi is None:
             return None
         off = L - sp.diags_array(L.diagonal())

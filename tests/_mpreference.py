@@ -222,7 +222,7 @@ class Case:
 
     def margin(self):
         """``-max Re s`` (mpf); 0 for an ungrounded formation."""
-        return -mp.re(self.eigenvalues()[0])
+        return -max(mp.re(s) for s in self.eigenvalues())
 
     @property
     def stable(self):
@@ -448,35 +448,31 @@ def solve_triangular_lyapunov(T, F):
 
 
 def sort_rightmost(values, tie_rtol=1e-12):
-    """The package's documented order: Re descending; ties (``1e-12 max|s|``) by |Im|
-    ascending, the member with ``Im > 0`` first."""
+    """The package's documented order: Re descending; neighbouring real parts within
+    ``1e-12`` of the larger modulus of the two tie, ties by |Im| ascending (grouped by the
+    same local rule), the member with ``Im > 0`` first."""
     values = list(values)
     if not values:
         return values
-    values.sort(key=lambda s: -mp.re(s))
-    tolerance = tie_rtol * max(abs(s) for s in values)
-    clusters, current = [], [values[0]]
-    for s in values[1:]:
-        if mp.re(current[-1]) - mp.re(s) > tolerance:
-            clusters.append(current)
-            current = [s]
-        else:
-            current.append(s)
-    clusters.append(current)
-    ordered = []
-    for cluster in clusters:
-        # Within a tie, |Im| ascending (conjugates, equal to rounding, kept together), then
-        # the member with Im > 0 first.
-        cluster.sort(key=lambda s: abs(mp.im(s)))
-        pairs, current = [], [cluster[0]]
-        for s in cluster[1:]:
-            if abs(mp.im(s)) - abs(mp.im(current[-1])) > tolerance:
-                pairs.append(current)
+
+    def groups(items, key):
+        out, current = [], [items[0]]
+        for s in items[1:]:
+            if abs(key(s) - key(current[-1])) > tie_rtol * max(abs(s), abs(current[-1])):
+                out.append(current)
                 current = [s]
             else:
                 current.append(s)
-        pairs.append(current)
-        for group in pairs:
+        out.append(current)
+        return out
+
+    values.sort(key=lambda s: -mp.re(s))
+    ordered = []
+    for cluster in groups(values, mp.re):
+        # Within a tie, |Im| ascending (conjugates, equal to rounding, kept together), then
+        # the member with Im > 0 first.
+        cluster.sort(key=lambda s: abs(mp.im(s)))
+        for group in groups(cluster, lambda s: abs(mp.im(s))):
             ordered += sorted(group, key=lambda s: -mp.im(s))
     return ordered
 

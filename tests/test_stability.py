@@ -15,7 +15,7 @@ import scipy.sparse.linalg as spla
 from hypothesis import given, settings, strategies as st
 
 import lattice_control as lc
-from lattice_control import stability
+from lattice_control import _separable, stability
 
 K0, B0 = 0.01, 0.5             # the paper's gains for Figs. Eig-trend-early and mistuning
 K0_UNDER, B0_UNDER = 1.0, 0.05  # lightly damped: complex least stable modes
@@ -129,7 +129,7 @@ def test_exact_sparse_dense_agree_on_separable_formations(formation):
         # Rounding of dense eig: eps * ||A|| on the real part; ||A|| <= 13 here.
         assert result.margin == pytest.approx(-expected[0].real, rel=1e-9, abs=1e-14)
         values = lc.least_stable_eigenvalues(formation, k, method)
-        assert_same_eigenvalues(values, stability._sort_rightmost(expected)[:k])
+        assert_same_eigenvalues(values, _separable.sort_rightmost(expected)[:k])
         assert values[0] == pytest.approx(result.eigenvalue, rel=1e-12)
     exact = margins['exact']
     assert margins['sparse'].margin == pytest.approx(exact.margin, rel=1e-9)
@@ -149,7 +149,7 @@ def test_sparse_equals_dense_on_general_formations(formation):
     sparse = lc.stability_margin(formation, 'sparse')
     assert sparse.margin == pytest.approx(-expected[0].real, rel=1e-9, abs=1e-14)
     values = lc.least_stable_eigenvalues(formation, k, 'sparse')
-    assert_same_eigenvalues(values, stability._sort_rightmost(expected)[:k])
+    assert_same_eigenvalues(values, _separable.sort_rightmost(expected)[:k])
     dense = lc.least_stable_eigenvalues(formation, k, 'dense')
     assert_same_eigenvalues(dense, values)
 
@@ -169,13 +169,13 @@ def test_sparse_finds_rightmost_mode_that_is_not_nearest_the_origin():
     nearest = expected[np.argmin(np.abs(expected))]
     assert nearest.real < expected[0].real - 1e-3      # the nearest is not the rightmost
     result = lc.stability_margin(formation, 'sparse', mode_shape=True)
-    assert result.eigenvalue == pytest.approx(stability._sort_rightmost(expected)[0],
+    assert result.eigenvalue == pytest.approx(_separable.sort_rightmost(expected)[0],
                                               rel=1e-10)
     assert abs(result.eigenvalue.imag) > 10 * abs(nearest.imag)
     dense = lc.stability_margin(formation, 'dense', mode_shape=True)
     np.testing.assert_allclose(result.mode_shape, dense.mode_shape, atol=1e-7)
     assert_same_eigenvalues(lc.least_stable_eigenvalues(formation, 8, 'sparse'),
-                            stability._sort_rightmost(expected)[:8])
+                            _separable.sort_rightmost(expected)[:8])
 
 
 def test_sparse_quadratic_path_on_a_larger_underdamped_formation():
@@ -184,7 +184,7 @@ def test_sparse_quadratic_path_on_a_larger_underdamped_formation():
     lattice = lc.Lattice((21, 20))
     formation = lc.Formation(lattice, lc.Gains(lattice, 1.0, 1.0,
                                                rng.uniform(0.04, 0.06, lattice.shape)))
-    expected = stability._sort_rightmost(dense_spectrum(formation))
+    expected = _separable.sort_rightmost(dense_spectrum(formation))
     assert_same_eigenvalues(lc.least_stable_eigenvalues(formation, 3, 'sparse'), expected[:3])
 
 
@@ -345,7 +345,7 @@ def test_ungrounded_formation_has_margin_zero_with_a_warning():
             result = lc.stability_margin(formation, method, mode_shape=True)
         assert result.margin == 0.0 and result.eigenvalue == 0
         np.testing.assert_allclose(result.mode_shape, np.full((4, 3), 1 / np.sqrt(12)))
-    expected = stability._sort_rightmost(dense_spectrum(formation))[:5]
+    expected = _separable.sort_rightmost(dense_spectrum(formation))[:5]
     for method in ('exact', 'sparse', 'dense'):
         with pytest.warns(UserWarning, match="not grounded"):
             values = lc.least_stable_eigenvalues(formation, 5, method)
@@ -502,7 +502,7 @@ def _tiny_ground_gains():
 
 def test_sparse_returns_each_eigenvalue_once_and_misses_none():
     formation = _tiny_ground_gains()
-    expected = stability._sort_rightmost(dense_spectrum(formation))
+    expected = _separable.sort_rightmost(dense_spectrum(formation))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter('always')
         values = lc.least_stable_eigenvalues(formation, 12, method='sparse')
@@ -610,7 +610,7 @@ def test_tiny_gains_at_small_n_converge(seed, k):
     # counted spectrum replaces it (a warning says the tiny real part is not relatively
     # accurate).
     formation = _tiny_gain_lattice(seed)
-    expected = stability._sort_rightmost(dense_spectrum(formation))
+    expected = _separable.sort_rightmost(dense_spectrum(formation))
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')
         values = lc.least_stable_eigenvalues(formation, k, 'sparse')
@@ -639,7 +639,7 @@ def test_gains_differing_only_where_no_edge_is_named_stay_on_the_exact_path():
         assert formation.is_separable and formation.uniform_damping == 0.4
         result = lc.stability_margin(formation)
         assert result.method == 'exact'
-        expected = stability._sort_rightmost(dense_spectrum(formation))
+        expected = _separable.sort_rightmost(dense_spectrum(formation))
         assert result.margin == pytest.approx(-expected[0].real, rel=1e-12)
         assert_same_eigenvalues(lc.least_stable_eigenvalues(formation, 4), expected[:4])
 
@@ -677,7 +677,7 @@ def small_adversarial_formations(draw):
 def test_every_method_matches_mpmath_or_says_it_cannot(formation):
     if not formation.is_grounded:
         return
-    expected = stability._sort_rightmost(mpmath_spectrum(formation))
+    expected = _separable.sort_rightmost(mpmath_spectrum(formation))
     margin = -expected.real.max()
     for method in ('auto', 'sparse', 'dense'):
         with warnings.catch_warnings(record=True) as caught:
