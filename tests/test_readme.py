@@ -28,5 +28,7 @@ def test_jupyter_example_runs_and_its_comments_are_true():
     import lattice_control as lc
     assert float(20 * np.log10(lc.hinfnorm(namespace['formation']))) == pytest.approx(76.96,
                                                                                        abs=5e-3)
-    assert repr(sys).startswith('<FormationStateSpace formation 26x25: 1250 states '
-                                '[p[0..624], v[0..624]], 625 inputs [w[0..624]] -> ')
+    # Systems of one shape are numbered in creation order: "formation 26x25 (2)", ...
+    assert re.match(r"<FormationStateSpace formation 26x25( \(\d+\))?: 1250 states "
+                    r"\[p\[0\.\.624\], v\[0\.\.624\]\], 625 inputs \[w\[0\.\.624\]\] -> ",
+                    repr(sys))
