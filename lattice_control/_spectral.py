@@ -201,3 +201,33 @@ def symmetrizing_potential(L):
     if mismatch.size and float(mismatch.max()) > 1e-10 * scale:
         return None
     return phi
+
+
+def mmatrix_solve(weights, row_sums, rhs):
+    """``X = L^{-1} rhs`` for a nonsingular M-matrix ``L``, componentwise accurate for ``rhs >= 0``.
+
+    ``L = diag(row_sums + weights.sum(axis=1)) - weights`` (dense; `weights` nonnegative with a
+    zero diagonal, `row_sums` nonnegative: a grounded Laplacian with its ground weights).
+    Gaussian elimination written on the off-diagonals and the row sums (the Schur complements
+    keep both nonnegative, ``w_ij += w_ik w_kj / p_k`` and ``g_i += w_ik g_k / p_k`` with pivot
+    ``p_k = g_k + sum_(j>k) w_kj``) subtracts nothing, and neither do the triangular solves
+    with a nonnegative right-hand side: every entry of ``X`` keeps its relative accuracy
+    however small ``lambda_min(L)`` is (the algorithm of Alfa, Xue and Ye for M-matrices with
+    known row sums).  Where plain LU loses ``log10 cond(L)`` digits, this loses none.
+    """
+    W = np.array(weights, dtype=float)
+    g = np.array(row_sums, dtype=float)
+    X = np.array(rhs, dtype=float)
+    n = W.shape[0]
+    np.fill_diagonal(W, 0.0)
+    pivots = np.empty(n)
+    for k in range(n):
+        pivots[k] = g[k] + W[k, k + 1:].sum()
+        factor = W[k + 1:, k] / pivots[k]                     # -L_ik / p_k >= 0
+        W[k + 1:, k + 1:] += np.outer(factor, W[k, k + 1:])
+        g[k + 1:] += factor * g[k]
+        X[k + 1:] += np.outer(factor, X[k]) if X.ndim > 1 else factor * X[k]
+    np.fill_diagonal(W, 0.0)    # the updates never meant to touch the (implicit) diagonal
+    for k in range(n - 1, -1, -1):
+        X[k] = (X[k] + W[k, k + 1:] @ X[k + 1:]) / pivots[k]
+    return X

@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 
 import lattice_control as lc
 from lattice_control import _spectral
@@ -94,3 +94,31 @@ def test_closed_loop_roots_of_complex_eigenvalues_solve_the_quadratic(re, im, b)
     assert abs(s_plus + s_minus + b) <= 1e-12 * (b + abs(np.sqrt(complex(b * b - 4 * lam))))
     real_plus, real_minus = _spectral.closed_loop_roots(re, b)
     assert _spectral.closed_loop_roots_complex(re, b) == (real_plus, real_minus)
+
+
+@settings(max_examples=30, deadline=None)
+@given(n=st.integers(1, 9), seed=st.integers(0, 2**32 - 1),
+       ground=st.sampled_from([1e-14, 1e-10, 1e-6, 1.0]))
+def test_mmatrix_solve_is_componentwise_accurate(n, seed, ground):
+    """Against 50-digit mpmath on Laplacians with one tiny ground gain (cond up to ~1e15)."""
+    import mpmath as mp
+    rng = np.random.default_rng(seed)
+    W = rng.uniform(0.5, 2, (n, n)) * (rng.random((n, n)) < 0.6)
+    W = np.maximum(W, np.diag(np.ones(n - 1), 1) * 0.7)      # a path keeps it irreducible
+    W = np.maximum(W, np.diag(np.ones(n - 1), -1) * 0.3)
+    np.fill_diagonal(W, 0.0)
+    g = np.zeros(n)
+    g[rng.integers(n)] = ground
+    B = np.eye(n)[:, rng.permutation(n)[:max(1, n // 2)]]
+    X = _spectral.mmatrix_solve(W, g, B)
+    with mp.workdps(50):
+        L = mp.matrix(n, n)
+        for i in range(n):
+            for j in range(n):
+                L[i, j] = mp.fsum([mp.mpf(g[i])] + [mp.mpf(x) for x in W[i]]) if i == j \
+                    else -mp.mpf(W[i, j])
+        reference = np.column_stack([
+            np.array(mp.lu_solve(L, mp.matrix(B[:, c].tolist())).tolist(), dtype=float).ravel()
+            for c in range(B.shape[1])])
+    assert np.all(X > 0)
+    np.testing.assert_allclose(X, reference, rtol=1e-13 * n, atol=0)
