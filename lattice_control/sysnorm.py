@@ -180,6 +180,22 @@ _POLE_CANDIDATES = 12
 #: Shift-invert Arnoldi steps per scan point to find the poles nearest ``j w``.
 _POLE_STEPS = 16
 
+#: Scan results of systems with at most this many states (``2 N``, or ``2 n_a`` for the 1-D
+#: block of structured case (b)) are certified by the Hamiltonian level-set test: one dense
+#: eigenvalue problem of order ``2 n`` (800 here, about 0.3 s on one core) per iteration,
+#: the cost of the dense 400-point scan of a 200-vehicle system it checks.
+_CERTIFY_MAX_STATES = 400
+
+#: Level-set iterations before the search gives up certifying (it converges quadratically,
+#: Boyd and Balakrishnan 1990; two or three iterations are typical).
+_CERTIFY_ITERATIONS = 8
+
+#: A Hamiltonian eigenvalue with ``|Re| <= _CROSSING_RTOL ||H||`` counts as imaginary.  The
+#: two imaginary eigenvalues that merge where the gain touches the level form a Jordan block
+#: and move by ``sqrt(eps ||H||)``, about ``1.5e-8 ||H||``, under rounding; a tenfold safety
+#: factor keeps them.  Spurious crossings (lightly damped poles, say) cost evaluations only.
+_CROSSING_RTOL = 1e-7
+
 #: Largest number of dense 2n_a x 2n_a Lyapunov flops the structured H2 path accepts.
 _H2_BLOCK_FLOPS = 2e11
 
@@ -229,6 +245,15 @@ class HinfNorm(PeakResult):
         A frequency where the supremum is attained (0 when it is at DC or infinite).
     method : str
         ``'structured'``, ``'sparse'`` or ``'slycot'``.
+    certified : bool or None
+        True when the gain is known to be the global peak (to the tolerance): a closed
+        form (structured case (a)), SLICOT's level-set method (``'slycot'``), or a
+        frequency scan whose result passed the Hamiltonian level-set test (no frequency
+        where the gain exceeds it by more than the tolerance; see :func:`hinfnorm`).
+        False when the scan and local refinement alone decided (systems above
+        ``_CERTIFY_MAX_STATES`` states, or a level-set search that did not settle).
+        None where no peak was searched (``inf`` for an ungrounded or unstable system,
+        0 without disturbances or outputs) or not given.
 
     Examples
     --------
@@ -239,11 +264,14 @@ class HinfNorm(PeakResult):
     HinfNorm(gain=2.5, frequency=0.1, method='sparse')
     >>> float(result), 2 * result, bool(result > 2), f"{result:.2f}"
     (2.5, 5.0, True, '2.50')
+    >>> lc.HinfNorm(2.5, 0.1, method='sparse', certified=True).certified
+    True
     """
 
-    def __new__(cls, gain, frequency, method=None):
+    def __new__(cls, gain, frequency, method=None, certified=None):
         self = super().__new__(cls, (float(gain), float(frequency)))
         object.__setattr__(self, 'method', method)
+        object.__setattr__(self, 'certified', None if certified is None else bool(certified))
         return self
 
     @property
@@ -257,11 +285,13 @@ class HinfNorm(PeakResult):
         return self[1]
 
     def __reduce__(self):
-        return (type(self), (self.gain, self.frequency, self.method))
+        return (type(self), (self.gain, self.frequency, self.method, self.certified))
 
     def __repr__(self):
+        # certified is shown only when known, so results built without it read as before.
+        extra = '' if self.certified is None else f", certified={self.certified!r}"
         return (f"HinfNorm(gain={self.gain!r}, frequency={self.frequency!r}, "
-                f"method={self.method!r})")
+                f"method={self.method!r}{extra})")
 
 
 class H2Norm(ScalarResult):
@@ -898,8 +928,12 @@ def _merge(scan, candidates, w_low, w_high):
     return np.unique(np.concatenate([[0.0], scan, candidates]))
 
 
-def _maximize(response, candidates, w_low, w_high, scan_points, tol):
-    """Global-by-scan, local-by-derivative maximisation of ``response`` over ``w >= 0``."""
+def _maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=None):
+    """Global-by-scan, local-by-derivative maximisation of ``response`` over ``w >= 0``.
+
+    Returns ``(gain, frequency, certified)``: with a `level_set` (`_LevelSet`) the result is
+    then raised by `_certify` until the level-set test passes.
+    """
     scan = np.geomspace(w_low, w_high, scan_points) if scan_points > 0 else np.array([])
     grid = _merge(scan, candidates, w_low, w_high)
     gains = {w: response(w, accurate=False, derivative=False, tol=tol)[0] for w in grid}
@@ -930,7 +964,7 @@ def _maximize(response, candidates, w_low, w_high, scan_points, tol):
         warnings.warn(f"the gain of G_we overflows double precision near w = {grid[k]:.4g} "
                       "rad/s (it exceeds 1.8e308): reporting inf", RuntimeWarning,
                       stacklevel=4)
-        return np.inf, float(grid[k])
+        return np.inf, float(grid[k]), False
     padded = np.concatenate([[-np.inf], values, [-np.inf]])
     peaks = np.flatnonzero((padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:]))
     peaks = peaks[np.argsort(values[peaks])[::-1][:3]]
@@ -953,7 +987,10 @@ def _maximize(response, candidates, w_low, w_high, scan_points, tol):
     # Among gains equal to rounding, report the lowest frequency (a DC peak found as a
     # root of the derivative at w ~ 1e-12 is reported as w = 0).
     best_w = min(w for w in found if evaluate(w)[0] >= best * (1 - 1e-13))
-    return float(evaluate(best_w)[0]), float(best_w)
+    best = float(evaluate(best_w)[0])
+    if level_set is None:
+        return best, float(best_w), False
+    return _certify(level_set, evaluate, best, float(best_w), tol)
 
 
 def _refine(evaluate, grid, k, tol):
@@ -985,6 +1022,81 @@ def _refine(evaluate, grid, k, tol):
         result = minimize_scalar(lambda w: -evaluate(w)[0], bounds=(low, high),
                                  method='bounded', options={'xatol': 1e-12 * high})
         return float(result.x)
+
+
+class _LevelSet:
+    """The Hamiltonian level-set test of ``G(s) = C (s I - A)^{-1} B`` (``D = 0``).
+
+    Some singular value of ``G(j w)`` equals ``gamma`` if and only if ``j w`` is an
+    eigenvalue of ``H(gamma) = [[A, B B^T / gamma], [-C^T C / gamma, -A^T]]`` (Boyd,
+    Balakrishnan and Kabamba 1989; Bruinsma and Steinbuch 1990).  The model is
+    ``p'' + diag(b) p' + L p = B_d w`` with outputs ``C_o p`` (and ``C_o p'``).  With
+    ``w0^2 = ||L||_inf`` and time scaled by ``w0`` the state matrix is O(1):
+    ``G(j w) = G~(j w / w0) / w0^2`` for ``L~ = L / w0^2``, ``b~ = b / w0`` and the velocity
+    outputs weighted by ``w0`` (the formation's gains can be tiny or huge).
+    """
+
+    def __init__(self, L, damping, inputs, outputs, velocity):
+        L = np.asarray(L, dtype=float)
+        n = L.shape[0]
+        bound = float(np.abs(L).sum(axis=1).max())
+        self.scale = math.sqrt(bound) if bound > 0 else 1.0
+        w0 = self.scale
+        self.A = np.block([[np.zeros((n, n)), np.eye(n)],
+                           [-L / (w0 * w0), -np.diag(np.asarray(damping, dtype=float) / w0)]])
+        inputs = np.arange(n) if inputs is None else np.asarray(inputs)
+        outputs = np.arange(n) if outputs is None else np.asarray(outputs)
+        # B B^T and C^T C are diagonal: selectors of the disturbed velocities and the
+        # observed positions (and velocities, weighted by w0).
+        self.bb = np.zeros(2 * n)
+        self.bb[n + inputs] = 1.0
+        self.cc = np.zeros(2 * n)
+        self.cc[outputs] = 1.0
+        if velocity:
+            self.cc[n + outputs] = w0 * w0
+
+    def crossings(self, gamma):
+        """Frequencies ``w >= 0`` (rad/s) where a singular value may equal `gamma`, sorted."""
+        level = gamma * self.scale * self.scale
+        H = np.block([[self.A, np.diag(self.bb / level)], [-np.diag(self.cc / level), -self.A.T]])
+        eigenvalues = la.eigvals(H, overwrite_a=True, check_finite=False)
+        size = float(np.abs(H).sum(axis=0).max()) if np.all(np.isfinite(H)) else np.inf
+        near = np.abs(eigenvalues.real) <= _CROSSING_RTOL * size
+        return np.unique(np.abs(eigenvalues[near].imag)) * self.scale
+
+
+def _certify(level_set, evaluate, best, best_w, tol):
+    """Raise the scan's peak until the level-set test finds no frequency above it.
+
+    At ``gamma' = best (1 + 10 tol)`` every interval where ``sigma_max > gamma'`` has
+    crossings at its ends; midpoints of consecutive crossings (spurious ones included) lie
+    inside it, so when none exceeds ``gamma'`` the peak is certified.  Otherwise the best
+    local maxima of those samples are refined and the test repeats at the new level.  `tol`
+    is floored at 1e-12: the level must clear the rounding of the computed peak, or the
+    touching point itself is found again at every iteration.  Returns ``(best, best_w,
+    certified)``.
+    """
+    if not (np.isfinite(best) and best > 0):
+        return best, best_w, False
+    margin = 10.0 * max(tol, 1e-12)
+    for _ in range(_CERTIFY_ITERATIONS):
+        level = best * (1.0 + margin)
+        crossings = level_set.crossings(level)
+        if crossings.size == 0:
+            return best, best_w, True
+        points = np.unique(np.concatenate([[0.0], crossings]))
+        grid = np.unique(np.concatenate([points, (points[:-1] + points[1:]) / 2]))
+        values = np.array([evaluate(w)[0] for w in grid])
+        padded = np.concatenate([[-np.inf], values, [-np.inf]])
+        peaks = np.flatnonzero((padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:])
+                               & (values > level))
+        if peaks.size == 0:
+            return best, best_w, True
+        for k in peaks[np.argsort(values[peaks])[::-1][:3]]:
+            for w in (_refine(evaluate, grid, k, tol), float(grid[k])):
+                if evaluate(w)[0] > best:
+                    best, best_w = float(evaluate(w)[0]), float(w)
+    return best, best_w, False
 
 
 def _gershgorin(L):
@@ -1050,14 +1162,17 @@ def _sparse_hinf(m, tol, scan_points):
     if scan_points is None:
         scan_points = _default_scan(N, dense)
     w_low, w_high = _frequency_range(_gershgorin(L), m.velocity, lam_low)
-    return _maximize(response, candidates, w_low, w_high, scan_points, tol)
+    level_set = None
+    if 2 * N <= _CERTIFY_MAX_STATES:
+        level_set = _LevelSet(L.toarray(), damping, m.inputs, m.outputs, m.velocity)
+    return _maximize(response, candidates, w_low, w_high, scan_points, tol, level_set)
 
 
 def _structured_hinf(m, case, tol, scan_points):
     f = m.formation
     b = f.uniform_damping
     if case[0] == 'a':
-        return _symmetric_peak(_least_eigenvalue(f), b, m.velocity)
+        return _symmetric_peak(_least_eigenvalue(f), b, m.velocity) + (True,)
     axis = case[1]
     operators = f.axis_operators()
     mu = sum(_axis_least_eigenvalue(op) for d, op in enumerate(operators) if d != axis)
@@ -1080,7 +1195,12 @@ def _structured_hinf(m, case, tol, scan_points):
     w_low, w_high = _frequency_range(bound, False, lam_low)
     if scan_points is None:
         scan_points = 64 if n <= 400 else int(np.clip(4e5 / n, 48, 400))
-    return _maximize(response, _modal_frequencies(lam, b), w_low, w_high, scan_points, tol)
+    level_set = None
+    if 2 * n <= _CERTIFY_MAX_STATES:
+        # The block (s^2 + b s + mu + L_a)^{-1}, every vehicle of the axis in and out.
+        level_set = _LevelSet(op.toarray() + mu * np.eye(n), np.full(n, b), None, None, False)
+    return _maximize(response, _modal_frequencies(lam, b), w_low, w_high, scan_points, tol,
+                     level_set)
 
 
 def _check_foreign_method(method):
@@ -1202,7 +1322,7 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         verdict = _foreign_stability(sys)
         if verdict is not None and _warn_unstable(verdict, 'H-infinity'):
             return HinfNorm(np.inf, 0.0, 'slycot')
-        return HinfNorm(*ct.linfnorm(sys, tol), 'slycot')
+        return HinfNorm(*ct.linfnorm(sys, tol), 'slycot', certified=True)
     if not m.formation.is_grounded:
         _warn_ungrounded()
         return HinfNorm(np.inf, 0.0, method if method != 'auto' else 'structured')
@@ -1221,20 +1341,21 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         gpeak, fpeak = _slycot_hinf(m, case, tol, verdict)
         if np.isfinite(gpeak):
             _compare_with_package(gpeak, _package_hinf(m, case, tol, scan_points, c), case)
-        return HinfNorm(gpeak, fpeak, 'slycot')
-    gain, frequency = _package_hinf(m, case, tol, scan_points, c, method)
-    return HinfNorm(gain, frequency, method)
+        return HinfNorm(gpeak, fpeak, 'slycot', certified=True)
+    gain, frequency, certified = _package_hinf(m, case, tol, scan_points, c, method)
+    return HinfNorm(gain, frequency, method, certified=certified)
 
 
 def _package_hinf(m, case, tol, scan_points, c, method=None):
-    """The structured or sparse ``(gain, frequency)``, mapped back from the rescaling ``c``."""
+    """The structured or sparse ``(gain, frequency, certified)``, mapped back from the
+    rescaling ``c``."""
     if method is None:
         method = 'sparse' if isinstance(case, str) else 'structured'
     if method == 'structured':
-        gain, frequency = _structured_hinf(m, case, tol, scan_points)
+        gain, frequency, certified = _structured_hinf(m, case, tol, scan_points)
     else:
-        gain, frequency = _sparse_hinf(m, tol, scan_points)
-    return gain / c, frequency * math.sqrt(c)
+        gain, frequency, certified = _sparse_hinf(m, tol, scan_points)
+    return gain / c, frequency * math.sqrt(c), certified
 
 
 def _compare_with_package(gpeak, package, case):
