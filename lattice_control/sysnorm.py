@@ -77,6 +77,18 @@ H-infinity norm (:func:`hinfnorm`)
     strongly non-normal, lightly and non-uniformly damped formations.  ``scan_points``
     makes the scan denser.
 
+Certificate (``"sparse"`` and ``"structured"`` case (b), up to ``_CERTIFY_MAX_STATES``
+states).  After the scan, the Hamiltonian level-set test of Boyd, Balakrishnan and Kabamba
+(1989) and Bruinsma and Steinbuch (1990) checks the peak ``gamma`` found: with ``D = 0``,
+some singular value of ``G(j w)`` equals ``gamma'`` exactly where ``j w`` is an eigenvalue of
+``H(gamma') = [[A, B B^T / gamma'], [-C^T C / gamma', -A^T]]``.  At ``gamma' = gamma (1 + 10
+tol)`` (``A`` scaled to O(1) by the time unit ``1/sqrt(||L||_inf)``), its eigenvalues within
+``_CROSSING_RTOL ||H||`` of the imaginary axis and the midpoints between them are evaluated;
+a midpoint above ``gamma'`` is refined as above and the test repeats, until it finds no
+frequency above the level (at most ``_CERTIFY_ITERATIONS`` times).  The result's
+``certified`` says whether it passed.  Copies (``D_s``) do not change the norm, so the test
+runs on one; structured case (b) tests its 1-D block of order ``2 n_a``.
+
 Accuracy.  LU with pivoting is backward stable, so ``"sparse"`` and ``"slycot"`` (which
 also start from the assembled ``L``, whose row sums carry rounding errors ``~ eps k0``)
 lose about ``eps * kappa`` relative accuracy, ``kappa = gain * ||L||``; mistuned platoons
@@ -1242,7 +1254,17 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
     -------
     HinfNorm
         ``(gain, frequency)``, unpacking like ``ct.linfnorm``'s ``(gpeak, fpeak)``, with
-        the frequency in rad/s and the method used in ``.method``.
+        the frequency in rad/s, the method used in ``.method`` and ``.certified``: True when
+        the gain is the global peak (a closed form, ``'slycot'``'s level-set method, or a
+        scan whose peak passed the Hamiltonian level-set test of the module docstring: no
+        frequency has a gain above it by more than ``10 tol``, to the accuracy of the
+        Hamiltonian's eigenvalues); False when the peak was found by the frequency scan and
+        local refinement alone (systems above ``_CERTIFY_MAX_STATES = 400`` states, or
+        1-D blocks above 200 vehicles in structured case (b)), so it is the largest of the
+        local maxima at ``w = 0``, the modal and pole candidates and the scan points, and a
+        narrow peak elsewhere can be missed (a larger ``scan_points`` searches more
+        densely); None for the ``inf`` of an ungrounded or unstable system and the 0 of an
+        empty subset.
 
     Raises
     ------
@@ -1304,6 +1326,19 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
     True
     >>> bool(np.isclose(result.frequency, fpeak, rtol=1e-6)), result.frequency > 0
     (True, True)
+
+    Direction-dependent gains on a 4 x 3 lattice (sparse method, 12 vehicles): even a
+    10-point scan returns the peak, certified by the level-set test:
+
+    >>> lat = lc.Lattice((4, 3), references='x1-')
+    >>> rng = np.random.default_rng(1234)
+    >>> k = [rng.uniform(0.5, 1.5, lat.shape) for _ in range(4)]
+    >>> sys = lc.Formation(lat, lc.Gains(lat, k[:2], k[2:], 0.1)).to_ss(velocity_outputs=True)
+    >>> result = lc.hinfnorm(sys, scan_points=10)
+    >>> result.method, result.certified
+    ('sparse', True)
+    >>> bool(np.isclose(result.gain, ct.linfnorm(sys, 1e-12)[0], rtol=1e-9))
+    True
 
     Theorem 2 mistuning on a million vehicles (structured case (b), no N-sized arrays):
 

@@ -247,6 +247,134 @@ def test_sparse_factorisation_and_lanczos_paths_match_slycot(case):
     check_against_slycot(sys, result, gpeak, fpeak, rtol)
 
 
+# -- H-infinity: the level-set certificate ---------------------------------------------------
+def coarse_scan_case():
+    """A 2 x 2 vehicle block surrounded by references on every face (3 x 4 x 4 lattice),
+    with direction-dependent profile gains, one disturbed vehicle and two observed with
+    velocities: a 60-point scan finds a lower local peak (1.11547 at 2.4312 rad/s) than the
+    one slycot finds at 2.468 rad/s."""
+    lat = lc.Lattice((3, 4, 4), references='all')
+    shapes = [(3, 1, 1), (1, 4, 1), (1, 1, 4)]
+    forward = [[1.0739367154835904, 1.0529955703174712, 1.4306715456224564],
+               [0.8661303642490812, 1.229780799859336, 1.4163725179732065, 0.6700931492393957],
+               [1.4621248769312394, 0.559433772172187, 1.1603439997278406, 1.2052817640670477]]
+    backward = [[0.6413931092005408, 0.8256900808023391, 1.1592120483273605],
+                [1.1849149274610213, 0.7098485460473074, 0.6118029292191232,
+                 0.6753052154882417],
+                [0.9349273441457975, 0.8802470371890165, 1.2737121053989557,
+                 0.9206546877363705]]
+    damping = np.ones((3, 4, 4))
+    damping[1, 1:3, 1:3] = [[0.4551222342724372, 0.7311450805554178],
+                            [0.736614109474703, 0.5922750923648938]]
+    gains = lc.Gains(lat, [np.reshape(f, n) for f, n in zip(forward, shapes)],
+                     [np.reshape(b, n) for b, n in zip(backward, shapes)], damping)
+    return lc.Formation(lat, gains).to_ss(velocity_outputs=True, disturbance_vehicles=[1],
+                                          output_vehicles=[0, 1])
+
+
+@pytest.mark.parametrize('scan_points', [60, 5, 0])
+def test_level_set_certificate_finds_the_peak_a_coarse_scan_misses(scan_points):
+    sys = coarse_scan_case()
+    gpeak, fpeak = ct.linfnorm(sys, 1e-12)     # 1.1176261867987551 at 2.467977 rad/s
+    result = lc.hinfnorm(sys, method='sparse', scan_points=scan_points)
+    assert result.gain == pytest.approx(gpeak, rel=1e-9)
+    assert result.frequency == pytest.approx(fpeak, rel=1e-6)
+    assert result.certified is True
+    # Without the certificate the coarse scan stops at the lower local peak.
+    with mock.patch.object(sysnorm, '_CERTIFY_MAX_STATES', 0):
+        scan_only = lc.hinfnorm(sys, method='sparse', scan_points=60)
+    assert scan_only.certified is False and scan_only.gain < gpeak * (1 - 1e-3)
+
+
+@st.composite
+def certificate_cases(draw):
+    """Small lattice formations with direction-dependent gains, subsets and velocities."""
+    lat = draw(lattices(faces_only=True))
+    assume(lat.N <= 20)
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    k0 = draw(st.sampled_from([0.01, 1.0, 100.0]))
+    b0 = draw(st.sampled_from([0.05, 0.5]))
+    forward = [rng.uniform(0.5, 1.5, lat.shape) * k0 for _ in range(lat.ndim)]
+    backward = [rng.uniform(0.5, 1.5, lat.shape) * k0 for _ in range(lat.ndim)]
+    damping = rng.uniform(0.5, 1.5, lat.shape) * b0 if draw(st.booleans()) else b0
+    formation = lc.Formation(lat, lc.Gains(lat, forward, backward, damping))
+    N = formation.N
+    options = {'velocity_outputs': draw(st.booleans())}
+    if draw(st.booleans()):
+        options['disturbance_vehicles'] = sorted(rng.choice(N, size=int(rng.integers(1, N + 1)),
+                                                            replace=False).tolist())
+    if draw(st.booleans()):
+        options['output_vehicles'] = sorted(rng.choice(N, size=int(rng.integers(1, N + 1)),
+                                                       replace=False).tolist())
+    return formation, options, draw(st.integers(0, 10)), draw(st.booleans())
+
+
+# 200 draws: a scan of 0 to 10 points with the modal candidates alone misses the peak (by
+# more than 1e-9) in a few of the ~185 stable ones (measured with _CERTIFY_MAX_STATES = 0).
+@settings(max_examples=200, deadline=None)
+@given(certificate_cases())
+def test_level_set_certificate_with_coarse_scans_matches_slycot(case):
+    formation, options, scan_points, factorised = case
+    sys = formation.to_ss(**options)
+    if not is_stable(formation):
+        event('unstable draw')
+        return      # inf with a warning: covered by test_sparse_matches_slycot_on_general_...
+    gpeak, fpeak = ct.linfnorm(sys, 1e-12)
+    rtol = tolerance(condition(formation, gpeak), 1e-9)
+    # The certificate also checks the large-system evaluators (splu, Lanczos on G^H G).
+    with mock.patch.object(sysnorm, '_DENSE_VEHICLES',
+                           0 if factorised else sysnorm._DENSE_VEHICLES), \
+            mock.patch.object(sysnorm, '_EXPLICIT_MAX', 0 if factorised else sysnorm._EXPLICIT_MAX):
+        result = lc.hinfnorm(sys, method='sparse', scan_points=scan_points)
+    assert result.certified is True
+    check_against_slycot(sys, result, gpeak, fpeak, rtol)
+
+
+@settings(max_examples=60, deadline=None)
+@given(structured_cases(), st.integers(0, 10))
+def test_level_set_certificate_of_the_structured_block_matches_slycot(case, scan_points):
+    formation, options = case
+    sys = formation.to_ss(**options)
+    gpeak, fpeak = ct.linfnorm(sys, 1e-12)
+    rtol = tolerance(condition(formation, gpeak), 1e-9)
+    result = lc.hinfnorm(sys, method='structured', scan_points=scan_points)
+    # Structured case (a) is a closed form, case (b) a scan of one 1-D block: both certified.
+    assert result.certified is True
+    check_against_slycot(sys, result, gpeak, fpeak, rtol)
+
+
+def test_certified_flag_of_large_systems_slycot_and_inf():
+    # 225 vehicles (450 states, above _CERTIFY_MAX_STATES): the scan alone decides.
+    lat = lc.Lattice((15, 15), references='x1-')
+    rng = np.random.default_rng(1234)
+    forward = [rng.uniform(0.5, 1.5, lat.shape) for _ in range(2)]
+    backward = [rng.uniform(0.5, 1.5, lat.shape) for _ in range(2)]
+    formation = lc.Formation(lat, lc.Gains(lat, forward, backward, 0.5))
+    assert 2 * formation.N > sysnorm._CERTIFY_MAX_STATES
+    large = lc.hinfnorm(formation, scan_points=12)
+    assert large.method == 'sparse' and large.certified is False
+    assert 'certified=False' in repr(large)
+    sys = lc.formation_ss((4, 3), k0=1.0, b0=0.5, output_vehicles=[0, 5])
+    assert lc.hinfnorm(sys, method='slycot').certified is True
+    lat = lc.Lattice((4, 3), references=None)
+    with pytest.warns(UserWarning, match='not asymptotically stable'):
+        f = lc.Formation(lat, lc.symmetric_gains(lat, 1.0, 0.5))
+    with pytest.warns(UserWarning, match='not grounded'):
+        ungrounded = lc.hinfnorm(f)
+    assert ungrounded.certified is None and 'certified' not in repr(ungrounded)
+
+
+def test_hinf_result_keeps_certified_through_pickle():
+    result = lc.HinfNorm(2.5, 0.1, 'sparse', certified=False)
+    again = pickle.loads(pickle.dumps(result))
+    assert again.certified is False and again.method == 'sparse' and again == result
+    assert repr(again) == "HinfNorm(gain=2.5, frequency=0.1, method='sparse', certified=False)"
+    assert repr(lc.HinfNorm(2.5, 0.1, 'sparse')) == \
+        "HinfNorm(gain=2.5, frequency=0.1, method='sparse')"
+    with pytest.raises(AttributeError, match='immutable'):
+        result.certified = True
+
+
 def test_underdamped_formation_with_many_resonant_peaks():
     # k0 = 1, b0 = 0.05: every mode resonates (lambda_i > b0^2/2) with a peak ~1/(b0 w_i);
     # random per-edge gains and damping make L non-normal, so the tallest peak is not
