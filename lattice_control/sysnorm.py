@@ -86,7 +86,10 @@ tol)`` (``A`` scaled to O(1) by the time unit ``1/sqrt(||L||_inf)``), its eigenv
 ``_CROSSING_RTOL ||H||`` of the imaginary axis and the midpoints between them are evaluated;
 a midpoint above ``gamma'`` is refined as above and the test repeats, until it finds no
 frequency above the level (at most ``_CERTIFY_ITERATIONS`` times).  The result's
-``certified`` says whether it passed.  Copies (``D_s``) do not change the norm, so the test
+``certified`` says whether it passed.  Built from the assembled ``L``, the test resolves the
+gain to about ``eps kappa`` (see Accuracy below); above ``eps kappa = _CERTIFY_ACCURACY``
+(``kappa > 4.5e9``: exponentially ill-conditioned mistuned platoons) it still runs but does
+not certify.  Copies (``D_s``) do not change the norm, so the test
 runs on one; structured case (b) tests its 1-D block of order ``2 n_a``.
 
 Accuracy.  LU with pivoting is backward stable, so ``"sparse"`` and ``"slycot"`` (which
@@ -208,6 +211,11 @@ _CERTIFY_ITERATIONS = 8
 #: factor keeps them.  Spurious crossings (lightly damped poles, say) cost evaluations only.
 _CROSSING_RTOL = 1e-7
 
+#: The level-set test starts from the assembled ``L``, so (as slycot) it resolves the gain
+#: to about ``eps kappa`` relative, ``kappa = gain ||L||_inf``; where that exceeds this the
+#: test still runs (it finds peaks far above the level) but the result is not certified.
+_CERTIFY_ACCURACY = 1e-6
+
 #: Largest number of dense 2n_a x 2n_a Lyapunov flops the structured H2 path accepts.
 _H2_BLOCK_FLOPS = 2e11
 
@@ -263,7 +271,8 @@ class HinfNorm(PeakResult):
         frequency scan whose result passed the Hamiltonian level-set test (no frequency
         where the gain exceeds it by more than the tolerance; see :func:`hinfnorm`).
         False when the scan and local refinement alone decided (systems above
-        ``_CERTIFY_MAX_STATES`` states, or a level-set search that did not settle).
+        ``_CERTIFY_MAX_STATES`` states, conditions ``gain ||L||_inf`` beyond the test's
+        resolution, or a level-set search that did not settle).
         None where no peak was searched (``inf`` for an ungrounded or unstable system,
         0 without disturbances or outputs) or not given.
 
@@ -1060,6 +1069,7 @@ class _LevelSet:
         outputs = np.arange(n) if outputs is None else np.asarray(outputs)
         # B B^T and C^T C are diagonal: selectors of the disturbed velocities and the
         # observed positions (and velocities, weighted by w0).
+        self.bound = bound
         self.bb = np.zeros(2 * n)
         self.bb[n + inputs] = 1.0
         self.cc = np.zeros(2 * n)
@@ -1086,7 +1096,7 @@ def _certify(level_set, evaluate, best, best_w, tol):
     local maxima of those samples are refined and the test repeats at the new level.  `tol`
     is floored at 1e-12: the level must clear the rounding of the computed peak, or the
     touching point itself is found again at every iteration.  Returns ``(best, best_w,
-    certified)``.
+    certified)``; not certified when ``eps kappa > _CERTIFY_ACCURACY``.
     """
     if not (np.isfinite(best) and best > 0):
         return best, best_w, False
@@ -1094,8 +1104,9 @@ def _certify(level_set, evaluate, best, best_w, tol):
     for _ in range(_CERTIFY_ITERATIONS):
         level = best * (1.0 + margin)
         crossings = level_set.crossings(level)
+        resolved = np.finfo(float).eps * best * level_set.bound <= _CERTIFY_ACCURACY
         if crossings.size == 0:
-            return best, best_w, True
+            return best, best_w, resolved
         points = np.unique(np.concatenate([[0.0], crossings]))
         grid = np.unique(np.concatenate([points, (points[:-1] + points[1:]) / 2]))
         values = np.array([evaluate(w)[0] for w in grid])
@@ -1103,7 +1114,7 @@ def _certify(level_set, evaluate, best, best_w, tol):
         peaks = np.flatnonzero((padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:])
                                & (values > level))
         if peaks.size == 0:
-            return best, best_w, True
+            return best, best_w, resolved
         for k in peaks[np.argsort(values[peaks])[::-1][:3]]:
             for w in (_refine(evaluate, grid, k, tol), float(grid[k])):
                 if evaluate(w)[0] > best:
@@ -1259,8 +1270,9 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         scan whose peak passed the Hamiltonian level-set test of the module docstring: no
         frequency has a gain above it by more than ``10 tol``, to the accuracy of the
         Hamiltonian's eigenvalues); False when the peak was found by the frequency scan and
-        local refinement alone (systems above ``_CERTIFY_MAX_STATES = 400`` states, or
-        1-D blocks above 200 vehicles in structured case (b)), so it is the largest of the
+        local refinement alone (systems above ``_CERTIFY_MAX_STATES = 400`` states, 1-D
+        blocks above 200 vehicles in structured case (b), or a condition ``kappa = gain
+        ||L||_inf`` beyond what the test resolves, ``eps kappa > 1e-6``), so it is the largest of the
         local maxima at ``w = 0``, the modal and pole candidates and the scan points, and a
         narrow peak elsewhere can be missed (a larger ``scan_points`` searches more
         densely); None for the ``inf`` of an ungrounded or unstable system and the 0 of an

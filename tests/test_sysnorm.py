@@ -338,9 +338,15 @@ def test_level_set_certificate_of_the_structured_block_matches_slycot(case, scan
     gpeak, fpeak = ct.linfnorm(sys, 1e-12)
     rtol = tolerance(condition(formation, gpeak), 1e-9)
     result = lc.hinfnorm(sys, method='structured', scan_points=scan_points)
-    # Structured case (a) is a closed form, case (b) a scan of one 1-D block: both certified.
-    assert result.certified is True
     check_against_slycot(sys, result, gpeak, fpeak, rtol)
+    # Structured case (a) is a closed form, case (b) a scan of one 1-D block certified where
+    # the level-set test resolves the gain, eps kappa <= 1e-6 (_CERTIFY_ACCURACY).
+    kappa = condition(formation, gpeak)
+    if (formation.laplacian != formation.laplacian.T).nnz == 0 or kappa < 1e9:
+        assert result.certified is True
+    elif kappa > 1e10:
+        event('exponentially ill-conditioned')
+        assert result.certified is False
 
 
 def test_certified_flag_of_large_systems_slycot_and_inf():
