@@ -370,6 +370,20 @@ def test_certified_flag_of_large_systems_slycot_and_inf():
     assert ungrounded.certified is None and 'certified' not in repr(ungrounded)
 
 
+@pytest.mark.parametrize('eps, certified', [(0.003, True), (0.007, False)])
+def test_certificate_needs_the_gain_resolved_by_the_assembled_model(eps, certified):
+    # Mistuning pointing away from the reference: kappa = gain ||L|| is 4e6 at eps = 0.003
+    # and 3e15 at eps = 0.007 (20 vehicles), beyond the 1e-6 / eps = 4.5e9 that a level-set
+    # test on the assembled L resolves; the gain itself is the scan's either way.
+    f = lc.lattice_formation((20,), k0=0.01, b0=0.05, eps=eps, references='x1-')
+    result = lc.hinfnorm(f)
+    kappa = condition(f, result.gain)
+    assert (kappa < 1e7) if certified else (kappa > 1e15)
+    assert result.method == 'structured' and result.certified is certified
+    with mock.patch.object(sysnorm, '_CERTIFY_MAX_STATES', 0):
+        assert tuple(lc.hinfnorm(f)) == tuple(result)
+
+
 def test_hinf_result_keeps_certified_through_pickle():
     result = lc.HinfNorm(2.5, 0.1, 'sparse', certified=False)
     again = pickle.loads(pickle.dumps(result))
