@@ -197,8 +197,8 @@ _POLE_STEPS = 16
 
 #: Scan results of systems with at most this many states (``2 N``, or ``2 n_a`` for the 1-D
 #: block of structured case (b)) are certified by the Hamiltonian level-set test: one dense
-#: eigenvalue problem of order ``2 n`` (800 here, about 0.3 s on one core) per iteration,
-#: the cost of the dense 400-point scan of a 200-vehicle system it checks.
+#: eigenvalue problem of order ``2 n`` (800 here, about 0.4 s on one core) per iteration,
+#: less than the dense 400-point scan of a 200-vehicle system it checks.
 _CERTIFY_MAX_STATES = 400
 
 #: Level-set iterations before the search gives up certifying (it converges quadratically,
@@ -207,7 +207,7 @@ _CERTIFY_ITERATIONS = 8
 
 #: A Hamiltonian eigenvalue with ``|Re| <= _CROSSING_RTOL ||H||`` counts as imaginary.  The
 #: two imaginary eigenvalues that merge where the gain touches the level form a Jordan block
-#: and move by ``sqrt(eps ||H||)``, about ``1.5e-8 ||H||``, under rounding; a tenfold safety
+#: and move by about ``sqrt(eps) ||H|| = 1.5e-8 ||H||`` under rounding; a sevenfold safety
 #: factor keeps them.  Spurious crossings (lightly damped poles, say) cost evaluations only.
 _CROSSING_RTOL = 1e-7
 
@@ -1080,7 +1080,8 @@ class _LevelSet:
     def crossings(self, gamma):
         """Frequencies ``w >= 0`` (rad/s) where a singular value may equal `gamma`, sorted."""
         level = gamma * self.scale * self.scale
-        H = np.block([[self.A, np.diag(self.bb / level)], [-np.diag(self.cc / level), -self.A.T]])
+        H = np.block([[self.A, np.diag(self.bb / level)],
+                      [-np.diag(self.cc / level), -self.A.T]])
         eigenvalues = la.eigvals(H, overwrite_a=True, check_finite=False)
         size = float(np.abs(H).sum(axis=0).max()) if np.all(np.isfinite(H)) else np.inf
         near = np.abs(eigenvalues.real) <= _CROSSING_RTOL * size
@@ -1272,11 +1273,11 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         Hamiltonian's eigenvalues); False when the peak was found by the frequency scan and
         local refinement alone (systems above ``_CERTIFY_MAX_STATES = 400`` states, 1-D
         blocks above 200 vehicles in structured case (b), or a condition ``kappa = gain
-        ||L||_inf`` beyond what the test resolves, ``eps kappa > 1e-6``), so it is the largest of the
-        local maxima at ``w = 0``, the modal and pole candidates and the scan points, and a
-        narrow peak elsewhere can be missed (a larger ``scan_points`` searches more
-        densely); None for the ``inf`` of an ungrounded or unstable system and the 0 of an
-        empty subset.
+        ||L||_inf`` beyond what the test resolves, ``eps kappa > 1e-6``); then it is the
+        largest of the local maxima at ``w = 0``, the modal and pole candidates and the scan
+        points: a narrow peak elsewhere can be missed (a larger ``scan_points`` searches
+        more densely).  None for the ``inf`` of an ungrounded or unstable system and the 0
+        of an empty subset.
 
     Raises
     ------
@@ -1369,7 +1370,8 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         verdict = _foreign_stability(sys)
         if verdict is not None and _warn_unstable(verdict, 'H-infinity'):
             return HinfNorm(np.inf, 0.0, 'slycot')
-        return HinfNorm(*ct.linfnorm(sys, tol), 'slycot', certified=True)
+        gpeak, fpeak = ct.linfnorm(sys, tol)
+        return HinfNorm(gpeak, fpeak, 'slycot', certified=bool(np.isfinite(gpeak)))
     if not m.formation.is_grounded:
         _warn_ungrounded()
         return HinfNorm(np.inf, 0.0, method if method != 'auto' else 'structured')
@@ -1388,7 +1390,8 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         gpeak, fpeak = _slycot_hinf(m, case, tol, verdict)
         if np.isfinite(gpeak):
             _compare_with_package(gpeak, _package_hinf(m, case, tol, scan_points, c), case)
-        return HinfNorm(gpeak, fpeak, 'slycot', certified=True)
+        # AB13DD is a level-set method; an infinite answer for a stable formation is not.
+        return HinfNorm(gpeak, fpeak, 'slycot', certified=bool(np.isfinite(gpeak)))
     gain, frequency, certified = _package_hinf(m, case, tol, scan_points, c, method)
     return HinfNorm(gain, frequency, method, certified=certified)
 

@@ -317,14 +317,16 @@ def test_level_set_certificate_with_coarse_scans_matches_slycot(case):
     formation, options, scan_points, factorised = case
     sys = formation.to_ss(**options)
     if not is_stable(formation):
+        # inf with a warning, as test_sparse_matches_slycot_on_general_formations checks.
         event('unstable draw')
-        return      # inf with a warning: covered by test_sparse_matches_slycot_on_general_...
+        return
     gpeak, fpeak = ct.linfnorm(sys, 1e-12)
     rtol = tolerance(condition(formation, gpeak), 1e-9)
     # The certificate also checks the large-system evaluators (splu, Lanczos on G^H G).
     with mock.patch.object(sysnorm, '_DENSE_VEHICLES',
                            0 if factorised else sysnorm._DENSE_VEHICLES), \
-            mock.patch.object(sysnorm, '_EXPLICIT_MAX', 0 if factorised else sysnorm._EXPLICIT_MAX):
+            mock.patch.object(sysnorm, '_EXPLICIT_MAX',
+                              0 if factorised else sysnorm._EXPLICIT_MAX):
         result = lc.hinfnorm(sys, method='sparse', scan_points=scan_points)
     assert result.certified is True
     check_against_slycot(sys, result, gpeak, fpeak, rtol)
