@@ -1069,7 +1069,9 @@ class _LevelSet:
         outputs = np.arange(n) if outputs is None else np.asarray(outputs)
         # B B^T and C^T C are diagonal: selectors of the disturbed velocities and the
         # observed positions (and velocities, weighted by w0).
-        self.bound = bound
+        # kappa = gain ||L||_inf, the condition the test resolves (`_certify`); the velocity
+        # rows of the scaled C weigh w0, so their gain carries that factor on top.
+        self.condition_scale = bound / (max(1.0, w0) if velocity else 1.0)
         self.bb = np.zeros(2 * n)
         self.bb[n + inputs] = 1.0
         self.cc = np.zeros(2 * n)
@@ -1105,7 +1107,7 @@ def _certify(level_set, evaluate, best, best_w, tol):
     for _ in range(_CERTIFY_ITERATIONS):
         level = best * (1.0 + margin)
         crossings = level_set.crossings(level)
-        resolved = np.finfo(float).eps * best * level_set.bound <= _CERTIFY_ACCURACY
+        resolved = np.finfo(float).eps * best * level_set.condition_scale <= _CERTIFY_ACCURACY
         if crossings.size == 0:
             return best, best_w, resolved
         points = np.unique(np.concatenate([[0.0], crossings]))

@@ -284,6 +284,10 @@ def test_level_set_certificate_finds_the_peak_a_coarse_scan_misses(scan_points):
     with mock.patch.object(sysnorm, '_CERTIFY_MAX_STATES', 0):
         scan_only = lc.hinfnorm(sys, method='sparse', scan_points=60)
     assert scan_only.certified is False and scan_only.gain < gpeak * (1 - 1e-3)
+    # A level-set search that has not settled when its iterations run out does not certify.
+    with mock.patch.object(sysnorm, '_CERTIFY_ITERATIONS', 0):
+        unsettled = lc.hinfnorm(sys, method='sparse', scan_points=60)
+    assert unsettled.certified is False and tuple(unsettled) == tuple(scan_only)
 
 
 @st.composite
@@ -370,6 +374,17 @@ def test_certified_flag_of_large_systems_slycot_and_inf():
     with pytest.warns(UserWarning, match='not grounded'):
         ungrounded = lc.hinfnorm(f)
     assert ungrounded.certified is None and 'certified' not in repr(ungrounded)
+
+
+@pytest.mark.parametrize('k0', [1e-6, 1e6, 1e30])
+def test_level_set_certificate_with_velocity_outputs_at_extreme_gains(k0):
+    # Velocity outputs are not rescaled: the Hamiltonian's own time scaling keeps it O(1).
+    f = lc.lattice_formation((4, 3), k0=k0, b0=0.1 * np.sqrt(k0))
+    sys = f.to_ss(velocity_outputs=True, output_vehicles=[1, 2])
+    gpeak, fpeak = ct.linfnorm(sys, 1e-12)
+    result = lc.hinfnorm(sys, method='sparse', scan_points=3)
+    assert result.certified is True
+    check_against_slycot(sys, result, gpeak, fpeak, 1e-9)
 
 
 @pytest.mark.parametrize('eps, certified', [(0.003, True), (0.007, False)])
