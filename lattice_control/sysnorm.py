@@ -762,16 +762,24 @@ def _short_lanczos(matvec, start, steps):
 class _DenseResponse(_Response):
     """A small system: the dense inverse ``M(w)^{-1}`` (LU with partial pivoting) and SVD."""
 
-    def __init__(self, L, damping, inputs, outputs, velocity):
+    def __init__(self, L, damping, inputs, outputs, velocity, ground=None):
         super().__init__(L.shape[0], damping, inputs, outputs, velocity)
         self.L = np.asarray(L, dtype=float)
         self.rows = slice(None) if outputs is None else np.asarray(outputs)
         self.cols = slice(None) if inputs is None else np.asarray(inputs)
+        self.ground = None if ground is None else np.asarray(ground, dtype=float)
 
     def __call__(self, w, accurate=True, derivative=True, tol=1e-10):
         self.evaluations += 1
-        M = self.L + np.diag(-w * w + 1j * w * self.damping)
-        X = np.linalg.inv(M)
+        if w == 0 and self.ground is not None:
+            # G(0) = L^{-1}: plain LU loses log10 cond(L) digits (1/lambda_min can be 1e10
+            # and more); the subtraction-free elimination on the gains and ground weights
+            # keeps every entry relatively accurate, and so the peak when it is at DC.
+            weights = -(self.L - np.diag(np.diag(self.L)))
+            X = _spectral.mmatrix_solve(weights, self.ground, np.eye(self.n)).astype(complex)
+        else:
+            M = self.L + np.diag(-w * w + 1j * w * self.damping)
+            X = np.linalg.inv(M)
         G = X[self.rows][:, self.cols]
         weight = np.sqrt(1.0 + w * w) if self.velocity else 1.0
         if not np.all(np.isfinite(G)):
@@ -1151,7 +1159,8 @@ def _sparse_hinf(m, tol, scan_points):
     N = f.N
     dense = N <= _DENSE_VEHICLES
     if dense:
-        response = _DenseResponse(L.toarray(), damping, m.inputs, m.outputs, m.velocity)
+        response = _DenseResponse(L.toarray(), damping, m.inputs, m.outputs, m.velocity,
+                                  ground=f.ground_weights)
     else:
         response = _SparseResponse(L, damping, m.inputs, m.outputs, m.velocity)
     if N <= max(_DENSE_VEHICLES, 8):

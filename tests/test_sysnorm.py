@@ -1090,3 +1090,29 @@ def test_one_axis_blocks_too_costly_fall_back_to_lyapunov_estimate():
         lc.h2norm(f, method='structured')
     with pytest.raises(ValueError, match=r"Lyapunov solve of order 6000 would take about"):
         lc.h2norm(f)
+
+
+def test_dc_peak_with_a_tiny_ground_gain_keeps_its_digits():
+    # A platoon whose only link to the reference is 1e-12: G(0) = L^{-1} has entries ~1e12,
+    # cond(L) ~ 1e12, and plain LU loses about 12 digits of the DC gain.  Reference: the
+    # largest singular value of L^{-1}, inverted in 50-digit mpmath from the same gains.
+    import mpmath as mp
+    n = 7
+    lat = lc.Lattice(n)
+    forward = np.linspace(0.6, 1.4, n)
+    backward = np.linspace(1.3, 0.5, n)
+    forward[n - 2] = 1e-12                      # vehicle n-2 toward the reference n-1
+    damping = np.linspace(2.0, 3.0, n)          # non-uniform: no structured path
+    f = lc.Formation(lat, lc.Gains(lat, [forward], [backward], damping))
+    result = lc.hinfnorm(f)
+    with mp.workdps(50):
+        Lm = mp.matrix(n - 1, n - 1)
+        for i in range(n - 1):
+            if i + 1 < n - 1:
+                Lm[i, i + 1] = -mp.mpf(forward[i])
+            if i > 0:
+                Lm[i, i - 1] = -mp.mpf(backward[i])
+            Lm[i, i] = mp.mpf(forward[i]) + (mp.mpf(backward[i]) if i > 0 else 0)
+        gain = max(mp.svd_r(mp.inverse(Lm), compute_uv=False))
+    assert result.frequency == 0.0
+    assert result.gain == pytest.approx(float(gain), rel=1e-12)
