@@ -57,3 +57,39 @@ class ToStateSpace:
 
     def peakmem_to_ss(self, n):
         self.formation.to_ss()
+
+
+class ResolveStateSpace:
+    """Recognising a package-built StateSpace, against the cheapest analysis on it.
+
+    ``formation_model(sys)`` (what every analysis calls first) checks the identity of the
+    read-only matrices; the exact margin of the same system is the cheapest analysis.  The
+    acceptance ratio is resolve / margin < 1 %, read off one run.
+    """
+
+    params = [[2048, 8192]]
+    param_names = ['states']
+
+    def setup(self, states):
+        n = int(round(np.sqrt(states / 2)))
+        self.sys = lc.formation_ss((n + 1, n), k0=0.01, b0=0.5)
+
+    def time_resolve(self, states):
+        lc.formation_model(self.sys)
+
+    def time_exact_margin(self, states):
+        lc.stability_margin(self.sys)
+
+    def time_user_assembly_and_ct_ss(self, states):
+        # Baseline for building the system: numpy assembly of A, B, C plus ct.ss with names.
+        import control as ct
+        f = lc.formation_model(self.sys).formation
+        N = f.N
+        A = np.block([[np.zeros((N, N)), np.eye(N)], [-f.laplacian.toarray(), -0.5 * np.eye(N)]])
+        B = np.vstack([np.zeros((N, N)), np.eye(N)])
+        C = np.hstack([np.eye(N), np.zeros((N, N))])
+        ct.ss(A, B, C, 0, inputs=[f"w[{i}]" for i in range(N)],
+              outputs=[f"e[{i}]" for i in range(N)])
+
+    def time_to_ss(self, states):
+        lc.formation_model(self.sys).formation.to_ss()

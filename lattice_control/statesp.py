@@ -19,7 +19,6 @@ than :data:`DENSE_MAX_STATES` states; use the sparse operators of
 
 import collections
 import dataclasses
-import zlib
 
 import control as ct
 import numpy as np
@@ -81,6 +80,9 @@ class FormationStateSpace(ct.StateSpace):
 
     def __setstate__(self, state):
         self.__dict__.update(state)
+        if getattr(self, '_lattice_control_model', None) is not None:
+            # Unpickled arrays are writeable copies, shared with the model (pickle's memo).
+            _freeze(self)
         self.updfcn = lambda t, x, u, params: \
             self.A @ np.atleast_1d(x) + self.B @ np.atleast_1d(u)
         self.outfcn = lambda t, x, u, params: \
@@ -122,7 +124,7 @@ class FormationModel:
     output_vehicles: np.ndarray
     velocity_outputs: bool
     spatial_dim: int
-    _fingerprint: int = 0
+    _matrices: tuple = ()
 
     def __repr__(self):
         return (f"<FormationModel of {self.formation!r}: {len(self.disturbance_vehicles)} "
@@ -130,11 +132,24 @@ class FormationModel:
                 f"velocity_outputs={self.velocity_outputs}, spatial_dim={self.spatial_dim}>")
 
 
-def _fingerprint(sys):
-    checksum = 0
-    for matrix in (sys.A, sys.B, sys.C, sys.D):
-        checksum = zlib.crc32(np.ascontiguousarray(matrix).tobytes(), checksum)
-    return checksum
+def _freeze(sys):
+    """Make the matrices of `sys` read-only and return them (the identity of a package system).
+
+    A package-built system is recognised by holding exactly these array objects, still
+    read-only: rebinding ``sys.A`` or re-enabling writes makes it a foreign system, whose
+    structure the package no longer assumes.  This costs nothing, unlike hashing the
+    matrices (1.4 s at 8192 states).
+    """
+    matrices = (sys.A, sys.B, sys.C, sys.D)
+    for matrix in matrices:
+        matrix.setflags(write=False)
+    return matrices
+
+
+def _unchanged(sys, model):
+    current = (sys.A, sys.B, sys.C, sys.D)
+    return len(model._matrices) == 4 and all(
+        a is b and not a.flags.writeable for a, b in zip(current, model._matrices))
 
 
 def _vehicle_subset(name, vehicles, N):
@@ -256,7 +271,7 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
                               outputs=output_names,
                               name=_default_name(formation) if name is None else name)
     model = FormationModel(formation, inputs, outputs, bool(velocity_outputs),
-                           int(spatial_dim), _fingerprint(sys))
+                           int(spatial_dim), _freeze(sys))
     sys._lattice_control_model = model
     return sys
 
@@ -264,8 +279,9 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
 def formation_model(sys):
     """The :class:`FormationModel` behind a package-built ``StateSpace``, or None.
 
-    None for any other system, and for a package-built one whose matrices were changed
-    after it was built (its structure can then no longer be trusted).
+    None for any other system, and for a package-built one whose matrices were replaced
+    after it was built (its structure can then no longer be trusted).  The matrices of a
+    package-built system are read-only, so they cannot be changed in place.
 
     Examples
     --------
@@ -281,7 +297,7 @@ def formation_model(sys):
         N = sys.N
         return FormationModel(sys, np.arange(N), np.arange(N), False, 1)
     model = getattr(sys, '_lattice_control_model', None)
-    if model is None or _fingerprint(sys) != model._fingerprint:
+    if model is None or not _unchanged(sys, model):
         return None
     return model
 

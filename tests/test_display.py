@@ -185,7 +185,9 @@ def test_pickle_round_trip_keeps_the_model():
 
 def test_changed_matrices_drop_the_formation_from_the_display():
     sys = lc.formation_ss(4, k0=1.0, b0=1.0, name='changed')
-    sys.A[0, 0] = 1.0
+    edited = sys.A.copy()
+    edited[0, 0] = 1.0
+    sys.A = edited
     assert lc.formation_model(sys) is None
     assert repr(sys) == ("<FormationStateSpace changed: 6 states [p[0..2], v[0..2]], "
                          "3 inputs [w[0..2]] -> 3 outputs [e[0..2]]>")

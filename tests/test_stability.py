@@ -309,7 +309,9 @@ def test_package_statespace_uses_its_formation():
 
 def test_modified_statespace_is_treated_as_foreign():
     sys = lc.formation_ss((4, 3), k0=K0, b0=B0)
-    sys.A[0, 0] = -1.0     # no longer the formation's A
+    edited = sys.A.copy()   # package matrices are read-only: replace, then it is foreign
+    edited[0, 0] = -1.0
+    sys.A = edited
     assert lc.formation_model(sys) is None
     result = lc.stability_margin(sys)
     assert result.method == 'dense'

@@ -85,7 +85,14 @@ def test_python_control_interoperation():
 def test_formation_model_is_dropped_when_matrices_change():
     sys = lc.formation_ss(4, k0=1.0, b0=1.0)
     assert lc.formation_model(sys) is not None
-    sys.A[0, 0] = 1.0
+    # The matrices are read-only: an edit in place is refused, a replaced matrix makes the
+    # system foreign (its structure can no longer be trusted).
+    with pytest.raises(ValueError, match="read-only"):
+        sys.A[0, 0] = 1.0
+    assert lc.formation_model(sys) is not None
+    edited = sys.A.copy()
+    edited[0, 0] = 1.0
+    sys.A = edited
     assert lc.formation_model(sys) is None
 
 

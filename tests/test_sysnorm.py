@@ -727,7 +727,9 @@ def test_foreign_systems_go_to_slycot():
         assert lc.hinfnorm(ct.ss([[0.5]], [[1.0]], [[1.0]], 0)).gain == np.inf
     # A package model whose matrices were edited is foreign too.
     sys = lc.formation_ss((3, 2), k0=1.0, b0=0.5)
-    sys.A[0, 0] = -1.0
+    edited = sys.A.copy()
+    edited[0, 0] = -1.0
+    sys.A = edited
     assert lc.hinfnorm(sys).method == 'slycot'
 
 
