@@ -234,3 +234,57 @@ def check_choice(name, value, valid):
         raise ValueError(f"Unknown value {value!r} for {name}; valid options are "
                          f"{', '.join(map(repr, valid))}")
     return value
+
+
+def per_axis(name, value, ndim):
+    """Split `value` into one entry per axis: a list/tuple is per axis, anything else shared."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != ndim:
+            raise ValueError(f"{name} given per axis must have one entry for each of the "
+                             f"{ndim} axes, got {len(value)}")
+        return list(value)
+    return [value] * ndim
+
+
+def check_eps(k0, eps, *, positive=False):
+    """`eps` as a float in ``[0, k0)`` (``(0, k0)`` if `positive`) keeping ``k0 +- eps`` in
+    :data:`GAIN_RANGE`: the paper's mistuning bound, written once."""
+    if is_bool(eps) or not isinstance(eps, numbers.Real):
+        raise TypeError(f"eps must be a real number, got {eps!r}")
+    eps = float(eps)
+    if positive and not (np.isfinite(eps) and 0 < eps < k0):
+        raise ValueError(f"eps must be in (0, k0) = (0, {k0!r}), got eps={eps!r}")
+    if not (np.isfinite(eps) and 0 <= eps < k0):
+        raise ValueError(f"eps must be in [0, k0) = [0, {k0!r}), got eps={eps!r}")
+    low, high = GAIN_RANGE
+    if eps > 0 and not (k0 - eps >= low and k0 + eps <= high):
+        raise ValueError(
+            f"eps must keep the gains k0 - eps = {k0 - eps!r} and k0 + eps = {k0 + eps!r} in "
+            f"the valid gain range [{low:g}, {high:g}]; got k0={k0!r}, eps={eps!r} (see "
+            "lattice_control.GAIN_RANGE)")
+    return eps
+
+
+def check_axis(axis, lattice):
+    """`axis` as an int naming one of the lattice's axes."""
+    index = integral_value(axis)
+    message = (f"axis must be an integer in 0..{lattice.ndim - 1} for a {lattice.ndim}-D "
+               f"lattice, got axis={axis!r}")
+    if index is None:
+        raise TypeError(message)
+    if not 0 <= index < lattice.ndim:
+        raise ValueError(message)
+    return index
+
+
+def vehicle_subset(name, vehicles, N):
+    """`vehicles` (None: all of ``0..N-1``) as distinct vehicle numbers, an int64 array."""
+    if vehicles is None:
+        return np.arange(N)
+    array = as_index_array(name, vehicles, 'vehicle numbers')
+    if array.size and (array.min() < 0 or array.max() >= N):
+        bad = array[(array < 0) | (array >= N)][0]
+        raise ValueError(f"{name} must be vehicle numbers in 0..{N - 1}, got {int(bad)}")
+    if np.unique(array).size != array.size:
+        raise ValueError(f"{name} must not repeat a vehicle, got {vehicles!r}")
+    return array

@@ -79,7 +79,7 @@ from scipy.ndimage import distance_transform_edt
 from scipy.optimize import minimize
 
 from . import _sensitivity
-from ._validation import check_choice, check_keywords, check_positive_scalar
+from ._validation import check_choice, check_eps, check_keywords, check_positive_scalar
 from .formation import Formation
 from .gains import Gains, mistuned_gains
 from .lattice import Lattice
@@ -109,15 +109,6 @@ def _as_lattice(lattice):
         raise ValueError(f"the lattice {result!r} has no reference vehicles: no gains make it "
                          "asymptotically stable, there is nothing to design")
     return result
-
-
-def _check_eps(k0, eps):
-    if isinstance(eps, bool) or not isinstance(eps, numbers.Real):
-        raise TypeError(f"eps must be a real number, got {eps!r}")
-    eps = float(eps)
-    if not (np.isfinite(eps) and 0 < eps < k0):
-        raise ValueError(f"eps must be in (0, k0) = (0, {k0!r}), got eps={eps!r}")
-    return eps
 
 
 def _check_int(name, value, minimum):
@@ -622,7 +613,7 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     lattice = _as_lattice(lattice)
     k0 = check_positive_scalar('k0', k0)
     b0 = check_positive_scalar('b0', b0)
-    eps = _check_eps(k0, eps)
+    eps = check_eps(k0, eps, positive=True)
     goal = _Objective(objective)
     parametrization = check_choice('parametrization', parametrization, _PARAMETRIZATIONS)
     method = check_choice('method', method, _METHODS)

@@ -24,9 +24,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from ._validation import check_gain
-from .gains import (Gains, GraphGains, _check_axis, _check_eps, mistuned_gains,
-                    symmetric_gains)
+from ._validation import check_axis, check_eps, check_gain
+from .gains import Gains, GraphGains, mistuned_gains, symmetric_gains
 from .lattice import InformationGraph, Lattice
 
 __all__ = ['Formation', 'AxisOperator', 'lattice_formation']
@@ -392,8 +391,8 @@ def lattice_formation(shape, *, k0, b0, eps=0.0, references='x1+', axis=0):
     """
     lattice = Lattice(shape, references=references)
     k0, b0 = check_gain('k0', k0), check_gain('b0', b0)
-    eps = _check_eps(k0, eps)
-    axis = _check_axis(axis, lattice)
+    eps = check_eps(k0, eps)
+    axis = check_axis(axis, lattice)
     if eps == 0:
         gains = symmetric_gains(lattice, k0, b0)
     else:

@@ -26,7 +26,7 @@ import numbers
 import numpy as np
 
 from ._validation import (GAIN_RANGE, as_real_array, check_gain, check_gain_array,
-                          integral_value, is_bool)
+                          check_axis, check_eps, is_bool, per_axis)
 from .lattice import InformationGraph, Lattice
 
 __all__ = ['Gains', 'GraphGains', 'symmetric_gains', 'mistuned_gains',
@@ -57,16 +57,6 @@ def _as_lattice_array(name, value, lattice):
         raise ValueError(f"{name} must be shaped like the lattice {lattice.shape} (or "
                          f"broadcastable to it), got shape {array.shape}") from None
     return _compress(array)
-
-
-def _per_axis(name, value, ndim):
-    """Split `value` into one entry per axis: a list/tuple is per axis, anything else shared."""
-    if isinstance(value, (list, tuple)):
-        if len(value) != ndim:
-            raise ValueError(f"{name} given per axis must have one entry for each of the "
-                             f"{ndim} axes, got {len(value)}")
-        return list(value)
-    return [value] * ndim
 
 
 def _used(array, axis, direction, n):
@@ -138,9 +128,9 @@ class Gains:
         self.lattice = lattice
         D = lattice.ndim
         self.forward = tuple(_as_lattice_array(f"forward[{d}]", value, lattice)
-                             for d, value in enumerate(_per_axis('forward', forward, D)))
+                             for d, value in enumerate(per_axis('forward', forward, D)))
         self.backward = tuple(_as_lattice_array(f"backward[{d}]", value, lattice)
-                              for d, value in enumerate(_per_axis('backward', backward, D)))
+                              for d, value in enumerate(per_axis('backward', backward, D)))
         self.damping = _as_lattice_array('damping', damping, lattice)
         for d in range(D):
             n = lattice.shape[d]
@@ -315,22 +305,6 @@ class GraphGains:
         return gains_html(self)
 
 
-def _check_eps(k0, eps):
-    """`eps` as a float in ``[0, k0)`` that keeps ``k0 +- eps`` in :data:`GAIN_RANGE`."""
-    if is_bool(eps) or not isinstance(eps, numbers.Real):
-        raise TypeError(f"eps must be a real number, got {eps!r}")
-    eps = float(eps)
-    if not (np.isfinite(eps) and 0 <= eps < k0):
-        raise ValueError(f"eps must be in [0, k0) = [0, {k0!r}), got eps={eps!r}")
-    low, high = GAIN_RANGE
-    if eps > 0 and not (k0 - eps >= low and k0 + eps <= high):
-        raise ValueError(
-            f"eps must keep the gains k0 - eps = {k0 - eps!r} and k0 + eps = {k0 + eps!r} in "
-            f"the valid gain range [{low:g}, {high:g}]; got k0={k0!r}, eps={eps!r} (see "
-            "lattice_control.GAIN_RANGE)")
-    return eps
-
-
 def symmetric_gains(graph, k0, b0):
     """The paper's symmetric control: ``k_(i,j) = k0`` on every edge and ``b_i = b0``.
 
@@ -391,8 +365,8 @@ def mistuned_gains(lattice, k0, b0, eps, axis=0):
     _check_lattice(lattice, 'mistuned_gains')
     k0 = check_gain('k0', k0)
     b0 = check_gain('b0', b0)
-    eps = _check_eps(k0, eps)
-    axis = _check_axis(axis, lattice)
+    eps = check_eps(k0, eps)
+    axis = check_axis(axis, lattice)
     forward = [k0] * lattice.ndim
     backward = [k0] * lattice.ndim
     forward[axis], backward[axis] = k0 + eps, k0 - eps
@@ -424,7 +398,7 @@ def dirichlet_mistuned_gains(lattice, k0, b0, eps):
     _check_lattice(lattice, 'dirichlet_mistuned_gains')
     k0 = check_gain('k0', k0)
     b0 = check_gain('b0', b0)
-    eps = _check_eps(k0, eps)
+    eps = check_eps(k0, eps)
     shift = [2.0 * eps * (np.heaviside(x - 0.5, 0.5) - 0.5) for x in lattice.grid()]
     return Gains(lattice, [k0 + s for s in shift], [k0 - s for s in shift], b0,
                  description=f"dirichlet_mistuned(k0={k0:g}, b0={b0:g}, eps={eps:g})",
@@ -471,8 +445,8 @@ def profile_gains(lattice, forward, backward, damping):
     D = lattice.ndim
     return Gains(
         lattice,
-        [sample(f"forward[{d}]", f) for d, f in enumerate(_per_axis('forward', forward, D))],
-        [sample(f"backward[{d}]", f) for d, f in enumerate(_per_axis('backward', backward,
+        [sample(f"forward[{d}]", f) for d, f in enumerate(per_axis('forward', forward, D))],
+        [sample(f"backward[{d}]", f) for d, f in enumerate(per_axis('backward', backward,
                                                                       D))],
         sample('damping', damping), description='profile',
         parameters={'kind': 'profile', 'forward': forward, 'backward': backward,
@@ -483,14 +457,3 @@ def _check_lattice(lattice, caller):
     if not isinstance(lattice, Lattice):
         raise TypeError(f"{caller} needs a lattice_control.Lattice, got "
                         f"{type(lattice).__name__}")
-
-
-def _check_axis(axis, lattice):
-    index = integral_value(axis)
-    message = (f"axis must be an integer in 0..{lattice.ndim - 1} for a {lattice.ndim}-D "
-               f"lattice, got axis={axis!r}")
-    if index is None:
-        raise TypeError(message)
-    if not 0 <= index < lattice.ndim:
-        raise ValueError(message)
-    return index

@@ -17,7 +17,7 @@ import numpy as np
 
 from .formation import Formation, lattice_formation
 from .formulas import (corollary1_margin, corollary2_margin, dirichlet_mistuned_margin,
-                       dirichlet_symmetric_margin, theorem1_margin, theorem2_margin)
+                       dirichlet_symmetric_margin, theorem1_margin)
 from .gains import dirichlet_mistuned_gains, mistuned_gains, symmetric_gains
 from .lattice import Lattice
 from .pde import pde_eigenvalues

@@ -54,9 +54,8 @@ import scipy.linalg as la
 
 from . import _separable
 from ._spectral import closed_loop_roots
-from ._validation import check_keywords
+from ._validation import check_keywords, per_axis
 from .formation import Formation
-from .gains import _per_axis
 from .lattice import Lattice
 
 __all__ = ['PDEModel', 'pde_eigenvalues']
@@ -142,9 +141,9 @@ class PDEModel:
         self.boundary = tuple((_KINDS[low], _KINDS[high]) for low, high in lattice.face_sides)
         D = self.ndim
         self.forward = tuple(_as_profile(f"forward[{d}]", f)
-                             for d, f in enumerate(_per_axis('forward', forward, D)))
+                             for d, f in enumerate(per_axis('forward', forward, D)))
         self.backward = tuple(_as_profile(f"backward[{d}]", f)
-                              for d, f in enumerate(_per_axis('backward', backward, D)))
+                              for d, f in enumerate(per_axis('backward', backward, D)))
         self.damping = _as_profile('damping', damping)
         self.description = description or 'custom'
 

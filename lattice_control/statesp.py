@@ -23,7 +23,7 @@ import dataclasses
 import control as ct
 import numpy as np
 
-from ._validation import as_index_array, check_flag, check_integer, check_keywords
+from ._validation import check_flag, check_integer, check_keywords, vehicle_subset
 from .exceptions import FormationTooLargeError
 from .formation import Formation, lattice_formation
 
@@ -152,18 +152,6 @@ def _unchanged(sys, model):
         a is b and not a.flags.writeable for a, b in zip(current, model._matrices))
 
 
-def _vehicle_subset(name, vehicles, N):
-    if vehicles is None:
-        return np.arange(N)
-    array = as_index_array(name, vehicles, 'vehicle numbers')
-    if array.size and (array.min() < 0 or array.max() >= N):
-        bad = array[(array < 0) | (array >= N)][0]
-        raise ValueError(f"{name} must be vehicle numbers in 0..{N - 1}, got {int(bad)}")
-    if np.unique(array).size != array.size:
-        raise ValueError(f"{name} must not repeat a vehicle, got {vehicles!r}")
-    return array
-
-
 def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=None,
                     output_vehicles=None, spatial_dim=1, name=None,
                     max_states=DENSE_MAX_STATES):
@@ -229,8 +217,8 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
             f"alone would take {gigabytes:.3g} GB. Use the sparse model instead: "
             "formation.laplacian, formation.damping and formation.state_matrix(), and pass "
             "the Formation itself to the lattice_control analyses")
-    inputs = _vehicle_subset('disturbance_vehicles', disturbance_vehicles, N)
-    outputs = _vehicle_subset('output_vehicles', output_vehicles, N)
+    inputs = vehicle_subset('disturbance_vehicles', disturbance_vehicles, N)
+    outputs = vehicle_subset('output_vehicles', output_vehicles, N)
     if inputs.size == 0 and outputs.size * (2 if velocity_outputs else 1) * spatial_dim == 1:
         # python-control 0.10.2 reads the empty 1 x 0 D matrix as 0 x 0 and refuses it.
         raise ValueError(

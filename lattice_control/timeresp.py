@@ -88,11 +88,11 @@ import scipy.sparse as sp
 
 from . import _separable, _spectral
 from ._display import FormationResponse
-from ._validation import as_real_array, check_flag, check_keywords, pop_alias
+from ._validation import as_real_array, check_flag, check_keywords, pop_alias, vehicle_subset
 from .exceptions import (LongRunWarning, MethodNotApplicableError, ResponseBoundError,
                          ResponseTooLargeError)
 from .formation import Formation
-from .statesp import DENSE_MAX_STATES, _vehicle_subset, formation_model, formation_to_ss
+from .statesp import DENSE_MAX_STATES, formation_model, formation_to_ss
 
 __all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
            'physical_positions', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES',
@@ -214,7 +214,7 @@ def _resolve(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim):
             raise ValueError(f"spatial_dim must be an integer >= 1, got spatial_dim={Ds!r}")
         velocity = False if velocity_outputs is None else \
             check_flag('velocity_outputs', velocity_outputs)
-        return _Model(sysdata, _vehicle_subset('disturbance_vehicles', disturbance_vehicles, N),
+        return _Model(sysdata, vehicle_subset('disturbance_vehicles', disturbance_vehicles, N),
                       np.arange(N), velocity, int(Ds), 'formation')
     model = formation_model(sysdata) if isinstance(sysdata, ct.StateSpace) else None
     given = [key for key, value in options.items() if value is not None]
@@ -251,7 +251,7 @@ def _select_outputs(model, output_indices, output_vehicles):
     if output_indices is not None and output_vehicles is not None:
         raise TypeError("give output_indices or output_vehicles, not both")
     if output_vehicles is not None:
-        vehicles = _vehicle_subset('output_vehicles', output_vehicles, model.N)
+        vehicles = vehicle_subset('output_vehicles', output_vehicles, model.N)
         position = np.full(model.N, -1, dtype=np.int64)
         position[model.outputs] = np.arange(model.outputs.size)
         if np.any(position[vehicles] < 0):
@@ -1781,7 +1781,7 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
     labels = [model.output_label(r) for r in rows]
     nd = model.disturbance.size
     if vehicles is not None:
-        chosen = _vehicle_subset('vehicles', vehicles, model.N)
+        chosen = vehicle_subset('vehicles', vehicles, model.N)
         where = np.full(model.N, -1, dtype=np.int64)
         where[model.disturbance] = np.arange(nd)
         if np.any(where[chosen] < 0):
