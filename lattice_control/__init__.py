@@ -11,7 +11,7 @@ Information graphs (:mod:`lattice_control.lattice`)
     Lattice, InformationGraph
 Gains (:mod:`lattice_control.gains`)
     Gains, GraphGains, symmetric_gains, mistuned_gains, dirichlet_mistuned_gains,
-    profile_gains, GAIN_RANGE
+    profile_gains, transfer_gains, GAIN_RANGE
 Sparse formation model (:mod:`lattice_control.formation`)
     Formation, AxisOperator, lattice_formation
 python-control systems (:mod:`lattice_control.statesp`)
@@ -37,7 +37,7 @@ The PDE model (:mod:`lattice_control.pde`)
 Gain sensitivities (:mod:`lattice_control.sensitivity`)
     gain_sensitivity, GainSensitivity
 Gain design beyond the paper (:mod:`lattice_control.design`)
-    design_gains, GainDesign, transfer_gains
+    design_gains, GainDesign
 Scaling studies of designs (:mod:`lattice_control.studies`)
     scaling_study, ScalingStudy
 Parameter sweeps (:mod:`lattice_control.sweep`)
@@ -55,6 +55,7 @@ Private cores, imported by the public modules above and by nothing else:
 ``_spectral`` (relatively accurate 1-D axis spectra and closed-loop roots), ``_separable``
 (Kronecker-sum structure: axis spectra, smallest sums, Perron pairs, the one rightmost
 ordering), ``_sensitivity`` (gradients of margin and norm, shared by sensitivity and design),
+``_gain_arrays`` (which entries of per-node gain arrays name an edge),
 ``_results`` (number-like results), ``_validation`` (argument checks), ``_progress`` (tqdm
 bars), ``_display`` (short and HTML displays).
 

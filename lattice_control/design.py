@@ -13,9 +13,7 @@ Functions
     Optimize per-edge gains (``parametrization="edge"``) or per-axis profiles
     (``"profile"``: ``forward[d]``, ``backward[d]`` functions of ``i_d`` alone, as in the
     paper's PDE), optionally the damping within bounds; returns a :class:`GainDesign`.
-:func:`transfer_gains`
-    Resample a design onto another lattice by interpolation in ``x_d = i_d / (n_d - 1)``, so a
-    profile designed at small N transfers to large N.
+(:func:`lattice_control.transfer_gains` resamples a design onto another lattice.)
 
 Eigenvalue crossings and the optimizer
 --------------------------------------
@@ -75,10 +73,9 @@ import numbers
 import warnings
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
 from scipy.optimize import minimize
 
-from . import _sensitivity
+from . import _gain_arrays, _sensitivity
 from ._validation import check_choice, check_eps, check_keywords, check_positive_scalar
 from .formation import Formation
 from .gains import Gains, mistuned_gains
@@ -86,7 +83,7 @@ from .lattice import Lattice
 from .stability import stability_margin
 from .sysnorm import hinfnorm
 
-__all__ = ['GainDesign', 'design_gains', 'transfer_gains']
+__all__ = ['GainDesign', 'design_gains']
 
 _OBJECTIVES = ('margin', 'hinf')
 _PARAMETRIZATIONS = ('edge', 'profile')
@@ -230,32 +227,13 @@ class _Objective:
 
 
 # -- parametrizations ------------------------------------------------------------------------
-def _edge_masks(lattice):
-    """Lattice-shaped masks of the entries of forward[d], backward[d], damping that are used."""
-    vehicle = ~lattice.reference_mask
-    forward, backward = [], []
-    for d, n in enumerate(lattice.shape):
-        position = np.arange(n).reshape([-1 if e == d else 1 for e in range(lattice.ndim)])
-        forward.append(vehicle & (position < n - 1))
-        backward.append(vehicle & (position > 0))
-    return forward, backward, vehicle
-
-
-def _nearest_fill_index(used):
-    """Flat index of the nearest used entry for every entry of a boolean array."""
-    if used.all() or not used.any():
-        return np.arange(used.size)
-    _, index = distance_transform_edt(~used, return_indices=True)
-    return np.ravel_multi_index(tuple(index), used.shape)
-
-
 class _Parametrization:
     """Map between the scaled variables ``z`` in ``[-1, 1]^n`` and :class:`Gains`.
 
     ``k = k0 + eps z`` for every used gain; ``b = centre + half_width z`` for the damping when
     it is optimized.  Unused entries (no edge, or a reference vehicle's own gains) are filled
     with the nearest used value, so that the arrays are samples of smooth profiles and
-    interpolate cleanly (:func:`transfer_gains`).
+    interpolate cleanly (:func:`~lattice_control.transfer_gains`).
     """
 
     def __init__(self, lattice, kind, k0, b0, eps, damping_bounds, axis):
@@ -263,7 +241,7 @@ class _Parametrization:
         self.k0, self.b0, self.eps = k0, b0, eps
         self.damping_bounds, self.axis = damping_bounds, axis
         D = lattice.ndim
-        forward, backward, vehicle = _edge_masks(lattice)
+        forward, backward, vehicle = _gain_arrays.edge_masks(lattice)
         if kind == 'profile':
             def reduce(mask, d):
                 other = tuple(e for e in range(D) if e != d)
@@ -280,10 +258,10 @@ class _Parametrization:
             self.gain_shapes = [lattice.shape] * (2 * D)
             self.damping_mask = vehicle if damping_bounds else None
             self.damping_shape = lattice.shape
-        self.fill = [_nearest_fill_index(m) for m in self.gain_masks]
+        self.fill = [_gain_arrays.nearest_fill_index(m) for m in self.gain_masks]
         self.sizes = [int(m.sum()) for m in self.gain_masks]
         if self.damping_mask is not None:
-            self.damping_fill = _nearest_fill_index(self.damping_mask)
+            self.damping_fill = _gain_arrays.nearest_fill_index(self.damping_mask)
             self.sizes.append(int(self.damping_mask.sum()))
         self.n = int(sum(self.sizes))
         self.offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
@@ -535,7 +513,7 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
         ``'edge'``: one variable per directed edge from a vehicle.  ``'profile'``:
         ``forward[d]``, ``backward[d]`` depend on ``i_d`` alone (the paper's PDE profiles
         ``k_d^f(x_d)``, ``k_d^b(x_d)``), a design that transfers across sizes
-        (:func:`transfer_gains`).
+        (:func:`~lattice_control.transfer_gains`).
     damping_bounds : (float, float), optional
         Also optimize the damping ``b_i`` within ``[low, high]`` (which must contain ``b0``):
         per vehicle for ``'edge'``, as a profile along `axis` for ``'profile'``.  Default:
@@ -605,7 +583,7 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     ...                          start='symmetric')
     >>> bool(abs(small.improvement) < 1e-9)
     True
-    >>> big = lcd.transfer_gains(small.gains, lc.Lattice((101, 100)))
+    >>> big = lc.transfer_gains(small.gains, lc.Lattice((101, 100)))
     >>> big.axis_profile(0)[0][:3].round(6).tolist()
     [0.015, 0.015, 0.015]
     """
@@ -843,94 +821,5 @@ def _run_lbfgsb(evaluate, goal, z0, n, use_m, use_h, reference, scale, maxiter, 
     return minimize(fun, z0, jac=True, method='L-BFGS-B', bounds=[(-1.0, 1.0)] * n,
                     callback=lambda z: history.append(remember(z)),
                     options={'maxiter': maxiter, 'ftol': tol, 'gtol': tol})
-
-
-def transfer_gains(gains, lattice):
-    """Resample gains onto another lattice by interpolation in ``x_d = i_d / (n_d - 1)``.
-
-    Each array (``forward[d]``, ``backward[d]``, ``damping``) is read as samples of a profile
-    on ``[0, 1]^D`` at the paper's drawing ``x_d = i_d / (n_d - 1)`` (eq. gain_approx) and
-    interpolated (multilinear, along each axis on which it varies) at the new lattice's
-    nodes.  A profile design (``forward[d]`` a function of ``i_d`` alone) stays one, with
-    compact ``(1, .., n_d, .., 1)`` arrays, so a design found at small N transfers to any N.
-    Entries that name no edge of the source lattice (and reference vehicles' own gains) are
-    first replaced by their nearest used neighbour.  Interpolation never leaves the range of
-    the samples, so a design inside ``|k - k0| <= eps`` stays inside.
-
-    Parameters
-    ----------
-    gains : Gains or GainDesign
-        The design to resample (a GainDesign's ``gains``).
-    lattice : Lattice or shape
-        The target lattice, with the same dimension.
-
-    Returns
-    -------
-    Gains
-
-    Examples
-    --------
-    A linear profile is reproduced exactly on a finer lattice where the source has samples;
-    beyond the last used forward gain (``x1 = 3/4``: the node at ``x1 = 1`` is a reference
-    vehicle, whose gains are not part of the design) it is held constant:
-
-    >>> import numpy as np
-    >>> import lattice_control as lc
-    >>> import lattice_control.design as lcd
-    >>> small = lc.profile_gains(lc.Lattice((5, 3)), forward=[lambda x1, x2: 1 + 0.2 * x1, 1.0],
-    ...                          backward=1.0, damping=0.5)
-    >>> big = lcd.transfer_gains(small, lc.Lattice((41, 30)))
-    >>> x1 = big.lattice.axis_positions(0)
-    >>> forward = big.forward[0].ravel()
-    >>> bool(np.allclose(forward[x1 <= 0.75], 1 + 0.2 * x1[x1 <= 0.75]))
-    True
-    >>> bool(np.allclose(forward[x1 > 0.75], 1.15))
-    True
-    >>> big.forward[0].shape, big.is_separable
-    ((41, 1), True)
-    """
-    if isinstance(gains, GainDesign):
-        gains = gains.gains
-    if not isinstance(gains, Gains):
-        raise TypeError(f"gains must be a lattice_control.Gains or GainDesign, got "
-                        f"{type(gains).__name__}")
-    if isinstance(lattice, Lattice):
-        target = lattice
-    else:
-        target = Lattice(lattice, references=gains.lattice.faces or 'x1+') \
-            if isinstance(lattice, (numbers.Integral, tuple, list)) \
-            and not isinstance(lattice, bool) else None
-        if target is None:
-            raise TypeError(f"lattice must be a lattice_control.Lattice or a shape, got "
-                            f"{type(lattice).__name__}")
-    source = gains.lattice
-    if target.ndim != source.ndim:
-        raise ValueError(f"lattice must have the dimension of the gains' lattice "
-                         f"({source.ndim}), got a {target.ndim}-D lattice {target!r}")
-    forward_used, backward_used, vehicle = _edge_masks(source)
-
-    def resample(array, used):
-        # Reduce the used mask to the compact shape of the array, fill, then interpolate.
-        axes = tuple(e for e in range(source.ndim) if array.shape[e] == 1)
-        compact_used = used.any(axis=axes, keepdims=True) if axes else used
-        values = array.copy()
-        if compact_used.any():
-            values = values.ravel()[_nearest_fill_index(compact_used)].reshape(array.shape)
-        for e in range(source.ndim):
-            if values.shape[e] == 1:
-                continue
-            x_old = np.linspace(0.0, 1.0, source.shape[e])
-            x_new = target.axis_positions(e) if target.shape[e] > 1 else np.zeros(1)
-            values = np.apply_along_axis(lambda v: np.interp(x_new, x_old, v), e, values)
-        return values
-
-    D = source.ndim
-    forward = [resample(gains.forward[d], forward_used[d]) for d in range(D)]
-    backward = [resample(gains.backward[d], backward_used[d]) for d in range(D)]
-    damping = resample(gains.damping, vehicle)
-    shape = ' x '.join(map(str, source.shape))
-    return Gains(target, forward, backward, damping,
-                 description=f"{gains.description} resampled from {shape}",
-                 parameters={**gains.parameters, 'resampled_from': source.shape})
 
 

@@ -27,10 +27,11 @@ import numpy as np
 
 from ._validation import (GAIN_RANGE, as_real_array, check_gain, check_gain_array,
                           check_axis, check_eps, is_bool, per_axis)
+from . import _gain_arrays
 from .lattice import InformationGraph, Lattice
 
 __all__ = ['Gains', 'GraphGains', 'symmetric_gains', 'mistuned_gains',
-           'dirichlet_mistuned_gains', 'profile_gains', 'GAIN_RANGE']
+           'dirichlet_mistuned_gains', 'profile_gains', 'transfer_gains', 'GAIN_RANGE']
 
 
 def _compress(array):
@@ -457,3 +458,92 @@ def _check_lattice(lattice, caller):
     if not isinstance(lattice, Lattice):
         raise TypeError(f"{caller} needs a lattice_control.Lattice, got "
                         f"{type(lattice).__name__}")
+
+
+def transfer_gains(gains, lattice):
+    """Resample gains onto another lattice by interpolation in ``x_d = i_d / (n_d - 1)``.
+
+    Each array (``forward[d]``, ``backward[d]``, ``damping``) is read as samples of a profile
+    on ``[0, 1]^D`` at the paper's drawing ``x_d = i_d / (n_d - 1)`` (eq. gain_approx) and
+    interpolated (multilinear, along each axis on which it varies) at the new lattice's
+    nodes.  A profile design (``forward[d]`` a function of ``i_d`` alone) stays one, with
+    compact ``(1, .., n_d, .., 1)`` arrays, so a design found at small N transfers to any N.
+    Entries that name no edge of the source lattice (and reference vehicles' own gains) are
+    first replaced by their nearest used neighbour.  Interpolation never leaves the range of
+    the samples, so a design inside ``|k - k0| <= eps`` stays inside.
+
+    Parameters
+    ----------
+    gains : Gains or GainDesign
+        The design to resample (a GainDesign's ``gains``).
+    lattice : Lattice or shape
+        The target lattice, with the same dimension.
+
+    Returns
+    -------
+    Gains
+
+    Examples
+    --------
+    A linear profile is reproduced exactly on a finer lattice where the source has samples;
+    beyond the last used forward gain (``x1 = 3/4``: the node at ``x1 = 1`` is a reference
+    vehicle, whose gains are not part of the design) it is held constant:
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> small = lc.profile_gains(lc.Lattice((5, 3)), forward=[lambda x1, x2: 1 + 0.2 * x1, 1.0],
+    ...                          backward=1.0, damping=0.5)
+    >>> big = lc.transfer_gains(small, lc.Lattice((41, 30)))
+    >>> x1 = big.lattice.axis_positions(0)
+    >>> forward = big.forward[0].ravel()
+    >>> bool(np.allclose(forward[x1 <= 0.75], 1 + 0.2 * x1[x1 <= 0.75]))
+    True
+    >>> bool(np.allclose(forward[x1 > 0.75], 1.15))
+    True
+    >>> big.forward[0].shape, big.is_separable
+    ((41, 1), True)
+    """
+    from .design import GainDesign     # design builds on gains: imported at use
+    if isinstance(gains, GainDesign):
+        gains = gains.gains
+    if not isinstance(gains, Gains):
+        raise TypeError(f"gains must be a lattice_control.Gains or GainDesign, got "
+                        f"{type(gains).__name__}")
+    if isinstance(lattice, Lattice):
+        target = lattice
+    else:
+        target = Lattice(lattice, references=gains.lattice.faces or 'x1+') \
+            if isinstance(lattice, (numbers.Integral, tuple, list)) \
+            and not isinstance(lattice, bool) else None
+        if target is None:
+            raise TypeError(f"lattice must be a lattice_control.Lattice or a shape, got "
+                            f"{type(lattice).__name__}")
+    source = gains.lattice
+    if target.ndim != source.ndim:
+        raise ValueError(f"lattice must have the dimension of the gains' lattice "
+                         f"({source.ndim}), got a {target.ndim}-D lattice {target!r}")
+    forward_used, backward_used, vehicle = _gain_arrays.edge_masks(source)
+
+    def resample(array, used):
+        # Reduce the used mask to the compact shape of the array, fill, then interpolate.
+        axes = tuple(e for e in range(source.ndim) if array.shape[e] == 1)
+        compact_used = used.any(axis=axes, keepdims=True) if axes else used
+        values = array.copy()
+        if compact_used.any():
+            values = values.ravel()[_gain_arrays.nearest_fill_index(compact_used)].reshape(array.shape)
+        for e in range(source.ndim):
+            if values.shape[e] == 1:
+                continue
+            x_old = np.linspace(0.0, 1.0, source.shape[e])
+            x_new = target.axis_positions(e) if target.shape[e] > 1 else np.zeros(1)
+            values = np.apply_along_axis(lambda v: np.interp(x_new, x_old, v), e, values)
+        return values
+
+    D = source.ndim
+    forward = [resample(gains.forward[d], forward_used[d]) for d in range(D)]
+    backward = [resample(gains.backward[d], backward_used[d]) for d in range(D)]
+    damping = resample(gains.damping, vehicle)
+    shape = ' x '.join(map(str, source.shape))
+    return Gains(target, forward, backward, damping,
+                 description=f"{gains.description} resampled from {shape}",
+                 parameters={**gains.parameters, 'resampled_from': source.shape})

@@ -10,10 +10,10 @@ import dataclasses
 import numpy as np
 
 from ._validation import check_choice
-from .design import GainDesign, transfer_gains
+from .design import GainDesign
 from .fitting import fitted_slope
 from .formation import Formation
-from .gains import Gains
+from .gains import Gains, transfer_gains
 from .lattice import Lattice
 from .stability import stability_margin
 from .sysnorm import hinfnorm

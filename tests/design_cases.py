@@ -4,7 +4,7 @@ import control as ct
 import numpy as np
 
 import lattice_control as lc
-from lattice_control import design as _design
+from lattice_control import _gain_arrays
 
 K0, B0 = 0.01, 0.5          # the paper's margin figures (Figs. Eig-trend-early, mistuned)
 B0_LIGHT = 0.05             # the paper's H-infinity figure (lightly damped)
@@ -43,7 +43,7 @@ def perturbed(gains, which, axis, index, h):
 
 def used_entries(lattice, rng, count):
     """A few (which, axis, index) naming gains that exist, drawn with rng."""
-    forward, backward, vehicle = _design._edge_masks(lattice)
+    forward, backward, vehicle = _gain_arrays.edge_masks(lattice)
     entries = []
     for which, masks in (('forward', forward), ('backward', backward)):
         for d, mask in enumerate(masks):

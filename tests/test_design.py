@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 import lattice_control as lc
-from lattice_control.design import GainDesign, design_gains, transfer_gains
+from lattice_control.design import GainDesign, design_gains
+from lattice_control.gains import transfer_gains
 from lattice_control.sensitivity import gain_sensitivity
 from design_cases import B0, B0_LIGHT, K0, dense_margin, random_gains, slycot_hinf
-from lattice_control import design as _design
+from lattice_control import _gain_arrays, design as _design
 
 
 @pytest.mark.parametrize('kind', ['edge', 'profile'])
@@ -58,7 +59,7 @@ def test_recovers_theorem2_on_a_2d_lattice(eps_ratio):
     eps = eps_ratio * K0
     lattice = lc.Lattice((9, 6))
     design = design_gains(lattice, K0, B0, eps, start='symmetric')
-    forward, backward, _ = _design._edge_masks(lattice)
+    forward, backward, _ = _gain_arrays.edge_masks(lattice)
     f1 = np.broadcast_to(design.gains.forward[0], lattice.shape)
     b1 = np.broadcast_to(design.gains.backward[0], lattice.shape)
     np.testing.assert_allclose((f1 - b1)[backward[0]], 2 * eps, rtol=0, atol=1e-6 * eps)
@@ -78,7 +79,7 @@ def test_2d_random_start_reaches_the_paper_margin():
     """Per-edge from random gains: the x1 gains reach +-eps; x2 gains are free at the optimum."""
     lattice = lc.Lattice((7, 5))
     design = design_gains(lattice, K0, B0, 0.5 * K0, start='random', rng=1234)
-    forward, backward, _ = _design._edge_masks(lattice)
+    forward, backward, _ = _gain_arrays.edge_masks(lattice)
     f1 = np.broadcast_to(design.gains.forward[0], lattice.shape)
     b1 = np.broadcast_to(design.gains.backward[0], lattice.shape)
     np.testing.assert_allclose(f1[forward[0]], 1.5 * K0, atol=1e-6 * K0)
