@@ -181,6 +181,8 @@ _RITZ_TOL = 1e-6
 _REFINE_STEPS = 6
 # Below this many states a failed sparse search falls back to dense eig, refined and counted.
 _RESCUE_DENSE_STATES = 1000
+# The seed of the Krylov start vectors when no rng is given (reproducible results).
+_DEFAULT_SEED = 1234
 # Most LU factorisations of P(s) that one argument-principle count may use.
 _COUNT_MAX_FACTORISATIONS = 3000
 # Relative accuracy (of the scale of T and B) assumed of the eigenvalue estimates that
@@ -403,7 +405,7 @@ def _warn_ungrounded(stacklevel=3):
 
 
 # -- public functions -----------------------------------------------------------------------
-def stability_margin(sys, method='auto', *, mode_shape=False, **kwargs):
+def stability_margin(sys, method='auto', *, mode_shape=False, rng=None, **kwargs):
     """Stability margin of a formation: ``-Re`` of its least stable closed-loop eigenvalue.
 
     The paper's Definition 1 (``S = |Re s_1|``, the decay rate of the slowest mode).  Not to
@@ -424,6 +426,9 @@ def stability_margin(sys, method='auto', *, mode_shape=False, **kwargs):
         Also return the least stable mode's position part on the lattice (see the module
         docstring).  With the exact method the lattice must have at most
         :data:`MODE_SHAPE_MAX_NODES` nodes.
+    rng : None, int or numpy.random.Generator, optional
+        Start vectors of the sparse method's Krylov runs (``np.random.default_rng(rng)``);
+        None is a fixed seed, so that repeated calls give identical results.
 
     Returns
     -------
@@ -495,12 +500,12 @@ def stability_margin(sys, method='auto', *, mode_shape=False, **kwargs):
         shape = _null_mode(target.formation) if mode_shape else None
         return StabilityMargin(0.0, 0j, method, shape)
     values, vector, method = _compute(target, method, 1, bool(mode_shape),
-                                      auto=requested == 'auto')
+                                      auto=requested == 'auto', rng=rng)
     s = complex(values[0])
     return StabilityMargin(float(-s.real), s, method, vector)
 
 
-def least_stable_eigenvalues(sys, k, method='auto', **kwargs):
+def least_stable_eigenvalues(sys, k, method='auto', *, rng=None, **kwargs):
     """The `k` rightmost closed-loop eigenvalues, least stable first.
 
     Parameters
@@ -510,6 +515,8 @@ def least_stable_eigenvalues(sys, k, method='auto', **kwargs):
     k : int
         How many eigenvalues, ``1 <= k <= 2 N`` (the number of states).
     method : {'auto', 'exact', 'sparse', 'dense'}, optional
+        As for :func:`stability_margin`.
+    rng : None, int or numpy.random.Generator, optional
         As for :func:`stability_margin`.
 
     Returns
@@ -564,11 +571,11 @@ def least_stable_eigenvalues(sys, k, method='auto', **kwargs):
     method = target.resolve(requested)
     if target.formation is not None and not target.formation.is_grounded:
         _warn_ungrounded()
-    values, _, _ = _compute(target, method, k, False, auto=requested == 'auto')
+    values, _, _ = _compute(target, method, k, False, auto=requested == 'auto', rng=rng)
     return values
 
 
-def _compute(target, method, k, want_vector, auto=False):
+def _compute(target, method, k, want_vector, auto=False, rng=None):
     """``(values, vector, method)``: the `k` rightmost eigenvalues by `method`.
 
     With `auto`, a dense result whose estimated relative accuracy is poor (a tiny margin
@@ -583,7 +590,7 @@ def _compute(target, method, k, want_vector, auto=False):
             return values, vector, 'dense'
         if auto and target.formation is not None:
             try:
-                return _compute(target, 'sparse', k, want_vector)
+                return _compute(target, 'sparse', k, want_vector, rng=rng)
             except MarginNoConvergence:
                 pass
         warnings.warn(
@@ -593,7 +600,7 @@ def _compute(target, method, k, want_vector, auto=False):
             "method='sparse' (a Formation) for a relatively accurate value",
             UserWarning, stacklevel=3)
         return values, vector, 'dense'
-    solver = _SparseSolver(target.formation)
+    solver = _SparseSolver(target.formation, rng)
     values, vector = solver.solve(k, want_vector)
     for message in (solver.uncertified, solver.inaccurate):
         if message is not None:
@@ -739,7 +746,7 @@ def _splu(matrix, symmetric):
 class _SparseSolver:
     """Shift-invert Krylov solver of the closed-loop spectrum of one formation."""
 
-    def __init__(self, formation):
+    def __init__(self, formation, rng=None):
         self.formation = formation
         self.N = formation.N
         self.b = np.asarray(formation.damping, dtype=float)
@@ -758,7 +765,8 @@ class _SparseSolver:
         else:
             self.T = L
         self.symmetric = phi is not None
-        self.rng = np.random.default_rng(1234)
+        # Start vectors of the Krylov runs; None is a fixed seed, so results reproduce.
+        self.rng = np.random.default_rng(_DEFAULT_SEED if rng is None else rng)
         # Set to a message when a result could not be certified complete, or accurate.
         self.uncertified = None
         self.inaccurate = None

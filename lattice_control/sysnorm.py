@@ -195,6 +195,9 @@ _POLE_CANDIDATES = 12
 #: Shift-invert Arnoldi steps per scan point to find the poles nearest ``j w``.
 _POLE_STEPS = 16
 
+#: The seed of the Krylov start vectors when no rng is given (reproducible results).
+_DEFAULT_SEED = 1234
+
 #: Scan results of systems with at most this many states (``2 N``, or ``2 n_a`` for the 1-D
 #: block of structured case (b)) are certified by the Hamiltonian level-set test: one dense
 #: eigenvalue problem of order ``2 n`` (800 here, about 0.4 s on one core) per iteration,
@@ -347,6 +350,7 @@ class _Model:
 
     def __init__(self, sys):
         self.sys = sys
+        self.rng = None     # the Krylov seed of the norm search (hinfnorm's rng)
         if isinstance(sys, Formation):
             # Every vehicle disturbed and observed, without the N-sized index arrays of
             # formation_model (N may be 10^9 here).
@@ -635,7 +639,7 @@ class _Response:
     ``G^H G`` (or ``G G^H``) applied through the factors.
     """
 
-    def __init__(self, n, damping, inputs, outputs, velocity):
+    def __init__(self, n, damping, inputs, outputs, velocity, rng=None):
         self.n = n
         self.damping = damping
         self.inputs = inputs
@@ -644,7 +648,7 @@ class _Response:
         self.n_in = n if inputs is None else len(inputs)
         self.n_out = n if outputs is None else len(outputs)
         self._start = None
-        self._rng = np.random.default_rng(1234)
+        self._rng = np.random.default_rng(_DEFAULT_SEED if rng is None else rng)
         self.evaluations = 0
 
     # Subclasses: factor(w) -> (solve, solve_adjoint) acting on (n,) or (n, k) arrays.
@@ -799,11 +803,12 @@ class _DenseResponse(_Response):
 class _SparseResponse(_Response):
     """A large system: one ``splu`` of ``M(w)`` per frequency (minimum degree on ``M + M^T``)."""
 
-    def __init__(self, L, damping, inputs, outputs, velocity):
-        super().__init__(L.shape[0], damping, inputs, outputs, velocity)
+    def __init__(self, L, damping, inputs, outputs, velocity, rng=None):
+        super().__init__(L.shape[0], damping, inputs, outputs, velocity, rng)
         self.L = sp.csc_matrix(L)
         self.poles = []
-        self._seed = 1234
+        # With no rng each pole search starts from its own fixed seed (reproducible).
+        self._seed = _DEFAULT_SEED if rng is None else None
 
     def factor(self, w, accurate=True):
         M = sp.csc_matrix(self.L + sp.diags_array(-w * w + 1j * w * self.damping,
@@ -830,8 +835,11 @@ class _SparseResponse(_Response):
             x = -lu.solve(np.ascontiguousarray(g + (self.damping + s) * f))
             return np.concatenate([x, f + s * x])
 
-        start = np.random.default_rng(self._seed).standard_normal(2 * n) + 0j
-        self._seed += 1
+        if self._seed is None:
+            start = self._rng.standard_normal(2 * n) + 0j
+        else:
+            start = np.random.default_rng(self._seed).standard_normal(2 * n) + 0j
+            self._seed += 1
         basis = np.zeros((2 * n, _POLE_STEPS + 1), dtype=complex)
         basis[:, 0] = start / np.linalg.norm(start)
         H = np.zeros((_POLE_STEPS + 1, _POLE_STEPS), dtype=complex)
@@ -1162,7 +1170,7 @@ def _sparse_hinf(m, tol, scan_points):
         response = _DenseResponse(L.toarray(), damping, m.inputs, m.outputs, m.velocity,
                                   ground=f.ground_weights)
     else:
-        response = _SparseResponse(L, damping, m.inputs, m.outputs, m.velocity)
+        response = _SparseResponse(L, damping, m.inputs, m.outputs, m.velocity, rng=m.rng)
     if N <= max(_DENSE_VEHICLES, 8):
         # Every mode of a small system is a candidate.
         dense_L = L.toarray()
@@ -1235,7 +1243,7 @@ def _check_foreign_method(method):
             "(formation_model(sys) is None for this system); use method='slycot'")
 
 
-def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
+def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None, rng=None):
     """H-infinity norm of ``G_we`` (disturbance to position error) and its peak frequency.
 
     Parameters
@@ -1261,6 +1269,10 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
         Default: 400 for systems of up to 200 vehicles, 64 for 1-D blocks of up to 400
         vehicles (all their modes are candidates too), ``4e5 / n_a`` (48 to 400) for longer
         blocks and ``2e5 / N`` (12 to 200) for larger sparse systems.
+    rng : None, int or numpy.random.Generator, optional
+        Start vectors of the Lanczos and Arnoldi runs of the ``'sparse'`` search
+        (``np.random.default_rng(rng)``); None is a fixed seed, so that repeated calls give
+        identical results.
 
     Returns
     -------
@@ -1365,6 +1377,7 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None):
             scan_points, numbers.Integral) or scan_points < 0):
         raise ValueError(f"scan_points must be a nonnegative integer, got {scan_points!r}")
     m = _Model(sys)
+    m.rng = rng
     if m.foreign:
         _check_foreign_method(method)
         verdict = _foreign_stability(sys)
