@@ -428,7 +428,7 @@ def stability_margin(sys, method='auto', *, mode_shape=False, rng=None, **kwargs
         :data:`MODE_SHAPE_MAX_NODES` nodes.
     rng : None, int or numpy.random.Generator, optional
         Start vectors of the sparse method's Krylov runs (``np.random.default_rng(rng)``);
-        None is a fixed seed, so that repeated calls give identical results.
+        None is a fixed seed, so that repeated calls run the same search.
 
     Returns
     -------

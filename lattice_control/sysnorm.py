@@ -1271,8 +1271,8 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None, rng=None):
         blocks and ``2e5 / N`` (12 to 200) for larger sparse systems.
     rng : None, int or numpy.random.Generator, optional
         Start vectors of the Lanczos and Arnoldi runs of the ``'sparse'`` search
-        (``np.random.default_rng(rng)``); None is a fixed seed, so that repeated calls give
-        identical results.
+        (``np.random.default_rng(rng)``); None is a fixed seed, so that repeated calls run
+        the same search.
 
     Returns
     -------

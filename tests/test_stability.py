@@ -706,7 +706,7 @@ def test_every_method_matches_mpmath_or_says_it_cannot(formation):
                 candidates.pop(j)
 
 
-def test_rng_sets_the_krylov_start_vectors_and_none_reproduces():
+def test_rng_sets_the_krylov_start_vectors():
     rng = np.random.default_rng(5)
     lat = lc.Lattice((9, 8))
     gains = lc.Gains(lat, [rng.uniform(.5, 2, (9, 8)) for _ in range(2)],
@@ -714,7 +714,7 @@ def test_rng_sets_the_krylov_start_vectors_and_none_reproduces():
     f = lc.Formation(lat, gains)
     expected = -np.linalg.eigvals(f.state_matrix().toarray()).real.max()
     first = lc.least_stable_eigenvalues(f, 4, 'sparse')
-    assert np.array_equal(first, lc.least_stable_eigenvalues(f, 4, 'sparse'))   # bitwise
+    np.testing.assert_allclose(lc.least_stable_eigenvalues(f, 4, 'sparse'), first, rtol=1e-13)
     for seed in (0, np.random.default_rng(99)):
         other = lc.stability_margin(f, 'sparse', rng=seed)
         assert other.margin == pytest.approx(expected, rel=1e-9)

@@ -1120,7 +1120,7 @@ def test_dc_peak_with_a_tiny_ground_gain_keeps_its_digits():
     assert result.gain == pytest.approx(float(gain), rel=1e-12)
 
 
-def test_rng_sets_the_sparse_search_start_vectors_and_none_reproduces():
+def test_rng_sets_the_sparse_search_start_vectors():
     rng = np.random.default_rng(8)
     lat = lc.Lattice((16, 15))                  # 225 vehicles: the sparse-LU response
     gains = lc.Gains(lat, [rng.uniform(.5, 2, (16, 15)) for _ in range(2)],
@@ -1128,7 +1128,9 @@ def test_rng_sets_the_sparse_search_start_vectors_and_none_reproduces():
     f = lc.Formation(lat, gains)
     first = lc.hinfnorm(f, method='sparse')
     assert np.isfinite(first.gain) and lc.stability_margin(f) > 0
-    assert tuple(first) == tuple(lc.hinfnorm(f, method='sparse'))   # bitwise
+    # The same seed again: the same search (equal to rounding: numpy's SIMD sums may depend
+    # on memory alignment, so bits are not promised).
+    assert lc.hinfnorm(f, method='sparse').gain == pytest.approx(first.gain, rel=1e-13)
     other = lc.hinfnorm(f, method='sparse', rng=7)
     assert other.gain == pytest.approx(first.gain, rel=1e-9)
     with pytest.raises(TypeError):
