@@ -649,18 +649,24 @@ def test_auto_margin_of_a_mistuned_platoon_with_nonuniform_damping_keeps_its_sig
     check_all(case, margin_failures(case, build(case), 'auto'))
 
 
-@pytest.mark.parametrize('scale', [1e200, 1e-300])
+@pytest.mark.parametrize('scale', [1e149, 1e-149, 1e200, 1e-300])
 def test_hinfnorm_with_extreme_gain_scales(scale):
     # L = c L1 and b = sqrt(c) b1 give M(w) = c M1(w / sqrt(c)): gain g1 / c at sqrt(c) w1.
+    # 1e+-149 keeps the gains (0.5 .. 2 times c) at the ends of lc.GAIN_RANGE, where the
+    # value must be right; 1e200 and 1e-300 lie outside it and must be refused.
     unit = cached_case(_random_case, (4, 3), 'x1+', 0.5, seed=2)
     case = Case(unit.shape, 'x1+', [a * scale for a in unit.forward],
                 [a * scale for a in unit.backward], unit.damping_full * math.sqrt(scale))
     gain, frequency = unit.hinf()
     result, warned, error = run(lambda: lc.hinfnorm(build(case)))
-    if error is None and not warned:
-        assert abs(result.gain * scale / gain - 1) <= NORM_RTOL, \
-            f"gain {result.gain!r}, expected {gain / scale!r} (the unit-scale peak / {scale})"
-        assert result.frequency / math.sqrt(scale) == pytest.approx(frequency, rel=1e-6,
+    low, high = lc.GAIN_RANGE
+    if not (low <= 0.5 * scale and 2 * scale <= high):
+        assert isinstance(error, ValueError) and 'GAIN_RANGE' in str(error), error
+        return
+    assert error is None and not warned, error
+    assert abs(result.gain * scale / gain - 1) <= NORM_RTOL, \
+        f"gain {result.gain!r}, expected {gain / scale!r} (the unit-scale peak / {scale})"
+    assert result.frequency / math.sqrt(scale) == pytest.approx(frequency, rel=1e-6,
                                                                     abs=1e-12)
 
 
