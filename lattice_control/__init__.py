@@ -44,6 +44,9 @@ Parameter sweeps (:mod:`lattice_control.sweep`)
     sweep, SweepResult, grid_points
 Fitted scaling laws (:mod:`lattice_control.fitting`)
     fitted_slope
+A benchmark family with exactly known answers (:mod:`lattice_control.benchmarks`)
+    benchmark, Benchmark, BENCHMARKS, BenchmarkMember, benchmark_sizes, export_benchmark,
+    load_benchmark, LoadedBenchmark, check_solver, SolverCheck, BENCHMARK_SOLVERS
 Plots (:mod:`lattice_control.plotting`; each returns a ``control.ControlPlot``)
     margin_plot, eigenvalue_plot, error_plot, hinf_plot, lattice_plot, mode_plot
 
@@ -87,5 +90,6 @@ from .plotting import *  # noqa: F401,F403
 from .sensitivity import *  # noqa: F401,F403
 from .design import *  # noqa: F401,F403
 from .studies import *  # noqa: F401,F403
+from .benchmarks import *  # noqa: F401,F403
 
 __version__ = '0.1.0'
