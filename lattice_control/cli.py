@@ -1,7 +1,8 @@
 """The ``lattice-control`` command line (also ``python -m lattice_control``).
 
 Subcommands: ``reproduce`` (the paper's figures and a report), ``margin``, ``hinf``,
-``simulate`` and ``sweep``.  The command only parses options, calls the library and prints;
+``simulate``, ``sweep``, ``export`` (a benchmark system and its reference values, as files)
+and ``check-solver`` (python-control's solvers against a benchmark's reference values).  The command only parses options, calls the library and prints;
 results go to stdout (``--json`` for JSON), with the parameters they were computed with, and
 start and finish lines to stderr (``--quiet`` drops them).  Bad options give a one-line message
 and a non-zero exit status, never a traceback: 2 for malformed or inconsistent options and
@@ -172,7 +173,64 @@ def _parser():
     sweep.add_argument('--serial', action='store_true', help='run in this process')
     sweep.add_argument('--json', action='store_true', help='print JSON')
     sweep.add_argument('--quiet', action='store_true', help='no progress on stderr')
+
+    from .benchmarks import BENCHMARK_SOLVERS, BENCHMARKS
+    export = _subparser(commands, 'export', 'write a benchmark system and its reference values')
+    export.add_argument('name', type=_choice('benchmark', BENCHMARKS),
+                        help=f"benchmark name: {', '.join(BENCHMARKS)}")
+    export.add_argument('--n', type=_states, nargs='+', required=True,
+                        help='numbers of states (2 k^D for the member), e.g. 1250')
+    export.add_argument('--format', type=_choice('format', ('mtx', 'mat')), default='mtx',
+                        help='mtx (MatrixMarket A, B, C, D) or mat (one MATLAB file) '
+                             '(default: %(default)s)')
+    export.add_argument('--out', default='.',
+                        help='output folder, created if missing (default: %(default)s)')
+    export.add_argument('--json', action='store_true', help='print JSON')
+    export.add_argument('--quiet', action='store_true',
+                        help='no start and finish lines on stderr')
+
+    check = _subparser(commands, 'check-solver',
+                       "run a python-control solver on a benchmark series and compare it "
+                       "with the reference values")
+    check.add_argument('name', type=_choice('benchmark', BENCHMARKS),
+                       help=f"benchmark name: {', '.join(BENCHMARKS)}")
+    check.add_argument('--n', type=_states, nargs='+', default=None,
+                       help='numbers of states (2 k^D for the member), e.g. 200 800')
+    check.add_argument('--up-to', type=_states, default=None, metavar='N_MAX',
+                       help='instead of --n: sizes doubling from --from to N_MAX')
+    check.add_argument('--from', dest='n_from', type=_states, default=50, metavar='N_MIN',
+                       help='first size with --up-to (default: %(default)s)')
+    check.add_argument('--solver', type=_choice('solver', BENCHMARK_SOLVERS), default='hinf',
+                       help="hinf (control.norm(sys, 'inf')), h2 (control.norm(sys, 2)), "
+                            "poles (control.poles, compared by margin) or linfnorm "
+                            "(default: %(default)s)")
+    check.add_argument('--time-budget', type=_positive, default=60.0,
+                       help='seconds a call may take; the series stops at the first call '
+                            'over it (default: %(default)s)')
+    check.add_argument('--json', action='store_true', help='print JSON')
+    check.add_argument('--quiet', action='store_true', help='no progress on stderr')
     return parser
+
+
+def _choice(what, valid):
+    def check(text):
+        if text not in valid:
+            raise argparse.ArgumentTypeError(
+                f"Unknown value {text!r} for {what}; valid options are "
+                + ', '.join(repr(name) for name in valid))
+        return text
+    return check
+
+
+def _states(text):
+    try:
+        value = int(text)
+    except ValueError:
+        value = None
+    if value is None or value < 4:
+        raise argparse.ArgumentTypeError(f"must be an integer number of states >= 4, got "
+                                         f"{text!r}")
+    return value
 
 
 _DESCRIPTION = ("Stability margins, H-infinity norms and responses of vehicle formations on "
@@ -210,6 +268,29 @@ def _check_options(options):
             f"for the {len(shape)}-D shape {_cell(shape)}, got {options.axis}")
     if getattr(options, 'csv', None):
         _check_writable_file(options.csv, f"{command}: error: argument --csv")
+    if options.command in ('export', 'check-solver'):
+        _check_benchmark_sizes(options, command)
+    if options.command == 'export':
+        _check_writable_folder(options.out, f"{command}: error: argument --out")
+
+
+def _check_benchmark_sizes(options, command):
+    from .benchmarks import BENCHMARKS, benchmark_sizes
+    if options.command == 'check-solver':
+        if (options.n is None) == (options.up_to is None):
+            raise _UsageError(f"{command}: error: give either --n or --up-to, got "
+                              f"{'both' if options.n else 'neither'}")
+        if options.up_to is not None:
+            options.n = benchmark_sizes(options.name, options.n_from, options.up_to)
+            if not options.n:
+                raise _UsageError(f"{command}: error: argument --up-to: no size of "
+                                  f"{options.name} lies in {options.n_from}..{options.up_to}")
+    member = BENCHMARKS[options.name]
+    for n in options.n:
+        try:
+            member._check_size(n)
+        except ValueError as exc:
+            raise _UsageError(f"{command}: error: argument --n: {exc}") from None
 
 
 def _check_writable_file(name, context):
@@ -437,8 +518,46 @@ def _reproduce(options):
           f"{preset_name})")
 
 
+def _export(options):
+    from .benchmarks import export_benchmark, load_benchmark
+    records = []
+    with _Progress(options, f"{options.name} at n = {', '.join(map(str, options.n))} "
+                            f"({options.format}) into {options.out}"):
+        for n in options.n:
+            stem = export_benchmark(options.name, n, options.out, format=options.format)
+            sidecar = load_benchmark(stem).sidecar
+            records.append({'stem': str(stem), 'n': sidecar['n'], 'm': sidecar['m'],
+                            'p': sidecar['p'],
+                            'files': sidecar['files'] + [stem.name + '.json'],
+                            'references': {key: value['value'] for key, value
+                                           in sidecar['references'].items()}})
+    if options.json:
+        print(json.dumps(records, default=_jsonable))
+        return
+    for record in records:
+        print(f"{record['stem']}: n = {record['n']}, m = {record['m']}, p = {record['p']}; "
+              f"files {', '.join(record['files'])}")
+        print('  ' + ', '.join(f"{key} = {_cell(value)}"
+                               for key, value in record['references'].items()))
+
+
+def _check_solver(options):
+    from .benchmarks import check_solver
+
+    def progress(row):
+        if not options.quiet:
+            seconds = '' if row['seconds'] is None else f" in {row['seconds']:.3g} s"
+            print(f"lattice-control check-solver: n = {row['n']}: {row['status']}{seconds}",
+                  file=sys.stderr, flush=True)
+
+    result = check_solver(options.name, options.solver, options.n, options.time_budget,
+                          progress=progress)
+    print(result.to_json() if options.json else result.table())
+
+
 _COMMANDS = {'reproduce': _reproduce, 'margin': _margin, 'hinf': _hinf,
-             'simulate': _simulate, 'sweep': _sweep}
+             'simulate': _simulate, 'sweep': _sweep, 'export': _export,
+             'check-solver': _check_solver}
 
 
 def main(argv=None):
