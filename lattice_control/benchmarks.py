@@ -61,7 +61,8 @@ Reference values and their accuracy
     :func:`lattice_control.h2norm` with ``method='structured'``: the modal sum
     ``sum 1 / (2 b0 lambda_i)`` over the Kronecker spectrum of ``L`` (symmetric), or small
     Lyapunov equations of the 1-D blocks (one non-symmetric axis); stated accuracy
-    ``1e-12``.
+    ``1e-12``.  Where the blocks exceed the structured method's budget
+    (``lattice2d_mistuned`` above ``n = 99458``, ``k = 223``) the value is None and ``method`` says why.
 
 For ``platoon_strong`` the stated accuracies were checked against 40-digit mpmath
 references (``tests/_mpreference.py``) up to the largest size the member admits.
@@ -350,7 +351,12 @@ def _references(formation, symmetric):
     from .sysnorm import h2norm, hinfnorm
     margin = stability_margin(formation, method='exact')
     hinf = hinfnorm(formation, method='structured', tol=_HINF_TOL)
-    h2 = h2norm(formation, method='structured')
+    try:
+        h2 = float(h2norm(formation, method='structured'))
+        h2_reason = None
+    except ValueError as exc:
+        # Beyond the structured method's budget (many 1-D Lyapunov blocks): no reference.
+        h2, h2_reason = None, str(exc).splitlines()[0]
     exact = ("stability_margin(method='exact'): lambda_min of L as the sum of the 1-D axis "
              "operators' least eigenvalues (a few ulps relative) and the root of "
              "s^2 + b0 s + lambda_min without cancellation")
@@ -377,7 +383,8 @@ def _references(formation, symmetric):
                  'certified': bool(hinf.certified)},
         'peak_frequency': {'value': float(hinf.frequency), 'method': how,
                            'rtol': frequency_rtol},
-        'h2': {'value': float(h2), 'method': h2_how, 'rtol': _RTOL['h2']},
+        'h2': ({'value': h2, 'method': h2_how, 'rtol': _RTOL['h2']} if h2_reason is None
+               else {'value': None, 'method': f"not available: {h2_reason}", 'rtol': None}),
     }
 
 
@@ -681,8 +688,9 @@ class SolverCheck:
             note = '' if row['status'] == 'ok' else row['status']
             if row['warnings']:
                 note = '; '.join(filter(None, [note] + row['warnings']))
+            reference = '' if row['reference'] is None else f"{row['reference']:.8g}"
             lines.append(f"{row['n']:>7} {row['m']:>6} {row['p']:>6} "
-                         f"{row['reference']:>14.8g} {value:>14} {error:>10} {seconds:>9}  "
+                         f"{reference:>14} {value:>14} {error:>10} {seconds:>9}  "
                          f"{note}".rstrip())
         return '\n'.join(lines)
 
@@ -766,6 +774,14 @@ def check_solver(name, solver, sizes, time_budget=60.0, *, quantity=None, folder
             stem = export_benchmark(name, n, target)
             sidecar = load_benchmark(stem).sidecar
             reference = sidecar['references'][quantity]['value']
+            if reference is None:
+                rows.append({'n': sidecar['n'], 'm': sidecar['m'], 'p': sidecar['p'],
+                             'reference': None, 'value': None, 'rel_error': None,
+                             'seconds': None, 'warnings': [],
+                             'status': sidecar['references'][quantity]['method']})
+                if progress is not None:
+                    progress(rows[-1])
+                continue
             value, seconds, messages, status = _run_isolated(stem, solver, time_budget)
             if status == 'ok' and seconds > time_budget:
                 status = 'over the time budget'
