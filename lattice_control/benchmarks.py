@@ -34,8 +34,9 @@ Members (:data:`BENCHMARKS`; ``n`` is the number of states, ``n = 2 N`` for ``N`
 ``platoon_strong``
     1-D, strongly mistuned (``eps = k0 / 2``, gain ratio 3 along every edge): above the
     threshold ``eps > b0 sqrt(k0) / 2`` the H-infinity norm grows exponentially with ``N``
-    (``1e2`` at 16 vehicles, ``1e8`` at 64), and ``A`` is far from normal.  References are
-    given up to ``n = 128``; the exported system exists at any size.
+    (``6.8e3`` at 16 vehicles, ``1.9e8`` at 64, ``1.6e14`` at 128), and ``A`` is far from
+    normal.  References are given up to ``n = 256``; the exported system exists at any
+    size.
 
 Every system is the formation's ``StateSpace`` of :func:`lattice_control.formation_ss`:
 state ``[p; v]`` (positions, then velocities, vehicles in C order over the lattice with the
@@ -62,10 +63,14 @@ Reference values and their accuracy
     ``sum 1 / (2 b0 lambda_i)`` over the Kronecker spectrum of ``L`` (symmetric), or small
     Lyapunov equations of the 1-D blocks (one non-symmetric axis); stated accuracy
     ``1e-12``.  Where the blocks exceed the structured method's budget
-    (``lattice2d_mistuned`` above ``n = 99458``, ``k = 223``) the value is None and ``method`` says why.
+    (``lattice2d_mistuned`` above ``n = 99458``, ``k = 223``) the value is None and
+    ``method`` says why.
 
-For ``platoon_strong`` the stated accuracies were checked against 40-digit mpmath
-references (``tests/_mpreference.py``) up to the largest size the member admits.
+For ``platoon_strong`` the references were checked against mpmath at 40 digits beyond the
+conditioning of the gain ratios (margin, H-infinity and H2 norms up to ``n = 64``; the gain
+at the reference frequency, and that it is a local maximum, at ``n = 128`` and ``256``, where
+they agreed to ``6e-15``).  At ``n = 256`` the level-set test cannot certify the peak
+(``eps * gain * ||L|| > 1e-6``): ``certified`` is False there.
 
 Files
 -----
@@ -86,15 +91,15 @@ that exceeds the time budget.  The result prints as a table for a bug report
 
 Examples
 --------
-The 26 x 25 member: its reference margin against dense ``eig`` of the matrices read back:
+The 11 x 10 member: its reference margin against dense ``eig`` of the matrices read back:
 
 >>> import tempfile
 >>> import numpy as np
 >>> import lattice_control as lc
 >>> folder = tempfile.mkdtemp()
->>> stem = lc.export_benchmark('lattice2d_sym', 1250, folder)
+>>> stem = lc.export_benchmark('lattice2d_sym', 200, folder)
 >>> stem.name
-'lattice2d_sym_n1250_m625_p625'
+'lattice2d_sym_n200_m100_p100'
 >>> loaded = lc.load_benchmark(stem)
 >>> margin = -np.linalg.eigvals(loaded.A.toarray()).real.max()
 >>> bool(np.isclose(margin, loaded.references['margin']['value'], rtol=1e-10))
@@ -241,7 +246,7 @@ BENCHMARKS = {member.name: member for member in [
                     "1-D platoon, references at both ends, all-Dirichlet mistuning"),
     BenchmarkMember('platoon_strong', 1, 'mistuned', 0.01, 0.05, 0.005, 'x1+',
                     "1-D platoon, strongly mistuned (gain ratio 3): exponential H-infinity "
-                    "growth", max_states=128),
+                    "growth", max_states=256),
 ]}
 
 

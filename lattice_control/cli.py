@@ -2,10 +2,11 @@
 
 Subcommands: ``reproduce`` (the paper's figures and a report), ``margin``, ``hinf``,
 ``simulate``, ``sweep``, ``export`` (a benchmark system and its reference values, as files)
-and ``check-solver`` (python-control's solvers against a benchmark's reference values).  The command only parses options, calls the library and prints;
-results go to stdout (``--json`` for JSON), with the parameters they were computed with, and
-start and finish lines to stderr (``--quiet`` drops them).  Bad options give a one-line message
-and a non-zero exit status, never a traceback: 2 for malformed or inconsistent options and
+and ``check-solver`` (python-control's solvers against a benchmark's reference values).
+The command only parses options, calls the library and prints; results go to stdout
+(``--json`` for JSON), with the parameters they were computed with, and start and finish
+lines to stderr (``--quiet`` drops them).  Bad options give a one-line message and a
+non-zero exit status, never a traceback: 2 for malformed or inconsistent options and
 unwritable output paths (checked before any work), 1 for values the library rejects.
 """
 

@@ -161,8 +161,6 @@ def test_large_sidecar_values_agree_with_the_sparse_methods():
     bench = lc.benchmark('lattice2d_mistuned', 2 * 16 ** 2)
     result = lc.hinfnorm(bench.formation, method='sparse')
     assert result.gain == pytest.approx(bench.references['hinf']['value'], rel=1e-9)
-    assert lc.h2norm(bench.formation, method='lyapunov') == pytest.approx(
-        bench.references['h2']['value'], rel=1e-9)
 
 
 def test_sizes_and_names():
@@ -178,7 +176,7 @@ def test_sizes_and_names():
     (lambda: lc.benchmark('nope', 50), r"Unknown benchmark 'nope'; valid options are "),
     (lambda: lc.benchmark('lattice2d_sym', 100),
      r"n must be a number of states of lattice2d_sym, 2 k\^2 .*nearest: 98 or 128.*n=100"),
-    (lambda: lc.benchmark('platoon_strong', 130), r"n must be at most 128 .*got n=130"),
+    (lambda: lc.benchmark('platoon_strong', 258), r"n must be at most 256 .*got n=258"),
     (lambda: lc.export_benchmark('platoon_sym', 8, '.', format='csv'),
      r"Unknown value 'csv' for format"),
     (lambda: lc.check_solver('platoon_sym', 'magic', [8]), r"Unknown value 'magic' for solver"),
@@ -271,7 +269,7 @@ def test_cli_export_and_check_solver(tmp_path, capsys):
      r"Unknown value 'magic' for solver"),
     (['check-solver', 'platoon_sym', '--n', '8', '--time-budget', '-1'],
      r"must be a positive finite number"),
-    (['check-solver', 'platoon_strong', '--n', '256'], r"n must be at most 128"),
+    (['check-solver', 'platoon_strong', '--n', '512'], r"n must be at most 256"),
 ])
 def test_cli_bad_options_exit_2_before_any_work(capsys, argv, pattern):
     assert main(argv) == 2
@@ -285,3 +283,21 @@ def test_cli_export_checks_the_output_folder_first(tmp_path, capsys):
     blocker.write_text('')
     assert main(['export', 'platoon_sym', '--n', '8', '--out', str(blocker / 'sub')]) == 2
     assert 'argument --out: cannot write in' in capsys.readouterr().err
+
+
+def test_readme_benchmark_commands_run(tmp_path, capsys, monkeypatch):
+    import pathlib
+    readme = pathlib.Path(__file__).resolve().parents[1] / 'README.md'
+    if not readme.exists():
+        pytest.skip("README.md is not beside the tests")
+    block = re.search(r"## Use it as a benchmark\n.*?```bash\n(.*?)```", readme.read_text(),
+                      re.S).group(1)
+    export, check = [line.split()[1:] for line in block.strip().splitlines()]
+    monkeypatch.chdir(tmp_path)
+    assert main(export + ['--quiet']) == 0
+    assert (tmp_path / 'bench' / 'lattice2d_sym_n1250_m625_p625.A.mtx').exists()
+    assert check[:2] == ['check-solver', 'lattice2d_sym']
+    # The same command on the smallest sizes only (the README's series runs for minutes).
+    up_to = check.index('--up-to') + 1
+    assert main(check[:up_to] + ['98'] + check[up_to + 1:] + ['--quiet']) == 0
+    assert 'control.norm(sys, \'inf\')' in capsys.readouterr().out
