@@ -14,8 +14,9 @@ Members (:data:`BENCHMARKS`; ``n`` is the number of states, ``n = 2 N`` for ``N`
     1-D, symmetric gains, reference at ``x1+`` (the paper's margin figures: ``k0 = 0.01``,
     ``b0 = 0.5``).  Any even ``n >= 4``.
 ``platoon_overdamped``
-    As ``platoon_sym`` with ``b0 = 5``: the margin ``~ pi^2 k0 / (4 b0 N^2)`` falls below
-    ``1e-8`` from ``n ~ 1400`` on, while the system stays stable.
+    A 1-D platoon with weak coupling and heavy damping (``k0 = 0.001``, ``b0 = 5``): the
+    margin ``~ pi^2 k0 / (4 b0 N^2)`` is below ``1e-8`` from ``n = 444`` on (``3.1e-9`` at
+    ``n = 800``), while the system stays stable and its norms finite.
 ``lattice2d_sym``, ``lattice3d_sym``
     ``(k+1) x k`` and ``(k+1) x k x k`` lattices, symmetric gains (the README's ``k0 = 0.01``,
     ``b0 = 0.05``): ``n = 2 k^2`` (``lattice2d_sym_n1250_m625_p625`` is the 26 x 25 lattice)
@@ -229,9 +230,9 @@ def _nearest_text(member, n):
 BENCHMARKS = {member.name: member for member in [
     BenchmarkMember('platoon_sym', 1, 'symmetric', 0.01, 0.5, 0.0, 'x1+',
                     "1-D platoon, symmetric gains (the paper's margin figures)"),
-    BenchmarkMember('platoon_overdamped', 1, 'symmetric', 0.01, 5.0, 0.0, 'x1+',
-                    "1-D platoon, symmetric gains, heavy damping: margin below 1e-8 from "
-                    "n ~ 1400"),
+    BenchmarkMember('platoon_overdamped', 1, 'symmetric', 0.001, 5.0, 0.0, 'x1+',
+                    "1-D platoon, weak symmetric gains, heavy damping: margin below 1e-8 "
+                    "from n = 444"),
     BenchmarkMember('lattice2d_sym', 2, 'symmetric', 0.01, 0.05, 0.0, 'x1+',
                     "(k+1) x k lattice, symmetric gains (the README's example)"),
     BenchmarkMember('lattice3d_sym', 3, 'symmetric', 0.01, 0.05, 0.0, 'x1+',

@@ -301,3 +301,16 @@ def test_readme_benchmark_commands_run(tmp_path, capsys, monkeypatch):
     up_to = check.index('--up-to') + 1
     assert main(check[:up_to] + ['98'] + check[up_to + 1:] + ['--quiet']) == 0
     assert 'control.norm(sys, \'inf\')' in capsys.readouterr().out
+
+
+def test_overdamped_margin_crosses_1e_8_at_444_states():
+    # Dense eigvalsh of L at 444 and 442 states, and the cancellation-free root.
+    for n, below in ((442, False), (444, True)):
+        A = lc.benchmark('platoon_overdamped', n).matrices()[0].toarray()
+        N = n // 2
+        lam = la.eigvalsh(-A[N:, :N])[0]
+        b0 = -A[N, N]
+        margin = lam / (b0 / 2 + math.sqrt(b0 ** 2 / 4 - lam))
+        assert bool(margin < 1e-8) is below
+        assert lc.benchmark('platoon_overdamped', n).references['margin']['value'] == \
+            pytest.approx(margin, rel=1e-8)
