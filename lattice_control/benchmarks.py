@@ -62,15 +62,18 @@ Reference values and their accuracy
 ``h2``
     :func:`lattice_control.h2norm` with ``method='structured'``: the modal sum
     ``sum 1 / (2 b0 lambda_i)`` over the Kronecker spectrum of ``L`` (symmetric), or small
-    Lyapunov equations of the 1-D blocks (one non-symmetric axis); stated accuracy
-    ``1e-12``.  Where the blocks exceed the structured method's budget
+    Lyapunov equations of the 1-D blocks (one non-symmetric axis, dense Bartels-Stewart,
+    whose error grows with the non-normality of the block); stated accuracy ``1e-12`` for
+    the modal sum and ``1e-8`` for the Lyapunov blocks.  Where the blocks exceed the structured method's budget
     (``lattice2d_mistuned`` above ``n = 99458``, ``k = 223``) the value is None and
     ``method`` says why.
 
 For ``platoon_strong`` the references were checked against mpmath at 40 digits beyond the
-conditioning of the gain ratios (margin, H-infinity and H2 norms up to ``n = 64``; the gain
-at the reference frequency, and that it is a local maximum, at ``n = 128`` and ``256``, where
-they agreed to ``6e-15``).  At ``n = 256`` the level-set test cannot certify the peak
+conditioning of the gain ratios: margin, H-infinity and H2 norms at ``n = 16, 32, 64`` (to
+``1e-14``); the gain at the reference frequency, and that it is a local maximum, at
+``n = 128`` and ``256`` (to ``2e-15`` and ``6e-15``); the H2 norm at ``n = 256`` from the
+eigenvectors of the symmetrised ``L`` (to ``3.1e-9``: the Lyapunov blocks' error, within
+the stated ``1e-8``).  At ``n = 256`` the level-set test cannot certify the peak
 (``eps * gain * ||L|| > 1e-6``): ``certified`` is False there.
 
 Files
@@ -131,7 +134,8 @@ __all__ = ['BENCHMARKS', 'BenchmarkMember', 'Benchmark', 'LoadedBenchmark', 'Sol
 
 #: Relative accuracy stated for each reference (see the module docstring).
 _RTOL = {'margin': 1e-14, 'eigenvalue': 1e-14, 'hinf_closed_form': 1e-14,
-         'hinf_search': 1e-10, 'frequency_search': 1e-7, 'h2': 1e-12}
+         'hinf_search': 1e-10, 'frequency_search': 1e-7, 'h2': 1e-12,
+         'h2_lyapunov': 1e-8}
 
 #: ``tol`` of the structured H-infinity search (one non-symmetric axis).
 _HINF_TOL = 1e-12
@@ -389,7 +393,9 @@ def _references(formation, symmetric):
                  'certified': bool(hinf.certified)},
         'peak_frequency': {'value': float(hinf.frequency), 'method': how,
                            'rtol': frequency_rtol},
-        'h2': ({'value': h2, 'method': h2_how, 'rtol': _RTOL['h2']} if h2_reason is None
+        'h2': ({'value': h2, 'method': h2_how,
+                'rtol': _RTOL['h2'] if symmetric else _RTOL['h2_lyapunov']}
+               if h2_reason is None
                else {'value': None, 'method': f"not available: {h2_reason}", 'rtol': None}),
     }
 

@@ -314,3 +314,17 @@ def test_overdamped_margin_crosses_1e_8_at_444_states():
         assert bool(margin < 1e-8) is below
         assert lc.benchmark('platoon_overdamped', n).references['margin']['value'] == \
             pytest.approx(margin, rel=1e-8)
+
+
+def test_strongly_mistuned_references_against_mpmath():
+    # 8 vehicles (gain 1.2e3 at a resonance): 40-digit mpmath references of the model the
+    # gains define (tests/_mpreference.py), free of double-precision assembly.
+    from _mpreference import Case
+    bench = lc.benchmark('platoon_strong', 16)
+    gains = bench.formation.gains
+    case = Case(bench.shape, 'x1+', [gains.full('forward', 0)], [gains.full('backward', 0)],
+                np.full(bench.shape, 0.05), label='platoon_strong n=16')
+    references = bench.references
+    assert references['hinf']['value'] == pytest.approx(float(case.hinf()[0]), rel=1e-12)
+    assert references['h2']['value'] == pytest.approx(float(case.h2()), rel=1e-12)
+    assert references['margin']['value'] == pytest.approx(float(case.margin()), rel=1e-12)
