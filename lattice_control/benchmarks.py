@@ -8,8 +8,10 @@ structured methods compute to a stated accuracy at any size: the stability margi
 least stable eigenvalue, the H-infinity norm of ``G_we`` and its peak frequency, and the H2
 norm.
 
-Members (:data:`BENCHMARKS`; ``n`` is the number of states, ``n = 2 N`` for ``N`` vehicles)
------------------------------------------------------------------------------------------
+Members
+-------
+The keys of :data:`BENCHMARKS`; a size is the number of states ``n = 2 N`` (``N`` vehicles).
+
 ``platoon_sym``
     1-D, symmetric gains, reference at ``x1+`` (the paper's margin figures: ``k0 = 0.01``,
     ``b0 = 0.5``).  Any even ``n >= 4``.
@@ -64,9 +66,9 @@ Reference values and their accuracy
     ``sum 1 / (2 b0 lambda_i)`` over the Kronecker spectrum of ``L`` (symmetric), or small
     Lyapunov equations of the 1-D blocks (one non-symmetric axis, dense Bartels-Stewart,
     whose error grows with the non-normality of the block); stated accuracy ``1e-12`` for
-    the modal sum and ``1e-8`` for the Lyapunov blocks.  Where the blocks exceed the structured method's budget
-    (``lattice2d_mistuned`` above ``n = 99458``, ``k = 223``) the value is None and
-    ``method`` says why.
+    the modal sum and ``1e-8`` for the Lyapunov blocks.  Where the blocks exceed the
+    structured method's budget (``lattice2d_mistuned`` above ``n = 99458``, ``k = 223``)
+    the value is None and ``method`` says why.
 
 For ``platoon_strong`` the references were checked against mpmath at 40 digits beyond the
 conditioning of the gain ratios: margin, H-infinity and H2 norms at ``n = 16, 32, 64`` (to
