@@ -228,6 +228,35 @@ def pop_alias(kwargs, name, alias, value, default=None):
     return value
 
 
+#: Former names of the structured methods (the exact per-mode solutions of separable
+#: formations), accepted by every analysis whose methods include ``'structured'``.
+METHOD_ALIASES = {'exact': 'structured', 'modal': 'structured', 'closed_form': 'structured'}
+
+
+def check_method(method, valid):
+    """`method` as its canonical name (aliases of :data:`METHOD_ALIASES` mapped), or raise.
+
+    Raises scipy's "Unknown value" ValueError, naming the valid options and the aliases.
+    """
+    if isinstance(method, str) and 'structured' in valid:
+        method = METHOD_ALIASES.get(method, method)
+    if not isinstance(method, str) or method not in valid:
+        aliases = [name for name in METHOD_ALIASES if 'structured' in valid]
+        extra = (f" (or {', '.join(map(repr, aliases))} for 'structured')"
+                 if aliases else '')
+        raise ValueError(f"Unknown value {method!r} for method; valid options are "
+                         f"{', '.join(map(repr, valid))}{extra}")
+    return method
+
+
+def check_tol(tol, name='tol'):
+    """`tol` as a float in ``(0, 1)`` (a relative accuracy), or raise naming it."""
+    if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (numbers.Real, np.floating)) \
+            or not 0 < tol < 1:
+        raise ValueError(f"{name} must be a real number in (0, 1), got {name}={tol!r}")
+    return float(tol)
+
+
 def check_choice(name, value, valid):
     """`value` if it is one of the strings `valid`, else scipy's "Unknown value" ValueError."""
     if not isinstance(value, str) or value not in valid:

@@ -26,7 +26,7 @@ DEFAULTS = {'k0': 0.01, 'b0': 0.05, 'eps': 0.0, 'axis': 0, 'references': 'x1+'}
 
 # The library's method names, checked while parsing (with the library's message) so that a
 # typo fails before the start line and the work.
-_MARGIN_METHODS = ('auto', 'exact', 'sparse', 'dense')
+_MARGIN_METHODS = ('auto', 'structured', 'sparse', 'dense')
 _HINF_METHODS = ('auto', 'structured', 'sparse', 'slycot')
 
 _SHAPE = re.compile(r'[0-9]+([x,][0-9]+)*')
@@ -72,12 +72,13 @@ def _positive(text):
 
 
 def _method(valid):
+    """The library's own method check (names, aliases and message) as an argparse type."""
     def check(text):
-        if text not in valid:
-            raise argparse.ArgumentTypeError(
-                f"Unknown value {text!r} for method; valid options are "
-                + ', '.join(repr(name) for name in valid))
-        return text
+        from ._validation import check_method
+        try:
+            return check_method(text, valid)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
     return check
 
 
@@ -136,12 +137,14 @@ def _parser():
     margin = _subparser(commands, 'margin', 'stability margin of a lattice formation')
     _formation_options(margin)
     margin.add_argument('--method', type=_method(_MARGIN_METHODS), default='auto',
-                        help=f"{', '.join(_MARGIN_METHODS)} (default: %(default)s)")
+                        help=f"{', '.join(_MARGIN_METHODS)}; 'exact' is an alias of "
+                             "'structured' (default: %(default)s)")
 
     hinf = _subparser(commands, 'hinf', 'H-infinity (and H2) norm of G_we')
     _formation_options(hinf)
     hinf.add_argument('--method', type=_method(_HINF_METHODS), default='auto',
-                      help=f"{', '.join(_HINF_METHODS)} (default: %(default)s)")
+                      help=f"{', '.join(_HINF_METHODS)}; 'exact' is an alias of "
+                           "'structured' (default: %(default)s)")
     hinf.add_argument('--h2', action='store_true', help='also the H2 norm')
 
     simulate = _subparser(commands, 'simulate', 'response to the random initial condition')

@@ -27,7 +27,7 @@ the eigenvalues are those of one copy), or any other continuous-time python-cont
 
 Methods
 -------
-``"exact"`` (structured)
+``"structured"`` (alias ``"exact"``, its former name)
     For separable formations (:attr:`Formation.is_separable`) with uniform damping ``b0``:
     ``L`` is a Kronecker sum of 1-D tridiagonal operators, its eigenvalues are the sums
     ``lambda = mu_1 + ... + mu_D`` of 1-D eigenvalues, and each closed-loop pair solves
@@ -84,7 +84,7 @@ Methods
     a large damping or gain, or an ill-conditioned mistuned mode) a ``UserWarning`` says the
     margin has lost its relative accuracy.
 ``"auto"`` (default)
-    ``"exact"`` where it applies, else ``"dense"`` for ``2 N <= 400`` when dense ``eig`` is
+    ``"structured"`` where it applies, else ``"dense"`` for ``2 N <= 400`` when dense ``eig`` is
     estimated accurate to ``1e-10`` of ``|Re s|``, else ``"sparse"``; always ``"dense"`` for
     a foreign ``StateSpace``.  The sparse methods, too, warn where their first-order error
     estimate is more than ``1e-8`` of ``|Re s|``.
@@ -127,7 +127,7 @@ The margin of the paper's Example (symmetric gains, Assumption 2), against dense
 >>> f = lc.lattice_formation((6, 5), k0=0.01, b0=0.5)
 >>> result = lc.stability_margin(f)
 >>> result.method
-'exact'
+'structured'
 >>> dense = np.linalg.eigvals(f.state_matrix().toarray())
 >>> bool(np.isclose(result.margin, -dense.real.max(), rtol=1e-12))
 True
@@ -145,24 +145,22 @@ import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from . import _separable, _spectral
+from . import _limits, _separable, _spectral
+from ._limits import DENSE_MAX_STATES
+from ._resolve import resolve
 from ._results import ScalarResult
-from ._validation import check_keywords
+from ._validation import check_keywords, check_method, check_tol
 from .exceptions import MarginNoConvergence
-from .formation import Formation
-from .statesp import DENSE_MAX_STATES, formation_model
 
 __all__ = ['StabilityMargin', 'stability_margin',
            'least_stable_eigenvalues', 'MODE_SHAPE_MAX_NODES']
 
-#: Largest lattice (number of nodes) for which ``mode_shape=True`` builds the lattice-shaped
-#: array with the exact method (complex128: 160 MB at the limit).
-MODE_SHAPE_MAX_NODES = 10_000_000
+# MODE_SHAPE_MAX_NODES, the largest lattice (nodes) for which mode_shape=True builds the
+# lattice-shaped array with the structured method, and the dense cut-offs are read from
+# _limits (the one place of every size limit).
+__getattr__ = _limits.forward(__name__, {'MODE_SHAPE_MAX_NODES': 'MODE_SHAPE_MAX_NODES'})
 
-_METHODS = ('auto', 'exact', 'sparse', 'dense')
-# "auto" uses dense eig up to this many states when the exact method does not apply:
-# below it, one LAPACK call is faster than factorising and running ARPACK.
-_AUTO_DENSE_STATES = 400
+_METHODS = ('auto', 'structured', 'sparse', 'dense')
 # Estimated relative error of dense eig above which "auto" uses the sparse method, and
 # above which method='dense' warns (the first-order estimate is an upper bound, often 10x
 # above the error); the sparse methods warn above _SPARSE_WARN_RTOL.
@@ -180,7 +178,7 @@ _RITZ_TOL = 1e-6
 # Rayleigh-quotient steps that refine each returned eigenvalue.
 _REFINE_STEPS = 6
 # Below this many states a failed sparse search falls back to dense eig, refined and counted.
-_RESCUE_DENSE_STATES = 1000
+_RESCUE_DENSE_STATES = _limits.MARGIN_RESCUE_DENSE_STATES
 # The seed of the Krylov start vectors when no rng is given (reproducible results).
 _DEFAULT_SEED = 1234
 # Most LU factorisations of P(s) that one argument-principle count may use.
@@ -219,7 +217,7 @@ class StabilityMargin(ScalarResult):
     eigenvalue : complex
         The least stable eigenvalue (the first of :func:`least_stable_eigenvalues`).
     method : str
-        ``'exact'``, ``'sparse'`` or ``'dense'``.
+        ``'structured'``, ``'sparse'`` or ``'dense'``.
     mode_shape : ndarray of complex or None
         The eigenvector's position part on the lattice (see the module docstring), when
         asked for.
@@ -326,13 +324,6 @@ def _segment_distance(a, b, points):
 
 
 # -- argument handling -----------------------------------------------------------------------
-def _check_method(method):
-    if not isinstance(method, str) or method not in _METHODS:
-        raise ValueError(f"Unknown value {method!r} for method; valid options are "
-                         f"{', '.join(map(repr, _METHODS))}")
-    return method
-
-
 def _check_k(k):
     if isinstance(k, (bool, np.bool_)) or not isinstance(k, numbers.Integral):
         raise TypeError(f"k must be a positive integer, got {k!r}")
@@ -342,59 +333,49 @@ def _check_k(k):
     return k
 
 
-class _Target:
-    """What is analysed: a formation, or the dense A of a foreign StateSpace."""
+def _target(sys):
+    """The resolved model of `sys` (a formation, or the dense A of a foreign StateSpace)."""
+    model = resolve(sys)
+    if not model.continuous:
+        raise ValueError(f"the stability margin (Definition 1) is defined for "
+                         f"continuous-time systems; got a discrete-time system "
+                         f"with dt={model.dt!r}")
+    model.states = 2 * model.N if not model.foreign else model.sys.A.shape[0]
+    return model
 
-    def __init__(self, sys):
-        self.formation = None
-        self.A = None
-        if isinstance(sys, Formation):
-            self.formation = sys
-        elif isinstance(sys, ct.StateSpace):
-            if not sys.isctime():
-                raise ValueError(f"the stability margin (Definition 1) is defined for "
-                                 f"continuous-time systems; got a discrete-time system "
-                                 f"with dt={sys.dt!r}")
-            model = formation_model(sys)
-            if model is not None:
-                self.formation = model.formation
-            else:
-                self.A = np.asarray(sys.A, dtype=float)
-        else:
-            raise TypeError(f"sys must be a lattice_control.Formation or a "
-                            f"control.StateSpace, got {type(sys).__name__}")
-        self.states = 2 * self.formation.N if self.formation is not None else self.A.shape[0]
 
-    def exact_applies(self):
-        f = self.formation
-        return f is not None and f.is_separable and f.uniform_damping is not None
+def _structured_applies(model):
+    f = model.formation
+    return f is not None and f.is_separable and f.uniform_damping is not None
 
-    def resolve(self, method):
-        if method == 'auto':
-            if self.formation is None:
-                return 'dense'
-            if self.exact_applies():
-                return 'exact'
-            return 'dense' if self.states <= _AUTO_DENSE_STATES else 'sparse'
-        if self.formation is None and method != 'dense':
-            raise ValueError(f"method={method!r} needs a Formation or a StateSpace built by "
-                             "lattice_control (its structure is unknown for other systems); "
-                             "use method='dense' or 'auto'")
-        if method == 'exact' and not self.exact_applies():
-            raise ValueError(
-                "method='exact' needs a separable formation (reference faces, and gains "
-                "along each axis that depend only on that axis' coordinate) with uniform "
-                f"damping; got {self.formation!r} (is_separable="
-                f"{self.formation.is_separable}, uniform_damping="
-                f"{self.formation.uniform_damping}); use method='sparse' or 'dense'")
-        if method == 'dense' and self.formation is not None \
-                and self.states > DENSE_MAX_STATES:
-            raise ValueError(
-                f"method='dense' would build a dense {self.states} x {self.states} A "
-                f"(N={self.formation.N} vehicles), more than DENSE_MAX_STATES="
-                f"{DENSE_MAX_STATES} states; use method='sparse' (or 'exact' for separable "
-                "formations with uniform damping)")
-        return method
+
+def _choose(model, method, requested):
+    """The method that runs: `method` (canonical) checked against `model`, or auto's pick."""
+    if method == 'auto':
+        if model.foreign:
+            return 'dense'
+        if _structured_applies(model):
+            return 'structured'
+        return 'dense' if model.states <= _limits.MARGIN_AUTO_DENSE_STATES else 'sparse'
+    if model.foreign and method != 'dense':
+        raise ValueError(f"method={requested!r} needs a Formation or a StateSpace built by "
+                         "lattice_control (its structure is unknown for other systems); "
+                         "use method='dense' or 'auto'")
+    if method == 'structured' and not _structured_applies(model):
+        raise ValueError(
+            f"method={requested!r} needs a separable formation (reference faces, and gains "
+            "along each axis that depend only on that axis' coordinate) with uniform "
+            f"damping; got {model.formation!r} (is_separable="
+            f"{model.formation.is_separable}, uniform_damping="
+            f"{model.formation.uniform_damping}); use method='sparse' or 'dense'")
+    if method == 'dense' and not model.foreign \
+            and model.states > _limits.DENSE_MAX_STATES:
+        raise ValueError(
+            f"method='dense' would build a dense {model.states} x {model.states} A "
+            f"(N={model.formation.N} vehicles), more than DENSE_MAX_STATES="
+            f"{_limits.DENSE_MAX_STATES} states; use method='sparse' (or 'structured' for "
+            "separable formations with uniform damping)")
+    return method
 
 
 def _warn_ungrounded(stacklevel=3):
@@ -405,7 +386,8 @@ def _warn_ungrounded(stacklevel=3):
 
 
 # -- public functions -----------------------------------------------------------------------
-def stability_margin(sys, method='auto', *, mode_shape=False, rng=None, **kwargs):
+def stability_margin(sys, method='auto', *, tol=1e-10, rng=None, mode_shape=False,
+                     **kwargs):
     """Stability margin of a formation: ``-Re`` of its least stable closed-loop eigenvalue.
 
     The paper's Definition 1 (``S = |Re s_1|``, the decay rate of the slowest mode).  Not to
@@ -418,17 +400,24 @@ def stability_margin(sys, method='auto', *, mode_shape=False, rng=None, **kwargs
         A formation; a ``StateSpace`` built by lattice_control (its formation is analysed,
         whatever its inputs, outputs and ``spatial_dim``); or any continuous-time
         ``StateSpace`` (dense method).
-    method : {'auto', 'exact', 'sparse', 'dense'}, optional
-        See the module docstring.  ``'auto'`` picks ``'exact'`` where it applies (separable
-        gains, uniform damping), else ``'dense'`` for small formations where dense ``eig``
-        is relatively accurate, and ``'sparse'`` otherwise; ``result.method`` says which.
-    mode_shape : bool, optional
-        Also return the least stable mode's position part on the lattice (see the module
-        docstring).  With the exact method the lattice must have at most
-        :data:`MODE_SHAPE_MAX_NODES` nodes.
+    method : {'auto', 'structured', 'sparse', 'dense'}, optional
+        See the module docstring.  ``'auto'`` picks ``'structured'`` where it applies
+        (separable gains, uniform damping), else ``'dense'`` for small formations where
+        dense ``eig`` is relatively accurate, and ``'sparse'`` otherwise; ``result.method``
+        says which.  ``'exact'`` (the former name) is an alias of ``'structured'``.
+        Positional for compatibility; keyword use is preferred.
+    tol : float, optional
+        Relative accuracy requested of the margin, in ``(0, 1)`` (default ``1e-10``).
+        ``'auto'`` replaces a dense result whose estimated relative error exceeds `tol` by
+        the sparse one; the sparse method certifies its result to `tol`.  The structured
+        method is accurate to a few ulps whatever `tol`.
     rng : None, int or numpy.random.Generator, optional
         Start vectors of the sparse method's Krylov runs (``np.random.default_rng(rng)``);
         None is a fixed seed, so that repeated calls run the same search.
+    mode_shape : bool, optional
+        Also return the least stable mode's position part on the lattice (see the module
+        docstring).  With the structured method the lattice must have at most
+        :data:`MODE_SHAPE_MAX_NODES` nodes.
 
     Returns
     -------
@@ -438,9 +427,11 @@ def stability_margin(sys, method='auto', *, mode_shape=False, rng=None, **kwargs
     Raises
     ------
     ValueError
-        For an unknown `method`, or one that does not apply to `sys`.
+        For an unknown `method`, one that does not apply to `sys`, or a `tol` outside
+        ``(0, 1)``.
     TypeError
-        For a `sys` that is neither a Formation nor a StateSpace, or unknown keywords.
+        For a `sys` that is neither a Formation nor a StateSpace, or unknown keywords
+        (python-control's ``unrecognized keyword(s)``).
     MarginNoConvergence
         When the sparse method cannot certify its result (see the module docstring).
 
@@ -461,7 +452,8 @@ def stability_margin(sys, method='auto', *, mode_shape=False, rng=None, **kwargs
 
     Examples
     --------
-    The exact method against the Lemma's closed form and dense ``eig`` for a 6 x 5 lattice:
+    The structured method against the Lemma's closed form and dense ``eig`` for a 6 x 5
+    lattice:
 
     >>> import numpy as np
     >>> import lattice_control as lc
@@ -492,20 +484,22 @@ def stability_margin(sys, method='auto', *, mode_shape=False, rng=None, **kwargs
     True
     """
     check_keywords(kwargs)
-    requested = _check_method(method)
-    target = _Target(sys)
-    method = target.resolve(requested)
+    requested = method
+    method = check_method(method, _METHODS)
+    tol = check_tol(tol)
+    target = _target(sys)
+    method = _choose(target, method, requested)
     if target.formation is not None and not target.formation.is_grounded:
         _warn_ungrounded()
         shape = _null_mode(target.formation) if mode_shape else None
         return StabilityMargin(0.0, 0j, method, shape)
     values, vector, method = _compute(target, method, 1, bool(mode_shape),
-                                      auto=requested == 'auto', rng=rng)
+                                      auto=requested == 'auto', rng=rng, tol=tol)
     s = complex(values[0])
     return StabilityMargin(float(-s.real), s, method, vector)
 
 
-def least_stable_eigenvalues(sys, k, method='auto', *, rng=None, **kwargs):
+def least_stable_eigenvalues(sys, k, method='auto', *, tol=1e-10, rng=None, **kwargs):
     """The `k` rightmost closed-loop eigenvalues, least stable first.
 
     Parameters
@@ -514,8 +508,10 @@ def least_stable_eigenvalues(sys, k, method='auto', *, rng=None, **kwargs):
         As for :func:`stability_margin`.
     k : int
         How many eigenvalues, ``1 <= k <= 2 N`` (the number of states).
-    method : {'auto', 'exact', 'sparse', 'dense'}, optional
-        As for :func:`stability_margin`.
+    method : {'auto', 'structured', 'sparse', 'dense'}, optional
+        As for :func:`stability_margin` (``'exact'`` is an alias of ``'structured'``).
+    tol : float, optional
+        As for :func:`stability_margin`: the relative accuracy requested of each value.
     rng : None, int or numpy.random.Generator, optional
         As for :func:`stability_margin`.
 
@@ -563,34 +559,37 @@ def least_stable_eigenvalues(sys, k, method='auto', *, rng=None, **kwargs):
     """
     check_keywords(kwargs)
     k = _check_k(k)
-    requested = _check_method(method)
-    target = _Target(sys)
+    requested = method
+    method = check_method(method, _METHODS)
+    tol = check_tol(tol)
+    target = _target(sys)
     if k > target.states:
         raise ValueError(f"k must be at most the number of states ({target.states}), "
                          f"got k={k}")
-    method = target.resolve(requested)
+    method = _choose(target, method, requested)
     if target.formation is not None and not target.formation.is_grounded:
         _warn_ungrounded()
-    values, _, _ = _compute(target, method, k, False, auto=requested == 'auto', rng=rng)
+    values, _, _ = _compute(target, method, k, False, auto=requested == 'auto', rng=rng,
+                            tol=tol)
     return values
 
 
-def _compute(target, method, k, want_vector, auto=False, rng=None):
+def _compute(target, method, k, want_vector, auto=False, rng=None, tol=_AUTO_DENSE_RTOL):
     """``(values, vector, method)``: the `k` rightmost eigenvalues by `method`.
 
-    With `auto`, a dense result whose estimated relative accuracy is poor (a tiny margin
+    With `auto`, a dense result whose estimated relative error exceeds `tol` (a tiny margin
     next to ``||A||``, or an ill-conditioned eigenvalue) is replaced by the sparse one.
     """
-    if method == 'exact':
-        return _exact(target.formation, k, want_vector) + ('exact',)
+    if method == 'structured':
+        return _exact(target.formation, k, want_vector) + ('structured',)
     if method == 'dense':
         values, vector = _dense(target, k, want_vector)
         error = _dense_relative_error(target, values)
-        if error <= (_AUTO_DENSE_RTOL if auto else _DENSE_WARN_RTOL):
+        if error <= (tol if auto else _DENSE_WARN_RTOL):
             return values, vector, 'dense'
         if auto and target.formation is not None:
             try:
-                return _compute(target, 'sparse', k, want_vector, rng=rng)
+                return _compute(target, 'sparse', k, want_vector, rng=rng, tol=tol)
             except MarginNoConvergence:
                 pass
         warnings.warn(
@@ -600,7 +599,7 @@ def _compute(target, method, k, want_vector, auto=False, rng=None):
             "method='sparse' (a Formation) for a relatively accurate value",
             UserWarning, stacklevel=3)
         return values, vector, 'dense'
-    solver = _SparseSolver(target.formation, rng)
+    solver = _SparseSolver(target.formation, rng=rng, tol=tol)
     values, vector = solver.solve(k, want_vector)
     for message in (solver.uncertified, solver.inaccurate):
         if message is not None:
@@ -649,10 +648,10 @@ def _null_mode(formation):
 
 def _check_mode_size(formation):
     nodes = formation.lattice.num_nodes
-    if nodes > MODE_SHAPE_MAX_NODES:
+    if nodes > _limits.MODE_SHAPE_MAX_NODES:
         raise ValueError(
             f"mode_shape=True needs an array over all {nodes} nodes of the lattice, more than "
-            f"MODE_SHAPE_MAX_NODES={MODE_SHAPE_MAX_NODES}; ask for the margin alone "
+            f"MODE_SHAPE_MAX_NODES={_limits.MODE_SHAPE_MAX_NODES}; ask for the margin alone "
             "(mode_shape=False)")
 
 
@@ -688,7 +687,7 @@ def _dense(target, k, want_vector):
     if target.formation is not None:
         A = target.formation.state_matrix().toarray()
     else:
-        A = target.A
+        A = np.asarray(target.sys.A, dtype=float)
     if A.shape[0] == 0:
         raise ValueError("the system has no states: it has no eigenvalues")
     if want_vector:
@@ -720,7 +719,7 @@ def _dense_relative_error(target, values):
             return 0.0
         A = target.formation.state_matrix().toarray()
     else:
-        A = target.A
+        A = np.asarray(target.sys.A, dtype=float)
     all_values, left, right = la.eig(A, left=True, right=True)
     overlap = np.abs(np.sum(np.conj(left) * right, axis=0))
     with np.errstate(divide='ignore'):
@@ -746,8 +745,9 @@ def _splu(matrix, symmetric):
 class _SparseSolver:
     """Shift-invert Krylov solver of the closed-loop spectrum of one formation."""
 
-    def __init__(self, formation, rng=None):
+    def __init__(self, formation, rng=None, tol=1e-10):
         self.formation = formation
+        self.tol = tol      # the requested relative accuracy of the margin
         self.N = formation.N
         self.b = np.asarray(formation.damping, dtype=float)
         self.b_min, self.b_max = float(self.b.min()), float(self.b.max())

@@ -23,6 +23,8 @@ import dataclasses
 import control as ct
 import numpy as np
 
+from . import _limits
+from ._resolve import signal_labels
 from ._validation import check_flag, check_integer, check_keywords, vehicle_subset
 from .exceptions import FormationTooLargeError
 from .formation import Formation, lattice_formation
@@ -30,8 +32,9 @@ from .formation import Formation, lattice_formation
 __all__ = ['DENSE_MAX_STATES', 'FormationModel', 'FormationStateSpace',
            'formation_to_ss', 'formation_ss', 'formation_model']
 
-#: Largest state dimension converted to a dense ``StateSpace`` (8192 states: a 512 MB A).
-DENSE_MAX_STATES = 8192
+# DENSE_MAX_STATES, the largest state dimension converted to a dense StateSpace (8192
+# states: a 512 MB A), is read from _limits (the one place of every size limit) on lookup.
+__getattr__ = _limits.forward(__name__, {'DENSE_MAX_STATES': 'DENSE_MAX_STATES'})
 
 
 class FormationStateSpace(ct.StateSpace):
@@ -153,8 +156,7 @@ def _unchanged(sys, model):
 
 
 def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=None,
-                    output_vehicles=None, spatial_dim=1, name=None,
-                    max_states=DENSE_MAX_STATES):
+                    output_vehicles=None, spatial_dim=1, name=None, max_states=None):
     """Convert a formation to a python-control ``StateSpace`` with disturbance inputs.
 
     Parameters
@@ -173,7 +175,7 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
         System name (default ``'formation 26x25'`` from the lattice shape, with
         `` (2)``, `` (3)``, ... appended to later systems of the same shape).
     max_states : int, optional
-        Refuse to build more states than this (default :data:`DENSE_MAX_STATES`).
+        Refuse to build more states than this (default, None: :data:`DENSE_MAX_STATES`).
 
     Integer arguments accept integral values of any numeric type (``2.0``,
     ``np.int64(2)``), but not booleans.
@@ -203,7 +205,8 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
         raise TypeError(f"formation must be a lattice_control.Formation, got "
                         f"{type(formation).__name__}")
     spatial_dim = check_integer('spatial_dim', spatial_dim, minimum=1)
-    max_states = check_integer('max_states', max_states, minimum=0)
+    max_states = _limits.DENSE_MAX_STATES if max_states is None else \
+        check_integer('max_states', max_states, minimum=0)
     velocity_outputs = check_flag('velocity_outputs', velocity_outputs)
     if name is not None and not isinstance(name, str):
         raise TypeError(f"name must be a string or None, got name={name!r}")
@@ -238,17 +241,8 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
     if velocity_outputs:
         C1[outputs.size + np.arange(outputs.size), N + outputs] = 1.0
 
-    def labels(prefix, vehicles, coordinate):
-        suffix = '' if spatial_dim == 1 else f",{coordinate}"
-        return [f"{prefix}[{i}{suffix}]" for i in vehicles]
-
-    state_names, input_names, output_names = [], [], []
-    for c in range(spatial_dim):
-        state_names += labels('p', range(N), c) + labels('v', range(N), c)
-        input_names += labels('w', inputs, c)
-        output_names += labels('e', outputs, c)
-        if velocity_outputs:
-            output_names += labels('edot', outputs, c)
+    state_names, input_names, output_names = signal_labels(N, inputs, outputs,
+                                                           velocity_outputs, spatial_dim)
     if spatial_dim > 1:
         eye = np.eye(spatial_dim)
         A, B, C = np.kron(eye, A1), np.kron(eye, B1), np.kron(eye, C1)

@@ -167,27 +167,29 @@ import scipy.sparse.linalg as spla
 from scipy.linalg.lapack import zgttrf, zgttrs
 from scipy.optimize import brentq, minimize_scalar
 
-from . import _separable, _spectral
+from . import _limits, _separable, _spectral
+from ._resolve import resolve
 from ._results import PeakResult, ScalarResult
+from ._validation import check_keywords, check_method, check_tol
 from .formation import Formation
 from .formulas import symmetric_axis_eigenvalues
 from .stability import MarginNoConvergence, stability_margin
 from .exceptions import FormationTooLargeError
-from .statesp import DENSE_MAX_STATES, formation_model
 
 __all__ = ['HinfNorm', 'H2Norm', 'hinfnorm', 'h2norm']
 
 _HINF_METHODS = ('auto', 'structured', 'sparse', 'slycot')
 _H2_METHODS = ('auto', 'structured', 'lyapunov', 'slycot')
 
+# The size limits live in _limits; these module names are what the peak search reads.
 #: Systems up to this many vehicles are evaluated with a dense inverse and SVD.
-_DENSE_VEHICLES = 200
+_DENSE_VEHICLES = _limits.NORM_DENSE_VEHICLES
 
 #: Restricted transfers with at most this many inputs or outputs are formed explicitly.
-_EXPLICIT_MAX = 48
+_EXPLICIT_MAX = _limits.NORM_EXPLICIT_MAX_SIGNALS
 
 #: 1-D blocks longer than this use LAPACK ``zgttrf`` (partial pivoting) at scan points.
-_TRIDIAGONAL_SCAN_LAPACK = 5000
+_TRIDIAGONAL_SCAN_LAPACK = _limits.NORM_TRIDIAGONAL_LAPACK_NODES
 
 #: Poles found near the scan frequencies (large systems) that become candidates.
 _POLE_CANDIDATES = 12
@@ -202,7 +204,7 @@ _DEFAULT_SEED = 1234
 #: block of structured case (b)) are certified by the Hamiltonian level-set test: one dense
 #: eigenvalue problem of order ``2 n`` (800 here, about 0.4 s on one core) per iteration,
 #: less than the dense 400-point scan of a 200-vehicle system it checks.
-_CERTIFY_MAX_STATES = 400
+_CERTIFY_MAX_STATES = _limits.NORM_CERTIFY_MAX_STATES
 
 #: Level-set iterations before the search gives up certifying (it converges quadratically,
 #: Boyd and Balakrishnan 1990; two or three iterations are typical).
@@ -233,9 +235,9 @@ _SECONDS_STEP = 1.5e-5
 _H2_MAX_SECONDS = 120.0
 #: Axes longer than this use their closed-form spectrum (uniform symmetric gains) or the
 #: resolvent-trace recurrence instead of LAPACK's O(n^2) eigenvalues.
-_CLOSED_FORM_AXIS = 2048
+_CLOSED_FORM_AXIS = _limits.H2_CLOSED_FORM_AXIS
 #: Longest axis whose full spectrum is formed (8 bytes per eigenvalue).
-_SPECTRUM_MAX_LENGTH = 1 << 26
+_SPECTRUM_MAX_LENGTH = _limits.H2_SPECTRUM_MAX_LENGTH
 #: ``method='auto'`` refuses a dense Lyapunov solve estimated above this many seconds
 #: (``_SECONDS_LYAPUNOV (2N)^3``); ``method='lyapunov'`` warns instead.
 _SECONDS_LYAPUNOV = 3e-9
@@ -345,85 +347,28 @@ class H2Norm(ScalarResult):
 
 
 # -- models --------------------------------------------------------------------------------
-class _Model:
-    """The formation behind `sys` with its subsets, or a foreign system."""
-
-    def __init__(self, sys):
-        self.sys = sys
-        self.rng = None     # the Krylov seed of the norm search (hinfnorm's rng)
-        if isinstance(sys, Formation):
-            # Every vehicle disturbed and observed, without the N-sized index arrays of
-            # formation_model (N may be 10^9 here).
-            self.model = True
-            self.formation = sys
-            self.N = sys.N
-            self.full_inputs = self.full_outputs = True
-            self.inputs = self.outputs = None
-            self.velocity = False
-            self.spatial_dim = 1
-            self.empty = False
-            return
-        if not isinstance(sys, ct.LTI):
-            raise TypeError("sys must be a lattice_control.Formation or a python-control "
-                            f"StateSpace/TransferFunction, got {type(sys).__name__}")
-        model = formation_model(sys) if isinstance(sys, ct.StateSpace) else None
-        self.model = model
-        if model is None:
-            return
-        self.formation = model.formation
-        N = self.formation.N
-        self.N = N
-        self.full_inputs = np.array_equal(model.disturbance_vehicles, np.arange(N))
-        self.full_outputs = np.array_equal(model.output_vehicles, np.arange(N))
-        self.inputs = None if self.full_inputs else model.disturbance_vehicles
-        self.outputs = None if self.full_outputs else model.output_vehicles
-        self.velocity = model.velocity_outputs
-        self.spatial_dim = model.spatial_dim
-        self.empty = (len(model.disturbance_vehicles) == 0 or len(model.output_vehicles) == 0)
-
-    def rescale(self):
-        """Replace the formation by its O(1) rescaling (see `_gain_scale`); return ``c``.
-
-        Velocity outputs do not scale like positions, so they keep the gains as they are.
-        """
-        c = _gain_scale(self.formation)
-        if c != 1.0 and self.velocity:
-            warnings.warn("velocity outputs with gains or dampings beyond 1e-100 .. 1e100 "
-                          "are computed without rescaling and may have lost accuracy; the "
-                          "position outputs alone are rescaled exactly", UserWarning,
-                          stacklevel=3)
-            return 1.0
-        if c != 1.0:
-            self.formation = _scaled_formation(self.formation, c)
-        return c
-
-    def vehicles(self):
-        """(disturbed, observed) vehicle numbers."""
-        every = np.arange(self.N)
-        return (every if self.inputs is None else self.inputs,
-                every if self.outputs is None else self.outputs)
-
-    @property
-    def foreign(self):
-        return self.model is None
-
-    def dense_ss(self):
-        """The dense python-control model (the Formation converted, or `sys` itself)."""
-        if isinstance(self.sys, Formation):
-            return self.sys.to_ss()
-        return self.sys
+def _model(sys):
+    """The resolved model of `sys` (:mod:`lattice_control._resolve`), or a foreign system."""
+    return resolve(sys, systems=(ct.LTI,),
+                   expected="a lattice_control.Formation or a python-control "
+                            "StateSpace/TransferFunction")
 
 
-def _check_method(method, valid):
-    if method not in valid:
-        raise ValueError(f"Unknown value {method!r} for method; valid options are "
-                         + ', '.join(repr(m) for m in valid))
+def _rescale(m):
+    """Replace the formation of `m` by its O(1) rescaling (see `_gain_scale`); return ``c``.
 
-
-def _check_tol(tol):
-    if isinstance(tol, bool) or not isinstance(tol, numbers.Real) or not 0 < tol < 1:
-        raise ValueError(f"tol must be a real number in (0, 1), got tol={tol!r}")
-    return float(tol)
+    Velocity outputs do not scale like positions, so they keep the gains as they are.
+    """
+    c = _gain_scale(m.formation)
+    if c != 1.0 and m.velocity:
+        warnings.warn("velocity outputs with gains or dampings beyond 1e-100 .. 1e100 "
+                      "are computed without rescaling and may have lost accuracy; the "
+                      "position outputs alone are rescaled exactly", UserWarning,
+                      stacklevel=3)
+        return 1.0
+    if c != 1.0:
+        m.formation = _scaled_formation(m.formation, c)
+    return c
 
 
 def _warn_ungrounded():
@@ -1243,7 +1188,7 @@ def _check_foreign_method(method):
             "(formation_model(sys) is None for this system); use method='slycot'")
 
 
-def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None, rng=None):
+def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwargs):
     """H-infinity norm of ``G_we`` (disturbance to position error) and its peak frequency.
 
     Parameters
@@ -1256,7 +1201,9 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None, rng=None):
         See the module docstring.  ``'auto'`` takes ``'structured'`` when it applies
         (uniform damping, all vehicles disturbed and observed, and ``L`` symmetric or
         separable with one non-symmetric axis), else ``'sparse'``; foreign systems use
-        ``'slycot'``.
+        ``'slycot'``.  ``'exact'``, ``'modal'`` and ``'closed_form'`` (the names of the
+        other analyses' structured methods) are aliases of ``'structured'``.  `method` and
+        `tol` may be given by position, as in python-control's ``linfnorm(sys, tol)``.
     tol : float, optional
         Relative accuracy of the peak gain (default ``1e-10``, as ``ct.linfnorm``): the
         Lanczos tolerance and the stopping test of the frequency search, and AB13DD's
@@ -1297,7 +1244,8 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None, rng=None):
         For an unknown `method`, a `tol` outside (0, 1), ``'structured'`` where it does not
         apply (the message says why) or ``'structured'``/``'sparse'`` on a foreign system.
     TypeError
-        When `sys` is neither a Formation nor a python-control system.
+        When `sys` is neither a Formation nor a python-control system, or for unknown
+        keywords (python-control's ``unrecognized keyword(s)``).
     ArithmeticError
         When SLICOT fails with ``method='slycot'`` (lightly damped formations, ``b0 <=
         1e-6``); the message names the package's methods, which apply.
@@ -1371,12 +1319,13 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None, rng=None):
     >>> lc.hinfnorm(f).method
     'structured'
     """
-    _check_method(method, _HINF_METHODS)
-    tol = _check_tol(tol)
+    check_keywords(kwargs)
+    method = check_method(method, _HINF_METHODS)
+    tol = check_tol(tol)
     if scan_points is not None and (isinstance(scan_points, bool) or not isinstance(
             scan_points, numbers.Integral) or scan_points < 0):
         raise ValueError(f"scan_points must be a nonnegative integer, got {scan_points!r}")
-    m = _Model(sys)
+    m = _model(sys)
     m.rng = rng
     if m.foreign:
         _check_foreign_method(method)
@@ -1395,7 +1344,7 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None, rng=None):
         raise ValueError(f"method='structured' does not apply: {case}; use method='sparse'")
     if method == 'auto':
         method = 'sparse' if isinstance(case, str) else 'structured'
-    c = m.rescale()
+    c = _rescale(m)
     verdict = _formation_stability(m.formation)
     if verdict is not None and _warn_unstable(verdict, 'H-infinity'):
         return HinfNorm(np.inf, 0.0, method)
@@ -1451,7 +1400,7 @@ def _slycot_hinf(m, case, tol, verdict):
     """python-control's ``linfnorm`` on the dense model, with its failures explained."""
     from slycot.exceptions import SlycotArithmeticError
     try:
-        gpeak, fpeak = ct.linfnorm(m.dense_ss(), tol)
+        gpeak, fpeak = ct.linfnorm(m.state_space(), tol)
     except SlycotArithmeticError as exc:
         reason = ' '.join(str(exc).split())
         raise ArithmeticError(
@@ -1712,10 +1661,10 @@ def _structured_h2_squared(m, c=1.0):
 
 
 def _check_lyapunov_size(N):
-    if 2 * N > DENSE_MAX_STATES:
+    if 2 * N > _limits.DENSE_MAX_STATES:
         raise FormationTooLargeError(
             f"method='lyapunov' needs a dense {2 * N} x {2 * N} state matrix, more than "
-            f"DENSE_MAX_STATES={DENSE_MAX_STATES}; use method='structured' where it applies")
+            f"DENSE_MAX_STATES={_limits.DENSE_MAX_STATES}; use method='structured' where it applies")
 
 
 def _lyapunov_seconds(N):
@@ -1738,7 +1687,7 @@ def _lyapunov_h2_squared(m):
     return position * m.spatial_dim, velocity * m.spatial_dim
 
 
-def h2norm(sys, method='auto'):
+def h2norm(sys, method='auto', *, tol=1e-10, **kwargs):
     """H2 norm of ``G_we``: the root of the summed steady-state error variances.
 
     Parameters
@@ -1752,7 +1701,14 @@ def h2norm(sys, method='auto'):
         ``'lyapunov'``: the controllability Gramian of the dense model
         (``scipy.linalg.solve_continuous_lyapunov``, ``O(N^3)``); ``'slycot'``:
         ``ct.norm(sys, 2)`` on the dense model.  ``'auto'`` takes the first that applies;
-        foreign systems use ``'slycot'``.
+        foreign systems use ``'slycot'``.  ``'exact'``, ``'modal'`` and ``'closed_form'``
+        are aliases of ``'structured'``.
+    tol : float, optional
+        Relative accuracy requested, in ``(0, 1)`` (default ``1e-10``, as
+        :func:`hinfnorm`).  Every H2 method here is direct (a modal sum, a sparse
+        factorisation, a Lyapunov solve), accurate to rounding, so `tol` does not change
+        the value: it is the relative error the caller accepts, validated like
+        :func:`hinfnorm`'s.
 
     Returns
     -------
@@ -1764,8 +1720,11 @@ def h2norm(sys, method='auto'):
 
     Raises
     ------
+    TypeError
+        For unknown keywords (python-control's ``unrecognized keyword(s)``).
     ValueError
-        For an unknown `method` or a method that does not apply (the message says why);
+        For an unknown `method` or a method that does not apply (the message says why),
+        a `tol` outside ``(0, 1)``;
         for ``'structured'`` on a formation whose exact sum is estimated above
         ``_H2_MAX_SECONDS``; for ``'auto'`` when only a dense Lyapunov solve applies and it
         is estimated above ``_LYAPUNOV_AUTO_SECONDS`` (``method='lyapunov'`` runs it).
@@ -1794,14 +1753,16 @@ def h2norm(sys, method='auto'):
     >>> h2.method
     'structured'
     """
-    _check_method(method, _H2_METHODS)
+    check_keywords(kwargs)
+    method = check_method(method, _H2_METHODS)
+    check_tol(tol)
     value, used = _h2norm(sys, method)
     return H2Norm(value, method=used)
 
 
 def _h2norm(sys, method):
     """``(value, method used)`` of :func:`h2norm`."""
-    m = _Model(sys)
+    m = _model(sys)
     if m.foreign:
         _check_foreign_method(method)
         verdict = _foreign_stability(sys)
@@ -1816,14 +1777,14 @@ def _h2norm(sys, method):
     reason = _structured_h2_reason(m)
     if method == 'auto':
         method = 'structured' if reason is None else 'lyapunov'
-        if method == 'lyapunov' and 2 * m.formation.N <= DENSE_MAX_STATES \
+        if method == 'lyapunov' and 2 * m.formation.N <= _limits.DENSE_MAX_STATES \
                 and _lyapunov_seconds(m.formation.N) > _LYAPUNOV_AUTO_SECONDS:
             raise ValueError(
                 f"h2norm: the structured method does not apply ({reason.split(';')[0]}) and "
                 f"the dense Lyapunov solve of order {2 * m.formation.N} would take about "
                 f"{_lyapunov_seconds(m.formation.N):.3g} s; pass method='lyapunov' to run it "
                 "anyway")
-    elif method == 'lyapunov' and 2 * m.formation.N <= DENSE_MAX_STATES \
+    elif method == 'lyapunov' and 2 * m.formation.N <= _limits.DENSE_MAX_STATES \
             and _lyapunov_seconds(m.formation.N) > _LYAPUNOV_AUTO_SECONDS:
         warnings.warn(f"h2norm: the dense Lyapunov solve of order {2 * m.formation.N} will "
                       f"take about {_lyapunov_seconds(m.formation.N):.3g} s", UserWarning,
@@ -1832,7 +1793,7 @@ def _h2norm(sys, method):
         raise ValueError(reason)
     if method == 'lyapunov':
         _check_lyapunov_size(m.formation.N)
-    c = m.rescale()
+    c = _rescale(m)
     # The structured cases (symmetric or separable L) are stable by structure.
     verdict = None if method == 'structured' else _formation_stability(m.formation)
     if verdict is not None and _warn_unstable(verdict, 'H2'):
@@ -1844,7 +1805,7 @@ def _h2norm(sys, method):
     else:
         position, velocity = _structured_h2_squared(m, c)
     if c != 1.0:
-        # Only positions are rescaled (`_Model.rescale`): ||G||_2 = c^(-3/4) ||G_1||_2, with
+        # Only positions are rescaled (`_rescale`): ||G||_2 = c^(-3/4) ||G_1||_2, with
         # c = 16^k = 2^(4k) exactly, applied after the root (||G||_2^2 may not fit).
         return math.ldexp(math.sqrt(position), -3 * (math.frexp(c)[1] - 1) // 4), method
     return float(np.sqrt(position + velocity)), method
@@ -1854,7 +1815,7 @@ def _slycot_h2(m, reason, verdict):
     """``ct.norm(sys, 2)`` on the dense model, with its infinite answers explained."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter('always')
-        value = float(ct.norm(m.dense_ss(), 2))
+        value = float(ct.norm(m.state_space(), 2))
     if not np.isfinite(value) and verdict is None:
         alternative = "method='structured'" if reason is None else "method='lyapunov'"
         warnings.warn(

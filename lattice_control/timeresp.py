@@ -6,7 +6,7 @@
 ``output_indices (or output)``, ``timepts_num (or T_num)``) and return
 ``control.TimeResponseData`` (signals x time), so ``.plot()`` and ``.to_pandas()`` work.  They
 accept a :class:`~lattice_control.Formation`, a ``StateSpace`` built by this package (the
-formation and the model options are recovered with :func:`formation_model`), or any other
+formation and the model options are recovered by :mod:`lattice_control._resolve`), or any other
 python-control system (handed to python-control unchanged).
 
 Signals are those of :mod:`lattice_control.statesp`: states ``p[i]`` then ``v[i]`` (``p[i,c]``
@@ -16,7 +16,7 @@ disturbance on vehicle ``i``'s acceleration) and outputs ``e[i]`` (position erro
 
 Methods (``method=``)
 ---------------------
-``'modal'``
+``'structured'`` (alias ``'modal'``, its former name)
     Exact modal solution for separable formations (:attr:`Formation.is_separable`) with uniform
     damping ``b0``.  ``L = R diag(lambda) W^T`` with ``R = kron(S_d^{-1} Q_d)`` and
     ``W = kron(S_d Q_d)`` from the symmetrized 1-D axis operators
@@ -42,7 +42,7 @@ Methods (``method=``)
 ``'dense'``
     python-control's ``forced_response`` on the dense ``StateSpace``; the reference.
 ``'auto'``
-    ``'modal'`` where it applies, else ``'dense'`` for at most :data:`DENSE_AUTO_STATES`
+    ``'structured'`` where it applies, else ``'dense'`` for at most :data:`DENSE_AUTO_STATES`
     states per coordinate when the formation is well conditioned (the diagonal scaling that
     symmetrizes ``L``, else the eigenvector matrix of ``A``, has condition number at most
     :data:`DENSE_AUTO_MAX_CONDITION`), else ``'sparse'``.  ``'dense'`` works in the formation's
@@ -86,19 +86,21 @@ import control as ct
 import numpy as np
 import scipy.sparse as sp
 
-from . import _separable, _spectral
+from . import _limits, _separable, _spectral
 from ._display import FormationResponse
-from ._validation import as_real_array, check_flag, check_keywords, pop_alias, vehicle_subset
+from ._resolve import resolve
+from ._validation import (as_real_array, check_keywords, check_method, check_tol, pop_alias,
+                          vehicle_subset)
 from .exceptions import (LongRunWarning, MethodNotApplicableError, ResponseBoundError,
                          ResponseTooLargeError)
 from .formation import Formation
-from .statesp import DENSE_MAX_STATES, formation_model, formation_to_ss
+from .statesp import formation_to_ss
 
 __all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
            'physical_positions', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES',
            'DENSE_AUTO_MAX_CONDITION', 'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS']
 
-#: Largest rounding-error amplification ``prod_d max(S_d) / min(S_d)`` accepted by ``'modal'``
+#: Largest rounding-error amplification ``prod_d max(S_d) / min(S_d)`` accepted by ``'structured'``
 #: (a product of 1e6 with the unit roundoff keeps responses good to about 1e-10 relative).
 MODAL_MAX_CONDITION = 1e6
 
@@ -108,10 +110,11 @@ MODAL_MAX_CONDITION = 1e6
 #: 5.9e5, 7e-5 at 1.1e9 (the sparse method: 2e-12 to 4e-12 on all of them).
 DENSE_AUTO_MAX_CONDITION = 1e4
 
-#: ``'auto'`` hands formations with at most this many states per spatial coordinate, which the
-#: modal method cannot take, to python-control (dense ``expm``) when they are well conditioned,
-#: and the others to ``'sparse'``.
-DENSE_AUTO_STATES = 800
+# DENSE_AUTO_STATES: 'auto' hands formations with at most this many states per spatial
+# coordinate, which the structured method cannot take, to python-control (dense expm) when
+# they are well conditioned, and the others to 'sparse'.  Read from _limits (the one place
+# of every size limit), like the other size cut-offs of this module.
+__getattr__ = _limits.forward(__name__, {'DENSE_AUTO_STATES': 'DENSE_AUTO_STATES'})
 
 #: Largest fraction (dimensionless) of the memory available when a response is requested
 #: (``MemAvailable`` of ``/proc/meminfo`` where it exists, else the physical memory from
@@ -125,16 +128,12 @@ MAX_MEMORY_FRACTION = 0.75
 #: are certainly long).
 LONG_RUN_SECONDS = 60.0
 
-# Time vectors chosen by python-control (dense eigendecomposition) up to this many states.
-_DEFAULT_TIME_DENSE_STATES = 1000
 # Bytes of modal or output work arrays per time chunk.
 _CHUNK_BYTES = 2 ** 26
 # Largest per-prefix rows of an output contraction (bytes; beyond, full products).
 _HEAD_BYTES = 2 ** 28
 # Modes advanced together (a few cache-resident arrays of this length).
 _MODE_BLOCK = 16384
-# Largest step_response result (outputs x traces x times) built one trace per input.
-_MAX_TRACE_VALUES = 2 ** 28
 # Memory assumed where the platform reports none (bytes).
 _ASSUMED_MEMORY = 2 ** 34
 # Multiply-adds per second assumed by the run-time estimate: faster than sparse products and
@@ -151,87 +150,20 @@ _EIGEN_SLACK = 1e3
 # of degree m, applied s times, is accurate when ||h A||_1 / s <= theta_m.
 _THETA = {5: 2.40e-3, 10: 1.44e-1, 15: 6.41e-1, 20: 1.44, 25: 2.43, 30: 3.54, 35: 4.7,
           40: 6.0, 45: 7.2, 50: 8.5, 55: 9.9}
-_METHODS = ('auto', 'modal', 'sparse', 'dense')
+_METHODS = ('auto', 'structured', 'sparse', 'dense')
 
 
 # ---------------------------------------------------------------------------------------------
 # What is simulated: a formation and its model options
 # ---------------------------------------------------------------------------------------------
-class _Model:
-    """A formation with disturbance/output vehicles, velocity outputs and spatial dimension."""
-
-    def __init__(self, formation, disturbance, outputs, velocity, spatial_dim, name):
-        self.formation = formation
-        self.N = formation.N
-        self.disturbance = np.asarray(disturbance, dtype=np.int64)
-        self.outputs = np.asarray(outputs, dtype=np.int64)
-        self.velocity = bool(velocity)
-        self.spatial_dim = int(spatial_dim)
-        self.name = name
-        self.nstates = 2 * self.N * self.spatial_dim
-        self.ninputs = self.disturbance.size * self.spatial_dim
-        per = self.outputs.size * (2 if self.velocity else 1)
-        self.noutputs = per * self.spatial_dim
-        # Output table in StateSpace order: coordinate, then e before edot, then vehicles.
-        self.out_coord = np.repeat(np.arange(self.spatial_dim), per)
-        kinds = np.repeat(np.arange(2 if self.velocity else 1), self.outputs.size)
-        self.out_kind = np.tile(kinds, self.spatial_dim)
-        self.out_vehicle = np.tile(self.outputs, kinds.size // max(self.outputs.size, 1)
-                                   * self.spatial_dim)
-
-    def _label(self, prefix, vehicle, coordinate):
-        suffix = '' if self.spatial_dim == 1 else f",{coordinate}"
-        return f"{prefix}[{vehicle}{suffix}]"
-
-    @property
-    def state_labels(self):
-        return [self._label(kind, i, c) for c in range(self.spatial_dim)
-                for kind in ('p', 'v') for i in range(self.N)]
-
-    @property
-    def input_labels(self):
-        return [self._label('w', i, c) for c in range(self.spatial_dim)
-                for i in self.disturbance]
-
-    def output_label(self, row):
-        return self._label(('e', 'edot')[self.out_kind[row]], self.out_vehicle[row],
-                           self.out_coord[row])
-
-    def to_ss(self):
-        return formation_to_ss(self.formation, velocity_outputs=self.velocity,
-                               disturbance_vehicles=self.disturbance,
-                               output_vehicles=self.outputs, spatial_dim=self.spatial_dim)
-
-
-def _resolve(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim):
-    """A _Model for formations and package systems, or None for other python-control systems."""
-    options = {'disturbance_vehicles': disturbance_vehicles,
-               'velocity_outputs': velocity_outputs, 'spatial_dim': spatial_dim}
-    if isinstance(sysdata, Formation):
-        N = sysdata.N
-        Ds = 1 if spatial_dim is None else spatial_dim
-        if isinstance(Ds, bool) or not isinstance(Ds, numbers.Integral) or Ds < 1:
-            raise ValueError(f"spatial_dim must be an integer >= 1, got spatial_dim={Ds!r}")
-        velocity = False if velocity_outputs is None else \
-            check_flag('velocity_outputs', velocity_outputs)
-        return _Model(sysdata, vehicle_subset('disturbance_vehicles', disturbance_vehicles, N),
-                      np.arange(N), velocity, int(Ds), 'formation')
-    model = formation_model(sysdata) if isinstance(sysdata, ct.StateSpace) else None
-    given = [key for key, value in options.items() if value is not None]
-    if model is not None:
-        if given:
-            raise TypeError(
-                f"{', '.join(given)} cannot be given with a StateSpace: its model fixes them; "
-                "build it with lattice_control.formation_to_ss(formation, ...) instead")
-        return _Model(model.formation, model.disturbance_vehicles, model.output_vehicles,
-                      model.velocity_outputs, model.spatial_dim, sysdata.name)
-    if not isinstance(sysdata, ct.InputOutputSystem):
-        raise TypeError("sysdata must be a lattice_control.Formation or a python-control "
-                        f"system, got {type(sysdata).__name__}")
-    if given:
-        raise TypeError(f"{', '.join(given)} need a lattice_control Formation or a StateSpace "
-                        f"built by lattice_control, got the system {sysdata.name!r}")
-    return None
+def _model(sysdata, disturbance_vehicles=None, velocity_outputs=None, spatial_dim=None):
+    """The resolved model of `sysdata` (:mod:`lattice_control._resolve`), or None when it is
+    a python-control system the package did not build (simulated by python-control)."""
+    model = resolve(sysdata, name='sysdata', systems=(ct.InputOutputSystem,),
+                    expected='a lattice_control.Formation or a python-control system',
+                    disturbance_vehicles=disturbance_vehicles,
+                    velocity_outputs=velocity_outputs, spatial_dim=spatial_dim)
+    return None if model.foreign else model
 
 
 def _index_list(name, value, count):
@@ -253,13 +185,13 @@ def _select_outputs(model, output_indices, output_vehicles):
     if output_vehicles is not None:
         vehicles = vehicle_subset('output_vehicles', output_vehicles, model.N)
         position = np.full(model.N, -1, dtype=np.int64)
-        position[model.outputs] = np.arange(model.outputs.size)
+        position[model.output_vehicles] = np.arange(model.n_outputs_per_coordinate)
         if np.any(position[vehicles] < 0):
             bad = int(vehicles[position[vehicles] < 0][0])
             raise ValueError(f"output_vehicles must be vehicles with outputs in this model, "
                              f"got vehicle {bad}")
         kinds = 2 if model.velocity else 1
-        rows = [(c * kinds + kind) * model.outputs.size + position[vehicles]
+        rows = [(c * kinds + kind) * model.n_outputs_per_coordinate + position[vehicles]
                 for c in range(model.spatial_dim) for kind in range(kinds)]
         return np.concatenate(rows), False
     if output_indices is None:
@@ -294,15 +226,15 @@ def _time_vector(timepts, transpose, name='timepts'):
 def _default_timepts(model, tfinal, num, is_step):
     """python-control's default time vector, or its rule from bounds for large formations.
 
-    Up to ``_DEFAULT_TIME_DENSE_STATES`` states this is exactly python-control's choice (from
+    Up to ``_limits.TIME_DEFAULT_DENSE_STATES`` states this is exactly python-control's choice (from
     a dense eigendecomposition).  Beyond, ``tfinal = log(1000) / sigma`` with ``sigma`` the
     decay rate of the slowest mode (python-control's rule for a decaying mode), and a step
     ``2 pi / (25 omega_max)`` (25 points per period of the fastest mode, bounded by
     Gershgorin), with python-control's clipping of the number of points to [100, 5000].
     """
-    if model.nstates <= _DEFAULT_TIME_DENSE_STATES:
+    if model.nstates <= _limits.TIME_DEFAULT_DENSE_STATES:
         from control.timeresp import _default_time_vector
-        return _default_time_vector(model.to_ss(), N=num, tfinal=tfinal, is_step=is_step)
+        return _default_time_vector(model.state_space(), N=num, tfinal=tfinal, is_step=is_step)
     formation = model.formation
     damping = formation.damping
     if tfinal is None:
@@ -538,12 +470,6 @@ def _inputs(model, inputs, T, transpose):
     return None if not np.any(U) else U
 
 
-def _check_method(method):
-    if method not in _METHODS:
-        raise ValueError(f"Unknown value {method!r} for method; valid options are "
-                         f"{', '.join(map(repr, _METHODS))}")
-
-
 # ---------------------------------------------------------------------------------------------
 # Per-axis products on the lattice-shaped array
 # ---------------------------------------------------------------------------------------------
@@ -733,12 +659,12 @@ class _ModalSolver:
     def __init__(self, formation):
         if not formation.is_separable:
             raise MethodNotApplicableError(
-                "method='modal' needs a separable formation (a lattice with reference faces "
+                "method='structured' needs a separable formation (a lattice with reference faces "
                 "and per-axis gain profiles); use method='sparse'")
         b0 = formation.uniform_damping
         if b0 is None:
             raise MethodNotApplicableError(
-                "method='modal' needs uniform damping (every b_i equal): non-uniform damping "
+                "method='structured' needs uniform damping (every b_i equal): non-uniform damping "
                 "couples the modes; use method='sparse'")
         operators = formation.axis_operators()
         scales = [_spectral.symmetrize(op)[2] for op in operators]
@@ -746,7 +672,7 @@ class _ModalSolver:
         self.condition = math.exp(min(spread, 700.0))
         if self.condition > MODAL_MAX_CONDITION:
             raise MethodNotApplicableError(
-                f"method='modal' would amplify rounding errors by prod_d max(S_d)/min(S_d) = "
+                f"method='structured' would amplify rounding errors by prod_d max(S_d)/min(S_d) = "
                 f"{self.condition:.3g} > MODAL_MAX_CONDITION = {MODAL_MAX_CONDITION:g} (the "
                 "eigenvectors of the mistuned axes are that ill-conditioned); use "
                 "method='sparse'")
@@ -766,7 +692,7 @@ class _ModalSolver:
         self.N = formation.N
         self._propagators = {}
 
-    name = 'modal'
+    name = 'structured'
 
     def work_bytes(self, n, rows, forced):
         """Bytes of the work arrays beyond the result, for `n` times and `rows` outputs."""
@@ -1123,21 +1049,25 @@ class _EigenBound:
         return log_bound + self.log_condition + self.slack
 
 
-def _solver(model, method):
-    """The solver for `method`, with the growth bound of its formation attached (or None)."""
+def _solver(model, method, tol=_BOUND_RTOL):
+    """The solver for `method`, with the growth bound of its formation attached (or None).
+
+    `tol` is the relative error accepted beyond the growth bound in the check of the result.
+    """
+    method = check_method(method, _METHODS)
     formation = model.formation
     bound = _GrowthBound.of(formation)
-    if bound is None and 2 * model.N <= DENSE_AUTO_STATES:
+    if bound is None and 2 * model.N <= _limits.DENSE_AUTO_STATES:
         bound = _EigenBound(formation)
     solver = None
-    if method in ('modal', 'auto'):
+    if method in ('structured', 'auto'):
         try:
             solver = _ModalSolver(formation)
         except MethodNotApplicableError:
-            if method == 'modal':
+            if method == 'structured':
                 raise
     if solver is None:
-        if method == 'auto' and 2 * model.N <= DENSE_AUTO_STATES:
+        if method == 'auto' and 2 * model.N <= _limits.DENSE_AUTO_STATES:
             # Accuracy, not size, decides: dense exponentials lose what the transient growth
             # of an ill-conditioned formation amplifies (up to cond(S)^2 relative).
             dense = bound.condition <= DENSE_AUTO_MAX_CONDITION
@@ -1145,6 +1075,7 @@ def _solver(model, method):
             dense = method == 'dense'
         solver = _DenseSolver(formation) if dense else _SparseSolver(formation)
     solver.bound = bound
+    solver.tol = tol
     if solver.name == 'sparse' and isinstance(bound, _GrowthBound) \
             and formation.is_grounded and bound.condition > DENSE_AUTO_MAX_CONDITION:
         # Strong transient growth: forced responses as steady part plus free transient.
@@ -1215,8 +1146,8 @@ def _warn_long_run(model, n, nrows, solver, h, traces, forced):
     if seconds > LONG_RUN_SECONDS:
         advice = {'sparse': "fewer or shorter time steps (the sparse method takes about "
                             "||h A||_1 matrix products per step of length h)",
-                  'modal': "fewer times or fewer outputs",
-                  'dense': "method='sparse' or 'modal'"}[solver.name]
+                  'structured': "fewer times or fewer outputs",
+                  'dense': "method='sparse' or 'structured'"}[solver.name]
         warnings.warn(
             f"this response is estimated to take at least {seconds:.3g} s ({n} times, N="
             f"{model.N} vehicles, method={solver.name!r}), more than LONG_RUN_SECONDS = "
@@ -1251,7 +1182,7 @@ def _check_response(solver, T, x0, U, disturbance, outputs, states):
         scale += float(np.abs(U).max())
     with np.errstate(divide='ignore'):
         log_norms = np.log(norms)
-        allowed = np.logaddexp(log_bound + math.log1p(_BOUND_RTOL),
+        allowed = np.logaddexp(log_bound + math.log1p(getattr(solver, 'tol', _BOUND_RTOL)),
                                math.log(_BOUND_FLOOR) + math.log(scale) if scale > 0
                                else -np.inf)
     excess = log_norms - allowed
@@ -1267,7 +1198,7 @@ def _check_response(solver, T, x0, U, disturbance, outputs, states):
 
 def _simulate(model, solver, T, x0, U, rows, keep_states):
     """Outputs `rows` (and all states if `keep_states`) for full-model x0 and inputs U."""
-    N, Ds, nd = model.N, model.spatial_dim, model.disturbance.size
+    N, Ds, nd = model.N, model.spatial_dim, model.n_inputs_per_coordinate
     Y = X = None
     for c in range(Ds):
         x0c = x0[2 * N * c:2 * N * (c + 1)]
@@ -1282,8 +1213,8 @@ def _simulate(model, solver, T, x0, U, rows, keep_states):
         kinds, vehicles = model.out_kind[rows[mine]], model.out_vehicle[rows[mine]]
         pos_v, pos_at = np.unique(vehicles[kinds == 0], return_inverse=True)
         vel_v, vel_at = np.unique(vehicles[kinds == 1], return_inverse=True)
-        Yp, Yv, Xc = solver.solve(T, x0c, Uc, model.disturbance, pos_v, vel_v, keep_states)
-        _check_response(solver, T, x0c, Uc, model.disturbance, (Yp, Yv), Xc)
+        Yp, Yv, Xc = solver.solve(T, x0c, Uc, model.disturbance_vehicles, pos_v, vel_v, keep_states)
+        _check_response(solver, T, x0c, Uc, model.disturbance_vehicles, (Yp, Yv), Xc)
         if Ds == 1 and not vel_v.size and np.array_equal(pos_at.reshape(-1),
                                                          np.arange(rows.size)):
             return Yp, Xc                # the rows are the solver's, in order: no copies
@@ -1318,7 +1249,7 @@ def _states(X, Y):
 
 def _keep_states(model, return_states, subset):
     """Store states when asked, or (as python-control does) for dense-sized full models."""
-    return bool(return_states) or (not subset and model.nstates <= DENSE_MAX_STATES)
+    return bool(return_states) or (not subset and model.nstates <= _limits.DENSE_MAX_STATES)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1363,7 +1294,7 @@ def random_initial_state(sysdata, rng=None, amplitude=0.01, *, spatial_dim=None)
     if not (np.isfinite(amplitude) and amplitude >= 0):
         raise ValueError(f"amplitude must be finite and >= 0, got amplitude={amplitude!r}")
     if isinstance(sysdata, Formation):
-        model = _resolve(sysdata, None, None, spatial_dim)
+        model = _model(sysdata, None, None, spatial_dim)
         nstates = model.nstates
     elif isinstance(sysdata, ct.StateSpace):
         if spatial_dim is not None:
@@ -1393,8 +1324,8 @@ def _check_formation_only(sysdata, **given):
 
 def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None,
                      timepts_num=None, params=None, transpose=False, return_states=False,
-                     squeeze=None, *, output_vehicles=None, method='auto', rng=None,
-                     velocity_outputs=None, spatial_dim=None, **kwargs):
+                     squeeze=None, *, output_vehicles=None, method='auto', tol=1e-6,
+                     rng=None, velocity_outputs=None, spatial_dim=None, **kwargs):
     """Initial-condition response of a formation (python-control's ``initial_response``).
 
     Parameters
@@ -1426,8 +1357,14 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
     output_vehicles : sequence of int, optional
         Return only these vehicles' outputs (every coordinate; ``e`` then ``edot``);
         alternative to `output_indices` for large formations.
-    method : {'auto', 'modal', 'sparse', 'dense'}, optional
-        See the module docstring.
+    method : {'auto', 'structured', 'sparse', 'dense'}, optional
+        See the module docstring (``'modal'`` is an alias of ``'structured'``).
+    tol : float, optional
+        Relative error, in ``(0, 1)``, accepted beyond the rigorous growth bound of the exact
+        response when the result is checked (default ``1e-6``; see the module docstring).
+        Every method samples the exact solution to rounding (the sparse Taylor steps use
+        Al-Mohy and Higham's parameters for double precision), so `tol` changes the check,
+        not the computation.
     rng : None, int or numpy.random.Generator, optional
         Seed for ``initial_state='random'``.
     velocity_outputs, spatial_dim : optional
@@ -1440,9 +1377,10 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
     Raises
     ------
     TypeError
-        For an unrecognized keyword, or an option and its alias both given.
+        For an unrecognized keyword (python-control's ``unrecognized keyword(s)``), or an
+        option and its alias both given.
     ValueError
-        For invalid times (a final time that is not finite and > 0, `timepts_num` < 1,
+        For an unknown `method`, a `tol` outside ``(0, 1)``, invalid times (a final time that is not finite and > 0, `timepts_num` < 1,
         unequal steps); :class:`MethodNotApplicableError` when `method` cannot treat the
         formation; :class:`ResponseTooLargeError` before any work when the request needs more
         than :data:`MAX_MEMORY_FRACTION` of the available memory.
@@ -1501,18 +1439,19 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
     return_x = pop_alias(kwargs, 'return_states', 'return_x', return_states, False)
     T_num = pop_alias(kwargs, 'timepts_num', 'T_num', timepts_num)
     check_keywords(kwargs)
-    _check_method(method)
+    requested, method = method, check_method(method, _METHODS)
+    tol = check_tol(tol)
     if isinstance(sysdata, (list, tuple)):
         return ct.TimeResponseList([initial_response(
             sys, T_, X0, output, T_num, params, transpose, return_x, squeeze,
-            output_vehicles=output_vehicles, method=method, rng=rng,
+            output_vehicles=output_vehicles, method=method, tol=tol, rng=rng,
             velocity_outputs=velocity_outputs, spatial_dim=spatial_dim) for sys in sysdata])
-    model = _resolve(sysdata, None, velocity_outputs, spatial_dim)
+    model = _model(sysdata, None, velocity_outputs, spatial_dim)
     if model is None:
         _check_formation_only(sysdata, output_vehicles=output_vehicles)
         if method not in ('auto', 'dense'):
-            raise ValueError(f"method={method!r} needs a formation; python-control systems "
-                             "use method='auto' or 'dense'")
+            raise ValueError(f"method={requested!r} needs a formation; python-control "
+                             "systems use method='auto' or 'dense'")
         return ct.initial_response(sysdata, T_, _foreign_initial_state(sysdata, X0, rng),
                                    output, T_num, params, transpose, return_x, squeeze)
     rows, single = _select_outputs(model, output, output_vehicles)
@@ -1520,7 +1459,7 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
     T = _resolve_times(model, T_, T_num, transpose, is_step=False,
                        check=lambda n: _check_request(model, n, rows, keep))
     x0 = _initial_state(model, X0, rng)
-    solver = _solver(model, method)
+    solver = _solver(model, method, tol)
     _check_request(model, T.size, rows, keep, solver, _step(T))
     Y, X = _simulate(model, solver, T, x0, None, rows, keep)
     issiso = single or (model.noutputs == 1 and model.ninputs == 1)
@@ -1534,9 +1473,9 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
 
 def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpose=False,
                     params=None, interpolate=False, return_states=None, squeeze=None, *,
-                    output_indices=None, output_vehicles=None, method='auto', rng=None,
-                    disturbance_vehicles=None, velocity_outputs=None, spatial_dim=None,
-                    **kwargs):
+                    output_indices=None, output_vehicles=None, method='auto', tol=1e-6,
+                    rng=None, disturbance_vehicles=None, velocity_outputs=None,
+                    spatial_dim=None, **kwargs):
     """Response to disturbances ``w(t)`` on chosen vehicles (python-control's ``forced_response``).
 
     The disturbances are linear between the given times (python-control's first-order hold),
@@ -1564,7 +1503,10 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
         Outputs to return (an addition to python-control's signature).
     output_vehicles : sequence of int, optional
         Return only these vehicles' outputs.
-    method : {'auto', 'modal', 'sparse', 'dense'}, optional
+    method : {'auto', 'structured', 'sparse', 'dense'}, optional
+        As in :func:`initial_response`.
+    tol : float, optional
+        As in :func:`initial_response`.
     rng : optional
         Seed for ``initial_state='random'``.
     disturbance_vehicles, velocity_outputs, spatial_dim : optional
@@ -1595,7 +1537,7 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
     >>> f = lc.lattice_formation((5, 4), k0=1.0, b0=0.5)
     >>> t = np.linspace(0, 20, 401)
     >>> w = np.sin(t)[None, :]
-    >>> resp = lc.forced_response(f, t, w, disturbance_vehicles=[0], method='modal')
+    >>> resp = lc.forced_response(f, t, w, disturbance_vehicles=[0], method='structured')
     >>> ref = ct.forced_response(f.to_ss(disturbance_vehicles=[0]), t, w)
     >>> bool(np.allclose(resp.outputs, ref.outputs, rtol=0, atol=1e-10))
     True
@@ -1607,19 +1549,20 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
     X0 = pop_alias(kwargs, 'initial_state', 'X0', initial_state, 0.)
     return_x = pop_alias(kwargs, 'return_states', 'return_x', return_states)
     check_keywords(kwargs)
-    _check_method(method)
+    requested, method = method, check_method(method, _METHODS)
+    tol = check_tol(tol)
     if isinstance(sysdata, (list, tuple)):
         return ct.TimeResponseList([forced_response(
             sys, T_, U_, X0, transpose, params, interpolate, return_x, squeeze,
             output_indices=output_indices, output_vehicles=output_vehicles, method=method,
-            rng=rng, disturbance_vehicles=disturbance_vehicles,
+            tol=tol, rng=rng, disturbance_vehicles=disturbance_vehicles,
             velocity_outputs=velocity_outputs, spatial_dim=spatial_dim) for sys in sysdata])
-    model = _resolve(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
+    model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
     if model is None:
         _check_formation_only(sysdata, output_vehicles=output_vehicles)
         if method not in ('auto', 'dense'):
-            raise ValueError(f"method={method!r} needs a formation; python-control systems "
-                             "use method='auto' or 'dense'")
+            raise ValueError(f"method={requested!r} needs a formation; python-control "
+                             "systems use method='auto' or 'dense'")
         response = ct.forced_response(sysdata, T_, U_, _foreign_initial_state(sysdata, X0, rng),
                                       transpose, params, interpolate, return_x, squeeze)
         if output_indices is None:
@@ -1643,7 +1586,7 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
     _check_request(model, T.size, rows, keep, input_rows=model.ninputs)
     U = _inputs(model, U_, T, transpose)
     x0 = _initial_state(model, X0, rng)
-    solver = _solver(model, method)
+    solver = _solver(model, method, tol)
     _check_request(model, T.size, rows, keep, solver, _step(T), forced=U is not None,
                    input_rows=model.ninputs)
     Y, X = _simulate(model, solver, T, x0, U, rows, keep)
@@ -1660,8 +1603,8 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
 def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
                   output_indices=None, timepts_num=None, transpose=False, return_states=False,
                   squeeze=None, params=None, *, vehicles=None, output_vehicles=None,
-                  method='auto', rng=None, disturbance_vehicles=None, velocity_outputs=None,
-                  spatial_dim=None, **kwargs):
+                  method='auto', tol=1e-6, rng=None, disturbance_vehicles=None,
+                  velocity_outputs=None, spatial_dim=None, **kwargs):
     """Response to unit step disturbances (python-control's ``step_response``, and one more).
 
     Two meanings of "a disturbance step on chosen vehicles":
@@ -1689,7 +1632,9 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
     vehicles : sequence of int, optional
         Step all these vehicles' disturbances together (must be disturbance vehicles of the
         model); excludes `input_indices`.
-    output_vehicles, method, rng, disturbance_vehicles, velocity_outputs, spatial_dim : optional
+    output_vehicles, method, tol, rng : optional
+        As in :func:`forced_response`.
+    disturbance_vehicles, velocity_outputs, spatial_dim : optional
         As in :func:`forced_response`.
 
     Returns
@@ -1733,19 +1678,20 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
     return_x = pop_alias(kwargs, 'return_states', 'return_x', return_states, False)
     T_num = pop_alias(kwargs, 'timepts_num', 'T_num', timepts_num)
     check_keywords(kwargs)
-    _check_method(method)
+    requested, method = method, check_method(method, _METHODS)
+    tol = check_tol(tol)
     if isinstance(sysdata, (list, tuple)):
         return ct.TimeResponseList([step_response(
             sys, T_, X0, inputs_sel, output, T_num, transpose, return_x, squeeze, params,
-            vehicles=vehicles, output_vehicles=output_vehicles, method=method, rng=rng,
-            disturbance_vehicles=disturbance_vehicles, velocity_outputs=velocity_outputs,
+            vehicles=vehicles, output_vehicles=output_vehicles, method=method, tol=tol,
+            rng=rng, disturbance_vehicles=disturbance_vehicles, velocity_outputs=velocity_outputs,
             spatial_dim=spatial_dim) for sys in sysdata])
-    model = _resolve(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
+    model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
     if model is None:
         _check_formation_only(sysdata, output_vehicles=output_vehicles, vehicles=vehicles)
         if method not in ('auto', 'dense'):
-            raise ValueError(f"method={method!r} needs a formation; python-control systems "
-                             "use method='auto' or 'dense'")
+            raise ValueError(f"method={requested!r} needs a formation; python-control "
+                             "systems use method='auto' or 'dense'")
         return ct.step_response(sysdata, T_, _foreign_initial_state(sysdata, X0, rng),
                                 inputs_sel, output, T_num, transpose, return_x, squeeze,
                                 params)
@@ -1771,19 +1717,19 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
     x0 = _initial_state(model, X0, rng)
     if vehicles is None:
         size = rows.size * traces.size * T.size
-        if size > _MAX_TRACE_VALUES:
+        if size > _limits.STEP_MAX_TRACE_VALUES:
             raise ValueError(
                 f"step_response would return {rows.size} outputs x {traces.size} traces x "
                 f"{T.size} times = {size:.3g} values; choose input_indices, output_vehicles, "
                 "or vehicles=[...] for one simultaneous step")
-    solver = _solver(model, method)
+    solver = _solver(model, method, tol)
     check(T.size, solver, _step(T))
     labels = [model.output_label(r) for r in rows]
-    nd = model.disturbance.size
+    nd = model.n_inputs_per_coordinate
     if vehicles is not None:
         chosen = vehicle_subset('vehicles', vehicles, model.N)
         where = np.full(model.N, -1, dtype=np.int64)
-        where[model.disturbance] = np.arange(nd)
+        where[model.disturbance_vehicles] = np.arange(nd)
         if np.any(where[chosen] < 0):
             bad = int(chosen[where[chosen] < 0][0])
             raise ValueError(f"vehicles must be disturbance vehicles of the model, got "

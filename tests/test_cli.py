@@ -125,8 +125,8 @@ def test_well_formed_shapes(capsys, text, shape):
     (['simulate', '6x5', '--points', 'many'], r"argument --points: .*'many'"),
     (['simulate', '6x5', '--final-time', '0'], r"argument --final-time: must be a positive"),
     (['simulate', '6x5', '--final-time', 'inf'], r"argument --final-time: must be a positive"),
-    (['hinf', '6x5', '--method', 'exact'], r"Unknown value 'exact' for method; valid options "
-                                           r"are 'auto', 'structured', 'sparse', 'slycot'"),
+    (['hinf', '6x5', '--method', 'fast'], r"Unknown value 'fast' for method; valid options "
+                                          r"are 'auto', 'structured', 'sparse', 'slycot'"),
     (['sweep', 'margin', '--shapes', '6x5', '5xx5'], r"shape must look like 26x25"),
 ])
 def test_inconsistent_options_exit_2_with_one_line(capsys, argv, pattern):

@@ -178,7 +178,7 @@ def test_gains_differing_only_where_no_edge_is_named_stay_separable():
     assert np.array_equal(twin.laplacian.toarray(), L)
     expected = _dense_margin(L, np.full(f.N, b0))
     result, result_twin = lc.stability_margin(f), lc.stability_margin(twin)
-    assert result.method == result_twin.method == 'exact'
+    assert result.method == result_twin.method == 'structured'
     assert result.margin == result_twin.margin
     assert result.margin == pytest.approx(expected, rel=1e-10)
 
@@ -191,7 +191,7 @@ def test_damping_of_reference_vehicles_does_not_break_uniform_damping():
     assert f.uniform_damping == 0.5 and f.is_separable
     L = brute_force_laplacian(lat.shape, lat.reference_mask, [1.0, 1.0], [1.0, 1.0])
     result = lc.stability_margin(f)
-    assert result.method == 'exact'
+    assert result.method == 'structured'
     assert result.margin == pytest.approx(_dense_margin(L, np.full(f.N, 0.5)), rel=1e-10)
     explicit = lc.Lattice((4, 3), references=[9, 10, 11])
     assert lc.Formation(explicit, lc.Gains(explicit, 1.0, 1.0, damping)).uniform_damping == 0.5

@@ -122,7 +122,7 @@ def test_exact_sparse_dense_agree_on_separable_formations(formation):
     expected = dense_spectrum(formation)
     k = min(6, 2 * formation.N)
     margins = {}
-    for method in ('exact', 'sparse', 'dense'):
+    for method in ('structured', 'sparse', 'dense'):
         result = lc.stability_margin(formation, method, mode_shape=True)
         margins[method] = result
         assert result.method == method
@@ -131,7 +131,7 @@ def test_exact_sparse_dense_agree_on_separable_formations(formation):
         values = lc.least_stable_eigenvalues(formation, k, method)
         assert_same_eigenvalues(values, _separable.sort_rightmost(expected)[:k])
         assert values[0] == pytest.approx(result.eigenvalue, rel=1e-12)
-    exact = margins['exact']
+    exact = margins['structured']
     assert margins['sparse'].margin == pytest.approx(exact.margin, rel=1e-9)
     # The Perron mode (positive, simple): all methods give the same normalised shape.
     for method in ('sparse', 'dense'):
@@ -190,7 +190,7 @@ def test_sparse_quadratic_path_on_a_larger_underdamped_formation():
 
 def test_auto_picks_exact_dense_and_sparse():
     separable = lc.lattice_formation((6, 5), k0=K0, b0=B0)
-    assert lc.stability_margin(separable).method == 'exact'
+    assert lc.stability_margin(separable).method == 'structured'
     lattice = lc.Lattice((6, 5))
     small = lc.Formation(lattice, lc.Gains(lattice, K0, K0, np.linspace(0.4, 0.6, 5)))
     assert lc.stability_margin(small).method == 'dense'
@@ -298,13 +298,13 @@ def test_package_statespace_uses_its_formation():
     sys = formation.to_ss(spatial_dim=2, disturbance_vehicles=[0, 3], output_vehicles=[1],
                           velocity_outputs=True)
     expected = lc.stability_margin(formation)
-    for method in ('auto', 'exact', 'sparse', 'dense'):
+    for method in ('auto', 'structured', 'sparse', 'dense'):
         result = lc.stability_margin(sys, method)
         assert result.margin == pytest.approx(expected.margin, rel=1e-9)
     # The dense spectrum of sys.A has each eigenvalue twice (two coordinates); the
     # formation's are those of one copy.
     values = lc.least_stable_eigenvalues(sys, 4, 'dense')
-    assert_same_eigenvalues(values, lc.least_stable_eigenvalues(formation, 4, 'exact'))
+    assert_same_eigenvalues(values, lc.least_stable_eigenvalues(formation, 4, 'structured'))
 
 
 def test_modified_statespace_is_treated_as_foreign():
@@ -342,13 +342,13 @@ def test_foreign_statespace_dense_and_difference_from_gain_phase_margins():
 def test_ungrounded_formation_has_margin_zero_with_a_warning():
     with pytest.warns(UserWarning, match="connected to no reference"):
         formation = lc.lattice_formation((4, 3), k0=K0, b0=B0, references=None)
-    for method in ('auto', 'exact', 'sparse', 'dense'):
+    for method in ('auto', 'structured', 'sparse', 'dense'):
         with pytest.warns(UserWarning, match="stability margin is 0"):
             result = lc.stability_margin(formation, method, mode_shape=True)
         assert result.margin == 0.0 and result.eigenvalue == 0
         np.testing.assert_allclose(result.mode_shape, np.full((4, 3), 1 / np.sqrt(12)))
     expected = _separable.sort_rightmost(dense_spectrum(formation))[:5]
-    for method in ('exact', 'sparse', 'dense'):
+    for method in ('structured', 'sparse', 'dense'):
         with pytest.warns(UserWarning, match="not grounded"):
             values = lc.least_stable_eigenvalues(formation, 5, method)
         assert abs(values[0]) < 1e-15      # 0, to rounding for the dense method
@@ -372,7 +372,7 @@ def test_ordering_ties_and_conjugates():
 def test_result_object():
     result = lc.stability_margin(lc.lattice_formation((3, 2), k0=K0, b0=B0), mode_shape=True)
     assert repr(result).startswith("StabilityMargin(margin=0.00")
-    assert "method='exact'" in repr(result) and "mode_shape=<3 x 2 array>" in repr(result)
+    assert "method='structured'" in repr(result) and "mode_shape=<3 x 2 array>" in repr(result)
     assert float(result) == result.margin
     with pytest.raises(AttributeError):
         result.margin = 1.0
@@ -395,7 +395,7 @@ def test_mistuned_mode_shape_of_a_long_axis_does_not_overflow():
 def test_errors():
     formation = lc.lattice_formation((4, 3), k0=K0, b0=B0)
     with pytest.raises(ValueError, match="Unknown value 'eig' for method; valid options are "
-                                         "'auto', 'exact', 'sparse', 'dense'"):
+                                         "'auto', 'structured', 'sparse', 'dense'"):
         lc.stability_margin(formation, 'eig')
     with pytest.raises(TypeError, match="unrecognized keyword"):
         lc.stability_margin(formation, tol=1e-3)
@@ -640,7 +640,7 @@ def test_gains_differing_only_where_no_edge_is_named_stay_on_the_exact_path():
     for formation in formations:
         assert formation.is_separable and formation.uniform_damping == 0.4
         result = lc.stability_margin(formation)
-        assert result.method == 'exact'
+        assert result.method == 'structured'
         expected = _separable.sort_rightmost(dense_spectrum(formation))
         assert result.margin == pytest.approx(-expected[0].real, rel=1e-12)
         assert_same_eigenvalues(lc.least_stable_eigenvalues(formation, 4), expected[:4])

@@ -163,7 +163,7 @@ def test_strongly_mistuned_long_axis_falls_back_to_sparse():
     formation = lc.lattice_formation(300, k0=1.0, b0=0.5, eps=0.1)
     with pytest.raises(ValueError, match='MODAL_MAX_CONDITION'):
         lc.initial_response(formation, np.linspace(0, 10, 11), 0.01, method='modal')
-    assert not isinstance(timeresp._solver(timeresp._resolve(formation, None, None, None),
+    assert not isinstance(timeresp._solver(timeresp._model(formation),
                                            'auto'), timeresp._ModalSolver)
     t = np.linspace(0, 100, 101)
     x0 = lc.random_initial_state(formation, rng=1234)
@@ -174,7 +174,7 @@ def test_strongly_mistuned_long_axis_falls_back_to_sparse():
 
 def test_auto_method_choice():
     def chosen(formation):
-        return type(timeresp._solver(timeresp._resolve(formation, None, None, None), 'auto'))
+        return type(timeresp._solver(timeresp._model(formation), 'auto'))
     assert chosen(lc.lattice_formation((5, 4), k0=1, b0=1, eps=0.1)) is timeresp._ModalSolver
     lattice = lc.Lattice((5, 4))
     small = lc.Formation(lattice, lc.Gains(lattice, 1.0, 1.0, np.linspace(1, 2, 20).reshape(5, 4)))
@@ -345,7 +345,7 @@ def test_keyword_aliases_and_errors():
     lattice = lc.Lattice((4, 3))
     damped = lc.Formation(lattice, lc.Gains(lattice, 1.0, 1.0, np.linspace(1, 2, 12)
                                             .reshape(4, 3)))
-    with pytest.raises(ValueError, match="'modal' needs uniform damping"):
+    with pytest.raises(ValueError, match="'structured' needs uniform damping"):
         lc.initial_response(damped, t, 0.01, method='modal')
 
 
@@ -462,7 +462,7 @@ def test_strongly_mistuned_platoon_auto_matches_extended_precision():
     u = 0.01 * np.sin(0.3 * t)
     initial, forced, step = _mpmath_foh_reference(f, t, x0, 12, u)
     assert abs(initial[:, -1]).max() < 1e-40 and abs(initial).max() > 1e20
-    model = timeresp._resolve(f, None, None, None)
+    model = timeresp._model(f)
     assert timeresp._solver(model, 'auto').name == 'sparse'
     got = lc.initial_response(f, t, x0)
     assert _relative_error_per_time(got.outputs, initial) < RTOL
@@ -497,7 +497,7 @@ def test_auto_choice_without_a_symmetrizing_scaling():
                           for d in range(len(shape))], 0.5)
         formation = lc.Formation(lattice, gains)
         assert timeresp._GrowthBound.of(formation) is None
-        return timeresp._solver(timeresp._resolve(formation, None, None, None), 'auto').name
+        return timeresp._solver(timeresp._model(formation), 'auto').name
     assert chosen((4, 3), 1.0) == 'dense'
     assert chosen((12, 3), 1e-3) == 'sparse'
 
@@ -549,14 +549,14 @@ def test_growth_bound_holds_for_python_control_and_catches_blowups():
     # The uniform-damping bound decays at the stability margin: a response that stopped
     # decaying (a corrupted late sample) is caught.
     f = cases[0]
-    solver = timeresp._solver(timeresp._resolve(f, None, None, None), 'modal')
+    solver = timeresp._solver(timeresp._model(f), 'modal')
     x0 = lc.random_initial_state(f, rng=1)
     Yp, Yv, _ = solver.solve(t, x0, None, np.arange(f.N), np.arange(f.N), np.array([], int),
                              False)
     timeresp._check_response(solver, t, x0, None, np.arange(f.N), (Yp, Yv), None)
     margin = -np.linalg.eigvals(f.state_matrix().toarray()).real.max()
     Yp[:, -1] = Yp[:, 0] * np.exp(-0.5 * margin * t[-1])     # decays at half the margin
-    with pytest.raises(lc.ResponseBoundError, match=r"method='modal'.*at t=300"):
+    with pytest.raises(lc.ResponseBoundError, match=r"method='structured'.*at t=300"):
         timeresp._check_response(solver, t, x0, None, np.arange(f.N), (Yp, Yv), None)
     Yp[:, 5] = np.nan
     with pytest.raises(lc.ResponseBoundError, match='non-finite values at t=5'):
@@ -591,7 +591,7 @@ def test_memory_estimate_bounds_the_peak(monkeypatch):
     f = lc.lattice_formation((51, 50), k0=0.01, b0=0.05)
     t = np.linspace(0, 500, 501)
     x0 = lc.random_initial_state(f, rng=1234)
-    model = timeresp._resolve(f, None, None, None)
+    model = timeresp._model(f)
     rows = np.arange(f.N)
     for method in ('modal', 'sparse'):
         estimates = []
@@ -668,7 +668,7 @@ def test_argument_errors_name_the_argument():
                                              1.0, 0.5))
     assert not general.is_separable
     with pytest.raises(lc.MethodNotApplicableError,
-                       match=r"method='modal' needs a separable formation.*method='sparse'"):
+                       match=r"method='structured' needs a separable formation.*method='sparse'"):
         lc.initial_response(general, t, 0.01, method='modal')
     assert issubclass(lc.MethodNotApplicableError, ValueError)
 

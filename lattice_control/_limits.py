@@ -1,0 +1,157 @@
+"""Every size limit of lattice_control, with its unit and its reason, in one place.
+
+A size limit is a cut-off on the size of a problem (states, vehicles, nodes, signals,
+values, variables) at which a method changes (dense below, sparse or structured above) or
+a request is refused.  The package reads each one from this module when it is called, so
+changing (or, in tests, monkeypatching) a value here changes the behaviour everywhere.
+Solver tuning (shift counts, retries, tolerances, seconds budgets) is not a size limit and
+stays with its solver.  Public names are also importable from the modules that document
+them (``lattice_control.DENSE_MAX_STATES`` and ``lattice_control.statesp.DENSE_MAX_STATES``
+read this value).
+
+=================================  ===========  ==========  ===============================
+name                               value        unit        exported by
+=================================  ===========  ==========  ===============================
+``DENSE_MAX_STATES``               8192         states      statesp, ``lc``
+``MODE_SHAPE_MAX_NODES``           10 000 000   nodes       stability, ``lc``
+``MARGIN_AUTO_DENSE_STATES``       400          states
+``MARGIN_RESCUE_DENSE_STATES``     1000         states
+``NORM_DENSE_VEHICLES``            200          vehicles
+``NORM_EXPLICIT_MAX_SIGNALS``      48           signals
+``NORM_TRIDIAGONAL_LAPACK_NODES``  5000         nodes
+``NORM_CERTIFY_MAX_STATES``        400          states
+``H2_CLOSED_FORM_AXIS``            2048         nodes
+``H2_SPECTRUM_MAX_LENGTH``         2^26         values
+``DENSE_AUTO_STATES``              800          states      timeresp, ``lc``
+``TIME_DEFAULT_DENSE_STATES``      1000         states
+``STEP_MAX_TRACE_VALUES``          2^28         values
+``SENSITIVITY_AUTO_DENSE_VEHICLES`` 300         vehicles
+``SENSITIVITY_DENSE_MAX_VEHICLES``  2000        vehicles
+``HINF_DESIGN_MAX_VEHICLES``       600          vehicles
+``SLSQP_MAX_VARIABLES``            1200         variables
+``EIGENVALUE_PLOT_ALL_STATES``     2000         states      plotting
+``THUMBNAIL_MAX_NODES``            400          nodes
+``THUMBNAIL_MAX_SIDE``             40           nodes
+``PANEL_MAX_OUTPUTS``              5            signals
+=================================  ===========  ==========  ===============================
+
+:data:`LIMITS` maps each name to its unit and its reason (one line each).
+"""
+
+__all__ = []
+
+#: Largest dense ``StateSpace`` (and dense ``A`` of any method): its A alone takes
+#: ``8 n^2`` bytes, 512 MB at 8192 states.
+DENSE_MAX_STATES = 8192
+#: Largest lattice whose mode shape the exact margin builds (complex128: 160 MB).
+MODE_SHAPE_MAX_NODES = 10_000_000
+#: The margin's ``'auto'`` uses dense ``eig`` up to this many states when the structured
+#: method does not apply: below it one LAPACK call beats a factorisation and ARPACK.
+MARGIN_AUTO_DENSE_STATES = 400
+#: A failed sparse margin search falls back to dense ``eig`` below this many states.
+MARGIN_RESCUE_DENSE_STATES = 1000
+#: H-infinity scans of systems up to this many vehicles use a dense inverse and SVD.
+NORM_DENSE_VEHICLES = 200
+#: Restricted transfers with at most this many inputs or outputs are formed explicitly.
+NORM_EXPLICIT_MAX_SIGNALS = 48
+#: 1-D blocks longer than this use LAPACK ``zgttrf`` at the H-infinity scan points.
+NORM_TRIDIAGONAL_LAPACK_NODES = 5000
+#: H-infinity scans of systems with at most this many states are certified by the
+#: Hamiltonian level-set test (one dense eigenproblem of twice this order per iteration).
+NORM_CERTIFY_MAX_STATES = 400
+#: H2 axes longer than this use their closed-form spectrum or the resolvent-trace
+#: recurrence instead of LAPACK's O(n^2) eigenvalues.
+H2_CLOSED_FORM_AXIS = 2048
+#: Longest axis whose full spectrum the H2 sum forms (8 bytes per eigenvalue).
+H2_SPECTRUM_MAX_LENGTH = 1 << 26
+#: Time responses' ``'auto'`` hands well-conditioned formations up to this many states per
+#: spatial coordinate, which the structured method cannot take, to python-control.
+DENSE_AUTO_STATES = 800
+#: Default time vectors are python-control's (dense eigendecomposition) up to this many
+#: states, its rule applied to spectral bounds beyond.
+TIME_DEFAULT_DENSE_STATES = 1000
+#: Largest per-input ``step_response`` result (outputs x traces x times).
+STEP_MAX_TRACE_VALUES = 1 << 28
+#: Gain sensitivities' ``'auto'`` uses the dense solver up to this many vehicles.
+SENSITIVITY_AUTO_DENSE_VEHICLES = 300
+#: The dense sensitivity solver's limit: dense eig with left and right vectors, O(N^3).
+SENSITIVITY_DENSE_MAX_VEHICLES = 2000
+#: The H-infinity design pieces scan dense SVDs, O(N^3) per frequency.
+HINF_DESIGN_MAX_VEHICLES = 600
+#: The design's ``'auto'`` uses SLSQP up to this many variables (its subproblem is dense).
+SLSQP_MAX_VARIABLES = 1200
+#: :func:`eigenvalue_plot` draws every eigenvalue up to this many states, else the 200
+#: rightmost.
+EIGENVALUE_PLOT_ALL_STATES = 2000
+#: Largest lattice drawn as a thumbnail in displays (reference nodes included).
+THUMBNAIL_MAX_NODES = 400
+#: Longest axis drawn as a thumbnail (denser drawings are noise).
+THUMBNAIL_MAX_SIDE = 40
+#: Responses with up to this many outputs keep python-control's one panel per output.
+PANEL_MAX_OUTPUTS = 5
+
+#: ``name -> (unit, reason)`` for every limit above.
+LIMITS = {
+    'DENSE_MAX_STATES': (
+        'states', "a dense A takes 8 n^2 bytes (512 MB at the limit); beyond, the sparse "
+        "Formation is the model"),
+    'MODE_SHAPE_MAX_NODES': (
+        'nodes', "the lattice-shaped complex128 mode shape takes 16 bytes per node"),
+    'MARGIN_AUTO_DENSE_STATES': (
+        'states', "below it one dense eig is faster than a sparse factorisation and ARPACK"),
+    'MARGIN_RESCUE_DENSE_STATES': (
+        'states', "a failed sparse margin search can afford dense eig (refined and counted)"),
+    'NORM_DENSE_VEHICLES': (
+        'vehicles', "a dense inverse and SVD per frequency beats sparse LU below it"),
+    'NORM_EXPLICIT_MAX_SIGNALS': (
+        'signals', "few inputs or outputs: the restricted transfer is formed explicitly"),
+    'NORM_TRIDIAGONAL_LAPACK_NODES': (
+        'nodes', "long 1-D blocks need partial pivoting (zgttrf) to stay accurate"),
+    'NORM_CERTIFY_MAX_STATES': (
+        'states', "one dense Hamiltonian eigenproblem per level-set step costs less than "
+        "the scan it certifies"),
+    'H2_CLOSED_FORM_AXIS': (
+        'nodes', "LAPACK's O(n^2) axis spectrum is slower than the closed form beyond it"),
+    'H2_SPECTRUM_MAX_LENGTH': (
+        'values', "the full axis spectrum takes 8 bytes per eigenvalue"),
+    'DENSE_AUTO_STATES': (
+        'states', "dense expm per step is fast and accurate for small well-conditioned "
+        "formations"),
+    'TIME_DEFAULT_DENSE_STATES': (
+        'states', "python-control's default time vector needs a dense eigendecomposition"),
+    'STEP_MAX_TRACE_VALUES': (
+        'values', "one trace per input makes outputs x inputs x times values (2 GB here)"),
+    'SENSITIVITY_AUTO_DENSE_VEHICLES': (
+        'vehicles', "below it dense eig with left and right vectors is faster than sparse"),
+    'SENSITIVITY_DENSE_MAX_VEHICLES': (
+        'vehicles', "dense eig with both eigenvector sets is O(N^3) in time, O(N^2) in memory"),
+    'HINF_DESIGN_MAX_VEHICLES': (
+        'vehicles', "the design's H-infinity pieces scan dense SVDs, O(N^3) per frequency"),
+    'SLSQP_MAX_VARIABLES': (
+        'variables', "SLSQP's quadratic subproblem is dense, O(n^3) per iteration"),
+    'EIGENVALUE_PLOT_ALL_STATES': (
+        'states', "beyond it drawing every eigenvalue is slow and unreadable"),
+    'THUMBNAIL_MAX_NODES': (
+        'nodes', "a hand-written SVG of more nodes is large and unreadable"),
+    'THUMBNAIL_MAX_SIDE': (
+        'nodes', "more nodes along one axis draw as noise"),
+    'PANEL_MAX_OUTPUTS': (
+        'signals', "more than a few panels are unreadable; the envelope view replaces them"),
+}
+
+#: The units a limit may have.
+UNITS = ('states', 'vehicles', 'nodes', 'signals', 'values', 'variables')
+
+
+def forward(module, names):
+    """A module ``__getattr__`` that reads `names` from here when they are looked up.
+
+    Public modules keep documenting their limits under their public names
+    (``statesp.DENSE_MAX_STATES``) without holding a copy that could disagree with this
+    module: ``names`` maps a module's name to the name here.
+    """
+    def __getattr__(name):
+        if name in names:
+            return globals()[names[name]]
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+    return __getattr__

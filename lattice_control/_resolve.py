@@ -1,0 +1,280 @@
+"""What is analysed: one resolver from what a user passes to the model every analysis uses.
+
+The analyses accept a :class:`~lattice_control.Formation` (every vehicle disturbed and
+observed, unless the call names subsets), a ``StateSpace`` built by the package
+(:class:`~lattice_control.FormationStateSpace`: its formation and model options, recognised
+by the identity of its read-only matrices, never by hashing them), or a python-control
+system the package did not build (a *foreign* system, analysed through its matrices).
+:func:`resolve` turns any of them into a :class:`Model` in O(1) work: nothing of size N is
+built for a Formation (N may be 10^9), and the dense ``StateSpace`` is made only when an
+analysis asks for it (:meth:`Model.state_space`).
+
+It also owns the signal names (:func:`signal_labels`), used by :func:`formation_to_ss`
+and by the time responses: states ``p[i]`` then ``v[i]``, inputs ``w[i]``, outputs ``e[i]``
+followed by ``edot[i]``, with ``spatial_dim > 1`` one block per coordinate ``c`` labelled
+``p[i,c]``, ``w[i,c]``, ...
+"""
+
+import numbers
+
+import control as ct
+import numpy as np
+
+from ._validation import check_flag, vehicle_subset
+
+__all__ = []
+
+
+def label(prefix, vehicle, coordinate, spatial_dim):
+    """``'w[3]'``, or ``'w[3,1]'`` when ``spatial_dim > 1``."""
+    suffix = '' if spatial_dim == 1 else f",{coordinate}"
+    return f"{prefix}[{vehicle}{suffix}]"
+
+
+def signal_labels(N, inputs, outputs, velocity, spatial_dim):
+    """``(states, inputs, outputs)`` labels of a formation model, in ``StateSpace`` order.
+
+    Coordinate by coordinate: ``p`` of every vehicle then ``v``; ``w`` of the disturbed
+    vehicles `inputs`; ``e`` of the observed vehicles `outputs`, then ``edot`` with
+    `velocity`.
+    """
+    states, input_names, output_names = [], [], []
+    kinds = ('e', 'edot') if velocity else ('e',)
+    for c in range(spatial_dim):
+        states += [label(kind, i, c, spatial_dim) for kind in ('p', 'v') for i in range(N)]
+        input_names += [label('w', i, c, spatial_dim) for i in inputs]
+        output_names += [label(kind, i, c, spatial_dim) for kind in kinds for i in outputs]
+    return states, input_names, output_names
+
+
+class Model:
+    """A resolved system: a formation with its model options, or a foreign system.
+
+    Attributes
+    ----------
+    sys : object
+        What was passed.
+    formation : Formation or None
+        None for a foreign system.
+    N : int or None
+        Vehicles of the formation.
+    inputs, outputs : ndarray of int or None
+        Disturbed and observed vehicles; None for all of them (no N-sized array).
+    velocity : bool
+        Velocity outputs ``edot[i]`` after the position outputs.
+    spatial_dim : int
+    name : str
+    dt : 0, True, None or float
+        python-control's timebase (0 for continuous time).
+    """
+
+    def __init__(self, sys, formation=None, inputs=None, outputs=None, velocity=False,
+                 spatial_dim=1, name=None, dt=0):
+        self.sys = sys
+        self.formation = formation
+        self.N = None if formation is None else formation.N
+        if formation is not None:
+            every = np.arange(self.N)
+            # A package system stores its subsets: all vehicles is the common case.
+            if inputs is not None and np.array_equal(inputs, every):
+                inputs = None
+            if outputs is not None and np.array_equal(outputs, every):
+                outputs = None
+        self.inputs = None if inputs is None else np.asarray(inputs, dtype=np.int64)
+        self.outputs = None if outputs is None else np.asarray(outputs, dtype=np.int64)
+        self.velocity = bool(velocity)
+        self.spatial_dim = int(spatial_dim)
+        self.name = name
+        self.dt = dt
+        self.rng = None
+        self._ss = sys if isinstance(sys, ct.StateSpace) else None
+        self._tables = None
+
+    def __repr__(self):
+        if self.foreign:
+            return f"<resolved foreign system {type(self.sys).__name__}>"
+        return (f"<resolved {self.formation!r}: {self.ninputs} inputs, {self.noutputs} "
+                f"outputs, velocity_outputs={self.velocity}, spatial_dim={self.spatial_dim}>")
+
+    # -- what it is ------------------------------------------------------------------------
+    @property
+    def foreign(self):
+        """True for a system the package did not build (no formation is known)."""
+        return self.formation is None
+
+    @property
+    def continuous(self):
+        return self.dt == 0
+
+    @property
+    def full_inputs(self):
+        return self.inputs is None
+
+    @property
+    def full_outputs(self):
+        return self.outputs is None
+
+    @property
+    def disturbance_vehicles(self):
+        """Disturbed vehicles as an array (built on first use)."""
+        return np.arange(self.N) if self.inputs is None else self.inputs
+
+    @property
+    def output_vehicles(self):
+        """Observed vehicles as an array (built on first use)."""
+        return np.arange(self.N) if self.outputs is None else self.outputs
+
+    def vehicles(self):
+        """``(disturbed, observed)`` vehicle numbers."""
+        return self.disturbance_vehicles, self.output_vehicles
+
+    @property
+    def n_inputs_per_coordinate(self):
+        return self.N if self.inputs is None else self.inputs.size
+
+    @property
+    def n_outputs_per_coordinate(self):
+        return self.N if self.outputs is None else self.outputs.size
+
+    @property
+    def empty(self):
+        """No disturbance or no output: every transfer is 0."""
+        return self.n_inputs_per_coordinate == 0 or self.n_outputs_per_coordinate == 0
+
+    @property
+    def nstates(self):
+        if self.foreign:
+            return self.sys.nstates
+        return 2 * self.N * self.spatial_dim
+
+    @property
+    def ninputs(self):
+        if self.foreign:
+            return self.sys.ninputs
+        return self.n_inputs_per_coordinate * self.spatial_dim
+
+    @property
+    def noutputs(self):
+        if self.foreign:
+            return self.sys.noutputs
+        return self.n_outputs_per_coordinate * (2 if self.velocity else 1) * self.spatial_dim
+
+    # -- signals ---------------------------------------------------------------------------
+    def _output_tables(self):
+        """Per output row: its coordinate, kind (0 for ``e``, 1 for ``edot``) and vehicle."""
+        if self._tables is None:
+            outputs = self.output_vehicles
+            kinds = np.repeat(np.arange(2 if self.velocity else 1), outputs.size)
+            self._tables = (np.repeat(np.arange(self.spatial_dim), kinds.size),
+                            np.tile(kinds, self.spatial_dim),
+                            np.tile(outputs, (2 if self.velocity else 1) * self.spatial_dim))
+        return self._tables
+
+    @property
+    def out_coord(self):
+        return self._output_tables()[0]
+
+    @property
+    def out_kind(self):
+        return self._output_tables()[1]
+
+    @property
+    def out_vehicle(self):
+        return self._output_tables()[2]
+
+    @property
+    def state_labels(self):
+        if self.foreign:
+            return list(self.sys.state_labels)
+        return [label(kind, i, c, self.spatial_dim) for c in range(self.spatial_dim)
+                for kind in ('p', 'v') for i in range(self.N)]
+
+    @property
+    def input_labels(self):
+        if self.foreign:
+            return list(self.sys.input_labels)
+        return [label('w', i, c, self.spatial_dim) for c in range(self.spatial_dim)
+                for i in self.disturbance_vehicles]
+
+    def output_label(self, row):
+        """The label of output `row` (``e[i]``, ``edot[i]``, ``e[i,c]``, ...)."""
+        if self.foreign:
+            return self.sys.output_labels[row]
+        coord, kind, vehicle = (table[row] for table in self._output_tables())
+        return label(('e', 'edot')[kind], vehicle, coord, self.spatial_dim)
+
+    @property
+    def output_labels(self):
+        return [self.output_label(row) for row in range(self.noutputs)]
+
+    # -- the dense model -------------------------------------------------------------------
+    def state_space(self):
+        """The python-control ``StateSpace`` (made on first use for a formation)."""
+        if self._ss is None:
+            if self.foreign:
+                self._ss = ct.ss(self.sys)
+            else:
+                from .statesp import formation_to_ss
+                self._ss = formation_to_ss(
+                    self.formation, velocity_outputs=self.velocity,
+                    disturbance_vehicles=self.inputs, output_vehicles=self.outputs,
+                    spatial_dim=self.spatial_dim)
+        return self._ss
+
+
+def resolve(sys, *, name='sys', systems=(ct.StateSpace,),
+            expected='a lattice_control.Formation or a control.StateSpace',
+            disturbance_vehicles=None, velocity_outputs=None, spatial_dim=None):
+    """The :class:`Model` of `sys`.
+
+    Parameters
+    ----------
+    sys : Formation, control.StateSpace or another python-control system
+    name : str
+        The argument's name in messages.
+    systems : tuple of type
+        The python-control classes the analysis accepts as foreign systems (a package-built
+        ``StateSpace`` is always accepted).
+    expected : str
+        What `name` must be, for the TypeError.
+    disturbance_vehicles, velocity_outputs, spatial_dim : optional
+        Model options for a Formation (None: all vehicles disturbed, no velocity outputs,
+        one coordinate); a package ``StateSpace`` fixes them, so giving them is a TypeError,
+        and so is giving them with a foreign system.
+
+    Raises
+    ------
+    TypeError
+        For an object that is none of these, or options that do not apply.
+    ValueError
+        For invalid options.
+    """
+    from .formation import Formation
+    from .statesp import formation_model
+    options = {'disturbance_vehicles': disturbance_vehicles,
+               'velocity_outputs': velocity_outputs, 'spatial_dim': spatial_dim}
+    if isinstance(sys, Formation):
+        N = sys.N
+        Ds = 1 if spatial_dim is None else spatial_dim
+        if isinstance(Ds, (bool, np.bool_)) or not isinstance(Ds, numbers.Integral) or Ds < 1:
+            raise ValueError(f"spatial_dim must be an integer >= 1, got spatial_dim={Ds!r}")
+        velocity = False if velocity_outputs is None else \
+            check_flag('velocity_outputs', velocity_outputs)
+        inputs = None if disturbance_vehicles is None else \
+            vehicle_subset('disturbance_vehicles', disturbance_vehicles, N)
+        return Model(sys, sys, inputs, None, velocity, int(Ds), 'formation')
+    given = [key for key, value in options.items() if value is not None]
+    model = formation_model(sys) if isinstance(sys, ct.StateSpace) else None
+    if model is not None:
+        if given:
+            raise TypeError(
+                f"{', '.join(given)} cannot be given with a StateSpace: its model fixes them; "
+                "build it with lattice_control.formation_to_ss(formation, ...) instead")
+        return Model(sys, model.formation, model.disturbance_vehicles, model.output_vehicles,
+                     model.velocity_outputs, model.spatial_dim, sys.name, sys.dt)
+    if not isinstance(sys, tuple(systems)):
+        raise TypeError(f"{name} must be {expected}, got {type(sys).__name__}")
+    if given:
+        raise TypeError(f"{', '.join(given)} need a lattice_control Formation or a StateSpace "
+                        f"built by lattice_control, got the system {sys.name!r}")
+    return Model(sys, None, name=getattr(sys, 'name', None), dt=getattr(sys, 'dt', 0))
