@@ -8,6 +8,7 @@ one run.  The timings quoted in the closing notes come from ``python -m benchmar
 import numpy as np
 
 import lattice_control as lc
+from lattice_control import _resolve
 
 
 class AssembleLaplacian:
@@ -60,21 +61,34 @@ class ToStateSpace:
 
 
 class ResolveStateSpace:
-    """Recognising a package-built StateSpace, against the cheapest analysis on it.
+    """Resolving what a user passes, against the cheapest analysis on it.
 
-    ``formation_model(sys)`` (what every analysis calls first) checks the identity of the
-    read-only matrices; the exact margin of the same system is the cheapest analysis.  The
-    acceptance ratio is resolve / margin < 1 %, read off one run.
+    ``_resolve.resolve(sys)`` (what every analysis calls first) recognises a package-built
+    system by the identity of its read-only matrices; the structured margin of the same
+    system is the cheapest analysis.  The acceptance ratio is resolve / margin < 1 %, read
+    off one run; resolving the Formation itself and a plain ``ct.ss`` copy are beside it.
     """
 
     params = [[2048, 8192]]
     param_names = ['states']
 
     def setup(self, states):
+        import control as ct
         n = int(round(np.sqrt(states / 2)))
         self.sys = lc.formation_ss((n + 1, n), k0=0.01, b0=0.5)
+        self.formation = lc.formation_model(self.sys).formation
+        self.foreign = ct.ss(self.sys)
 
     def time_resolve(self, states):
+        _resolve.resolve(self.sys)
+
+    def time_resolve_formation(self, states):
+        _resolve.resolve(self.formation)
+
+    def time_resolve_foreign(self, states):
+        _resolve.resolve(self.foreign)
+
+    def time_formation_model(self, states):
         lc.formation_model(self.sys)
 
     def time_exact_margin(self, states):

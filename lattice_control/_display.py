@@ -16,17 +16,15 @@ import re
 
 import control as ct
 
+from . import _limits
+
 __all__ = []
 
-#: Largest lattice (in nodes, reference vehicles included) drawn as a thumbnail.
-THUMBNAIL_MAX_NODES = 400
-
-#: Largest number of nodes along one axis drawn as a thumbnail (denser drawings are noise).
-THUMBNAIL_MAX_SIDE = 40
-
-#: Responses with up to this many outputs keep python-control's plot (one panel per
-#: output) by default; larger ones plot the envelope view.
-PANEL_MAX_OUTPUTS = 5
+# THUMBNAIL_MAX_NODES (lattices drawn as a thumbnail, reference nodes included),
+# THUMBNAIL_MAX_SIDE (nodes along one axis) and PANEL_MAX_OUTPUTS (responses that keep
+# python-control's one panel per output) are read from _limits.
+__getattr__ = _limits.forward(__name__, {name: name for name in (
+    'THUMBNAIL_MAX_NODES', 'THUMBNAIL_MAX_SIDE', 'PANEL_MAX_OUTPUTS')})
 
 _LABEL = re.compile(r'^(?P<prefix>[^\[\]]*)\[(?P<index>\d+)(?P<rest>(,[^\]]*)?)\]$')
 
@@ -176,8 +174,8 @@ def lattice_svg(lattice, formation=None, size=160):
     median, red above), as in :func:`lattice_control.plotting.lattice_plot`.
     """
     shape = getattr(lattice, 'shape', None)
-    if shape is None or len(shape) > 2 or lattice.num_nodes > THUMBNAIL_MAX_NODES \
-            or max(shape) > THUMBNAIL_MAX_SIDE:
+    if shape is None or len(shape) > 2 or lattice.num_nodes > _limits.THUMBNAIL_MAX_NODES \
+            or max(shape) > _limits.THUMBNAIL_MAX_SIDE:
         return ''
     n1 = shape[0]
     n2 = shape[1] if len(shape) == 2 else 1
@@ -346,7 +344,7 @@ class FormationResponse(ct.TimeResponseData):
         """
         if envelope is None:
             envelope = (not args and set(kwargs) <= _ENVELOPE_OPTIONS
-                        and self.noutputs > PANEL_MAX_OUTPUTS)
+                        and self.noutputs > _limits.PANEL_MAX_OUTPUTS)
         if not envelope:
             return super().plot(*args, **kwargs)
         unknown = sorted(set(kwargs) - _ENVELOPE_OPTIONS)
@@ -356,5 +354,5 @@ class FormationResponse(ct.TimeResponseData):
                 f"max_traces; got {len(args)} positional argument(s) and keyword(s) "
                 f"{unknown}; use envelope=False for python-control's plot options")
         from .plotting import error_plot
-        kwargs.setdefault('max_traces', PANEL_MAX_OUTPUTS - 1)
+        kwargs.setdefault('max_traces', _limits.PANEL_MAX_OUTPUTS - 1)
         return error_plot(self, **kwargs)

@@ -21,6 +21,7 @@ import control as ct
 import numpy as np
 
 from ._validation import check_flag, vehicle_subset
+from .formation import Formation
 
 __all__ = []
 
@@ -45,6 +46,25 @@ def signal_labels(N, inputs, outputs, velocity, spatial_dim):
         input_names += [label('w', i, c, spatial_dim) for i in inputs]
         output_names += [label(kind, i, c, spatial_dim) for kind in kinds for i in outputs]
     return states, input_names, output_names
+
+
+def package_model(sys):
+    """The ``FormationModel`` of a package-built ``StateSpace``, or None.
+
+    A package system holds, still read-only, exactly the matrix objects it was built with
+    (``statesp._freeze``); rebinding ``sys.A`` or re-enabling writes makes it foreign.  Two
+    identity tests per matrix, instead of hashing them (1.4 s at 8192 states).
+    """
+    model = getattr(sys, '_lattice_control_model', None)
+    if model is None:
+        return None
+    built = model._matrices
+    if len(built) != 4:
+        return None
+    for current, original in zip((sys.A, sys.B, sys.C, sys.D), built):
+        if current is not original or original.flags.writeable:
+            return None
+    return model
 
 
 class Model:
@@ -73,15 +93,8 @@ class Model:
         self.sys = sys
         self.formation = formation
         self.N = None if formation is None else formation.N
-        if formation is not None:
-            every = np.arange(self.N)
-            # A package system stores its subsets: all vehicles is the common case.
-            if inputs is not None and np.array_equal(inputs, every):
-                inputs = None
-            if outputs is not None and np.array_equal(outputs, every):
-                outputs = None
-        self.inputs = None if inputs is None else np.asarray(inputs, dtype=np.int64)
-        self.outputs = None if outputs is None else np.asarray(outputs, dtype=np.int64)
+        self.inputs = inputs
+        self.outputs = outputs
         self.velocity = bool(velocity)
         self.spatial_dim = int(spatial_dim)
         self.name = name
@@ -249,8 +262,6 @@ def resolve(sys, *, name='sys', systems=(ct.StateSpace,),
     ValueError
         For invalid options.
     """
-    from .formation import Formation
-    from .statesp import formation_model
     options = {'disturbance_vehicles': disturbance_vehicles,
                'velocity_outputs': velocity_outputs, 'spatial_dim': spatial_dim}
     if isinstance(sys, Formation):
@@ -264,13 +275,15 @@ def resolve(sys, *, name='sys', systems=(ct.StateSpace,),
             vehicle_subset('disturbance_vehicles', disturbance_vehicles, N)
         return Model(sys, sys, inputs, None, velocity, int(Ds), 'formation')
     given = [key for key, value in options.items() if value is not None]
-    model = formation_model(sys) if isinstance(sys, ct.StateSpace) else None
+    model = package_model(sys)
     if model is not None:
         if given:
             raise TypeError(
                 f"{', '.join(given)} cannot be given with a StateSpace: its model fixes them; "
                 "build it with lattice_control.formation_to_ss(formation, ...) instead")
-        return Model(sys, model.formation, model.disturbance_vehicles, model.output_vehicles,
+        return Model(sys, model.formation,
+                     None if model._full_inputs else model.disturbance_vehicles,
+                     None if model._full_outputs else model.output_vehicles,
                      model.velocity_outputs, model.spatial_dim, sys.name, sys.dt)
     if not isinstance(sys, tuple(systems)):
         raise TypeError(f"{name} must be {expected}, got {type(sys).__name__}")

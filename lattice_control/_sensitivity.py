@@ -53,16 +53,17 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.optimize import minimize_scalar
 
-from . import _separable, _spectral
+from . import _limits, _separable, _spectral
 
 __all__ = []
 
-#: "auto" takes the dense solver up to this many vehicles, sparse above.
-AUTO_DENSE_VEHICLES = 300
-#: The dense solver's limit (vehicles): dense eig with left and right vectors, O(N^3).
-DENSE_MAX_VEHICLES = 2000
-#: The H-infinity pieces scan dense SVDs, O(N^3) per frequency: vehicles.
-HINF_MAX_VEHICLES = 600
+# AUTO_DENSE_VEHICLES ("auto" takes the dense solver up to this many vehicles),
+# DENSE_MAX_VEHICLES (the dense solver's limit) and HINF_MAX_VEHICLES (the H-infinity pieces
+# scan dense SVDs) are read from _limits (the one place of every size limit).
+__getattr__ = _limits.forward(__name__, {
+    'AUTO_DENSE_VEHICLES': 'SENSITIVITY_AUTO_DENSE_VEHICLES',
+    'DENSE_MAX_VEHICLES': 'SENSITIVITY_DENSE_MAX_VEHICLES',
+    'HINF_MAX_VEHICLES': 'HINF_DESIGN_MAX_VEHICLES'})
 #: Frequencies per H-infinity scan (plus 0 and the previous peaks).
 SCAN_POINTS = 48
 #: Solver names for the margin pieces.
@@ -362,12 +363,13 @@ def margin_solver(formation, solver, with_damping, profile):
     if solver == 'auto':
         if structured:
             return 'structured'
-        return 'dense' if formation.N <= AUTO_DENSE_VEHICLES else 'sparse'
+        return 'dense' if formation.N <= _limits.SENSITIVITY_AUTO_DENSE_VEHICLES else 'sparse'
     if solver == 'structured' and not structured:
         raise ValueError(
             "solver='structured' needs parametrization='profile', reference faces and fixed "
             "uniform damping (a separable formation); use solver='dense' or 'sparse'")
-    if solver == 'dense' and formation.N > DENSE_MAX_VEHICLES:
-        raise ValueError(f"solver='dense' is limited to N <= {DENSE_MAX_VEHICLES} vehicles, "
+    if solver == 'dense' and formation.N > _limits.SENSITIVITY_DENSE_MAX_VEHICLES:
+        raise ValueError(f"solver='dense' is limited to N <= "
+                         f"{_limits.SENSITIVITY_DENSE_MAX_VEHICLES} vehicles, "
                          f"got N={formation.N}; use solver='sparse'")
     return solver

@@ -75,7 +75,7 @@ import warnings
 import numpy as np
 from scipy.optimize import minimize
 
-from . import _gain_arrays, _sensitivity
+from . import _gain_arrays, _limits, _sensitivity
 from ._validation import check_choice, check_eps, check_keywords, check_positive_scalar
 from .formation import Formation
 from .gains import Gains, mistuned_gains
@@ -89,8 +89,6 @@ _OBJECTIVES = ('margin', 'hinf')
 _PARAMETRIZATIONS = ('edge', 'profile')
 _METHODS = ('auto', 'slsqp', 'lbfgsb')
 _STARTS = ('paper', 'symmetric', 'random')
-#: "auto" uses SLSQP up to this many variables (its subproblem is dense, O(n^3)).
-_SLSQP_MAX_VARIABLES = 1200
 
 
 # -- validation ------------------------------------------------------------------------------
@@ -656,7 +654,7 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     n = param.n
     use_m, use_h = 'margin' in goal.uses, 'hinf' in goal.uses
     if method == 'auto':
-        method = 'slsqp' if n <= _SLSQP_MAX_VARIABLES else 'lbfgsb'
+        method = 'slsqp' if n <= _limits.SLSQP_MAX_VARIABLES else 'lbfgsb'
 
     with warnings.catch_warnings():
         warnings.filterwarnings('ignore', message='Values in x were outside bounds',

@@ -14,7 +14,7 @@ derivative terms.
 Eigenvalues: ``p = exp(s t) phi(x)`` gives ``s^2 phi + s b phi = L phi``.
 
 Methods (:func:`pde_eigenvalues`)
-    closed form
+    structured (the closed form; alias ``'closed_form'``)
         For symmetric constant gains ``k_d^f = k_d^b = k_d`` and constant ``b0``:
         ``lambda_l = sum_d k_d omega_{d,l_d}^2 / (n_d - 1)^2`` (eq. lamda-symmetric,
         generalised) and ``s^+-`` of ``s^2 + b0 s + lambda_l = 0`` (eqs. s-quad, eigenvalue).
@@ -47,14 +47,14 @@ import math
 import numbers
 import warnings
 
-import control as ct
 import numpy as np
 import scipy.interpolate as interpolate
 import scipy.linalg as la
 
 from . import _separable
 from ._spectral import closed_loop_roots
-from ._validation import check_keywords, per_axis
+from ._resolve import resolve
+from ._validation import check_keywords, check_method, check_tol, per_axis
 from .formation import Formation
 from .lattice import Lattice
 
@@ -331,20 +331,19 @@ def _evaluate(name, profile, grid, shape):
 
 
 # -- the eigenvalue solver -----------------------------------------------------------------
+_METHODS = ('auto', 'structured', 'galerkin')
+
+
 def _as_model(system):
+    """The PDE model of `system`: itself, or that of the formation it resolves to."""
     if isinstance(system, PDEModel):
         return system
-    if isinstance(system, Formation):
-        return PDEModel.from_formation(system)
-    if isinstance(system, ct.StateSpace):
-        from .statesp import formation_model
-        model = formation_model(system)
-        if model is None:
-            raise TypeError("pde_eigenvalues needs a formation: this StateSpace was not built "
-                            "by lattice_control (or was modified), so it has no lattice")
-        return PDEModel.from_formation(model.formation)
-    raise TypeError(f"system must be a PDEModel, a Formation or a StateSpace built by "
-                    f"lattice_control, got {type(system).__name__}")
+    model = resolve(system, name='system', expected="a PDEModel, a Formation or a "
+                    "StateSpace built by lattice_control")
+    if model.foreign:
+        raise TypeError("pde_eigenvalues needs a formation: this StateSpace was not built "
+                        "by lattice_control (or was modified), so it has no lattice")
+    return PDEModel.from_formation(model.formation)
 
 
 def _basis_sizes(nbasis, model):
@@ -366,8 +365,8 @@ def _basis_sizes(nbasis, model):
     return [int(s) if model.shape[d] > 1 else 1 for d, s in enumerate(sizes)]
 
 
-def pde_eigenvalues(system, *, nbasis=None, method='auto', k=None, return_modes=False,
-                    quadrature=None, breakpoints=(0.5,), **kwargs):
+def pde_eigenvalues(system, *, method='auto', tol=1e-10, nbasis=None, k=None,
+                    return_modes=False, quadrature=None, breakpoints=(0.5,), **kwargs):
     """Eigenvalues of the PDE model of a formation, least stable first.
 
     Parameters
@@ -378,10 +377,17 @@ def pde_eigenvalues(system, *, nbasis=None, method='auto', k=None, return_modes=
     nbasis : int or sequence of int, optional
         Basis functions per axis (one entry per axis, or one for all); default about
         ``256^(1/D)`` per axis.  Axes with ``n_d = 1`` always get 1 (the constant).
-    method : {'auto', 'closed_form', 'galerkin'}, optional
-        ``'closed_form'`` needs symmetric constant gains (``k_d^f = k_d^b`` constant per
-        axis, constant damping); ``'auto'`` uses it then and the Galerkin method otherwise.
-        Both return the modes of the same index set ``l_d < nbasis_d``.
+    method : {'auto', 'structured', 'galerkin'}, optional
+        ``'structured'`` (the closed form; ``'closed_form'`` is its former name, an alias)
+        needs symmetric constant gains (``k_d^f = k_d^b`` constant per axis, constant
+        damping); ``'auto'`` uses it then and the Galerkin method otherwise.  Both return
+        the modes of the same index set ``l_d < nbasis_d``.
+    tol : float, optional
+        Relative accuracy requested, in ``(0, 1)`` (default ``1e-10``).  Both methods are
+        direct (the closed form, and dense eigenvalues of the projected operator, each to
+        rounding), so `tol` changes no value: the Galerkin discretisation error is set by
+        `nbasis` (see Notes), and the method warns where the basis under-resolves the
+        transport term.
     k : int, optional
         Return only the `k` least stable eigenvalues (default all ``2 B``).
     return_modes : bool, optional
@@ -458,15 +464,14 @@ def pde_eigenvalues(system, *, nbasis=None, method='auto', k=None, return_modes=
     The Galerkin method reproduces the closed form for symmetric gains:
 
     >>> f = lc.lattice_formation((26, 25), k0=0.01, b0=0.05)
-    >>> closed = lc.pde_eigenvalues(f, nbasis=8, method='closed_form')
+    >>> closed = lc.pde_eigenvalues(f, nbasis=8, method='structured')
     >>> galerkin = lc.pde_eigenvalues(f, nbasis=8, method='galerkin')
     >>> bool(np.allclose(closed, galerkin, rtol=1e-10, atol=1e-14))
     True
     """
     check_keywords(kwargs)
-    if method not in ('auto', 'closed_form', 'galerkin'):
-        raise ValueError(f"Unknown value {method!r} for method; valid options are 'auto', "
-                         "'closed_form', 'galerkin'")
+    requested, method = method, check_method(method, _METHODS)
+    check_tol(tol)
     model = _as_model(system)
     sizes = _basis_sizes(nbasis, model)
     B = math.prod(sizes)
@@ -490,11 +495,11 @@ def pde_eigenvalues(system, *, nbasis=None, method='auto', k=None, return_modes=
     breakpoints = np.asarray(points, dtype=float)
     symmetric = model._symmetric_constants(
         [entry[0] for entry in _axis_setup(model, sizes, quadrature, breakpoints)])
-    if method == 'closed_form' and symmetric is None:
-        raise ValueError("method='closed_form' needs symmetric constant gains (forward == "
+    if method == 'structured' and symmetric is None:
+        raise ValueError(f"method={requested!r} needs symmetric constant gains (forward == "
                          "backward constant on every axis, constant damping); use "
                          "method='galerkin' for these profiles")
-    if method == 'closed_form' or (method == 'auto' and symmetric is not None):
+    if method == 'structured' or (method == 'auto' and symmetric is not None):
         eigenvalues, vectors = _closed_form(model, sizes, symmetric)
     else:
         eigenvalues, vectors = _galerkin(model, sizes, quadrature, breakpoints,

@@ -8,6 +8,7 @@ not import this one; these functions take the arrays and results the analyses re
 import control as ct
 import numpy as np
 
+from . import _limits
 from .fitting import fitted_slope
 
 __all__ = ['margin_plot', 'eigenvalue_plot', 'error_plot', 'hinf_plot', 'lattice_plot',
@@ -97,9 +98,11 @@ def hinf_plot(N, norms, *, label='$\\|G_{we}\\|_\\infty$', ax=None, **kwargs):
     return _control_plot(lines, ax, ax.legend())
 
 
-#: Formations and systems with at most this many states have all their eigenvalues drawn
-#: by :func:`eigenvalue_plot`; larger ones their ``count`` rightmost.
-EIGENVALUE_PLOT_ALL_STATES = 2000
+# EIGENVALUE_PLOT_ALL_STATES: formations and systems with at most this many states have all
+# their eigenvalues drawn by eigenvalue_plot, larger ones their `count` rightmost; read from
+# _limits (the one place of every size limit).
+__getattr__ = _limits.forward(__name__, {'EIGENVALUE_PLOT_ALL_STATES':
+                                         'EIGENVALUE_PLOT_ALL_STATES'})
 
 
 def _eigenvalues(name, data, count):
@@ -111,7 +114,7 @@ def _eigenvalues(name, data, count):
         from .stability import least_stable_eigenvalues
         states = 2 * data.N if isinstance(data, Formation) else data.nstates
         if count is None:
-            count = states if states <= EIGENVALUE_PLOT_ALL_STATES else 200
+            count = states if states <= _limits.EIGENVALUE_PLOT_ALL_STATES else 200
         return least_stable_eigenvalues(data, min(count, states))
     try:
         values = np.asarray(data, dtype=complex)

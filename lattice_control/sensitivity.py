@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 
 from . import _sensitivity
-from ._validation import check_choice
+from ._validation import check_choice, check_keywords, check_method, check_tol, pop_alias
 from .formation import Formation
 
 __all__ = ['GainSensitivity', 'gain_sensitivity']
@@ -20,9 +20,11 @@ __all__ = ['GainSensitivity', 'gain_sensitivity']
 _QUANTITIES = ('margin', 'hinf')
 
 
-@dataclasses.dataclass(eq=False, repr=False)
+@dataclasses.dataclass(frozen=True, eq=False, repr=False)
 class GainSensitivity:
     """Result of :func:`gain_sensitivity`: derivatives of a quantity w.r.t. every gain.
+
+    Frozen, like every result of the package; ``float(sens)`` is the quantity itself.
 
     Attributes
     ----------
@@ -40,6 +42,9 @@ class GainSensitivity:
         The least stable eigenvalue (margin).
     frequency : float or None
         The peak frequency (hinf).
+    method : str
+        The method that computed the derivatives: ``'structured'``, ``'dense'`` or
+        ``'sparse'`` (the H-infinity norm always uses the dense scan: ``'dense'``).
     """
 
     quantity: str
@@ -49,6 +54,10 @@ class GainSensitivity:
     damping: np.ndarray
     eigenvalue: complex = None
     frequency: float = None
+    method: str = None
+
+    def __float__(self):
+        return float(self.value)
 
     def profile(self, axis):
         """``(d value / d k_d^f[i_d], d value / d k_d^b[i_d])`` for gains that depend on ``x_d``.
@@ -67,7 +76,7 @@ class GainSensitivity:
                 f"{shape} arrays>")
 
 
-def gain_sensitivity(formation, quantity='margin', *, solver='auto'):
+def gain_sensitivity(formation, quantity='margin', *, method='auto', tol=1e-10, **kwargs):
     """Gradient of the stability margin or the H-infinity norm w.r.t. every gain.
 
     Parameters
@@ -77,13 +86,29 @@ def gain_sensitivity(formation, quantity='margin', *, solver='auto'):
     quantity : {'margin', 'hinf'}, optional
         The stability margin ``-Re s_1`` (the paper's Definition 1) or
         ``||G_we||_inf`` (every vehicle disturbed, position errors out).
-    solver : {'auto', 'structured', 'dense', 'sparse'}, optional
+    method (or solver) : {'auto', 'structured', 'dense', 'sparse'}, optional
         For the margin (see the module docstring); ``'auto'`` takes ``'structured'`` for
-        separable formations with uniform damping.  The norm always uses the dense scan.
+        separable formations with uniform damping (``'exact'``, ``'modal'`` and
+        ``'closed_form'`` are aliases of ``'structured'``).  The norm always uses the dense
+        scan.  ``solver`` is the former name of this keyword.
+    tol : float, optional
+        Relative accuracy requested, in ``(0, 1)`` (default ``1e-10``).  The structured and
+        dense derivatives are direct (to rounding), the sparse ones come from ARPACK run to
+        ``1e-13`` and the norm's peak frequency is located to ``1e-10`` relative, so `tol`
+        changes no value: it is validated as the relative error the caller accepts.
 
     Returns
     -------
     GainSensitivity
+
+    Raises
+    ------
+    TypeError
+        For a `formation` that is not a Formation on a Lattice, or unknown keywords
+        (python-control's ``unrecognized keyword(s)``).
+    ValueError
+        For an unknown `quantity` or `method`, a `tol` outside ``(0, 1)``, or an ungrounded
+        formation.
 
     Notes
     -----
@@ -114,8 +139,11 @@ def gain_sensitivity(formation, quantity='margin', *, solver='auto'):
     if not isinstance(formation, Formation) or not formation.is_lattice:
         raise TypeError(f"formation must be a lattice_control.Formation on a Lattice, got "
                         f"{type(formation).__name__}")
+    method = pop_alias(kwargs, 'method', 'solver', method, 'auto')
+    check_keywords(kwargs)
     quantity = check_choice('quantity', quantity, _QUANTITIES)
-    solver = check_choice('solver', solver, _sensitivity.SOLVERS)
+    solver = check_method(method, _sensitivity.SOLVERS)
+    check_tol(tol)
     if not formation.is_grounded:
         raise ValueError("the formation is not grounded: its margin is 0 and its norm "
                          "infinite whatever the gains; there is no sensitivity")
@@ -135,8 +163,9 @@ def gain_sensitivity(formation, quantity='margin', *, solver='auto'):
                              f"got N={formation.N}")
         scanner = _sensitivity.HinfScanner(scan_points=2 * _sensitivity.SCAN_POINTS)
         piece = scanner.pieces(formation, 3, True)[0]
+        solver = 'dense'
     gradient = piece.gradient
     damping = gradient.damping
     return GainSensitivity(quantity, piece.value, tuple(gradient.forward),
                            tuple(gradient.backward), np.asarray(damping),
-                           piece.eigenvalue, piece.frequency)
+                           piece.eigenvalue, piece.frequency, solver)

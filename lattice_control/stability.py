@@ -137,7 +137,6 @@ import math
 import numbers
 import warnings
 
-import control as ct
 import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp

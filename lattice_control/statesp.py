@@ -24,7 +24,7 @@ import control as ct
 import numpy as np
 
 from . import _limits
-from ._resolve import signal_labels
+from ._resolve import package_model, signal_labels
 from ._validation import check_flag, check_integer, check_keywords, vehicle_subset
 from .exceptions import FormationTooLargeError
 from .formation import Formation, lattice_formation
@@ -128,6 +128,9 @@ class FormationModel:
     velocity_outputs: bool
     spatial_dim: int
     _matrices: tuple = ()
+    # Whether every vehicle is disturbed / observed, decided once when the system is built.
+    _full_inputs: bool = False
+    _full_outputs: bool = False
 
     def __repr__(self):
         return (f"<FormationModel of {self.formation!r}: {len(self.disturbance_vehicles)} "
@@ -147,12 +150,6 @@ def _freeze(sys):
     for matrix in matrices:
         matrix.setflags(write=False)
     return matrices
-
-
-def _unchanged(sys, model):
-    current = (sys.A, sys.B, sys.C, sys.D)
-    return len(model._matrices) == 4 and all(
-        a is b and not a.flags.writeable for a, b in zip(current, model._matrices))
 
 
 def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=None,
@@ -252,8 +249,10 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
     sys = FormationStateSpace(A, B, C, D, states=state_names, inputs=input_names,
                               outputs=output_names,
                               name=_default_name(formation) if name is None else name)
+    every = np.arange(N)
     model = FormationModel(formation, inputs, outputs, bool(velocity_outputs),
-                           int(spatial_dim), _freeze(sys))
+                           int(spatial_dim), _freeze(sys), np.array_equal(inputs, every),
+                           np.array_equal(outputs, every))
     sys._lattice_control_model = model
     return sys
 
@@ -277,11 +276,8 @@ def formation_model(sys):
     """
     if isinstance(sys, Formation):
         N = sys.N
-        return FormationModel(sys, np.arange(N), np.arange(N), False, 1)
-    model = getattr(sys, '_lattice_control_model', None)
-    if model is None or not _unchanged(sys, model):
-        return None
-    return model
+        return FormationModel(sys, np.arange(N), np.arange(N), False, 1, (), True, True)
+    return package_model(sys)
 
 
 def formation_ss(shape, *, k0, b0, eps=0.0, references='x1+', axis=0, **kwargs):
