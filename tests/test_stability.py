@@ -398,7 +398,7 @@ def test_errors():
                                          "'auto', 'structured', 'sparse', 'dense'"):
         lc.stability_margin(formation, 'eig')
     with pytest.raises(TypeError, match="unrecognized keyword"):
-        lc.stability_margin(formation, tol=1e-3)
+        lc.stability_margin(formation, tolerance=1e-3)
     with pytest.raises(TypeError, match="k must be a positive integer, got 2.5"):
         lc.least_stable_eigenvalues(formation, 2.5)
     with pytest.raises(TypeError, match="k must be a positive integer, got True"):

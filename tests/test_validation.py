@@ -8,6 +8,7 @@ TypeError with a message naming one of the invalid arguments, never any other ex
 With only valid arguments every call must succeed.
 """
 
+import re
 import warnings
 
 import numpy as np
@@ -328,3 +329,123 @@ def test_exact_analyses_stay_accurate_at_the_limits_of_the_gain_range(k0, b0):
     assert max(f.gains.forward[0].item(), f.gains.backward[0].item()) <= HIGH
     assert min(f.gains.forward[0].item(), f.gains.backward[0].item()) >= LOW
     assert lc.stability_margin(f).margin == pytest.approx(mistuned, rel=1e-12)
+
+
+# -- one method vocabulary, unknown keywords and tol, across every analysis ------------------
+def _small_separable_cases(count=6):
+    """Seeded random separable formations with uniform damping (structured methods apply)."""
+    rng = np.random.default_rng(1234)
+    cases = []
+    for _ in range(count):
+        shape = tuple(int(n) for n in rng.integers(3, 6, size=int(rng.integers(1, 3))))
+        k0, b0 = float(rng.uniform(0.5, 2)), float(rng.uniform(0.2, 1.5))
+        eps = float(rng.uniform(0, 0.4 * k0)) if rng.random() < 0.5 else 0.0
+        cases.append((shape, k0, b0, eps))
+    return cases
+
+
+@pytest.mark.parametrize('shape, k0, b0, eps', _small_separable_cases())
+def test_former_method_names_give_the_structured_values(shape, k0, b0, eps):
+    formation = lc.lattice_formation(shape, k0=k0, b0=b0, eps=eps)
+    dense = np.linalg.eigvals(formation.state_matrix().toarray())
+    structured = lc.stability_margin(formation, method='structured')
+    # Independent reference: dense eig of A (rounding eps ||A||, ||A|| <= 12 here).
+    assert structured.margin == pytest.approx(-dense.real.max(), rel=1e-9, abs=1e-14)
+    for alias in ('exact', 'modal', 'closed_form'):
+        for result in (lc.stability_margin(formation, alias),
+                       lc.stability_margin(formation, method=alias)):
+            assert result.method == 'structured'
+            assert float(result) == float(structured) and result.eigenvalue == \
+                structured.eigenvalue
+        np.testing.assert_array_equal(
+            lc.least_stable_eigenvalues(formation, 2, alias),
+            lc.least_stable_eigenvalues(formation, 2, 'structured'))
+        assert lc.h2norm(formation, alias) == lc.h2norm(formation, 'structured')
+        assert lc.h2norm(formation, alias).method == 'structured'
+        hinf, reference = lc.hinfnorm(formation, alias), lc.hinfnorm(formation, 'structured')
+        assert tuple(hinf) == tuple(reference) and hinf.method == 'structured'
+    t = np.linspace(0, 4, 9)
+    x0 = lc.random_initial_state(formation, rng=1)
+    response = lc.initial_response(formation, t, x0, method='structured')
+    np.testing.assert_array_equal(lc.initial_response(formation, t, x0, method='modal').outputs,
+                                  response.outputs)
+    np.testing.assert_allclose(response.outputs,
+                               lc.initial_response(formation, t, x0, method='dense').outputs,
+                               rtol=0, atol=1e-12)
+    # The PDE's closed form needs symmetric gains: the same lattice without mistuning.
+    symmetric = lc.lattice_formation(shape, k0=k0, b0=b0)
+    np.testing.assert_array_equal(lc.pde_eigenvalues(symmetric, nbasis=4, method='closed_form'),
+                                  lc.pde_eigenvalues(symmetric, nbasis=4, method='structured'))
+    sensitivity = lc.gain_sensitivity(formation, method='exact')
+    assert sensitivity.method == 'structured'
+    for other in (lc.gain_sensitivity(formation, method='structured'),
+                  lc.gain_sensitivity(formation, solver='structured')):
+        assert float(other) == float(sensitivity)
+        for a, b in zip(other.forward + other.backward, sensitivity.forward +
+                        sensitivity.backward):
+            np.testing.assert_array_equal(a, b)
+
+
+def _analyses(formation):
+    """Every analysis with its required arguments, as ``call(**keywords)``."""
+    t = np.linspace(0, 1, 3)
+    return {
+        'stability_margin': lambda **kw: lc.stability_margin(formation, **kw),
+        'least_stable_eigenvalues': lambda **kw: lc.least_stable_eigenvalues(formation, 2, **kw),
+        'hinfnorm': lambda **kw: lc.hinfnorm(formation, **kw),
+        'h2norm': lambda **kw: lc.h2norm(formation, **kw),
+        'initial_response': lambda **kw: lc.initial_response(formation, t, 0.01, **kw),
+        'step_response': lambda **kw: lc.step_response(formation, t, **kw),
+        'forced_response': lambda **kw: lc.forced_response(formation, t, 0.0, **kw),
+        'pde_eigenvalues': lambda **kw: lc.pde_eigenvalues(formation, nbasis=3, **kw),
+        'gain_sensitivity': lambda **kw: lc.gain_sensitivity(formation, **kw),
+    }
+
+
+ANALYSES = sorted(_analyses(None))
+
+
+@pytest.mark.parametrize('name', ANALYSES)
+def test_unknown_keywords_get_python_controls_message(name):
+    call = _analyses(lc.lattice_formation((3, 2), k0=1.0, b0=0.5))[name]
+    # python-control 0.10.2's time responses: TypeError("unrecognized keyword(s): ", ...).
+    with pytest.raises(TypeError, match=r"^unrecognized keyword\(s\): bogus$"):
+        call(bogus=1)
+
+
+@pytest.mark.parametrize('name', ANALYSES)
+@pytest.mark.parametrize('tol', [0, 1, 1.5, -1e-3, np.nan, True, '1e-6', None])
+def test_tol_must_be_a_relative_accuracy(name, tol):
+    call = _analyses(lc.lattice_formation((3, 2), k0=1.0, b0=0.5))[name]
+    with pytest.raises(ValueError, match=r"^tol must be a real number in \(0, 1\), got "
+                                         rf"tol={re.escape(repr(tol))}$"):
+        call(tol=tol)
+
+
+@pytest.mark.parametrize('name', ANALYSES)
+def test_unknown_methods_name_the_options_and_aliases(name):
+    call = _analyses(lc.lattice_formation((3, 2), k0=1.0, b0=0.5))[name]
+    with pytest.raises(ValueError, match=r"^Unknown value 'magic' for method; valid options "
+                                         r"are 'auto', 'structured', .* \(or 'exact', "
+                                         r"'modal', 'closed_form' for 'structured'\)$"):
+        call(method='magic')
+
+
+def test_results_are_frozen_numbers_and_the_norm_unpacks_like_python_control():
+    import control as ct
+    f = lc.lattice_formation((3, 2), k0=1.0, b0=0.5)
+    sys = f.to_ss()
+    gain, frequency = lc.hinfnorm(f)
+    gpeak, fpeak = ct.linfnorm(sys)
+    assert gain == pytest.approx(gpeak, rel=1e-8) and float(lc.hinfnorm(f)) == gain
+    assert float(lc.h2norm(f)) == pytest.approx(ct.norm(sys, 2), rel=1e-9)
+    margin = lc.stability_margin(f)
+    assert float(margin) == pytest.approx(
+        -np.linalg.eigvals(sys.A).real.max(), rel=1e-10)
+    sensitivity = lc.gain_sensitivity(f)
+    assert float(sensitivity) == pytest.approx(float(margin), rel=1e-12)
+    for result, attribute in ((margin, 'method'), (lc.hinfnorm(f), 'method'),
+                              (lc.h2norm(f), 'method'), (sensitivity, 'method')):
+        assert getattr(result, attribute) == 'structured'
+        with pytest.raises(AttributeError):
+            setattr(result, attribute, 'dense')
