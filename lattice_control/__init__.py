@@ -47,17 +47,34 @@ Fitted scaling laws (:mod:`lattice_control.fitting`)
 Plots (:mod:`lattice_control.plotting`; each returns a ``control.ControlPlot``)
     margin_plot, eigenvalue_plot, error_plot, hinf_plot, lattice_plot, mode_plot
 
-Every result is a number first: :class:`StabilityMargin` and :class:`H2Norm` are frozen
-``float`` subclasses and :class:`HinfNorm` a ``(gain, frequency)`` tuple that acts as its gain,
-each carrying the method that computed it.
+Every analysis has python-control's shape, ``f(sys, *, method='auto', tol=..., rng=None,
+**kwargs)``, and one method vocabulary: ``'structured'`` is the exact per-mode method of
+separable formations in every analysis (``'exact'``, ``'modal'`` and ``'closed_form'``, its
+former names, are aliases), beside ``'sparse'``, ``'dense'`` and an analysis' own.  Every
+result is a number first: :class:`StabilityMargin` and :class:`H2Norm` are frozen ``float``
+subclasses and :class:`HinfNorm` a ``(gain, frequency)`` tuple that acts as its gain, each
+carrying the method that computed it.
 
-Private cores, imported by the public modules above and by nothing else:
-``_spectral`` (relatively accurate 1-D axis spectra and closed-loop roots), ``_separable``
-(Kronecker-sum structure: axis spectra, smallest sums, Perron pairs, the one rightmost
-ordering), ``_sensitivity`` (gradients of margin and norm, shared by sensitivity and design),
-``_gain_arrays`` (which entries of per-node gain arrays name an edge),
-``_results`` (number-like results), ``_validation`` (argument checks), ``_progress`` (tqdm
-bars), ``_display`` (short and HTML displays).
+Private cores, imported by the public modules above and by nothing else, one a line:
+
+``_resolve``
+    the one resolver from a Formation or a StateSpace to the analysed model; signal labels
+``_limits``
+    every size limit (dense/sparse cut-offs) with its unit and reason
+``_validation``
+    argument checks, the method vocabulary and its aliases, ``tol``
+``_spectral``
+    relatively accurate 1-D axis spectra and closed-loop roots
+``_separable``
+    Kronecker-sum structure: axis spectra, smallest sums, Perron pairs, the rightmost order
+``_sensitivity``
+    gradients of margin and norm, shared by sensitivity and design
+``_gain_arrays``
+    which entries of per-node gain arrays name an edge
+``_results``
+    number-like frozen results
+``_threads``, ``_progress``, ``_display``
+    BLAS threads for small dense loops, tqdm bars, short and HTML displays
 
 Not star-imported: :mod:`lattice_control.paper` (the paper's experiments),
 :mod:`lattice_control.figures` (their figures), :mod:`lattice_control.report` and

@@ -157,7 +157,7 @@ class Model:
     @property
     def nstates(self):
         if self.foreign:
-            return self.sys.nstates
+            return self.state_space().nstates
         return 2 * self.N * self.spatial_dim
 
     @property
@@ -198,7 +198,7 @@ class Model:
     @property
     def state_labels(self):
         if self.foreign:
-            return list(self.sys.state_labels)
+            return list(self.state_space().state_labels)
         return [label(kind, i, c, self.spatial_dim) for c in range(self.spatial_dim)
                 for kind in ('p', 'v') for i in range(self.N)]
 

@@ -32,3 +32,13 @@ def test_jupyter_example_runs_and_its_comments_are_true():
     assert re.match(r"<FormationStateSpace formation 26x25( \(\d+\))?: 1250 states "
                     r"\[p\[0\.\.624\], v\[0\.\.624\]\], 625 inputs \[w\[0\.\.624\]\] -> ",
                     repr(sys))
+
+
+def test_layout_names_every_module_once():
+    root = pathlib.Path(__file__).resolve().parents[1]
+    text = (root / 'README.md').read_text()
+    layout = text[text.index('## Layout'):text.index('`tests/` mirror the modules')]
+    modules = sorted(path.name for path in (root / 'lattice_control').glob('*.py')
+                     if path.name not in ('__init__.py', '__main__.py'))
+    for name in modules:
+        assert layout.count(f"`{name}`") == 1, name
