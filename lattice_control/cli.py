@@ -330,12 +330,12 @@ def _simulate(options):
     import numpy as np
 
     from .stability import stability_margin
-    from .timeresp import initial_response
+    from .timeresp import decay_horizon, initial_response
     formation = _formation(options)
     with _Progress(options, f"response of the {_size(formation)} ({2 * formation.N} states) "
                             f"at {options.points} time points"):
         margin = stability_margin(formation).margin
-        final = options.final_time or (min(8.0 / margin, 1e5) if margin > 0 else 1000.0)
+        final = options.final_time or decay_horizon(margin, max_time=1e5)
         timepts = np.linspace(0.0, final, options.points)
         response = initial_response(formation, timepts, initial_state='random',
                                     rng=options.seed)

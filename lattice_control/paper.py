@@ -24,7 +24,7 @@ from .pde import pde_eigenvalues
 from .fitting import fitted_slope
 from .stability import least_stable_eigenvalues, stability_margin
 from .sysnorm import h2norm, hinfnorm
-from .timeresp import initial_response, random_initial_state
+from .timeresp import decay_horizon, initial_response, random_initial_state
 
 __all__ = ['Study', 'Comparison', 'DEFAULT', 'FULL', 'TINY', 'STUDIES', 'FIGURE_NUMBERS',
            'EQUATION_NUMBERS', 'aspect_ratio_study',
@@ -348,7 +348,7 @@ def simulation_study(*, k0=0.01, b0=0.05, eps=0.001, points=None, final_time=Non
     large = random_initial_state(cases['16 x 15 symmetric'], rng=generator)
     for name, formation in cases.items():
         margin = _margin(formation)
-        horizon = final_time or min(8.0 / margin, 4000.0)
+        horizon = final_time or decay_horizon(margin, max_time=4000.0)
         timepts = np.linspace(0.0, horizon, points)
         x0 = shared if formation.N == 25 else large
         response = initial_response(formation, timepts, initial_state=x0)

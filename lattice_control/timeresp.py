@@ -97,7 +97,7 @@ from .formation import Formation
 from .statesp import formation_to_ss
 
 __all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
-           'physical_positions', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES',
+           'physical_positions', 'decay_horizon', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES',
            'DENSE_AUTO_MAX_CONDITION', 'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS']
 
 #: Largest rounding-error amplification ``prod_d max(S_d) / min(S_d)`` accepted by ``'structured'``
@@ -1766,6 +1766,38 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
         sysname=model.name, params=params,
         trace_labels=[f"From {model.input_labels[i]}" for i in traces],
         trace_types=['step'] * traces.size, plot_inputs=False)
+
+
+def decay_horizon(margin, *, time_constants=8.0, max_time=math.inf, no_decay=1000.0):
+    """A simulation span that shows the slowest mode decay: ``time_constants / margin``.
+
+    The one rule of the command line's ``simulate`` and of the paper's response figures.
+
+    Parameters
+    ----------
+    margin : float
+        The stability margin ``S`` (1/s), e.g. ``stability_margin(formation).margin``.
+    time_constants : float, optional
+        How many time constants ``1/S`` to span (default 8: the slowest mode decays to
+        ``exp(-8)``, 3e-4, of its start).
+    max_time : float, optional
+        Upper bound of the span (seconds).
+    no_decay : float, optional
+        The span when nothing decays (``margin <= 0``), at most `max_time`.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import lattice_control as lc
+    >>> lc.decay_horizon(0.004), lc.decay_horizon(1e-6, max_time=4000.0), lc.decay_horizon(0.0)
+    (2000.0, 4000.0, 1000.0)
+    """
+    margin = float(margin)
+    span = time_constants / margin if margin > 0 else no_decay
+    return float(min(span, max_time))
 
 
 def physical_positions(response, formation, *, spacing=1.0, velocity=0.0, origin=0.0,

@@ -31,6 +31,14 @@ def test_margin_and_hinf_print_what_the_library_computes(capsys):
     assert record['h2'] == pytest.approx(float(lc.h2norm(formation)), rel=1e-12)
 
 
+def test_default_horizon_is_eight_time_constants(capsys):
+    # The library's rule (decay_horizon), not one of the command's own: 8 / S, at most 1e5.
+    record = _json(capsys, ['simulate', '6x5', '--points', '11', '--json'])
+    margin = lc.stability_margin(lc.lattice_formation((6, 5), k0=0.01, b0=0.05)).margin
+    assert record['stability_margin'] == margin
+    assert record['final_time'] == pytest.approx(min(8.0 / margin, 1e5), rel=1e-15)
+
+
 def test_simulate_and_sweep(capsys, tmp_path):
     csv = tmp_path / 'errors.csv'
     record = _json(capsys, ['simulate', '6x5', '--points', '51', '--final-time', '100',
