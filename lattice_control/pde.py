@@ -17,25 +17,12 @@ Methods (:func:`pde_eigenvalues`)
     structured (the closed form; alias ``'closed_form'``)
         For symmetric constant gains ``k_d^f = k_d^b = k_d`` and constant ``b0``:
         ``lambda_l = sum_d k_d omega_{d,l_d}^2 / (n_d - 1)^2`` (eq. lamda-symmetric,
-        generalised) and ``s^+-`` of ``s^2 + b0 s + lambda_l = 0`` (eqs. s-quad, eigenvalue).
+        generalised; ``omega`` the frequencies of the basis, :func:`_axis_basis`) and ``s^+-`` of ``s^2 + b0 s + lambda_l = 0`` (eqs. s-quad, eigenvalue).
     Galerkin
-        A Fourier basis that satisfies each axis' boundary conditions (table below),
-        tensor products over the axes, orthonormal on ``[0, 1]^D``; the operator projected
-        with composite Gauss-Legendre quadrature.  This gives ``s^2 c + s C c + K c = 0``,
-        solved as the ``2B x 2B`` companion eigenproblem (``B`` basis functions); with
-        uniform damping ``C = b0 I`` exactly, and the pairs are the roots of
-        ``s^2 + b0 s + mu = 0`` for the ``B`` eigenvalues ``mu`` of ``K``.
-
-Basis per axis (boundary type at ``x_d = 0`` / ``x_d = 1``), ``l = 1, 2, ...``:
-
-======================  ================================  =========================
-boundary                basis                             ``omega_l``
-======================  ================================  =========================
-Neumann / Neumann       ``cos((l - 1) pi x)``             ``(l - 1) pi``
-Neumann / Dirichlet     ``cos((2l - 1) pi x / 2)``        ``(2l - 1) pi / 2``
-Dirichlet / Neumann     ``sin((2l - 1) pi x / 2)``        ``(2l - 1) pi / 2``
-Dirichlet / Dirichlet   ``sin(l pi x)``                   ``l pi``
-======================  ================================  =========================
+        Tensor products of a per-axis Fourier basis that satisfies the boundary conditions
+        (:func:`_axis_basis`), the operator projected with composite Gauss-Legendre
+        quadrature, and the ``2B x 2B`` companion eigenproblem (see
+        :func:`pde_eigenvalues`, Notes).
 
 The PDE is an approximation of the formation: for the low modes its eigenvalues differ from
 the state-space ones by a relative ``O(1/n)`` (the Lemma: ``O(1/n1^3)`` absolute for the
@@ -278,7 +265,25 @@ def _axis_frequencies(boundary, nb):
 
 
 def _axis_basis(boundary, nb, x):
-    """Orthonormal basis on [0, 1] at points `x`: values, first and second derivatives."""
+    """Orthonormal basis on [0, 1] at points `x`: values, first and second derivatives.
+
+    A Fourier basis that satisfies the axis' boundary conditions (Dirichlet ``p = 0`` on a
+    face holding reference vehicles, Neumann ``dp/dx_d = 0`` on the others); tensor products
+    over the axes are orthonormal on ``[0, 1]^D``, so the Galerkin mass matrix is the
+    identity.  With uniform damping ``C = b0 I`` exactly, and the pairs are the roots of
+    ``s^2 + b0 s + mu = 0`` for the ``B`` eigenvalues ``mu`` of ``K``.
+
+    Basis per axis (boundary type at ``x_d = 0`` / ``x_d = 1``), ``l = 1, 2, ...``:
+
+    ======================  ================================  =========================
+    boundary                basis                             ``omega_l``
+    ======================  ================================  =========================
+    Neumann / Neumann       ``cos((l - 1) pi x)``             ``(l - 1) pi``
+    Neumann / Dirichlet     ``cos((2l - 1) pi x / 2)``        ``(2l - 1) pi / 2``
+    Dirichlet / Neumann     ``sin((2l - 1) pi x / 2)``        ``(2l - 1) pi / 2``
+    Dirichlet / Dirichlet   ``sin(l pi x)``                   ``l pi``
+    ======================  ================================  =========================
+    """
     omega = _axis_frequencies(boundary, nb)
     t = np.multiply.outer(x, omega)
     if boundary[0] == 'neumann':

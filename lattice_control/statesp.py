@@ -10,7 +10,9 @@ lattice with reference nodes skipped; see :mod:`lattice_control.lattice`).
 
 For ``D_s > 1`` (Remark 1) the model is ``D_s`` independent copies, coordinate by
 coordinate: states ``p[i,c]`` for every vehicle, then ``v[i,c]``, for ``c = 0`` first, then
-``c = 1``, ...; likewise ``w[i,c]``, ``e[i,c]``.  The matrices are block diagonal.
+``c = 1``, ...; likewise ``w[i,c]``, ``e[i,c]``.  The matrices are block diagonal.  The
+names are made in one place, :func:`lattice_control._resolve.signal_labels`, for these
+systems and for the time responses alike.
 
 ``StateSpace`` stores dense matrices, so :func:`formation_to_ss` refuses models with more
 than :data:`DENSE_MAX_STATES` states; use the sparse operators of

@@ -17,60 +17,28 @@ disturbance on vehicle ``i``'s acceleration) and outputs ``e[i]`` (position erro
 Methods (``method=``)
 ---------------------
 ``'structured'`` (alias ``'modal'``, its former name)
-    Exact modal solution for separable formations (:attr:`Formation.is_separable`) with uniform
-    damping ``b0``.  ``L = R diag(lambda) W^T`` with ``R = kron(S_d^{-1} Q_d)`` and
-    ``W = kron(S_d Q_d)`` from the symmetrized 1-D axis operators
-    (:func:`lattice_control._spectral.symmetrize`).  Modal coordinates are formed, and outputs
-    of chosen vehicles recovered, by per-axis matrix products on the lattice-shaped array; no
-    N x N matrix exists.  Each mode ``z'' + b0 z' + lambda z = f`` is advanced by the exact
-    exponential of its 2 x 2 companion matrix (with python-control's first-order hold of the
-    input), computed by scaling and squaring of a Taylor series, so critical damping
-    ``b0^2 = 4 lambda`` needs no special case.  The products with ``S_d^{+-1}`` amplify rounding
-    errors by up to ``prod_d max(S_d)/min(S_d)``; above :data:`MODAL_MAX_CONDITION` (strongly
-    mistuned long axes) ``'auto'`` uses ``'sparse'`` instead.
+    Exact modal solution for separable formations with uniform damping, by per-axis matrix
+    products on the lattice-shaped array (no N x N matrix; see :class:`_ModalSolver`).
 ``'sparse'``
-    Any formation: the sparse ``A = formation.state_matrix()`` advanced one time step at a
-    time by a truncated Taylor series of the exponential of the input-augmented matrix (the
-    algorithm of Al-Mohy and Higham, "Computing the action of the matrix exponential", 2011,
-    with their parameter selection), which is python-control's exact discretization without
-    forming ``expm(A h)``.  Its rounding errors are componentwise small, so a diagonal
-    scaling (the eigenvector scaling ``S`` of a mistuned formation) leaves them small.  When
-    ``cond(S)`` exceeds :data:`DENSE_AUTO_MAX_CONDITION` on a grounded formation, forced
-    responses are formed as the particular solution of each step's linear input (sparse
-    solves with ``L``) plus the freely decaying transient: stepping the state itself would
-    cancel a transient of up to ``cond(S)`` times the steady state at every step.
+    Any formation: the sparse ``A`` advanced by python-control's exact discretization,
+    applied as a truncated Taylor series (Al-Mohy and Higham 2011; see
+    :class:`_SparseSolver`).
 ``'dense'``
     python-control's ``forced_response`` on the dense ``StateSpace``; the reference.
 ``'auto'``
     ``'structured'`` where it applies, else ``'dense'`` for at most :data:`DENSE_AUTO_STATES`
-    states per coordinate when the formation is well conditioned (the diagonal scaling that
-    symmetrizes ``L``, else the eigenvector matrix of ``A``, has condition number at most
-    :data:`DENSE_AUTO_MAX_CONDITION`), else ``'sparse'``.  ``'dense'`` works in the formation's
-    own coordinates with normwise-accurate matrix exponentials, whose errors the transient
-    growth of a strongly mistuned formation amplifies beyond any accuracy; the sparse Taylor
-    steps make componentwise-small errors, which a diagonal scaling leaves small.
+    states per coordinate when the formation is well conditioned (condition number at most
+    :data:`DENSE_AUTO_MAX_CONDITION`), else ``'sparse'`` (why accuracy decides: ``_solver``).
 
 Checks
 ------
-Before any work, the memory a request needs is estimated and a request needing more than
-:data:`MAX_MEMORY_FRACTION` of the available memory is refused
-(:class:`ResponseTooLargeError`); a request estimated to take more than
-:data:`LONG_RUN_SECONDS` warns (:class:`LongRunWarning`).  After the simulation every
-method's result is checked against what is known of the exact solution
-(:class:`ResponseBoundError` when violated): it must be finite, and where ``L`` is
-diagonally symmetrizable (``S L S^{-1} = T`` symmetric, ``S = diag(s)``; every separable
-formation, every formation with symmetric gains) it must satisfy a rigorous bound on
-``||x(t)||_2``.  In ``y = S x`` the energy ``||y'||^2 + y^T T y`` grows at most by the
-input, which bounds ``||x(t)||_2 <= cond(S) (...)`` for any damping.  With uniform damping
-``b0`` the modes ``z'' + b0 z' + lambda z = 0`` give in addition
-``||x(t)||_2 <= cond(S) exp(-sigma t) (1 + K t) ||S x0||_2 / max(s)`` (plus the input
-term), ``sigma`` the decay rate of the least stable mode (exact for separable formations)
-and ``K = sqrt(lambda_max) + sqrt(1 + lambda_max^2 + b0^2)``: the response must decay at
-least like the stability margin.  Other formations with at most :data:`DENSE_AUTO_STATES`
-states are held to the Kreiss-type bound ``cond(V) exp(alpha t) ||x0||_2`` (plus the input
-term) of a dense eigendecomposition ``A = V diag(lambda) V^{-1}``, ``alpha = max Re lambda``
-(an estimate in floating point, so a factor 1e3 is allowed; unstable formations grow within
-it); larger ones are checked for finiteness only.
+Before any work, a request estimated to need more than :data:`MAX_MEMORY_FRACTION` of the
+available memory is refused (:class:`ResponseTooLargeError`), and one estimated to take more
+than :data:`LONG_RUN_SECONDS` warns (:class:`LongRunWarning`).  After the simulation the
+result must be finite and, where a rigorous growth bound of the exact solution is known
+(diagonally symmetrizable ``L``: :class:`_GrowthBound`; small formations otherwise: the
+Kreiss-type :class:`_EigenBound`), within it up to the relative error `tol`
+(:class:`ResponseBoundError` otherwise).
 
 Times must be equally spaced (as in python-control); every method samples the same exact
 solution.  Only the requested outputs (and, when asked for, the states) are stored, in time
@@ -654,7 +622,19 @@ def _mode_propagators(lam, b, h, with_inputs):
 
 
 class _ModalSolver:
-    """Exact modal responses of a separable formation with uniform damping."""
+    """Exact modal responses of a separable formation with uniform damping.
+
+    ``L = R diag(lambda) W^T`` with ``R = kron(S_d^{-1} Q_d)`` and ``W = kron(S_d Q_d)`` from
+    the symmetrized 1-D axis operators (:func:`lattice_control._spectral.symmetrize`).  Modal
+    coordinates are formed, and outputs of chosen vehicles recovered, by per-axis matrix
+    products on the lattice-shaped array; no N x N matrix exists.  Each mode
+    ``z'' + b0 z' + lambda z = f`` is advanced by the exact exponential of its 2 x 2 companion
+    matrix (with python-control's first-order hold of the input), computed by scaling and
+    squaring of a Taylor series, so critical damping ``b0^2 = 4 lambda`` needs no special
+    case.  The products with ``S_d^{+-1}`` amplify rounding errors by up to
+    ``prod_d max(S_d)/min(S_d)``; above :data:`MODAL_MAX_CONDITION` (strongly mistuned long
+    axes) the method refuses and ``'auto'`` uses ``'sparse'``.
+    """
 
     def __init__(self, formation):
         if not formation.is_separable:
@@ -845,7 +825,20 @@ def _taylor_parameters(norm):
 
 
 class _SparseSolver:
-    """Exact discretization applied with sparse products (no N x N matrix)."""
+    """Exact discretization applied with sparse products (no N x N matrix).
+
+    The sparse ``A = formation.state_matrix()`` is advanced one time step at a time by a
+    truncated Taylor series of the exponential of the input-augmented matrix (the algorithm
+    of Al-Mohy and Higham, "Computing the action of the matrix exponential", 2011, with
+    their parameter selection), which is python-control's exact discretization without
+    forming ``expm(A h)``.  Its rounding errors are componentwise small, so a diagonal
+    scaling (the eigenvector scaling ``S`` of a mistuned formation) leaves them small.  When
+    ``cond(S)`` exceeds :data:`DENSE_AUTO_MAX_CONDITION` on a grounded formation, forced
+    responses are formed as the particular solution of each step's linear input (sparse
+    solves with ``L``) plus the freely decaying transient (``split``): stepping the state
+    itself would cancel a transient of up to ``cond(S)`` times the steady state at every
+    step.
+    """
 
     def __init__(self, formation):
         self.A = formation.state_matrix().tocsr()
@@ -1053,6 +1046,11 @@ def _solver(model, method, tol=_BOUND_RTOL):
     """The solver for `method`, with the growth bound of its formation attached (or None).
 
     `tol` is the relative error accepted beyond the growth bound in the check of the result.
+    For ``'auto'``, accuracy, not size, decides between dense and sparse: ``'dense'`` works
+    in the formation's own coordinates with normwise-accurate matrix exponentials, whose
+    errors the transient growth of a strongly mistuned formation amplifies beyond any
+    accuracy; the sparse Taylor steps make componentwise-small errors, which a diagonal
+    scaling leaves small.
     """
     method = check_method(method, _METHODS)
     formation = model.formation
@@ -1315,11 +1313,15 @@ def _foreign_initial_state(sys, initial_state, rng):
     return initial_state
 
 
-def _check_formation_only(sysdata, **given):
+def _check_foreign(sysdata, requested, method, **given):
+    """Refuse what only a formation has (named options, methods other than python-control's)."""
     names = [name for name, value in given.items() if value is not None]
     if names:
         raise TypeError(f"{', '.join(names)} need a lattice_control Formation or a StateSpace "
                         f"built by lattice_control, got the system {sysdata.name!r}")
+    if method not in ('auto', 'dense'):
+        raise ValueError(f"method={requested!r} needs a formation; python-control "
+                         "systems use method='auto' or 'dense'")
 
 
 def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None,
@@ -1448,10 +1450,7 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
             velocity_outputs=velocity_outputs, spatial_dim=spatial_dim) for sys in sysdata])
     model = _model(sysdata, None, velocity_outputs, spatial_dim)
     if model is None:
-        _check_formation_only(sysdata, output_vehicles=output_vehicles)
-        if method not in ('auto', 'dense'):
-            raise ValueError(f"method={requested!r} needs a formation; python-control "
-                             "systems use method='auto' or 'dense'")
+        _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles)
         return ct.initial_response(sysdata, T_, _foreign_initial_state(sysdata, X0, rng),
                                    output, T_num, params, transpose, return_x, squeeze)
     rows, single = _select_outputs(model, output, output_vehicles)
@@ -1559,10 +1558,7 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
             velocity_outputs=velocity_outputs, spatial_dim=spatial_dim) for sys in sysdata])
     model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
     if model is None:
-        _check_formation_only(sysdata, output_vehicles=output_vehicles)
-        if method not in ('auto', 'dense'):
-            raise ValueError(f"method={requested!r} needs a formation; python-control "
-                             "systems use method='auto' or 'dense'")
+        _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles)
         response = ct.forced_response(sysdata, T_, U_, _foreign_initial_state(sysdata, X0, rng),
                                       transpose, params, interpolate, return_x, squeeze)
         if output_indices is None:
@@ -1688,10 +1684,8 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
             spatial_dim=spatial_dim) for sys in sysdata])
     model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
     if model is None:
-        _check_formation_only(sysdata, output_vehicles=output_vehicles, vehicles=vehicles)
-        if method not in ('auto', 'dense'):
-            raise ValueError(f"method={requested!r} needs a formation; python-control "
-                             "systems use method='auto' or 'dense'")
+        _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles,
+                       vehicles=vehicles)
         return ct.step_response(sysdata, T_, _foreign_initial_state(sysdata, X0, rng),
                                 inputs_sel, output, T_num, transpose, return_x, squeeze,
                                 params)
