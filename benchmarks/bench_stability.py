@@ -40,13 +40,13 @@ class ExactMargin:
         self.formation = _square(N, eps=0.001)
 
     def time_exact(self, N):
-        lc.stability_margin(self.formation, 'exact')
+        lc.stability_margin(self.formation, 'structured')
 
     def time_exact_10_rightmost(self, N):
-        lc.least_stable_eigenvalues(self.formation, 10, 'exact')
+        lc.least_stable_eigenvalues(self.formation, 10, 'structured')
 
     def peakmem_exact(self, N):
-        lc.stability_margin(self.formation, 'exact')
+        lc.stability_margin(self.formation, 'structured')
 
 
 class SparseMargin:
@@ -71,7 +71,7 @@ class SparseMargin:
         lc.stability_margin(self.random, 'sparse')
 
     def time_exact_same_formation(self, N):
-        lc.stability_margin(self.uniform, 'exact')
+        lc.stability_margin(self.uniform, 'structured')
 
 
 class DenseBaseline:
