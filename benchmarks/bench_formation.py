@@ -107,3 +107,30 @@ class ResolveStateSpace:
 
     def time_to_ss(self, states):
         lc.formation_model(self.sys).formation.to_ss()
+
+
+def _resolve_report(repeats=200):
+    """Best-of times of ResolveStateSpace in one run, as ratios to the structured margin."""
+    import time
+    bench = ResolveStateSpace()
+    for states in ResolveStateSpace.params[0]:
+        bench.setup(states)
+        times = {}
+        for name in ('time_resolve', 'time_resolve_formation', 'time_resolve_foreign',
+                     'time_formation_model', 'time_exact_margin'):
+            call = getattr(bench, name)
+            best = float('inf')
+            for _ in range(repeats):
+                start = time.perf_counter()
+                call(states)
+                best = min(best, time.perf_counter() - start)
+            times[name[5:]] = best
+        margin = times['exact_margin']
+        print(f"{states} states: " + ', '.join(
+            f"{name} {seconds * 1e6:.1f} us ({seconds / margin:.2%})"
+            for name, seconds in times.items()))
+
+
+if __name__ == '__main__':
+    # python -m benchmarks.bench_formation: the resolver's cost against the cheapest analysis.
+    _resolve_report()

@@ -36,6 +36,13 @@ name                               value        unit        exported by
 =================================  ===========  ==========  ===============================
 
 :data:`LIMITS` maps each name to its unit and its reason (one line each).
+
+The sparse eigen-search of :mod:`~lattice_control.stability` and the peak search and H2
+sums of :mod:`~lattice_control.sysnorm` still read their cut-offs through module names bound
+from here when those modules are imported (``stability._RESCUE_DENSE_STATES``,
+``sysnorm._DENSE_VEHICLES``, ``_EXPLICIT_MAX``, ``_TRIDIAGONAL_SCAN_LAPACK``,
+``_CERTIFY_MAX_STATES``, ``_CLOSED_FORM_AXIS``, ``_SPECTRUM_MAX_LENGTH``), until those solvers
+move to their own core modules and read this one when called.
 """
 
 __all__ = []
