@@ -41,10 +41,14 @@ def signal_labels(N, inputs, outputs, velocity, spatial_dim):
     """
     states, input_names, output_names = [], [], []
     kinds = ('e', 'edot') if velocity else ('e',)
+    # Python ints format twice as fast as numpy integers.
+    inputs, outputs = np.asarray(inputs).tolist(), np.asarray(outputs).tolist()
     for c in range(spatial_dim):
-        states += [label(kind, i, c, spatial_dim) for kind in ('p', 'v') for i in range(N)]
-        input_names += [label('w', i, c, spatial_dim) for i in inputs]
-        output_names += [label(kind, i, c, spatial_dim) for kind in kinds for i in outputs]
+        # The suffix of label(), formed once per coordinate (N may be thousands).
+        suffix = '' if spatial_dim == 1 else f",{c}"
+        states += [f"{kind}[{i}{suffix}]" for kind in ('p', 'v') for i in range(N)]
+        input_names += [f"w[{i}{suffix}]" for i in inputs]
+        output_names += [f"{kind}[{i}{suffix}]" for kind in kinds for i in outputs]
     return states, input_names, output_names
 
 
