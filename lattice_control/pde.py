@@ -17,7 +17,8 @@ Methods (:func:`pde_eigenvalues`)
     structured (the closed form; alias ``'closed_form'``)
         For symmetric constant gains ``k_d^f = k_d^b = k_d`` and constant ``b0``:
         ``lambda_l = sum_d k_d omega_{d,l_d}^2 / (n_d - 1)^2`` (eq. lamda-symmetric,
-        generalised; ``omega`` the frequencies of the basis, :func:`_axis_basis`) and ``s^+-`` of ``s^2 + b0 s + lambda_l = 0`` (eqs. s-quad, eigenvalue).
+        generalised; ``omega`` the frequencies of the basis, :func:`_axis_basis`) and
+        ``s^+-`` of ``s^2 + b0 s + lambda_l = 0`` (eqs. s-quad, eigenvalue).
     Galerkin
         Tensor products of a per-axis Fourier basis that satisfies the boundary conditions
         (:func:`_axis_basis`), the operator projected with composite Gauss-Legendre

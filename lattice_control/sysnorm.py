@@ -1664,7 +1664,8 @@ def _check_lyapunov_size(N):
     if 2 * N > _limits.DENSE_MAX_STATES:
         raise FormationTooLargeError(
             f"method='lyapunov' needs a dense {2 * N} x {2 * N} state matrix, more than "
-            f"DENSE_MAX_STATES={_limits.DENSE_MAX_STATES}; use method='structured' where it applies")
+            f"DENSE_MAX_STATES={_limits.DENSE_MAX_STATES}; use method='structured' where it "
+            "applies")
 
 
 def _lyapunov_seconds(N):

@@ -194,8 +194,8 @@ def _time_vector(timepts, transpose, name='timepts'):
 def _default_timepts(model, tfinal, num, is_step):
     """python-control's default time vector, or its rule from bounds for large formations.
 
-    Up to ``_limits.TIME_DEFAULT_DENSE_STATES`` states this is exactly python-control's choice (from
-    a dense eigendecomposition).  Beyond, ``tfinal = log(1000) / sigma`` with ``sigma`` the
+    Up to ``_limits.TIME_DEFAULT_DENSE_STATES`` states this is exactly python-control's choice
+    (from a dense eigendecomposition).  Beyond, ``tfinal = log(1000) / sigma`` with ``sigma`` the
     decay rate of the slowest mode (python-control's rule for a decaying mode), and a step
     ``2 pi / (25 omega_max)`` (25 points per period of the fastest mode, bounded by
     Gershgorin), with python-control's clipping of the number of points to [100, 5000].
@@ -1211,7 +1211,8 @@ def _simulate(model, solver, T, x0, U, rows, keep_states):
         kinds, vehicles = model.out_kind[rows[mine]], model.out_vehicle[rows[mine]]
         pos_v, pos_at = np.unique(vehicles[kinds == 0], return_inverse=True)
         vel_v, vel_at = np.unique(vehicles[kinds == 1], return_inverse=True)
-        Yp, Yv, Xc = solver.solve(T, x0c, Uc, model.disturbance_vehicles, pos_v, vel_v, keep_states)
+        Yp, Yv, Xc = solver.solve(T, x0c, Uc, model.disturbance_vehicles, pos_v, vel_v,
+                                  keep_states)
         _check_response(solver, T, x0c, Uc, model.disturbance_vehicles, (Yp, Yv), Xc)
         if Ds == 1 and not vel_v.size and np.array_equal(pos_at.reshape(-1),
                                                          np.arange(rows.size)):
@@ -1382,10 +1383,11 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
         For an unrecognized keyword (python-control's ``unrecognized keyword(s)``), or an
         option and its alias both given.
     ValueError
-        For an unknown `method`, a `tol` outside ``(0, 1)``, invalid times (a final time that is not finite and > 0, `timepts_num` < 1,
-        unequal steps); :class:`MethodNotApplicableError` when `method` cannot treat the
-        formation; :class:`ResponseTooLargeError` before any work when the request needs more
-        than :data:`MAX_MEMORY_FRACTION` of the available memory.
+        For an unknown `method`, a `tol` outside ``(0, 1)``, invalid times (a final time that
+        is not finite and > 0, `timepts_num` < 1, unequal steps);
+        :class:`MethodNotApplicableError` when `method` cannot treat the formation;
+        :class:`ResponseTooLargeError` before any work when the request needs more than
+        :data:`MAX_MEMORY_FRACTION` of the available memory.
     ResponseBoundError
         When the computed response is not finite or violates the growth bound of the exact
         response (see the module docstring); the message names the method to use instead.
