@@ -111,8 +111,11 @@ def _eigenvalues(name, data, count):
     if isinstance(data, ct.LTI) and not isinstance(data, ct.StateSpace):
         data = ct.ss(data)
     if isinstance(data, (Formation, ct.StateSpace)):
+        from ._resolve import resolve
         from .stability import least_stable_eigenvalues
-        states = 2 * data.N if isinstance(data, Formation) else data.nstates
+        model = resolve(data)
+        # A package system's A is spatial_dim copies of its formation's: one copy's states.
+        states = model.nstates if model.foreign else 2 * model.N
         if count is None:
             count = states if states <= _limits.EIGENVALUE_PLOT_ALL_STATES else 200
         return least_stable_eigenvalues(data, min(count, states))

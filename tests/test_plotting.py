@@ -125,6 +125,8 @@ def test_eigenvalue_plot_of_a_formation_and_a_system():
     foreign = ct.ss(A, np.eye(2 * N)[:, :1], np.eye(2 * N)[:1], 0)
     assert same(drawn(lc.eigenvalue_plot(foreign)), expected)
     assert same(drawn(lc.eigenvalue_plot(ct.tf([1.0], [1.0, 3.0, 2.0]))), [-1.0, -2.0])
+    # A package system with two coordinates: the eigenvalues of one copy of A.
+    assert same(drawn(lc.eigenvalue_plot(f.to_ss(spatial_dim=2))), expected)
     # count: the rightmost few.
     rightmost = expected[np.argsort(-expected.real, kind='stable')][:6]
     assert np.allclose(np.sort(drawn(lc.eigenvalue_plot(f, count=6)).real),
