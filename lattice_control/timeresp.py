@@ -1292,18 +1292,10 @@ def random_initial_state(sysdata, rng=None, amplitude=0.01, *, spatial_dim=None)
     amplitude = float(amplitude)
     if not (np.isfinite(amplitude) and amplitude >= 0):
         raise ValueError(f"amplitude must be finite and >= 0, got amplitude={amplitude!r}")
-    if isinstance(sysdata, Formation):
-        model = _model(sysdata, None, None, spatial_dim)
-        nstates = model.nstates
-    elif isinstance(sysdata, ct.StateSpace):
-        if spatial_dim is not None:
-            raise TypeError("spatial_dim can only be given with a Formation; a StateSpace "
-                            "fixes its states")
-        nstates = sysdata.nstates
-    else:
-        raise TypeError("sysdata must be a lattice_control.Formation or a StateSpace, got "
-                        f"{type(sysdata).__name__}")
-    return _uniform_states(nstates, np.random.default_rng(rng), amplitude)
+    model = resolve(sysdata, name='sysdata',
+                    expected='a lattice_control.Formation or a StateSpace',
+                    spatial_dim=spatial_dim)
+    return _uniform_states(model.nstates, np.random.default_rng(rng), amplitude)
 
 
 def _foreign_initial_state(sys, initial_state, rng):
