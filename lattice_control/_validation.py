@@ -211,7 +211,12 @@ def as_real_array(name, values, *, allow_bool=True):
 
 
 def check_keywords(kwargs):
-    """Raise python-control's TypeError for unrecognised keyword arguments."""
+    """Raise python-control's TypeError for unrecognised keyword arguments.
+
+    python-control 0.10.2's analyses raise ``TypeError("unrecognized keyword(s): ",
+    str(kwargs))``; two arguments make its message print as a tuple, so the same words are
+    given here as one message that lists the names: ``unrecognized keyword(s): bogus``.
+    """
     if kwargs:
         raise TypeError(f"unrecognized keyword(s): {', '.join(map(str, kwargs))}")
 
