@@ -8,6 +8,7 @@ one run.  The timings quoted in the closing notes come from ``python -m benchmar
 import numpy as np
 
 import lattice_control as lc
+from lattice_control import _resolve
 
 
 class AssembleLaplacian:
@@ -60,21 +61,34 @@ class ToStateSpace:
 
 
 class ResolveStateSpace:
-    """Recognising a package-built StateSpace, against the cheapest analysis on it.
+    """Resolving what a user passes, against the cheapest analysis on it.
 
-    ``formation_model(sys)`` (what every analysis calls first) checks the identity of the
-    read-only matrices; the exact margin of the same system is the cheapest analysis.  The
-    acceptance ratio is resolve / margin < 1 %, read off one run.
+    ``_resolve.resolve(sys)`` (what every analysis calls first) recognises a package-built
+    system by the identity of its read-only matrices; the structured margin of the same
+    system is the cheapest analysis.  The acceptance ratio is resolve / margin < 1 %, read
+    off one run; resolving the Formation itself and a plain ``ct.ss`` copy are beside it.
     """
 
     params = [[2048, 8192]]
     param_names = ['states']
 
     def setup(self, states):
+        import control as ct
         n = int(round(np.sqrt(states / 2)))
         self.sys = lc.formation_ss((n + 1, n), k0=0.01, b0=0.5)
+        self.formation = lc.formation_model(self.sys).formation
+        self.foreign = ct.ss(self.sys)
 
     def time_resolve(self, states):
+        _resolve.resolve(self.sys)
+
+    def time_resolve_formation(self, states):
+        _resolve.resolve(self.formation)
+
+    def time_resolve_foreign(self, states):
+        _resolve.resolve(self.foreign)
+
+    def time_formation_model(self, states):
         lc.formation_model(self.sys)
 
     def time_exact_margin(self, states):
@@ -93,3 +107,30 @@ class ResolveStateSpace:
 
     def time_to_ss(self, states):
         lc.formation_model(self.sys).formation.to_ss()
+
+
+def _resolve_report(repeats=200):
+    """Best-of times of ResolveStateSpace in one run, as ratios to the structured margin."""
+    import time
+    bench = ResolveStateSpace()
+    for states in ResolveStateSpace.params[0]:
+        bench.setup(states)
+        times = {}
+        for name in ('time_resolve', 'time_resolve_formation', 'time_resolve_foreign',
+                     'time_formation_model', 'time_exact_margin'):
+            call = getattr(bench, name)
+            best = float('inf')
+            for _ in range(repeats):
+                start = time.perf_counter()
+                call(states)
+                best = min(best, time.perf_counter() - start)
+            times[name[5:]] = best
+        margin = times['exact_margin']
+        print(f"{states} states: " + ', '.join(
+            f"{name} {seconds * 1e6:.1f} us ({seconds / margin:.2%})"
+            for name, seconds in times.items()))
+
+
+if __name__ == '__main__':
+    # python -m benchmarks.bench_formation: the resolver's cost against the cheapest analysis.
+    _resolve_report()

@@ -10,7 +10,9 @@ lattice with reference nodes skipped; see :mod:`lattice_control.lattice`).
 
 For ``D_s > 1`` (Remark 1) the model is ``D_s`` independent copies, coordinate by
 coordinate: states ``p[i,c]`` for every vehicle, then ``v[i,c]``, for ``c = 0`` first, then
-``c = 1``, ...; likewise ``w[i,c]``, ``e[i,c]``.  The matrices are block diagonal.
+``c = 1``, ...; likewise ``w[i,c]``, ``e[i,c]``.  The matrices are block diagonal.  The
+names are made in one place, :func:`lattice_control._resolve.signal_labels`, for these
+systems and for the time responses alike.
 
 ``StateSpace`` stores dense matrices, so :func:`formation_to_ss` refuses models with more
 than :data:`DENSE_MAX_STATES` states; use the sparse operators of
@@ -23,6 +25,8 @@ import dataclasses
 import control as ct
 import numpy as np
 
+from . import _limits
+from ._resolve import package_model, signal_labels
 from ._validation import check_flag, check_integer, check_keywords, vehicle_subset
 from .exceptions import FormationTooLargeError
 from .formation import Formation, lattice_formation
@@ -30,8 +34,9 @@ from .formation import Formation, lattice_formation
 __all__ = ['DENSE_MAX_STATES', 'FormationModel', 'FormationStateSpace',
            'formation_to_ss', 'formation_ss', 'formation_model']
 
-#: Largest state dimension converted to a dense ``StateSpace`` (8192 states: a 512 MB A).
-DENSE_MAX_STATES = 8192
+# DENSE_MAX_STATES, the largest state dimension converted to a dense StateSpace (8192
+# states: a 512 MB A), is read from _limits (the one place of every size limit) on lookup.
+__getattr__ = _limits.forward(__name__, {'DENSE_MAX_STATES': 'DENSE_MAX_STATES'})
 
 
 class FormationStateSpace(ct.StateSpace):
@@ -125,6 +130,9 @@ class FormationModel:
     velocity_outputs: bool
     spatial_dim: int
     _matrices: tuple = ()
+    # Whether every vehicle is disturbed / observed, decided once when the system is built.
+    _full_inputs: bool = False
+    _full_outputs: bool = False
 
     def __repr__(self):
         return (f"<FormationModel of {self.formation!r}: {len(self.disturbance_vehicles)} "
@@ -146,15 +154,8 @@ def _freeze(sys):
     return matrices
 
 
-def _unchanged(sys, model):
-    current = (sys.A, sys.B, sys.C, sys.D)
-    return len(model._matrices) == 4 and all(
-        a is b and not a.flags.writeable for a, b in zip(current, model._matrices))
-
-
 def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=None,
-                    output_vehicles=None, spatial_dim=1, name=None,
-                    max_states=DENSE_MAX_STATES):
+                    output_vehicles=None, spatial_dim=1, name=None, max_states=None):
     """Convert a formation to a python-control ``StateSpace`` with disturbance inputs.
 
     Parameters
@@ -173,7 +174,7 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
         System name (default ``'formation 26x25'`` from the lattice shape, with
         `` (2)``, `` (3)``, ... appended to later systems of the same shape).
     max_states : int, optional
-        Refuse to build more states than this (default :data:`DENSE_MAX_STATES`).
+        Refuse to build more states than this (default, None: :data:`DENSE_MAX_STATES`).
 
     Integer arguments accept integral values of any numeric type (``2.0``,
     ``np.int64(2)``), but not booleans.
@@ -203,7 +204,8 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
         raise TypeError(f"formation must be a lattice_control.Formation, got "
                         f"{type(formation).__name__}")
     spatial_dim = check_integer('spatial_dim', spatial_dim, minimum=1)
-    max_states = check_integer('max_states', max_states, minimum=0)
+    max_states = _limits.DENSE_MAX_STATES if max_states is None else \
+        check_integer('max_states', max_states, minimum=0)
     velocity_outputs = check_flag('velocity_outputs', velocity_outputs)
     if name is not None and not isinstance(name, str):
         raise TypeError(f"name must be a string or None, got name={name!r}")
@@ -238,17 +240,8 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
     if velocity_outputs:
         C1[outputs.size + np.arange(outputs.size), N + outputs] = 1.0
 
-    def labels(prefix, vehicles, coordinate):
-        suffix = '' if spatial_dim == 1 else f",{coordinate}"
-        return [f"{prefix}[{i}{suffix}]" for i in vehicles]
-
-    state_names, input_names, output_names = [], [], []
-    for c in range(spatial_dim):
-        state_names += labels('p', range(N), c) + labels('v', range(N), c)
-        input_names += labels('w', inputs, c)
-        output_names += labels('e', outputs, c)
-        if velocity_outputs:
-            output_names += labels('edot', outputs, c)
+    state_names, input_names, output_names = signal_labels(N, inputs, outputs,
+                                                           velocity_outputs, spatial_dim)
     if spatial_dim > 1:
         eye = np.eye(spatial_dim)
         A, B, C = np.kron(eye, A1), np.kron(eye, B1), np.kron(eye, C1)
@@ -258,8 +251,10 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
     sys = FormationStateSpace(A, B, C, D, states=state_names, inputs=input_names,
                               outputs=output_names,
                               name=_default_name(formation) if name is None else name)
+    every = np.arange(N)
     model = FormationModel(formation, inputs, outputs, bool(velocity_outputs),
-                           int(spatial_dim), _freeze(sys))
+                           int(spatial_dim), _freeze(sys), np.array_equal(inputs, every),
+                           np.array_equal(outputs, every))
     sys._lattice_control_model = model
     return sys
 
@@ -283,11 +278,8 @@ def formation_model(sys):
     """
     if isinstance(sys, Formation):
         N = sys.N
-        return FormationModel(sys, np.arange(N), np.arange(N), False, 1)
-    model = getattr(sys, '_lattice_control_model', None)
-    if model is None or not _unchanged(sys, model):
-        return None
-    return model
+        return FormationModel(sys, np.arange(N), np.arange(N), False, 1, (), True, True)
+    return package_model(sys)
 
 
 def formation_ss(shape, *, k0, b0, eps=0.0, references='x1+', axis=0, **kwargs):
