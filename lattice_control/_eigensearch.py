@@ -1,0 +1,936 @@
+"""Certified rightmost eigenvalues of a formation's closed loop (the sparse eigen-search)."""
+
+import math
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from . import _separable, _spectral
+from .exceptions import MarginNoConvergence
+from .statesp import DENSE_MAX_STATES
+
+__all__ = []
+
+# Estimated relative error above which the sparse methods warn.
+_SPARSE_WARN_RTOL = 1e-8
+# ARPACK retries per shift.
+_RETRIES = 2
+# Backward error above which an ARPACK pair is not accepted as converged.
+_RESIDUAL_TOL = 1e-8
+# Backward error accepted of the Ritz pairs that are refined before they are returned (an
+# eigenvalue next to the shift limits the others' accuracy to eps times its |1/(s - sigma)|).
+_RITZ_TOL = 1e-6
+# Rayleigh-quotient steps that refine each returned eigenvalue.
+_REFINE_STEPS = 6
+# The seed of the Krylov start vectors when no rng is given (reproducible results).
+_DEFAULT_SEED = 1234
+# Most LU factorisations of P(s) that one argument-principle count may use.
+_COUNT_MAX_FACTORISATIONS = 3000
+# Relative accuracy (of the scale of T and B) assumed of the eigenvalue estimates that
+# flatten the argument in a count.
+_POLE_TRUST = 1e-9
+# Unit eigenvectors of numerically equal values further apart than this are independent.
+_INDEPENDENT = 1e-4
+
+
+class _Incomplete(Exception):
+    """Internal: a count shows eigenvalues that the shifts did not find."""
+
+
+class _Unconverged(Exception):
+    """Internal: ARPACK failed after its retries; `partial` holds the converged values."""
+
+    def __init__(self, partial):
+        super().__init__("ARPACK did not converge")
+        self.partial = np.asarray(partial)
+
+
+def _format_complex(z):
+    return f"({z.real:.6g}{z.imag:+.6g}j)"
+
+
+# -- ordering --------------------------------------------------------------------------------
+def _distinct(values, vectors, errors):
+    """Indices of the distinct eigenvalues among `values`, multiple ones by eigenvectors.
+
+    Values closer than their error estimates (and at least ``1e-9`` of the largest) form a
+    cluster; its members are taken in order of increasing error, and one is kept when its
+    unit eigenvector (a column of `vectors`) lies further than ``_INDEPENDENT`` from the span
+    of those already kept.  Two numerically equal values are thus one eigenvalue unless their
+    eigenvectors are independent.
+    """
+    values = np.asarray(values, dtype=complex)
+    if values.size < 2:
+        return np.arange(values.size)
+    errors = np.asarray(errors, dtype=float)
+    scale = max(float(np.max(np.abs(values))), 1e-300)
+    radius = max(1e-9 * scale, 100 * float(np.max(errors)))
+    pairs = cKDTree(np.column_stack([values.real, values.imag])).query_pairs(
+        radius, output_type='ndarray')
+    links = sp.coo_array((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
+                         shape=(values.size, values.size))
+    _, cluster = connected_components(links, directed=False)
+    keep = []
+    for label in np.unique(cluster):
+        members = np.flatnonzero(cluster == label)
+        if members.size == 1:
+            keep.append(members[0])
+            continue
+        basis = np.zeros((vectors.shape[0], 0), dtype=complex)
+        for j in members[np.argsort(errors[members], kind='stable')]:
+            v = vectors[:, j] / np.linalg.norm(vectors[:, j])
+            r = v - basis @ (basis.conj().T @ v)
+            size = np.linalg.norm(r)
+            if size > _INDEPENDENT:
+                keep.append(j)
+                basis = np.column_stack([basis, r / size])
+    return np.sort(np.array(keep, dtype=np.intp))
+
+
+def _parity(permutation):
+    """0 for an even permutation, 1 for an odd one (cycle count by pointer doubling)."""
+    p = np.asarray(permutation, dtype=np.intp)
+    n = p.size
+    label, step = np.arange(n), p.copy()
+    for _ in range(max(1, int(n).bit_length())):
+        label = np.minimum(label, label[step])
+        step = step[step]
+    return int(n - np.count_nonzero(label == np.arange(n))) % 2
+
+
+def _far_from(points, others, rtol):
+    """The `points` further than `rtol` times their modulus from every one of `others`."""
+    points = np.asarray(points, dtype=complex)
+    others = np.asarray(others, dtype=complex)
+    if points.size == 0 or others.size == 0:
+        return points
+    tree = cKDTree(np.column_stack([others.real, others.imag]))
+    distance, _ = tree.query(np.column_stack([points.real, points.imag]))
+    return points[distance > rtol * np.abs(points)]
+
+
+def _segment_distance(a, b, points):
+    """Distance from the segment ``[a, b]`` of the complex plane to the nearest of `points`."""
+    d = b - a
+    t = np.clip(((points - a) * np.conj(d)).real / (abs(d)**2), 0.0, 1.0)
+    return float(np.min(np.abs(points - (a + t * d))))
+
+
+def _from_log(log_magnitude, phase):
+    """Entries ``exp(log_magnitude) * phase`` scaled so the largest modulus is 1."""
+    with np.errstate(divide='ignore', invalid='ignore'):
+        shifted = log_magnitude - np.max(log_magnitude)
+    return np.exp(shifted) * phase
+
+
+# -- sparse method ---------------------------------------------------------------------------
+def _splu(matrix, symmetric):
+    """Sparse LU with a symmetric fill-reducing ordering (and diagonal pivots when allowed)."""
+    return spla.splu(sp.csc_array(matrix), permc_spec='MMD_AT_PLUS_A',
+                     diag_pivot_thresh=0.0 if symmetric else 0.1,
+                     options=dict(SymmetricMode=True))
+
+
+class _SparseSolver:
+    """Shift-invert Krylov solver of the closed-loop spectrum of one formation."""
+
+    def __init__(self, formation, rng=None, *, tol=1e-10, max_shifts=128,
+                 rescue_dense_states=0):
+        self.formation = formation
+        # Relative accuracy to which the margin is certified, the shift budget, and the
+        # size below which a failed search falls back to dense eig (set by the caller).
+        self.tol = float(tol)
+        self.max_shifts = int(max_shifts)
+        self.rescue_dense_states = int(rescue_dense_states)
+        self.N = formation.N
+        self.b = np.asarray(formation.damping, dtype=float)
+        self.b_min, self.b_max = float(self.b.min()), float(self.b.max())
+        self.uniform = formation.uniform_damping is not None
+        self.grounded = formation.is_grounded
+        L = sp.csr_array(formation.laplacian)
+        phi = _spectral.symmetrizing_potential(L)
+        self.phi = phi
+        if phi is not None:
+            # T = S L S^-1 with S = exp(phi), formed entrywise as -sqrt(k_ij k_ji): exactly
+            # symmetric and free of the overflow of exp(phi) on long mistuned lattices.
+            off = L - sp.diags_array(L.diagonal())
+            root = sp.csr_array(off.multiply(sp.csr_array(off.T))).sqrt()
+            self.T = sp.csr_array(sp.diags_array(L.diagonal()) - root)
+        else:
+            self.T = L
+        self.symmetric = phi is not None
+        # Start vectors of the Krylov runs; None is a fixed seed, so results reproduce.
+        self.rng = np.random.default_rng(_DEFAULT_SEED if rng is None else rng)
+        # Set to a message when a result could not be certified complete, or accurate.
+        self.uncertified = None
+        self.inaccurate = None
+        self._pattern = None
+        self._norm = None
+
+    # Operators -----------------------------------------------------------------------------
+    def _arpack(self, solver, operator, nev, v0, relaxed=None):
+        """ARPACK's `nev` largest-magnitude eigenpairs of `operator`, with retries.
+
+        Each retry doubles ``ncv``, multiplies ``maxiter`` by 5 and restarts from a new
+        random vector; after the last, :class:`_Unconverged` carries the converged values.
+        With `relaxed`, one more try asks ARPACK for that relative tolerance instead of
+        machine precision, which values far below the largest cannot reach (an eigenvalue
+        very near the shift makes ``||operator||`` huge); the caller refines them.
+        """
+        n = operator.shape[0]
+        ncv = min(n, max(2 * nev + 1, 20))
+        maxiter = max(100 * n, 1000)
+        tolerances = [0] * (_RETRIES + 1) + ([relaxed] if relaxed else [])
+        for attempt, tol in enumerate(tolerances):
+            try:
+                return solver(operator, k=nev, which='LM', v0=v0, ncv=ncv, maxiter=maxiter,
+                              tol=tol)
+            except spla.ArpackNoConvergence as exc:
+                partial = np.asarray(exc.eigenvalues)
+                ncv = min(n, 2 * ncv)
+                maxiter *= 5
+                v0 = (self.rng.standard_normal(n) + 1.0).astype(operator.dtype)
+        raise _Unconverged(partial)
+
+    # Uniform damping, symmetrisable: Lanczos on T --------------------------------------------
+    def _symmetric_smallest(self, count, want_vector):
+        N, T = self.N, self.T
+        if count >= N - 1:
+            if N > DENSE_MAX_STATES:
+                raise ValueError(f"k={count} asks for nearly all {N} eigenvalues of L, too "
+                                 "many for the sparse method; ask for fewer")
+            lam, q = la.eigh(T.toarray())
+            return lam[:count], (q[:, 0] if want_vector else None)
+        shift = 0.0 if self.grounded else -1e-3 * float(T.diagonal().max())
+        lu = _splu(T - shift * sp.identity(N, format='csr'), True)
+        operator = spla.LinearOperator((N, N), matvec=lu.solve, dtype=float)
+        nev = min(N - 1, count if count == 1 else count + 5)
+        for attempt in range(_RETRIES + 1):
+            # The least eigenvector of an M-matrix is positive (Perron-Frobenius), so a
+            # positive start vector cannot miss it; for more eigenvalues a random start, as
+            # ones is orthogonal to every antisymmetric mode of a symmetric lattice.
+            v0 = np.ones(N) if attempt == 0 and nev == 1 else self.rng.random(N) + 0.5
+            try:
+                theta, q = self._arpack(spla.eigsh, operator, nev, v0)
+            except _Unconverged as exc:
+                theta = exc.partial
+                lam = np.sort(shift + 1.0 / theta[theta != 0].real)
+                raise MarginNoConvergence(
+                    f"ARPACK did not converge for the smallest eigenvalues of L (N={N}) "
+                    f"after {_RETRIES} retries; the eigenvalues carried are the converged "
+                    "ones only", self._roots_of(lam)) from None
+            order = np.argsort(-theta)
+            lam = shift + 1.0 / theta[order]
+            q = q[:, order]
+            residual = np.linalg.norm(T @ q - q * lam, axis=0)
+            if np.any(residual > _RESIDUAL_TOL * max(float(abs(T).sum(axis=1).max()), 1e-300)):
+                continue
+            if count == 1 or self._inertia_confirms(lam, count):
+                return lam[:count], (q[:, 0] if want_vector else None)
+            if nev == N - 1:
+                break       # ARPACK cannot hold more: a multiple eigenvalue may be cut
+            nev = min(N - 1, 2 * nev)
+        if 2 * N <= self.rescue_dense_states:
+            # Small enough for the whole spectrum (highly symmetric lattices have eigenvalues
+            # of multiplicity D or more, which Lanczos with nev <= N - 1 can cut).
+            lam, q = la.eigh(T.toarray())
+            return lam[:count], (q[:, 0] if want_vector else None)
+        raise MarginNoConvergence(
+            f"the Lanczos eigenvalues of L (N={N}) could not be certified complete by an "
+            "inertia count (a repeated eigenvalue may have been missed); the eigenvalues "
+            "carried are the converged ones found", self._roots_of(np.sort(lam)))
+
+    def _inertia_confirms(self, lam, count):
+        """Sylvester's inertia: are all eigenvalues of T below a cut above lam[count-1] found?"""
+        lam = np.sort(lam)
+        cut_index = None
+        for j in range(count - 1, lam.size - 1):
+            if lam[j + 1] - lam[j] > 1e-8 * abs(lam[j + 1]):
+                cut_index = j
+                break
+        if cut_index is None:
+            return False
+        scale = float(abs(self.T).sum(axis=1).max())
+        # A cut that makes a pivot (nearly) vanish forces row interchanges or loses the
+        # sign: try a few places in the gap.
+        for fraction in (0.5, 0.31, 0.73, 0.12, 0.89):
+            cut = lam[cut_index] + fraction * (lam[cut_index + 1] - lam[cut_index])
+            try:
+                lu = _splu(self.T - cut * sp.identity(self.N, format='csr'), True)
+            except RuntimeError:
+                continue
+            pivots = lu.U.diagonal()
+            if not np.array_equal(lu.perm_r, lu.perm_c) \
+                    or np.min(np.abs(pivots)) < 1e-12 * scale:
+                continue   # not a congruence (pivoting happened), or unreliable signs
+            return int(np.sum(pivots < 0)) == cut_index + 1
+        return False
+
+    def _roots_of(self, lam):
+        s_plus, s_minus = _spectral.closed_loop_roots(lam, self.b_min)
+        return _separable.sort_rightmost(np.concatenate([s_plus, s_minus]))
+
+    def _position_vector(self, q):
+        """Right eigenvector of L from an eigenvector of T (``x = exp(-phi) q``), in log space."""
+        phi = self.phi if self.phi is not None else np.zeros(self.N)
+        q = np.asarray(q, dtype=complex)
+        with np.errstate(divide='ignore'):
+            log_magnitude = -phi + np.log(np.abs(q))
+        phase = np.where(q != 0, q / np.where(q != 0, np.abs(q), 1.0), 0.0)
+        return _from_log(log_magnitude, phase)
+
+    # Public entry ------------------------------------------------------------------------
+    def solve(self, k, want_vector):
+        if self.uniform and self.symmetric:
+            count = min(k, self.N)
+            lam, q = self._symmetric_smallest(count, want_vector)
+            if not self.grounded:
+                # The null eigenvalue comes back as shift + 1/theta: rounding away from 0.
+                lam = np.where(np.abs(lam) < 1e-12 * float(np.max(np.abs(lam))), 0.0, lam)
+            lam = np.maximum(lam, 0.0)
+            s_plus, s_minus = _spectral.closed_loop_roots(lam, self.b_min)
+            values = _separable.sort_rightmost(np.concatenate([s_plus, s_minus]))[:k]
+            # Lanczos gives lambda to eps ||T||; the root moves by that over |2 s + b|.
+            slope = np.abs(2 * values + self.b_min)
+            with np.errstate(divide='ignore'):
+                errors = np.where(slope > 0, np.finfo(float).eps * self._t_norm() / slope,
+                                  np.inf)
+            self._check_accuracy(values, errors)
+            vector = None
+            if want_vector:
+                vector = self._position_vector(q)
+            return values, vector
+        return self._quadratic(k, want_vector)
+
+    # General case: shift-invert Arnoldi on A with a covering of the enclosure ---------------
+    def _enclosure(self):
+        T = self.T
+        absolute_rows = np.asarray(abs(T).sum(axis=1)).ravel()
+        if self.symmetric:
+            omega_max = math.sqrt(max(float(absolute_rows.max()) - self.b_min**2 / 4, 0.0))
+            return dict(kappa=0.0, omega_max=omega_max, radius=math.inf, real_top=0.0,
+                        left=-self.b_max / 2, alpha_lo=0.0)
+        absolute_cols = np.asarray(abs(T).sum(axis=0)).ravel()
+        rho = math.sqrt(float(absolute_rows.max()) * float(absolute_cols.max()))
+        radius = (self.b_max + math.sqrt(self.b_max**2 + 4 * rho)) / 2
+        skew = abs(T - T.T)
+        kappa = 0.5 * float(np.asarray(skew.sum(axis=1)).max())
+        hermitian = (T + T.T) * 0.5
+        off = abs(hermitian - sp.diags_array(hermitian.diagonal()))
+        alpha_lo = float(np.min(hermitian.diagonal() - np.asarray(off.sum(axis=1)).ravel()))
+        real_top = 0.0 if alpha_lo >= 0 else \
+            (-self.b_min + math.sqrt(self.b_min**2 - 4 * alpha_lo)) / 2
+        return dict(kappa=kappa, omega_max=radius, radius=radius, real_top=real_top,
+                    left=-math.inf, alpha_lo=alpha_lo)
+
+    def _top(self, omega, box):
+        """Right edge of the enclosure at height omega >= 0 (upper half plane)."""
+        omega = np.asarray(omega, dtype=float)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            top = np.where(omega > 0, -self.b_min / 2 + box['kappa'] / (2 * omega), np.inf)
+        if math.isfinite(box['radius']):
+            top = np.minimum(top, np.sqrt(np.maximum(box['radius']**2 - omega**2, 0.0)))
+        top = np.where(omega > box['omega_max'], -np.inf, top)
+        return np.where(omega == 0, box['real_top'], top)
+
+    def _shift_operator(self, sigma):
+        """``(A_T - sigma I)^-1`` through one N x N factorisation of ``sigma^2 + sigma B + T``."""
+        N = self.N
+        complex_shift = sigma.imag != 0
+        dtype = complex if complex_shift else float
+        shift = sigma if complex_shift else sigma.real
+        P = self.T + sp.diags_array(shift**2 + shift * self.b)
+        # Real shifts >= 0 keep P positive definite (T is an M-matrix): no pivoting needed.
+        lu = _splu(P, not complex_shift and shift >= 0)
+        b = self.b
+
+        def matvec(z):
+            z = np.asarray(z).ravel()
+            f, g = z[:N], z[N:]
+            u = -lu.solve(np.ascontiguousarray(g + (b + shift) * f))
+            return np.concatenate([u, f + shift * u])
+
+        return spla.LinearOperator((2 * N, 2 * N), matvec=matvec, dtype=dtype)
+
+    def _apply_A(self, z):
+        u, v = z[:self.N], z[self.N:]
+        return np.concatenate([v, -(self.T @ u) - self.b * v])
+
+    def _run_shift(self, sigma, nev, tolerance=_RESIDUAL_TOL):
+        """Eigenvalues of A nearest `sigma`, checked: (values, vectors, radius, errors)."""
+        n = 2 * self.N
+        operator = self._shift_operator(sigma)
+        # Random (seeded): any structured start vector is orthogonal to some modes.
+        v0 = (self.rng.random(n) + 0.5).astype(operator.dtype)
+        try:
+            theta, vectors = self._arpack(spla.eigs, operator, nev, v0, relaxed=1e-10)
+        except _Unconverged as exc:
+            return None, sigma + 1.0 / exc.partial[exc.partial != 0], None, None
+        values = sigma + 1.0 / theta
+        scale = float(abs(self.T).sum(axis=1).max()) + self.b_max + 1.0
+        applied = np.column_stack([self._apply_A(vectors[:, j]) for j in range(nev)])
+        residual = np.linalg.norm(applied - vectors * values, axis=0) / (
+            (scale + np.abs(values)) * np.linalg.norm(vectors, axis=0))
+        if np.any(residual > tolerance):
+            return None, values[residual <= tolerance], None, None
+        radius = float(np.max(np.abs(values - sigma)))
+        # The backward error times the scale estimates each value's error (cond ~ 1).
+        return values, vectors, radius, residual * (scale + np.abs(values))
+
+    def _quadratic(self, k, want_vector):
+        n = 2 * self.N
+        if n <= max(k, 20) + 2:
+            # Too small for ARPACK (it needs nev < n - 1): dense eig of the same A, refined.
+            return self._dense_refined(k, want_vector)
+        box = self._enclosure()
+        discs = []          # (centre, radius, values, vectors, errors)
+        origin = 0.0 if self.grounded else 1e-2 * self.b_min
+        # Few eigenvalues at the origin (ARPACK's cost grows with them, and the origin's
+        # disc only has to reach the least stable ones); more at the scanning shifts.
+        nev = min(n - 2, k + 3)
+        sigma = complex(origin)
+        found = np.empty(0, dtype=complex)
+        if k == 1 and self.symmetric and self.grounded:
+            values, vectors, radius, errors = self._run_shift(sigma, 1)
+            if values is not None:
+                if self._perron_certifies(values[0], vectors[:self.N, 0]):
+                    u = vectors[:self.N, 0]
+                    slope = abs(np.sum(u * (2 * values[0] + self.b) * u))
+                    error = np.finfo(float).eps * self._t_norm() * np.vdot(u, u).real / slope \
+                        if slope > 0 else math.inf
+                    self._check_accuracy(values[:1], [error])
+                    discs.append((sigma, radius, values, vectors, errors))
+                    vector = self._quadratic_vector(discs, values[0]) if want_vector else None
+                    return _separable.sort_rightmost(values), vector
+        for _ in range(self.max_shifts):
+            # Looser than for a value returned as is: these are refined before they are.
+            values, vectors, radius, errors = self._run_shift(sigma, nev, _RITZ_TOL)
+            if values is None:
+                converged = vectors
+                if n <= self.rescue_dense_states:
+                    return self._dense_refined(k, want_vector)
+                raise MarginNoConvergence(
+                    f"ARPACK did not converge at the shift {_format_complex(sigma)} "
+                    f"(N={self.N}) after {_RETRIES} retries; the eigenvalues carried are the "
+                    "converged ones found so far", _separable.sort_rightmost(
+                        np.concatenate([found, converged, np.conj(converged)])))
+            discs.append((sigma, radius, values, vectors, errors))
+            found, found_vectors, found_errors = self._merge(discs, self.N)
+            ordered = _separable.sort_rightmost(found)
+            if ordered.size >= k:
+                bound = ordered[k - 1].real - _separable.TIE_RTOL * float(np.max(np.abs(ordered)))
+                gap = self._uncovered(discs, bound, box)
+                if gap is None:
+                    try:
+                        return self._certified(found, found_vectors, found_errors, found, k,
+                                               want_vector)
+                    except _Incomplete as exc:
+                        if n <= self.rescue_dense_states:
+                            return self._dense_refined(k, want_vector)
+                        raise MarginNoConvergence(
+                            f"{exc}; the shifts covered the enclosure but missed some "
+                            f"(N={self.N}); the eigenvalues carried are those found",
+                            _separable.sort_rightmost(found)) from None
+            else:
+                bound = -math.inf
+                gap = (0.0, origin, origin)
+            sigma = self._next_shift(gap, discs)
+            if len(discs) == 1:
+                nev = min(n - 2, max(k + 10, 20))
+            elif len(discs) % 16 == 0:
+                nev = min(n - 2, 2 * nev)
+        raise MarginNoConvergence(
+            f"{self.max_shifts} shifts did not cover the strip of the spectral enclosure where "
+            f"an unfound eigenvalue could lie right of Re s = {bound:.6g} (N={self.N}, "
+            f"damping in [{self.b_min:.6g}, {self.b_max:.6g}]"
+            + ("" if self.symmetric else ", gains not symmetrisable") +
+            "); the eigenvalues carried are those found; method='dense' is exact for small N",
+            _separable.sort_rightmost(found))
+
+    def _dense_refined(self, k, want_vector):
+        """All eigenvalues of the dense A, the leading ones refined and certified by a count.
+
+        Dense ``eig`` is accurate to ``eps ||A||`` only, which a large damping or a tiny
+        Laplacian eigenvalue makes relatively large; the refinement restores the digits.
+        """
+        if self.uniform:
+            # s^2 + b0 s + lambda = 0 over the eigenvalues of L: accurate to eps ||L||, not
+            # eps ||A||, and the roots without cancellation.
+            lam, positions = np.linalg.eig(self.T.toarray())
+            s_plus, s_minus = _spectral.closed_loop_roots_complex(lam, self.b_min)
+            values = np.concatenate([s_plus, s_minus])
+            positions = np.hstack([positions, positions])
+            slope = np.abs(2 * values + self.b_min)
+            with np.errstate(divide='ignore'):
+                errors = np.where(slope > 0, np.finfo(float).eps * self._t_norm() / slope,
+                                  np.inf)
+        else:
+            A = self._dense_A()
+            values, vectors = np.linalg.eig(A)
+            positions = vectors[:self.N]
+            errors = np.full(values.size, np.finfo(float).eps * float(np.linalg.norm(A)))
+        try:
+            return self._certified(values, positions, errors, values, k, want_vector)
+        except _Incomplete as exc:
+            raise MarginNoConvergence(
+                f"{exc} (N={self.N}); the eigenvalues carried are those of dense eig",
+                _separable.sort_rightmost(values)) from None
+
+    # Refinement, distinct eigenvectors and the count -----------------------------------------
+    def _t_norm(self):
+        if self._norm is None:
+            self._norm = float(abs(self.T).sum(axis=1).max())
+        return self._norm
+
+    def _scale(self):
+        return self._t_norm() + self.b_max + 1e-300
+
+    def _pencil_lu(self, s):
+        """Sparse LU of ``P(s) = s^2 I + s B + T`` (real for real s); None when singular."""
+        shift = s.real if s.imag == 0 else s
+        if self._pattern is None:
+            # T's CSC pattern with its diagonal: P(s) only changes the diagonal entries.
+            T = sp.csc_array(self.T + sp.diags_array(np.zeros(self.N)), copy=True)
+            T.sum_duplicates()
+            T.sort_indices()
+            rows = T.indices
+            columns = np.repeat(np.arange(self.N), np.diff(T.indptr))
+            self._pattern = T, np.flatnonzero(rows == columns)
+        T, diagonal = self._pattern
+        data = T.data.astype(complex if isinstance(shift, complex) else float)
+        data[diagonal] += shift * shift + shift * self.b
+        matrix = sp.csc_array((data, T.indices, T.indptr), shape=T.shape)
+        try:
+            return spla.splu(matrix, permc_spec='MMD_AT_PLUS_A', diag_pivot_thresh=0.1,
+                             options=dict(SymmetricMode=True))
+        except RuntimeError:
+            return None
+
+    def _rayleigh(self, s, u, w):
+        """The root nearest `s` of ``w^H P(z) u = 0``, solved without cancellation."""
+        a = np.vdot(w, u)
+        beta = np.vdot(w, self.b * u)
+        ell = np.vdot(w, self.T @ u)
+        if a == 0:
+            return None
+        if np.isrealobj(u) and np.isrealobj(w) and beta * beta >= 4 * a * ell:
+            root = math.sqrt(beta * beta - 4 * a * ell)
+            q = -(beta + math.copysign(root, beta)) / 2
+        else:
+            root = np.sqrt(complex(beta * beta - 4 * a * ell))
+            if (np.conj(beta) * root).real < 0:
+                root = -root
+            q = -(beta + root) / 2
+        candidates = [q / a] + ([ell / q] if q != 0 else [])
+        best = min(candidates, key=lambda z: abs(z - s))
+        return complex(best) if np.iscomplexobj(best) and complex(best).imag != 0 \
+            else float(np.real(best))
+
+    def _refine(self, s, u):
+        """Two-sided Rayleigh quotient iteration for ``P(s) u = 0``, from ``(s, u)``.
+
+        Each step solves with the sparse LU of ``P(s)`` (and of ``P(s)^H`` for the left
+        vector ``w`` when ``T`` is not symmetric; for a symmetric ``T`` it is ``conj(u)``)
+        and takes the nearest root of the scalar quadratic ``w^H P(z) u = 0``.  The
+        coefficients are those of ``T`` and ``B`` separately, so the eigenvalue comes out
+        accurate relative to the scale of ``T`` and ``s B``, without the ``eps ||A||`` floor
+        of ``A``'s damping entries.  Returns ``(s, u, backward_error, error)``, the last a
+        first-order estimate of the eigenvalue's error.
+        """
+        real = s.imag == 0
+        u = np.asarray(u, dtype=complex)
+        if real:
+            u = (u * np.exp(-1j * np.angle(u[np.argmax(np.abs(u))]))).real
+            s = float(s.real)
+        u = u / np.linalg.norm(u)
+        w = np.conj(u) if self.symmetric else u.copy()
+        # The estimate's own vector gives a better start than its value where that value
+        # is off by eps ||A|| (two tiny eigenvalues would both refine to the nearer one).
+        start = self._rayleigh(s, u, w)
+        if start is not None and np.isfinite(start):
+            s = start
+        for _ in range(_REFINE_STEPS):
+            lu = self._pencil_lu(complex(s))
+            if lu is None:
+                break       # singular to working precision: s is an eigenvalue
+            derivative = 2 * s + self.b
+            rhs = derivative * u
+            if np.iscomplexobj(rhs) and lu.U.dtype.kind != 'c':
+                u_next = lu.solve(np.ascontiguousarray(rhs.real)) \
+                    + 1j * lu.solve(np.ascontiguousarray(rhs.imag))
+            else:
+                u_next = lu.solve(np.ascontiguousarray(rhs))
+            if self.symmetric:
+                w_next = np.conj(u_next)
+            else:
+                left = np.conj(derivative) * w
+                if np.iscomplexobj(left) and lu.U.dtype.kind != 'c':
+                    w_next = lu.solve(np.ascontiguousarray(left.real), trans='T') \
+                        + 1j * lu.solve(np.ascontiguousarray(left.imag), trans='T')
+                else:
+                    w_next = lu.solve(np.ascontiguousarray(left), trans='H')
+            norms = np.linalg.norm(u_next), np.linalg.norm(w_next)
+            if not (np.all(np.isfinite(norms)) and min(norms) > 0):
+                break
+            u_next, w_next = u_next / norms[0], w_next / norms[1]
+            s_next = self._rayleigh(s, u_next, w_next)
+            if s_next is None or not np.isfinite(s_next):
+                break
+            u, w = u_next, w_next
+            converged = abs(s_next - s) <= 4 * np.finfo(float).eps * abs(s_next)
+            s = s_next
+            if converged:
+                break
+        s = complex(s)
+        # First-order error: eps ||P|| ||u|| ||w|| / |w^H P'(s) u| (the QEP's condition).
+        slope = abs(np.vdot(w, (2 * s + self.b) * u))
+        size = self._t_norm() + abs(s) * self.b_max + abs(s)**2
+        eps = np.finfo(float).eps
+        error = eps * size * np.linalg.norm(w) * np.linalg.norm(u) / slope if slope > 0 \
+            else math.inf
+        return s, u, self._backward_error(s, u), error
+
+    def _backward_error(self, s, u):
+        residual = self.T @ u + (s * s + s * self.b) * u
+        return float(np.linalg.norm(residual) / (
+            (self._t_norm() + abs(s) * self.b_max + abs(s)**2) * np.linalg.norm(u)))
+
+    def _certified(self, values, vectors, errors, poles, k, want_vector):
+        """The `k` rightmost of the candidates, refined, distinct and certified complete.
+
+        `values` (with position vectors and error estimates) are the eigenvalues found; the
+        leading ones are refined (:meth:`_refine`), numerically equal ones are kept once per
+        independent eigenvector, and the eigenvalues right of a cut ``Re s = c`` just left of
+        the ``k``-th are counted (:meth:`_count_right_of`).  Raises :class:`_Incomplete`
+        when the count shows more eigenvalues than were found; records a warning (the
+        result is uncertified) when the count cannot be completed.
+        """
+        values = np.asarray(values, dtype=complex)
+        order = _separable.rightmost_order(values)
+        values, vectors, errors = values[order], vectors[:, order], np.asarray(errors)[order]
+        scale = max(float(np.max(np.abs(values))), 1e-300) if values.size else 1.0
+        if values.size < k:
+            raise _Incomplete(f"only {values.size} eigenvalues were found, {k} asked for")
+        kth = values[k - 1].real
+        slack = _separable.TIE_RTOL * scale + 10 * float(np.max(errors[:k]))
+        chosen = np.flatnonzero((np.arange(values.size) < k + 2) | (values.real >= kth - slack))
+        refined, refined_vectors, refined_errors = [], [], []
+        for j in chosen:
+            s = values[j]
+            real = abs(s.imag) <= max(10 * errors[j], 1e-12 * scale)
+            if not real and s.imag < 0:
+                continue        # the conjugate of an upper member, added below
+            start = complex(s.real) if real else s
+            s_new, u, backward, error = self._refine(start, vectors[:, j])
+            if not backward <= _RESIDUAL_TOL:
+                s_new, u, error = s, vectors[:, j], errors[j]
+            refined.append(s_new)
+            refined_vectors.append(u)
+            refined_errors.append(error)
+            if s_new.imag != 0:
+                refined.append(np.conj(s_new))
+                refined_vectors.append(np.conj(u))
+                refined_errors.append(refined_errors[-1])
+        refined = np.array(refined, dtype=complex)
+        refined_vectors = np.column_stack(refined_vectors)
+        refined_errors = np.array(refined_errors)
+        keep = _distinct(refined, refined_vectors, refined_errors)
+        refined, refined_vectors = refined[keep], refined_vectors[:, keep]
+        refined_errors = refined_errors[keep]
+        # Two candidates may refine to one eigenvalue; candidates left with no refined value
+        # near them stay, unrefined (the count below says whether they are real).
+        unmatched = []
+        for j in chosen:
+            distance = np.abs(refined - values[j])
+            nearest = int(np.argmin(distance))
+            if distance[nearest] > 10 * (errors[j] + refined_errors[nearest]) \
+                    + 1e-14 * abs(values[j]):
+                unmatched.append(j)
+        if unmatched:
+            refined = np.concatenate([refined, values[unmatched]])
+            refined_vectors = np.column_stack([refined_vectors, vectors[:, unmatched]])
+            refined_errors = np.concatenate([refined_errors, errors[unmatched]])
+        order = _separable.rightmost_order(refined)
+        refined, refined_vectors = refined[order], refined_vectors[:, order]
+        refined_errors = refined_errors[order]
+        if refined.size < k:
+            raise _Incomplete(f"only {refined.size} distinct eigenvalues were found near the "
+                              f"{k} rightmost")
+        kth = refined[k - 1].real
+        tie = _separable.TIE_RTOL * max(float(np.max(np.abs(refined))), 1e-300)
+        # The known points (refined, and the other estimates not close to a refined one) flatten
+        # the argument of det P in the count; the cut goes midway to the next one left.
+        # Estimates within 1e-7 (relative) of a better one are the same eigenvalue.
+        poles = np.asarray(poles, dtype=complex)
+        if poles.size < 2 * self.N and 2 * self.N <= self.rescue_dense_states:
+            # Cheap here, and with every eigenvalue estimated the count needs few points.
+            dense = np.linalg.eigvals(self._dense_A())
+            poles = np.concatenate([poles, _far_from(dense, poles, 1e-7)])
+        poles = np.concatenate([refined, _far_from(poles, refined, 1e-7)])
+        below = poles.real[poles.real < kth - tie - refined_errors[k - 1]]
+        next_re = float(below.max()) if below.size else kth - 0.2 * scale
+        cut = 0.5 * (kth + next_re)
+        count = self._count_right_of(cut, poles)
+        found = int(np.sum(refined.real > cut))
+        if count is None:
+            self.uncertified = (
+                f"the sparse eigenvalues could not be certified complete: the argument-"
+                f"principle count of the zeros of det(s^2 I + s B + L) right of Re s = "
+                f"{cut:.6g} did not converge within {self._count_budget()} factorisations "
+                f"(N={self.N}); the result is uncertified (an eigenvalue may be missing)")
+        elif count != found:
+            raise _Incomplete(f"a count of the zeros of det(s^2 I + s B + L) finds {count} "
+                              f"eigenvalues right of Re s = {cut:.6g}, the shifts found {found}")
+        self._check_accuracy(refined[:k], refined_errors[:k])
+        vector = None
+        if want_vector:
+            vector = self._position_vector(refined_vectors[:, 0])
+        return refined[:k], vector
+
+    def _check_accuracy(self, values, errors):
+        """Record a warning when the estimated errors are large next to ``|Re s|``."""
+        if not self.grounded:
+            return
+        real = np.abs(np.asarray(values).real)
+        errors = np.asarray(errors, dtype=float)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            relative = np.where(real > 0, errors / real, np.where(errors > 0, np.inf, 0.0))
+        worst = float(np.max(relative)) if relative.size else 0.0
+        if worst > _SPARSE_WARN_RTOL:
+            self.inaccurate = (
+                f"the rightmost eigenvalues are only accurate to about {worst:.2g} of |Re s| "
+                f"(their first-order error, eps times the scale of L and B times their "
+                f"condition number, is not small next to the margin); the margin may have "
+                "lost its relative accuracy and its sign")
+
+    def _count_budget(self):
+        return int(min(_COUNT_MAX_FACTORISATIONS, 3e7 / (self.T.nnz + self.N)))
+
+    def _count_right_of(self, cut, poles):
+        """How many eigenvalues of A have ``Re s > cut``; None when the count fails.
+
+        For a symmetric ``T`` and ``-b_min/2 < cut < 0`` only real eigenvalues lie there,
+        and they are counted by Sylvester's inertia of ``P(cut)`` (each eigenvalue branch of
+        the increasing ``P(s)`` crosses zero once between ``cut`` and 0, where ``P = T``
+        is positive semidefinite).  Otherwise by the argument principle on a rectangle that
+        holds the enclosure's part right of ``cut``: the winding of ``det P(s) / prod (s - p)``
+        over the known points ``p`` (which only flatten the argument; the count does not
+        depend on them) plus the number of ``p`` inside.  The boundary is sampled adaptively,
+        finer near the points ``p``, until each step changes ``log`` of the ratio by less
+        than ``pi/4`` on each half, the halves add up to the whole, and the step is shorter
+        than twice the distance to a point ``p`` that lies within ``_POLE_TRUST`` (relative)
+        of it: the points are estimates accurate to that.
+        """
+        scale = self._scale()
+        if self.symmetric and -self.b_min / 2 < cut < 0:
+            lu = self._pencil_lu(complex(cut))
+            if lu is not None and np.array_equal(lu.perm_r, lu.perm_c):
+                pivots = lu.U.diagonal()
+                if np.min(np.abs(pivots)) > 1e-12 * scale:
+                    return int(np.sum(pivots < 0))
+        box = self._enclosure()
+        if self.symmetric:
+            re_bound, im_bound = 0.0, box['omega_max']
+        else:
+            # Re s = (-beta + Re sqrt(beta^2 - 4 ell)) / 2 with Re ell >= alpha_lo and
+            # |Im ell| <= kappa: Re sqrt(.) <= sqrt(max(beta^2 - 4 alpha_lo, 0) + 2 kappa),
+            # largest at beta = b_min.
+            reach = max(self.b_min**2 - 4 * box['alpha_lo'], 0.0) + 2 * box['kappa']
+            re_bound = min(box['radius'], (-self.b_min + math.sqrt(reach)) / 2)
+            im_bound = box['radius']
+        if cut > -self.b_min / 2:
+            # Right of -b_min/2 an eigenvalue has |Im s| <= kappa / (2 (Re s + b_min/2)).
+            im_bound = min(im_bound, box['kappa'] / (2 * (cut + self.b_min / 2)))
+        if cut >= re_bound:
+            return 0
+        # The edges other than Re s = cut keep `margin` from every eigenvalue.
+        margin = 0.5 * (re_bound - cut + im_bound) + 1e-12 * scale
+        right, height = re_bound + margin, im_bound + margin
+        budget = self._count_budget()
+        poles = np.asarray(poles, dtype=complex)
+        evaluations = [0]
+
+        def log_ratio(z):
+            evaluations[0] += 1
+            lu = self._pencil_lu(complex(z))
+            if lu is None:
+                return None
+            pivots = lu.U.diagonal()
+            if np.any(pivots == 0):
+                return None
+            modulus = float(np.sum(np.log(np.abs(pivots))))
+            angle = float(np.sum(np.angle(pivots)))
+            angle += math.pi * (_parity(lu.perm_r) + _parity(lu.perm_c))
+            if poles.size:
+                difference = z - poles
+                modulus -= float(np.sum(np.log(np.abs(difference))))
+                angle -= float(np.sum(np.angle(difference)))
+            return modulus, angle
+
+        corners = [complex(cut, -height), complex(right, -height), complex(right, height),
+                   complex(cut, height)]
+        # First steps short enough that the zeros and points not cancelled, at distance
+        # `margin` or more, cannot turn the argument by 7 pi / 4 on a half step (which the
+        # sampling would not see); closer ones show as local changes and are refined.
+        unmatched = abs(2 * self.N - poles.size) + 8
+        distances = [margin, margin, margin, right - cut]
+        edges = list(zip(corners, corners[1:] + corners[:1]))
+        steps = [max(8, int(math.ceil(abs(stop - start) * unmatched / (11 * distance))))
+                 for (start, stop), distance in zip(edges, distances)]
+        if sum(steps) > budget / 2:
+            return None     # hopeless within the budget: say so at once
+        points = []
+        for (start, stop), count in zip(edges, steps):
+            points.extend(start + (stop - start) * np.arange(count) / count)
+        points.append(corners[0])
+        logs = []
+        for z in points[:-1]:
+            value = log_ratio(z)
+            if value is None:
+                return None
+            logs.append(value)
+        logs.append(logs[0])
+        stack = [(points[j], points[j + 1], logs[j], logs[j + 1])
+                 for j in range(len(points) - 2, -1, -1)]
+        smallest = 1e-13 * (height + abs(cut) + right)
+        guard = _POLE_TRUST * scale
+
+        def change(fa, fb):
+            angle = (fb[1] - fa[1] + math.pi) % (2 * math.pi) - math.pi
+            return complex(fb[0] - fa[0], angle)
+
+        total = 0.0
+        while stack:
+            a, b, fa, fb = stack.pop()
+            if evaluations[0] >= budget or abs(b - a) < smallest:
+                return None
+            middle = 0.5 * (a + b)
+            fm = log_ratio(middle)
+            if fm is None:
+                return None
+            whole, first, second = change(fa, fb), change(fa, fm), change(fm, fb)
+            near = _segment_distance(a, b, poles) if poles.size else math.inf
+            # Both halves small and adding up to the whole: no 2 pi slipped through unseen.
+            # A point p closer than `guard` may be a zero's estimate on the other side of the
+            # boundary: the two would cancel in the sampled ratio unless steps stay short
+            # next to p.  Further away, p and its zero are on the same side.
+            if max(abs(first.real), abs(first.imag), abs(second.real),
+                   abs(second.imag)) <= math.pi / 4 \
+                    and abs(first + second - whole) <= 1e-2 \
+                    and (abs(b - a) <= 2 * near or near > guard):
+                total += first.imag + second.imag
+                continue
+            stack.append((middle, b, fm, fb))
+            stack.append((a, middle, fa, fm))
+        inside = int(np.sum((poles.real > cut) & (poles.real < right)
+                            & (np.abs(poles.imag) < height)))
+        return int(round(total / (2 * math.pi))) + inside
+
+    def _perron_certifies(self, s, x):
+        """Is the real eigenvalue `s` with position vector `x` certainly the rightmost?
+
+        For real ``s`` in ``(-b_min/2, 0]`` the matrix ``P(s) = s^2 I + s B + T`` is a
+        symmetric Z-matrix that increases with ``s`` (``P(s) - P(r) = (s - r)(s + r + B)``),
+        so each of its eigenvalue branches crosses zero at most once there, and the rightmost
+        real eigenvalue of the pencil is where the smallest branch does.  The smallest
+        branch's null vector is the positive Perron vector (connected vehicles), while no
+        other eigenvector has one sign.  A one-signed ``x`` thus certifies that no real
+        eigenvalue lies right of ``s``; non-real ones have ``Re <= -b_min/2`` (enclosure).
+        """
+        if abs(s.imag) > 1e-12 * abs(s) or not -self.b_min / 2 < s.real < 0:
+            return False
+        x = np.asarray(x)
+        if np.max(np.abs(x.imag)) > 1e-8 * np.max(np.abs(x)):
+            x = x * np.exp(-1j * np.angle(x[np.argmax(np.abs(x))]))
+        x = x.real
+        x = x if x[np.argmax(np.abs(x))] > 0 else -x
+        return bool(np.min(x) > 1e-8 * np.max(x))
+
+    def _dense_A(self):
+        N = self.N
+        return np.block([[np.zeros((N, N)), np.eye(N)],
+                         [-self.T.toarray(), -np.diag(self.b)]])
+
+    @staticmethod
+    def _merge(discs, N):
+        """Union of the eigenvalues of all discs (with mirror images), once per eigenvector.
+
+        Values within their error estimates of each other are one eigenvalue unless their
+        eigenvectors are independent (:func:`_distinct`): a value found in several discs, or
+        twice in one (a spurious copy of a poorly resolved Ritz value), is kept once, while a
+        multiple eigenvalue keeps one value per independent eigenvector.  Returns the values,
+        their position vectors and error estimates.
+        """
+        values, vectors, errors = [], [], []
+        for disc in discs:
+            disc_values, disc_vectors, disc_errors = disc[2], disc[3][:N], disc[4]
+            values += [disc_values, np.conj(disc_values)]
+            vectors += [disc_vectors, np.conj(disc_vectors)]
+            errors += [disc_errors, disc_errors]
+        values, vectors, errors = np.concatenate(values), np.hstack(vectors), \
+            np.concatenate(errors)
+        keep = _distinct(values, vectors, errors)
+        return values[keep], vectors[:, keep], errors[keep]
+
+    def _chords(self, discs, omega):
+        """Intervals of Re s covered at heights omega by each disc and its mirror image."""
+        centres = np.array([d[0] for d in discs] + [np.conj(d[0]) for d in discs])
+        radii = np.array([d[1] for d in discs] * 2) * (1 - 1e-9)
+        half = np.sqrt(np.maximum(radii[None, :]**2 - (omega[:, None] - centres.imag)**2, 0))
+        inside = radii[None, :]**2 >= (omega[:, None] - centres.imag)**2
+        return centres.real - half, centres.real + half, inside
+
+    def _uncovered(self, discs, bound, box):
+        """Lowest point (omega, re_lo, re_hi) of the enclosure right of `bound` not covered."""
+        radii = [d[1] for d in discs]
+        omega_max = box['omega_max']
+        step = max(min(radii) / 16, omega_max / 20000) if omega_max > 0 else 1.0
+        count = int(min(max(omega_max / step, 1), 20000)) + 1
+        omega = np.linspace(0.0, omega_max, count)
+        right = self._top(omega, box)
+        left = np.where(omega > 0, max(bound, box['left']), bound)
+        need = right > left
+        if not need.any():
+            return None
+        lo, hi, inside = self._chords(discs, omega)
+        reach = np.where(need, left, np.inf)
+        # Sweep the chords from the left: `reach` is how far each row is covered.
+        order = np.argsort(lo, axis=1)
+        lo_sorted = np.take_along_axis(lo, order, axis=1)
+        hi_sorted = np.take_along_axis(hi, order, axis=1)
+        ok_sorted = np.take_along_axis(inside, order, axis=1)
+        for j in range(lo.shape[1]):
+            usable = ok_sorted[:, j] & (lo_sorted[:, j] <= reach)
+            reach = np.where(usable, np.maximum(reach, hi_sorted[:, j]), reach)
+        failing = np.flatnonzero(need & (reach < right))
+        if failing.size == 0:
+            return None
+        row = failing[0]
+        return float(omega[row]), float(reach[row]), float(right[row])
+
+    @staticmethod
+    def _next_shift(gap, discs):
+        omega, lo, hi = gap
+        lo = max(lo, -1e300)
+        if not math.isfinite(hi):
+            hi = lo + max(discs[-1][1], 1e-300)
+        width = (hi - lo) / 2
+        radius = discs[-1][1]
+        rise = 0.7 * math.sqrt(max(radius**2 - width**2, 0.0))
+        return complex(lo + width, omega + rise)
+
+    def _quadratic_vector(self, discs, target):
+        best, vector = math.inf, None
+        for _, _, values, vectors, _ in discs:
+            for mirrored in (False, True):
+                candidate = np.conj(values) if mirrored else values
+                index = int(np.argmin(np.abs(candidate - target)))
+                distance = abs(candidate[index] - target)
+                if distance < best:
+                    column = vectors[:self.N, index]
+                    best, vector = distance, np.conj(column) if mirrored else column
+        return self._position_vector(vector)
