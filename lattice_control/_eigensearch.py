@@ -1,6 +1,7 @@
 """Certified rightmost eigenvalues of a formation's closed loop (the sparse eigen-search)."""
 
 import math
+import time
 
 import numpy as np
 import scipy.linalg as la
@@ -11,6 +12,7 @@ from scipy.spatial import cKDTree
 
 from . import _separable, _spectral
 from .exceptions import MarginNoConvergence
+from ._threads import single_threaded_blas
 from .statesp import DENSE_MAX_STATES
 
 __all__ = []
@@ -28,8 +30,10 @@ _RITZ_TOL = 1e-6
 _REFINE_STEPS = 6
 # The seed of the Krylov start vectors when no rng is given (reproducible results).
 _DEFAULT_SEED = 1234
-# Most LU factorisations of P(s) that one argument-principle count may use.
+# Most LU factorisations of P(s) that one argument-principle count may use, and most
+# wall time, in multiples of the first Krylov run (shift-invert Arnoldi) of the search.
 _COUNT_MAX_FACTORISATIONS = 3000
+_COUNT_TIME_FACTOR = 20
 # Relative accuracy (of the scale of T and B) assumed of the eigenvalue estimates that
 # flatten the argument in a count.
 _POLE_TRUST = 1e-9
@@ -127,6 +131,239 @@ def _from_log(log_magnitude, phase):
     return np.exp(shifted) * phase
 
 
+# -- the field-of-values certificate (uniform damping, any grounded M-matrix L) ------------
+#
+# With uniform damping b the closed-loop eigenvalues are the roots of s^2 + b s + lambda over
+# the eigenvalues lambda of L.  The curve Re s = -sigma (0 < sigma < b/2) is the image of the
+# parabola {lambda = v + c^2 / q + i c} with v = b sigma - sigma^2, q = (b - 2 sigma)^2: from
+# s = -sigma + i w, lambda = -s^2 - b s = v + w^2 + i w (2 sigma - b).  Every lambda strictly
+# right of it, in P(sigma) = {a + i c : a > v + c^2 / q}, has both roots left of -sigma, and
+# P(sigma) is convex.
+#
+# Every eigenvalue of L is one of K = D L D^-1 for any positive diagonal D, so it lies in the
+# field of values W(K) = {u^* K u : |u| = 1}, which lies in each half plane
+# {a cos t + c sin t >= lambda_min(cos t H + sin t F)} with H = (K + K^T)/2, F = (K - K^T)/(2i)
+# (the Hermitian parts of K and of e^{-it} K).  The Perron root lambda_1 of L (real, of least
+# real part) has positive right and left vectors x and y; with d = sqrt(y / x), z = d x is a
+# right eigenvector of K and of K^T, so that lambda_min(H) = lambda_1: the half plane at t = 0
+# touches W(K) at lambda_1.  Lower bounds of lambda_min(cos t H + sin t F) cost one sparse
+# product each, without a factorisation:
+#
+# * comparison matrix: for Hermitian M, u^* M u >= |u|^T M' |u| with M' = diag(Re M) - |offdiag
+#   M| (a symmetric Z-matrix), and lambda_min(M') >= min_i (M' p)_i / p_i for any p > 0
+#   (Collatz-Wielandt).  Here |M_ij| = cos t |H_ij| + e_ij with e_ij = sin^2 t S_ij^2 /
+#   (sqrt(cos^2 t H_ij^2 + sin^2 t S_ij^2) + cos t |H_ij|) >= 0 (S = (K - K^T)/2), so with p = z
+#   the bound is min_i (cos t (H z)_i / z_i - (E z)_i / z_i), and (H z)_i / z_i is the mean of
+#   the quotients (L x)_i / x_i and (L^T y)_i / y_i, which Collatz-Wielandt also bounds:
+#   lambda_1 in [min_i (L x)_i / x_i, max_i (L x)_i / x_i].
+# * The quotients are evaluated in double-double arithmetic, with x and y carried as float
+#   pairs (the ARPACK vector and one step of inverse iteration's correction): a float vector
+#   alone leaves a residual of eps ||L|| next to lambda_1 ~ ||L|| / n^2, which would bound the
+#   certificate at eps n^2 (2e-10 at n = 1000).
+#
+# The half planes at angles t_0 = 0 < t_1 < ... < t_m = pi/2 (and their mirror images, K being
+# real) cut out a polygon that holds W(K); it lies in P(sigma) when each vertex does (P is
+# convex and the last edge is a horizontal ray).  Then Re s <= -sigma for every eigenvalue of
+# A.  The angles grow geometrically from one small enough for the vertex next to lambda_1,
+# and a failing vertex gets an angle between its two.
+_FOV_MAX_ANGLES = 200
+# Relative safety factor on the products that enter the comparison bound in plain float.
+_FOV_SAFETY = 1e-12
+
+
+def _two_sum(a, b):
+    s = a + b
+    bb = s - a
+    return s, (a - (s - bb)) + (b - bb)
+
+
+def _split(a):
+    c = 134217729.0 * a         # 2^27 + 1 (Dekker)
+    high = c - (c - a)
+    return high, a - high
+
+
+def _two_product(a, b):
+    p = a * b
+    ah, al = _split(a)
+    bh, bl = _split(b)
+    return p, ((ah * bh - p) + ah * bl + al * bh) + al * bl
+
+
+class _Ell:
+    """Rows of a sparse matrix padded to equal length, for slot-wise double-double sums."""
+
+    def __init__(self, matrix):
+        matrix = sp.csr_array(matrix)
+        matrix.sum_duplicates()
+        counts = np.diff(matrix.indptr)
+        width = int(counts.max()) if counts.size else 0
+        n = matrix.shape[0]
+        self.columns = np.zeros((width, n), dtype=np.intp)
+        self.values = np.zeros((width, n))
+        rows = np.repeat(np.arange(n), counts)
+        slot = np.arange(matrix.nnz) - matrix.indptr[rows]
+        self.columns[slot, rows] = matrix.indices
+        self.values[slot, rows] = matrix.data
+        self.absolute = np.abs(self.values)
+
+    def product(self, high, low):
+        """``M (high + low)`` as a float pair, and a bound on its rounding error."""
+        total, error = np.zeros(high.size), np.zeros(high.size)
+        size_high, size_low = np.zeros(high.size), np.zeros(high.size)
+        for values, columns, absolute in zip(self.values, self.columns, self.absolute):
+            p, e = _two_product(values, high[columns])
+            total, e2 = _two_sum(total, p)
+            error += e + e2 + values * low[columns]
+            size_high += absolute * np.abs(high[columns])
+            size_low += absolute * np.abs(low[columns])
+        total, error = _two_sum(total, error)
+        eps = np.finfo(float).eps
+        width = self.values.shape[0]
+        # The pair loses at most a few eps^2 of each term of `high` (the float sum of the
+        # small parts, error, holds them to eps of its own size), and eps of the `low` terms.
+        bound = (4 * width + 8) * eps * (eps * size_high + size_low) \
+            + 4 * eps * np.abs(error)
+        return total, error, bound
+
+
+def _quotients(ell, high, low):
+    """Enclosures ``[lo, hi]`` of ``(M v)_i / v_i`` for ``v = high + low > 0`` (exact reals)."""
+    total, error, bound = ell.product(high, low)
+    value = total + error
+    denominator = high + low
+    eps = np.finfo(float).eps
+    quotient = value / denominator
+    spread = bound / denominator + 4 * eps * np.abs(quotient)
+    return quotient - spread, quotient + spread
+
+
+def _pair_residual(ell, lam, high, low):
+    """``lam (high + low) - M (high + low)`` accurate to its own size (float)."""
+    total, error, _ = ell.product(high, low)
+    p, e = _two_product(np.full(high.size, lam), high)
+    r, e2 = _two_sum(p, -total)
+    return r + (e2 + e - error + lam * low)
+
+
+class _FovPolygon:
+    """Half planes that hold the field of values of ``K = D L D^-1``, ``D = sqrt(y / x)``.
+
+    `h_lower` bounds ``(H z)_i / z_i`` from below (``z = sqrt(x y)``), computed by the
+    caller in double-double arithmetic; the other terms of the comparison bound are
+    nonnegative corrections, computed in float with a relative safety factor.
+    """
+
+    def __init__(self, L, x, y, h_lower):
+        N = L.shape[0]
+        off = sp.coo_array(L)
+        keep = off.row != off.col
+        rows, cols, weights = off.row[keep], off.col[keep], -off.data[keep]
+        d = np.sqrt(y / x)
+        self.z = np.sqrt(x * y)
+        k = weights * d[rows] / d[cols]
+        # |K_ij| and |K_ji| on the union of both patterns (coordinates listed in both
+        # orientations, so both arrays get the same canonical pattern).
+        both_rows, both_cols = np.concatenate([rows, cols]), np.concatenate([cols, rows])
+        zeros = np.zeros_like(k)
+        direct = sp.csr_array((np.concatenate([k, zeros]), (both_rows, both_cols)),
+                              shape=(N, N))
+        reverse = sp.csr_array((np.concatenate([zeros, k]), (both_rows, both_cols)),
+                               shape=(N, N))
+        direct.sum_duplicates()
+        reverse.sum_duplicates()
+        self.pattern = direct
+        self.h = 0.5 * (direct.data + reverse.data)
+        eps = np.finfo(float).eps
+        self.s = 0.5 * np.abs(direct.data - reverse.data) + 8 * eps * self.h
+        self.h_lower = h_lower
+        self.angles = {}
+
+    def bound(self, t):
+        """``(c, s, m)``: ``a c + b s >= m`` on the field of values (``w = a + i b``)."""
+        if t not in self.angles:
+            c, s = (0.0, 1.0) if t == math.pi / 2 else (math.cos(t), math.sin(t))
+            h, skew = self.h, self.s
+            extra = s * s * skew * skew / (np.sqrt(c * c * h * h + s * s * skew * skew)
+                                           + c * h)
+            matrix = sp.csr_array((extra, self.pattern.indices, self.pattern.indptr),
+                                  shape=self.pattern.shape)
+            correction = (matrix @ self.z) / self.z * (1 + _FOV_SAFETY)
+            m = float(np.min(c * self.h_lower - correction))
+            self.angles[t] = (c, s, m)
+        return self.angles[t]
+
+    def vertices(self, ts):
+        """Consecutive intersections of the half planes' lines (lower half plane)."""
+        points = []
+        for t0, t1 in zip(ts, ts[1:]):
+            c0, s0, m0 = self.bound(t0)
+            c1, s1, m1 = self.bound(t1)
+            det = math.sin(t1 - t0)
+            points.append(((m0 * s1 - s0 * m1) / det, (c0 * m1 - m0 * c1) / det))
+        return points
+
+    @staticmethod
+    def _inside(point, b, sigma):
+        a, c = point
+        v, q = b * sigma - sigma * sigma, (b - 2 * sigma)**2
+        return a - v - c * c / q >= 4 * np.finfo(float).eps * abs(a)
+
+    def certify(self, b, sigma):
+        """True when the polygon lies right of the parabola of ``Re s = -sigma``."""
+        if not 0 < sigma < b / 2:
+            return False
+        v, q = b * sigma - sigma * sigma, (b - 2 * sigma)**2
+        c0, _, m0 = self.bound(0.0)
+        if not m0 > v:
+            return False
+        # First angle: the vertex next to lambda_1 sits at height ~ t (e + m0/2), e the
+        # skew correction's curvature; it must stay within sqrt(q (m0 - v)) of the axis.
+        probe = 1e-3
+        e = max(m0 * math.cos(probe) - self.bound(probe)[2], 0.0) / probe**2
+        first = min(0.5 * math.sqrt(q * (m0 - v)) / (e + m0 / 2 + 1e-300), 0.5)
+        ts = [0.0]
+        t = first
+        while t < math.pi / 2:
+            ts.append(t)
+            t *= 4
+        ts.append(math.pi / 2)
+        while len(ts) <= _FOV_MAX_ANGLES:
+            failing = [j for j, point in enumerate(self.vertices(ts))
+                       if not self._inside(point, b, sigma)]
+            if not failing:
+                self.accepted = ts
+                return True
+            inserted = []
+            for j in failing:
+                t0, t1 = ts[j], ts[j + 1]
+                c, s, m = self.bound(t1)
+                if m < c * v - q * s * s / (4 * c if c > 0 else 1e-300):
+                    return False        # the half plane itself cuts the parabola
+                if t1 - t0 <= 1e-9 * t1:
+                    return False
+                inserted.append(t1 / 8 if t0 == 0 else math.sqrt(t0 * t1))
+            ts = sorted(set(ts) | set(inserted))
+        return False
+
+    def best_margin(self, b, sigma):
+        """The largest margin below `sigma` that the angles computed so far prove, or None."""
+        ts = sorted(self.angles)
+        if len(ts) < 2 or ts[0] != 0.0 or ts[-1] != math.pi / 2:
+            ts = sorted(set(ts) | {0.0, math.pi / 2} | {math.pi / 2 / 4**j for j in range(1, 12)})
+        points = self.vertices(ts)
+        lo, hi = -b, min(sigma, 0.5 * b * (1 - 1e-12))
+        if not all(self._inside(p, b, lo) for p in points):
+            return None
+        for _ in range(60):
+            middle = 0.5 * (lo + hi)
+            if all(self._inside(p, b, middle) for p in points):
+                lo = middle
+            else:
+                hi = middle
+        return lo
+
+
 # -- sparse method ---------------------------------------------------------------------------
 def _splu(matrix, symmetric):
     """Sparse LU with a symmetric fill-reducing ordering (and diagonal pivots when allowed)."""
@@ -168,6 +405,10 @@ class _SparseSolver:
         # Set to a message when a result could not be certified complete, or accurate.
         self.uncertified = None
         self.inaccurate = None
+        # The best lower bound on the margin proved on the way (None: none), and the time of
+        # the first Krylov run, which bounds the cost of the count.
+        self.lower_bound = None
+        self.first_run_seconds = None
         self._pattern = None
         self._norm = None
 
@@ -187,8 +428,11 @@ class _SparseSolver:
         tolerances = [0] * (_RETRIES + 1) + ([relaxed] if relaxed else [])
         for attempt, tol in enumerate(tolerances):
             try:
-                return solver(operator, k=nev, which='LM', v0=v0, ncv=ncv, maxiter=maxiter,
-                              tol=tol)
+                # ARPACK's orthogonalisations are small dense products, many per step: one
+                # BLAS thread (the factorisation behind `operator` is done already).
+                with single_threaded_blas():
+                    return solver(operator, k=nev, which='LM', v0=v0, ncv=ncv,
+                                  maxiter=maxiter, tol=tol)
             except spla.ArpackNoConvergence as exc:
                 partial = np.asarray(exc.eigenvalues)
                 ncv = min(n, 2 * ncv)
@@ -304,7 +548,87 @@ class _SparseSolver:
             if want_vector:
                 vector = self._position_vector(q)
             return values, vector
+        if k == 1 and self.uniform and self.grounded:
+            found = self._fov_margin(want_vector)
+            if found is not None:
+                return found
         return self._quadratic(k, want_vector)
+
+    # Uniform damping, any grounded M-matrix L: the Perron root and a field-of-values proof -
+    def _fov_margin(self, want_vector):
+        """The margin's eigenvalue, certified by the field of values, or None.
+
+        See the comment above :func:`_two_sum`.  One sparse LU of ``L`` serves the right and
+        left Perron vectors (ARPACK on ``L^-1`` and ``L^-T``) and their refinement; the
+        certificate costs a few sparse products.  Sets ``self.lower_bound`` to the best
+        margin the polygon proves (also when it does not reach ``tol``) and returns None
+        when the Perron vectors are not positive, ``lambda_1 >= b^2/4`` or the polygon does
+        not lie in the parabola of ``(1 - tol)`` times the margin.
+        """
+        N, L, b = self.N, sp.csr_array(self.T), self.b_min
+        started = time.perf_counter()
+        lu = _splu(L, False)
+        right = self._perron(lu, N, 'N')
+        left = self._perron(lu, N, 'T') if right is not None else None
+        self.first_run_seconds = time.perf_counter() - started
+        if left is None:
+            return None
+        (x, x_low), (y, y_low) = right, left
+        forward, backward = _Ell(L), _Ell(L.T)
+        for _ in range(2):      # inverse iteration on the pairs: x + x_low ~ L^-1 lam x
+            lam = self._rayleigh_lambda(forward, x, x_low, y, y_low)
+            x_low = x_low + lu.solve(_pair_residual(forward, lam, x, x_low))
+            y_low = y_low + lu.solve(_pair_residual(backward, lam, y, y_low), trans='T')
+        if not (np.all(x + x_low > 0) and np.all(y + y_low > 0)
+                and np.all(np.isfinite(x_low)) and np.all(np.isfinite(y_low))):
+            return None
+        qx_lo, qx_hi = _quotients(forward, x, x_low)
+        qy_lo, qy_hi = _quotients(backward, y, y_low)
+        lam_lo = max(float(qx_lo.min()), float(qy_lo.min()))
+        lam_hi = min(float(qx_hi.max()), float(qy_hi.max()))
+        lam = min(max(self._rayleigh_lambda(forward, x, x_low, y, y_low), lam_lo), lam_hi)
+        if not 0 < lam_lo <= lam_hi < b * b / 4:
+            return None
+        sigma_1 = float(-_spectral.closed_loop_roots(np.array([lam]), b)[0].real[0])
+        sigma_hi = float(-_spectral.closed_loop_roots(np.array([lam_hi]), b)[0].real[0])
+        # Lower bounds of (H z)_i / z_i for z = sqrt(x y) (exact in the pairs' values).
+        h_lower = 0.5 * (qx_lo + qy_lo)
+        polygon = _FovPolygon(L, x + x_low, y + y_low, h_lower)
+        target = sigma_1 * (1 - self.tol)
+        proved = polygon.certify(b, target)
+        self.lower_bound = target if proved else polygon.best_margin(b, target)
+        if not proved or sigma_hi > sigma_1 * (1 + self.tol):
+            return None
+        s = complex(-sigma_1)
+        self._check_accuracy(np.array([s]), [sigma_1 * self.tol])
+        vector = None
+        if want_vector:
+            vector = (x + x_low).astype(complex)
+        return np.array([s]), vector
+
+    def _perron(self, lu, N, trans):
+        """The Perron vector of ``L`` (``trans='N'``) or ``L^T``, positive, largest entry 1."""
+        operator = spla.LinearOperator((N, N), dtype=float,
+                                       matvec=lambda r: lu.solve(np.asarray(r).ravel(),
+                                                                 trans=trans))
+        try:
+            theta, vectors = self._arpack(spla.eigs, operator, 1, np.ones(N))
+        except _Unconverged:
+            return None
+        u = vectors[:, 0]
+        u = u * np.exp(-1j * np.angle(u[np.argmax(np.abs(u))]))
+        if abs(theta[0].imag) > 1e-12 * abs(theta[0]) \
+                or np.max(np.abs(u.imag)) > 1e-8 * np.max(np.abs(u)):
+            return None
+        u = u.real / np.max(u.real)
+        if not np.min(u) > 0:
+            return None         # underflow (long mistuned lattices), or not the Perron pair
+        return u, np.zeros(N)
+
+    @staticmethod
+    def _rayleigh_lambda(forward, x, x_low, y, y_low):
+        total, error, _ = forward.product(x, x_low)
+        return float(np.dot(y + y_low, total + error) / np.dot(y + y_low, x + x_low))
 
     # General case: shift-invert Arnoldi on A with a covering of the enclosure ---------------
     def _enclosure(self):
@@ -408,7 +732,11 @@ class _SparseSolver:
                     return _separable.sort_rightmost(values), vector
         for _ in range(self.max_shifts):
             # Looser than for a value returned as is: these are refined before they are.
+            started = time.perf_counter()
             values, vectors, radius, errors = self._run_shift(sigma, nev, _RITZ_TOL)
+            if not discs:
+                self.first_run_seconds = max(self.first_run_seconds or 0.0,
+                                             time.perf_counter() - started)
             if values is None:
                 converged = vectors
                 if n <= self.rescue_dense_states:
@@ -680,8 +1008,10 @@ class _SparseSolver:
             self.uncertified = (
                 f"the sparse eigenvalues could not be certified complete: the argument-"
                 f"principle count of the zeros of det(s^2 I + s B + L) right of Re s = "
-                f"{cut:.6g} did not converge within {self._count_budget()} factorisations "
-                f"(N={self.N}); the result is uncertified (an eigenvalue may be missing)")
+                f"{cut:.6g} did not converge within its budget ({self._count_budget()} "
+                f"factorisations, {_COUNT_TIME_FACTOR} times the first Krylov run) "
+                f"(N={self.N}); the result is uncertified (an eigenvalue may be missing); "
+                + self._bound_note())
         elif count != found:
             raise _Incomplete(f"a count of the zeros of det(s^2 I + s B + L) finds {count} "
                               f"eigenvalues right of Re s = {cut:.6g}, the shifts found {found}")
@@ -690,6 +1020,23 @@ class _SparseSolver:
         if want_vector:
             vector = self._position_vector(refined_vectors[:, 0])
         return refined[:k], vector
+
+    def _bound_note(self):
+        """What is proved about the margin when the search is not certified."""
+        bound = self.lower_bound
+        if bound is None and self.grounded:
+            if self.symmetric:
+                # Real eigenvalues of a grounded symmetrisable formation are negative, and
+                # non-real ones have Re s <= -b_min/2.
+                bound = 0.0
+            else:
+                box = self._enclosure()
+                reach = max(self.b_min**2 - 4 * box['alpha_lo'], 0.0) + 2 * box['kappa']
+                bound = -min(box['radius'], (-self.b_min + math.sqrt(reach)) / 2)
+        if bound is None:
+            return "no lower bound on the margin was proved"
+        return (f"the margin is proved to be at least {bound:.6g} (every eigenvalue has "
+                f"Re s <= {-bound:.6g})")
 
     def _check_accuracy(self, values, errors):
         """Record a warning when the estimated errors are large next to ``|Re s|``."""
@@ -753,9 +1100,15 @@ class _SparseSolver:
         budget = self._count_budget()
         poles = np.asarray(poles, dtype=complex)
         evaluations = [0]
+        # A count costs at most _COUNT_TIME_FACTOR times the first Krylov run: beyond that
+        # an uncertified result with its bound is worth more than minutes of work.
+        deadline = math.inf if self.first_run_seconds is None else \
+            time.perf_counter() + _COUNT_TIME_FACTOR * max(self.first_run_seconds, 1e-3)
 
         def log_ratio(z):
             evaluations[0] += 1
+            if time.perf_counter() > deadline:
+                return None
             lu = self._pencil_lu(complex(z))
             if lu is None:
                 return None

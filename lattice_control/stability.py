@@ -192,6 +192,10 @@ class StabilityMargin(ScalarResult):
     mode_shape : ndarray of complex or None
         The eigenvector's position part on the lattice (see the module docstring), when
         asked for.
+    certified : bool
+        False when the sparse method could not prove that no eigenvalue lies further right
+        (a ``UserWarning`` then gives the lower bound on the margin that was proved); the
+        exact and dense methods compute every eigenvalue and are always certified.
 
     Examples
     --------
@@ -202,11 +206,11 @@ class StabilityMargin(ScalarResult):
     (True, True, True)
     """
 
-    __slots__ = _fields = ('eigenvalue', 'method', 'mode_shape')
+    __slots__ = _fields = ('eigenvalue', 'method', 'mode_shape', 'certified')
 
-    def __new__(cls, margin, eigenvalue, method, mode_shape=None):
+    def __new__(cls, margin, eigenvalue, method, mode_shape=None, certified=True):
         return super().__new__(cls, margin, eigenvalue=complex(eigenvalue), method=method,
-                               mode_shape=mode_shape)
+                               mode_shape=mode_shape, certified=bool(certified))
 
     @property
     def margin(self):
@@ -214,13 +218,16 @@ class StabilityMargin(ScalarResult):
         return float(self)
 
     def __reduce__(self):
-        return (type(self), (float(self), self.eigenvalue, self.method, self.mode_shape))
+        return (type(self), (float(self), self.eigenvalue, self.method, self.mode_shape,
+                             self.certified))
 
     def __repr__(self):
         shape = '' if self.mode_shape is None else \
             f", mode_shape=<{' x '.join(map(str, self.mode_shape.shape))} array>"
+        certified = '' if self.certified else ', certified=False'
         return (f"StabilityMargin(margin={self.margin:.6g}, eigenvalue="
-                f"{_format_complex(self.eigenvalue)}, method={self.method!r}{shape})")
+                f"{_format_complex(self.eigenvalue)}, method={self.method!r}{shape}"
+                f"{certified})")
 
 
 # -- argument handling -----------------------------------------------------------------------
@@ -397,10 +404,10 @@ def stability_margin(sys, method='auto', *, mode_shape=False, rng=None, **kwargs
         _warn_ungrounded()
         shape = _null_mode(target.formation) if mode_shape else None
         return StabilityMargin(0.0, 0j, method, shape)
-    values, vector, method = _compute(target, method, 1, bool(mode_shape),
-                                      auto=requested == 'auto', rng=rng)
+    values, vector, method, certified = _compute(target, method, 1, bool(mode_shape),
+                                                 auto=requested == 'auto', rng=rng)
     s = complex(values[0])
-    return StabilityMargin(float(-s.real), s, method, vector)
+    return StabilityMargin(float(-s.real), s, method, vector, certified)
 
 
 def least_stable_eigenvalues(sys, k, method='auto', *, rng=None, **kwargs):
@@ -469,23 +476,23 @@ def least_stable_eigenvalues(sys, k, method='auto', *, rng=None, **kwargs):
     method = target.resolve(requested)
     if target.formation is not None and not target.formation.is_grounded:
         _warn_ungrounded()
-    values, _, _ = _compute(target, method, k, False, auto=requested == 'auto', rng=rng)
+    values, _, _, _ = _compute(target, method, k, False, auto=requested == 'auto', rng=rng)
     return values
 
 
 def _compute(target, method, k, want_vector, auto=False, rng=None):
-    """``(values, vector, method)``: the `k` rightmost eigenvalues by `method`.
+    """``(values, vector, method, certified)``: the `k` rightmost eigenvalues by `method`.
 
     With `auto`, a dense result whose estimated relative accuracy is poor (a tiny margin
     next to ``||A||``, or an ill-conditioned eigenvalue) is replaced by the sparse one.
     """
     if method == 'exact':
-        return _exact(target.formation, k, want_vector) + ('exact',)
+        return _exact(target.formation, k, want_vector) + ('exact', True)
     if method == 'dense':
         values, vector = _dense(target, k, want_vector)
         error = _dense_relative_error(target, values)
         if error <= (_AUTO_DENSE_RTOL if auto else _DENSE_WARN_RTOL):
-            return values, vector, 'dense'
+            return values, vector, 'dense', True
         if auto and target.formation is not None:
             try:
                 return _compute(target, 'sparse', k, want_vector, rng=rng)
@@ -497,7 +504,7 @@ def _compute(target, method, k, want_vector, auto=False, rng=None):
             "the margin has lost its relative accuracy (and may have the wrong sign); use "
             "method='sparse' (a Formation) for a relatively accurate value",
             UserWarning, stacklevel=3)
-        return values, vector, 'dense'
+        return values, vector, 'dense', True
     solver = _SparseSolver(target.formation, rng, max_shifts=_MAX_SHIFTS,
                            rescue_dense_states=_RESCUE_DENSE_STATES)
     values, vector = solver.solve(k, want_vector)
@@ -506,7 +513,7 @@ def _compute(target, method, k, want_vector, auto=False, rng=None):
     for message in (solver.uncertified, solver.inaccurate):
         if message is not None:
             warnings.warn(message, UserWarning, stacklevel=3)
-    return values, vector, 'sparse'
+    return values, vector, 'sparse', solver.uncertified is None
 
 
 # -- mode shapes -----------------------------------------------------------------------------
