@@ -34,6 +34,8 @@ _DEFAULT_SEED = 1234
 # wall time, in multiples of the first Krylov run (shift-invert Arnoldi) of the search.
 _COUNT_MAX_FACTORISATIONS = 3000
 _COUNT_TIME_FACTOR = 20
+# ... but never less than this (small formations certify in well under it).
+_COUNT_MIN_SECONDS = 10.0
 # Relative accuracy (of the scale of T and B) assumed of the eigenvalue estimates that
 # flatten the argument in a count.
 _POLE_TRUST = 1e-9
@@ -1103,7 +1105,8 @@ class _SparseSolver:
         # A count costs at most _COUNT_TIME_FACTOR times the first Krylov run: beyond that
         # an uncertified result with its bound is worth more than minutes of work.
         deadline = math.inf if self.first_run_seconds is None else \
-            time.perf_counter() + _COUNT_TIME_FACTOR * max(self.first_run_seconds, 1e-3)
+            time.perf_counter() + max(_COUNT_TIME_FACTOR * self.first_run_seconds,
+                                      _COUNT_MIN_SECONDS)
 
         def log_ratio(z):
             evaluations[0] += 1

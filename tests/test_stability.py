@@ -15,7 +15,7 @@ import scipy.sparse.linalg as spla
 from hypothesis import given, settings, strategies as st
 
 import lattice_control as lc
-from lattice_control import _separable, stability
+from lattice_control import _eigensearch, _separable, stability
 
 K0, B0 = 0.01, 0.5             # the paper's gains for Figs. Eig-trend-early and mistuning
 K0_UNDER, B0_UNDER = 1.0, 0.05  # lightly damped: complex least stable modes
@@ -720,3 +720,146 @@ def test_rng_sets_the_krylov_start_vectors():
         assert other.margin == pytest.approx(expected, rel=1e-9)
     with pytest.raises(TypeError, match="unrecognized keyword"):
         lc.stability_margin(f, seed=3)
+
+
+# -- heterogeneous formations: random per-edge gains, random damping --------------------------
+def _uniform_damping_reference(formation):
+    """Rightmost closed-loop eigenvalue for uniform damping b, from numpy's eigenvalues of L.
+
+    Each eigenvalue lambda of L gives s^2 + b s + lambda = 0; the root s+ = lambda / s-,
+    s- = -(b + sqrt(b^2 - 4 lambda)) / 2 (principal root), has no cancellation, so the
+    reference is accurate to eps ||L|| over |ds/dlambda|, not eps ||A||."""
+    b = formation.uniform_damping
+    lam = np.linalg.eigvals(formation.laplacian.toarray()).astype(complex)
+    s_minus = -(b + np.sqrt(b * b - 4 * lam)) / 2
+    s_plus = lam / s_minus
+    return s_plus[np.argmax(s_plus.real)]
+
+
+@st.composite
+def heterogeneous_formations(draw):
+    """Gains drawn independently per directed edge, k0 (1 +- spread), on 1-D..3-D lattices
+    with reference faces; uniform or random damping, weak or strong."""
+    D = draw(st.integers(1, 3))
+    top = {1: 30, 2: 7, 3: 4}[D]
+    shape = tuple(draw(st.lists(st.integers(3, top), min_size=D, max_size=D)))
+    lattice = lc.Lattice(shape, references=_faces(D, draw))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    spread = draw(st.sampled_from([0.0, 0.05, 0.2, 0.5, 0.9]))
+    k0 = draw(st.sampled_from([0.01, 1.0]))
+    b0 = draw(st.sampled_from([0.05, 0.5, 3.0]))
+
+    def draw_gains():
+        return [k0 * rng.uniform(1 - spread, 1 + spread, shape) for _ in range(D)]
+    damping = b0 if draw(st.booleans()) else b0 * rng.uniform(0.8, 1.2, shape)
+    return lc.Formation(lattice, lc.Gains(lattice, draw_gains(), draw_gains(), damping))
+
+
+@settings(max_examples=150, deadline=None)
+@given(heterogeneous_formations())
+def test_sparse_margin_of_heterogeneous_formations_is_dense_or_says_what_it_proved(formation):
+    spectrum = dense_spectrum(formation)
+    dense = -spectrum.real.max()
+    A_norm = max(1.0, float(np.abs(spectrum).max()))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        result = lc.stability_margin(formation, 'sparse')
+    messages = [str(w.message) for w in caught]
+    uncertified = [m for m in messages if "uncertified" in m]
+    assert result.certified == (not uncertified)
+    if formation.uniform_damping is not None:
+        reference = -_uniform_damping_reference(formation).real
+        lam = np.linalg.eigvals(formation.laplacian.toarray())
+        slope = abs(np.sqrt(complex(formation.uniform_damping**2
+                                    - 4 * lam[np.argmin(lam.real)])))
+        # eps ||L|| over |ds/dlambda| = 1 / |2 s + b|, relative to the margin, with room
+        # for the eigenvalue's condition number.
+        rtol = max(1e-10, 1e3 * np.finfo(float).eps * np.abs(lam).max() / slope / reference)
+    else:
+        reference = dense
+        rtol = max(1e-10, 1e3 * np.finfo(float).eps * A_norm / abs(dense))
+    if result.certified:
+        assert result.margin == pytest.approx(reference, rel=rtol)
+    else:
+        # The warning states a lower bound on the margin, which the dense value obeys.
+        bound = float(uncertified[0].split("at least ")[1].split(" ")[0])
+        assert dense >= bound - 1e-9 * A_norm
+        assert "certified=False" in repr(result)
+    if formation.uniform_damping is not None and formation.is_grounded:
+        b = formation.uniform_damping
+        lam_min = float(np.min(np.linalg.eigvals(formation.laplacian.toarray()).real))
+        offsets = formation.laplacian - formation.laplacian.T
+        spread = float(abs(offsets).max()) / float(formation.laplacian.diagonal().max())
+        if lam_min < b * b / 8 and spread <= 0.1:
+            # Mild asymmetry and a real, overdamped rightmost mode: the field-of-values
+            # certificate applies.
+            assert result.certified and not messages
+
+
+def _directed_lattice(shape, spread, b, seed=0, k0=0.01, references='x1+'):
+    lattice = lc.Lattice(shape, references=references)
+    rng = np.random.default_rng(seed)
+    D = len(shape)
+    forward = [rng.uniform(k0 * (1 - spread), k0 * (1 + spread), shape) for _ in range(D)]
+    backward = [rng.uniform(k0 * (1 - spread), k0 * (1 + spread), shape) for _ in range(D)]
+    return lc.Formation(lattice, lc.Gains(lattice, forward, backward, b))
+
+
+def test_field_of_values_certificate_on_random_directed_gains():
+    # The issue's case, scaled down: 2-D lattice, gains uniform in [0.008, 0.012] per
+    # directed edge, b = 0.05 (rightmost eigenvalue real: lambda_1 << b^2 / 4).
+    formation = _directed_lattice((21, 20), 0.2, 0.05)
+    solver = stability._SparseSolver(formation)
+    assert not solver.symmetric
+    expected = _uniform_damping_reference(formation)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        result = lc.stability_margin(formation, mode_shape=True)
+    assert result.method == 'sparse' and result.certified
+    assert "certified" not in repr(result)
+    assert result.margin == pytest.approx(-expected.real, rel=1e-10)
+    assert result.eigenvalue.imag == 0
+    # The mode shape is the positive Perron vector of L, against numpy's.
+    lam, vectors = np.linalg.eig(formation.laplacian.toarray())
+    perron = np.abs(vectors[:, np.argmin(lam.real)].real)
+    np.testing.assert_allclose(np.abs(result.mode_shape[:-1].ravel()),
+                               perron / np.linalg.norm(perron), atol=1e-9)
+    # The certificate found it with one factorisation and two Krylov runs, before the
+    # quadratic search (whose shifts would have set discs).
+    solver.solve(1, False)
+    assert solver.lower_bound == pytest.approx(-expected.real * (1 - 1e-10), rel=1e-13)
+
+
+def test_field_of_values_certificate_is_exact_at_zero_spread():
+    # Symmetric gains: L is symmetric and the certificate applies as well; the value is
+    # the Lemma's closed form S = 2 lambda / (b0 + sqrt(b0^2 - 4 lambda)).
+    k0, b0, n1 = 0.01, 0.05, 12
+    formation = lc.lattice_formation((n1, 9), k0=k0, b0=b0)
+    lam = 4 * k0 * np.sin(np.pi / (2 * (2 * n1 - 1)))**2
+    exact = 2 * lam / (b0 + np.sqrt(b0**2 - 4 * lam))
+    solver = stability._SparseSolver(formation)
+    values, _ = solver._fov_margin(False)
+    assert -values[0].real == pytest.approx(exact, rel=1e-12)
+    assert lc.stability_margin(formation, 'exact').margin == pytest.approx(exact, rel=1e-12)
+
+
+def test_uncertified_result_says_so_with_a_bound_the_dense_margin_obeys(monkeypatch):
+    # Strongly asymmetric gains (+-90 %): the field of values is too fat for the parabola;
+    # with a count budget of 10 factorisations the fallback cannot certify either.
+    formation = _directed_lattice((9, 8), 0.9, 0.05, seed=3)
+    monkeypatch.setattr(_eigensearch, '_COUNT_MAX_FACTORISATIONS', 10)
+    with pytest.warns(UserWarning, match=r"uncertified.*margin is proved to be at least"):
+        result = lc.stability_margin(formation, 'sparse')
+    assert result.certified is False
+    assert repr(result).endswith("certified=False)")
+    dense = -dense_spectrum(formation).real.max()
+    assert result.margin == pytest.approx(dense, rel=1e-8)
+    # Certified results compare equal to their number and pickle with the flag.
+    import pickle
+    assert pickle.loads(pickle.dumps(result)).certified is False
+
+
+def test_certified_flag_of_exact_and_dense_results():
+    formation = lc.lattice_formation((6, 5), k0=0.01, b0=0.5)
+    for method in ('exact', 'dense', 'sparse'):
+        assert lc.stability_margin(formation, method).certified is True
