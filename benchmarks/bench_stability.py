@@ -140,3 +140,44 @@ class CertifiedRightmost:
 
     def time_numpy_eigvals(self, N):
         np.linalg.eigvals(self.A)
+
+
+def _random_directed(N, spread=0.2, b=0.05):
+    """Gains drawn independently uniform in 0.01 (1 +- spread) per directed edge of a
+    square 2-D lattice, uniform damping `b` (not symmetrisable: the quadratic path)."""
+    m = math.isqrt(N)
+    lattice = lc.Lattice((m + 1, m))
+    rng = np.random.default_rng(0)
+    low, high = 0.01 * (1 - spread), 0.01 * (1 + spread)
+    forward = [rng.uniform(low, high, lattice.shape) for _ in range(2)]
+    backward = [rng.uniform(low, high, lattice.shape) for _ in range(2)]
+    return lc.Formation(lattice, lc.Gains(lattice, forward, backward, b))
+
+
+class HeterogeneousMargin:
+    """Margin of formations with random per-edge gains (field-of-values certificate) and
+    with random damping, beside plain ``scipy.sparse.linalg.eigs(A, k=6, sigma=0)`` on the
+    same A (no certificate), so that the ratio reads off one run.  The target is
+    ``time_random_directed / time_scipy_eigs <= 3`` at N = 10^4 and <= 60 s at N = 10^6."""
+
+    params = [[10**4, 10**5, 10**6]]
+    param_names = ['N']
+    timeout = 1200
+
+    def setup(self, N):
+        import scipy.sparse as sp
+        self.directed = _random_directed(N)
+        self.directed.laplacian
+        self.A = sp.csc_array(self.directed.state_matrix())
+        self.random = _random_damping(N)
+        self.random.laplacian
+
+    def time_random_directed(self, N):
+        lc.stability_margin(self.directed, 'sparse')
+
+    def time_scipy_eigs(self, N):
+        import scipy.sparse.linalg as spla
+        spla.eigs(self.A, k=6, sigma=0, return_eigenvectors=False)
+
+    def time_random_damping(self, N):
+        lc.stability_margin(self.random, 'sparse')
