@@ -1,4 +1,23 @@
-"""Certified rightmost eigenvalues of a formation's closed loop (the sparse eigen-search)."""
+"""Certified rightmost eigenvalues of a formation's closed loop (the sparse eigen-search).
+
+:class:`_SparseSolver` finds the ``k`` rightmost eigenvalues of ``A = [[0, I], [-L, -B]]``
+for one :class:`~lattice_control.Formation` and says whether it proved that none was
+missed; :mod:`lattice_control.stability` holds the public functions and picks the method.
+The paths, cheapest first:
+
+* uniform damping, symmetrisable ``L``: Lanczos on the symmetrised ``T`` and Sylvester's
+  inertia (:meth:`_SparseSolver._symmetric_smallest`);
+* uniform damping, any grounded M-matrix ``L``, ``k = 1``: the Perron root of ``L`` and the
+  field-of-values certificate (the comment above :func:`_two_sum`,
+  :meth:`_SparseSolver._fov_margin`);
+* otherwise: shift-invert Arnoldi on ``A`` through sparse LUs of ``s^2 I + s B + T``, a
+  covering of the spectral enclosure, Rayleigh-quotient refinement and a count (Sylvester's
+  inertia or the argument principle) whose cost is bounded by a multiple of the first
+  Arnoldi run; an uncertified result carries the best lower bound on the margin proved.
+
+The caller passes the size limits (the shift budget, the size below which a failed search
+falls back to dense ``eig``) and the certificate's relative tolerance.
+"""
 
 import math
 import time
@@ -721,7 +740,8 @@ class _SparseSolver:
         sigma = complex(origin)
         found = np.empty(0, dtype=complex)
         if k == 1 and self.symmetric and self.grounded:
-            values, vectors, radius, errors = self._run_shift(sigma, 1)
+            perron_shift = complex(self._perron_shift())
+            values, vectors, radius, errors = self._run_shift(perron_shift, 1)
             if values is not None:
                 if self._perron_certifies(values[0], vectors[:self.N, 0]):
                     u = vectors[:self.N, 0]
@@ -729,7 +749,7 @@ class _SparseSolver:
                     error = np.finfo(float).eps * self._t_norm() * np.vdot(u, u).real / slope \
                         if slope > 0 else math.inf
                     self._check_accuracy(values[:1], [error])
-                    discs.append((sigma, radius, values, vectors, errors))
+                    discs.append((perron_shift, radius, values, vectors, errors))
                     vector = self._quadratic_vector(discs, values[0]) if want_vector else None
                     return _separable.sort_rightmost(values), vector
         for _ in range(self.max_shifts):
@@ -780,6 +800,28 @@ class _SparseSolver:
             + ("" if self.symmetric else ", gains not symmetrisable") +
             "); the eigenvalues carried are those found; method='dense' is exact for small N",
             _separable.sort_rightmost(found))
+
+    def _perron_shift(self):
+        """A shift right of the rightmost real eigenvalue and near it, or 0.
+
+        For ``u > 0`` with ``P(s) u >= 0`` the symmetric Z-matrix ``P(s)`` is an M-matrix,
+        so ``s`` lies right of every real eigenvalue in ``(-b_min/2, 0]`` (Collatz-Wielandt
+        for the pencil).  With ``u = 1`` the least such ``s`` is the largest of the rows'
+        roots of ``s^2 + b_i s + (T 1)_i``.  Shift-invert at it instead of at 0 converges
+        faster where the pencil's eigenvalues cluster near the rightmost (mistuned gains
+        give ``T`` a nearly constant row sum, and ``lambda_2 / lambda_1 -> 1``).
+        """
+        rho = self.T @ np.ones(self.N)
+        b = self.b
+        with np.errstate(invalid='ignore'):
+            roots = np.where(b * b >= 4 * rho,
+                             -2 * rho / (b + np.sqrt(np.maximum(b * b - 4 * rho, 0.0))),
+                             -np.inf)
+        shift = float(np.max(roots))
+        if not -self.b_min / 2 < shift < 0:
+            return 0.0
+        # Slightly right, so that P(shift) stays nonsingular when 1 is the Perron vector.
+        return shift * (1 - 1e-6)
 
     def _dense_refined(self, k, want_vector):
         """All eigenvalues of the dense A, the leading ones refined and certified by a count.

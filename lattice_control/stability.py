@@ -45,11 +45,18 @@ Methods
     reference set), the smallest eigenvalues of the symmetrised ``L`` are found by
     shift-invert Lanczos and mapped through the quadratic; an inertia count (Sylvester's law
     on an ``L D L^T`` factorisation) certifies that no eigenvalue was missed when ``k > 1``.
-    Otherwise (non-uniform damping, or gains that are not symmetrisable) the quadratic
+    With uniform damping and any other gains (drawn per directed edge, say) the margin
+    comes from the Perron root ``lambda_1`` of ``L`` (one sparse LU of ``L``, shift-invert
+    Arnoldi for its right and left vectors) and is certified by the field of values of a
+    diagonal similarity of ``L``: a few half planes, each bounded by one sparse product,
+    keep every other eigenvalue of ``L`` right of the parabola whose eigenvalues ``s`` have
+    ``Re s = -(1 - 1e-10) S`` (:mod:`lattice_control._eigensearch` has the derivation).
+    Otherwise (non-uniform damping, or that certificate failing) the quadratic
     eigenvalue problem is solved through ``A`` by shift-invert Arnoldi, each shift costing
     one sparse LU of the N x N ``sigma^2 I + sigma B + L``.  For the margin of a
     symmetrisable formation whose rightmost eigenvalue is real and right of ``-b_min/2``
-    (the overdamped, large-N regime), one shift at the origin suffices: its eigenvector's
+    (the overdamped, large-N regime), one shift suffices (a Collatz-Wielandt bound right of
+    that eigenvalue, or the origin): its eigenvector's
     one sign (Perron-Frobenius for the Z-matrix ``s^2 I + s B + T``, which grows with
     ``s``) certifies that no real eigenvalue lies further right, and the enclosure below
     rules out non-real ones.  Otherwise shifts follow along the strip of the enclosure that
@@ -76,7 +83,9 @@ Methods
     known (found ones, and below 1000 states all of dense ``eig``: they only flatten the
     argument).  A count that shows more eigenvalues than were found raises
     :class:`MarginNoConvergence`; a count that cannot be completed within its budget of
-    factorisations leaves the result with a ``UserWarning`` that it is uncertified.
+    factorisations, or within 20 times the time of the first Arnoldi run, leaves the
+    result with ``certified=False`` and a ``UserWarning`` that states the lower bound on
+    the margin that was proved.
 ``"dense"``
     ``numpy.linalg.eig`` of ``A``: any ``StateSpace``, or a formation with
     ``2 N <= DENSE_MAX_STATES``.  Its error is about ``eps ||A||`` times each eigenvalue's
