@@ -188,6 +188,8 @@ def _from_log(log_magnitude, phase):
 # A.  The angles grow geometrically from one small enough for the vertex next to lambda_1,
 # and a failing vertex gets an angle between its two.
 _FOV_MAX_ANGLES = 200
+# Most factorisations of cos t H + sin t F where the comparison bound is too weak.
+_FOV_MAX_FACTORISATIONS = 40
 # Relative safety factor on the products that enter the comparison bound in plain float.
 _FOV_SAFETY = 1e-12
 
@@ -296,9 +298,13 @@ class _FovPolygon:
         self.pattern = direct
         self.h = 0.5 * (direct.data + reverse.data)
         eps = np.finfo(float).eps
-        self.s = 0.5 * np.abs(direct.data - reverse.data) + 8 * eps * self.h
+        self.signed_s = 0.5 * (direct.data - reverse.data)
+        self.s = np.abs(self.signed_s) + 8 * eps * self.h
+        self.diagonal = L.diagonal()
         self.h_lower = h_lower
         self.angles = {}
+        self.factorisations = 0
+        self.tried = set()
 
     def bound(self, t):
         """``(c, s, m)``: ``a c + b s >= m`` on the field of values (``w = a + i b``)."""
@@ -313,6 +319,38 @@ class _FovPolygon:
             m = float(np.min(c * self.h_lower - correction))
             self.angles[t] = (c, s, m)
         return self.angles[t]
+
+    def _factorised(self, t, level):
+        """Prove ``lambda_min(cos t H + sin t F) > level`` by an ``L D L^H`` factorisation.
+
+        Where the comparison bound is too weak (strong asymmetry: the skew part is not
+        small next to the Hermitian one), all pivots positive in a factorisation without
+        row interchanges of ``H_t - level I`` prove it (Sylvester's law of inertia), at the
+        price of one complex sparse LU.  The pivots must clear their rounding (a multiple
+        of eps times the matrix's scale).  Raises the stored bound of angle `t` on success.
+        """
+        if self.factorisations >= _FOV_MAX_FACTORISATIONS:
+            return False
+        self.factorisations += 1
+        c, s, _ = self.angles[t]
+        # K's entries: -|K_ij| off the diagonal, L's diagonal on it; H_t = c H - i s S.
+        n = self.pattern.shape[0]
+        off = sp.csr_array((-(c * self.h - 1j * s * self.signed_s), self.pattern.indices,
+                            self.pattern.indptr), shape=self.pattern.shape)
+        matrix = off + sp.diags_array(c * self.diagonal - level + 0j)
+        try:
+            lu = spla.splu(sp.csc_array(matrix), permc_spec='MMD_AT_PLUS_A',
+                           diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
+        except RuntimeError:
+            return False
+        if not np.array_equal(lu.perm_r, lu.perm_c):
+            return False
+        pivots = lu.U.diagonal()
+        scale = float(np.max(np.abs(self.diagonal))) + 1e-300
+        if not np.min(pivots.real) > 100 * np.finfo(float).eps * scale:
+            return False
+        self.angles[t] = (c, s, level)
+        return True
 
     def vertices(self, ts):
         """Consecutive intersections of the half planes' lines (lower half plane)."""
@@ -358,10 +396,23 @@ class _FovPolygon:
             inserted = []
             for j in failing:
                 t0, t1 = ts[j], ts[j + 1]
-                c, s, m = self.bound(t1)
-                if m < c * v - q * s * s / (4 * c if c > 0 else 1e-300):
-                    return False        # the half plane itself cuts the parabola
-                if t1 - t0 <= 1e-9 * t1:
+                close = t0 > 0 and t1 < 1.05 * t0
+                upgraded = False
+                for t_end in (t0, t1):
+                    c, s, m = self.bound(t_end)
+                    if not 0 < t_end < math.pi / 2 or t_end in self.tried:
+                        continue
+                    support = c * v - q * s * s / (4 * c)
+                    if m < support or close:
+                        # Aim at half the room the field of values leaves to the parabola
+                        # (lambda_min(H_t) ~ cos t lambda_1 = support + q sin^2 t / 4).
+                        self.tried.add(t_end)
+                        if not self._factorised(t_end, support + q * s * s / 8):
+                            return False    # the half plane cuts the parabola
+                        upgraded = True
+                if upgraded:
+                    continue
+                if close:
                     return False
                 inserted.append(t1 / 8 if t0 == 0 else math.sqrt(t0 * t1))
             ts = sorted(set(ts) | set(inserted))

@@ -863,3 +863,18 @@ def test_certified_flag_of_exact_and_dense_results():
     formation = lc.lattice_formation((6, 5), k0=0.01, b0=0.5)
     for method in ('exact', 'dense', 'sparse'):
         assert lc.stability_margin(formation, method).certified is True
+
+
+def test_field_of_values_factorises_where_the_comparison_bound_is_too_weak(monkeypatch):
+    # +-30 % gains: the cheap comparison bound of some half planes cuts the parabola; an
+    # L D L^H factorisation at those angles proves the half planes the certificate needs.
+    formation = _directed_lattice((12, 11), 0.3, 0.05)
+    expected = -_uniform_damping_reference(formation).real
+    values, _ = stability._SparseSolver(formation)._fov_margin(False)
+    assert -values[0].real == pytest.approx(expected, rel=1e-10)
+    monkeypatch.setattr(_eigensearch, '_FOV_MAX_FACTORISATIONS', 0)
+    assert stability._SparseSolver(formation)._fov_margin(False) is None
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        assert lc.stability_margin(formation, 'sparse').margin == pytest.approx(expected,
+                                                                                rel=1e-10)
