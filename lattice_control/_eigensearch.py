@@ -31,7 +31,7 @@ from scipy.spatial import cKDTree
 
 from . import _separable, _spectral
 from .exceptions import MarginNoConvergence
-from ._threads import single_threaded_blas
+from ._threads import single_threaded_blas, small_dense_loop
 from .statesp import DENSE_MAX_STATES
 
 __all__ = []
@@ -79,6 +79,7 @@ def _format_complex(z):
 
 
 # -- ordering --------------------------------------------------------------------------------
+@small_dense_loop
 def _distinct(values, vectors, errors):
     """Indices of the distinct eigenvalues among `values`, multiple ones by eigenvectors.
 
