@@ -335,7 +335,6 @@ class _FovPolygon:
         self.factorisations += 1
         c, s, _ = self.angles[t]
         # K's entries: -|K_ij| off the diagonal, L's diagonal on it; H_t = c H - i s S.
-        n = self.pattern.shape[0]
         off = sp.csr_array((-(c * self.h - 1j * s * self.signed_s), self.pattern.indices,
                             self.pattern.indptr), shape=self.pattern.shape)
         matrix = off + sp.diags_array(c * self.diagonal - level + 0j)
