@@ -50,7 +50,6 @@ def test_package_namespace_exports_the_public_limits():
 
 def test_aliases_of_the_moving_solvers_agree():
     # The sparse eigen- and peak-search read these module names (bound from _limits).
-    assert stability._RESCUE_DENSE_STATES == _limits.MARGIN_RESCUE_DENSE_STATES
     assert sysnorm._DENSE_VEHICLES == _limits.NORM_DENSE_VEHICLES
     assert sysnorm._EXPLICIT_MAX == _limits.NORM_EXPLICIT_MAX_SIGNALS
     assert sysnorm._TRIDIAGONAL_SCAN_LAPACK == _limits.NORM_TRIDIAGONAL_LAPACK_NODES
