@@ -3,7 +3,7 @@
 The private core of :mod:`lattice_control.sensitivity` (the public gradient) and of
 :mod:`lattice_control.design` (the optimizers): each returns *pieces*, a value with its
 gradient with respect to every gain and damping coefficient, for the ``k`` rightmost modes
-or the highest H-infinity peaks.
+or for the H-infinity peak (and the gains at a few other frequencies).
 
 Sensitivities
 -------------
@@ -20,11 +20,22 @@ mapped through ``s^2 + b s + lambda = 0``, ``ds = -d lambda / (2 s + b)``.  For 
 norm ``gamma = sup_w sigma_max(G(j w))``, ``G = M^{-1}``, ``M(w) = L - w^2 I + j w diag(b)``, at a
 peak frequency where the largest singular value is simple, ``d gamma = Re(u^H dG v)`` with
 ``dG = -G dM G`` (the peak frequency moves, but ``d sigma / d w = 0`` there: the envelope
-theorem); in terms of the smallest singular triple ``M v = sigma u`` of ``M``,
-``d gamma = -gamma^2 Re(u^H dM v)``.
+theorem).  With the top singular pair ``G v = gamma u``, ``u^H G = gamma v^H`` and
+``G v = gamma u`` give ``d gamma = -gamma^2 Re(v^H dM u)``.
 
-Solvers for the objective values
---------------------------------
+The peak ``(gamma, w*)`` comes from :func:`lattice_control.hinfnorm` (structured where it
+applies, sparse otherwise), the pair from one factorization at ``w*``: a sparse LU of
+``M(w*)`` and Lanczos on ``G^H G`` through it (dense up to ``DENSE_TRIPLE_STATES``).  For a
+separable formation with uniform damping and at most one non-symmetric axis ``a`` (the
+structured case (b) of :mod:`lattice_control.sysnorm`), the unit Perron vectors ``q_e`` of
+the symmetric axes split ``M`` into 1-D blocks along ``a``; the block of the least
+eigenvalue of the others carries the peak, so ``v = v_a (x) q`` and ``u = u_a (x) q`` with
+the top singular pair of one ``n_a x n_a`` block, and the derivative with respect to a
+profile value (shared by every node with that ``i_d``) is the 1-D edge term times the sums
+``sum_i conj(v_e) u_e`` of the other axes: no N-sized array.
+
+Solvers for the margin
+----------------------
 ``"structured"``
     Profile gains, uniform damping and reference faces: ``L`` is a Kronecker sum of 1-D
     tridiagonal operators with real spectra, ``Re s+`` decreases with ``lambda`` (the proof
@@ -34,8 +45,7 @@ Solvers for the objective values
     (:mod:`lattice_control._spectral`); no N-sized array is built.
 ``"dense"``
     ``scipy.linalg.eig`` of ``L`` (uniform damping) or of ``A`` (non-uniform damping) with
-    left and right eigenvectors, all eigenvalues; for the H-infinity norm a scan of
-    ``sigma_min(M(w))`` (batched SVDs) with bounded-Brent refinement of the best local peaks.
+    left and right eigenvectors, all eigenvalues.
 ``"sparse"``
     Shift-invert ARPACK at 0 on ``L`` (or ``A``) for the eigenvalues nearest the origin, left
     vectors by inverse iteration.  Exact when the least stable modes are the slow ones
@@ -51,9 +61,9 @@ import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.optimize import minimize_scalar
 
 from . import _separable, _spectral
+from .sysnorm import hinfnorm
 
 __all__ = []
 
@@ -61,10 +71,11 @@ __all__ = []
 AUTO_DENSE_VEHICLES = 300
 #: The dense solver's limit (vehicles): dense eig with left and right vectors, O(N^3).
 DENSE_MAX_VEHICLES = 2000
-#: The H-infinity pieces scan dense SVDs, O(N^3) per frequency: vehicles.
-HINF_MAX_VEHICLES = 600
-#: Frequencies per H-infinity scan (plus 0 and the previous peaks).
+#: Frequencies of the design's H-infinity scans (``hinfnorm``'s `scan_points`, on top of
+#: ``w = 0`` and the modes) for formations of up to ``DESIGN_SCAN_VEHICLES`` vehicles, where
+#: ``hinfnorm`` would scan 400; larger ones keep ``hinfnorm``'s default (fewer points).
 SCAN_POINTS = 48
+DESIGN_SCAN_VEHICLES = 200
 #: Solver names for the margin pieces.
 SOLVERS = ('auto', 'structured', 'dense', 'sparse')
 
@@ -274,85 +285,197 @@ def structured_margin_piece(formation, full=False):
     return Piece(float(-s.real), Gradient(full_forward, full_backward, damping), s)
 
 
-# -- H-infinity ------------------------------------------------------------------------------
-class HinfScanner:
-    """Peaks of ``sigma_max(G(j w)) = 1 / sigma_min(M(w))`` for a dense formation."""
+# -- H-infinity --------------------------------------------------------------------------------
+#: Up to this many states the singular triple of ``G(j w)`` comes from a dense inverse and
+#: SVD (cheaper than ARPACK's setup); above, from one sparse LU and Lanczos on ``G^H G``.
+DENSE_TRIPLE_STATES = 300
+#: Relative distance below which two frequencies are the same padding candidate.
+_SAME_FREQUENCY = 1e-8
 
-    def __init__(self, scan_points=SCAN_POINTS):
-        self.scan_points = scan_points
-        self.previous = np.zeros(0)
 
-    def pieces(self, formation, count, with_damping):
-        lattice = formation.lattice
-        L = formation.laplacian.toarray()
-        b = formation.damping
-        N = L.shape[0]
-        identity = np.eye(N)
-        B = np.diag(b)
+def resolvent(L, damping, w):
+    """``M(w) = L - w^2 I + j w diag(b)`` (sparse CSC; real at ``w = 0``)."""
+    n = L.shape[0]
+    shift = sp.diags_array(1j * w * np.broadcast_to(damping, (n,)) - w * w) if w else None
+    M = sp.csc_array(L, dtype=complex if w else float)
+    return M + shift if w else M
 
-        def sigma_min(w):
-            w = np.atleast_1d(np.asarray(w, dtype=float))
-            out = np.empty(w.size)
-            for start in range(0, w.size, 16):   # bounded memory for the batched SVDs
-                part = w[start:start + 16, None, None]
-                M = L[None] - part ** 2 * identity + 1j * part * B
-                out[start:start + 16] = np.linalg.svd(M, compute_uv=False)[:, -1]
-            return out
 
-        dc = float(sigma_min(0.0)[0])
-        norm_bound = math.sqrt(np.abs(L).sum(axis=0).max() * np.abs(L).sum(axis=1).max())
-        # Above w_hi, sigma_min(M) >= w^2 - ||L|| > sigma_min(L): no peak there.
-        w_hi = 1.05 * math.sqrt(norm_bound + dc)
-        w_lo = 0.05 * min(dc / b.max(), math.sqrt(dc), w_hi / 10)
-        grid = np.unique(np.concatenate([
-            [0.0], np.geomspace(w_lo, w_hi, self.scan_points),
-            self.previous[(self.previous > 0) & (self.previous < w_hi)]]))
-        values = sigma_min(grid)
-        values[0] = dc
-        # Local minima of sigma_min (maxima of the gain) on the grid.
-        interior = np.r_[values[0] <= values[1],
-                         (values[1:-1] <= values[:-2]) & (values[1:-1] <= values[2:]),
-                         values[-1] < values[-2]]
-        candidates = np.flatnonzero(interior)
-        candidates = candidates[np.argsort(values[candidates])][:max(count, 1)]
-        peaks = []
-        for i in candidates:
-            low = grid[i - 1] if i > 0 else 0.0
-            high = grid[i + 1] if i + 1 < grid.size else grid[i]
-            best_w, best = grid[i], values[i]
-            if high > low:
-                result = minimize_scalar(lambda w: float(sigma_min(w)[0]), bounds=(low, high),
-                                         method='bounded',
-                                         options={'xatol': 1e-10 * max(high, 1e-300)})
-                if result.fun < best:
-                    best_w, best = float(result.x), float(result.fun)
-            if not any(abs(best_w - w) <= 1e-8 * w_hi for w, _, _ in peaks):
-                peaks.append((best_w, best, True))
-        peaks.sort(key=lambda p: p[1])
-        # Pad with the next-best grid frequencies: sigma(w_fixed) <= gamma is still valid.
-        for i in np.argsort(values):
-            if len(peaks) >= count:
+def top_singular_triple(M, tol=1e-12):
+    """``(gamma, v, u)``: the largest singular value of ``G = M^{-1}``, ``G v = gamma u``.
+
+    Dense inverse and SVD up to :data:`DENSE_TRIPLE_STATES`; above, one sparse LU of `M`
+    and ARPACK (Lanczos) on ``G^H G`` applied through the factors, no dense N x N array.
+    """
+    n = M.shape[0]
+    if n <= DENSE_TRIPLE_STATES:
+        U, S, Vh = la.svd(la.inv(M.toarray()))
+        return float(S[0]), np.conj(Vh[0]), U[:, 0]
+    lu = spla.splu(sp.csc_array(M))
+    trans = 'H' if np.iscomplexobj(M.data) else 'T'
+    operator = spla.LinearOperator((n, n), dtype=M.dtype,
+                                   matvec=lambda x: lu.solve(lu.solve(x), trans=trans))
+    # A positive start overlaps the Perron-like top singular vector of the low modes.
+    start = np.ones(n, dtype=M.dtype) / math.sqrt(n)
+    values, vectors = spla.eigsh(operator, k=1, which='LM', v0=start, tol=tol)
+    gamma = math.sqrt(float(values[0]))
+    v = vectors[:, 0]
+    return gamma, v, lu.solve(v) / gamma
+
+
+def _axis_bilinear(left, right):
+    """Per-axis edge terms ``conj(l_a) (r_a - r_(a+-1))`` of 1-D node vectors."""
+    forward = np.zeros(left.size, dtype=complex)
+    backward = np.zeros(left.size, dtype=complex)
+    forward[:-1] = np.conj(left[:-1]) * (right[:-1] - right[1:])
+    backward[1:] = np.conj(left[1:]) * (right[1:] - right[:-1])
+    return forward, backward
+
+
+def _outer(arrays):
+    result = np.ones(())
+    for array in arrays:
+        result = np.multiply.outer(result, array)
+    return result
+
+
+def _hinf_gradient(gamma, w, terms, weights, damping_weights, profile, with_damping):
+    """``d gamma = -gamma^2 Re(v^H dM u)`` assembled from per-axis factors.
+
+    ``terms[d]`` are the (forward, backward) edge terms along axis ``d`` and ``weights[e]``
+    the node weights ``conj(v_e) u_e`` of the other axes, for Kronecker vectors
+    ``v = v_1 (x) .. (x) v_D``; a profile value is shared by every node with that ``i_d``,
+    so its derivative sums the weights of the other axes.
+    """
+    D = len(terms)
+    scale = -gamma * gamma
+    forward, backward = [], []
+    for d in range(D):
+        others = [weights[e] if e != d else None for e in range(D)]
+        for target, term in ((forward, terms[d][0]), (backward, terms[d][1])):
+            if profile:
+                factor = np.prod([o.sum() for o in others if o is not None])
+                target.append(scale * np.real(factor * term))
+            else:
+                target.append(scale * np.real(_outer([term if o is None else o
+                                                      for o in others])))
+    damping = None
+    if with_damping:
+        # dM = j w e_i e_i^T db_i: the node weight times j w.
+        damping = scale * np.real(1j * w * _outer(damping_weights))
+    return Gradient(forward, backward, damping, profile=profile)
+
+
+def _separable_triple(formation, w, axis):
+    """The Kronecker singular triple of ``G(j w)`` of a separable, uniformly damped formation.
+
+    The eigenvectors of the symmetric axes split ``M(w)`` into 1-D blocks along `axis`
+    (``sysnorm``'s structured case (b)); the block of the least eigenvalue of the others
+    carries the peak, so ``v = v_axis (x) q`` and ``u = u_axis (x) q`` with the unit Perron
+    vectors ``q`` of the symmetric axes, and only the 1-D block is factored.
+    """
+    lattice = formation.lattice
+    operators = formation.axis_operators()
+    b = formation.uniform_damping
+    mu, vectors = 0.0, []
+    for d, op in enumerate(operators):
+        if d != axis:
+            value, q, _ = _separable.axis_perron(op)
+            mu += value
+            vectors.append(q)
+        else:
+            vectors.append(None)
+    block = op_block = operators[axis].to_sparse()
+    block = op_block + mu * sp.identity(op_block.shape[0], format='csr')
+    gamma, v_axis, u_axis = top_singular_triple(resolvent(block, b, w))
+    left, right = [], []
+    for d, vector in enumerate(vectors):
+        first, stop = lattice.vehicle_box[d]
+        lv = np.zeros(lattice.shape[d], dtype=complex)
+        rv = np.zeros(lattice.shape[d], dtype=complex)
+        lv[first:stop] = v_axis if vector is None else vector
+        rv[first:stop] = u_axis if vector is None else vector
+        left.append(lv)
+        right.append(rv)
+    return gamma, left, right
+
+
+def _single_axis(formation):
+    """The axis of a separable formation whose blocks carry ``M(w)``: the non-symmetric one
+    (there is at most one where ``hinfnorm`` is structured), else the longest."""
+    operators = formation.axis_operators()
+    flags = [np.array_equal(np.asarray(op.upper), np.asarray(op.lower)) for op in operators]
+    if flags.count(False) > 1:
+        return None
+    if False in flags:
+        return flags.index(False)
+    return int(np.argmax([op.size for op in operators]))
+
+
+def hinf_piece(formation, w, with_damping, profile=False, gamma=None):
+    """The largest singular value of ``G(j w)`` and its gradient, at a fixed frequency `w`.
+
+    At the H-infinity peak ``w*`` (from :func:`lattice_control.hinfnorm`, whose value
+    `gamma` then replaces the triple's) this is the norm's gradient (the envelope theorem:
+    ``d sigma / d w = 0`` there); elsewhere it is the gradient of ``sigma_max(G(j w))``,
+    a lower bound of the norm.  Separable formations with uniform damping and at most one
+    non-symmetric axis use Kronecker vectors of 1-D triples (no N-sized factorization);
+    `profile` then gives per-profile-value derivatives with no N-sized array.
+    """
+    lattice = formation.lattice
+    axis = None
+    if formation.is_separable and formation.uniform_damping is not None:
+        axis = _single_axis(formation)
+    if axis is not None:
+        sigma, left, right = _separable_triple(formation, w, axis)
+        terms = [_axis_bilinear(l, r) for l, r in zip(left, right)]
+        weights = [np.conj(l) * r for l, r in zip(left, right)]
+        gradient = _hinf_gradient(gamma or sigma, w, terms, weights, weights, profile,
+                                  with_damping)
+        return Piece(float(gamma or sigma), gradient, frequency=float(w))
+    sigma, v, u = top_singular_triple(resolvent(formation.laplacian, formation.damping, w))
+    gamma = gamma or sigma
+    left, right = _on_nodes(lattice, v), _on_nodes(lattice, u)
+    forward, backward = _edge_bilinear(lattice, left, right)
+    scale = -gamma * gamma
+    forward = [scale * np.real(f) for f in forward]
+    backward = [scale * np.real(g) for g in backward]
+    damping = None
+    if with_damping:
+        damping = scale * np.real(1j * w * np.conj(left) * right)
+    return Piece(float(gamma), Gradient(forward, backward, damping), frequency=float(w))
+
+
+def hinf_pieces(formation, count, with_damping, profile=False, previous=(), tol=1e-12,
+                scan_points=None):
+    """The H-infinity norm's piece and `count` - 1 padding pieces at other frequencies.
+
+    The first piece is the norm of :func:`lattice_control.hinfnorm` (structured where it
+    applies, sparse otherwise) with its gradient at the peak frequency.  The others are
+    ``sigma_max(G(j w))`` at the frequencies `previous` (earlier peaks, most recent first),
+    then at ``w = 0`` and at octaves around the peak: each is a lower bound of the norm, so
+    an epigraph constraint ``sigma(w) <= t`` on it is implied by the norm's and informs the
+    linearization where the peak jumps between resonances.
+    """
+    norm = hinfnorm(formation, tol=tol, scan_points=scan_points)
+    peak = float(norm.frequency)
+    pieces = [hinf_piece(formation, peak, with_damping, profile, gamma=float(norm.gain))]
+    if count > 1:
+        reference = peak if peak > 0 else max(
+            [w for w in previous if w > 0],
+            default=math.sqrt(formation.laplacian.diagonal().min()) / 4)
+        octaves = [reference * 2.0 ** k for j in range(1, count + 1) for k in (-j, j)]
+        chosen = [peak]
+        for w in list(previous) + [0.0] + octaves:
+            if len(chosen) >= count:
                 break
-            if not any(abs(grid[i] - w) <= 1e-8 * w_hi for w, _, _ in peaks):
-                peaks.append((float(grid[i]), float(values[i]), False))
-        self.previous = np.array([w for w, _, _ in peaks])
-        result = []
-        for w, _, is_peak in peaks[:count]:
-            M = L - w * w * identity + 1j * w * B
-            U, S, Vh = np.linalg.svd(M)
-            u, v, sigma = U[:, -1], np.conj(Vh[-1]), S[-1]
-            gamma = 1.0 / sigma
-            left, right = _on_nodes(lattice, u), _on_nodes(lattice, v)
-            forward, backward = _edge_bilinear(lattice, left, right)
-            # d gamma = -gamma^2 Re(u^H dM v), dM = dL (gains) or j w e_i e_i^T (damping).
-            forward = [-gamma ** 2 * np.real(f) for f in forward]
-            backward = [-gamma ** 2 * np.real(g) for g in backward]
-            damping = None
-            if with_damping:
-                damping = -gamma ** 2 * np.real(1j * w * np.conj(left) * right)
-            result.append(Piece(float(gamma), Gradient(forward, backward, damping),
-                                 frequency=float(w), peak=is_peak))
-        return result
+            if all(abs(w - c) > _SAME_FREQUENCY * max(w, c, 1e-300) for c in chosen):
+                chosen.append(float(w))
+        for w in chosen[1:]:
+            piece = hinf_piece(formation, w, with_damping, profile)
+            piece.peak = False
+            pieces.append(piece)
+    return pieces
 
 
 # -- solver choice ---------------------------------------------------------------------------

@@ -21,8 +21,11 @@ The margin ``min_k (-Re s_k)`` is a max-min and is not differentiable where the 
 mode changes.  ``method="slsqp"`` uses the epigraph form: maximize ``t`` subject to
 ``-Re s_k(z) >= t`` for the ``k_rightmost`` rightmost eigenvalues (order statistics, so the
 extra constraints are implied by the first and only inform the linearization near a
-crossing, as in Overton's treatment of spectral abscissa problems), and ``gamma_k(z) <= t`` at
-the ``n_peaks`` highest local peaks for the H-infinity norm.  ``method="lbfgsb"`` minimizes
+crossing, as in Overton's treatment of spectral abscissa problems), and ``gamma_k(z) <= t``
+for the H-infinity norm: the peak of :func:`lattice_control.hinfnorm` and ``sigma_max(G(j
+w))`` at ``n_peaks - 1`` other frequencies (the latest peaks, then ``w = 0`` and octaves
+around the peak), lower bounds of the norm that keep the linearization informed where the
+peak jumps from one resonance to another.  ``method="lbfgsb"`` minimizes
 the same objective with the min (max) replaced by a soft-min (soft-max) of relative
 temperature ``smoothing``; it scales to many variables, SLSQP's dense subproblem does not.
 The variables are the gains scaled to the box, ``k = k0 + eps z``, ``|z| <= 1``.
@@ -48,9 +51,14 @@ paper's design has a resonant peak that grows exponentially with ``n1`` (arXiv 1
 :func:`lattice_control.formulas.hinf_growth_rate`), and the H-infinity design lowers it at little or no cost in
 margin.
 
-The H-infinity objective uses dense SVD scans, ``O(N^3)`` per frequency (``N <= 600``); the
-scan can miss a peak narrower than its grid, which the final check with
-:func:`lattice_control.hinfnorm` reports.
+The H-infinity objective is :func:`lattice_control.hinfnorm`'s norm (structured where it
+applies, sparse otherwise), with its gradient from the singular vectors at the peak
+(:mod:`lattice_control._sensitivity`): profile designs with references on faces keep the
+axes other than the mistuned one symmetric (their gradient vanishes where they are
+ungrounded), so every evaluation is structured and no N-sized problem is solved; a
+formation of up to 200 vehicles is scanned at 48 frequencies during the optimization (plus
+its modes and the previous peaks), and the final design is checked with ``hinfnorm``'s
+default search, which reports a missed peak.
 
 Examples
 --------
@@ -365,7 +373,8 @@ class _Evaluator:
     def __init__(self, param, uses, k_rightmost, n_peaks, solver):
         self.param, self.uses = param, uses
         self.k_rightmost, self.n_peaks = k_rightmost, n_peaks
-        self.scanner = _sensitivity.HinfScanner()
+        self.previous = []     # the latest peak frequencies, most recent first
+        self.scan_points = None
         self.cache = {}
         self.solver = solver
         formation = Formation(param.lattice, param.to_gains(np.zeros(param.n)))
@@ -373,12 +382,11 @@ class _Evaluator:
                                             param.kind == 'profile')
         if self.margin_solver == 'structured':
             self.k_rightmost = 1   # the Perron mode alone: exact and smooth
-        if 'hinf' in uses and formation.N > _sensitivity.HINF_MAX_VEHICLES:
-            raise ValueError(
-                f"the H-infinity objective scans dense SVDs (O(N^3) per frequency) and is "
-                f"limited to N <= {_sensitivity.HINF_MAX_VEHICLES} vehicles, got "
-                f"N={formation.N}; design at a smaller size with parametrization='profile' and resample the result "
-                "with transfer_gains")
+        if formation.N <= _sensitivity.DESIGN_SCAN_VEHICLES:
+            # hinfnorm scans small systems at 400 frequencies; an optimizer evaluating
+            # hundreds of designs takes a coarser scan (plus the modes and the previous
+            # peaks), and the final design is checked at hinfnorm's default.
+            self.scan_points = _sensitivity.SCAN_POINTS
         self.count = 0
 
     def __call__(self, z):
@@ -405,7 +413,13 @@ class _Evaluator:
             out['margin'] = ([p.value for p in pieces],
                              [param.reduce(p.gradient) for p in pieces])
         if 'hinf' in self.uses:
-            pieces = self.scanner.pieces(formation, self.n_peaks, damping)
+            pieces = _sensitivity.hinf_pieces(formation, self.n_peaks, damping,
+                                              profile=param.kind == 'profile',
+                                              previous=self.previous,
+                                              scan_points=self.scan_points)
+            peak = pieces[0].frequency
+            self.previous = [peak] + [w for w in self.previous if not math.isclose(
+                w, peak, rel_tol=1e-8)][:self.n_peaks]
             out['hinf'] = ([p.value for p in pieces],
                            [param.reduce(p.gradient) for p in pieces])
         return out
@@ -527,7 +541,8 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
         Number of rightmost eigenvalues kept in the margin's epigraph (or soft-min); the
         structured solver uses the (simple, isolated) Perron mode alone.
     n_peaks : int, optional
-        Number of local peaks of ``sigma_max(G(j w))`` kept for the H-infinity norm.
+        Number of frequencies at which ``sigma_max(G(j w))`` is kept for the H-infinity
+        norm: its peak and ``n_peaks - 1`` others (module docstring).
     method : {'auto', 'slsqp', 'lbfgsb'}, optional
         ``'auto'``: SLSQP up to 1200 variables, else L-BFGS-B with the soft-min/max.
     solver : {'auto', 'structured', 'dense', 'sparse'}, optional
@@ -551,8 +566,8 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     Raises
     ------
     ValueError
-        For values outside their ranges, unknown options, a start outside the box, or sizes
-        beyond the dense limits (N > 600 for the H-infinity objective).
+        For values outside their ranges, unknown options, a start outside the box, or
+        ``solver='dense'`` beyond its limit.
     TypeError
         For arguments of the wrong type and unknown keywords.
 

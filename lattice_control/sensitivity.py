@@ -79,7 +79,10 @@ def gain_sensitivity(formation, quantity='margin', *, solver='auto'):
         ``||G_we||_inf`` (every vehicle disturbed, position errors out).
     solver : {'auto', 'structured', 'dense', 'sparse'}, optional
         For the margin (see the module docstring); ``'auto'`` takes ``'structured'`` for
-        separable formations with uniform damping.  The norm always uses the dense scan.
+        separable formations with uniform damping.  The norm's peak is
+        :func:`~lattice_control.hinfnorm`'s, its gradient comes from the singular vectors
+        at the peak frequency (Kronecker products of 1-D ones where ``hinfnorm`` is
+        structured).
 
     Returns
     -------
@@ -129,12 +132,7 @@ def gain_sensitivity(formation, quantity='margin', *, solver='auto'):
                 formation, 1, True)
             piece = pieces[0]
     else:
-        if formation.N > _sensitivity.HINF_MAX_VEHICLES:
-            raise ValueError(f"quantity='hinf' is limited to N <= "
-                             f"{_sensitivity.HINF_MAX_VEHICLES} vehicles (dense SVD scans), "
-                             f"got N={formation.N}")
-        scanner = _sensitivity.HinfScanner(scan_points=2 * _sensitivity.SCAN_POINTS)
-        piece = scanner.pieces(formation, 3, True)[0]
+        piece = _sensitivity.hinf_pieces(formation, 1, True)[0]
     gradient = piece.gradient
     damping = gradient.damping
     return GainSensitivity(quantity, piece.value, tuple(gradient.forward),

@@ -51,3 +51,20 @@ def used_entries(lattice, rng, count):
     entries += [('damping', None, tuple(i)) for i in np.argwhere(vehicle)]
     pick = rng.choice(len(entries), size=min(count, len(entries)), replace=False)
     return [entries[k] for k in pick]
+
+
+def dense_gain_peaks(formation, points=400):
+    """Local maxima of ``sigma_max(G(j w))`` on a log grid (plus w = 0), descending.
+
+    numpy SVDs of ``M(w)^{-1}``, ``M = L - w^2 I + j w diag(b)``, assembled here from the
+    dense Laplacian; the grid spans the modes (up to twice the Gershgorin bound of ``L``).
+    """
+    L = formation.laplacian.toarray()
+    B = np.diag(formation.damping)
+    top = np.sqrt(2 * np.abs(L).sum(axis=1).max())
+    grid = np.concatenate([[0.0], np.geomspace(1e-4 * top, top, points)])
+    gains = np.array([np.linalg.svd(np.linalg.inv(L - w * w * np.eye(len(L)) + 1j * w * B),
+                                    compute_uv=False)[0] for w in grid])
+    inner = np.r_[gains[0] >= gains[1], (gains[1:-1] >= gains[:-2]) & (gains[1:-1] >= gains[2:]),
+                  gains[-1] > gains[-2]]
+    return np.sort(gains[inner])[::-1]

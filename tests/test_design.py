@@ -306,8 +306,6 @@ def test_design_errors_on_lattices_and_starts():
     with pytest.raises(ValueError, match="must depend on x_d alone"):
         design_gains(lattice, K0, B0, 0.005, parametrization='profile',
                      start=random_gains(lattice, np.random.default_rng(1234), 0.005))
-    with pytest.raises(ValueError, match=r"limited to N <= 600 vehicles, got N=650"):
-        design_gains(lc.Lattice((27, 25)), K0, B0, 0.005, objective='hinf')
 
 
 def test_transfer_errors():

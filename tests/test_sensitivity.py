@@ -9,8 +9,8 @@ from hypothesis import assume, given, settings, strategies as st
 import lattice_control as lc
 from lattice_control import _sensitivity
 from lattice_control.sensitivity import gain_sensitivity
-from design_cases import (B0, B0_LIGHT, K0, REFERENCES, SHAPES, dense_margin, perturbed,
-                          random_gains, slycot_hinf, used_entries)
+from design_cases import (B0, B0_LIGHT, K0, REFERENCES, SHAPES, dense_gain_peaks, dense_margin,
+                          perturbed, random_gains, slycot_hinf, used_entries)
 
 
 # -- sensitivities against finite differences of the dense references ---------------------------
@@ -48,8 +48,8 @@ def test_hinf_sensitivity_matches_slycot_finite_differences(shape, seed, spread,
     rng = np.random.default_rng(seed)
     gains = random_gains(lattice, rng, 0.5 * K0, damping_spread=spread, b0=b0)
     formation = lc.Formation(lattice, gains)
-    peaks = [p for p in _sensitivity.HinfScanner(96).pieces(formation, 3, True) if p.peak]
-    assume(len(peaks) < 2 or peaks[1].value < 0.99 * peaks[0].value)   # one dominant peak
+    peaks = dense_gain_peaks(formation, 96)
+    assume(len(peaks) < 2 or peaks[1] < 0.99 * peaks[0])   # one dominant peak
     sens = gain_sensitivity(formation, 'hinf')
     reference = slycot_hinf(formation)
     assert sens.value == pytest.approx(reference, rel=1e-9)
