@@ -117,3 +117,106 @@ def test_sensitivity_errors():
         ungrounded = lc.lattice_formation((4, 3), k0=K0, b0=B0, references=None)
     with pytest.raises(ValueError, match="not grounded"):
         gain_sensitivity(ungrounded)
+
+
+# -- the H-infinity pieces against central differences of hinfnorm -----------------------------
+def _profile_gains(lattice, rng, b0, symmetric_rest=True):
+    """Separable gains: random profiles along x1, symmetric (non-uniform) ones along the rest."""
+    D = lattice.ndim
+    shape = lambda d: tuple(n if e == d else 1 for e, n in enumerate(lattice.shape))
+    forward = [K0 + 0.5 * K0 * rng.uniform(-1, 1, shape(0))]
+    backward = [K0 + 0.5 * K0 * rng.uniform(-1, 1, shape(0))]
+    for d in range(1, D):
+        k = K0 + 0.5 * K0 * rng.uniform(-1, 1, shape(d))
+        forward.append(k)
+        backward.append(np.roll(k, 1, axis=d) if symmetric_rest else
+                        K0 + 0.5 * K0 * rng.uniform(-1, 1, shape(d)))
+    return lc.Gains(lattice, forward, backward, b0)
+
+
+@pytest.mark.parametrize('shape, references', [((8, 4), 'x1+'), ((5, 4), ['x1+', 'x2-']),
+                                               ((4, 3, 3), 'x1+')])
+@pytest.mark.parametrize('b0', [B0, B0_LIGHT])
+def test_structured_hinf_piece_matches_central_differences_of_hinfnorm(shape, references, b0):
+    """Kronecker singular vectors (one non-symmetric axis): per-node and per-profile-value
+    derivatives against central differences of hinfnorm (a moved edge gain makes the
+    formation non-separable, so those differences go through hinfnorm's sparse method)."""
+    lattice = lc.Lattice(shape, references=references)
+    rng = np.random.default_rng(1234)
+    gains = _profile_gains(lattice, rng, b0)
+    formation = lc.Formation(lattice, gains)
+    norm = lc.hinfnorm(formation, tol=1e-12)
+    assert norm.method == 'structured'
+    full = _sensitivity.hinf_pieces(formation, 1, True)[0]
+    profile = _sensitivity.hinf_pieces(formation, 1, False, profile=True)[0]
+    assert full.value == profile.value == norm.gain and full.frequency == norm.frequency
+
+    def hinf(moved):
+        # Up to 200 vehicles every mode is a candidate frequency: a coarse scan suffices.
+        return lc.hinfnorm(lc.Formation(lattice, moved), tol=1e-12, scan_points=48).gain
+
+    h = 1e-8
+    for which, axis, index in used_entries(lattice, rng, 3):
+        fd = (hinf(perturbed(gains, which, axis, index, h))
+              - hinf(perturbed(gains, which, axis, index, -h))) / (2 * h)
+        analytic = full.gradient.damping[index] if which == 'damping' else \
+            getattr(full.gradient, which)[axis][index]
+        assert analytic == pytest.approx(fd, rel=1e-5, abs=1e-7 * norm.gain ** 2), \
+            (which, axis, index)
+    # A profile value k_d^f[i_d] moves the gain of every node with that i_d.
+    for d in range(lattice.ndim):
+        for which in ('forward', 'backward'):
+            first, stop = lattice.vehicle_box[d]
+            a = (first + stop) // 2     # a vehicle with both neighbours along d
+            shifted = []
+            for step in (h, -h):
+                arrays = [list(gains.forward), list(gains.backward)]
+                k = arrays[which == 'backward'][d].copy()
+                k.reshape(-1)[a] += step
+                arrays[which == 'backward'][d] = k
+                moved = lc.Gains(lattice, arrays[0], arrays[1], b0)
+                assert lc.Formation(lattice, moved).is_separable
+                shifted.append(hinf(moved))
+            fd = (shifted[0] - shifted[1]) / (2 * h)
+            assert getattr(profile.gradient, which)[d][a] == pytest.approx(
+                fd, rel=1e-5, abs=1e-7 * norm.gain ** 2), (which, d, a)
+
+
+def test_sparse_singular_pair_and_fixed_frequency_gradient_match_dense():
+    """Above DENSE_TRIPLE_STATES the pair comes from one sparse LU and Lanczos: its value and
+    its gradient at a fixed frequency against numpy's SVD and central differences of it."""
+    lattice = lc.Lattice((19, 18))
+    rng = np.random.default_rng(1234)
+    gains = random_gains(lattice, rng, 0.5 * K0, damping_spread=0.3, b0=B0_LIGHT)
+    formation = lc.Formation(lattice, gains)
+    assert formation.N > _sensitivity.DENSE_TRIPLE_STATES
+
+    def sigma(f, w):
+        L = f.laplacian.toarray()
+        M = L - w * w * np.eye(f.N) + 1j * w * np.diag(f.damping)
+        return np.linalg.svd(np.linalg.inv(M), compute_uv=False)[0]
+
+    w = 0.03
+    piece = _sensitivity.hinf_piece(formation, w, True)
+    assert piece.value == pytest.approx(sigma(formation, w), rel=1e-10)
+    h = 1e-8
+    for which, axis, index in used_entries(lattice, rng, 3):
+        fd = (sigma(lc.Formation(lattice, perturbed(gains, which, axis, index, h)), w)
+              - sigma(lc.Formation(lattice, perturbed(gains, which, axis, index, -h)), w)) \
+            / (2 * h)
+        analytic = piece.gradient.damping[index] if which == 'damping' else \
+            getattr(piece.gradient, which)[axis][index]
+        assert analytic == pytest.approx(fd, rel=1e-5, abs=1e-7 * piece.value ** 2)
+
+
+def test_padding_pieces_are_lower_bounds_at_distinct_frequencies():
+    lattice = lc.Lattice((6, 4))
+    formation = lc.Formation(lattice, random_gains(lattice, np.random.default_rng(1234),
+                                                   0.5 * K0, b0=B0_LIGHT))
+    pieces = _sensitivity.hinf_pieces(formation, 4, False, previous=[0.02])
+    frequencies = [p.frequency for p in pieces]
+    assert len(set(frequencies)) == 4 and frequencies[1] == 0.02
+    assert pieces[0].peak and not any(p.peak for p in pieces[1:])
+    reference = slycot_hinf(formation)
+    assert pieces[0].value == pytest.approx(reference, rel=1e-9)
+    assert all(p.value <= reference * (1 + 1e-9) for p in pieces)
