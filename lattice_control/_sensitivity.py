@@ -54,6 +54,7 @@ Solvers for the margin
     and a disagreement is reported as a warning.
 """
 
+import contextlib
 import dataclasses
 import math
 
@@ -63,6 +64,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from . import _separable, _spectral
+from ._threads import single_threaded_blas
 from .sysnorm import hinfnorm
 
 __all__ = []
@@ -457,6 +459,17 @@ def hinf_pieces(formation, count, with_damping, profile=False, previous=(), tol=
     an epigraph constraint ``sigma(w) <= t`` on it is implied by the norm's and informs the
     linearization where the peak jumps between resonances.
     """
+    # The structured norm and pairs are loops of small dense problems (1-D blocks, the
+    # certificate's Hamiltonian of order 2 n_a), as is everything up to DENSE_TRIPLE_STATES:
+    # one BLAS thread.  Large sparse factorizations keep every thread.
+    small = formation.N <= DENSE_TRIPLE_STATES or (
+        formation.is_separable and formation.uniform_damping is not None)
+    with single_threaded_blas() if small else contextlib.nullcontext():
+        return _hinf_pieces(formation, count, with_damping, profile, previous, tol,
+                            scan_points)
+
+
+def _hinf_pieces(formation, count, with_damping, profile, previous, tol, scan_points):
     norm = hinfnorm(formation, tol=tol, scan_points=scan_points)
     peak = float(norm.frequency)
     pieces = [hinf_piece(formation, peak, with_damping, profile, gamma=float(norm.gain))]

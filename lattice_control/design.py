@@ -53,12 +53,13 @@ margin.
 
 The H-infinity objective is :func:`lattice_control.hinfnorm`'s norm (structured where it
 applies, sparse otherwise), with its gradient from the singular vectors at the peak
-(:mod:`lattice_control._sensitivity`): profile designs with references on faces keep the
-axes other than the mistuned one symmetric (their gradient vanishes where they are
-ungrounded), so every evaluation is structured and no N-sized problem is solved; a
-formation of up to 200 vehicles is scanned at 48 frequencies during the optimization (plus
-its modes and the previous peaks), and the final design is checked with ``hinfnorm``'s
-default search, which reports a missed peak.
+(:mod:`lattice_control._sensitivity`).  With Assumption 2's references the axes other than
+x1 are ungrounded, the norm's gradient along them vanishes and a profile design keeps them
+symmetric: every evaluation is then ``hinfnorm``'s structured case, with Kronecker
+singular vectors and no N-sized problem (``N = 10^4`` designs in minutes); per-edge designs
+evaluate the sparse search, one sparse LU per frequency.  Formations of up to 200 vehicles
+are scanned at 48 frequencies during the optimization (on top of their modes), and the
+final design is checked with ``hinfnorm``'s default search, which reports a missed peak.
 
 Examples
 --------
