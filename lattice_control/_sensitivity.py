@@ -288,8 +288,8 @@ def structured_margin_piece(formation, full=False):
 
 
 # -- H-infinity --------------------------------------------------------------------------------
-#: Up to this many states the singular triple of ``G(j w)`` comes from a dense inverse and
-#: SVD (cheaper than ARPACK's setup); above, from one sparse LU and Lanczos on ``G^H G``.
+#: Up to this many states the singular triple of ``G(j w)`` comes from a dense SVD of
+#: ``M(w)`` (cheaper than ARPACK's setup); above, from one sparse LU and Lanczos on ``G^H G``.
 DENSE_TRIPLE_STATES = 300
 #: Relative distance below which two frequencies are the same padding candidate.
 _SAME_FREQUENCY = 1e-8
@@ -306,13 +306,17 @@ def resolvent(L, damping, w):
 def top_singular_triple(M, tol=1e-12):
     """``(gamma, v, u)``: the largest singular value of ``G = M^{-1}``, ``G v = gamma u``.
 
-    Dense inverse and SVD up to :data:`DENSE_TRIPLE_STATES`; above, one sparse LU of `M`
+    The dense SVD of `M` up to :data:`DENSE_TRIPLE_STATES`; above, one sparse LU of `M`
     and ARPACK (Lanczos) on ``G^H G`` applied through the factors, no dense N x N array.
+    Both are backward stable: the pair is accurate to about ``eps gamma ||M||`` relative
+    to the gap below ``gamma`` (the value itself comes from ``hinfnorm`` at the peak).
     """
     n = M.shape[0]
     if n <= DENSE_TRIPLE_STATES:
-        U, S, Vh = la.svd(la.inv(M.toarray()))
-        return float(S[0]), np.conj(Vh[0]), U[:, 0]
+        # The least singular triple of M, M v_M = s u_M, is G u_M = v_M / s: no inverse
+        # (whose LAPACK condition warning would fire on exponentially non-normal blocks).
+        U, S, Vh = la.svd(M.toarray())
+        return 1.0 / float(S[-1]), U[:, -1], np.conj(Vh[-1])
     lu = spla.splu(sp.csc_array(M))
     trans = 'H' if np.iscomplexobj(M.data) else 'T'
     operator = spla.LinearOperator((n, n), dtype=M.dtype,
