@@ -554,7 +554,8 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
         Convergence tolerance on the scaled objective (SLSQP's ``ftol``, L-BFGS-B's
         ``ftol`` and ``gtol``).
     smoothing : float, optional
-        Relative temperature of the soft-min/max used by L-BFGS-B.
+        Relative temperature of the soft-min/max used by L-BFGS-B (the soft-max of the
+        norm smooths its logarithm: relative to the norm itself).
     rng : None, int or numpy.random.Generator, optional
         For ``start='random'``.
 
@@ -808,14 +809,23 @@ def _run_slsqp(evaluate, goal, z0, n, use_m, use_h, reference, scale, maxiter, t
                     options={'maxiter': maxiter, 'ftol': tol})
 
 
-def _soft(values, gradients, temperature, sign):
-    """Soft-min (sign=-1) or soft-max (+1) of `values` and its gradient."""
+def _soft(values, gradients, temperature, sign, relative=False):
+    """Soft-min (sign=-1) or soft-max (+1) of `values` and its gradient.
+
+    ``relative=True`` (positive values) smooths ``log(values)``, so that the temperature is
+    relative to the values themselves: a norm that falls by orders of magnitude below its
+    reference keeps a soft-max that follows it (an absolute temperature would flatten it).
+    """
     values = np.asarray(values, dtype=float)
-    extreme = values.max() if sign > 0 else values.min()
-    weights = np.exp(sign * (values - extreme) / temperature)
+    smoothed = np.log(values) if relative else values
+    extreme = smoothed.max() if sign > 0 else smoothed.min()
+    weights = np.exp(sign * (smoothed - extreme) / temperature)
     total = weights.sum()
     value = extreme + sign * temperature * math.log(total)
     weights /= total
+    if relative:
+        value = math.exp(value)
+        return value, value * sum(w * g / v for w, g, v in zip(weights, gradients, values))
     return value, sum(w * g for w, g in zip(weights, gradients))
 
 
@@ -830,7 +840,8 @@ def _run_lbfgsb(evaluate, goal, z0, n, use_m, use_h, reference, scale, maxiter, 
                            [g / reference[0] for g in out['margin'][1]], smoothing, -1)
         if use_h:
             th, gh = _soft(np.asarray(out['hinf'][0]) / reference[1],
-                           [g / reference[1] for g in out['hinf'][1]], smoothing, +1)
+                           [g / reference[1] for g in out['hinf'][1]], smoothing, +1,
+                           relative=True)
         value, dm, dh = goal.normalized(max(tm, 1e-12), max(th, 1e-12), reference, scale)
         return value, dm * gm + dh * gh
 
