@@ -455,6 +455,9 @@ class GainDesign:
     history : ndarray
         The objective (in its own units, as `value`) at the start and after every iteration.
     parametrization, method, solver : str
+        The parametrization, the optimizer, and the margin's solver (or, for the
+        H-infinity objective alone, the method of :func:`~lattice_control.hinfnorm` on the
+        final design).
     nit, nfev : int
         Iterations and objective evaluations.
     success : bool
@@ -720,14 +723,19 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
             f"stability_margin's {margin:.10g}: a mode it did not track is the least stable; "
             "rerun with solver='dense'", UserWarning, stacklevel=2)
     hinf = paper_hinf = None
+    solver = evaluate.margin_solver
     if use_h:
-        hinf = hinfnorm(formation).gain
+        final = hinfnorm(formation)
+        hinf = final.gain
+        if not use_m:
+            solver = final.method
         paper_hinf = hinfnorm(paper_formation).gain
         internal = max(evaluate(best['z'])['hinf'][0])
         if hinf > internal * (1 + 1e-6):
             warnings.warn(
-                f"the H-infinity scan found {internal:.10g} but hinfnorm finds {hinf:.10g}: "
-                "the optimization missed a peak", UserWarning, stacklevel=2)
+                f"the optimization's H-infinity search found {internal:.10g} but hinfnorm "
+                f"finds {hinf:.10g}: the optimization missed a peak", UserWarning,
+                stacklevel=2)
     value = goal.value(margin if use_m else reference[0], hinf if use_h else reference[1],
                        (paper_margin, paper_hinf))
     paper_value = goal.value(paper_margin, paper_hinf, (paper_margin, paper_hinf))
@@ -738,7 +746,7 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
         hinf=None if hinf is None else float(hinf),
         paper_hinf=None if paper_hinf is None else float(paper_hinf),
         history=np.array(history), parametrization=parametrization, method=method,
-        solver=evaluate.margin_solver if use_m else 'dense', nit=nit,
+        solver=solver, nit=nit,
         nfev=int(evaluate.count), success=bool(result.success), message=message,
         paper_gains=paper)
 
