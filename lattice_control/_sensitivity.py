@@ -97,14 +97,17 @@ class Gradient:
     profile: bool = False
 
 
-def _edge_bilinear(lattice, left, right):
-    """``conj(left_i) (right_i - right_j)`` for every directed edge ``i -> j = i^{d+-}``."""
-    D = lattice.ndim
+def _edge_bilinear(shape, left, right):
+    """``conj(left_i) (right_i - right_j)`` for every directed edge ``i -> j = i^{d+-}``.
+
+    `left` and `right` are node arrays of the lattice `shape` (zero at references).
+    """
+    D = len(shape)
     forward, backward = [], []
     for d in range(D):
-        f = np.zeros(lattice.shape, dtype=complex)
-        b = np.zeros(lattice.shape, dtype=complex)
-        if lattice.shape[d] > 1:
+        f = np.zeros(shape, dtype=complex)
+        b = np.zeros(shape, dtype=complex)
+        if shape[d] > 1:
             low = tuple(slice(None, -1) if e == d else slice(None) for e in range(D))
             high = tuple(slice(1, None) if e == d else slice(None) for e in range(D))
             f[low] = np.conj(left[low]) * (right[low] - right[high])
@@ -112,6 +115,14 @@ def _edge_bilinear(lattice, left, right):
         forward.append(f)
         backward.append(b)
     return forward, backward
+
+
+def _outer(arrays):
+    """The outer product of 1-D arrays, one axis each (a Kronecker vector as an array)."""
+    result = np.ones(())
+    for array in arrays:
+        result = np.multiply.outer(result, array)
+    return result
 
 
 def _on_nodes(lattice, vector):
@@ -133,7 +144,7 @@ def _eigen_piece(lattice, s, x, w, damping, with_damping):
     """The margin ``-Re s`` and its gradient from the quadratic eigen-triple ``(s, x, w)``."""
     denominator = np.vdot(w, (2 * s + damping) * x)
     left, right = _on_nodes(lattice, w), _on_nodes(lattice, x)
-    forward, backward = _edge_bilinear(lattice, left, right)
+    forward, backward = _edge_bilinear(lattice.shape, left, right)
     # ds = -w^H dL x / den, and the margin is -Re s: d margin = Re(w^H dL x / den).
     forward = [np.real(f / denominator) for f in forward]
     backward = [np.real(b / denominator) for b in backward]
@@ -272,18 +283,12 @@ def structured_margin_piece(formation, full=False):
     # Per node: the Kronecker eigenvector pair has y_i x_i = prod_e q_e[i_e]^2.
     D = lattice.ndim
 
-    def outer(arrays):
-        result = np.ones(())
-        for array in arrays:
-            result = np.multiply.outer(result, array)
-        return result
-
-    full_forward = [outer([weights[e] if e != d else forward[d] for e in range(D)])
+    full_forward = [_outer([weights[e] if e != d else forward[d] for e in range(D)])
                     for d in range(D)]
-    full_backward = [outer([weights[e] if e != d else backward[d] for e in range(D)])
+    full_backward = [_outer([weights[e] if e != d else backward[d] for e in range(D)])
                      for d in range(D)]
     # ds/db_i = -s y_i x_i / ((2 s + b) y^T x): d margin / d b_i = Re(s / (2 s + b)) y_i x_i.
-    damping = (s / (2 * s + b)).real * outer(weights)
+    damping = (s / (2 * s + b)).real * _outer(weights)
     return Piece(float(-s.real), Gradient(full_forward, full_backward, damping), s)
 
 
@@ -327,22 +332,6 @@ def top_singular_triple(M, tol=1e-12):
     gamma = math.sqrt(float(values[0]))
     v = vectors[:, 0]
     return gamma, v, lu.solve(v) / gamma
-
-
-def _axis_bilinear(left, right):
-    """Per-axis edge terms ``conj(l_a) (r_a - r_(a+-1))`` of 1-D node vectors."""
-    forward = np.zeros(left.size, dtype=complex)
-    backward = np.zeros(left.size, dtype=complex)
-    forward[:-1] = np.conj(left[:-1]) * (right[:-1] - right[1:])
-    backward[1:] = np.conj(left[1:]) * (right[1:] - right[:-1])
-    return forward, backward
-
-
-def _outer(arrays):
-    result = np.ones(())
-    for array in arrays:
-        result = np.multiply.outer(result, array)
-    return result
 
 
 def _hinf_gradient(gamma, w, terms, weights, damping_weights, profile, with_damping):
@@ -434,7 +423,10 @@ def hinf_piece(formation, w, with_damping, profile=False, gamma=None):
         axis = _single_axis(formation)
     if axis is not None:
         sigma, left, right = _separable_triple(formation, w, axis)
-        terms = [_axis_bilinear(l, r) for l, r in zip(left, right)]
+        terms = []
+        for l, r in zip(left, right):
+            (forward,), (backward,) = _edge_bilinear(l.shape, l, r)   # 1-D: one axis each
+            terms.append((forward, backward))
         weights = [np.conj(l) * r for l, r in zip(left, right)]
         gradient = _hinf_gradient(gamma or sigma, w, terms, weights, weights, profile,
                                   with_damping)
@@ -442,7 +434,7 @@ def hinf_piece(formation, w, with_damping, profile=False, gamma=None):
     sigma, v, u = top_singular_triple(resolvent(formation.laplacian, formation.damping, w))
     gamma = gamma or sigma
     left, right = _on_nodes(lattice, v), _on_nodes(lattice, u)
-    forward, backward = _edge_bilinear(lattice, left, right)
+    forward, backward = _edge_bilinear(lattice.shape, left, right)
     scale = -gamma * gamma
     forward = [scale * np.real(f) for f in forward]
     backward = [scale * np.real(g) for g in backward]

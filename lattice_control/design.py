@@ -27,7 +27,8 @@ w))`` at ``n_peaks - 1`` other frequencies (the latest peaks, then ``w = 0`` and
 around the peak), lower bounds of the norm that keep the linearization informed where the
 peak jumps from one resonance to another.  ``method="lbfgsb"`` minimizes
 the same objective with the min (max) replaced by a soft-min (soft-max) of relative
-temperature ``smoothing``; it scales to many variables, SLSQP's dense subproblem does not.
+temperature ``smoothing`` (the norm alone through its logarithm, which keeps its gradient
+when the norm falls by orders of magnitude); it scales to many variables, SLSQP's dense subproblem does not.
 The variables are the gains scaled to the box, ``k = k0 + eps z``, ``|z| <= 1``.
 
 Regimes and limits
@@ -850,6 +851,11 @@ def _run_lbfgsb(evaluate, goal, z0, n, use_m, use_h, reference, scale, maxiter, 
             th, gh = _soft(np.asarray(out['hinf'][0]) / reference[1],
                            [g / reference[1] for g in out['hinf'][1]], smoothing, +1,
                            relative=True)
+        if goal.kind == 'hinf':
+            # The norm can fall by tens of orders of magnitude below the paper's (large
+            # lattices): its logarithm has the same minimizer and a gradient that does not
+            # vanish with the norm (L-BFGS-B's gtol is absolute).
+            return math.log(th), gh / th
         value, dm, dh = goal.normalized(max(tm, 1e-12), max(th, 1e-12), reference, scale)
         return value, dm * gm + dh * gh
 
