@@ -73,7 +73,7 @@ class DesignHinf:
     ``N = 25 .. 2500`` vehicles on ``(n + 1) x n`` lattices (Assumption 2), ``eps = 0.5 k0``,
     from the paper's design.  ``time_design_hinf_profile`` is the profile design (every
     evaluation is hinfnorm's structured case: no N-sized problem); ``time_design_hinf_edge``
-    the per-edge design (hinfnorm's sparse search per evaluation; N <= 100 here).  Baselines
+    the per-edge design (hinfnorm's sparse search per evaluation; N = 25 here).  Baselines
     in the same grid: one python-control ``ct.norm(sys, 'inf')`` (SLICOT, dense, N <= 100), and
     at N = 25 the plain alternative to the design: scipy's L-BFGS-B over the same profile
     variables with finite-difference gradients of ``ct.norm(sys, 'inf')``.
@@ -94,8 +94,9 @@ class DesignHinf:
         design_gains(self.lattice, K0, 0.05, EPS, objective='hinf', parametrization='profile')
 
     def time_design_hinf_edge(self, N):
-        if N > 100:
-            raise NotImplementedError("per-edge H-infinity designs above N = 100: minutes")
+        if N > 25:
+            # hinfnorm's sparse search per evaluation: 4 minutes at N = 64 (measured).
+            raise NotImplementedError("per-edge H-infinity designs above N = 25: minutes")
         design_gains(self.lattice, K0, 0.05, EPS, objective='hinf')
 
     def time_slycot_linfnorm_baseline(self, N):
