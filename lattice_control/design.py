@@ -754,54 +754,43 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
 
 def _run_slsqp(evaluate, goal, z0, n, use_m, use_h, reference, scale, maxiter, tol,
                remember, history):
-    """Epigraph form: minimize Phi(t_m, t_h) s.t. m_k(z)/S_ref >= t_m, h_k(z)/g_ref <= t_h.
-
-    The norm's epigraph variable is ``log t_h`` (constraints ``log t_h >= log(h_k /
-    g_ref)``): the norm can fall by tens of orders of magnitude below the paper's on large
-    lattices, where SLSQP's absolute tolerances on ``t_h`` itself would stop it early.
-    """
+    """Epigraph form: minimize Phi(t_m, t_h) s.t. m_k(z)/S_ref >= t_m, h_k(z)/g_ref <= t_h."""
     out0 = evaluate(z0)
     t0 = []
     if use_m:
         t0.append(min(out0['margin'][0]) / reference[0])
     if use_h:
-        t0.append(math.log(max(out0['hinf'][0]) / reference[1]))
+        t0.append(max(out0['hinf'][0]) / reference[1])
     x0 = np.concatenate([z0, t0])
     nt = len(t0)
-    ih = n + (1 if use_m else 0)      # index of log t_h
 
     def split(x):
         tm = x[n] if use_m else 1.0
-        th = math.exp(x[ih]) if use_h else 1.0
+        th = x[n + (1 if use_m else 0)] if use_h else 1.0
         return np.clip(x[:n], -1, 1), tm, th
 
     def fun(x):
         _, tm, th = split(x)
-        if goal.kind == 'hinf':
-            return x[ih]
         return goal.normalized(tm, th, reference, scale)[0]
 
     def jac(x):
         _, tm, th = split(x)
-        g = np.zeros(n + nt)
-        if goal.kind == 'hinf':
-            g[ih] = 1.0
-            return g
         _, dm, dh = goal.normalized(tm, th, reference, scale)
+        g = np.zeros(n + nt)
         if use_m:
             g[n] = dm
         if use_h:
-            g[ih] = dh * th
+            g[n + (1 if use_m else 0)] = dh
         return g
 
     def cons(x):
-        z, tm, _ = split(x)
+        z, tm, th = split(x)
         out = evaluate(z)
         parts = []
         if use_m:
             parts.append(np.asarray(out['margin'][0]) / reference[0] - tm)
         if use_h:
-            parts.append(x[ih] - np.log(np.asarray(out['hinf'][0]) / reference[1]))
+            parts.append(th - np.asarray(out['hinf'][0]) / reference[1])
         return np.concatenate(parts)
 
     def cons_jac(x):
@@ -815,15 +804,14 @@ def _run_slsqp(evaluate, goal, z0, n, use_m, use_h, reference, scale, maxiter, t
                 row[n] = -1.0
                 rows.append(row)
         if use_h:
-            for value, g in zip(out['hinf'][0], out['hinf'][1]):
+            for g in out['hinf'][1]:
                 row = np.zeros(n + nt)
-                row[:n] = -g / value
-                row[ih] = 1.0
+                row[:n] = -g / reference[1]
+                row[n + (1 if use_m else 0)] = 1.0
                 rows.append(row)
         return np.array(rows)
 
-    bounds = [(-1.0, 1.0)] * n + ([(1e-12, None)] if use_m else []) + \
-        ([(None, None)] if use_h else [])
+    bounds = [(-1.0, 1.0)] * n + [(1e-12, None)] * nt
     return minimize(fun, x0, jac=jac, method='SLSQP', bounds=bounds,
                     constraints=[{'type': 'ineq', 'fun': cons, 'jac': cons_jac}],
                     callback=lambda x: history.append(remember(np.clip(x[:n], -1, 1))),
