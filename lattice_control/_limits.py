@@ -27,7 +27,6 @@ name                               value        unit        exported by
 ``STEP_MAX_TRACE_VALUES``          2^28         values
 ``SENSITIVITY_AUTO_DENSE_VEHICLES`` 300         vehicles
 ``SENSITIVITY_DENSE_MAX_VEHICLES``  2000        vehicles
-``HINF_DESIGN_MAX_VEHICLES``       600          vehicles
 ``SLSQP_MAX_VARIABLES``            1200         variables
 ``EIGENVALUE_PLOT_ALL_STATES``     2000         states      plotting
 ``THUMBNAIL_MAX_NODES``            400          nodes
@@ -83,8 +82,6 @@ STEP_MAX_TRACE_VALUES = 1 << 28
 SENSITIVITY_AUTO_DENSE_VEHICLES = 300
 #: The dense sensitivity solver's limit: dense eig with left and right vectors, O(N^3).
 SENSITIVITY_DENSE_MAX_VEHICLES = 2000
-#: The H-infinity design pieces scan dense SVDs, O(N^3) per frequency.
-HINF_DESIGN_MAX_VEHICLES = 600
 #: The design's ``'auto'`` uses SLSQP up to this many variables (its subproblem is dense).
 SLSQP_MAX_VARIABLES = 1200
 #: :func:`eigenvalue_plot` draws every eigenvalue up to this many states, else the 200
@@ -132,8 +129,6 @@ LIMITS = {
         'vehicles', "below it dense eig with left and right vectors is faster than sparse"),
     'SENSITIVITY_DENSE_MAX_VEHICLES': (
         'vehicles', "dense eig with both eigenvector sets is O(N^3) in time, O(N^2) in memory"),
-    'HINF_DESIGN_MAX_VEHICLES': (
-        'vehicles', "the design's H-infinity pieces scan dense SVDs, O(N^3) per frequency"),
     'SLSQP_MAX_VARIABLES': (
         'variables', "SLSQP's quadratic subproblem is dense, O(n^3) per iteration"),
     'EIGENVALUE_PLOT_ALL_STATES': (

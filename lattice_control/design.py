@@ -21,10 +21,14 @@ The margin ``min_k (-Re s_k)`` is a max-min and is not differentiable where the 
 mode changes.  ``method="slsqp"`` uses the epigraph form: maximize ``t`` subject to
 ``-Re s_k(z) >= t`` for the ``k_rightmost`` rightmost eigenvalues (order statistics, so the
 extra constraints are implied by the first and only inform the linearization near a
-crossing, as in Overton's treatment of spectral abscissa problems), and ``gamma_k(z) <= t`` at
-the ``n_peaks`` highest local peaks for the H-infinity norm.  ``method="lbfgsb"`` minimizes
+crossing, as in Overton's treatment of spectral abscissa problems), and ``gamma_k(z) <= t``
+for the H-infinity norm: the peak of :func:`lattice_control.hinfnorm` and ``sigma_max(G(j
+w))`` at ``n_peaks - 1`` other frequencies (the latest peaks, then ``w = 0`` and octaves
+around the peak), lower bounds of the norm that keep the linearization informed where the
+peak jumps from one resonance to another.  ``method="lbfgsb"`` minimizes
 the same objective with the min (max) replaced by a soft-min (soft-max) of relative
-temperature ``smoothing``; it scales to many variables, SLSQP's dense subproblem does not.
+temperature ``smoothing`` (the norm alone through its logarithm, which keeps its gradient
+when the norm falls by orders of magnitude); it scales to many variables, SLSQP's dense subproblem does not.
 The variables are the gains scaled to the box, ``k = k0 + eps z``, ``|z| <= 1``.
 
 Regimes and limits
@@ -48,9 +52,15 @@ paper's design has a resonant peak that grows exponentially with ``n1`` (arXiv 1
 :func:`lattice_control.formulas.hinf_growth_rate`), and the H-infinity design lowers it at little or no cost in
 margin.
 
-The H-infinity objective uses dense SVD scans, ``O(N^3)`` per frequency (``N <= 600``); the
-scan can miss a peak narrower than its grid, which the final check with
-:func:`lattice_control.hinfnorm` reports.
+The H-infinity objective is :func:`lattice_control.hinfnorm`'s norm (structured where it
+applies, sparse otherwise), with its gradient from the singular vectors at the peak
+(:mod:`lattice_control._sensitivity`).  With Assumption 2's references the axes other than
+x1 are ungrounded, the norm's gradient along them vanishes and a profile design keeps them
+symmetric: every evaluation is then ``hinfnorm``'s structured case, with Kronecker
+singular vectors and no N-sized problem (``N = 10^4`` designs in minutes); per-edge designs
+evaluate the sparse search, one sparse LU per frequency.  Formations of up to 200 vehicles
+are scanned at 48 frequencies during the optimization (on top of their modes), and the
+final design is checked with ``hinfnorm``'s default search, which reports a missed peak.
 
 Examples
 --------
@@ -363,7 +373,8 @@ class _Evaluator:
     def __init__(self, param, uses, k_rightmost, n_peaks, solver):
         self.param, self.uses = param, uses
         self.k_rightmost, self.n_peaks = k_rightmost, n_peaks
-        self.scanner = _sensitivity.HinfScanner()
+        self.previous = []     # the latest peak frequencies, most recent first
+        self.scan_points = None
         self.cache = {}
         self.solver = solver
         formation = Formation(param.lattice, param.to_gains(np.zeros(param.n)))
@@ -371,12 +382,11 @@ class _Evaluator:
                                             param.kind == 'profile')
         if self.margin_solver == 'structured':
             self.k_rightmost = 1   # the Perron mode alone: exact and smooth
-        if 'hinf' in uses and formation.N > _sensitivity.HINF_MAX_VEHICLES:
-            raise ValueError(
-                f"the H-infinity objective scans dense SVDs (O(N^3) per frequency) and is "
-                f"limited to N <= {_sensitivity.HINF_MAX_VEHICLES} vehicles, got "
-                f"N={formation.N}; design at a smaller size with parametrization='profile' and resample the result "
-                "with transfer_gains")
+        if formation.N <= _sensitivity.DESIGN_SCAN_VEHICLES:
+            # hinfnorm scans small systems at 400 frequencies; an optimizer evaluating
+            # hundreds of designs takes a coarser scan (plus the modes and the previous
+            # peaks), and the final design is checked at hinfnorm's default.
+            self.scan_points = _sensitivity.SCAN_POINTS
         self.count = 0
 
     def __call__(self, z):
@@ -403,7 +413,13 @@ class _Evaluator:
             out['margin'] = ([p.value for p in pieces],
                              [param.reduce(p.gradient) for p in pieces])
         if 'hinf' in self.uses:
-            pieces = self.scanner.pieces(formation, self.n_peaks, damping)
+            pieces = _sensitivity.hinf_pieces(formation, self.n_peaks, damping,
+                                              profile=param.kind == 'profile',
+                                              previous=self.previous,
+                                              scan_points=self.scan_points)
+            peak = pieces[0].frequency
+            self.previous = [peak] + [w for w in self.previous if not math.isclose(
+                w, peak, rel_tol=1e-8)][:self.n_peaks]
             out['hinf'] = ([p.value for p in pieces],
                            [param.reduce(p.gradient) for p in pieces])
         return out
@@ -438,6 +454,9 @@ class GainDesign:
     history : ndarray
         The objective (in its own units, as `value`) at the start and after every iteration.
     parametrization, method, solver : str
+        The parametrization, the optimizer, and the margin's solver (or, for the
+        H-infinity objective alone, the method of :func:`~lattice_control.hinfnorm` on the
+        final design).
     nit, nfev : int
         Iterations and objective evaluations.
     success : bool
@@ -525,7 +544,8 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
         Number of rightmost eigenvalues kept in the margin's epigraph (or soft-min); the
         structured solver uses the (simple, isolated) Perron mode alone.
     n_peaks : int, optional
-        Number of local peaks of ``sigma_max(G(j w))`` kept for the H-infinity norm.
+        Number of frequencies at which ``sigma_max(G(j w))`` is kept for the H-infinity
+        norm: its peak and ``n_peaks - 1`` others (module docstring).
     method : {'auto', 'slsqp', 'lbfgsb'}, optional
         ``'auto'``: SLSQP up to 1200 variables, else L-BFGS-B with the soft-min/max.
     solver : {'auto', 'structured', 'dense', 'sparse'}, optional
@@ -536,7 +556,8 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
         Convergence tolerance on the scaled objective (SLSQP's ``ftol``, L-BFGS-B's
         ``ftol`` and ``gtol``).
     smoothing : float, optional
-        Relative temperature of the soft-min/max used by L-BFGS-B.
+        Relative temperature of the soft-min/max used by L-BFGS-B (the soft-max of the
+        norm smooths its logarithm: relative to the norm itself).
     rng : None, int or numpy.random.Generator, optional
         For ``start='random'``.
 
@@ -549,8 +570,8 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     Raises
     ------
     ValueError
-        For values outside their ranges, unknown options, a start outside the box, or sizes
-        beyond the dense limits (N > 600 for the H-infinity objective).
+        For values outside their ranges, unknown options, a start outside the box, or
+        ``solver='dense'`` beyond its limit.
     TypeError
         For arguments of the wrong type and unknown keywords.
 
@@ -701,14 +722,19 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
             f"stability_margin's {margin:.10g}: a mode it did not track is the least stable; "
             "rerun with solver='dense'", UserWarning, stacklevel=2)
     hinf = paper_hinf = None
+    solver = evaluate.margin_solver
     if use_h:
-        hinf = hinfnorm(formation).gain
+        final = hinfnorm(formation)
+        hinf = final.gain
+        if not use_m:
+            solver = final.method
         paper_hinf = hinfnorm(paper_formation).gain
         internal = max(evaluate(best['z'])['hinf'][0])
         if hinf > internal * (1 + 1e-6):
             warnings.warn(
-                f"the H-infinity scan found {internal:.10g} but hinfnorm finds {hinf:.10g}: "
-                "the optimization missed a peak", UserWarning, stacklevel=2)
+                f"the optimization's H-infinity search found {internal:.10g} but hinfnorm "
+                f"finds {hinf:.10g}: the optimization missed a peak", UserWarning,
+                stacklevel=2)
     value = goal.value(margin if use_m else reference[0], hinf if use_h else reference[1],
                        (paper_margin, paper_hinf))
     paper_value = goal.value(paper_margin, paper_hinf, (paper_margin, paper_hinf))
@@ -719,7 +745,7 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
         hinf=None if hinf is None else float(hinf),
         paper_hinf=None if paper_hinf is None else float(paper_hinf),
         history=np.array(history), parametrization=parametrization, method=method,
-        solver=evaluate.margin_solver if use_m else 'dense', nit=nit,
+        solver=solver, nit=nit,
         nfev=int(evaluate.count), success=bool(result.success), message=message,
         paper_gains=paper)
 
@@ -790,14 +816,23 @@ def _run_slsqp(evaluate, goal, z0, n, use_m, use_h, reference, scale, maxiter, t
                     options={'maxiter': maxiter, 'ftol': tol})
 
 
-def _soft(values, gradients, temperature, sign):
-    """Soft-min (sign=-1) or soft-max (+1) of `values` and its gradient."""
+def _soft(values, gradients, temperature, sign, relative=False):
+    """Soft-min (sign=-1) or soft-max (+1) of `values` and its gradient.
+
+    ``relative=True`` (positive values) smooths ``log(values)``, so that the temperature is
+    relative to the values themselves: a norm that falls by orders of magnitude below its
+    reference keeps a soft-max that follows it (an absolute temperature would flatten it).
+    """
     values = np.asarray(values, dtype=float)
-    extreme = values.max() if sign > 0 else values.min()
-    weights = np.exp(sign * (values - extreme) / temperature)
+    smoothed = np.log(values) if relative else values
+    extreme = smoothed.max() if sign > 0 else smoothed.min()
+    weights = np.exp(sign * (smoothed - extreme) / temperature)
     total = weights.sum()
     value = extreme + sign * temperature * math.log(total)
     weights /= total
+    if relative:
+        value = math.exp(value)
+        return value, value * sum(w * g / v for w, g, v in zip(weights, gradients, values))
     return value, sum(w * g for w, g in zip(weights, gradients))
 
 
@@ -812,7 +847,13 @@ def _run_lbfgsb(evaluate, goal, z0, n, use_m, use_h, reference, scale, maxiter, 
                            [g / reference[0] for g in out['margin'][1]], smoothing, -1)
         if use_h:
             th, gh = _soft(np.asarray(out['hinf'][0]) / reference[1],
-                           [g / reference[1] for g in out['hinf'][1]], smoothing, +1)
+                           [g / reference[1] for g in out['hinf'][1]], smoothing, +1,
+                           relative=True)
+        if goal.kind == 'hinf':
+            # The norm can fall by tens of orders of magnitude below the paper's (large
+            # lattices): its logarithm has the same minimizer and a gradient that does not
+            # vanish with the norm (L-BFGS-B's gtol is absolute).
+            return math.log(th), gh / th
         value, dm, dh = goal.normalized(max(tm, 1e-12), max(th, 1e-12), reference, scale)
         return value, dm * gm + dh * gh
 

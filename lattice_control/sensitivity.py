@@ -89,8 +89,10 @@ def gain_sensitivity(formation, quantity='margin', *, method='auto', tol=1e-10, 
     method (or solver) : {'auto', 'structured', 'dense', 'sparse'}, optional
         For the margin (see the module docstring); ``'auto'`` takes ``'structured'`` for
         separable formations with uniform damping (``'exact'``, ``'modal'`` and
-        ``'closed_form'`` are aliases of ``'structured'``).  The norm always uses the dense
-        scan.  ``solver`` is the former name of this keyword.
+        ``'closed_form'`` are aliases of ``'structured'``).  The norm's peak is
+        :func:`~lattice_control.hinfnorm`'s, its gradient comes from the singular vectors
+        at the peak frequency (Kronecker products of 1-D ones where ``hinfnorm`` is
+        structured).  ``solver`` is the former name of this keyword.
     tol : float, optional
         Relative accuracy requested, in ``(0, 1)`` (default ``1e-10``).  The structured and
         dense derivatives are direct (to rounding), the sparse ones come from ARPACK run to
@@ -157,13 +159,8 @@ def gain_sensitivity(formation, quantity='margin', *, method='auto', tol=1e-10, 
                 formation, 1, True)
             piece = pieces[0]
     else:
-        if formation.N > _sensitivity.HINF_MAX_VEHICLES:
-            raise ValueError(f"quantity='hinf' is limited to N <= "
-                             f"{_sensitivity.HINF_MAX_VEHICLES} vehicles (dense SVD scans), "
-                             f"got N={formation.N}")
-        scanner = _sensitivity.HinfScanner(scan_points=2 * _sensitivity.SCAN_POINTS)
-        piece = scanner.pieces(formation, 3, True)[0]
-        solver = 'dense'
+        piece = _sensitivity.hinf_pieces(formation, 1, True)[0]
+        solver = piece.method
     gradient = piece.gradient
     damping = gradient.damping
     return GainSensitivity(quantity, piece.value, tuple(gradient.forward),

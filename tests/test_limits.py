@@ -33,7 +33,6 @@ def test_every_limit_is_documented_with_unit_and_reason():
     (timeresp, 'DENSE_AUTO_STATES', 'DENSE_AUTO_STATES'),
     (plotting, 'EIGENVALUE_PLOT_ALL_STATES', 'EIGENVALUE_PLOT_ALL_STATES'),
     (_display, 'PANEL_MAX_OUTPUTS', 'PANEL_MAX_OUTPUTS'),
-    (_sensitivity, 'HINF_MAX_VEHICLES', 'HINF_DESIGN_MAX_VEHICLES'),
 ])
 def test_public_names_read_the_one_place(monkeypatch, module, public, name):
     assert getattr(module, public) == getattr(_limits, name)
@@ -119,6 +118,3 @@ def test_sensitivity_limits_patched_in_limits(monkeypatch):
     monkeypatch.setattr(_limits, 'SENSITIVITY_DENSE_MAX_VEHICLES', 3)
     with pytest.raises(ValueError, match="solver='dense' is limited to N <= 3 vehicles"):
         _sensitivity.margin_solver(f, 'dense', False, False)
-    monkeypatch.setattr(_limits, 'HINF_DESIGN_MAX_VEHICLES', 3)
-    with pytest.raises(ValueError, match="quantity='hinf' is limited to N <= 3 vehicles"):
-        lc.gain_sensitivity(f, 'hinf')
