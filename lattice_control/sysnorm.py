@@ -83,14 +83,14 @@ states).  After the scan, the Hamiltonian level-set test of Boyd, Balakrishnan a
 some singular value of ``G(j w)`` equals ``gamma'`` exactly where ``j w`` is an eigenvalue of
 ``H(gamma') = [[A, B B^T / gamma'], [-C^T C / gamma', -A^T]]``.  At ``gamma' = gamma (1 + 10
 tol)`` (``A`` scaled to O(1) by the time unit ``1/sqrt(||L||_inf)``), its eigenvalues within
-``_CROSSING_RTOL ||H||`` of the imaginary axis and the midpoints between them are evaluated;
-a midpoint above ``gamma'`` is refined as above and the test repeats, until it finds no
-frequency above the level (at most ``_CERTIFY_ITERATIONS`` times).  The result's
-``certified`` says whether it passed.  Built from the assembled ``L``, the test resolves the
-gain to about ``eps kappa`` (see Accuracy below); above ``eps kappa = _CERTIFY_ACCURACY``
-(``kappa > 4.5e9``: exponentially ill-conditioned mistuned platoons) it still runs but does
-not certify.  Copies (``D_s``) do not change the norm, so the test
-runs on one; structured case (b) tests its 1-D block of order ``2 n_a``.
+``_peaksearch.CROSSING_RTOL ||H||`` of the imaginary axis and the midpoints between them
+are evaluated; a midpoint above ``gamma'`` is refined as above and the test repeats, until
+it finds no frequency above the level (at most ``_peaksearch.CERTIFY_ITERATIONS`` times).
+The result's ``certified`` says whether it passed.  Built from the assembled ``L``, the test
+resolves the gain to about ``eps kappa`` (see Accuracy below); above ``eps kappa =
+_peaksearch.CERTIFY_ACCURACY`` (``kappa > 4.5e9``: exponentially ill-conditioned mistuned
+platoons) it still runs but does not certify.  Copies (``D_s``) do not change the norm, so
+the test runs on one; structured case (b) tests its 1-D block of order ``2 n_a``.
 
 Accuracy.  LU with pivoting is backward stable, so ``"sparse"`` and ``"slycot"`` (which
 also start from the assembled ``L``, whose row sums carry rounding errors ``~ eps k0``)
@@ -164,15 +164,13 @@ import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.linalg.lapack import zgttrf, zgttrs
-from scipy.optimize import brentq, minimize_scalar
 
-from . import _separable, _spectral
+from . import _peaksearch, _selinv, _separable, _spectral
 from ._results import PeakResult, ScalarResult
 from .formation import Formation
 from .formulas import symmetric_axis_eigenvalues
 from .stability import MarginNoConvergence, stability_margin
-from .exceptions import FormationTooLargeError
+from .exceptions import FormationTooLargeError, MethodNotApplicableError
 from .statesp import DENSE_MAX_STATES, formation_model
 
 __all__ = ['HinfNorm', 'H2Norm', 'hinfnorm', 'h2norm']
@@ -183,20 +181,9 @@ _H2_METHODS = ('auto', 'structured', 'lyapunov', 'slycot')
 #: Systems up to this many vehicles are evaluated with a dense inverse and SVD.
 _DENSE_VEHICLES = 200
 
-#: Restricted transfers with at most this many inputs or outputs are formed explicitly.
-_EXPLICIT_MAX = 48
-
-#: 1-D blocks longer than this use LAPACK ``zgttrf`` (partial pivoting) at scan points.
-_TRIDIAGONAL_SCAN_LAPACK = 5000
-
-#: Poles found near the scan frequencies (large systems) that become candidates.
-_POLE_CANDIDATES = 12
-
-#: Shift-invert Arnoldi steps per scan point to find the poles nearest ``j w``.
-_POLE_STEPS = 16
-
-#: The seed of the Krylov start vectors when no rng is given (reproducible results).
-_DEFAULT_SEED = 1234
+#: Restricted transfers with at most this many inputs or outputs are formed explicitly
+#: (passed to the evaluators of :mod:`lattice_control._peaksearch`).
+_EXPLICIT_MAX = _peaksearch.EXPLICIT_MAX
 
 #: Scan results of systems with at most this many states (``2 N``, or ``2 n_a`` for the 1-D
 #: block of structured case (b)) are certified by the Hamiltonian level-set test: one dense
@@ -204,20 +191,10 @@ _DEFAULT_SEED = 1234
 #: less than the dense 400-point scan of a 200-vehicle system it checks.
 _CERTIFY_MAX_STATES = 400
 
-#: Level-set iterations before the search gives up certifying (it converges quadratically,
-#: Boyd and Balakrishnan 1990; two or three iterations are typical).
-_CERTIFY_ITERATIONS = 8
-
-#: A Hamiltonian eigenvalue with ``|Re| <= _CROSSING_RTOL ||H||`` counts as imaginary.  The
-#: two imaginary eigenvalues that merge where the gain touches the level form a Jordan block
-#: and move by about ``sqrt(eps) ||H|| = 1.5e-8 ||H||`` under rounding; a sevenfold safety
-#: factor keeps them.  Spurious crossings (lightly damped poles, say) cost evaluations only.
-_CROSSING_RTOL = 1e-7
-
-#: The level-set test starts from the assembled ``L``, so (as slycot) it resolves the gain
-#: to about ``eps kappa`` relative, ``kappa = gain ||L||_inf``; where that exceeds this the
-#: test still runs (it finds peaks far above the level) but the result is not certified.
-_CERTIFY_ACCURACY = 1e-6
+#: Level-set iterations before the search gives up certifying, 1-D blocks longer than this
+#: use LAPACK ``zgttrf`` at scan points (:mod:`lattice_control._peaksearch`).
+_CERTIFY_ITERATIONS = _peaksearch.CERTIFY_ITERATIONS
+_TRIDIAGONAL_SCAN_LAPACK = _peaksearch.TRIDIAGONAL_SCAN_LAPACK
 
 #: Largest number of dense 2n_a x 2n_a Lyapunov flops the structured H2 path accepts.
 _H2_BLOCK_FLOPS = 2e11
@@ -467,7 +444,7 @@ def _formation_stability(formation):
     except MarginNoConvergence as exc:
         return _Unstable('unknown', f"its stability could not be established (the sparse "
                                     f"eigenvalue search did not converge: {exc})")
-    scale = _gershgorin(formation.laplacian) + float(np.max(formation.damping))
+    scale = _peaksearch.gershgorin(formation.laplacian) + float(np.max(formation.damping))
     return _margin_verdict(result.margin, result.eigenvalue, scale * _MARGIN_RTOL,
                            'the formation')
 
@@ -630,535 +607,6 @@ def _symmetric_peak(lam, b, velocity):
     return float(gain), float(np.sqrt(x))
 
 
-# -- frequency-response evaluators ---------------------------------------------------------
-class _Response:
-    """``F(w) = sqrt(1 + w^2)^v sigma_max(C_o M(w)^{-1} B_d)`` and ``dF/dw`` at one frequency.
-
-    ``M(w) = L - w^2 I + j w diag(b)``.  Subclasses supply the factorisation; the singular
-    triple comes from a dense SVD when the restricted transfer is small, else from ARPACK on
-    ``G^H G`` (or ``G G^H``) applied through the factors.
-    """
-
-    def __init__(self, n, damping, inputs, outputs, velocity, rng=None):
-        self.n = n
-        self.damping = damping
-        self.inputs = inputs
-        self.outputs = outputs
-        self.velocity = velocity
-        self.n_in = n if inputs is None else len(inputs)
-        self.n_out = n if outputs is None else len(outputs)
-        self._start = None
-        self._rng = np.random.default_rng(_DEFAULT_SEED if rng is None else rng)
-        self.evaluations = 0
-
-    # Subclasses: factor(w) -> (solve, solve_adjoint) acting on (n,) or (n, k) arrays.
-    def _embed(self, x, index):
-        if index is None:
-            return x.astype(complex, copy=False)
-        full = np.zeros((self.n,) + x.shape[1:], dtype=complex)
-        full[index] = x
-        return full
-
-    @staticmethod
-    def _restrict(x, index):
-        return x if index is None else x[index]
-
-    def __call__(self, w, accurate=True, derivative=True, tol=1e-10):
-        self.evaluations += 1
-        solve, solve_adjoint = self.factor(w, accurate)
-        apply = lambda v: self._restrict(solve(self._embed(v, self.inputs)), self.outputs)
-        apply_adjoint = lambda u: self._restrict(solve_adjoint(self._embed(u, self.outputs)),
-                                                 self.inputs)
-        sigma, u, v = self._top_singular(apply, apply_adjoint, accurate, tol, derivative)
-        weight = np.sqrt(1.0 + w * w) if self.velocity else 1.0
-        if not derivative or not np.isfinite(sigma) or sigma == 0:
-            return weight * sigma, None
-        # d sigma / dw = Re(u^H G' v) with G' = -C X M' X B, X = M^{-1}.
-        p = solve(self._embed(v, self.inputs))
-        q = solve_adjoint(self._embed(u, self.outputs))
-        dsigma = -np.real(np.vdot(q, (-2.0 * w + 1j * self.damping) * p))
-        if self.velocity:
-            return weight * sigma, w / weight * sigma + weight * dsigma
-        return sigma, dsigma
-
-    def _top_singular(self, apply, apply_adjoint, accurate, tol, vectors=True):
-        if min(self.n_in, self.n_out) <= _EXPLICIT_MAX:
-            if self.n_in <= self.n_out:
-                G = apply(np.eye(self.n_in, dtype=complex))
-            else:
-                G = apply_adjoint(np.eye(self.n_out, dtype=complex)).conj().T
-            if not np.all(np.isfinite(G)):
-                return np.inf, None, None
-            if not vectors:
-                return float(np.linalg.svd(G, compute_uv=False)[0]), None, None
-            U, s, Vh = np.linalg.svd(G)
-            return float(s[0]), U[:, 0], Vh[0].conj()
-        if self.n_in <= self.n_out:
-            size, first, second = self.n_in, apply, apply_adjoint
-        else:
-            size, first, second = self.n_out, apply_adjoint, apply
-        # Warm start from the previous frequency's vector, mixed with a fresh random one: the
-        # previous vector alone can lie in an invariant subspace (a formation in several
-        # disconnected pieces) and hide the largest singular value from the Krylov space.
-        start = self._rng.standard_normal(size) + 1j * self._rng.standard_normal(size)
-        start /= np.linalg.norm(start)
-        if self._start is not None and self._start.size == size:
-            start = start + self._start
-        scale = np.linalg.norm(first(start)) / np.linalg.norm(start)
-        if not np.isfinite(scale):
-            return np.inf, None, None
-        scale = scale or 1.0
-
-        if not accurate:
-            # Scan points need the gain to a few digits only: a short Lanczos run from the
-            # previous frequency's vector (its Ritz value is a lower bound on sigma^2).
-            x, theta = _short_lanczos(lambda x: second(first(x / scale)) / scale, start,
-                                      min(size, 8))
-            self._start = x
-            return float(scale * np.sqrt(max(theta, 0.0))), None, None
-
-        # ARPACK has no complex Hermitian driver: Lanczos on the real symmetric embedding
-        # [[Re H, -Im H], [Im H, Re H]] of H = G^H G / scale^2 (each eigenvalue doubled).
-        def matvec(x):
-            y = second(first((x[:size] + 1j * x[size:]) / scale)) / scale
-            return np.concatenate([y.real, y.imag])
-        operator = spla.LinearOperator((2 * size, 2 * size), dtype=float, matvec=matvec)
-        try:
-            _, vector = spla.eigsh(operator, k=1, which='LA',
-                                   v0=np.concatenate([start.real, start.imag]),
-                                   tol=tol, maxiter=100 * size)
-        except spla.ArpackNoConvergence as exc:
-            if len(exc.eigenvalues) == 0:
-                raise
-            vector = exc.eigenvectors
-        x = vector[:size, 0] + 1j * vector[size:, 0]
-        x /= np.linalg.norm(x)
-        self._start = x
-        y = first(x)
-        sigma = float(np.linalg.norm(y))
-        y = y / sigma if sigma > 0 else y
-        # With the adjoint side first, x is a left singular vector: swap the roles.
-        if first is apply:
-            return sigma, y, x
-        return sigma, x, y
-
-
-def _short_lanczos(matvec, start, steps):
-    """Largest Ritz pair of a Hermitian operator after `steps` fully reorthogonalised steps."""
-    basis = np.zeros((start.size, steps), dtype=complex)
-    basis[:, 0] = start / np.linalg.norm(start)
-    alpha, beta = [], []
-    for k in range(steps):
-        w = matvec(basis[:, k])
-        alpha.append(float(np.real(np.vdot(basis[:, k], w))))
-        for _ in range(2):
-            w = w - basis[:, :k + 1] @ (basis[:, :k + 1].conj().T @ w)
-        norm = float(np.linalg.norm(w))
-        if k == steps - 1 or norm <= 1e-12 * abs(alpha[0]):
-            break
-        beta.append(norm)
-        basis[:, k + 1] = w / norm
-    values, vectors = la.eigh_tridiagonal(np.array(alpha), np.array(beta[:len(alpha) - 1]))
-    ritz = basis[:, :len(alpha)] @ vectors[:, -1]
-    return ritz / np.linalg.norm(ritz), float(values[-1])
-
-
-class _DenseResponse(_Response):
-    """A small system: the dense inverse ``M(w)^{-1}`` (LU with partial pivoting) and SVD."""
-
-    def __init__(self, L, damping, inputs, outputs, velocity, ground=None):
-        super().__init__(L.shape[0], damping, inputs, outputs, velocity)
-        self.L = np.asarray(L, dtype=float)
-        self.rows = slice(None) if outputs is None else np.asarray(outputs)
-        self.cols = slice(None) if inputs is None else np.asarray(inputs)
-        self.ground = None if ground is None else np.asarray(ground, dtype=float)
-
-    def __call__(self, w, accurate=True, derivative=True, tol=1e-10):
-        self.evaluations += 1
-        if w == 0 and self.ground is not None:
-            # G(0) = L^{-1}: plain LU loses log10 cond(L) digits (1/lambda_min can be 1e10
-            # and more); the subtraction-free elimination on the gains and ground weights
-            # keeps every entry relatively accurate, and so the peak when it is at DC.
-            weights = -(self.L - np.diag(np.diag(self.L)))
-            X = _spectral.mmatrix_solve(weights, self.ground, np.eye(self.n)).astype(complex)
-        else:
-            M = self.L + np.diag(-w * w + 1j * w * self.damping)
-            X = np.linalg.inv(M)
-        G = X[self.rows][:, self.cols]
-        weight = np.sqrt(1.0 + w * w) if self.velocity else 1.0
-        if not np.all(np.isfinite(G)):
-            return np.inf, None
-        if not derivative:
-            return weight * float(np.linalg.svd(G, compute_uv=False)[0]), None
-        U, s, Vh = np.linalg.svd(G)
-        sigma, u, v = float(s[0]), U[:, 0], Vh[0].conj()
-        p = X[:, self.cols] @ v
-        q = X[self.rows].conj().T @ u
-        dsigma = -np.real(np.vdot(q, (-2.0 * w + 1j * self.damping) * p))
-        if self.velocity:
-            return weight * sigma, w / weight * sigma + weight * dsigma
-        return sigma, dsigma
-
-
-class _SparseResponse(_Response):
-    """A large system: one ``splu`` of ``M(w)`` per frequency (minimum degree on ``M + M^T``)."""
-
-    def __init__(self, L, damping, inputs, outputs, velocity, rng=None):
-        super().__init__(L.shape[0], damping, inputs, outputs, velocity, rng)
-        self.L = sp.csc_matrix(L)
-        self.poles = []
-        # With no rng each pole search starts from its own fixed seed (reproducible).
-        self._seed = _DEFAULT_SEED if rng is None else None
-
-    def factor(self, w, accurate=True):
-        M = sp.csc_matrix(self.L + sp.diags_array(-w * w + 1j * w * self.damping,
-                                                  format='csc'))
-        # Diagonal pivots are preferred (threshold 0.1) so the symmetric ordering holds.
-        lu = spla.splu(M, permc_spec='MMD_AT_PLUS_A', diag_pivot_thresh=0.1,
-                       options={'SymmetricMode': True})
-        if not accurate and w > 0:
-            self.poles.append(self._nearest_poles(lu, w))
-        return (lambda x: lu.solve(np.ascontiguousarray(x)),
-                lambda x: lu.solve(np.ascontiguousarray(x), trans='H'))
-
-    def _nearest_poles(self, lu, w):
-        """Ritz values of ``(A - j w I)^{-1}`` after a few Arnoldi steps: the poles near ``j w``.
-
-        ``(A - s I)^{-1} [f; g] = [x; f + s x]`` with ``x = -M^{-1} (g + (B + s) f)``, and
-        ``M = L + s B + s^2 I`` is the matrix just factorised, so each step costs one solve.
-        """
-        s = 1j * w
-        n = self.n
-
-        def apply(v):
-            f, g = v[:n], v[n:]
-            x = -lu.solve(np.ascontiguousarray(g + (self.damping + s) * f))
-            return np.concatenate([x, f + s * x])
-
-        if self._seed is None:
-            start = self._rng.standard_normal(2 * n) + 0j
-        else:
-            start = np.random.default_rng(self._seed).standard_normal(2 * n) + 0j
-            self._seed += 1
-        basis = np.zeros((2 * n, _POLE_STEPS + 1), dtype=complex)
-        basis[:, 0] = start / np.linalg.norm(start)
-        H = np.zeros((_POLE_STEPS + 1, _POLE_STEPS), dtype=complex)
-        steps = _POLE_STEPS
-        for k in range(_POLE_STEPS):
-            v = apply(basis[:, k])
-            for _ in range(2):      # classical Gram-Schmidt, twice
-                h = basis[:, :k + 1].conj().T @ v
-                v = v - basis[:, :k + 1] @ h
-                H[:k + 1, k] += h
-            H[k + 1, k] = np.linalg.norm(v)
-            if H[k + 1, k] <= 1e-12 * abs(H[0, 0]):
-                steps = k + 1
-                break
-            basis[:, k + 1] = v / H[k + 1, k]
-        theta, vectors = np.linalg.eig(H[:steps, :steps])
-        # Keep converged Ritz values only (residual |h_(k+1,k) y_k| small): unconverged ones
-        # are spurious "poles" that can sit arbitrarily close to the imaginary axis.
-        residual = np.abs(H[steps, steps - 1] * vectors[-1])
-        keep = (np.abs(theta) > 0) & (residual <= 1e-4 * np.abs(theta))
-        return s + 1.0 / theta[keep]
-
-
-class _TridiagonalResponse(_Response):
-    """The 1-D block ``L_a + mu I`` of the structured case (b), by tridiagonal LU.
-
-    The LU factors come from elimination written in the row-sum parametrisation of
-    :func:`lattice_control._spectral.ldl_factor`: with ``z = mu - w^2 + j w b`` the Schur
-    row sums are ``s_a = (g_a + z) + l_(a-1) s_(a-1) / p_(a-1)`` and the pivots
-    ``p_a = s_a + u_a``.  At ``w = 0`` every term is positive (no cancellation, however
-    small the row sums get: the exponentially ill-conditioned mistuned platoons with their
-    reference at the wrong end keep full relative accuracy); for ``w > 0`` the imaginary part
-    ``w b`` bounds the pivots away from the cancellation.  LAPACK ``zgttrs`` then solves
-    with these factors (no interchanges).  Scan points of large blocks use plain ``zgttrf``.
-    """
-
-    def __init__(self, op, mu, b):
-        n = len(op.diagonal)
-        super().__init__(n, np.full(n, b), None, None, False)
-        self.u = -np.asarray(op.upper, dtype=float)
-        self.l = -np.asarray(op.lower, dtype=float)
-        self.g = np.asarray(op.ground, dtype=float)
-        self.mu = mu
-        self.b = b
-        self.pivots = np.arange(1, n + 1, dtype=np.int32)
-
-    def _factors(self, w):
-        z = self.mu - w * w + 1j * w * self.b
-        n, u, l = self.n, self.u.tolist(), self.l.tolist()
-        shifted = (self.g + z).tolist()
-        pivots = [0j] * n
-        schur = shifted[0]
-        for a in range(n):
-            if a > 0:
-                schur = shifted[a] + l[a - 1] * schur / pivots[a - 1]
-            pivots[a] = schur + (u[a] if a < n - 1 else 0.0)
-        d = np.array(pivots, dtype=complex)
-        return -self.l / d[:-1], d, -self.u + 0j
-
-    def factor(self, w, accurate=True):
-        n = self.n
-        if not accurate and n > _TRIDIAGONAL_SCAN_LAPACK:
-            diagonal = (self.g + self.mu - w * w + 1j * w * self.b)
-            diagonal[:-1] += self.u
-            diagonal[1:] += self.l
-            dl, d, du, du2, ipiv, _ = zgttrf(-self.l + 0j, diagonal, -self.u + 0j)
-        else:
-            dl, d, du = self._factors(w)
-            du2, ipiv = np.zeros(max(n - 2, 0), dtype=complex), self.pivots
-        if n < 3:
-            # scipy's zgttrs wrapper rejects n < 3: substitute by hand.
-            def solve(x, trans='N'):
-                y = np.array(x, dtype=complex).reshape(n, -1)
-                if trans == 'N':
-                    for a in range(1, n):
-                        y[a] -= dl[a - 1] * y[a - 1]
-                    y[n - 1] /= d[n - 1]
-                    for a in range(n - 2, -1, -1):
-                        y[a] = (y[a] - du[a] * y[a + 1]) / d[a]
-                else:
-                    y[0] /= np.conj(d[0])
-                    for a in range(1, n):
-                        y[a] = (y[a] - np.conj(du[a - 1]) * y[a - 1]) / np.conj(d[a])
-                    for a in range(n - 2, -1, -1):
-                        y[a] -= np.conj(dl[a]) * y[a + 1]
-                return y.reshape(np.shape(x))
-            return solve, lambda x: solve(x, 'C')
-
-        def solve(x, trans='N'):
-            matrix = np.asarray(x, dtype=complex).reshape(n, -1)
-            result, _ = zgttrs(dl, d, du, du2, ipiv, matrix, trans=trans)
-            return result.reshape(np.shape(x))
-        return solve, lambda x: solve(x, 'C')
-
-
-# -- the frequency search ------------------------------------------------------------------
-def _merge(scan, candidates, w_low, w_high):
-    """Scan points and candidate frequencies as one sorted grid starting at 0.
-
-    Candidates below the scan range are indistinguishable from 0 and dropped.  Candidates
-    from different formulas can coincide to rounding, and scan points can fall next to a
-    candidate: brackets are kept distinct (to 0.1 %), preferring the candidates.
-    """
-    candidates = np.unique(np.asarray([c for c in candidates if w_low <= c < w_high],
-                                      dtype=float))
-    if candidates.size:
-        candidates = candidates[np.concatenate([[True], np.diff(candidates)
-                                                > 1e-3 * candidates[1:]])]
-        if scan.size:
-            nearest = np.min(np.abs(scan[:, None] - candidates[None, :]), axis=1)
-            scan = scan[nearest > 1e-3 * scan]
-    return np.unique(np.concatenate([[0.0], scan, candidates]))
-
-
-def _maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=None):
-    """Global-by-scan, local-by-derivative maximisation of ``response`` over ``w >= 0``.
-
-    Returns ``(gain, frequency, certified)``: with a `level_set` (`_LevelSet`) the result is
-    then raised by `_certify` until the level-set test passes.
-    """
-    scan = np.geomspace(w_low, w_high, scan_points) if scan_points > 0 else np.array([])
-    grid = _merge(scan, candidates, w_low, w_high)
-    gains = {w: response(w, accurate=False, derivative=False, tol=tol)[0] for w in grid}
-    poles = getattr(response, 'poles', None)
-    if poles:
-        # The least damped of the poles seen near the scan frequencies: their normal-mode
-        # peak height 1/(2 |Re s| |s|) (times |1 + s^2|^(1/2) with velocity outputs) ranks
-        # them; the top ones join the grid.
-        poles = np.concatenate(poles)
-        poles = poles[(poles.imag > 1e-8 * np.abs(poles)) & (poles.real < 0)]
-        height = 1.0 / (np.abs(poles.real) * np.abs(poles))
-        if response.velocity:
-            height *= np.sqrt(1.0 + np.abs(poles) ** 2)
-        ranked = []
-        for pole in poles[np.argsort(height)[::-1]]:
-            # The same pole is found from several neighbouring scan points.
-            if all(abs(pole - other) > 1e-3 * abs(other) for other in ranked):
-                ranked.append(pole)
-                if len(ranked) == _POLE_CANDIDATES:
-                    break
-        grid = _merge(np.asarray(sorted(gains)[1:]), np.imag(ranked), w_low, w_high)
-        for w in grid:
-            if w not in gains:
-                gains[w] = response(w, accurate=False, derivative=False, tol=tol)[0]
-    values = np.array([gains[w] for w in grid])
-    if not np.all(np.isfinite(values)):
-        k = int(np.flatnonzero(~np.isfinite(values))[0])
-        warnings.warn(f"the gain of G_we overflows double precision near w = {grid[k]:.4g} "
-                      "rad/s (it exceeds 1.8e308): reporting inf", RuntimeWarning,
-                      stacklevel=4)
-        return np.inf, float(grid[k]), False
-    padded = np.concatenate([[-np.inf], values, [-np.inf]])
-    peaks = np.flatnonzero((padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:]))
-    peaks = peaks[np.argsort(values[peaks])[::-1][:3]]
-    # A local maximum sampled below a quarter of the best is not refined: narrow peaks sit
-    # at candidate frequencies (modes, poles), so their samples are near their tops.
-    peaks = peaks[values[peaks] >= 0.25 * values[peaks].max()]
-    cache = {}
-
-    def evaluate(w):
-        if w not in cache:
-            cache[w] = response(w, accurate=True, derivative=True, tol=tol)
-        return cache[w]
-
-    found = [0.0]
-    for k in peaks:
-        found.append(_refine(evaluate, grid, k, tol))
-        if k > 0:
-            found.append(float(grid[k]))    # evaluated accurately by the refinement
-    best = max(evaluate(w)[0] for w in found)
-    # Among gains equal to rounding, report the lowest frequency (a DC peak found as a
-    # root of the derivative at w ~ 1e-12 is reported as w = 0).
-    best_w = min(w for w in found if evaluate(w)[0] >= best * (1 - 1e-13))
-    best = float(evaluate(best_w)[0])
-    if level_set is None:
-        return best, float(best_w), False
-    return _certify(level_set, evaluate, best, float(best_w), tol)
-
-
-def _refine(evaluate, grid, k, tol):
-    """Locate the local maximum bracketed by ``grid[k-1], grid[k+1]`` (``grid[0] = 0``)."""
-    gradient = lambda w: evaluate(w)[1]
-    if k == 0:
-        # F is even in w, so F'(0) = 0: the sign of F' just above 0 tells whether w = 0 is
-        # the local maximum or a resonance sits below the first scan point.
-        if len(grid) == 1 or gradient(grid[1] * 1e-3) <= 0:
-            return 0.0
-        low, high = grid[1] * 1e-3, grid[1]
-    else:
-        low = grid[k - 1]
-        high = grid[k + 1] if k + 1 < len(grid) else 2.0 * grid[k]
-        slope = gradient(grid[k])
-        if slope == 0:
-            return float(grid[k])
-        if slope > 0:
-            low = grid[k]
-        else:
-            high = grid[k]
-        if low == 0.0:
-            low = high * 1e-3
-    rtol = max(tol, 4 * np.finfo(float).eps)
-    try:
-        return float(brentq(gradient, low, high, xtol=1e-14 * high, rtol=rtol, maxiter=80))
-    except ValueError:
-        # No sign change at the ends (the bracket holds a dip as well): plain Brent.
-        result = minimize_scalar(lambda w: -evaluate(w)[0], bounds=(low, high),
-                                 method='bounded', options={'xatol': 1e-12 * high})
-        return float(result.x)
-
-
-class _LevelSet:
-    """The Hamiltonian level-set test of ``G(s) = C (s I - A)^{-1} B`` (``D = 0``).
-
-    Some singular value of ``G(j w)`` equals ``gamma`` if and only if ``j w`` is an
-    eigenvalue of ``H(gamma) = [[A, B B^T / gamma], [-C^T C / gamma, -A^T]]`` (Boyd,
-    Balakrishnan and Kabamba 1989; Bruinsma and Steinbuch 1990).  The model is
-    ``p'' + diag(b) p' + L p = B_d w`` with outputs ``C_o p`` (and ``C_o p'``).  With
-    ``w0^2 = ||L||_inf`` and time scaled by ``w0`` the state matrix is O(1):
-    ``G(j w) = G~(j w / w0) / w0^2`` for ``L~ = L / w0^2``, ``b~ = b / w0`` and the velocity
-    outputs weighted by ``w0`` (the formation's gains can be tiny or huge).
-    """
-
-    def __init__(self, L, damping, inputs, outputs, velocity):
-        L = np.asarray(L, dtype=float)
-        n = L.shape[0]
-        bound = float(np.abs(L).sum(axis=1).max())
-        self.scale = math.sqrt(bound) if bound > 0 else 1.0
-        w0 = self.scale
-        self.A = np.block([[np.zeros((n, n)), np.eye(n)],
-                           [-L / (w0 * w0), -np.diag(np.asarray(damping, dtype=float) / w0)]])
-        inputs = np.arange(n) if inputs is None else np.asarray(inputs)
-        outputs = np.arange(n) if outputs is None else np.asarray(outputs)
-        # B B^T and C^T C are diagonal: selectors of the disturbed velocities and the
-        # observed positions (and velocities, weighted by w0).
-        # kappa = gain ||L||_inf, the condition the test resolves (`_certify`); the velocity
-        # rows of the scaled C weigh w0, so their gain carries that factor on top.
-        self.condition_scale = bound / (max(1.0, w0) if velocity else 1.0)
-        self.bb = np.zeros(2 * n)
-        self.bb[n + inputs] = 1.0
-        self.cc = np.zeros(2 * n)
-        self.cc[outputs] = 1.0
-        if velocity:
-            self.cc[n + outputs] = w0 * w0
-
-    def crossings(self, gamma):
-        """Frequencies ``w >= 0`` (rad/s) where a singular value may equal `gamma`, sorted."""
-        level = gamma * self.scale * self.scale
-        H = np.block([[self.A, np.diag(self.bb / level)],
-                      [-np.diag(self.cc / level), -self.A.T]])
-        eigenvalues = la.eigvals(H, overwrite_a=True, check_finite=False)
-        size = float(np.abs(H).sum(axis=0).max()) if np.all(np.isfinite(H)) else np.inf
-        near = np.abs(eigenvalues.real) <= _CROSSING_RTOL * size
-        return np.unique(np.abs(eigenvalues[near].imag)) * self.scale
-
-
-def _certify(level_set, evaluate, best, best_w, tol):
-    """Raise the scan's peak until the level-set test finds no frequency above it.
-
-    At ``gamma' = best (1 + 10 tol)`` every interval where ``sigma_max > gamma'`` has
-    crossings at its ends; midpoints of consecutive crossings (spurious ones included) lie
-    inside it, so when none exceeds ``gamma'`` the peak is certified.  Otherwise the best
-    local maxima of those samples are refined and the test repeats at the new level.  `tol`
-    is floored at 1e-12: the level must clear the rounding of the computed peak, or the
-    touching point itself is found again at every iteration.  Returns ``(best, best_w,
-    certified)``; not certified when ``eps kappa > _CERTIFY_ACCURACY``.
-    """
-    if not (np.isfinite(best) and best > 0):
-        return best, best_w, False
-    margin = 10.0 * max(tol, 1e-12)
-    for _ in range(_CERTIFY_ITERATIONS):
-        level = best * (1.0 + margin)
-        crossings = level_set.crossings(level)
-        resolved = np.finfo(float).eps * best * level_set.condition_scale <= _CERTIFY_ACCURACY
-        if crossings.size == 0:
-            return best, best_w, resolved
-        points = np.unique(np.concatenate([[0.0], crossings]))
-        grid = np.unique(np.concatenate([points, (points[:-1] + points[1:]) / 2]))
-        values = np.array([evaluate(w)[0] for w in grid])
-        padded = np.concatenate([[-np.inf], values, [-np.inf]])
-        peaks = np.flatnonzero((padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:])
-                               & (values > level))
-        if peaks.size == 0:
-            return best, best_w, resolved
-        for k in peaks[np.argsort(values[peaks])[::-1][:3]]:
-            for w in (_refine(evaluate, grid, k, tol), float(grid[k])):
-                if evaluate(w)[0] > best:
-                    best, best_w = float(evaluate(w)[0]), float(w)
-    return best, best_w, False
-
-
-def _gershgorin(L):
-    return float(abs(L).sum(axis=1).max())
-
-
-def _frequency_range(bound, velocity, lam_low):
-    """Scan range: above ``w_high`` the gain is below its value at 0 (module docstring)."""
-    if velocity:
-        w_high = np.sqrt(2.0 * bound + bound * bound)
-    else:
-        w_high = np.sqrt(2.0 * bound)
-    w_low = min(np.sqrt(lam_low) / 10.0, w_high * 1e-4) if lam_low > 0 else w_high * 1e-5
-    return w_low, w_high
-
-
-def _modal_frequencies(eigenvalues, mean_damping):
-    """Candidate peak frequencies of the modes with the given (complex) eigenvalues of L."""
-    lam = np.asarray(eigenvalues)
-    real = lam.real
-    b2 = mean_damping ** 2
-    return np.concatenate([np.sqrt(np.clip(real - b2 / 2, 0, None)),
-                           np.sqrt(np.clip(real - b2 / 4, 0, None)), np.sqrt(np.abs(lam))])
-
-
-def _default_scan(n, dense):
-    if dense:
-        return 400
-    return int(np.clip(2e5 / max(n, 1), 12, 200))
-
-
 def _sparse_hinf(m, tol, scan_points):
     f = m.formation
     L = f.laplacian
@@ -1167,17 +615,18 @@ def _sparse_hinf(m, tol, scan_points):
     N = f.N
     dense = N <= _DENSE_VEHICLES
     if dense:
-        response = _DenseResponse(L.toarray(), damping, m.inputs, m.outputs, m.velocity,
-                                  ground=f.ground_weights)
+        response = _peaksearch.DenseResponse(L.toarray(), damping, m.inputs, m.outputs,
+                                             m.velocity, ground=f.ground_weights)
     else:
-        response = _SparseResponse(L, damping, m.inputs, m.outputs, m.velocity, rng=m.rng)
+        response = _peaksearch.SparseResponse(L, damping, m.inputs, m.outputs, m.velocity,
+                                              rng=m.rng, explicit_max=_EXPLICIT_MAX)
     if N <= max(_DENSE_VEHICLES, 8):
         # Every mode of a small system is a candidate.
         dense_L = L.toarray()
         A = np.block([[np.zeros((N, N)), np.eye(N)], [-dense_L, -np.diag(damping)]])
         lam = np.linalg.eigvals(dense_L)
         candidates = np.concatenate([np.abs(np.linalg.eigvals(A).imag),
-                                     _modal_frequencies(lam, mean_damping)])
+                                     _peaksearch.modal_frequencies(lam, mean_damping)])
     else:
         # The lowest modes: a few eigenvalues of L nearest 0, by shift-invert.
         Lc = sp.csc_matrix(L)
@@ -1189,15 +638,18 @@ def _sparse_hinf(m, tol, scan_points):
         else:
             lam = spla.eigs(Lc, k=6, sigma=0.0, which='LM', OPinv=inverse,
                             return_eigenvectors=False)
-        candidates = _modal_frequencies(lam, mean_damping)
+        candidates = _peaksearch.modal_frequencies(lam, mean_damping)
     lam_low = float(np.min(np.abs(lam)))
     if scan_points is None:
-        scan_points = _default_scan(N, dense)
-    w_low, w_high = _frequency_range(_gershgorin(L), m.velocity, lam_low)
+        scan_points = _peaksearch.default_scan(N, dense)
+    w_low, w_high = _peaksearch.frequency_range(_peaksearch.gershgorin(L), m.velocity,
+                                                lam_low)
     level_set = None
     if 2 * N <= _CERTIFY_MAX_STATES:
-        level_set = _LevelSet(L.toarray(), damping, m.inputs, m.outputs, m.velocity)
-    return _maximize(response, candidates, w_low, w_high, scan_points, tol, level_set)
+        level_set = _peaksearch.LevelSet(L.toarray(), damping, m.inputs, m.outputs,
+                                         m.velocity, _CERTIFY_ITERATIONS)
+    return _peaksearch.maximize(response, candidates, w_low, w_high, scan_points, tol,
+                                level_set)
 
 
 def _structured_hinf(m, case, tol, scan_points):
@@ -1210,7 +662,7 @@ def _structured_hinf(m, case, tol, scan_points):
     mu = _separable.least_eigenvalue(op for d, op in enumerate(operators) if d != axis)
     op = operators[axis]
     n = len(op.diagonal)
-    response = _TridiagonalResponse(op, mu, b)
+    response = _peaksearch.TridiagonalResponse(op, mu, b, _TRIDIAGONAL_SCAN_LAPACK)
     diagonal, off, _ = _spectral.symmetrize(op)
     if n == 1:
         lam = diagonal + mu
@@ -1224,15 +676,16 @@ def _structured_hinf(m, case, tol, scan_points):
     rows[1:] += np.abs(op.lower)
     bound = float(rows.max())
     lam_low = float(max(lam[0], 0.0))
-    w_low, w_high = _frequency_range(bound, False, lam_low)
+    w_low, w_high = _peaksearch.frequency_range(bound, False, lam_low)
     if scan_points is None:
         scan_points = 64 if n <= 400 else int(np.clip(4e5 / n, 48, 400))
     level_set = None
     if 2 * n <= _CERTIFY_MAX_STATES:
         # The block (s^2 + b s + mu + L_a)^{-1}, every vehicle of the axis in and out.
-        level_set = _LevelSet(op.toarray() + mu * np.eye(n), np.full(n, b), None, None, False)
-    return _maximize(response, _modal_frequencies(lam, b), w_low, w_high, scan_points, tol,
-                     level_set)
+        level_set = _peaksearch.LevelSet(op.toarray() + mu * np.eye(n), np.full(n, b), None,
+                                         None, False, _CERTIFY_ITERATIONS)
+    return _peaksearch.maximize(response, _peaksearch.modal_frequencies(lam, b), w_low,
+                                w_high, scan_points, tol, level_set)
 
 
 def _check_foreign_method(method):
@@ -1652,25 +1105,58 @@ def _block_h2_squared(op, mu, b, velocity):
 
 
 def _structured_h2_reason(m):
-    """Why the structured H2 method does not apply to `m`, or None."""
+    """Why the structured H2 method does not apply to `m`, or None.
+
+    Symmetric ``L`` with uniform damping admits a disturbance subset or an output subset
+    (not both: `_h2_identity`); the separable case with one non-symmetric axis needs every
+    vehicle disturbed and observed.
+    """
     f = m.formation
     if f.uniform_damping is None:
         return "method='structured' for h2norm needs uniform damping; use method='lyapunov'"
+    case = _symmetric_structure(f)
+    if case == 'symmetric':
+        if not (m.full_inputs or m.full_outputs):
+            return ("method='structured' for h2norm needs every vehicle disturbed or every "
+                    "vehicle observed (with both subsets the modes couple through "
+                    "Q^T B_d B_d^T Q); use method='lyapunov'")
+        return None
     if not (m.full_inputs and m.full_outputs):
         return ("method='structured' for h2norm needs every vehicle disturbed and "
                 "observed (subsets break the modal sum); use method='lyapunov'")
-    case = _symmetric_structure(f)
     if case is None:
         return ("method='structured' for h2norm needs L symmetric or separable with "
                 "one non-symmetric axis; use method='lyapunov'")
-    if case != 'symmetric':
-        sizes = [len(op.diagonal) for op in f.axis_operators()]
-        n = sizes.pop(case[1])
-        blocks = math.prod(sizes)
-        if blocks * (2 * n) ** 3 * 10 > _H2_BLOCK_FLOPS:
-            return (f"method='structured' for h2norm would solve {blocks} Lyapunov "
-                    f"equations of order {2 * n}; too large; use method='lyapunov'")
+    sizes = [len(op.diagonal) for op in f.axis_operators()]
+    n = sizes.pop(case[1])
+    blocks = math.prod(sizes)
+    if blocks * (2 * n) ** 3 * 10 > _H2_BLOCK_FLOPS:
+        return (f"method='structured' for h2norm would solve {blocks} Lyapunov "
+                f"equations of order {2 * n}; too large; use method='lyapunov'")
     return None
+
+
+def _h2_applies(N):
+    """What computes an H2 norm, for a refusal message (`N` vehicles here)."""
+    dense = (f"the dense Lyapunov method (method='lyapunov', O(N^3), up to "
+             f"{DENSE_MAX_STATES // 2} vehicles: DENSE_MAX_STATES={DENSE_MAX_STATES} "
+             f"states; this formation has N={N})")
+    return ("what applies: " + dense + ", and at any size the structured method "
+            "(method='structured'): symmetric L (symmetric gains on every edge) with uniform "
+            "damping, by ||G_we||_2^2 = trace(L^-1) / (2 b), or a separable formation with at "
+            "most one direction-dependent axis and uniform damping")
+
+
+def _inverse_diagonal(formation):
+    """``diag(L^{-1})`` of a symmetric grounded formation by selected inversion.
+
+    Nested dissection cuts along the lattice's coordinate planes (graph levels for an
+    :class:`lattice_control.InformationGraph`); see :mod:`lattice_control._selinv`.
+    """
+    coordinates = None
+    if formation.is_lattice:
+        coordinates = formation.lattice.coordinates(formation.lattice.vehicle_nodes)
+    return _selinv.inverse_diagonal(formation.laplacian, coordinates)
 
 
 def _structured_h2_squared(m, c=1.0):
@@ -1680,24 +1166,31 @@ def _structured_h2_squared(m, c=1.0):
     rescaled gains (`c` of `_gain_scale`) the position part is that of the original
     formation times ``c^(3/2)`` (the caller rescales it); the velocity part is computed from
     the original damping.
+
+    Symmetric ``L``, uniform ``b``: with ``L = Q Lambda Q^T`` the transfer
+    ``G(s) = Q diag(1 / (s^2 + b s + lambda_i)) Q^T`` gives the Gramian blocks
+    ``X = int G G^H dw / 2 pi = Q diag(1 / (2 b lambda_i)) Q^T = L^{-1} / (2 b)`` (positions)
+    and ``Z = I / (2 b)`` (velocities): the Lyapunov equation ``A P + P A^T + B B^T = 0``
+    with ``P = [[X, Y], [Y^T, Z]]`` reads ``Y + Y^T = 0``, ``Z = X L + b Y`` and
+    ``2 b Z = I - L Y + Y L``, which ``Y = 0`` solves (``L X = X L``).  An output subset
+    ``C_o`` takes ``trace(C_o X C_o^T)``, the observed entries of ``diag(L^{-1}) / (2 b)``;
+    a disturbance subset gives the same with the disturbed entries (``G`` is symmetric, so
+    ``||C G B||_2 = ||B^T G C^T||_2``).  With both subsets, or a non-symmetric ``L`` (even
+    one diagonally similar to a symmetric matrix, ``G = S^{-1} G_T S``, whose Frobenius
+    norms differ), ``Y != 0`` couples the modes and no such identity holds.
     """
     f = m.formation
     b = f.uniform_damping
     case = _symmetric_structure(f)
-    velocity_term = f.N / (2.0 * b * math.sqrt(c)) if m.velocity else 0.0
     if case == 'symmetric':
-        if f.is_separable:
-            total = _symmetric_inverse_trace(f.axis_operators())
-        elif f.N <= 4096:
-            total = float(np.sum(1.0 / la.eigvalsh(f.laplacian.toarray())))
+        if f.is_separable and m.full_inputs and m.full_outputs:
+            total, count = _symmetric_inverse_trace(f.axis_operators()), f.N
         else:
-            lu = spla.splu(sp.csc_matrix(f.laplacian), permc_spec='MMD_AT_PLUS_A')
-            total = 0.0
-            for start in range(0, f.N, 256):
-                stop = min(start + 256, f.N)
-                rhs = np.zeros((f.N, stop - start))
-                rhs[np.arange(start, stop), np.arange(stop - start)] = 1.0
-                total += float(np.trace(lu.solve(rhs)[start:stop]))
+            inputs, outputs = m.vehicles()
+            chosen = outputs if m.full_inputs else inputs
+            diagonal = _inverse_diagonal(f)
+            total, count = math.fsum(diagonal[chosen].tolist()), len(chosen)
+        velocity_term = count / (2.0 * b * math.sqrt(c)) if m.velocity else 0.0
         return total / (2.0 * b) * m.spatial_dim, velocity_term * m.spatial_dim
     axis = case[1]
     operators = f.axis_operators()
@@ -1711,11 +1204,13 @@ def _structured_h2_squared(m, c=1.0):
             sum(v for _, v in parts) * m.spatial_dim)
 
 
-def _check_lyapunov_size(N):
+def _check_lyapunov_size(N, reason):
     if 2 * N > DENSE_MAX_STATES:
+        extra = ("" if reason is None else
+                 f"; the structured method does not apply either ({reason.split(';')[0]})")
         raise FormationTooLargeError(
             f"method='lyapunov' needs a dense {2 * N} x {2 * N} state matrix, more than "
-            f"DENSE_MAX_STATES={DENSE_MAX_STATES}; use method='structured' where it applies")
+            f"DENSE_MAX_STATES={DENSE_MAX_STATES}" + extra + "; " + _h2_applies(N))
 
 
 def _lyapunov_seconds(N):
@@ -1726,7 +1221,7 @@ def _lyapunov_h2_squared(m):
     """``(position part, velocity part)`` of ``||G_we||_2^2`` from the dense Gramian."""
     f = m.formation
     N = f.N
-    _check_lyapunov_size(N)
+    _check_lyapunov_size(N, None)
     L = f.laplacian.toarray()
     A = np.block([[np.zeros((N, N)), np.eye(N)], [-L, -np.diag(f.damping)]])
     inputs, outputs = m.vehicles()
@@ -1814,6 +1309,13 @@ def _h2norm(sys, method):
     if m.empty:
         return 0.0, method if method != 'auto' else 'structured'
     reason = _structured_h2_reason(m)
+    N = m.formation.N
+    if method == 'auto' and reason is not None and 2 * N > DENSE_MAX_STATES:
+        # Refused before any computation (the stability check included).
+        raise MethodNotApplicableError(
+            f"h2norm: no method applies to this formation: the structured method does not "
+            f"({reason.split(';')[0]}) and the dense Lyapunov solve would need "
+            f"{2 * N} states; " + _h2_applies(N))
     if method == 'auto':
         method = 'structured' if reason is None else 'lyapunov'
         if method == 'lyapunov' and 2 * m.formation.N <= DENSE_MAX_STATES \
@@ -1829,9 +1331,11 @@ def _h2norm(sys, method):
                       f"take about {_lyapunov_seconds(m.formation.N):.3g} s", UserWarning,
                       stacklevel=2)
     if method == 'structured' and reason is not None:
+        if 2 * N > DENSE_MAX_STATES:
+            raise MethodNotApplicableError(reason.split(';')[0] + '; ' + _h2_applies(N))
         raise ValueError(reason)
     if method == 'lyapunov':
-        _check_lyapunov_size(m.formation.N)
+        _check_lyapunov_size(N, reason)
     c = m.rescale()
     # The structured cases (symmetric or separable L) are stable by structure.
     verdict = None if method == 'structured' else _formation_stability(m.formation)

@@ -1,0 +1,601 @@
+"""The frequency-peak search behind the H-infinity norms: ``sup_w sigma_max(G(j w))``.
+
+The model is ``p'' + diag(b) p' + L p = B_d w`` with outputs ``C_o p`` (and ``C_o p'``), so on
+the imaginary axis ``G(j w) = C_o M(w)^{-1} B_d`` with ``M(w) = L - w^2 I + j w diag(b)``
+(times ``[I; j w I]`` with velocity outputs).  This module holds the machinery, shared by
+every analysis that needs such a peak:
+
+* evaluators of ``F(w) = sigma_max(G(j w))`` and ``dF/dw`` (`Response` and its dense,
+  sparse-LU and tridiagonal subclasses);
+* `maximize`: a scan over ``w = 0``, candidate frequencies and log-spaced points, local
+  maxima refined by a root search on the analytic derivative (`refine`);
+* `LevelSet` and `certify`: the Hamiltonian level-set test that certifies the peak of a
+  small system (Boyd, Balakrishnan and Kabamba 1989; Bruinsma and Steinbuch 1990);
+* the scan range (`frequency_range`), the modal candidate frequencies
+  (`modal_frequencies`) and the default scan density (`default_scan`).
+
+Loops over frequencies run with one BLAS thread (:mod:`lattice_control._threads`): each
+evaluation is a small dense or sparse problem, and a multithreaded pool only adds wake-up
+and synchronisation costs (12 to 57 times slower on a loaded two-core machine).
+:func:`lattice_control.hinfnorm` documents the method and its accuracy.
+"""
+
+import math
+import warnings
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.linalg.lapack import zgttrf, zgttrs
+from scipy.optimize import brentq, minimize_scalar
+
+from . import _spectral
+from ._threads import single_threaded_blas
+
+__all__ = []
+
+#: Restricted transfers with at most this many inputs or outputs are formed explicitly.
+EXPLICIT_MAX = 48
+
+#: 1-D blocks longer than this use LAPACK ``zgttrf`` (partial pivoting) at scan points.
+TRIDIAGONAL_SCAN_LAPACK = 5000
+
+#: Poles found near the scan frequencies (large systems) that become candidates.
+POLE_CANDIDATES = 12
+
+#: Shift-invert Arnoldi steps per scan point to find the poles nearest ``j w``.
+POLE_STEPS = 16
+
+#: The seed of the Krylov start vectors when no rng is given (reproducible results).
+DEFAULT_SEED = 1234
+
+#: Level-set iterations before the search gives up certifying (it converges quadratically,
+#: Boyd and Balakrishnan 1990; two or three iterations are typical).
+CERTIFY_ITERATIONS = 8
+
+#: A Hamiltonian eigenvalue with ``|Re| <= CROSSING_RTOL ||H||`` counts as imaginary.  The
+#: two imaginary eigenvalues that merge where the gain touches the level form a Jordan block
+#: and move by about ``sqrt(eps) ||H|| = 1.5e-8 ||H||`` under rounding; a sevenfold safety
+#: factor keeps them.  Spurious crossings (lightly damped poles, say) cost evaluations only.
+CROSSING_RTOL = 1e-7
+
+#: The level-set test starts from the assembled ``L``, so (as slycot) it resolves the gain
+#: to about ``eps kappa`` relative, ``kappa = gain ||L||_inf``; where that exceeds this the
+#: test still runs (it finds peaks far above the level) but the result is not certified.
+CERTIFY_ACCURACY = 1e-6
+
+
+class Response:
+    """``F(w) = sqrt(1 + w^2)^v sigma_max(C_o M(w)^{-1} B_d)`` and ``dF/dw`` at one frequency.
+
+    ``M(w) = L - w^2 I + j w diag(b)``.  Subclasses supply the factorisation; the singular
+    triple comes from a dense SVD when the restricted transfer is small, else from ARPACK on
+    ``G^H G`` (or ``G G^H``) applied through the factors.
+    """
+
+    def __init__(self, n, damping, inputs, outputs, velocity, rng=None,
+                 explicit_max=EXPLICIT_MAX):
+        self.n = n
+        self.damping = damping
+        self.inputs = inputs
+        self.outputs = outputs
+        self.velocity = velocity
+        self.n_in = n if inputs is None else len(inputs)
+        self.n_out = n if outputs is None else len(outputs)
+        self._start = None
+        self._rng = np.random.default_rng(DEFAULT_SEED if rng is None else rng)
+        self.evaluations = 0
+        self.explicit_max = explicit_max
+
+    # Subclasses: factor(w) -> (solve, solve_adjoint) acting on (n,) or (n, k) arrays.
+    def _embed(self, x, index):
+        if index is None:
+            return x.astype(complex, copy=False)
+        full = np.zeros((self.n,) + x.shape[1:], dtype=complex)
+        full[index] = x
+        return full
+
+    @staticmethod
+    def _restrict(x, index):
+        return x if index is None else x[index]
+
+    def __call__(self, w, accurate=True, derivative=True, tol=1e-10):
+        self.evaluations += 1
+        solve, solve_adjoint = self.factor(w, accurate)
+        apply = lambda v: self._restrict(solve(self._embed(v, self.inputs)), self.outputs)
+        apply_adjoint = lambda u: self._restrict(solve_adjoint(self._embed(u, self.outputs)),
+                                                 self.inputs)
+        sigma, u, v = self._top_singular(apply, apply_adjoint, accurate, tol, derivative)
+        weight = np.sqrt(1.0 + w * w) if self.velocity else 1.0
+        if not derivative or not np.isfinite(sigma) or sigma == 0:
+            return weight * sigma, None
+        # d sigma / dw = Re(u^H G' v) with G' = -C X M' X B, X = M^{-1}.
+        p = solve(self._embed(v, self.inputs))
+        q = solve_adjoint(self._embed(u, self.outputs))
+        dsigma = -np.real(np.vdot(q, (-2.0 * w + 1j * self.damping) * p))
+        if self.velocity:
+            return weight * sigma, w / weight * sigma + weight * dsigma
+        return sigma, dsigma
+
+    def _top_singular(self, apply, apply_adjoint, accurate, tol, vectors=True):
+        if min(self.n_in, self.n_out) <= self.explicit_max:
+            if self.n_in <= self.n_out:
+                G = apply(np.eye(self.n_in, dtype=complex))
+            else:
+                G = apply_adjoint(np.eye(self.n_out, dtype=complex)).conj().T
+            if not np.all(np.isfinite(G)):
+                return np.inf, None, None
+            if not vectors:
+                return float(np.linalg.svd(G, compute_uv=False)[0]), None, None
+            U, s, Vh = np.linalg.svd(G)
+            return float(s[0]), U[:, 0], Vh[0].conj()
+        if self.n_in <= self.n_out:
+            size, first, second = self.n_in, apply, apply_adjoint
+        else:
+            size, first, second = self.n_out, apply_adjoint, apply
+        # Warm start from the previous frequency's vector, mixed with a fresh random one: the
+        # previous vector alone can lie in an invariant subspace (a formation in several
+        # disconnected pieces) and hide the largest singular value from the Krylov space.
+        start = self._rng.standard_normal(size) + 1j * self._rng.standard_normal(size)
+        start /= np.linalg.norm(start)
+        if self._start is not None and self._start.size == size:
+            start = start + self._start
+        scale = np.linalg.norm(first(start)) / np.linalg.norm(start)
+        if not np.isfinite(scale):
+            return np.inf, None, None
+        scale = scale or 1.0
+
+        if not accurate:
+            # Scan points need the gain to a few digits only: a short Lanczos run from the
+            # previous frequency's vector (its Ritz value is a lower bound on sigma^2).
+            x, theta = short_lanczos(lambda x: second(first(x / scale)) / scale, start,
+                                      min(size, 8))
+            self._start = x
+            return float(scale * np.sqrt(max(theta, 0.0))), None, None
+
+        # ARPACK has no complex Hermitian driver: Lanczos on the real symmetric embedding
+        # [[Re H, -Im H], [Im H, Re H]] of H = G^H G / scale^2 (each eigenvalue doubled).
+        def matvec(x):
+            y = second(first((x[:size] + 1j * x[size:]) / scale)) / scale
+            return np.concatenate([y.real, y.imag])
+        operator = spla.LinearOperator((2 * size, 2 * size), dtype=float, matvec=matvec)
+        try:
+            _, vector = spla.eigsh(operator, k=1, which='LA',
+                                   v0=np.concatenate([start.real, start.imag]),
+                                   tol=tol, maxiter=100 * size)
+        except spla.ArpackNoConvergence as exc:
+            if len(exc.eigenvalues) == 0:
+                raise
+            vector = exc.eigenvectors
+        x = vector[:size, 0] + 1j * vector[size:, 0]
+        x /= np.linalg.norm(x)
+        self._start = x
+        y = first(x)
+        sigma = float(np.linalg.norm(y))
+        y = y / sigma if sigma > 0 else y
+        # With the adjoint side first, x is a left singular vector: swap the roles.
+        if first is apply:
+            return sigma, y, x
+        return sigma, x, y
+
+
+def short_lanczos(matvec, start, steps):
+    """Largest Ritz pair of a Hermitian operator after `steps` fully reorthogonalised steps."""
+    # The basis vectors are rows, and V^H w is formed as conj(w^H V): no conjugated copy
+    # of the basis per step.
+    basis = np.zeros((steps, start.size), dtype=complex)
+    basis[0] = start / np.linalg.norm(start)
+    alpha, beta = [], []
+    for k in range(steps):
+        w = matvec(basis[k])
+        alpha.append(float(np.real(np.vdot(basis[k], w))))
+        for _ in range(2):
+            w = w - basis[:k + 1].T @ (w.conj() @ basis[:k + 1].T).conj()
+        norm = float(np.linalg.norm(w))
+        if k == steps - 1 or norm <= 1e-12 * abs(alpha[0]):
+            break
+        beta.append(norm)
+        basis[k + 1] = w / norm
+    values, vectors = la.eigh_tridiagonal(np.array(alpha), np.array(beta[:len(alpha) - 1]))
+    ritz = basis[:len(alpha)].T @ vectors[:, -1]
+    return ritz / np.linalg.norm(ritz), float(values[-1])
+
+
+class DenseResponse(Response):
+    """A small system: the dense inverse ``M(w)^{-1}`` (LU with partial pivoting) and SVD."""
+
+    def __init__(self, L, damping, inputs, outputs, velocity, ground=None):
+        super().__init__(L.shape[0], damping, inputs, outputs, velocity)
+        self.L = np.asarray(L, dtype=float)
+        self.rows = slice(None) if outputs is None else np.asarray(outputs)
+        self.cols = slice(None) if inputs is None else np.asarray(inputs)
+        self.ground = None if ground is None else np.asarray(ground, dtype=float)
+
+    def __call__(self, w, accurate=True, derivative=True, tol=1e-10):
+        self.evaluations += 1
+        if w == 0 and self.ground is not None:
+            # G(0) = L^{-1}: plain LU loses log10 cond(L) digits (1/lambda_min can be 1e10
+            # and more); the subtraction-free elimination on the gains and ground weights
+            # keeps every entry relatively accurate, and so the peak when it is at DC.
+            weights = -(self.L - np.diag(np.diag(self.L)))
+            X = _spectral.mmatrix_solve(weights, self.ground, np.eye(self.n)).astype(complex)
+        else:
+            M = self.L + np.diag(-w * w + 1j * w * self.damping)
+            X = np.linalg.inv(M)
+        G = X[self.rows][:, self.cols]
+        weight = np.sqrt(1.0 + w * w) if self.velocity else 1.0
+        if not np.all(np.isfinite(G)):
+            return np.inf, None
+        if not derivative:
+            return weight * float(np.linalg.svd(G, compute_uv=False)[0]), None
+        U, s, Vh = np.linalg.svd(G)
+        sigma, u, v = float(s[0]), U[:, 0], Vh[0].conj()
+        p = X[:, self.cols] @ v
+        q = X[self.rows].conj().T @ u
+        dsigma = -np.real(np.vdot(q, (-2.0 * w + 1j * self.damping) * p))
+        if self.velocity:
+            return weight * sigma, w / weight * sigma + weight * dsigma
+        return sigma, dsigma
+
+
+class SparseResponse(Response):
+    """A large system: one ``splu`` of ``M(w)`` per frequency (minimum degree on ``M + M^T``)."""
+
+    def __init__(self, L, damping, inputs, outputs, velocity, rng=None,
+                 explicit_max=EXPLICIT_MAX):
+        super().__init__(L.shape[0], damping, inputs, outputs, velocity, rng, explicit_max)
+        self.L = sp.csc_matrix(L)
+        self.poles = []
+        # With no rng each pole search starts from its own fixed seed (reproducible).
+        self._seed = DEFAULT_SEED if rng is None else None
+
+    def factor(self, w, accurate=True):
+        M = sp.csc_matrix(self.L + sp.diags_array(-w * w + 1j * w * self.damping,
+                                                  format='csc'))
+        # Diagonal pivots are preferred (threshold 0.1) so the symmetric ordering holds.
+        lu = spla.splu(M, permc_spec='MMD_AT_PLUS_A', diag_pivot_thresh=0.1,
+                       options={'SymmetricMode': True})
+        if not accurate and w > 0:
+            self.poles.append(self._nearest_poles(lu, w))
+        return (lambda x: lu.solve(np.ascontiguousarray(x)),
+                lambda x: lu.solve(np.ascontiguousarray(x), trans='H'))
+
+    def _nearest_poles(self, lu, w):
+        """Ritz values of ``(A - j w I)^{-1}`` after a few Arnoldi steps: the poles near ``j w``.
+
+        ``(A - s I)^{-1} [f; g] = [x; f + s x]`` with ``x = -M^{-1} (g + (B + s) f)``, and
+        ``M = L + s B + s^2 I`` is the matrix just factorised, so each step costs one solve.
+        """
+        s = 1j * w
+        n = self.n
+
+        def apply(v):
+            f, g = v[:n], v[n:]
+            x = -lu.solve(np.ascontiguousarray(g + (self.damping + s) * f))
+            return np.concatenate([x, f + s * x])
+
+        if self._seed is None:
+            start = self._rng.standard_normal(2 * n) + 0j
+        else:
+            start = np.random.default_rng(self._seed).standard_normal(2 * n) + 0j
+            self._seed += 1
+        basis = np.zeros((POLE_STEPS + 1, 2 * n), dtype=complex)     # rows, as above
+        basis[0] = start / np.linalg.norm(start)
+        H = np.zeros((POLE_STEPS + 1, POLE_STEPS), dtype=complex)
+        steps = POLE_STEPS
+        for k in range(POLE_STEPS):
+            v = apply(basis[k])
+            for _ in range(2):      # classical Gram-Schmidt, twice
+                h = (v.conj() @ basis[:k + 1].T).conj()
+                v = v - basis[:k + 1].T @ h
+                H[:k + 1, k] += h
+            H[k + 1, k] = np.linalg.norm(v)
+            if H[k + 1, k] <= 1e-12 * abs(H[0, 0]):
+                steps = k + 1
+                break
+            basis[k + 1] = v / H[k + 1, k]
+        theta, vectors = np.linalg.eig(H[:steps, :steps])
+        # Keep converged Ritz values only (residual |h_(k+1,k) y_k| small): unconverged ones
+        # are spurious "poles" that can sit arbitrarily close to the imaginary axis.
+        residual = np.abs(H[steps, steps - 1] * vectors[-1])
+        keep = (np.abs(theta) > 0) & (residual <= 1e-4 * np.abs(theta))
+        return s + 1.0 / theta[keep]
+
+
+class TridiagonalResponse(Response):
+    """The 1-D block ``L_a + mu I`` of the structured case (b), by tridiagonal LU.
+
+    The LU factors come from elimination written in the row-sum parametrisation of
+    :func:`lattice_control._spectral.ldl_factor`: with ``z = mu - w^2 + j w b`` the Schur
+    row sums are ``s_a = (g_a + z) + l_(a-1) s_(a-1) / p_(a-1)`` and the pivots
+    ``p_a = s_a + u_a``.  At ``w = 0`` every term is positive (no cancellation, however
+    small the row sums get: the exponentially ill-conditioned mistuned platoons with their
+    reference at the wrong end keep full relative accuracy); for ``w > 0`` the imaginary part
+    ``w b`` bounds the pivots away from the cancellation.  LAPACK ``zgttrs`` then solves
+    with these factors (no interchanges).  Scan points of large blocks use plain ``zgttrf``.
+    """
+
+    def __init__(self, op, mu, b, lapack_above=TRIDIAGONAL_SCAN_LAPACK):
+        n = len(op.diagonal)
+        super().__init__(n, np.full(n, b), None, None, False)
+        self.u = -np.asarray(op.upper, dtype=float)
+        self.l = -np.asarray(op.lower, dtype=float)
+        self.g = np.asarray(op.ground, dtype=float)
+        self.mu = mu
+        self.b = b
+        self.pivots = np.arange(1, n + 1, dtype=np.int32)
+        self.lapack_above = lapack_above
+
+    def _factors(self, w):
+        z = self.mu - w * w + 1j * w * self.b
+        n, u, l = self.n, self.u.tolist(), self.l.tolist()
+        shifted = (self.g + z).tolist()
+        pivots = [0j] * n
+        schur = shifted[0]
+        for a in range(n):
+            if a > 0:
+                schur = shifted[a] + l[a - 1] * schur / pivots[a - 1]
+            pivots[a] = schur + (u[a] if a < n - 1 else 0.0)
+        d = np.array(pivots, dtype=complex)
+        return -self.l / d[:-1], d, -self.u + 0j
+
+    def factor(self, w, accurate=True):
+        n = self.n
+        if not accurate and n > self.lapack_above:
+            diagonal = (self.g + self.mu - w * w + 1j * w * self.b)
+            diagonal[:-1] += self.u
+            diagonal[1:] += self.l
+            dl, d, du, du2, ipiv, _ = zgttrf(-self.l + 0j, diagonal, -self.u + 0j)
+        else:
+            dl, d, du = self._factors(w)
+            du2, ipiv = np.zeros(max(n - 2, 0), dtype=complex), self.pivots
+        if n < 3:
+            # scipy's zgttrs wrapper rejects n < 3: substitute by hand.
+            def solve(x, trans='N'):
+                y = np.array(x, dtype=complex).reshape(n, -1)
+                if trans == 'N':
+                    for a in range(1, n):
+                        y[a] -= dl[a - 1] * y[a - 1]
+                    y[n - 1] /= d[n - 1]
+                    for a in range(n - 2, -1, -1):
+                        y[a] = (y[a] - du[a] * y[a + 1]) / d[a]
+                else:
+                    y[0] /= np.conj(d[0])
+                    for a in range(1, n):
+                        y[a] = (y[a] - np.conj(du[a - 1]) * y[a - 1]) / np.conj(d[a])
+                    for a in range(n - 2, -1, -1):
+                        y[a] -= np.conj(dl[a]) * y[a + 1]
+                return y.reshape(np.shape(x))
+            return solve, lambda x: solve(x, 'C')
+
+        def solve(x, trans='N'):
+            matrix = np.asarray(x, dtype=complex).reshape(n, -1)
+            result, _ = zgttrs(dl, d, du, du2, ipiv, matrix, trans=trans)
+            return result.reshape(np.shape(x))
+        return solve, lambda x: solve(x, 'C')
+
+
+# -- the frequency search ------------------------------------------------------------------
+def merge(scan, candidates, w_low, w_high):
+    """Scan points and candidate frequencies as one sorted grid starting at 0.
+
+    Candidates below the scan range are indistinguishable from 0 and dropped.  Candidates
+    from different formulas can coincide to rounding, and scan points can fall next to a
+    candidate: brackets are kept distinct (to 0.1 %), preferring the candidates.
+    """
+    candidates = np.unique(np.asarray([c for c in candidates if w_low <= c < w_high],
+                                      dtype=float))
+    if candidates.size:
+        candidates = candidates[np.concatenate([[True], np.diff(candidates)
+                                                > 1e-3 * candidates[1:]])]
+        if scan.size:
+            nearest = np.min(np.abs(scan[:, None] - candidates[None, :]), axis=1)
+            scan = scan[nearest > 1e-3 * scan]
+    return np.unique(np.concatenate([[0.0], scan, candidates]))
+
+
+def maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=None):
+    """Global-by-scan, local-by-derivative maximisation of ``response`` over ``w >= 0``.
+
+    Returns ``(gain, frequency, certified)``: with a `level_set` (`LevelSet`) the result is
+    then raised by `certify` until the level-set test passes.
+    """
+    scan = np.geomspace(w_low, w_high, scan_points) if scan_points > 0 else np.array([])
+    grid = merge(scan, candidates, w_low, w_high)
+    gains = {w: response(w, accurate=False, derivative=False, tol=tol)[0] for w in grid}
+    poles = getattr(response, 'poles', None)
+    if poles:
+        # The least damped of the poles seen near the scan frequencies: their normal-mode
+        # peak height 1/(2 |Re s| |s|) (times |1 + s^2|^(1/2) with velocity outputs) ranks
+        # them; the top ones join the grid.
+        poles = np.concatenate(poles)
+        poles = poles[(poles.imag > 1e-8 * np.abs(poles)) & (poles.real < 0)]
+        height = 1.0 / (np.abs(poles.real) * np.abs(poles))
+        if response.velocity:
+            height *= np.sqrt(1.0 + np.abs(poles) ** 2)
+        ranked = []
+        for pole in poles[np.argsort(height)[::-1]]:
+            # The same pole is found from several neighbouring scan points.
+            if all(abs(pole - other) > 1e-3 * abs(other) for other in ranked):
+                ranked.append(pole)
+                if len(ranked) == POLE_CANDIDATES:
+                    break
+        grid = merge(np.asarray(sorted(gains)[1:]), np.imag(ranked), w_low, w_high)
+        for w in grid:
+            if w not in gains:
+                gains[w] = response(w, accurate=False, derivative=False, tol=tol)[0]
+    values = np.array([gains[w] for w in grid])
+    if not np.all(np.isfinite(values)):
+        k = int(np.flatnonzero(~np.isfinite(values))[0])
+        warnings.warn(f"the gain of G_we overflows double precision near w = {grid[k]:.4g} "
+                      "rad/s (it exceeds 1.8e308): reporting inf", RuntimeWarning,
+                      stacklevel=4)
+        return np.inf, float(grid[k]), False
+    padded = np.concatenate([[-np.inf], values, [-np.inf]])
+    peaks = np.flatnonzero((padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:]))
+    peaks = peaks[np.argsort(values[peaks])[::-1][:3]]
+    # A local maximum sampled below a quarter of the best is not refined: narrow peaks sit
+    # at candidate frequencies (modes, poles), so their samples are near their tops.
+    peaks = peaks[values[peaks] >= 0.25 * values[peaks].max()]
+    cache = {}
+
+    def evaluate(w):
+        if w not in cache:
+            cache[w] = response(w, accurate=True, derivative=True, tol=tol)
+        return cache[w]
+
+    found = [0.0]
+    for k in peaks:
+        found.append(refine(evaluate, grid, k, tol))
+        if k > 0:
+            found.append(float(grid[k]))    # evaluated accurately by the refinement
+    best = max(evaluate(w)[0] for w in found)
+    # Among gains equal to rounding, report the lowest frequency (a DC peak found as a
+    # root of the derivative at w ~ 1e-12 is reported as w = 0).
+    best_w = min(w for w in found if evaluate(w)[0] >= best * (1 - 1e-13))
+    best = float(evaluate(best_w)[0])
+    if level_set is None:
+        return best, float(best_w), False
+    return certify(level_set, evaluate, best, float(best_w), tol)
+
+
+def refine(evaluate, grid, k, tol):
+    """Locate the local maximum bracketed by ``grid[k-1], grid[k+1]`` (``grid[0] = 0``)."""
+    gradient = lambda w: evaluate(w)[1]
+    if k == 0:
+        # F is even in w, so F'(0) = 0: the sign of F' just above 0 tells whether w = 0 is
+        # the local maximum or a resonance sits below the first scan point.
+        if len(grid) == 1 or gradient(grid[1] * 1e-3) <= 0:
+            return 0.0
+        low, high = grid[1] * 1e-3, grid[1]
+    else:
+        low = grid[k - 1]
+        high = grid[k + 1] if k + 1 < len(grid) else 2.0 * grid[k]
+        slope = gradient(grid[k])
+        if slope == 0:
+            return float(grid[k])
+        if slope > 0:
+            low = grid[k]
+        else:
+            high = grid[k]
+        if low == 0.0:
+            low = high * 1e-3
+    rtol = max(tol, 4 * np.finfo(float).eps)
+    try:
+        return float(brentq(gradient, low, high, xtol=1e-14 * high, rtol=rtol, maxiter=80))
+    except ValueError:
+        # No sign change at the ends (the bracket holds a dip as well): plain Brent.
+        result = minimize_scalar(lambda w: -evaluate(w)[0], bounds=(low, high),
+                                 method='bounded', options={'xatol': 1e-12 * high})
+        return float(result.x)
+
+
+class LevelSet:
+    """The Hamiltonian level-set test of ``G(s) = C (s I - A)^{-1} B`` (``D = 0``).
+
+    Some singular value of ``G(j w)`` equals ``gamma`` if and only if ``j w`` is an
+    eigenvalue of ``H(gamma) = [[A, B B^T / gamma], [-C^T C / gamma, -A^T]]`` (Boyd,
+    Balakrishnan and Kabamba 1989; Bruinsma and Steinbuch 1990).  The model is
+    ``p'' + diag(b) p' + L p = B_d w`` with outputs ``C_o p`` (and ``C_o p'``).  With
+    ``w0^2 = ||L||_inf`` and time scaled by ``w0`` the state matrix is O(1):
+    ``G(j w) = G~(j w / w0) / w0^2`` for ``L~ = L / w0^2``, ``b~ = b / w0`` and the velocity
+    outputs weighted by ``w0`` (the formation's gains can be tiny or huge).
+    """
+
+    def __init__(self, L, damping, inputs, outputs, velocity, iterations=CERTIFY_ITERATIONS):
+        L = np.asarray(L, dtype=float)
+        n = L.shape[0]
+        self.iterations = iterations
+        bound = float(np.abs(L).sum(axis=1).max())
+        self.scale = math.sqrt(bound) if bound > 0 else 1.0
+        w0 = self.scale
+        self.A = np.block([[np.zeros((n, n)), np.eye(n)],
+                           [-L / (w0 * w0), -np.diag(np.asarray(damping, dtype=float) / w0)]])
+        inputs = np.arange(n) if inputs is None else np.asarray(inputs)
+        outputs = np.arange(n) if outputs is None else np.asarray(outputs)
+        # B B^T and C^T C are diagonal: selectors of the disturbed velocities and the
+        # observed positions (and velocities, weighted by w0).
+        # kappa = gain ||L||_inf, the condition the test resolves (`certify`); the velocity
+        # rows of the scaled C weigh w0, so their gain carries that factor on top.
+        self.condition_scale = bound / (max(1.0, w0) if velocity else 1.0)
+        self.bb = np.zeros(2 * n)
+        self.bb[n + inputs] = 1.0
+        self.cc = np.zeros(2 * n)
+        self.cc[outputs] = 1.0
+        if velocity:
+            self.cc[n + outputs] = w0 * w0
+
+    def crossings(self, gamma):
+        """Frequencies ``w >= 0`` (rad/s) where a singular value may equal `gamma`, sorted."""
+        level = gamma * self.scale * self.scale
+        H = np.block([[self.A, np.diag(self.bb / level)],
+                      [-np.diag(self.cc / level), -self.A.T]])
+        eigenvalues = la.eigvals(H, overwrite_a=True, check_finite=False)
+        size = float(np.abs(H).sum(axis=0).max()) if np.all(np.isfinite(H)) else np.inf
+        near = np.abs(eigenvalues.real) <= CROSSING_RTOL * size
+        return np.unique(np.abs(eigenvalues[near].imag)) * self.scale
+
+
+def certify(level_set, evaluate, best, best_w, tol):
+    """Raise the scan's peak until the level-set test finds no frequency above it.
+
+    At ``gamma' = best (1 + 10 tol)`` every interval where ``sigma_max > gamma'`` has
+    crossings at its ends; midpoints of consecutive crossings (spurious ones included) lie
+    inside it, so when none exceeds ``gamma'`` the peak is certified.  Otherwise the best
+    local maxima of those samples are refined and the test repeats at the new level.  `tol`
+    is floored at 1e-12: the level must clear the rounding of the computed peak, or the
+    touching point itself is found again at every iteration.  Returns ``(best, best_w,
+    certified)``; not certified when ``eps kappa > CERTIFY_ACCURACY``.
+    """
+    if not (np.isfinite(best) and best > 0):
+        return best, best_w, False
+    margin = 10.0 * max(tol, 1e-12)
+    for _ in range(level_set.iterations):
+        level = best * (1.0 + margin)
+        crossings = level_set.crossings(level)
+        resolved = np.finfo(float).eps * best * level_set.condition_scale <= CERTIFY_ACCURACY
+        if crossings.size == 0:
+            return best, best_w, resolved
+        points = np.unique(np.concatenate([[0.0], crossings]))
+        grid = np.unique(np.concatenate([points, (points[:-1] + points[1:]) / 2]))
+        values = np.array([evaluate(w)[0] for w in grid])
+        padded = np.concatenate([[-np.inf], values, [-np.inf]])
+        peaks = np.flatnonzero((padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:])
+                               & (values > level))
+        if peaks.size == 0:
+            return best, best_w, resolved
+        for k in peaks[np.argsort(values[peaks])[::-1][:3]]:
+            for w in (refine(evaluate, grid, k, tol), float(grid[k])):
+                if evaluate(w)[0] > best:
+                    best, best_w = float(evaluate(w)[0]), float(w)
+    return best, best_w, False
+
+
+def gershgorin(L):
+    return float(abs(L).sum(axis=1).max())
+
+
+def frequency_range(bound, velocity, lam_low):
+    """Scan range: above ``w_high`` the gain is below its value at 0 (module docstring)."""
+    if velocity:
+        w_high = np.sqrt(2.0 * bound + bound * bound)
+    else:
+        w_high = np.sqrt(2.0 * bound)
+    w_low = min(np.sqrt(lam_low) / 10.0, w_high * 1e-4) if lam_low > 0 else w_high * 1e-5
+    return w_low, w_high
+
+
+def modal_frequencies(eigenvalues, mean_damping):
+    """Candidate peak frequencies of the modes with the given (complex) eigenvalues of L."""
+    lam = np.asarray(eigenvalues)
+    real = lam.real
+    b2 = mean_damping ** 2
+    return np.concatenate([np.sqrt(np.clip(real - b2 / 2, 0, None)),
+                           np.sqrt(np.clip(real - b2 / 4, 0, None)), np.sqrt(np.abs(lam))])
+
+
+def default_scan(n, dense):
+    if dense:
+        return 400
+    return int(np.clip(2e5 / max(n, 1), 12, 200))
