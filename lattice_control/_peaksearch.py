@@ -31,7 +31,7 @@ from scipy.linalg.lapack import zgttrf, zgttrs
 from scipy.optimize import brentq, minimize_scalar
 
 from . import _spectral
-from ._threads import single_threaded_blas
+from ._threads import small_dense_loop
 
 __all__ = []
 
@@ -395,10 +395,11 @@ def merge(scan, candidates, w_low, w_high):
     return np.unique(np.concatenate([[0.0], scan, candidates]))
 
 
+@small_dense_loop
 def maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=None):
     """Global-by-scan, local-by-derivative maximisation of ``response`` over ``w >= 0``.
 
-    Returns ``(gain, frequency, certified)``: with a `level_set` (`LevelSet`) the result is
+    Runs with one BLAS thread (module docstring).  Returns ``(gain, frequency, certified)``: with a `level_set` (`LevelSet`) the result is
     then raised by `certify` until the level-set test passes.
     """
     scan = np.geomspace(w_low, w_high, scan_points) if scan_points > 0 else np.array([])
@@ -596,6 +597,13 @@ def modal_frequencies(eigenvalues, mean_damping):
 
 
 def default_scan(n, dense):
+    """Log-spaced scan points: 400 for a dense system, ``4e4 / n`` (12 to 200) for a sparse one.
+
+    Each sparse scan point costs one LU and about 32 solves (the pole search and the
+    Lanczos estimate).  The scan's job is to find the poles near the axis (their
+    frequencies join the grid, as do the lowest modes) and the broad maxima; narrow peaks
+    sit at those candidates, so the density falls with the size of the system.
+    """
     if dense:
         return 400
-    return int(np.clip(2e5 / max(n, 1), 12, 200))
+    return int(np.clip(4e4 / max(n, 1), 12, 200))

@@ -31,6 +31,11 @@ for a 3-D one, in dense level-3 BLAS on the large fronts near the root.  It is e
 (no sampling or truncation), and backward stable as Cholesky is: the computed diagonal
 is relatively accurate to about ``eps cond(A)``.
 
+The loops run with one BLAS thread (:mod:`lattice_control._threads`): all but a few fronts
+near the root are small (a few hundred unknowns), and a multithreaded pool makes such loops
+many times slower on a shared machine (measured 35 times slower in CPU time on two loaded
+cores); the largest fronts of a 10^6-unknown 2-D problem have only about 1500 unknowns.
+
 Examples
 --------
 >>> import numpy as np
@@ -48,6 +53,8 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 from scipy.linalg.blas import dsyrk, dtrsm
 from scipy.linalg.lapack import dpotrf, dpotri
+
+from ._threads import small_dense_loop
 
 __all__ = []
 
@@ -179,6 +186,7 @@ def _front_index(lo, hi, boundary, wanted):
     return np.where(inside, wanted - lo, (hi - lo) + np.searchsorted(boundary, wanted))
 
 
+@small_dense_loop
 def inverse_diagonal(A, coordinates=None, *, leaf=LEAF):
     """``diag(A^{-1})`` of a sparse symmetric positive definite `A` by selected inversion.
 

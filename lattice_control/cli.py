@@ -314,11 +314,13 @@ def _hinf(options):
     formation = _formation(options)
     with _Progress(options, f"H-infinity {'and H2 norms' if options.h2 else 'norm'} of the "
                             f"{_size(formation)}, method {options.method}"):
+        # H2 first: where no H2 method applies it refuses at once, before the H-infinity run.
+        h2 = float(h2norm(formation)) if options.h2 else None
         gain, frequency = hinfnorm(formation, method=options.method)[:2]
         record = {'formation': repr(formation), 'N': formation.N, 'hinf': float(gain),
                   'peak_frequency': float(frequency)}
         if options.h2:
-            record['h2'] = float(h2norm(formation))
+            record['h2'] = h2
     record['parameters'] = _parameters(options, 'method')
     _print(record, options.json)
 

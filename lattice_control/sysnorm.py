@@ -171,6 +171,7 @@ from .formation import Formation
 from .formulas import symmetric_axis_eigenvalues
 from .stability import MarginNoConvergence, stability_margin
 from .exceptions import FormationTooLargeError, MethodNotApplicableError
+from ._threads import single_threaded_blas
 from .statesp import DENSE_MAX_STATES, formation_model
 
 __all__ = ['HinfNorm', 'H2Norm', 'hinfnorm', 'h2norm']
@@ -222,6 +223,11 @@ _LYAPUNOV_AUTO_SECONDS = 30.0
 #: zero to the accuracy of the eigenvalue computation (backward stable eigenvalue solvers
 #: are accurate to ``eps ||A||`` times the condition of the eigenvalue).
 _MARGIN_RTOL = 1e-10
+
+#: Formations with uniform damping, a non-symmetrisable ``L`` and at most this many
+#: vehicles are first checked for stability by the dense eigenvalues of ``L``
+#: (`_dense_stability_certificate`, ``O(N^3)``: about 2 s of one core at this size).
+_DENSE_STABILITY_VEHICLES = 1024
 
 #: Gains (and squared dampings) outside ``[1/_EXTREME_GAIN, _EXTREME_GAIN]`` are rescaled
 #: to O(1) before a norm is computed (see `_gain_scale`).
@@ -439,14 +445,52 @@ def _formation_stability(formation):
     """
     if _symmetrisable(formation):
         return None
+    scale = _peaksearch.gershgorin(formation.laplacian) + float(np.max(formation.damping))
+    if _dense_stability_certificate(formation, scale * _MARGIN_RTOL):
+        return None
     try:
         result = stability_margin(formation)
     except MarginNoConvergence as exc:
         return _Unstable('unknown', f"its stability could not be established (the sparse "
                                     f"eigenvalue search did not converge: {exc})")
-    scale = _peaksearch.gershgorin(formation.laplacian) + float(np.max(formation.damping))
     return _margin_verdict(result.margin, result.eigenvalue, scale * _MARGIN_RTOL,
                            'the formation')
+
+
+def _dense_stability_certificate(formation, accuracy):
+    """True when the dense eigenvalues of ``L`` prove every pole left of ``-accuracy``.
+
+    With uniform damping ``b``, ``det(s^2 I + b s I + L) = prod_i (s^2 + b s + lambda_i)``
+    (Schur form of ``L``), and both roots of ``s^2 + b s + lambda`` lie in the open left
+    half-plane exactly when ``lambda`` lies inside the parabola ``Im^2 < b^2 Re`` (its
+    boundary ``lambda = w^2 - j b w`` is where a root crosses ``j w``).  LAPACK's
+    eigenvalues are within about ``delta_i = eps ||L||_F kappa_i`` of the exact ones
+    (``kappa_i = 1 / |y_i^H x_i|``, unit left and right eigenvectors; a factor ``10 N`` on
+    top): the certificate holds when every disk of radius ``delta_i`` lies inside the
+    parabola and the first-order bound ``|d s| <= delta_i / |2 s + b|`` keeps each root left
+    of ``-accuracy``.  Otherwise (non-uniform damping, more than
+    ``_DENSE_STABILITY_VEHICLES`` vehicles, ill-conditioned or nearly unstable modes) the
+    caller asks :func:`lattice_control.stability_margin`.  ``O(N^3)``: 0.26 s of one core
+    at ``N = 625``, where the sparse margin's certified search needs minutes.
+    """
+    b = formation.uniform_damping
+    N = formation.N
+    if b is None or N > _DENSE_STABILITY_VEHICLES:
+        return False
+    L = formation.laplacian.toarray()
+    with single_threaded_blas():
+        lam, left, right = la.eig(L, left=True, right=True)
+    overlap = np.abs(np.sum(np.conj(left) * right, axis=0))
+    if not np.all(overlap > 0):
+        return False
+    delta = 10.0 * N * np.finfo(float).eps * float(np.linalg.norm(L)) / overlap
+    x, y = lam.real, np.abs(lam.imag)
+    inside = (x > delta) & (b * b * (x - delta) > (y + delta) ** 2)
+    s = _spectral.closed_loop_roots(np.asarray(lam, dtype=complex), b)[0]
+    slope = np.abs(2.0 * s + b)
+    with np.errstate(divide='ignore'):
+        left_of = -s.real - delta / slope > accuracy
+    return bool(np.all(inside & (slope > 0) & left_of))
 
 
 def _margin_verdict(margin, eigenvalue, accuracy, what):
@@ -721,7 +765,7 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, scan_points=None, rng=None):
         search of structured case (b), on top of ``w = 0`` and the modal candidates.
         Default: 400 for systems of up to 200 vehicles, 64 for 1-D blocks of up to 400
         vehicles (all their modes are candidates too), ``4e5 / n_a`` (48 to 400) for longer
-        blocks and ``2e5 / N`` (12 to 200) for larger sparse systems.
+        blocks and ``4e4 / N`` (12 to 200) for larger sparse systems.
     rng : None, int or numpy.random.Generator, optional
         Start vectors of the Lanczos and Arnoldi runs of the ``'sparse'`` search
         (``np.random.default_rng(rng)``); None is a fixed seed, so that repeated calls run

@@ -12,10 +12,11 @@ import networkx as nx
 import numpy as np
 import pytest
 import scipy.linalg as la
+import scipy.sparse as sp
 from hypothesis import assume, event, given, settings, strategies as st
 
 import lattice_control as lc
-from lattice_control import sysnorm
+from lattice_control import _selinv, sysnorm
 
 
 # -- references -------------------------------------------------------------------------------
@@ -1135,3 +1136,181 @@ def test_rng_sets_the_sparse_search_start_vectors():
     assert other.gain == pytest.approx(first.gain, rel=1e-9)
     with pytest.raises(TypeError):
         lc.hinfnorm(f, seed=7)
+
+
+# -- heterogeneous formations at scale: selected inversion, H2 identity, refusals ----------------
+def random_spd_lattice_matrix(rng, shape, ground_fraction, tiny):
+    """A symmetric grounded Laplacian of the lattice graph of `shape` (C-order numbering),
+    assembled here: random weights in [0.5, 1.5] on every nearest-neighbour edge and ground
+    weights on a random set of nodes (``tiny`` ones 1e-3 of the edge weights)."""
+    index = np.arange(int(np.prod(shape))).reshape(shape)
+    rows, cols, vals = [], [], []
+    for d in range(len(shape)):
+        head = index.take(np.arange(shape[d] - 1), axis=d).ravel()
+        tail = index.take(np.arange(1, shape[d]), axis=d).ravel()
+        weight = rng.uniform(0.5, 1.5, head.size)
+        rows += [head, tail]
+        cols += [tail, head]
+        vals += [-weight, -weight]
+    n = index.size
+    off = sp.csr_array((np.concatenate(vals + [np.zeros(0)]),
+                        (np.concatenate(rows + [np.zeros(0, int)]),
+                         np.concatenate(cols + [np.zeros(0, int)]))), shape=(n, n))
+    ground = np.zeros(n)
+    chosen = rng.choice(n, size=max(1, int(ground_fraction * n)), replace=False)
+    ground[chosen] = rng.uniform(0.5, 1.5, chosen.size) * (1e-3 if tiny else 1.0)
+    degree = -np.asarray(off.sum(axis=1)).ravel()
+    return (off + sp.diags_array(degree + ground)).tocsr(), np.argwhere(index >= 0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.sampled_from([(7,), (1, 9), (6, 5), (4, 1, 3), (3, 4, 3), (1, 1, 5), (12, 11)]),
+       st.floats(0.05, 1.0), st.booleans(), st.booleans(), st.sampled_from([1, 4, 16, 128]),
+       st.integers(0, 2**32 - 1))
+def test_selected_inversion_diagonal_matches_dense_inverse(shape, fraction, tiny, geometric,
+                                                           leaf, seed):
+    A, coordinates = random_spd_lattice_matrix(np.random.default_rng(seed), shape, fraction,
+                                               tiny)
+    dense = A.toarray()
+    expected = np.diag(np.linalg.inv(dense))
+    diagonal = _selinv.inverse_diagonal(A, coordinates if geometric else None, leaf=leaf)
+    # Both are backward stable: relative errors about eps cond(A) each, which tiny ground
+    # weights raise above 1e-12 (test_selected_inversion_tiny_ground_against_mpmath checks
+    # those against an exact reference).
+    rtol = max(1e-12, 20 * np.finfo(float).eps * np.linalg.cond(dense))
+    assert np.max(np.abs(diagonal / expected - 1)) <= rtol
+
+
+def test_selected_inversion_tiny_ground_against_mpmath():
+    # A 5 x 4 lattice grounded at one node with weight 1e-6 (condition number ~ 1e8): the
+    # diagonal of the inverse is ~1e6; 40-digit inverse as the reference.
+    rng = np.random.default_rng(5)
+    A, coordinates = random_spd_lattice_matrix(rng, (5, 4), 0.0, False)
+    A = (A + sp.diags_array(np.r_[1e-6, np.zeros(19)])).tocsr()
+    import mpmath as mp
+    with mp.workdps(40):
+        exact = mp.inverse(mp.matrix(A.toarray().tolist()))
+        expected = np.array([float(exact[i, i]) for i in range(20)])
+    diagonal = _selinv.inverse_diagonal(A, coordinates, leaf=4)
+    # Backward stable: eps cond(A) relative (cond ~ 6e6 here).
+    assert np.max(np.abs(diagonal / expected - 1)) <= 1e-8
+    with pytest.raises(np.linalg.LinAlgError, match='symmetric positive definite'):
+        _selinv.inverse_diagonal(-A, coordinates)
+
+
+def symmetric_random_formation(shape, rng, damping=0.05, references='x1+'):
+    """One random gain in [0.008, 0.012] per undirected edge (k_ij = k_ji), not separable."""
+    lat = lc.Lattice(shape, references=references)
+    forward = [rng.uniform(0.008, 0.012, lat.shape) for _ in shape]
+    backward = [np.roll(forward[d], 1, axis=d) for d in range(len(shape))]
+    return lc.Formation(lat, lc.Gains(lat, forward, backward, damping))
+
+
+def directed_random_formation(shape, rng, damping=0.05, low=0.008, high=0.012):
+    lat = lc.Lattice(shape)
+    return lc.Formation(lat, lc.Gains(lat, [rng.uniform(low, high, lat.shape) for _ in shape],
+                                      [rng.uniform(low, high, lat.shape) for _ in shape],
+                                      damping))
+
+
+def lyapunov_h2(formation, inputs=None, outputs=None, velocity=False):
+    """trace(C P C^T) with A P + P A^T + B B^T = 0 on the A assembled here."""
+    A = dense_state_matrix(formation)
+    N = formation.N
+    inputs = np.arange(N) if inputs is None else np.asarray(inputs)
+    outputs = np.arange(N) if outputs is None else np.asarray(outputs)
+    B = np.zeros((2 * N, inputs.size))
+    B[N + inputs, np.arange(inputs.size)] = 1.0
+    rows = np.concatenate([outputs, N + outputs]) if velocity else outputs
+    C = np.eye(2 * N)[rows]
+    P = la.solve_continuous_lyapunov(A, -B @ B.T)
+    return float(np.sqrt(np.trace(C @ P @ C.T)))
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.sampled_from([(9, 8), (5, 4, 3), (30,), (4, 1, 6)]),
+       st.sampled_from(['x1+', 'all', [0, 7]]), st.sampled_from([0.05, 0.5, 20.0]),
+       st.integers(0, 2**32 - 1))
+def test_h2_of_symmetric_random_gains_matches_dense_lyapunov(shape, references, b, seed):
+    rng = np.random.default_rng(seed)
+    try:
+        f = symmetric_random_formation(shape, rng, b, references)
+    except ValueError:
+        assume(False)
+    assume(f.is_grounded and not f.is_separable)
+    N = f.N
+    expected = lyapunov_h2(f)
+    h2 = lc.h2norm(f)
+    assert h2.method == 'structured'
+    assert h2 == pytest.approx(expected, rel=1e-10)
+    # Subsets on one side (and velocity outputs) keep the identity; both sides refuse it.
+    some = np.sort(rng.choice(N, size=max(1, N // 3), replace=False))
+    for options, reference in [
+            ({'output_vehicles': some}, lyapunov_h2(f, outputs=some)),
+            ({'disturbance_vehicles': some}, lyapunov_h2(f, inputs=some)),
+            ({'output_vehicles': some, 'velocity_outputs': True},
+             lyapunov_h2(f, outputs=some, velocity=True)),
+            ({'disturbance_vehicles': some, 'velocity_outputs': True},
+             lyapunov_h2(f, inputs=some, velocity=True))]:
+        sys = f.to_ss(**options)
+        value = lc.h2norm(sys)
+        assert value.method == 'structured'
+        assert value == pytest.approx(reference, rel=1e-10)
+    both = f.to_ss(output_vehicles=some, disturbance_vehicles=some)
+    with pytest.raises(ValueError, match="every vehicle disturbed or every vehicle observed"):
+        lc.h2norm(both, method='structured')
+    assert lc.h2norm(both).method == 'lyapunov'
+
+
+def test_h2_of_symmetric_random_gains_matches_python_control():
+    f = symmetric_random_formation((9, 8), np.random.default_rng(11))
+    sys = f.to_ss(spatial_dim=2)
+    assert lc.h2norm(sys) == pytest.approx(ct.norm(sys, 2), rel=1e-9)
+
+
+def test_h2_of_a_symmetric_information_graph():
+    # A non-lattice graph: nested dissection on breadth-first levels.
+    graph = nx.random_regular_graph(3, 60, seed=4)
+    rng = np.random.default_rng(4)
+    ig = lc.InformationGraph(graph, references=[0, 1])
+    gains = lc.GraphGains(ig, {edge: float(rng.uniform(0.5, 1.5)) for edge in graph.edges},
+                          damping=0.3)
+    f = lc.Formation(ig, gains)
+    assert lc.h2norm(f) == pytest.approx(lyapunov_h2(f), rel=1e-10)
+
+
+def test_h2_refuses_before_any_work_and_names_what_applies():
+    # N = 4160 > DENSE_MAX_STATES / 2 with direction-dependent gains: nothing applies.
+    f = directed_random_formation((66, 64), np.random.default_rng(0))
+    assert 2 * f.N > lc.DENSE_MAX_STATES
+    expensive = dict(side_effect=AssertionError("ran before the refusal"))
+    with mock.patch.object(sysnorm, '_formation_stability', **expensive), \
+            mock.patch.object(sysnorm, 'stability_margin', **expensive), \
+            mock.patch.object(sysnorm, '_lyapunov_h2_squared', **expensive), \
+            mock.patch.object(_selinv, 'inverse_diagonal', **expensive):
+        for method in ('auto', 'structured', 'lyapunov'):
+            with pytest.raises(ValueError, match=r"dense Lyapunov method \(method='lyapunov', "
+                                                 r"O\(N\^3\), up to 4096 vehicles.*N=4160\).*"
+                                                 r"trace\(L\^-1\) / \(2 b\)"):
+                lc.h2norm(f, method=method)
+        # Symmetric gains but non-uniform damping: the same refusal, saying why.
+        lat = f.lattice
+        rng = np.random.default_rng(1)
+        forward = [rng.uniform(0.008, 0.012, lat.shape) for _ in range(2)]
+        damping = rng.uniform(0.04, 0.06, lat.shape)
+        g = lc.Formation(lat, lc.Gains(lat, forward, [np.roll(forward[d], 1, axis=d)
+                                                      for d in range(2)], damping))
+        with pytest.raises(lc.MethodNotApplicableError, match="needs uniform damping"):
+            lc.h2norm(g)
+
+
+def test_cli_hinf_h2_refuses_before_the_hinf_part(capsys):
+    from lattice_control import cli
+    with mock.patch.object(sysnorm, 'hinfnorm',
+                           side_effect=AssertionError("H-infinity ran first")):
+        # Mistuned 226 x 225: 225 one-axis Lyapunov blocks of order 452 are too many for the
+        # structured H2 (> _H2_BLOCK_FLOPS), and N = 50625 is beyond the dense method.
+        status = cli.main(['hinf', '226x225', '--eps', '0.001', '--b0', '0.05', '--h2',
+                           '--quiet'])
+    assert status != 0
+    assert "up to 4096 vehicles" in capsys.readouterr().err
