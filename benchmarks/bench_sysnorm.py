@@ -166,3 +166,98 @@ class H2Platoon:
             ct.norm(self.sys, 2)
         else:
             lc.h2norm(self.formation)
+
+
+def _heterogeneous(n, symmetric):
+    """(n+1) x n lattice, x1+ references, gains uniform in [0.008, 0.012] drawn per directed
+    edge (``symmetric``: one per undirected edge), b = 0.05, seed 0: not separable."""
+    lattice = lc.Lattice((n + 1, n))
+    rng = np.random.default_rng(0)
+    forward = [rng.uniform(0.008, 0.012, lattice.shape) for _ in range(2)]
+    if symmetric:
+        backward = [np.roll(forward[d], 1, axis=d) for d in range(2)]
+    else:
+        backward = [rng.uniform(0.008, 0.012, lattice.shape) for _ in range(2)]
+    return lc.Formation(lattice, lc.Gains(lattice, forward, backward, 0.05))
+
+
+class HinfHeterogeneous:
+    """H-infinity of the heterogeneous formations, N = n (n+1) - n = n^2: 625, 10^4, 10^5.
+
+    ``directed``: the sparse frequency search (one BLAS thread for its loop; stability by
+    the dense eigenvalues of L up to 1024 vehicles, else the sparse margin); ``symmetric``:
+    structured, ``1/lambda_min`` or the resonance of ``lambda_min``.  The baseline
+    ``ct.norm(sys, 'inf')`` (slycot AB13DD on the dense model) runs at N = 625 only.
+    """
+
+    params = [[25, 100, 316], ['directed', 'symmetric'], ['lattice_control', 'ct.norm']]
+    param_names = ['n', 'gains', 'method']
+    timeout = 1200
+
+    def setup(self, n, gains, method):
+        if method == 'ct.norm' and n > 25:
+            raise NotImplementedError("dense slycot baseline only at N = 625")
+        self.formation = _heterogeneous(n, gains == 'symmetric')
+        self.formation.laplacian   # assembly is benchmarked in bench_formation
+        if method == 'ct.norm':
+            self.sys = self.formation.to_ss()
+
+    def _run(self, n, gains, method):
+        if method == 'ct.norm':
+            return ct.norm(self.sys, 'inf')
+        return lc.hinfnorm(self.formation)
+
+    def time_hinfnorm(self, n, gains, method):
+        self._run(n, gains, method)
+
+
+class H2Heterogeneous:
+    """H2 of the symmetric heterogeneous formation: ``trace(L^-1) / (2 b)`` by selected
+    inversion, N = n^2 from 625 to 10^6.
+
+    Baselines in the same grid: ``ct.norm(sys, 2)`` (dense Gramian) at N = 625, and the
+    trace from exact sparse solves (one ``splu`` of L, then ``L^-1 e_i`` in blocks of 256
+    columns) up to N = 10^4.
+    """
+
+    params = [[25, 100, 316, 1000], ['lattice_control', 'sparse solves', 'ct.norm']]
+    param_names = ['n', 'method']
+    timeout = 1200
+
+    def setup(self, n, method):
+        if method == 'ct.norm' and n > 25:
+            raise NotImplementedError("dense baseline only at N = 625")
+        if method == 'sparse solves' and n > 100:
+            raise NotImplementedError("N sparse solves only up to N = 10^4")
+        self.formation = _heterogeneous(n, True)
+        self.formation.laplacian
+        if method == 'ct.norm':
+            self.sys = self.formation.to_ss()
+
+    def _run(self, n, method):
+        if method == 'ct.norm':
+            return ct.norm(self.sys, 2)
+        if method == 'sparse solves':
+            return np.sqrt(_sparse_solve_trace(self.formation.laplacian) / (2 * 0.05))
+        return lc.h2norm(self.formation)
+
+    def time_h2norm(self, n, method):
+        self._run(n, method)
+
+    def peakmem_h2norm(self, n, method):
+        self._run(n, method)
+
+
+def _sparse_solve_trace(L, block=256):
+    """trace(L^-1) from one sparse LU and N unit-vector solves, as a user writes it."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    N = L.shape[0]
+    lu = spla.splu(sp.csc_matrix(L))
+    total = 0.0
+    for start in range(0, N, block):
+        stop = min(start + block, N)
+        rhs = np.zeros((N, stop - start))
+        rhs[np.arange(start, stop), np.arange(stop - start)] = 1.0
+        total += float(np.trace(lu.solve(rhs)[start:stop]))
+    return total

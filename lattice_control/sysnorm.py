@@ -75,7 +75,8 @@ H-infinity norm (:func:`hinfnorm`)
     found to rounding; what the search can miss is a narrow peak between scan points that
     is neither at a mode it found nor near one of the 12 least damped: possible for large,
     strongly non-normal, lightly and non-uniformly damped formations.  ``scan_points``
-    makes the scan denser.
+    makes the scan denser.  The search itself lives in :mod:`lattice_control._peaksearch`
+    and runs with one BLAS thread (each frequency is a small problem).
 
 Certificate (``"sparse"`` and ``"structured"`` case (b), up to ``_CERTIFY_MAX_STATES``
 states).  After the scan, the Hamiltonian level-set test of Boyd, Balakrishnan and Kabamba
@@ -108,7 +109,10 @@ reference) has a pole at ``s = 0``.  A grounded formation whose ``L`` is diagona
 to a symmetric matrix (symmetric gains, and every separable formation: the structured
 cases) is stable by structure: with ``S L S^{-1} = T`` symmetric positive definite and
 ``S`` commuting with ``diag(b)``, the energy ``x^T T x + v^T v`` decays.  Direction-dependent
-gains can destabilise a formation; for those the margin of
+gains can destabilise a formation; for those with uniform damping and at most
+``_DENSE_STABILITY_VEHICLES`` vehicles the dense eigenvalues of ``L`` certify stability
+when they lie, with their error bounds, inside the parabola ``Im^2 < b^2 Re`` (see
+`_dense_stability_certificate`); otherwise the margin of
 :func:`lattice_control.stability_margin` decides, and a margin within ``1e-10 (||L||_inf +
 max b)`` of 0 (the accuracy of the eigenvalues) is reported as marginal (``inf``, with a
 warning).  Foreign (not lattice_control-built) systems are checked the same way
@@ -147,10 +151,24 @@ two ways, whichever is estimated cheaper (and refused up front, with the estimat
   recurrence of Gaussian elimination (``d/dx log det``, relatively accurate however small
   ``lambda_min``): ``O(N)`` with no spectrum of ``L_r``, and ``O(n)`` for a 1-D formation.
 
+A symmetric ``L`` that is not separable (gains drawn per undirected edge, references at
+arbitrary nodes, information graphs) takes ``trace(L^{-1})``, or with a disturbance or an
+output subset the chosen entries of ``diag(L^{-1})`` (the identity and its limits are
+derived in `_structured_h2_squared`), by selected inversion
+(:mod:`lattice_control._selinv`: nested dissection on the lattice coordinates, a
+multifrontal Cholesky factorisation with dense fronts, then the Takahashi recurrences for
+the inverse on the factor's pattern; ``O(N^{3/2})`` flops on a 2-D lattice, 10^6
+vehicles in about 15 s of one core).  It is exact and backward stable (relative errors
+about ``eps cond(L)``), where ``N`` sparse solves would cost ``O(N nnz(R))``.
+
 With one non-symmetric axis the sum runs over the 1-D blocks of case (b), each a small
 Lyapunov equation; otherwise the dense controllability Gramian ``A P + P A^T + B B^T = 0``
 gives ``trace(C P C^T)`` (``O(N^3)``: ``'auto'`` refuses it when it is estimated above
-``_LYAPUNOV_AUTO_SECONDS``, naming ``method='lyapunov'``, which warns instead).
+``_LYAPUNOV_AUTO_SECONDS``, naming ``method='lyapunov'``, which warns instead).  Beyond
+the dense size (``DENSE_MAX_STATES``) with neither structure (non-uniform damping, or a
+non-symmetric ``L`` that is not separable with one non-symmetric axis: a diagonal
+similarity does not preserve the H2 norm) every method refuses before any computation,
+naming what applies.
 """
 
 import copy
@@ -1285,9 +1303,11 @@ def h2norm(sys, method='auto'):
     sys : Formation or control.StateSpace or control.TransferFunction
         As for :func:`hinfnorm`.
     method : {'auto', 'structured', 'lyapunov', 'slycot'}, optional
-        ``'structured'``: the modal sum of the module docstring (symmetric ``L`` or one
-        non-symmetric axis, uniform damping, every vehicle disturbed and observed; exact,
-        10^9 vehicles in seconds);
+        ``'structured'``: the modal sum of the module docstring (uniform damping and
+        either a symmetric ``L``, with at most one of the disturbance and output sets a
+        subset: ``trace(L^{-1}) / (2 b)`` by the Kronecker spectrum, 10^9 separable
+        vehicles in seconds, or by selected inversion, 10^6 in seconds; or one
+        non-symmetric axis with every vehicle disturbed and observed);
         ``'lyapunov'``: the controllability Gramian of the dense model
         (``scipy.linalg.solve_continuous_lyapunov``, ``O(N^3)``); ``'slycot'``:
         ``ct.norm(sys, 2)`` on the dense model.  ``'auto'`` takes the first that applies;
@@ -1305,6 +1325,8 @@ def h2norm(sys, method='auto'):
     ------
     ValueError
         For an unknown `method` or a method that does not apply (the message says why);
+        :class:`lattice_control.MethodNotApplicableError` when none applies (beyond
+        ``DENSE_MAX_STATES`` without the structure), before any computation;
         for ``'structured'`` on a formation whose exact sum is estimated above
         ``_H2_MAX_SECONDS``; for ``'auto'`` when only a dense Lyapunov solve applies and it
         is estimated above ``_LYAPUNOV_AUTO_SECONDS`` (``method='lyapunov'`` runs it).

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import scipy.linalg as la
 import scipy.sparse as sp
+import scipy.sparse.linalg  # noqa: F401  (sp.linalg)
 from hypothesis import assume, event, given, settings, strategies as st
 
 import lattice_control as lc
@@ -1314,3 +1315,58 @@ def test_cli_hinf_h2_refuses_before_the_hinf_part(capsys):
                            '--quiet'])
     assert status != 0
     assert "up to 4096 vehicles" in capsys.readouterr().err
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.sampled_from([(5, 4), (4, 3, 2), (7, 5)]), st.booleans(),
+       st.sampled_from([0.05, 0.3, 2.0]), st.integers(0, 2**32 - 1))
+def test_hinf_of_heterogeneous_formations_by_the_large_system_path_matches_slycot(
+        shape, symmetric, b, seed):
+    # The path of large formations: sparse LU per frequency, Lanczos estimates at the scan
+    # points, no level-set certificate; gains in [0.8, 1.2] per directed (or undirected) edge.
+    rng = np.random.default_rng(seed)
+    lat = lc.Lattice(shape)
+    forward = [rng.uniform(0.8, 1.2, lat.shape) for _ in shape]
+    backward = ([np.roll(forward[d], 1, axis=d) for d in range(len(shape))] if symmetric
+                else [rng.uniform(0.8, 1.2, lat.shape) for _ in shape])
+    f = lc.Formation(lat, lc.Gains(lat, forward, backward, b))
+    if not is_stable(f):
+        event('unstable draw')
+        return
+    sys = f.to_ss()
+    gpeak, fpeak = ct.linfnorm(sys, 1e-12)
+    with mock.patch.object(sysnorm, '_DENSE_VEHICLES', 0), \
+            mock.patch.object(sysnorm, '_CERTIFY_MAX_STATES', 0):
+        result = lc.hinfnorm(f, method='sparse')
+    assert result.certified is False
+    check_against_slycot(sys, result, gpeak, fpeak, tolerance(condition(f, gpeak), 1e-8))
+
+
+def test_dense_stability_certificate_replaces_the_sparse_margin():
+    # 210 vehicles with direction-dependent gains: stability from the dense eigenvalues of L
+    # (the sparse margin is never asked); an unstable draw still goes to the margin
+    # (test_stability_of_large_unstable_formations_uses_the_sparse_margin).
+    f = directed_random_formation((15, 15), np.random.default_rng(3), damping=0.05)
+    assert f.N == 210 and dense_abscissa(f)[0] < 0
+    with mock.patch.object(sysnorm, 'stability_margin',
+                           side_effect=AssertionError("sparse margin asked")):
+        result = lc.hinfnorm(f)
+    assert result.method == 'sparse' and np.isfinite(result.gain)
+    # Non-uniform damping: the certificate does not apply.
+    assert not sysnorm._dense_stability_certificate(
+        lc.Formation(f.lattice, lc.Gains(f.lattice, f.gains.forward, f.gains.backward,
+                                         np.linspace(0.04, 0.06, 225).reshape(15, 15))),
+        1e-12)
+
+
+def test_symmetric_heterogeneous_hinf_is_structured_at_scale():
+    # 10^4 vehicles, one random gain per undirected edge: the closed form of lambda_min,
+    # certified; lambda_min from scipy's shift-invert Lanczos on the L assembled here.
+    f = symmetric_random_formation((101, 100), np.random.default_rng(0))
+    lam = float(sp.linalg.eigsh(sp.csc_matrix(f.laplacian), k=1, sigma=0,
+                                return_eigenvectors=False)[0])
+    b = 0.05
+    expected = 1 / lam if lam <= b * b / 2 else 1 / (b * np.sqrt(lam - b * b / 4))
+    result = lc.hinfnorm(f)
+    assert result.method == 'structured' and result.certified is True
+    assert result.gain == pytest.approx(expected, rel=1e-10)
