@@ -56,7 +56,8 @@ Private cores, imported by the public modules above and by nothing else:
 (Kronecker-sum structure: axis spectra, smallest sums, Perron pairs, the one rightmost
 ordering), ``_sensitivity`` (gradients of margin and norm, shared by sensitivity and design),
 ``_gain_arrays`` (which entries of per-node gain arrays name an edge),
-``_results`` (number-like results), ``_validation`` (argument checks), ``_progress`` (tqdm
+``_results`` (number-like results), ``_peaksearch`` (the H-infinity frequency-peak
+search), ``_selinv`` (selected inversion of sparse SPD matrices), ``_validation`` (argument checks), ``_progress`` (tqdm
 bars), ``_display`` (short and HTML displays).
 
 Not star-imported: :mod:`lattice_control.paper` (the paper's experiments),

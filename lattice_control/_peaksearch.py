@@ -247,6 +247,7 @@ class SparseResponse(Response):
         super().__init__(L.shape[0], damping, inputs, outputs, velocity, rng, explicit_max)
         self.L = sp.csc_matrix(L)
         self.poles = []
+        self.pole_search = True     # at scan points (`maximize` sets it per frequency)
         # With no rng each pole search starts from its own fixed seed (reproducible).
         self._seed = DEFAULT_SEED if rng is None else None
 
@@ -256,7 +257,7 @@ class SparseResponse(Response):
         # Diagonal pivots are preferred (threshold 0.1) so the symmetric ordering holds.
         lu = spla.splu(M, permc_spec='MMD_AT_PLUS_A', diag_pivot_thresh=0.1,
                        options={'SymmetricMode': True})
-        if not accurate and w > 0:
+        if not accurate and w > 0 and self.pole_search:
             self.poles.append(self._nearest_poles(lu, w))
         return (lambda x: lu.solve(np.ascontiguousarray(x)),
                 lambda x: lu.solve(np.ascontiguousarray(x), trans='H'))
@@ -404,7 +405,16 @@ def maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=No
     """
     scan = np.geomspace(w_low, w_high, scan_points) if scan_points > 0 else np.array([])
     grid = merge(scan, candidates, w_low, w_high)
-    gains = {w: response(w, accurate=False, derivative=False, tol=tol)[0] for w in grid}
+    scanned = set(scan.tolist())
+
+    def sample(w):
+        # Poles are searched near the log-spaced scan points only: the candidates are modes
+        # and poles already found, and their neighbourhoods are what the search found.
+        if hasattr(response, 'pole_search'):
+            response.pole_search = w in scanned
+        return response(w, accurate=False, derivative=False, tol=tol)[0]
+
+    gains = {w: sample(w) for w in grid}
     poles = getattr(response, 'poles', None)
     if poles:
         # The least damped of the poles seen near the scan frequencies: their normal-mode
@@ -425,7 +435,7 @@ def maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=No
         grid = merge(np.asarray(sorted(gains)[1:]), np.imag(ranked), w_low, w_high)
         for w in grid:
             if w not in gains:
-                gains[w] = response(w, accurate=False, derivative=False, tol=tol)[0]
+                gains[w] = sample(w)
     values = np.array([gains[w] for w in grid])
     if not np.all(np.isfinite(values)):
         k = int(np.flatnonzero(~np.isfinite(values))[0])
