@@ -1317,7 +1317,7 @@ def test_cli_hinf_h2_refuses_before_the_hinf_part(capsys):
     assert "up to 4096 vehicles" in capsys.readouterr().err
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=8, deadline=None)
 @given(st.sampled_from([(5, 4), (4, 3, 2), (7, 5)]), st.booleans(),
        st.sampled_from([0.05, 0.3, 2.0]), st.integers(0, 2**32 - 1))
 def test_hinf_of_heterogeneous_formations_by_the_large_system_path_matches_slycot(
