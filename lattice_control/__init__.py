@@ -70,6 +70,12 @@ Private cores, imported by the public modules above and by nothing else, one a l
     relatively accurate 1-D axis spectra and closed-loop roots
 ``_separable``
     Kronecker-sum structure: axis spectra, smallest sums, Perron pairs, the rightmost order
+``_eigensearch``
+    the certified sparse search of the rightmost closed-loop eigenvalues
+``_peaksearch``
+    the frequency-peak search of the H-infinity norms
+``_selinv``
+    the diagonal of a sparse SPD inverse by selected inversion (nested dissection)
 ``_sensitivity``
     gradients of margin and norm, shared by sensitivity and design
 ``_gain_arrays``
