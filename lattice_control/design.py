@@ -76,6 +76,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from . import _gain_arrays, _sensitivity
+from ._threads import small_dense_loop
 from ._validation import check_choice, check_eps, check_keywords, check_positive_scalar
 from .formation import Formation
 from .gains import Gains, mistuned_gains
@@ -389,6 +390,7 @@ class _Evaluator:
             self.cache[key] = self._evaluate(np.asarray(z, dtype=float))
         return self.cache[key]
 
+    @small_dense_loop   # dense eigen/SVD problems of a few hundred vehicles, once per step
     def _evaluate(self, z):
         self.count += 1
         param = self.param

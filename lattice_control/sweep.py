@@ -124,6 +124,18 @@ class SweepResult:
                 f"{self.elapsed:.3g} s>")
 
 
+def _blas_threads_per_worker(workers):
+    """BLAS threads each of `workers` processes may use without oversubscribing the CPUs."""
+    return max(1, (os.cpu_count() or 1) // max(workers, 1))
+
+
+def _share_blas_threads(count):
+    # The points already run in parallel, one per process: BLAS threads on top of them
+    # would contend for the same cores (the loky/joblib rule: CPUs / workers each).
+    from threadpoolctl import threadpool_limits
+    threadpool_limits(limits=count, user_api='blas')
+
+
 def _is_dask_client(executor):
     return type(executor).__module__.split('.')[0] == 'distributed' and \
         hasattr(executor, 'gather') and hasattr(executor, 'submit')
@@ -212,8 +224,10 @@ def sweep(function, grid, *, executor=None, progress=None, max_workers=None):
                         "function must be picklable to run in worker processes (define it at "
                         "module level or use functools.partial); or pass executor='serial'; "
                         f"pickling it raised {exc!r}") from exc
+                workers = max_workers or os.cpu_count() or 1
                 executor = concurrent.futures.ProcessPoolExecutor(
-                    max_workers=max_workers or os.cpu_count())
+                    max_workers=workers, initializer=_share_blas_threads,
+                    initargs=(_blas_threads_per_worker(workers),))
             elif not isinstance(executor, concurrent.futures.Executor):
                 raise TypeError("executor must be None, 'serial', a concurrent.futures.Executor "
                                 f"or a dask.distributed.Client, got {executor!r}")

@@ -88,6 +88,8 @@ import scipy.sparse as sp
 
 from . import _separable, _spectral
 from ._display import FormationResponse
+from ._progress import progress_bar
+from ._threads import small_dense_loop
 from ._validation import as_real_array, check_flag, check_keywords, pop_alias, vehicle_subset
 from .exceptions import (LongRunWarning, MethodNotApplicableError, ResponseBoundError,
                          ResponseTooLargeError)
@@ -291,6 +293,7 @@ def _time_vector(timepts, transpose, name='timepts'):
     return T
 
 
+@small_dense_loop
 def _default_timepts(model, tfinal, num, is_step):
     """python-control's default time vector, or its rule from bounds for large formations.
 
@@ -1123,6 +1126,7 @@ class _EigenBound:
         return log_bound + self.log_condition + self.slack
 
 
+@small_dense_loop
 def _solver(model, method):
     """The solver for `method`, with the growth bound of its formation attached (or None)."""
     formation = model.formation
@@ -1265,6 +1269,7 @@ def _check_response(solver, T, x0, U, disturbance, outputs, states):
             + alternative)
 
 
+@small_dense_loop
 def _simulate(model, solver, T, x0, U, rows, keep_states):
     """Outputs `rows` (and all states if `keep_states`) for full-model x0 and inputs U."""
     N, Ds, nd = model.N, model.spatial_dim, model.disturbance.size
