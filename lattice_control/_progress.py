@@ -5,6 +5,21 @@ a text bar in a terminal.  By default a bar is shown only in an interactive sess
 Jupyter kernel, or a terminal on stderr), so scripts, CI logs and piped output stay quiet;
 ``progress=True`` forces it, ``progress=False`` silences it, and a callable
 ``progress(done, total)`` receives the counts instead.
+
+:func:`progress_bar` serves loops that know their length up front; :func:`reporter` serves
+searches that learn it as they go (a multi-shift eigenvalue search, a frequency scan that
+refines): one call ``report(done, total)`` per step, the bar opened at the first and closed
+when ``done`` reaches ``total``.
+
+Examples
+--------
+>>> from lattice_control._progress import reporter
+>>> seen = []
+>>> report = reporter(lambda done, total: seen.append((done, total)), 'shifts')
+>>> for k in range(1, 4):
+...     report(k, 3)
+>>> seen
+[(1, 3), (2, 3), (3, 3)]
 """
 
 import sys
@@ -22,6 +37,14 @@ def interactive():
         return sys.stderr.isatty()
     except (AttributeError, ValueError):   # closed or replaced streams
         return False
+
+
+def check_progress(progress):
+    """Raise TypeError unless `progress` is None, a bool or a callable; return it."""
+    if progress is None or isinstance(progress, bool) or callable(progress):
+        return progress
+    raise TypeError("progress must be None, True, False or a callable progress(done, total), "
+                    f"got {progress!r}")
 
 
 class _Callback:
@@ -81,3 +104,49 @@ def progress_bar(total, description, progress=None, *, unit='it', file=None):
         # Without ipywidgets tqdm.auto falls back to the text bar, warning each time.
         warnings.simplefilter('ignore')
         return tqdm(total=total, desc=description, unit=unit, leave=True)
+
+
+class _Reporter:
+    """``report(done, total=None)``: move the bar to `done`, closing it when ``done >= total``."""
+
+    def __init__(self, progress, description, unit):
+        self.progress, self.description, self.unit = progress, description, unit
+        self.bar = None
+
+    def __call__(self, done, total=None):
+        if self.bar is None:
+            self.bar = progress_bar(total, self.description, self.progress, unit=self.unit)
+        bar = self.bar
+        if total is not None and total != bar.total:
+            bar.total = total
+        if done > bar.n:
+            bar.update(done - bar.n)
+        if bar.total is not None and done >= bar.total:
+            self.close()
+
+    def close(self):
+        """Close the bar (a later call opens a new one)."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+def reporter(progress, description, *, unit='it'):
+    """A callable ``report(done, total=None)`` for loops whose length is learnt on the way.
+
+    Parameters
+    ----------
+    progress : None, bool or callable
+        As in :func:`progress_bar`.
+    description : str
+        Shown before the bar.
+    unit : str, optional
+
+    Returns
+    -------
+    callable
+        ``report(done, total=None)``: `done` steps of `total` (None: unknown, or unchanged)
+        are finished; the bar opens at the first call and closes when ``done >= total``
+        (``report.close()`` closes it early, e.g. when a search stops before its budget).
+    """
+    return _Reporter(check_progress(progress), description, unit)

@@ -55,7 +55,14 @@ Checks
 Before any work, the memory a request needs is estimated and a request needing more than
 :data:`MAX_MEMORY_FRACTION` of the available memory is refused
 (:class:`ResponseTooLargeError`); a request estimated to take more than
-:data:`LONG_RUN_SECONDS` warns (:class:`LongRunWarning`).  After the simulation every
+:data:`LONG_RUN_SECONDS` (:data:`DEFAULT_GRID_SECONDS` on a time grid the user did not
+choose) warns (:class:`LongRunWarning`).  Long runs show a tqdm bar in interactive sessions
+(``progress=``).
+
+The dense work of a response (python-control's exponentials and steps for ``'dense'``, the
+eigendecompositions behind the bounds and default times, the modal per-axis products) runs
+with one BLAS thread (:mod:`lattice_control._threads`): these are many small or mid-sized
+LAPACK calls, which every extra BLAS thread slows down on a machine shared with other work.  After the simulation every
 method's result is checked against what is known of the exact solution
 (:class:`ResponseBoundError` when violated): it must be finite, and where ``L`` is
 diagonally symmetrizable (``S L S^{-1} = T`` symmetric, ``S = diag(s)``; every separable
@@ -88,7 +95,7 @@ import scipy.sparse as sp
 
 from . import _separable, _spectral
 from ._display import FormationResponse
-from ._progress import progress_bar
+from ._progress import check_progress, progress_bar
 from ._threads import small_dense_loop
 from ._validation import as_real_array, check_flag, check_keywords, pop_alias, vehicle_subset
 from .exceptions import (LongRunWarning, MethodNotApplicableError, ResponseBoundError,
@@ -98,7 +105,8 @@ from .statesp import DENSE_MAX_STATES, formation_model, formation_to_ss
 
 __all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
            'physical_positions', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES',
-           'DENSE_AUTO_MAX_CONDITION', 'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS']
+           'DENSE_AUTO_MAX_CONDITION', 'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS',
+           'DEFAULT_GRID_SECONDS']
 
 #: Largest rounding-error amplification ``prod_d max(S_d) / min(S_d)`` accepted by ``'modal'``
 #: (a product of 1e6 with the unit roundoff keeps responses good to about 1e-10 relative).
@@ -126,6 +134,14 @@ MAX_MEMORY_FRACTION = 0.75
 #: (an estimate from operation counts at an optimistic speed, so it fires only for runs that
 #: are certainly long).
 LONG_RUN_SECONDS = 60.0
+
+#: The same for a time grid the user did not choose (no `timepts` array and no
+#: `timepts_num`): python-control's rule gives up to 5000 times over ``log(1000) / sigma``,
+#: which for a large, slowly decaying formation is minutes of work nobody asked for.
+DEFAULT_GRID_SECONDS = 10.0
+
+# Below this estimate (seconds) no progress bar is drawn by default: it would only flicker.
+_PROGRESS_SECONDS = 1.0
 
 # Time vectors chosen by python-control (dense eigendecomposition) up to this many states.
 _DEFAULT_TIME_DENSE_STATES = 1000
@@ -783,8 +799,14 @@ class _ModalSolver:
         return 8 * (per_mode * N + bases + heads + (8 if forced else 6) * chunk * N)
 
     def operations(self, n, h, rows, forced):
-        """Multiply-adds of one coordinate's simulation."""
-        return n * (self.N * (12 if forced else 6) + max(rows, 1) * sum(self.shape))
+        """Multiply-adds of one coordinate's simulation, or their equivalent in memory traffic.
+
+        The per-mode updates are elementwise and memory-bound: about 100 bytes move per mode
+        and time (the state pair, the doubling or forcing terms, their time-last copies),
+        which costs what 16 multiply-adds do at ``_OPERATIONS_PER_SECOND`` (measured: about
+        20 ns per mode and time at N = 10^6 on one core of a loaded two-core machine).
+        """
+        return n * (self.N * (32 if forced else 16) + max(rows, 1) * sum(self.shape))
 
     def _coords(self, vehicles):
         return np.stack(np.unravel_index(vehicles, self.shape), axis=-1).reshape(-1, len(
@@ -807,7 +829,8 @@ class _ModalSolver:
             np.multiply(c, f1, out=t)
             out += t
 
-    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states):
+    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states,
+              tick=None):
         N, n = self.N, T.size
         shape = self.shape
         h = float(T[1] - T[0]) if n > 1 else 0.0
@@ -905,6 +928,8 @@ class _ModalSolver:
             else:
                 Yp[:, start:stop] = gather_p(Zt, time_last)
                 Yv[:, start:stop] = gather_v(Zdt, time_last)
+            if tick is not None:
+                tick(rows)
         # The solution at the first time is x0 itself: keep it free of basis round trips.
         Yp[:, 0], Yv[:, 0] = x0[pos_vehicles], x0[N + vel_vehicles]
         if keep_states:
@@ -968,7 +993,8 @@ class _SparseSolver:
                 alpha = alpha + beta / substeps
         return x
 
-    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states):
+    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states,
+              tick=None):
         N, n = self.N, T.size
         h = float(T[1] - T[0]) if n > 1 else 0.0
         hA = (h * self.A).tocsr()
@@ -987,6 +1013,8 @@ class _SparseSolver:
             Yv[:, k] = x[vel]
             if keep_states:
                 X[:, k] = x
+            if tick is not None:
+                tick(1)
 
         record(0, x)
         if U is not None and getattr(self, 'split', False) and n > 1:
@@ -1072,7 +1100,8 @@ class _DenseSolver:
         size = self._size(forced)
         return 30 * size ** 3 + n * size * size
 
-    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states):
+    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states,
+              tick=None):
         key = tuple(disturbance.tolist())
         if key not in self._systems:
             self._systems = {key: formation_to_ss(self.formation,
@@ -1081,6 +1110,8 @@ class _DenseSolver:
         inputs = 0.0 if U is None else U
         response = ct.forced_response(sys, T, inputs, x0, return_states=True)
         x = response.x
+        if tick is not None:
+            tick(T.size)
         return x[pos_vehicles], x[self.N + vel_vehicles], (x if keep_states else None)
 
 
@@ -1177,7 +1208,7 @@ def _gib(nbytes):
 
 
 def _check_request(model, n, rows, keep, solver=None, h=0.0, traces=1, forced=False,
-                   input_rows=0):
+                   input_rows=0, default_grid=False):
     """Refuse a request whose memory estimate is too large; warn when it will run long.
 
     Called with the number of times `n` before the time vector exists, and again with the
@@ -1195,7 +1226,7 @@ def _check_request(model, n, rows, keep, solver=None, h=0.0, traces=1, forced=Fa
     available = _available_memory()
     limit = MAX_MEMORY_FRACTION * available
     if needed <= limit:
-        _warn_long_run(model, n, nrows, solver, h, traces, forced)
+        _warn_long_run(model, n, nrows, solver, h, traces, forced, default_grid)
         return needed
     per_time = 8 * 3 * (nrows * traces + (model.nstates * traces if keep else 0))
     raise ResponseTooLargeError(
@@ -1211,20 +1242,38 @@ def _check_request(model, n, rows, keep, solver=None, h=0.0, traces=1, forced=Fa
         + (", fewer traces with input_indices=" if traces > 1 else ""))
 
 
-def _warn_long_run(model, n, nrows, solver, h, traces, forced):
+def _estimated_seconds(model, n, nrows, solver, h, traces=1, forced=False):
+    """A lower bound on the run time of a response (operation counts at an optimistic speed)."""
+    coordinates = model.spatial_dim * traces
+    return coordinates * solver.operations(n, h, nrows, forced) / _OPERATIONS_PER_SECOND
+
+
+def _warn_long_run(model, n, nrows, solver, h, traces, forced, default_grid=False):
     if solver is None:
         return
-    coordinates = model.spatial_dim * traces
-    seconds = coordinates * solver.operations(n, h, nrows, forced) / _OPERATIONS_PER_SECOND
-    if seconds > LONG_RUN_SECONDS:
+    seconds = _estimated_seconds(model, n, nrows, solver, h, traces, forced)
+    limit = DEFAULT_GRID_SECONDS if default_grid else LONG_RUN_SECONDS
+    if seconds > limit:
         advice = {'sparse': "fewer or shorter time steps (the sparse method takes about "
                             "||h A||_1 matrix products per step of length h)",
                   'modal': "fewer times or fewer outputs",
                   'dense': "method='sparse' or 'modal'"}[solver.name]
+        grid = (f" on the default time grid up to t={h * (n - 1):.3g} (python-control's rule "
+                "for the slowest mode)" if default_grid else "")
+        name = 'DEFAULT_GRID_SECONDS' if default_grid else 'LONG_RUN_SECONDS'
+        choose = "choose timepts or timepts_num, or " if default_grid else ""
         warnings.warn(
             f"this response is estimated to take at least {seconds:.3g} s ({n} times, N="
-            f"{model.N} vehicles, method={solver.name!r}), more than LONG_RUN_SECONDS = "
-            f"{LONG_RUN_SECONDS:g}; consider {advice}", LongRunWarning, stacklevel=4)
+            f"{model.N} vehicles, method={solver.name!r}{grid}), more than {name} = "
+            f"{limit:g}; {choose}consider {advice}", LongRunWarning, stacklevel=4)
+
+
+def _response_bar(model, solver, T, nrows, progress, title, traces=1, forced=False):
+    """The progress bar of one response: ``spatial_dim * traces * len(T)`` times in all."""
+    if progress is None and _estimated_seconds(model, T.size, nrows, solver, _step(T), traces,
+                                               forced) < _PROGRESS_SECONDS:
+        progress = False
+    return progress_bar(model.spatial_dim * traces * T.size, title, progress, unit='time')
 
 
 def _check_response(solver, T, x0, U, disturbance, outputs, states):
@@ -1270,8 +1319,11 @@ def _check_response(solver, T, x0, U, disturbance, outputs, states):
 
 
 @small_dense_loop
-def _simulate(model, solver, T, x0, U, rows, keep_states):
-    """Outputs `rows` (and all states if `keep_states`) for full-model x0 and inputs U."""
+def _simulate(model, solver, T, x0, U, rows, keep_states, tick=None):
+    """Outputs `rows` (and all states if `keep_states`) for full-model x0 and inputs U.
+
+    `tick(count)` is called as times are finished (``T.size`` per coordinate).
+    """
     N, Ds, nd = model.N, model.spatial_dim, model.disturbance.size
     Y = X = None
     for c in range(Ds):
@@ -1280,14 +1332,15 @@ def _simulate(model, solver, T, x0, U, rows, keep_states):
         if Uc is not None and not np.any(Uc):
             Uc = None
         mine = model.out_coord[rows] == c
-        if not np.any(x0c) and Uc is None:
-            continue                     # this coordinate stays at rest
-        if not np.any(mine) and not keep_states:
+        if (not np.any(x0c) and Uc is None) or (not np.any(mine) and not keep_states):
+            if tick is not None:
+                tick(T.size)             # at rest, or nothing of it is asked for
             continue
         kinds, vehicles = model.out_kind[rows[mine]], model.out_vehicle[rows[mine]]
         pos_v, pos_at = np.unique(vehicles[kinds == 0], return_inverse=True)
         vel_v, vel_at = np.unique(vehicles[kinds == 1], return_inverse=True)
-        Yp, Yv, Xc = solver.solve(T, x0c, Uc, model.disturbance, pos_v, vel_v, keep_states)
+        Yp, Yv, Xc = solver.solve(T, x0c, Uc, model.disturbance, pos_v, vel_v, keep_states,
+                                  tick)
         _check_response(solver, T, x0c, Uc, model.disturbance, (Yp, Yv), Xc)
         if Ds == 1 and not vel_v.size and np.array_equal(pos_at.reshape(-1),
                                                          np.arange(rows.size)):
@@ -1310,6 +1363,11 @@ def _simulate(model, solver, T, x0, U, rows, keep_states):
 
 def _step(T):
     return float(T[1] - T[0]) if T.size > 1 else 0.0
+
+
+def _is_default_grid(timepts, timepts_num):
+    """Whether the package chooses the times (no array of times and no number of them)."""
+    return (timepts is None or np.ndim(timepts) == 0) and timepts_num is None
 
 
 def _states(X, Y):
@@ -1399,7 +1457,7 @@ def _check_formation_only(sysdata, **given):
 def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None,
                      timepts_num=None, params=None, transpose=False, return_states=False,
                      squeeze=None, *, output_vehicles=None, method='auto', rng=None,
-                     velocity_outputs=None, spatial_dim=None, **kwargs):
+                     velocity_outputs=None, spatial_dim=None, progress=None, **kwargs):
     """Initial-condition response of a formation (python-control's ``initial_response``).
 
     Parameters
@@ -1437,6 +1495,11 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
         Seed for ``initial_state='random'``.
     velocity_outputs, spatial_dim : optional
         Model options of :func:`formation_to_ss`, for a Formation only.
+    progress : None, bool or callable, optional
+        A tqdm bar over the times (a widget in Jupyter): None (default) shows it in
+        interactive sessions for runs estimated to take more than a second, True always,
+        False never; a callable is called as ``progress(done, total)`` (times finished, over
+        all spatial coordinates and traces) instead.
 
     Returns
     -------
@@ -1458,7 +1521,10 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
     Warns
     -----
     LongRunWarning
-        When the run is estimated to take more than :data:`LONG_RUN_SECONDS`.
+        Before any work, when the run is estimated to take more than
+        :data:`LONG_RUN_SECONDS`, or more than :data:`DEFAULT_GRID_SECONDS` on a default time
+        grid (no `timepts` array and no `timepts_num`); the message gives the estimate and
+        what to ask for instead.
 
     Notes
     -----
@@ -1506,12 +1572,14 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
     return_x = pop_alias(kwargs, 'return_states', 'return_x', return_states, False)
     T_num = pop_alias(kwargs, 'timepts_num', 'T_num', timepts_num)
     check_keywords(kwargs)
+    check_progress(progress)
     _check_method(method)
     if isinstance(sysdata, (list, tuple)):
         return ct.TimeResponseList([initial_response(
             sys, T_, X0, output, T_num, params, transpose, return_x, squeeze,
             output_vehicles=output_vehicles, method=method, rng=rng,
-            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim) for sys in sysdata])
+            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim, progress=progress)
+            for sys in sysdata])
     model = _resolve(sysdata, None, velocity_outputs, spatial_dim)
     if model is None:
         _check_formation_only(sysdata, output_vehicles=output_vehicles)
@@ -1526,8 +1594,10 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
                        check=lambda n: _check_request(model, n, rows, keep))
     x0 = _initial_state(model, X0, rng)
     solver = _solver(model, method)
-    _check_request(model, T.size, rows, keep, solver, _step(T))
-    Y, X = _simulate(model, solver, T, x0, None, rows, keep)
+    _check_request(model, T.size, rows, keep, solver, _step(T),
+                   default_grid=_is_default_grid(T_, T_num))
+    with _response_bar(model, solver, T, rows.size, progress, 'initial response') as bar:
+        Y, X = _simulate(model, solver, T, x0, None, rows, keep, bar.update)
     issiso = single or (model.noutputs == 1 and model.ninputs == 1)
     return FormationResponse(
         T, Y, _states(X, Y), None, params=params, issiso=issiso,
@@ -1541,7 +1611,7 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
                     params=None, interpolate=False, return_states=None, squeeze=None, *,
                     output_indices=None, output_vehicles=None, method='auto', rng=None,
                     disturbance_vehicles=None, velocity_outputs=None, spatial_dim=None,
-                    **kwargs):
+                    progress=None, **kwargs):
     """Response to disturbances ``w(t)`` on chosen vehicles (python-control's ``forced_response``).
 
     The disturbances are linear between the given times (python-control's first-order hold),
@@ -1575,6 +1645,8 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
     disturbance_vehicles, velocity_outputs, spatial_dim : optional
         Model options of :func:`formation_to_ss`, for a Formation only:
         `disturbance_vehicles` chooses the vehicles whose ``w_i`` are inputs.
+    progress : None, bool or callable, optional
+        As in :func:`initial_response`.
 
     Returns
     -------
@@ -1612,13 +1684,15 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
     X0 = pop_alias(kwargs, 'initial_state', 'X0', initial_state, 0.)
     return_x = pop_alias(kwargs, 'return_states', 'return_x', return_states)
     check_keywords(kwargs)
+    check_progress(progress)
     _check_method(method)
     if isinstance(sysdata, (list, tuple)):
         return ct.TimeResponseList([forced_response(
             sys, T_, U_, X0, transpose, params, interpolate, return_x, squeeze,
             output_indices=output_indices, output_vehicles=output_vehicles, method=method,
             rng=rng, disturbance_vehicles=disturbance_vehicles,
-            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim) for sys in sysdata])
+            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim, progress=progress)
+            for sys in sysdata])
     model = _resolve(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
     if model is None:
         _check_formation_only(sysdata, output_vehicles=output_vehicles)
@@ -1651,7 +1725,9 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
     solver = _solver(model, method)
     _check_request(model, T.size, rows, keep, solver, _step(T), forced=U is not None,
                    input_rows=model.ninputs)
-    Y, X = _simulate(model, solver, T, x0, U, rows, keep)
+    with _response_bar(model, solver, T, rows.size, progress, 'forced response',
+                       forced=U is not None) as bar:
+        Y, X = _simulate(model, solver, T, x0, U, rows, keep, bar.update)
     inputs_out = np.zeros((model.ninputs, T.size)) if U is None else U
     issiso = (single and model.ninputs == 1) or (model.noutputs == 1 and model.ninputs == 1)
     return FormationResponse(
@@ -1666,7 +1742,7 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
                   output_indices=None, timepts_num=None, transpose=False, return_states=False,
                   squeeze=None, params=None, *, vehicles=None, output_vehicles=None,
                   method='auto', rng=None, disturbance_vehicles=None, velocity_outputs=None,
-                  spatial_dim=None, **kwargs):
+                  spatial_dim=None, progress=None, **kwargs):
     """Response to unit step disturbances (python-control's ``step_response``, and one more).
 
     Two meanings of "a disturbance step on chosen vehicles":
@@ -1696,6 +1772,8 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
         model); excludes `input_indices`.
     output_vehicles, method, rng, disturbance_vehicles, velocity_outputs, spatial_dim : optional
         As in :func:`forced_response`.
+    progress : None, bool or callable, optional
+        As in :func:`initial_response` (one bar over all traces).
 
     Returns
     -------
@@ -1738,13 +1816,14 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
     return_x = pop_alias(kwargs, 'return_states', 'return_x', return_states, False)
     T_num = pop_alias(kwargs, 'timepts_num', 'T_num', timepts_num)
     check_keywords(kwargs)
+    check_progress(progress)
     _check_method(method)
     if isinstance(sysdata, (list, tuple)):
         return ct.TimeResponseList([step_response(
             sys, T_, X0, inputs_sel, output, T_num, transpose, return_x, squeeze, params,
             vehicles=vehicles, output_vehicles=output_vehicles, method=method, rng=rng,
             disturbance_vehicles=disturbance_vehicles, velocity_outputs=velocity_outputs,
-            spatial_dim=spatial_dim) for sys in sysdata])
+            spatial_dim=spatial_dim, progress=progress) for sys in sysdata])
     model = _resolve(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
     if model is None:
         _check_formation_only(sysdata, output_vehicles=output_vehicles, vehicles=vehicles)
@@ -1770,7 +1849,7 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
 
     def check(n, solver=None, h=0.0):
         _check_request(model, n, rows, keep, solver, h, traces=ntraces, forced=True,
-                       input_rows=input_rows)
+                       input_rows=input_rows, default_grid=_is_default_grid(T_, T_num))
 
     T = _resolve_times(model, T_, T_num, transpose, is_step=True, check=check)
     x0 = _initial_state(model, X0, rng)
@@ -1796,7 +1875,9 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
         U = np.zeros((model.ninputs, T.size))
         for c in range(model.spatial_dim):
             U[nd * c + where[chosen]] = 1.0
-        Y, X = _simulate(model, solver, T, x0, U, rows, keep)
+        with _response_bar(model, solver, T, rows.size, progress, 'step response',
+                           forced=True) as bar:
+            Y, X = _simulate(model, solver, T, x0, U, rows, keep, bar.update)
         return FormationResponse(
             T, Y, _states(X, Y), U, params=params, issiso=False, output_labels=labels,
             input_labels=model.input_labels, state_labels=model.state_labels if keep else None,
@@ -1805,14 +1886,16 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
     Y = np.empty((rows.size, traces.size, T.size))
     X = np.empty((model.nstates, traces.size, T.size)) if keep else None
     U_out = np.zeros((traces.size if single_in else model.ninputs, traces.size, T.size))
-    for j, i in enumerate(traces):
-        U = np.zeros((model.ninputs, T.size))
-        U[i] = 1.0
-        Yj, Xj = _simulate(model, solver, T, x0, U, rows, keep)
-        Y[:, j] = Yj
-        if keep:
-            X[:, j] = Xj
-        U_out[:, j] = U[traces] if single_in else U
+    with _response_bar(model, solver, T, rows.size, progress, 'step response',
+                       traces=traces.size, forced=True) as bar:
+        for j, i in enumerate(traces):
+            U = np.zeros((model.ninputs, T.size))
+            U[i] = 1.0
+            Yj, Xj = _simulate(model, solver, T, x0, U, rows, keep, bar.update)
+            Y[:, j] = Yj
+            if keep:
+                X[:, j] = Xj
+            U_out[:, j] = U[traces] if single_in else U
     issiso = (model.ninputs == 1 and model.noutputs == 1) or (
         inputs_sel is not None and output is not None and single_in and single_out)
     input_labels = model.input_labels
