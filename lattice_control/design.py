@@ -390,7 +390,6 @@ class _Evaluator:
             self.cache[key] = self._evaluate(np.asarray(z, dtype=float))
         return self.cache[key]
 
-    @small_dense_loop   # dense eigen/SVD problems of a few hundred vehicles, once per step
     def _evaluate(self, z):
         self.count += 1
         param = self.param
@@ -483,6 +482,9 @@ class GainDesign:
 
 
 # -- public functions ------------------------------------------------------------------------
+# Every step solves dense eigen/SVD problems of at most a few hundred vehicles (or sparse
+# ones): many small LAPACK calls, which extra BLAS threads only slow down.
+@small_dense_loop
 def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='edge',
                  damping_bounds=None, axis=0, start='paper', k_rightmost=4, n_peaks=3,
                  method='auto', solver='auto', maxiter=200, tol=1e-9, smoothing=1e-3,

@@ -9,6 +9,7 @@ import dataclasses
 
 import numpy as np
 
+from ._progress import check_progress, progress_bar
 from ._validation import check_choice
 from .design import GainDesign
 from .fitting import fitted_slope
@@ -73,7 +74,7 @@ class ScalingStudy:
         return (f"<ScalingStudy of {len(self.margin)} designs over N={self.N.tolist()}>")
 
 
-def scaling_study(shapes, designs, *, references='x1+', hinf=True):
+def scaling_study(shapes, designs, *, references='x1+', hinf=True, progress=None):
     """Stability margin and ``||G_we||_inf`` of several designs across lattice sizes.
 
     Parameters
@@ -88,6 +89,10 @@ def scaling_study(shapes, designs, *, references='x1+', hinf=True):
     hinf : bool, optional
         Also compute the H-infinity norms (:func:`lattice_control.hinfnorm`; the costly part
         for non-separable designs on large lattices).
+    progress : None, bool or callable, optional
+        A tqdm bar over the (shape, design) pairs: None (default) shows it in interactive
+        sessions, True always, False never; a callable is called as ``progress(done, total)``
+        instead.
 
     Returns
     -------
@@ -113,6 +118,7 @@ def scaling_study(shapes, designs, *, references='x1+', hinf=True):
     >>> print(f"{study.slope('symmetric', 'hinf'):.2f}")
     1.96
     """
+    check_progress(progress)
     if not isinstance(designs, dict) or not designs:
         raise TypeError(f"designs must be a non-empty dict of name -> design, got "
                         f"{type(designs).__name__}")
@@ -121,19 +127,22 @@ def scaling_study(shapes, designs, *, references='x1+', hinf=True):
         raise ValueError("shapes must name at least one lattice shape, got an empty sequence")
     margins = {name: np.full(len(lattices), np.nan) for name in designs}
     norms = {name: np.full(len(lattices), np.nan) for name in designs}
-    for k, lattice in enumerate(lattices):
-        for name, design in designs.items():
-            if isinstance(design, (Gains, GainDesign)):
-                gains = transfer_gains(design, lattice)
-            elif callable(design):
-                gains = design(lattice)
-            else:
-                raise TypeError(f"design {name!r} must be a callable, Gains or GainDesign, "
-                                f"got {type(design).__name__}")
-            formation = Formation(lattice, gains)
-            margins[name][k] = stability_margin(formation).margin
-            if hinf:
-                norms[name][k] = hinfnorm(formation).gain
+    with progress_bar(len(lattices) * len(designs), 'scaling study', progress,
+                      unit='design') as bar:
+        for k, lattice in enumerate(lattices):
+            for name, design in designs.items():
+                if isinstance(design, (Gains, GainDesign)):
+                    gains = transfer_gains(design, lattice)
+                elif callable(design):
+                    gains = design(lattice)
+                else:
+                    raise TypeError(f"design {name!r} must be a callable, Gains or GainDesign, "
+                                    f"got {type(design).__name__}")
+                formation = Formation(lattice, gains)
+                margins[name][k] = stability_margin(formation).margin
+                if hinf:
+                    norms[name][k] = hinfnorm(formation).gain
+                bar.update()
     return ScalingStudy(shapes=[lat.shape for lat in lattices],
                         N=np.array([lat.N for lat in lattices]),
                         n1=np.array([lat.shape[0] for lat in lattices]),

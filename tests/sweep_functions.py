@@ -16,3 +16,10 @@ def failing(x):
     if x == 2:
         raise ValueError("bad x")
     return x
+
+
+def blas_threads(x):
+    """The BLAS thread limit a worker process runs with."""
+    from threadpoolctl import threadpool_info
+    return {'threads': max(info['num_threads'] for info in threadpool_info()
+                           if info['user_api'] == 'blas')}
