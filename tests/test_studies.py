@@ -28,3 +28,13 @@ def test_scaling_study_errors():
         scaling_study([(4, 3)], [])
     with pytest.raises(TypeError, match="design 'x' must be a callable, Gains or GainDesign"):
         scaling_study([(4, 3)], {'x': 3})
+
+
+def test_scaling_study_progress_counts_pairs():
+    calls = []
+    scaling_study([5, 7], {'a': lambda lat: lc.symmetric_gains(lat, K0, B0),
+                           'b': lambda lat: lc.mistuned_gains(lat, K0, B0, 0.002)},
+                  hinf=False, progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(1, 4), (2, 4), (3, 4), (4, 4)]
+    with pytest.raises(TypeError, match='progress must be None, True, False or a callable'):
+        scaling_study([5], {'a': lambda lat: lc.symmetric_gains(lat, K0, B0)}, progress=3)

@@ -78,6 +78,23 @@ def test_progress_bar_and_callback():
     assert 'sweep' in text and '2/2' in text
 
 
+def test_reporter_follows_a_search_of_unknown_length(capfd):
+    # The hook a search calls once per step, learning its total on the way.
+    from lattice_control._progress import reporter
+    calls = []
+    report = reporter(lambda done, total: calls.append((done, total)), 'shifts', unit='shift')
+    report(1)
+    report(2, 5)
+    report(5, 5)          # closes; a later call would open a new bar
+    assert calls == [(1, None), (2, 5), (5, 5)]
+    report = reporter(None, 'shifts')       # nobody watches: quiet
+    report(1, 2)
+    report(2, 2)
+    assert capfd.readouterr().err == ''
+    with pytest.raises(TypeError, match='progress must be None, True, False or a callable'):
+        reporter('verbose', 'shifts')
+
+
 def test_progress_is_quiet_when_nobody_watches(capfd):
     # pytest's captured stderr is no terminal and no Jupyter kernel runs: no bar by default.
     lc.sweep(vehicle_count, {'n1': [3, 4], 'n2': [2]}, executor='serial')

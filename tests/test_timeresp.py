@@ -680,3 +680,73 @@ def test_velocity_outputs_must_be_a_flag():
         lc.initial_response(formation, T, 'random', velocity_outputs='no', rng=1)
     with_velocity = lc.initial_response(formation, T, 'random', velocity_outputs=True, rng=1)
     assert with_velocity.noutputs == 2 * formation.N
+
+
+# -- progress and run-time estimates --------------------------------------------------------
+def test_progress_callable_counts_every_time():
+    f = lc.lattice_formation((5, 4), k0=1.0, b0=0.5)
+    t = np.linspace(0, 10, 41)
+    for method in ('modal', 'sparse', 'dense'):
+        calls = []
+        lc.initial_response(f, t, 'random', rng=1, method=method, spatial_dim=2,
+                            progress=lambda done, total: calls.append((done, total)))
+        done = [d for d, _ in calls]
+        # Two spatial coordinates of 41 times each, reported in increasing counts.
+        assert {total for _, total in calls} == {2 * t.size}, method
+        assert done == sorted(done) and done[-1] == 2 * t.size, method
+    calls = []
+    lc.step_response(f, t, input_indices=[0, 3], method='sparse',
+                     progress=lambda done, total: calls.append((done, total)))
+    assert calls[-1] == (2 * t.size, 2 * t.size)      # one bar over both traces
+    calls = []
+    lc.forced_response(f, t, np.ones((1, t.size)), disturbance_vehicles=[0], method='modal',
+                       progress=lambda done, total: calls.append((done, total)))
+    assert calls[-1] == (t.size, t.size)
+
+
+def test_progress_argument_is_checked():
+    f = lc.lattice_formation((3, 2), k0=1.0, b0=0.5)
+    with pytest.raises(TypeError, match=r"progress must be None, True, False or a callable"):
+        lc.initial_response(f, np.linspace(0, 1, 3), 0.1, progress='yes')
+
+
+def test_quiet_when_nobody_watches(capfd):
+    f = lc.lattice_formation((3, 2), k0=1.0, b0=0.5)
+    lc.initial_response(f, np.linspace(0, 1, 3), 0.1, method='sparse')
+    lc.initial_response(f, np.linspace(0, 1, 3), 0.1, method='sparse', progress=False)
+    assert capfd.readouterr().err == ''
+
+
+def _never(*args, **kwargs):
+    raise AssertionError("the simulation ran")
+
+
+def test_default_grid_of_a_million_vehicles_warns_before_work(monkeypatch):
+    # python-control's default rule: 5000 times over log(1000) / sigma ~ 1.4e7 s; the modal
+    # steps alone move ~100 bytes per mode and time, 5e9 mode-times: tens of seconds at least.
+    monkeypatch.setattr(timeresp, '_simulate', _never)
+    big = lc.lattice_formation((1001, 1000), k0=0.01, b0=0.05)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', lc.LongRunWarning)
+        with pytest.raises(lc.LongRunWarning,
+                           match=r"5000 times, N=1000000 vehicles, method='modal' on the "
+                                 r"default time grid.*DEFAULT_GRID_SECONDS.*choose timepts "
+                                 r"or timepts_num"):
+            lc.initial_response(big, initial_state='random', rng=0, output_vehicles=[0, 1])
+        # All outputs would not fit in memory: refused before any work as well.
+        with pytest.raises(lc.ResponseTooLargeError, match=r'1000000 outputs x 5000 times'):
+            lc.initial_response(big, initial_state='random', rng=0)
+
+
+def test_a_chosen_grid_of_the_same_size_only_warns_past_long_run_seconds(monkeypatch):
+    # The user chose these times: DEFAULT_GRID_SECONDS does not apply, LONG_RUN_SECONDS does.
+    monkeypatch.setattr(timeresp, '_simulate', _never)
+    big = lc.lattice_formation((1001, 1000), k0=0.01, b0=0.05)
+    model = timeresp._resolve(big, None, None, None)
+    solver = timeresp._solver(model, 'modal')
+    seconds = timeresp._estimated_seconds(model, 5000, 2, solver, 1.0)
+    assert timeresp.DEFAULT_GRID_SECONDS < seconds < timeresp.LONG_RUN_SECONDS
+    with warnings.catch_warnings():
+        warnings.simplefilter('error', lc.LongRunWarning)
+        with pytest.raises(AssertionError, match='the simulation ran'):
+            lc.initial_response(big, np.linspace(0, 1e5, 5000), 0.01, output_vehicles=[0, 1])
