@@ -6,7 +6,8 @@ other work shares the cores: each call wakes and synchronises the whole thread p
 measured 12 to 57 times slower than one thread on a loaded two-core machine (about 1.3 times
 on an idle one).  Such loops run inside :func:`single_threaded_blas`, which limits the BLAS
 pool for the loop and restores the user's setting afterwards; large factorisations and
-products stay outside it and keep every thread.
+products stay outside it and keep every thread; :func:`blas_threads_for` makes that choice
+for one product from its number of multiply-adds (:data:`LARGE_PRODUCT`).
 
 Examples
 --------
@@ -18,11 +19,18 @@ Examples
 [0.0, 1.0, 2.0]
 """
 
+import contextlib
 import functools
 
 from threadpoolctl import ThreadpoolController
 
 __all__ = []
+
+#: Multiply-adds of one dense product from which several BLAS threads pay: a product of
+#: 2^25 takes milliseconds on one core, long beside the microseconds a thread pool needs to
+#: wake and the scheduling delays a loaded machine adds (measured on a loaded two-core
+#: machine: a 1000 x 1000 by 1000 x 2002 product 2.3 times faster with the two threads).
+LARGE_PRODUCT = 2 ** 25
 
 _controller = None
 
@@ -47,3 +55,11 @@ def small_dense_loop(function):
         with single_threaded_blas():
             return function(*args, **kwargs)
     return wrapper
+
+
+def blas_threads_for(multiply_adds):
+    """Context manager: every BLAS thread for a product of at least :data:`LARGE_PRODUCT`
+    multiply-adds, one thread for a smaller one (a limit set outside is kept either way)."""
+    if multiply_adds >= LARGE_PRODUCT:
+        return contextlib.nullcontext()
+    return single_threaded_blas()

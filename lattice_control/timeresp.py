@@ -60,9 +60,11 @@ choose) warns (:class:`LongRunWarning`).  Long runs show a tqdm bar in interacti
 (``progress=``).
 
 The dense work of a response (python-control's exponentials and steps for ``'dense'``, the
-eigendecompositions behind the bounds and default times, the modal per-axis products) runs
-with one BLAS thread (:mod:`lattice_control._threads`): these are many small or mid-sized
-LAPACK calls, which every extra BLAS thread slows down on a machine shared with other work.  After the simulation every
+eigendecompositions behind the bounds and default times, SuperLU's kernels in the sparse
+steps, the modal per-axis products of small axes) runs with one BLAS thread
+(:mod:`lattice_control._threads`): these are many small or mid-sized LAPACK calls, which
+every extra BLAS thread slows down on a machine shared with other work.  Per-axis products
+of at least :data:`lattice_control._threads.LARGE_PRODUCT` multiply-adds keep every thread.  After the simulation every
 method's result is checked against what is known of the exact solution
 (:class:`ResponseBoundError` when violated): it must be finite, and where ``L`` is
 diagonally symmetrizable (``S L S^{-1} = T`` symmetric, ``S = diag(s)``; every separable
@@ -96,7 +98,7 @@ import scipy.sparse as sp
 from . import _separable, _spectral
 from ._display import FormationResponse
 from ._progress import check_progress, progress_bar
-from ._threads import small_dense_loop
+from ._threads import blas_threads_for, small_dense_loop
 from ._validation import as_real_array, check_flag, check_keywords, pop_alias, vehicle_subset
 from .exceptions import (LongRunWarning, MethodNotApplicableError, ResponseBoundError,
                          ResponseTooLargeError)
@@ -569,18 +571,30 @@ def _check_method(method):
 def _ttm(array, matrices, first_axis):
     """Apply ``matrices[d]`` to axis ``first_axis + d`` of `array` (tensor-times-matrix).
 
-    Each product is one (batched) matrix multiplication on a reshaped view: no transposed
-    copies of the lattice-shaped array.
+    Each product is one (batched) matrix multiplication on a reshaped view.  Where the axes
+    after ``axis`` hold few values (the time axis of a chunk), the ``lead`` products
+    ``(m x n) (n x trail)`` of a batch would each read the whole matrix for a few columns:
+    the axis is then moved to the front (one copy) for a single large product (measured 7
+    times faster for ``m = n = 1000``, ``trail = 2``).  Large products keep every BLAS
+    thread, small ones run on one (:func:`lattice_control._threads.blas_threads_for`).
     """
     shape = array.shape
     for d, matrix in enumerate(matrices):
         axis = first_axis + d
         lead, trail = math.prod(shape[:axis]), math.prod(shape[axis + 1:])
-        if trail == 1:
-            array = array.reshape(lead, shape[axis]) @ matrix.T
-        else:
-            array = np.matmul(matrix, array.reshape(lead, shape[axis], trail))
-        shape = shape[:axis] + (matrix.shape[0],) + shape[axis + 1:]
+        m, n = matrix.shape
+        with blas_threads_for(lead * trail * m * n):
+            if trail == 1:
+                array = array.reshape(lead, n) @ matrix.T
+            elif lead == 1:
+                array = matrix @ array.reshape(n, trail)
+            elif 2 * trail < m:
+                moved = np.ascontiguousarray(np.swapaxes(array.reshape(lead, n, trail), 0, 1))
+                array = np.swapaxes((matrix @ moved.reshape(n, lead * trail)).reshape(
+                    m, lead, trail), 0, 1)
+            else:
+                array = np.matmul(matrix, array.reshape(lead, n, trail))
+        shape = shape[:axis] + (m,) + shape[axis + 1:]
         array = array.reshape(shape)
     return array
 
@@ -653,10 +667,12 @@ class _Gather:
             Z = np.ascontiguousarray(Z.reshape(-1, chunk).T)
         # One matrix product per time with the distinct first coordinates' rows, then the
         # later axes on the (small) distinct prefixes.
-        Y = np.matmul(self.heads[0], Z.reshape(chunk, self.shape[0], -1))
-        for d in range(1, len(self.shape)):
-            Y = Y.reshape(chunk, Y.shape[1], self.shape[d], -1)[:, self.levels[d][2]]
-            Y = np.matmul(self.heads[d][None, :, None, :], Y)[:, :, 0]
+        with blas_threads_for(self.heads[0].size * (Z.size // chunk)):
+            Y = np.matmul(self.heads[0], Z.reshape(chunk, self.shape[0], -1))
+        with blas_threads_for(0):
+            for d in range(1, len(self.shape)):
+                Y = Y.reshape(chunk, Y.shape[1], self.shape[d], -1)[:, self.levels[d][2]]
+                Y = np.matmul(self.heads[d][None, :, None, :], Y)[:, :, 0]
         return Y.reshape(chunk, -1)[:, self.levels[-1][1]].T
 
 
@@ -687,7 +703,8 @@ class _Scatter:
         for d in range(len(self.shape) - 1, 0, -1):
             terms = self.heads[d][:, :, None] * Y.reshape(Y.shape[0], 1, -1)
             Y = np.add.reduceat(terms, self.starts[d], axis=0)
-        F = self.heads[0].T @ Y.reshape(Y.shape[0], -1)
+        with blas_threads_for(self.heads[0].size * (Y.size // Y.shape[0])):
+            F = self.heads[0].T @ Y.reshape(Y.shape[0], -1)
         return F.reshape(self.shape + (chunk,))
 
 
@@ -993,6 +1010,7 @@ class _SparseSolver:
                 alpha = alpha + beta / substeps
         return x
 
+    @small_dense_loop     # sparse products, and SuperLU's small dense kernels per step
     def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states,
               tick=None):
         N, n = self.N, T.size
@@ -1100,6 +1118,7 @@ class _DenseSolver:
         size = self._size(forced)
         return 30 * size ** 3 + n * size * size
 
+    @small_dense_loop     # expm of at most DENSE_AUTO_STATES states, then one product per step
     def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states,
               tick=None):
         key = tuple(disturbance.tolist())
@@ -1318,7 +1337,6 @@ def _check_response(solver, T, x0, U, disturbance, outputs, states):
             + alternative)
 
 
-@small_dense_loop
 def _simulate(model, solver, T, x0, U, rows, keep_states, tick=None):
     """Outputs `rows` (and all states if `keep_states`) for full-model x0 and inputs U.
 

@@ -73,13 +73,13 @@ def test_default_threads_not_slower_than_one(name):
 def test_limit_inside_and_restored_after(monkeypatch):
     before = _blas_threads()
     seen = []
-    solve = timeresp._DenseSolver.solve
+    simulate = timeresp.ct.forced_response   # python-control's loop inside method='dense'
 
-    def spy(self, *args, **kwargs):
+    def spy(*args, **kwargs):
         seen.append(_blas_threads())
-        return solve(self, *args, **kwargs)
+        return simulate(*args, **kwargs)
 
-    monkeypatch.setattr(timeresp._DenseSolver, 'solve', spy)
+    monkeypatch.setattr(timeresp.ct, 'forced_response', spy)
     lc.initial_response(lc.lattice_formation((3, 2), k0=1.0, b0=1.0), np.linspace(0, 5, 11),
                         0.1, method='dense')
     assert seen and all(threads == [1] * len(before) for threads in seen)
@@ -89,15 +89,39 @@ def test_limit_inside_and_restored_after(monkeypatch):
 def test_limit_restored_after_an_exception(monkeypatch):
     before = _blas_threads()
 
-    def broken(self, *args, **kwargs):
+    def broken(*args, **kwargs):
         assert _blas_threads() == [1] * len(before)
         raise FloatingPointError("inside the limited loop")
 
-    monkeypatch.setattr(timeresp._ModalSolver, 'solve', broken)
+    monkeypatch.setattr(timeresp.ct, 'forced_response', broken)
     with pytest.raises(FloatingPointError, match='inside the limited loop'):
         lc.initial_response(lc.lattice_formation((4, 3), k0=1.0, b0=1.0),
-                            np.linspace(0, 5, 11), 0.1, method='modal')
+                            np.linspace(0, 5, 11), 0.1, method='dense')
     assert _blas_threads() == before
+
+
+def test_large_products_keep_every_thread():
+    before = _blas_threads()
+    with _threads.blas_threads_for(_threads.LARGE_PRODUCT):
+        assert _blas_threads() == before
+    with _threads.blas_threads_for(_threads.LARGE_PRODUCT - 1):
+        assert _blas_threads() == [1] * len(before)
+    assert _blas_threads() == before
+
+
+def test_per_axis_products_match_dense_kronecker_products():
+    # _ttm's paths (trail 1, lead 1, the moved axis for few trailing values, batched) against
+    # kron(M_0, M_1, M_2) applied to the flattened array.
+    rng = np.random.default_rng(1234)
+    for shape, chunk in (((7, 5, 3), 2), ((3, 40, 2), 1), ((6, 4, 30), 3)):
+        matrices = [rng.standard_normal((n, n)) for n in shape]
+        array = rng.standard_normal(shape + (chunk,))
+        kron = matrices[0]
+        for matrix in matrices[1:]:
+            kron = np.kron(kron, matrix)
+        expected = np.kron(kron, np.eye(chunk)) @ array.reshape(-1)
+        got = timeresp._ttm(array, matrices, 0)
+        np.testing.assert_allclose(got.reshape(-1), expected, rtol=1e-12, atol=1e-12)
 
 
 def test_a_user_limit_is_kept():
