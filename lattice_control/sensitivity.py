@@ -12,6 +12,7 @@ import dataclasses
 import numpy as np
 
 from . import _sensitivity
+from ._threads import small_dense_loop
 from ._validation import check_choice
 from .formation import Formation
 
@@ -67,6 +68,7 @@ class GainSensitivity:
                 f"{shape} arrays>")
 
 
+@small_dense_loop   # dense eigen/SVD scans of at most a few hundred vehicles
 def gain_sensitivity(formation, quantity='margin', *, solver='auto'):
     """Gradient of the stability margin or the H-infinity norm w.r.t. every gain.
 

@@ -48,7 +48,8 @@ def _random_formation(shape, seed=1234):
 
 # Bound on the default/one-thread ratio.  The guarded failure is 2 to 100 times (measured on a
 # loaded two-core machine before the loops were limited: 107x for the dense response below,
-# 2.9x for the modal forced response, 1.9x for a design step); repeats of one call on a
+# 2.9x for the modal forced response, 1.9x for a design step, 18x for an H-infinity
+# sensitivity at 12 x 11); repeats of one call on a
 # shared machine scatter by about 30 %, so 1.5 leaves no room for the failure and some for
 # the noise.
 RATIO_BOUND = 1.5
@@ -61,6 +62,8 @@ CASES = {
         np.sin(np.linspace(0, 10, 501))[None], disturbance_vehicles=[0], method='modal'),
     'H-infinity design step': lambda: lc.design_gains((6, 5), 0.01, 0.05, 0.001,
                                                       objective='hinf', maxiter=2),
+    'H-infinity gain sensitivity': lambda: lc.gain_sensitivity(
+        lc.lattice_formation((7, 6), k0=0.01, b0=0.05, eps=0.001), 'hinf'),
 }
 
 
