@@ -583,16 +583,19 @@ def _ttm(array, matrices, first_axis):
         axis = first_axis + d
         lead, trail = math.prod(shape[:axis]), math.prod(shape[axis + 1:])
         m, n = matrix.shape
-        with blas_threads_for(lead * trail * m * n):
-            if trail == 1:
-                array = array.reshape(lead, n) @ matrix.T
-            elif lead == 1:
-                array = matrix @ array.reshape(n, trail)
-            elif 2 * trail < m:
-                moved = np.ascontiguousarray(np.swapaxes(array.reshape(lead, n, trail), 0, 1))
-                array = np.swapaxes((matrix @ moved.reshape(n, lead * trail)).reshape(
-                    m, lead, trail), 0, 1)
-            else:
+        if trail == 1 or lead == 1 or 2 * trail < m:
+            with blas_threads_for(lead * trail * m * n):       # one product
+                if trail == 1:
+                    array = array.reshape(lead, n) @ matrix.T
+                elif lead == 1:
+                    array = matrix @ array.reshape(n, trail)
+                else:
+                    moved = np.ascontiguousarray(
+                        np.swapaxes(array.reshape(lead, n, trail), 0, 1))
+                    array = np.swapaxes((matrix @ moved.reshape(n, lead * trail)).reshape(
+                        m, lead, trail), 0, 1)
+        else:
+            with blas_threads_for(trail * m * n):              # `lead` products of this size
                 array = np.matmul(matrix, array.reshape(lead, n, trail))
         shape = shape[:axis] + (m,) + shape[axis + 1:]
         array = array.reshape(shape)
