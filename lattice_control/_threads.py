@@ -27,10 +27,12 @@ from threadpoolctl import ThreadpoolController
 __all__ = []
 
 #: Multiply-adds of one dense product from which several BLAS threads pay: a product of
-#: 2^25 takes milliseconds on one core, long beside the microseconds a thread pool needs to
-#: wake and the scheduling delays a loaded machine adds (measured on a loaded two-core
-#: machine: a 1000 x 1000 by 1000 x 2002 product 2.3 times faster with the two threads).
-LARGE_PRODUCT = 2 ** 25
+#: 2^28 takes tens of milliseconds on one core, long beside the microseconds a thread pool
+#: needs to wake and the scheduling delays a loaded machine adds.  Measured on a loaded
+#: two-core machine: a 1000 x 1000 by 1000 x 2002 product (2^31) 2.3 times faster with the
+#: two threads, a modal response whose largest products (41 x 41 by 41 x 40040) have 2^26
+#: 1.4 times slower with them beside a busy process.
+LARGE_PRODUCT = 2 ** 28
 
 _controller = None
 
