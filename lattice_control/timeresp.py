@@ -57,14 +57,7 @@ Before any work, the memory a request needs is estimated and a request needing m
 (:class:`ResponseTooLargeError`); a request estimated to take more than
 :data:`LONG_RUN_SECONDS` (:data:`DEFAULT_GRID_SECONDS` on a time grid the user did not
 choose) warns (:class:`LongRunWarning`).  Long runs show a tqdm bar in interactive sessions
-(``progress=``).
-
-The dense work of a response (python-control's exponentials and steps for ``'dense'``, the
-eigendecompositions behind the bounds and default times, SuperLU's kernels in the sparse
-steps, the modal per-axis products of small axes) runs with one BLAS thread
-(:mod:`lattice_control._threads`): these are many small or mid-sized LAPACK calls, which
-every extra BLAS thread slows down on a machine shared with other work.  Per-axis products
-of at least :data:`lattice_control._threads.LARGE_PRODUCT` multiply-adds keep every thread.  After the simulation every
+(``progress=``).  After the simulation every
 method's result is checked against what is known of the exact solution
 (:class:`ResponseBoundError` when violated): it must be finite, and where ``L`` is
 diagonally symmetrizable (``S L S^{-1} = T`` symmetric, ``S = diag(s)``; every separable
@@ -84,6 +77,13 @@ it); larger ones are checked for finiteness only.
 Times must be equally spaced (as in python-control); every method samples the same exact
 solution.  Only the requested outputs (and, when asked for, the states) are stored, in time
 chunks, so N = 10^6 vehicles with 100 chosen outputs never creates an N x len(timepts) array.
+
+The dense work of a response (python-control's exponentials and steps for ``'dense'``, the
+eigendecompositions behind the bounds and default times, SuperLU's kernels in the sparse
+steps, the modal per-axis products of small axes) runs with one BLAS thread
+(:mod:`lattice_control._threads`): these are many small or mid-sized LAPACK calls, which
+every extra BLAS thread slows down on a machine shared with other work.  Per-axis products
+of at least :data:`lattice_control._threads.LARGE_PRODUCT` multiply-adds keep every thread.
 """
 
 import math
