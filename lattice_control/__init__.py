@@ -24,7 +24,7 @@ Disturbance norms of G_we (:mod:`lattice_control.sysnorm`)
 Time responses (:mod:`lattice_control.timeresp`)
     initial_response, step_response, forced_response, random_initial_state,
     physical_positions, MODAL_MAX_CONDITION, DENSE_AUTO_STATES, DENSE_AUTO_MAX_CONDITION,
-    MAX_MEMORY_FRACTION, LONG_RUN_SECONDS
+    MAX_MEMORY_FRACTION, LONG_RUN_SECONDS, DEFAULT_GRID_SECONDS
 The paper's closed forms (:mod:`lattice_control.formulas`)
     theorem1_margin, corollary1_margin, theorem2_margin, corollary2_margin,
     dirichlet_symmetric_margin, dirichlet_mistuned_margin, asymmetric_margin_limit,
