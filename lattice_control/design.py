@@ -86,6 +86,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from . import _gain_arrays, _limits, _sensitivity
+from ._threads import small_dense_loop
 from ._validation import check_choice, check_eps, check_keywords, check_positive_scalar
 from .formation import Formation
 from .gains import Gains, mistuned_gains
@@ -498,6 +499,9 @@ class GainDesign:
 
 
 # -- public functions ------------------------------------------------------------------------
+# Every step solves dense eigen/SVD problems of at most a few hundred vehicles (or sparse
+# ones): many small LAPACK calls, which extra BLAS threads only slow down.
+@small_dense_loop
 def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='edge',
                  damping_bounds=None, axis=0, start='paper', k_rightmost=4, n_peaks=3,
                  method='auto', solver='auto', maxiter=200, tol=1e-9, smoothing=1e-3,

@@ -12,6 +12,7 @@ import dataclasses
 import numpy as np
 
 from . import _sensitivity
+from ._threads import small_dense_loop
 from ._validation import check_choice, check_keywords, check_method, check_tol, pop_alias
 from .formation import Formation
 
@@ -76,6 +77,7 @@ class GainSensitivity:
                 f"{shape} arrays>")
 
 
+@small_dense_loop   # dense eigen/SVD scans of at most a few hundred vehicles
 def gain_sensitivity(formation, quantity='margin', *, method='auto', tol=1e-10, **kwargs):
     """Gradient of the stability margin or the H-infinity norm w.r.t. every gain.
 

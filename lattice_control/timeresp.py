@@ -34,7 +34,9 @@ Checks
 ------
 Before any work, a request estimated to need more than :data:`MAX_MEMORY_FRACTION` of the
 available memory is refused (:class:`ResponseTooLargeError`), and one estimated to take more
-than :data:`LONG_RUN_SECONDS` warns (:class:`LongRunWarning`).  After the simulation the
+than :data:`LONG_RUN_SECONDS` (:data:`DEFAULT_GRID_SECONDS` on a time grid the user did not
+choose) warns (:class:`LongRunWarning`); long runs show a tqdm bar in interactive sessions
+(``progress=``).  After the simulation the
 result must be finite and, where a rigorous growth bound of the exact solution is known
 (diagonally symmetrizable ``L``: :class:`_GrowthBound`; small formations otherwise: the
 Kreiss-type :class:`_EigenBound`), within it up to the relative error `tol`
@@ -43,6 +45,13 @@ Kreiss-type :class:`_EigenBound`), within it up to the relative error `tol`
 Times must be equally spaced (as in python-control); every method samples the same exact
 solution.  Only the requested outputs (and, when asked for, the states) are stored, in time
 chunks, so N = 10^6 vehicles with 100 chosen outputs never creates an N x len(timepts) array.
+
+The dense work of a response (python-control's exponentials and steps for ``'dense'``, the
+eigendecompositions behind the bounds and default times, SuperLU's kernels in the sparse
+steps, the modal per-axis products of small axes) runs with one BLAS thread
+(:mod:`lattice_control._threads`): these are many small or mid-sized LAPACK calls, which
+every extra BLAS thread slows down on a machine shared with other work.  Per-axis products
+of at least :data:`lattice_control._threads.LARGE_PRODUCT` multiply-adds keep every thread.
 """
 
 import math
@@ -56,9 +65,11 @@ import scipy.sparse as sp
 
 from . import _limits, _separable, _spectral
 from ._display import FormationResponse
+from ._progress import check_progress, progress_bar
 from ._resolve import resolve
-from ._validation import (as_real_array, check_keywords, check_method, check_tol, pop_alias,
-                          vehicle_subset)
+from ._threads import blas_threads_for, small_dense_loop
+from ._validation import (as_real_array, check_keywords, check_method, check_tol,
+                          pop_alias, vehicle_subset)
 from .exceptions import (LongRunWarning, MethodNotApplicableError, ResponseBoundError,
                          ResponseTooLargeError)
 from .formation import Formation
@@ -66,7 +77,8 @@ from .statesp import formation_to_ss
 
 __all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
            'physical_positions', 'decay_horizon', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES',
-           'DENSE_AUTO_MAX_CONDITION', 'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS']
+           'DENSE_AUTO_MAX_CONDITION', 'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS',
+           'DEFAULT_GRID_SECONDS']
 
 #: Largest rounding-error amplification ``prod_d max(S_d) / min(S_d)`` accepted by ``'structured'``
 #: (a product of 1e6 with the unit roundoff keeps responses good to about 1e-10 relative).
@@ -96,6 +108,13 @@ MAX_MEMORY_FRACTION = 0.75
 #: are certainly long).
 LONG_RUN_SECONDS = 60.0
 
+#: The same for a time grid the user did not choose (no `timepts` array and no
+#: `timepts_num`): python-control's rule gives up to 5000 times over ``log(1000) / sigma``,
+#: which for a large, slowly decaying formation is minutes of work nobody asked for.
+DEFAULT_GRID_SECONDS = 10.0
+
+# Below this estimate (seconds) no progress bar is drawn by default: it would only flicker.
+_PROGRESS_SECONDS = 1.0
 # Bytes of modal or output work arrays per time chunk.
 _CHUNK_BYTES = 2 ** 26
 # Largest per-prefix rows of an output contraction (bytes; beyond, full products).
@@ -191,6 +210,7 @@ def _time_vector(timepts, transpose, name='timepts'):
     return T
 
 
+@small_dense_loop
 def _default_timepts(model, tfinal, num, is_step):
     """python-control's default time vector, or its rule from bounds for large formations.
 
@@ -444,18 +464,33 @@ def _inputs(model, inputs, T, transpose):
 def _ttm(array, matrices, first_axis):
     """Apply ``matrices[d]`` to axis ``first_axis + d`` of `array` (tensor-times-matrix).
 
-    Each product is one (batched) matrix multiplication on a reshaped view: no transposed
-    copies of the lattice-shaped array.
+    Each product is one (batched) matrix multiplication on a reshaped view.  Where the axes
+    after ``axis`` hold few values (the time axis of a chunk), the ``lead`` products
+    ``(m x n) (n x trail)`` of a batch would each read the whole matrix for a few columns:
+    the axis is then moved to the front (one copy) for a single large product (measured 7
+    times faster for ``m = n = 1000``, ``trail = 2``).  Large products keep every BLAS
+    thread, small ones run on one (:func:`lattice_control._threads.blas_threads_for`).
     """
     shape = array.shape
     for d, matrix in enumerate(matrices):
         axis = first_axis + d
         lead, trail = math.prod(shape[:axis]), math.prod(shape[axis + 1:])
-        if trail == 1:
-            array = array.reshape(lead, shape[axis]) @ matrix.T
+        m, n = matrix.shape
+        if trail == 1 or lead == 1 or 2 * trail < m:
+            with blas_threads_for(lead * trail * m * n):       # one product
+                if trail == 1:
+                    array = array.reshape(lead, n) @ matrix.T
+                elif lead == 1:
+                    array = matrix @ array.reshape(n, trail)
+                else:
+                    moved = np.ascontiguousarray(
+                        np.swapaxes(array.reshape(lead, n, trail), 0, 1))
+                    array = np.swapaxes((matrix @ moved.reshape(n, lead * trail)).reshape(
+                        m, lead, trail), 0, 1)
         else:
-            array = np.matmul(matrix, array.reshape(lead, shape[axis], trail))
-        shape = shape[:axis] + (matrix.shape[0],) + shape[axis + 1:]
+            with blas_threads_for(trail * m * n):              # `lead` products of this size
+                array = np.matmul(matrix, array.reshape(lead, n, trail))
+        shape = shape[:axis] + (m,) + shape[axis + 1:]
         array = array.reshape(shape)
     return array
 
@@ -528,10 +563,12 @@ class _Gather:
             Z = np.ascontiguousarray(Z.reshape(-1, chunk).T)
         # One matrix product per time with the distinct first coordinates' rows, then the
         # later axes on the (small) distinct prefixes.
-        Y = np.matmul(self.heads[0], Z.reshape(chunk, self.shape[0], -1))
-        for d in range(1, len(self.shape)):
-            Y = Y.reshape(chunk, Y.shape[1], self.shape[d], -1)[:, self.levels[d][2]]
-            Y = np.matmul(self.heads[d][None, :, None, :], Y)[:, :, 0]
+        with blas_threads_for(self.heads[0].size * (Z.size // chunk)):
+            Y = np.matmul(self.heads[0], Z.reshape(chunk, self.shape[0], -1))
+        with blas_threads_for(0):
+            for d in range(1, len(self.shape)):
+                Y = Y.reshape(chunk, Y.shape[1], self.shape[d], -1)[:, self.levels[d][2]]
+                Y = np.matmul(self.heads[d][None, :, None, :], Y)[:, :, 0]
         return Y.reshape(chunk, -1)[:, self.levels[-1][1]].T
 
 
@@ -562,7 +599,8 @@ class _Scatter:
         for d in range(len(self.shape) - 1, 0, -1):
             terms = self.heads[d][:, :, None] * Y.reshape(Y.shape[0], 1, -1)
             Y = np.add.reduceat(terms, self.starts[d], axis=0)
-        F = self.heads[0].T @ Y.reshape(Y.shape[0], -1)
+        with blas_threads_for(self.heads[0].size * (Y.size // Y.shape[0])):
+            F = self.heads[0].T @ Y.reshape(Y.shape[0], -1)
         return F.reshape(self.shape + (chunk,))
 
 
@@ -686,8 +724,14 @@ class _ModalSolver:
         return 8 * (per_mode * N + bases + heads + (8 if forced else 6) * chunk * N)
 
     def operations(self, n, h, rows, forced):
-        """Multiply-adds of one coordinate's simulation."""
-        return n * (self.N * (12 if forced else 6) + max(rows, 1) * sum(self.shape))
+        """Multiply-adds of one coordinate's simulation, or their equivalent in memory traffic.
+
+        The per-mode updates are elementwise and memory-bound: about 100 bytes move per mode
+        and time (the state pair, the doubling or forcing terms, their time-last copies),
+        which costs what 16 multiply-adds do at ``_OPERATIONS_PER_SECOND`` (measured: about
+        20 ns per mode and time at N = 10^6 on one core of a loaded two-core machine).
+        """
+        return n * (self.N * (32 if forced else 16) + max(rows, 1) * sum(self.shape))
 
     def _coords(self, vehicles):
         return np.stack(np.unravel_index(vehicles, self.shape), axis=-1).reshape(-1, len(
@@ -710,7 +754,8 @@ class _ModalSolver:
             np.multiply(c, f1, out=t)
             out += t
 
-    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states):
+    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states,
+              tick=None):
         N, n = self.N, T.size
         shape = self.shape
         h = float(T[1] - T[0]) if n > 1 else 0.0
@@ -808,6 +853,8 @@ class _ModalSolver:
             else:
                 Yp[:, start:stop] = gather_p(Zt, time_last)
                 Yv[:, start:stop] = gather_v(Zdt, time_last)
+            if tick is not None:
+                tick(rows)
         # The solution at the first time is x0 itself: keep it free of basis round trips.
         Yp[:, 0], Yv[:, 0] = x0[pos_vehicles], x0[N + vel_vehicles]
         if keep_states:
@@ -884,7 +931,9 @@ class _SparseSolver:
                 alpha = alpha + beta / substeps
         return x
 
-    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states):
+    @small_dense_loop     # sparse products, and SuperLU's small dense kernels per step
+    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states,
+              tick=None):
         N, n = self.N, T.size
         h = float(T[1] - T[0]) if n > 1 else 0.0
         hA = (h * self.A).tocsr()
@@ -903,6 +952,8 @@ class _SparseSolver:
             Yv[:, k] = x[vel]
             if keep_states:
                 X[:, k] = x
+            if tick is not None:
+                tick(1)
 
         record(0, x)
         if U is not None and getattr(self, 'split', False) and n > 1:
@@ -988,7 +1039,9 @@ class _DenseSolver:
         size = self._size(forced)
         return 30 * size ** 3 + n * size * size
 
-    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states):
+    @small_dense_loop     # expm of at most DENSE_AUTO_STATES states, then one product per step
+    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states,
+              tick=None):
         key = tuple(disturbance.tolist())
         if key not in self._systems:
             self._systems = {key: formation_to_ss(self.formation,
@@ -997,6 +1050,8 @@ class _DenseSolver:
         inputs = 0.0 if U is None else U
         response = ct.forced_response(sys, T, inputs, x0, return_states=True)
         x = response.x
+        if tick is not None:
+            tick(T.size)
         return x[pos_vehicles], x[self.N + vel_vehicles], (x if keep_states else None)
 
 
@@ -1042,6 +1097,7 @@ class _EigenBound:
         return log_bound + self.log_condition + self.slack
 
 
+@small_dense_loop
 def _solver(model, method, tol=_BOUND_RTOL):
     """The solver for `method`, with the growth bound of its formation attached (or None).
 
@@ -1102,7 +1158,7 @@ def _gib(nbytes):
 
 
 def _check_request(model, n, rows, keep, solver=None, h=0.0, traces=1, forced=False,
-                   input_rows=0):
+                   input_rows=0, default_grid=False):
     """Refuse a request whose memory estimate is too large; warn when it will run long.
 
     Called with the number of times `n` before the time vector exists, and again with the
@@ -1120,7 +1176,7 @@ def _check_request(model, n, rows, keep, solver=None, h=0.0, traces=1, forced=Fa
     available = _available_memory()
     limit = MAX_MEMORY_FRACTION * available
     if needed <= limit:
-        _warn_long_run(model, n, nrows, solver, h, traces, forced)
+        _warn_long_run(model, n, nrows, solver, h, traces, forced, default_grid)
         return needed
     per_time = 8 * 3 * (nrows * traces + (model.nstates * traces if keep else 0))
     raise ResponseTooLargeError(
@@ -1136,20 +1192,38 @@ def _check_request(model, n, rows, keep, solver=None, h=0.0, traces=1, forced=Fa
         + (", fewer traces with input_indices=" if traces > 1 else ""))
 
 
-def _warn_long_run(model, n, nrows, solver, h, traces, forced):
+def _estimated_seconds(model, n, nrows, solver, h, traces=1, forced=False):
+    """A lower bound on the run time of a response (operation counts at an optimistic speed)."""
+    coordinates = model.spatial_dim * traces
+    return coordinates * solver.operations(n, h, nrows, forced) / _OPERATIONS_PER_SECOND
+
+
+def _warn_long_run(model, n, nrows, solver, h, traces, forced, default_grid=False):
     if solver is None:
         return
-    coordinates = model.spatial_dim * traces
-    seconds = coordinates * solver.operations(n, h, nrows, forced) / _OPERATIONS_PER_SECOND
-    if seconds > LONG_RUN_SECONDS:
+    seconds = _estimated_seconds(model, n, nrows, solver, h, traces, forced)
+    limit = DEFAULT_GRID_SECONDS if default_grid else LONG_RUN_SECONDS
+    if seconds > limit:
         advice = {'sparse': "fewer or shorter time steps (the sparse method takes about "
                             "||h A||_1 matrix products per step of length h)",
                   'structured': "fewer times or fewer outputs",
                   'dense': "method='sparse' or 'structured'"}[solver.name]
+        grid = (f" on the default time grid up to t={h * (n - 1):.3g} (python-control's rule "
+                "for the slowest mode)" if default_grid else "")
+        name = 'DEFAULT_GRID_SECONDS' if default_grid else 'LONG_RUN_SECONDS'
+        choose = "choose timepts or timepts_num, or " if default_grid else ""
         warnings.warn(
             f"this response is estimated to take at least {seconds:.3g} s ({n} times, N="
-            f"{model.N} vehicles, method={solver.name!r}), more than LONG_RUN_SECONDS = "
-            f"{LONG_RUN_SECONDS:g}; consider {advice}", LongRunWarning, stacklevel=4)
+            f"{model.N} vehicles, method={solver.name!r}{grid}), more than {name} = "
+            f"{limit:g}; {choose}consider {advice}", LongRunWarning, stacklevel=4)
+
+
+def _response_bar(model, solver, T, nrows, progress, title, traces=1, forced=False):
+    """The progress bar of one response: ``spatial_dim * traces * len(T)`` times in all."""
+    if progress is None and _estimated_seconds(model, T.size, nrows, solver, _step(T), traces,
+                                               forced) < _PROGRESS_SECONDS:
+        progress = False
+    return progress_bar(model.spatial_dim * traces * T.size, title, progress, unit='time')
 
 
 def _check_response(solver, T, x0, U, disturbance, outputs, states):
@@ -1194,8 +1268,11 @@ def _check_response(solver, T, x0, U, disturbance, outputs, states):
             + alternative)
 
 
-def _simulate(model, solver, T, x0, U, rows, keep_states):
-    """Outputs `rows` (and all states if `keep_states`) for full-model x0 and inputs U."""
+def _simulate(model, solver, T, x0, U, rows, keep_states, tick=None):
+    """Outputs `rows` (and all states if `keep_states`) for full-model x0 and inputs U.
+
+    `tick(count)` is called as times are finished (``T.size`` per coordinate).
+    """
     N, Ds, nd = model.N, model.spatial_dim, model.n_inputs_per_coordinate
     Y = X = None
     for c in range(Ds):
@@ -1204,15 +1281,15 @@ def _simulate(model, solver, T, x0, U, rows, keep_states):
         if Uc is not None and not np.any(Uc):
             Uc = None
         mine = model.out_coord[rows] == c
-        if not np.any(x0c) and Uc is None:
-            continue                     # this coordinate stays at rest
-        if not np.any(mine) and not keep_states:
+        if (not np.any(x0c) and Uc is None) or (not np.any(mine) and not keep_states):
+            if tick is not None:
+                tick(T.size)             # at rest, or nothing of it is asked for
             continue
         kinds, vehicles = model.out_kind[rows[mine]], model.out_vehicle[rows[mine]]
         pos_v, pos_at = np.unique(vehicles[kinds == 0], return_inverse=True)
         vel_v, vel_at = np.unique(vehicles[kinds == 1], return_inverse=True)
         Yp, Yv, Xc = solver.solve(T, x0c, Uc, model.disturbance_vehicles, pos_v, vel_v,
-                                  keep_states)
+                                  keep_states, tick)
         _check_response(solver, T, x0c, Uc, model.disturbance_vehicles, (Yp, Yv), Xc)
         if Ds == 1 and not vel_v.size and np.array_equal(pos_at.reshape(-1),
                                                          np.arange(rows.size)):
@@ -1235,6 +1312,11 @@ def _simulate(model, solver, T, x0, U, rows, keep_states):
 
 def _step(T):
     return float(T[1] - T[0]) if T.size > 1 else 0.0
+
+
+def _is_default_grid(timepts, timepts_num):
+    """Whether the package chooses the times (no array of times and no number of them)."""
+    return (timepts is None or np.ndim(timepts) == 0) and timepts_num is None
 
 
 def _states(X, Y):
@@ -1320,7 +1402,8 @@ def _check_foreign(sysdata, requested, method, **given):
 def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None,
                      timepts_num=None, params=None, transpose=False, return_states=False,
                      squeeze=None, *, output_vehicles=None, method='auto', tol=1e-6,
-                     rng=None, velocity_outputs=None, spatial_dim=None, **kwargs):
+                     rng=None, velocity_outputs=None, spatial_dim=None, progress=None,
+                     **kwargs):
     """Initial-condition response of a formation (python-control's ``initial_response``).
 
     Parameters
@@ -1364,6 +1447,11 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
         Seed for ``initial_state='random'``.
     velocity_outputs, spatial_dim : optional
         Model options of :func:`formation_to_ss`, for a Formation only.
+    progress : None, bool or callable, optional
+        A tqdm bar over the times (a widget in Jupyter): None (default) shows it in
+        interactive sessions for runs estimated to take more than a second, True always,
+        False never; a callable is called as ``progress(done, total)`` (times finished, over
+        all spatial coordinates and traces) instead.
 
     Returns
     -------
@@ -1387,7 +1475,10 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
     Warns
     -----
     LongRunWarning
-        When the run is estimated to take more than :data:`LONG_RUN_SECONDS`.
+        Before any work, when the run is estimated to take more than
+        :data:`LONG_RUN_SECONDS`, or more than :data:`DEFAULT_GRID_SECONDS` on a default time
+        grid (no `timepts` array and no `timepts_num`); the message gives the estimate and
+        what to ask for instead.
 
     Notes
     -----
@@ -1435,13 +1526,15 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
     return_x = pop_alias(kwargs, 'return_states', 'return_x', return_states, False)
     T_num = pop_alias(kwargs, 'timepts_num', 'T_num', timepts_num)
     check_keywords(kwargs)
+    check_progress(progress)
     requested, method = method, check_method(method, _METHODS)
     tol = check_tol(tol)
     if isinstance(sysdata, (list, tuple)):
         return ct.TimeResponseList([initial_response(
             sys, T_, X0, output, T_num, params, transpose, return_x, squeeze,
             output_vehicles=output_vehicles, method=method, tol=tol, rng=rng,
-            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim) for sys in sysdata])
+            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim, progress=progress)
+            for sys in sysdata])
     model = _model(sysdata, None, velocity_outputs, spatial_dim)
     if model is None:
         _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles)
@@ -1453,8 +1546,10 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
                        check=lambda n: _check_request(model, n, rows, keep))
     x0 = _initial_state(model, X0, rng)
     solver = _solver(model, method, tol)
-    _check_request(model, T.size, rows, keep, solver, _step(T))
-    Y, X = _simulate(model, solver, T, x0, None, rows, keep)
+    _check_request(model, T.size, rows, keep, solver, _step(T),
+                   default_grid=_is_default_grid(T_, T_num))
+    with _response_bar(model, solver, T, rows.size, progress, 'initial response') as bar:
+        Y, X = _simulate(model, solver, T, x0, None, rows, keep, bar.update)
     issiso = single or (model.noutputs == 1 and model.ninputs == 1)
     return FormationResponse(
         T, Y, _states(X, Y), None, params=params, issiso=issiso,
@@ -1468,7 +1563,7 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
                     params=None, interpolate=False, return_states=None, squeeze=None, *,
                     output_indices=None, output_vehicles=None, method='auto', tol=1e-6,
                     rng=None, disturbance_vehicles=None, velocity_outputs=None,
-                    spatial_dim=None, **kwargs):
+                    spatial_dim=None, progress=None, **kwargs):
     """Response to disturbances ``w(t)`` on chosen vehicles (python-control's ``forced_response``).
 
     The disturbances are linear between the given times (python-control's first-order hold),
@@ -1505,6 +1600,8 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
     disturbance_vehicles, velocity_outputs, spatial_dim : optional
         Model options of :func:`formation_to_ss`, for a Formation only:
         `disturbance_vehicles` chooses the vehicles whose ``w_i`` are inputs.
+    progress : None, bool or callable, optional
+        As in :func:`initial_response`.
 
     Returns
     -------
@@ -1542,6 +1639,7 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
     X0 = pop_alias(kwargs, 'initial_state', 'X0', initial_state, 0.)
     return_x = pop_alias(kwargs, 'return_states', 'return_x', return_states)
     check_keywords(kwargs)
+    check_progress(progress)
     requested, method = method, check_method(method, _METHODS)
     tol = check_tol(tol)
     if isinstance(sysdata, (list, tuple)):
@@ -1549,7 +1647,8 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
             sys, T_, U_, X0, transpose, params, interpolate, return_x, squeeze,
             output_indices=output_indices, output_vehicles=output_vehicles, method=method,
             tol=tol, rng=rng, disturbance_vehicles=disturbance_vehicles,
-            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim) for sys in sysdata])
+            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim, progress=progress)
+            for sys in sysdata])
     model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
     if model is None:
         _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles)
@@ -1579,7 +1678,9 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
     solver = _solver(model, method, tol)
     _check_request(model, T.size, rows, keep, solver, _step(T), forced=U is not None,
                    input_rows=model.ninputs)
-    Y, X = _simulate(model, solver, T, x0, U, rows, keep)
+    with _response_bar(model, solver, T, rows.size, progress, 'forced response',
+                       forced=U is not None) as bar:
+        Y, X = _simulate(model, solver, T, x0, U, rows, keep, bar.update)
     inputs_out = np.zeros((model.ninputs, T.size)) if U is None else U
     issiso = (single and model.ninputs == 1) or (model.noutputs == 1 and model.ninputs == 1)
     return FormationResponse(
@@ -1594,7 +1695,7 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
                   output_indices=None, timepts_num=None, transpose=False, return_states=False,
                   squeeze=None, params=None, *, vehicles=None, output_vehicles=None,
                   method='auto', tol=1e-6, rng=None, disturbance_vehicles=None,
-                  velocity_outputs=None, spatial_dim=None, **kwargs):
+                  velocity_outputs=None, spatial_dim=None, progress=None, **kwargs):
     """Response to unit step disturbances (python-control's ``step_response``, and one more).
 
     Two meanings of "a disturbance step on chosen vehicles":
@@ -1626,6 +1727,8 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
         As in :func:`forced_response`.
     disturbance_vehicles, velocity_outputs, spatial_dim : optional
         As in :func:`forced_response`.
+    progress : None, bool or callable, optional
+        As in :func:`initial_response` (one bar over all traces).
 
     Returns
     -------
@@ -1668,6 +1771,7 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
     return_x = pop_alias(kwargs, 'return_states', 'return_x', return_states, False)
     T_num = pop_alias(kwargs, 'timepts_num', 'T_num', timepts_num)
     check_keywords(kwargs)
+    check_progress(progress)
     requested, method = method, check_method(method, _METHODS)
     tol = check_tol(tol)
     if isinstance(sysdata, (list, tuple)):
@@ -1675,7 +1779,7 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
             sys, T_, X0, inputs_sel, output, T_num, transpose, return_x, squeeze, params,
             vehicles=vehicles, output_vehicles=output_vehicles, method=method, tol=tol,
             rng=rng, disturbance_vehicles=disturbance_vehicles, velocity_outputs=velocity_outputs,
-            spatial_dim=spatial_dim) for sys in sysdata])
+            spatial_dim=spatial_dim, progress=progress) for sys in sysdata])
     model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
     if model is None:
         _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles,
@@ -1699,7 +1803,7 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
 
     def check(n, solver=None, h=0.0):
         _check_request(model, n, rows, keep, solver, h, traces=ntraces, forced=True,
-                       input_rows=input_rows)
+                       input_rows=input_rows, default_grid=_is_default_grid(T_, T_num))
 
     T = _resolve_times(model, T_, T_num, transpose, is_step=True, check=check)
     x0 = _initial_state(model, X0, rng)
@@ -1725,7 +1829,9 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
         U = np.zeros((model.ninputs, T.size))
         for c in range(model.spatial_dim):
             U[nd * c + where[chosen]] = 1.0
-        Y, X = _simulate(model, solver, T, x0, U, rows, keep)
+        with _response_bar(model, solver, T, rows.size, progress, 'step response',
+                           forced=True) as bar:
+            Y, X = _simulate(model, solver, T, x0, U, rows, keep, bar.update)
         return FormationResponse(
             T, Y, _states(X, Y), U, params=params, issiso=False, output_labels=labels,
             input_labels=model.input_labels, state_labels=model.state_labels if keep else None,
@@ -1734,14 +1840,16 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
     Y = np.empty((rows.size, traces.size, T.size))
     X = np.empty((model.nstates, traces.size, T.size)) if keep else None
     U_out = np.zeros((traces.size if single_in else model.ninputs, traces.size, T.size))
-    for j, i in enumerate(traces):
-        U = np.zeros((model.ninputs, T.size))
-        U[i] = 1.0
-        Yj, Xj = _simulate(model, solver, T, x0, U, rows, keep)
-        Y[:, j] = Yj
-        if keep:
-            X[:, j] = Xj
-        U_out[:, j] = U[traces] if single_in else U
+    with _response_bar(model, solver, T, rows.size, progress, 'step response',
+                       traces=traces.size, forced=True) as bar:
+        for j, i in enumerate(traces):
+            U = np.zeros((model.ninputs, T.size))
+            U[i] = 1.0
+            Yj, Xj = _simulate(model, solver, T, x0, U, rows, keep, bar.update)
+            Y[:, j] = Yj
+            if keep:
+                X[:, j] = Xj
+            U_out[:, j] = U[traces] if single_in else U
     issiso = (model.ninputs == 1 and model.noutputs == 1) or (
         inputs_sel is not None and output is not None and single_in and single_out)
     input_labels = model.input_labels
