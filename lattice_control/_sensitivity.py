@@ -402,7 +402,7 @@ def _single_axis(formation):
     """The axis of a separable formation whose blocks carry ``M(w)``: the non-symmetric one
     (there is at most one where ``hinfnorm`` is structured), else the longest."""
     operators = formation.axis_operators()
-    flags = [np.array_equal(np.asarray(op.upper), np.asarray(op.lower)) for op in operators]
+    flags = [_separable.is_symmetric_axis(op) for op in operators]
     if flags.count(False) > 1:
         return None
     if False in flags:

@@ -71,6 +71,11 @@ def sort_rightmost(values):
     return values[rightmost_order(values)]
 
 
+def is_symmetric_axis(op):
+    """Whether a 1-D axis operator is symmetric (equal gains both ways on every edge)."""
+    return np.array_equal(np.asarray(op.upper), np.asarray(op.lower))
+
+
 def is_grounded_axis(op):
     """Whether some vehicle of the axis sees a reference (nonzero row sums)."""
     return bool(np.any(np.asarray(op.ground) > 0))

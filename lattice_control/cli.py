@@ -52,15 +52,21 @@ def _shape(text):
     return tuple(int(part) for part in compact.replace(',', 'x').split('x'))
 
 
-def _points(text):
-    try:
-        value = int(text)
-    except ValueError:
-        value = None
-    if value is None or value < 2:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 2 (the first and the last "
-                                         f"time point at least), got {text!r}")
-    return value
+def _integer_at_least(minimum, what):
+    """An argparse type: an integer >= `minimum`; `what` ends the message."""
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < minimum:
+            raise argparse.ArgumentTypeError(f"must be an integer {what}, got {text!r}")
+        return value
+    return parse
+
+
+_points = _integer_at_least(2, ">= 2 (the first and the last time point at least)")
+_states = _integer_at_least(4, "number of states >= 4")
 
 
 def _positive(text):
@@ -224,17 +230,6 @@ def _choice(what, valid):
                 + ', '.join(repr(name) for name in valid))
         return text
     return check
-
-
-def _states(text):
-    try:
-        value = int(text)
-    except ValueError:
-        value = None
-    if value is None or value < 4:
-        raise argparse.ArgumentTypeError(f"must be an integer number of states >= 4, got "
-                                         f"{text!r}")
-    return value
 
 
 _DESCRIPTION = ("Stability margins, H-infinity norms and responses of vehicle formations on "

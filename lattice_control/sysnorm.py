@@ -556,10 +556,6 @@ def _scaled_formation(formation, c):
 
 
 # -- spectra -------------------------------------------------------------------------------
-def _is_symmetric_axis(op):
-    return np.array_equal(np.asarray(op.upper), np.asarray(op.lower))
-
-
 def _least_eigenvalue(formation):
     """``lambda_min`` of a symmetric grounded ``L`` (separable: no N-sized arrays)."""
     if formation.is_separable:
@@ -574,7 +570,7 @@ def _least_eigenvalue(formation):
 def _symmetric_structure(formation):
     """'symmetric', ('one-axis', axis) or None: which structured case applies to ``L``."""
     if formation.is_separable:
-        flags = [_is_symmetric_axis(op) for op in formation.axis_operators()]
+        flags = [_separable.is_symmetric_axis(op) for op in formation.axis_operators()]
         if all(flags):
             return 'symmetric'
         if flags.count(False) == 1:
