@@ -66,14 +66,19 @@ def _mistuning(study):
 
 
 def _simulation(study):
-    names = list(study.series)
-    figure, axes = _figure(len(names), width=4.5)
-    for ax, name in zip(axes, names):
-        response = study.series[name]
-        error_plot(response, outputs=range(min(10, response.noutputs)), ax=ax)
-        ax.set_title(name)
-        if ax.get_legend() is not None:
-            ax.get_legend().remove()
+    import matplotlib.pyplot as plt
+    # One row per figure of the paper; the two panels of a figure share its time axis.
+    pairs = study.parameters.get('time axes') or [[name] for name in study.series]
+    columns = max(len(pair) for pair in pairs)
+    figure, grid = plt.subplots(len(pairs), columns, figsize=(5.0 * columns, 3.6 * len(pairs)),
+                                squeeze=False, sharex='row')
+    for row, pair in zip(grid, pairs):
+        for ax, name in zip(row, pair):
+            response = study.series[name]
+            error_plot(response, outputs=range(min(10, response.noutputs)), ax=ax)
+            ax.set_title(name)
+            if ax.get_legend() is not None:
+                ax.get_legend().remove()
     return figure
 
 
@@ -83,7 +88,11 @@ def _disturbance(study):
     hinf_plot(N, study.series['1D symmetric'], label='1D information graph', ax=ax)
     hinf_plot(N, study.series['2D symmetric'], label='2D information graph', ax=ax)
     hinf_plot(N, study.series['2D symmetric'], label='symmetric', ax=bx)
-    hinf_plot(N, study.series['2D mistuned'], label='mistuned', ax=bx)
+    eps = study.parameters['eps']
+    hinf_plot(N, study.series['2D mistuned'], label=f"mistuned, eps = {eps:g}", ax=bx)
+    percent = [name for name in study.series if name.endswith('%)')]
+    for name in percent:
+        hinf_plot(N, study.series[name], label=name.replace('2D ', ''), ax=bx)
     hinf_plot(N, study.series['2D mistuned, eps = k0/2'], label='mistuned, eps = k0/2', ax=bx)
     return figure
 
@@ -97,10 +106,47 @@ def _boundary(study):
     ax.axhline(4.0, color='C1', ls=':', label='paper: 4')
     ax.set_xlabel('number of vehicles $N$')
     ax.set_ylabel('all-Dirichlet / Assumption 2')
+    if 'adjacent factor' in study.series:
+        ax.semilogx(N, study.series['adjacent factor'], '^-', color='C2',
+                    label='2 Dirichlet adjacent: S ratio')
+        ax.semilogx(N, study.series['opposite factor'], 'v-', color='C3',
+                    label='2 Dirichlet opposite: S ratio')
+        ax.axhline(2.0, color='C2', ls=':', label='PDE: 2')
     ax.legend(fontsize='small')
     margin_plot(N, study.series['all-Dirichlet'], formula=2 * np.pi**2 * study.parameters['k0']
                 / (study.parameters['b0'] * N), label='all-Dirichlet SSM',
-                formula_label='2 pi^2 k0/(b0 N)', ax=bx)
+                formula_label='2 pi^2 k0/(b0 N)', ax=bx, color='C0')
+    if 'all-Dirichlet mistuned' in study.series:
+        margin_plot(N, study.series['all-Dirichlet mistuned'],
+                    formula=study.series['all-Dirichlet mistuned (corollary)'],
+                    label=f"all-Dirichlet mistuned, eps = {study.parameters['fixed eps']:g}",
+                    formula_label='corollary', ax=bx, color='C1')
+    bx.legend(fontsize='small')
+    return figure
+
+
+def _perturbation(study):
+    figure, (ax, bx) = _figure(2)
+    N = study.series['N']
+    margin_plot(N, study.series['dS/deps exact'], formula=study.series['dS/deps Lemma (PDE)'],
+                label='Theorem 2 design, exact', formula_label='Lemma (PDE lambda)', ax=ax,
+                color='C0')
+    ax.loglog(N, study.series['dS/deps Lemma (discrete)'], 'x', color='C0',
+              label='Lemma (discrete lambda)')
+    margin_plot(N, study.series['profile dS/deps exact'],
+                formula=study.series['profile dS/deps Theorem 3'],
+                label='profile k~1^m = 2 x1, exact', formula_label='Theorem 3', ax=ax,
+                color='C1')
+    ax.set_ylabel('$dS/d\\varepsilon$ at $\\varepsilon = 0$')
+    ax.legend(fontsize='small')
+    for name, color in [('S Lemma (PDE)', 'C2'), ('profile dS/deps Theorem 3', 'C1')]:
+        exact = study.series['S exact' if name.startswith('S ') else 'profile dS/deps exact']
+        bx.loglog(N, np.abs(study.series[name] / exact - 1), 'o-', color=color,
+                  label=f"{name.replace('profile dS/deps ', '')}: |formula / exact - 1|")
+    bx.set_xlabel('number of vehicles $N$')
+    bx.set_ylabel('relative difference')
+    bx.grid(True, which='both', alpha=0.3)
+    bx.legend(fontsize='small')
     return figure
 
 
@@ -121,8 +167,26 @@ def _large_scale(study):
     return figure
 
 
+def _log_ticks(ax):
+    """Label the decades of log axes only (minor labels such as 3x10^1 collide).
+
+    An axis spanning less than a decade gets labels at 1, 2 and 5 times powers of ten.
+    """
+    from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter
+    for axis, scale, limits in [(ax.xaxis, ax.get_xscale(), ax.get_xlim()),
+                                (ax.yaxis, ax.get_yscale(), ax.get_ylim())]:
+        if scale != 'log':
+            continue
+        axis.set_minor_formatter(NullFormatter())
+        low, high = sorted(limits)
+        if np.floor(np.log10(high)) - np.ceil(np.log10(low)) < 1:
+            axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(LogFormatterSciNotation(labelOnlyBase=False))
+
+
 _DRAW = {'aspect_ratio': _aspect_ratio, 'eigenvalue_comparison': _eigenvalues,
-         'margin_trend': _margin_trend, 'mistuning': _mistuning, 'simulation': _simulation,
+         'margin_trend': _margin_trend, 'mistuning': _mistuning, 'perturbation': _perturbation,
+         'simulation': _simulation,
          'disturbance': _disturbance, 'boundary': _boundary, 'large_scale': _large_scale}
 
 
@@ -145,6 +209,8 @@ def study_figure(study):
         raise ValueError(f"Unknown study {study.key!r}; valid options are {sorted(_DRAW)}") \
             from None
     figure = draw(study)
+    for ax in figure.axes:
+        _log_ticks(ax)
     figure.suptitle(study.title, fontsize='medium')
     figure.tight_layout()
     return figure

@@ -17,8 +17,9 @@ import numpy as np
 
 from .formation import Formation, lattice_formation
 from .formulas import (corollary1_margin, corollary2_margin, dirichlet_mistuned_margin,
-                       dirichlet_symmetric_margin, theorem1_margin)
-from .gains import dirichlet_mistuned_gains, mistuned_gains, symmetric_gains
+                       dirichlet_symmetric_margin, lemma_margin, theorem1_margin,
+                       theorem3_eigenvalue)
+from .gains import dirichlet_mistuned_gains, mistuned_gains, profile_gains, symmetric_gains
 from .lattice import Lattice
 from .pde import pde_eigenvalues
 from .fitting import fitted_slope
@@ -29,6 +30,7 @@ from .timeresp import decay_horizon, initial_response, random_initial_state
 __all__ = ['Study', 'Comparison', 'DEFAULT', 'FULL', 'TINY', 'STUDIES', 'FIGURE_NUMBERS',
            'EQUATION_NUMBERS', 'aspect_ratio_study',
            'eigenvalue_comparison_study', 'margin_trend_study', 'mistuning_study',
+           'perturbation_study',
            'simulation_study', 'disturbance_study', 'boundary_study', 'large_scale_study',
            'analysis_point']
 
@@ -126,7 +128,7 @@ DEFAULT = {
     'mistuning_sides': [5, 10, 15, 20, 25, 40, 60],
     'eigen_shape': (26, 25), 'eigen_count': 30, 'pde_basis': 12,
     'hinf_sides': [5, 10, 15, 20, 25],
-    'boundary_sides': [10, 20, 40, 80, 160, 320],
+    'boundary_sides': [10, 20, 40, 80, 160, 320], 'perturbation_sides': [10, 20, 40, 80],
     'simulation_points': 1001, 'large_sides': [1000, 10000, 31623],
 }
 
@@ -138,6 +140,7 @@ FULL = {
     'eigen_shape': (26, 25), 'eigen_count': 60, 'pde_basis': 16,
     'hinf_sides': [5, 10, 15, 20, 25, 50, 100],
     'boundary_sides': [10, 20, 40, 80, 160, 320, 640, 1280],
+    'perturbation_sides': [10, 20, 40, 80, 160, 320, 640],
     'simulation_points': 2001, 'large_sides': [1000, 10000, 31623, 100000],
 }
 
@@ -315,6 +318,91 @@ def mistuning_study(sides=None, *, k0=0.01, b0=0.5, eps=0.001, nbasis=None):
     return study
 
 
+def _profile_margin(lattice, k0, b0, eps):
+    """Exact margin of `lattice` with ``k^f = k0 + eps x1``, ``k^b = k0 - eps x1`` (x1 only)."""
+    def forward(*x):
+        return k0 + eps * x[0]
+
+    def backward(*x):
+        return k0 - eps * x[0]
+    # The sparse method: dense eig with its error estimate is slow under load, not better.
+    return stability_margin(Formation(lattice, profile_gains(lattice, forward, backward, b0)),
+                            method='sparse').margin
+
+
+def perturbation_study(sides=None, *, k0=0.01, b0=0.5):
+    """The Lemma and Theorem 3 (mistuning as a perturbation) beside exact margins.
+
+    Lattices ``(m + 1) x m`` for ``m`` in `sides` (Assumption 2).  The Lemma's
+    ``lambda`` (``lemma_margin``, discrete and PDE models) is set beside the exact symmetric
+    margin and beside the exact first-order gain ``dS/deps`` of Theorem 2's design
+    (forward difference at ``eps' = 1e-6 k0``, as in :func:`mistuning_study`).  Theorem 3 is
+    checked on a profile that varies along ``x1``, ``k^f = k0 + eps x1`` and
+    ``k^b = k0 - eps x1`` (``k~_1^m = 2 x1``, ``k~_1^s = 0``): its ``dS/deps`` against the
+    exact one (central difference).
+    """
+    sides = DEFAULT['perturbation_sides'] if sides is None else sides
+    tiny = 1e-6 * k0
+    N = np.array([m * m for m in sides], dtype=float)
+    names = ['S exact', 'S Lemma (discrete)', 'S Lemma (PDE)', 'dS/deps exact',
+             'dS/deps Lemma (discrete)', 'dS/deps Lemma (PDE)', 'profile dS/deps exact',
+             'profile dS/deps Theorem 3']
+    series = {name: [] for name in names}
+    for m in sides:
+        lattice, n1 = Lattice((m + 1, m)), m + 1
+        nominal = _margin(Formation(lattice, symmetric_gains(lattice, k0, b0)))
+        series['S exact'].append(nominal)
+        series['S Lemma (discrete)'].append(float(lemma_margin(n1, k0, b0)))
+        series['S Lemma (PDE)'].append(float(lemma_margin(n1, k0, b0, model='pde')))
+        mistuned = _margin(Formation(lattice, mistuned_gains(lattice, k0, b0, tiny)))
+        series['dS/deps exact'].append((mistuned - nominal) / tiny)
+        for model in ('discrete', 'pde'):
+            step = (lemma_margin(n1, k0, b0, tiny, model=model)
+                    - lemma_margin(n1, k0, b0, model=model)) / tiny
+            series[f"dS/deps Lemma ({'PDE' if model == 'pde' else model})"].append(float(step))
+        series['profile dS/deps exact'].append(
+            (_profile_margin(lattice, k0, b0, tiny) - _profile_margin(lattice, k0, b0, -tiny))
+            / (2 * tiny))
+        # Theorem 3 gives s_min; the margin is -s_min, and the formula is affine in eps.
+        series['profile dS/deps Theorem 3'].append(-(
+            theorem3_eigenvalue((n1, m), k0, b0, tiny, km1=lambda *x: 2 * x[0])
+            - theorem3_eigenvalue((n1, m), k0, b0, 0.0)) / tiny)
+    series = {name: np.array(values) for name, values in series.items()}
+    study = Study('perturbation', 'The Lemma and Theorem 3: mistuning as a perturbation',
+                  {'k0': k0, 'b0': b0, 'eps (derivative step)': tiny,
+                   'profile': 'k^f = k0 + eps x1, k^b = k0 - eps x1',
+                   'N': N.astype(int).tolist()}, series={'N': N, **series})
+    last = f"N={int(N[-1])}"
+    study.comparisons += [
+        Comparison(f"S symmetric, {last}", "Lemma, discrete lambda", series['S Lemma (discrete)'][-1],
+                   series['S exact'][-1], note='exact for symmetric gains'),
+        Comparison(f"S symmetric, {last}", "Lemma, PDE lambda", series['S Lemma (PDE)'][-1],
+                   series['S exact'][-1]),
+        Comparison(f"dS/deps Theorem 2 design, {last}", "Lemma, discrete lambda",
+                   series['dS/deps Lemma (discrete)'][-1], series['dS/deps exact'][-1]),
+        Comparison(f"dS/deps Theorem 2 design, {last}", "Lemma, PDE lambda",
+                   series['dS/deps Lemma (PDE)'][-1], series['dS/deps exact'][-1]),
+        Comparison(f"dS/deps profile k~1^m = 2 x1, {last}", "Theorem 3",
+                   series['profile dS/deps Theorem 3'][-1], series['profile dS/deps exact'][-1]),
+    ]
+    errors = np.abs(series['profile dS/deps Theorem 3'] / series['profile dS/deps exact'] - 1)
+    study.slopes['profile dS/deps exact'] = (fitted_slope(N, series['profile dS/deps exact'],
+                                                          tail=3), -0.5)
+    study.slopes['Theorem 3 relative error'] = (fitted_slope(N, errors, tail=3), -0.5)
+    study.notes.append(
+        "The Lemma's discrete lambda reproduces the exact symmetric margin (it is the exact "
+        "least eigenvalue of the grounded path); its PDE lambda, like Theorem 1, is off by "
+        f"a relative O(1/n1) ({study.comparisons[1].relative_difference:+.2%} at "
+        f"{last}).")
+    study.notes.append(
+        "Theorem 3 is first order in eps and asymptotic in n1: for the profile "
+        "k~1^m = 2 x1 its dS/deps = eps pi/(2 b0 (n1-1)) int 2 x1 sin(pi x1) dx1 = "
+        "1/(b0 (n1-1)) per unit eps, and the exact derivative approaches it with relative "
+        f"error O(1/n1) ({errors[0]:.2%} at N = {int(N[0])}, {errors[-1]:.2%} at N = "
+        f"{int(N[-1])}).")
+    return study
+
+
 def _decay_rate(response):
     """Exponential decay rate of ``max_i |p~_i(t)|`` over the last half of a response."""
     time = np.asarray(response.time)
@@ -346,14 +434,26 @@ def simulation_study(*, k0=0.01, b0=0.05, eps=0.001, points=None, final_time=Non
                   f"({_fig('simulation-symmetric', 'simulation-mistuned')})",
                   {'k0': k0, 'b0': b0, 'eps': eps, 'rng': rng})
     large = random_initial_state(cases['16 x 15 symmetric'], rng=generator)
+    margins = {name: _margin(formation) for name, formation in cases.items()}
+    horizons = {name: final_time or decay_horizon(margin, max_time=4000.0)
+                for name, margin in margins.items()}
+    # Each of the paper's two figures draws its pair of panels over one time axis.
+    pairs = [('1D, 26 nodes', '2D, 6 x 5'), ('16 x 15 symmetric', '16 x 15 mistuned')]
+    shared_span = {name: max(horizons[a] for a in pair) for pair in pairs for name in pair}
+    study.parameters['time axes'] = [list(pair) for pair in pairs]
     for name, formation in cases.items():
-        margin = _margin(formation)
-        horizon = final_time or decay_horizon(margin, max_time=4000.0)
-        timepts = np.linspace(0.0, horizon, points)
+        margin = margins[name]
         x0 = shared if formation.N == 25 else large
+        timepts = np.linspace(0.0, shared_span[name], points)
         response = initial_response(formation, timepts, initial_state=x0)
         study.series[name] = response
-        rate = _decay_rate(response)
+        if horizons[name] < shared_span[name]:
+            # The fit needs the decay of this formation's own span: over the shared one
+            # its errors sink to rounding level long before the end.
+            own = np.linspace(0.0, horizons[name], points)
+            rate = _decay_rate(initial_response(formation, own, initial_state=x0))
+        else:
+            rate = _decay_rate(response)
         study.comparisons.append(Comparison(
             f"decay rate, {name}", 'stability margin S (exact)', margin, rate,
             note='envelope of max_i |p~_i(t)| over the second half'))
@@ -363,16 +463,19 @@ def simulation_study(*, k0=0.01, b0=0.05, eps=0.001, points=None, final_time=Non
     return study
 
 
-def disturbance_study(sides=None, *, k0=0.01, b0=0.05, eps=0.0001):
+def disturbance_study(sides=None, *, k0=0.01, b0=0.05, eps=0.0001, eps_percent=0.001):
     """Fig. 14 (``fig:H-infinity``): the H-infinity norm of ``G_we`` against N.
 
     (a) the same N vehicles on a 1-D lattice and on a square 2-D lattice, symmetric gains;
-    (b) the square 2-D lattice, symmetric against mistuned (Theorem 2, ``eps``).
+    (b) the square 2-D lattice, symmetric against mistuned (Theorem 2).  The paper's caption
+    names two mistuning amounts: "+-10 % mistuning" (`eps_percent` = 0.1 k0 = 0.001) and
+    "eps = 0.0001" (`eps`); both are computed.
     """
     sides = DEFAULT['hinf_sides'] if sides is None else sides
     N = np.array([m * m for m in sides], dtype=float)
     strong = 0.5 * k0
-    series = {name: [] for name in ['1D symmetric', '2D symmetric', '2D mistuned',
+    percent = f"2D mistuned, eps = {eps_percent:g} (+-{eps_percent / k0:.0%})"
+    series = {name: [] for name in ['1D symmetric', '2D symmetric', '2D mistuned', percent,
                                     '2D mistuned, eps = k0/2']}
     for m in sides:
         series['2D mistuned, eps = k0/2'].append(float(hinfnorm(lattice_formation(
@@ -383,20 +486,29 @@ def disturbance_study(sides=None, *, k0=0.01, b0=0.05, eps=0.0001):
                                                                        b0=b0))[0]))
         series['2D mistuned'].append(float(hinfnorm(lattice_formation(
             (m + 1, m), k0=k0, b0=b0, eps=eps))[0]))
+        series[percent].append(float(hinfnorm(lattice_formation(
+            (m + 1, m), k0=k0, b0=b0, eps=eps_percent))[0]))
     series = {name: np.array(values) for name, values in series.items()}
     study = Study('disturbance',
                   f"Disturbance amplification ||G_we||_inf ({_fig('H-infinity')})",
-                  {'k0': k0, 'b0': b0, 'eps': eps, 'N': N.astype(int).tolist()},
-                  series={'N': N, **series})
+                  {'k0': k0, 'b0': b0, 'eps': eps, 'eps (+-10 %)': eps_percent,
+                   'N': N.astype(int).tolist()}, series={'N': N, **series})
     for name, values in series.items():
         study.slopes[name] = (fitted_slope(N, values, tail=3), float('nan'))
     study.notes.append(
         "Paper's trends: the 2-D graph amplifies less than the 1-D one at the same N "
         f"({bool(np.all(series['2D symmetric'] < series['1D symmetric']))} here), and "
         "mistuning lowers the norm on the 2-D lattice "
-        f"({bool(np.all(series['2D mistuned'] < series['2D symmetric']))} here). With "
+        f"({bool(np.all(series['2D mistuned'] < series['2D symmetric']))} here at eps = "
+        f"{eps:g}, {bool(np.all(series[percent] < series['2D symmetric']))} at eps = "
+        f"{eps_percent:g}). With "
         "symmetric L and uniform damping the peak is 1/lambda_min at omega = 0 when "
         "lambda_min <= b0^2/2, else 1/(b0 sqrt(lambda_min - b0^2/4)) at a resonance.")
+    study.notes.append(
+        "The paper's caption gives two mistuning amounts for part (b): \"+-10 % mistuning\", "
+        f"which with k0 = {k0:g} is eps = {eps_percent:g} (the value of the simulations), and "
+        f"\"eps = {eps:g}\" (+-{eps / k0:.0%}). The series '2D mistuned' is eps = {eps:g}, "
+        f"the caption's number; '{percent}' is the +-10 % reading. Both are drawn.")
     threshold = b0 * math.sqrt(k0) / 2
     reversed_at = [int(n) for n, a, b in zip(N, series['2D mistuned, eps = k0/2'],
                                               series['2D symmetric']) if a > b]
@@ -409,19 +521,26 @@ def disturbance_study(sides=None, *, k0=0.01, b0=0.05, eps=0.0001):
     return study
 
 
-def boundary_study(sides=None, *, k0=0.01, b0=0.5, eps=None):
-    """Sec. "Other boundary conditions": all-Dirichlet square lattices.
+def boundary_study(sides=None, *, k0=0.01, b0=0.5, eps=None, fixed_eps=0.001):
+    """Sec. "Other boundary conditions" (Fig. 15): two and four Dirichlet faces.
 
     Symmetric: the margin of the ``(m+2) x (m+2)`` lattice with every face a reference face
     over that of Assumption 2's ``(m+1) x m`` lattice (the paper: a factor 8, against
     ``2 pi^2 k0/(b0 N)``).  Mistuned: the first-order gain ``dS/deps`` of the Heaviside
-    design over that of Theorem 2's (a factor 4, against ``8 eps/(b0 sqrt(N))``).
+    design over that of Theorem 2's (a factor 4, against ``8 eps/(b0 sqrt(N))``), and the
+    all-Dirichlet mistuned margin at the fixed `fixed_eps` against the corollary.  The
+    paper's case (b), "2 Dirichlet and 2 Neumann boundaries", with the same ``N = m^2``
+    vehicles: two adjacent reference faces (``(m+1) x (m+1)``, faces ``x1+`` and ``x2+``)
+    and two opposite ones (``(m+2) x m``, faces ``x1+`` and ``x1-``); the paper gives no
+    formula for them, the PDE (eq. PDE_D with those Dirichlet faces) predicts factors 2 and
+    4 over Assumption 2.
     """
     sides = DEFAULT['boundary_sides'] if sides is None else sides
     tiny = 1e-6 * k0 if eps is None else eps
     N = np.array([m * m for m in sides], dtype=float)
     series = {name: [] for name in ['all-Dirichlet', 'Assumption 2', 'all-Dirichlet dS/deps',
-                                    'Assumption 2 dS/deps']}
+                                    'Assumption 2 dS/deps', 'all-Dirichlet mistuned',
+                                    '2 Dirichlet (adjacent)', '2 Dirichlet (opposite)']}
     for m in sides:
         dirichlet = Lattice((m + 2, m + 2), references='all')
         base = stability_margin(Formation(dirichlet, symmetric_gains(dirichlet, k0, b0))).margin
@@ -429,35 +548,74 @@ def boundary_study(sides=None, *, k0=0.01, b0=0.5, eps=None):
         tuned = stability_margin(Formation(dirichlet, dirichlet_mistuned_gains(
             dirichlet, k0, b0, tiny))).margin
         series['all-Dirichlet dS/deps'].append((tuned - base) / tiny)
+        series['all-Dirichlet mistuned'].append(stability_margin(Formation(
+            dirichlet, dirichlet_mistuned_gains(dirichlet, k0, b0, fixed_eps))).margin)
         one_face = Lattice((m + 1, m))
         nominal = stability_margin(Formation(one_face, symmetric_gains(one_face, k0, b0))).margin
         series['Assumption 2'].append(nominal)
         mistuned = stability_margin(Formation(one_face, mistuned_gains(one_face, k0, b0,
                                                                        tiny))).margin
         series['Assumption 2 dS/deps'].append((mistuned - nominal) / tiny)
+        for name, lattice in [('2 Dirichlet (adjacent)', Lattice((m + 1, m + 1),
+                                                                 references=['x1+', 'x2+'])),
+                              ('2 Dirichlet (opposite)', Lattice((m + 2, m),
+                                                                 references=['x1+', 'x1-']))]:
+            series[name].append(_margin(Formation(lattice, symmetric_gains(lattice, k0, b0))))
     series = {name: np.array(values) for name, values in series.items()}
-    study = Study('boundary', 'Other boundary conditions: the factors 8 and 4',
-                  {'k0': k0, 'b0': b0, 'eps (derivative step)': tiny,
+    study = Study('boundary', f"Other boundary conditions ({_fig('bc')}): the factors 8 and 4",
+                  {'k0': k0, 'b0': b0, 'eps (derivative step)': tiny, 'fixed eps': fixed_eps,
                    'N': N.astype(int).tolist()}, series={'N': N, **series})
     study.series['symmetric factor'] = series['all-Dirichlet'] / series['Assumption 2']
     study.series['mistuned factor'] = (series['all-Dirichlet dS/deps']
                                        / series['Assumption 2 dS/deps'])
+    study.series['adjacent factor'] = series['2 Dirichlet (adjacent)'] / series['Assumption 2']
+    study.series['opposite factor'] = series['2 Dirichlet (opposite)'] / series['Assumption 2']
+    study.series['all-Dirichlet mistuned (corollary)'] = (
+        dirichlet_symmetric_margin(N, k0, b0) + dirichlet_mistuned_margin(N, k0, b0, fixed_eps))
+    last = f"N={int(N[-1])}"
     study.comparisons += [
-        Comparison(f"S all-Dirichlet, N={int(N[-1])}", '2 pi^2 k0/(b0 N)',
+        Comparison(f"S all-Dirichlet, {last}", '2 pi^2 k0/(b0 N)',
                    float(dirichlet_symmetric_margin(N[-1], k0, b0)),
-                   float(series['all-Dirichlet'][-1]),
-                   note='relative error about -2/sqrt(N)'),
-        Comparison(f"dS/deps all-Dirichlet, N={int(N[-1])}", '8/(b0 sqrt(N))',
+                   float(series['all-Dirichlet'][-1])),
+        Comparison(f"dS/deps all-Dirichlet, {last}", '8/(b0 sqrt(N))',
                    float(dirichlet_mistuned_margin(N[-1], k0, b0, tiny) / tiny),
                    float(series['all-Dirichlet dS/deps'][-1])),
-        Comparison(f"symmetric factor, N={int(N[-1])}", 'paper: 8', 8.0,
+        Comparison(f"S all-Dirichlet mistuned, eps={fixed_eps:g}, {last}",
+                   '2 pi^2 k0/(b0 N) + 8 eps/(b0 sqrt(N))',
+                   float(study.series['all-Dirichlet mistuned (corollary)'][-1]),
+                   float(series['all-Dirichlet mistuned'][-1]),
+                   note='first order in eps: departs at fixed eps as N grows'),
+        Comparison(f"symmetric factor, {last}", 'paper: 8', 8.0,
                    float(study.series['symmetric factor'][-1])),
-        Comparison(f"mistuned factor, N={int(N[-1])}", 'paper: 4', 4.0,
+        Comparison(f"mistuned factor, {last}", 'paper: 4', 4.0,
                    float(study.series['mistuned factor'][-1])),
+        Comparison(f"2 Dirichlet (adjacent) factor, {last}", 'PDE: 2', 2.0,
+                   float(study.series['adjacent factor'][-1]), note='paper: no formula'),
+        Comparison(f"2 Dirichlet (opposite) factor, {last}", 'PDE: 4', 4.0,
+                   float(study.series['opposite factor'][-1]), note='paper: no formula'),
     ]
     study.notes.append(
         "Both factors are limits as N -> infinity; the mistuned one is a statement about "
         "dS/deps at eps = 0 (first order in eps), so it is computed as a derivative.")
+    study.notes.append(
+        "The all-Dirichlet corollary's length unit is sqrt(N) + 1 spacings, not sqrt(N): the "
+        "formula lies above the exact margin by a relative amount of about +2/sqrt(N) "
+        f"({study.comparisons[0].relative_difference:+.2%} at {last}, where "
+        f"2/sqrt(N) = {2 / math.sqrt(N[-1]):.2%}).")
+    fixed = study.comparisons[2]
+    study.notes.append(
+        f"At the fixed eps = {fixed_eps:g} (+-{fixed_eps / k0:.0%} of k0) the all-Dirichlet "
+        "mistuned margin follows the corollary only while eps sqrt(N)/k0 is small (it is "
+        f"{fixed_eps * math.sqrt(N[-1]) / k0:.3g} at {last}, relative difference "
+        f"{fixed.relative_difference:+.1%}); beyond, as for Theorem 2, the exact margin stops "
+        "decaying like 1/sqrt(N).")
+    study.notes.append(
+        "Two Dirichlet faces (the paper's case (b), drawn without a formula): the PDE's least "
+        "eigenvalue is the sum of one term per axis, pi^2 k0/(4 n^2) for a Dirichlet-Neumann "
+        "axis and pi^2 k0/n^2 for a Dirichlet-Dirichlet one, so two adjacent faces give a "
+        "factor 2 over Assumption 2 and two opposite faces a factor 4 (measured "
+        f"{study.series['adjacent factor'][-1]:.3f} and {study.series['opposite factor'][-1]:.3f}"
+        f" at {last}).")
     return study
 
 
@@ -515,7 +673,7 @@ def large_scale_study(sides=None, *, k0=0.01, b0=0.5, eps=0.001):
 TINY = {
     'aspect_sides': [5, 10, 20], 'square_sides': [4, 6, 8], 'mistuning_sides': [4, 6, 8],
     'eigen_shape': (6, 5), 'eigen_count': 6, 'pde_basis': 6, 'hinf_sides': [3, 4],
-    'boundary_sides': [4, 8, 16], 'simulation_points': 101, 'large_sides': [100, 1000],
+    'boundary_sides': [4, 8, 16], 'perturbation_sides': [4, 8, 16], 'simulation_points': 101, 'large_sides': [100, 1000],
 }
 
 #: Every study, in report order, with the preset keys its size arguments come from.
@@ -526,6 +684,7 @@ STUDIES = {
                                'nbasis': 'pde_basis'}),
     'margin_trend': (margin_trend_study, {'sides': 'square_sides', 'nbasis': 'pde_basis'}),
     'mistuning': (mistuning_study, {'sides': 'mistuning_sides', 'nbasis': 'pde_basis'}),
+    'perturbation': (perturbation_study, {'sides': 'perturbation_sides'}),
     'simulation': (simulation_study, {'points': 'simulation_points'}),
     'disturbance': (disturbance_study, {'sides': 'hinf_sides'}),
     'boundary': (boundary_study, {'sides': 'boundary_sides'}),

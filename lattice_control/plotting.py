@@ -69,8 +69,9 @@ def margin_plot(N, margin, *, formula=None, formula_label='formula', label='comp
                       **kwargs)
     if formula is not None:
         values = np.asarray(formula(N) if callable(formula) else formula, dtype=float)
-        lines += ax.loglog(N, values, '-', label=f"{formula_label} (slope "
-                                                 f"{fitted_slope(N, values, tail):.2f})")
+        # The formula takes its series' colour, so that each pair reads as one.
+        lines += ax.loglog(N, values, '-', color=lines[0].get_color(),
+                           label=f"{formula_label} (slope {fitted_slope(N, values, tail):.2f})")
     ax.set_xlabel('number of vehicles $N$')
     ax.set_ylabel('stability margin $S$')
     ax.grid(True, which='both', alpha=0.3)

@@ -26,21 +26,30 @@ CAPTIONS = {
                  "Corollary 2; right: the exact derivative dS/deps at eps = 0 with Theorem 2's "
                  "2/(b0 (n1-1)).",
     'simulation': "Position errors p~_i(t) of the first ten vehicles of each formation after "
-                  "the same random initial condition.",
+                  "the same random initial condition; each row is one of the paper's two "
+                  "figures, its two panels on one time axis.",
+    'perturbation': "Left: the exact first-order gain dS/deps at eps = 0 of Theorem 2's design "
+                    "with the Lemma's (discrete and PDE lambda), and of the profile k~1^m = "
+                    "2 x1 with Theorem 3; right: the relative differences of the Lemma's PDE "
+                    "margin and of Theorem 3 from the exact values, both O(1/n1).",
     'disturbance': "Left: ||G_we||_inf of the same N vehicles on a 1-D and on a square 2-D "
                    "lattice (symmetric gains); right: the 2-D lattice with symmetric and with "
-                   "mistuned gains, small eps and eps = k0/2.",
-    'boundary': "Left: the all-Dirichlet over Assumption 2 ratios of the margin (symmetric "
-                "gains) and of dS/deps (mistuned), approaching the paper's 8 and 4; right: the "
-                "all-Dirichlet margin with 2 pi^2 k0/(b0 N). All-Dirichlet is the paper's "
-                f"Fig. {FIGURE_NUMBERS['bc']}(c).",
+                   "mistuned gains at the caption's two mistuning amounts, eps = 0.0001 "
+                   "(its stated value) and eps = 0.001 (its \"+-10 %\"), and at eps = k0/2.",
+    'boundary': "Left: the ratios over Assumption 2 of the all-Dirichlet margin (symmetric "
+                "gains) and dS/deps (mistuned), approaching the paper's 8 and 4, and of the "
+                "margins with 2 Dirichlet and 2 Neumann faces (adjacent and opposite); right: "
+                "the all-Dirichlet margin with 2 pi^2 k0/(b0 N), and the mistuned one at a "
+                "fixed eps with its corollary. The cases are the paper's "
+                f"Fig. {FIGURE_NUMBERS['bc']}(b) and (c).",
     'large_scale': "Left: exact margins of square 2-D (symmetric and mistuned) and cubic 3-D "
                    "lattices up to N ~ 10^9; right: the H2 norm squared per vehicle against "
                    "N in 1-D, 2-D and 3-D.",
 }
 
 #: What the fitted slopes of a study's series are slopes of (default: the margin S).
-SLOPE_QUANTITIES = {'disturbance': 'log ||G_we||_inf'}
+SLOPE_QUANTITIES = {'disturbance': 'log ||G_we||_inf',
+                    'perturbation': 'log dS/deps (and log of the relative error)'}
 
 
 def _number(value):
@@ -203,7 +212,8 @@ def report_markdown(studies, figure_names, *, preset, elapsed, version, environm
         f"- commit: {info.get('commit', 'unknown')}", '',
         'Each table sets an asymptotic formula of Hao, Barooah and Mehta beside the exact '
         'value computed by the package; the relative difference is (formula - computed) / '
-        'computed. Figures and equations are numbered as in the paper. The formulas hold as '
+        '|computed|, positive where the formula lies above the exact value (the sign the '
+        'notes use). Figures and equations are numbered as in the paper. The formulas hold as '
         'n1 -> infinity (and eps -> 0 for mistuning): where they depart from the exact values '
         'the notes say why.', '']
     gains = [

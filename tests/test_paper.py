@@ -171,3 +171,81 @@ def test_titles_and_formulas_cite_the_papers_numbers():
     assert study.comparisons[0].formula == (
         f"PDE model, eq. ({lp.EQUATION_NUMBERS['s-quad']}) with "
         f"eq. ({lp.EQUATION_NUMBERS['lamda-symmetric']})")
+
+
+def test_perturbation_study_sets_the_lemma_and_theorem_3_beside_exact_values():
+    sides = [8, 16, 32]
+    k0, b0 = 0.01, 0.5
+    study = lp.perturbation_study(sides, k0=k0, b0=b0)
+    for m, exact in zip(sides, study.series['S exact']):
+        # Independent: the least eigenvalue of the grounded path by dense eigvalsh.
+        n1 = m + 1
+        L = 2 * np.eye(n1 - 1) - np.eye(n1 - 1, k=1) - np.eye(n1 - 1, k=-1)
+        L[0, 0] = 1.0      # the free end x1 = 0 (Neumann); x1 = 1 is the reference
+        lam = k0 * np.linalg.eigvalsh(L)[0]
+        assert exact == pytest.approx(2 * lam / (b0 + np.sqrt(b0 ** 2 - 4 * lam)), rel=1e-10)
+    assert np.allclose(study.series['S Lemma (discrete)'], study.series['S exact'], rtol=1e-10)
+    # Theorem 3 for k~1^m = 2 x1: eps pi/(2 b0 (n1-1)) * int_0^1 2 x sin(pi x) dx = 1/(b0 (n1-1)).
+    assert np.allclose(study.series['profile dS/deps Theorem 3'],
+                       1 / (b0 * np.array(sides)), rtol=1e-9)
+    errors = np.abs(study.series['profile dS/deps Theorem 3'] / study.series['profile dS/deps exact']
+                    - 1)
+    assert np.all(np.diff(errors) < 0) and errors[-1] < 0.05
+    # The exact dS/deps by dense eigenvalues of the mistuned 1-D operator (x2 is Neumann).
+    m, step = sides[0], 1e-7
+    def least(e):
+        lat = lc.Lattice(m + 1)
+        g = lc.profile_gains(lat, forward=lambda x: k0 + e * x, backward=lambda x: k0 - e * x,
+                             damping=b0)
+        lam = np.linalg.eigvals(lc.Formation(lat, g).laplacian.toarray()).real.min()
+        return 2 * lam / (b0 + np.sqrt(b0 ** 2 - 4 * lam))
+    dense = (least(step) - least(-step)) / (2 * step)
+    assert study.series['profile dS/deps exact'][0] == pytest.approx(dense, rel=1e-5)
+    assert 'Theorem 3' in study.comparisons[-1].formula
+
+
+def test_boundary_study_two_dirichlet_faces_and_fixed_eps():
+    sides = [6, 12]
+    k0, b0, eps = 0.01, 0.5, 0.001
+    study = lp.boundary_study(sides, k0=k0, b0=b0, fixed_eps=eps)
+    for index, m in enumerate(sides):
+        # Independent: dense eigenvalues of the closed-loop matrix assembled here.
+        def dense_margin(lattice, gains):
+            A = lc.Formation(lattice, gains).state_matrix().toarray()
+            return -np.linalg.eigvals(A).real.max()
+        adjacent = lc.Lattice((m + 1, m + 1), references=['x1+', 'x2+'])
+        opposite = lc.Lattice((m + 2, m), references=['x1+', 'x1-'])
+        assert adjacent.N == opposite.N == m * m
+        assert study.series['2 Dirichlet (adjacent)'][index] == pytest.approx(
+            dense_margin(adjacent, lc.symmetric_gains(adjacent, k0, b0)), rel=1e-9)
+        assert study.series['2 Dirichlet (opposite)'][index] == pytest.approx(
+            dense_margin(opposite, lc.symmetric_gains(opposite, k0, b0)), rel=1e-9)
+        full = lc.Lattice((m + 2, m + 2), references='all')
+        assert study.series['all-Dirichlet mistuned'][index] == pytest.approx(
+            dense_margin(full, lc.dirichlet_mistuned_gains(full, k0, b0, eps)), rel=1e-8)
+    # The PDE's factors 2 and 4 (a Dirichlet-Neumann axis pi^2/4, Dirichlet-Dirichlet pi^2).
+    assert abs(study.series['adjacent factor'][-1] - 2) < 0.01
+    opposite = study.series['opposite factor']
+    assert abs(opposite[-1] - 4) < abs(opposite[0] - 4) < 0.7      # an O(1/sqrt(N)) approach
+    row = study.comparisons[0]
+    # The corollary's length unit is sqrt(N) + 1: the formula lies above the exact margin.
+    assert row.relative_difference > 0
+    assert any(f"{row.relative_difference:+.2%}" in note for note in study.notes)
+
+
+def test_disturbance_study_shows_both_eps_of_the_caption():
+    study = lp.disturbance_study([3, 4])
+    assert study.parameters['eps'] == 0.0001 and study.parameters['eps (+-10 %)'] == 0.001
+    name = '2D mistuned, eps = 0.001 (+-10%)'
+    f = lc.lattice_formation((4, 3), k0=0.01, b0=0.05, eps=0.001)
+    assert study.series[name][0] == pytest.approx(float(lc.hinfnorm(f)[0]), rel=1e-9)
+    assert any('+-10 %' in note and '0.0001' in note for note in study.notes)
+
+
+def test_simulation_pairs_share_their_time_axis():
+    study = lp.simulation_study(points=201)
+    for pair in study.parameters['time axes']:
+        times = [study.series[name].time for name in pair]
+        assert np.array_equal(times[0], times[1])
+    for row in study.comparisons:
+        assert row.computed == pytest.approx(row.predicted, rel=0.05), row.quantity

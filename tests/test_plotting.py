@@ -154,3 +154,16 @@ def test_error_plot_labels_velocity_outputs():
     response = ct.initial_response(sys, np.linspace(0, 5, 11), np.ones(sys.nstates))
     cplt = lc.error_plot(response)
     assert 'dot' in cplt.axes[0, 0].get_ylabel()
+
+
+def test_margin_plot_formula_takes_its_series_colour():
+    import matplotlib.pyplot as plt
+    _, ax = plt.subplots()
+    N = np.array([25.0, 100.0, 400.0])
+    first = lc.margin_plot(N, 1.0 / N, formula=lambda n: 1.1 / n, ax=ax, color='C3')
+    second = lc.margin_plot(N, 2.0 / N, formula=lambda n: 2.1 / n, ax=ax)
+    for cplt in (first, second):
+        points, formula = cplt.lines[0, 0]
+        assert formula.get_color() == points.get_color()
+    assert first.lines[0, 0][0].get_color() != second.lines[0, 0][0].get_color()
+    plt.close(ax.figure)
