@@ -150,6 +150,58 @@ def _perturbation(study):
     return figure
 
 
+def _bounded_margin(study):
+    figure, (ax, bx) = _figure(2)
+    n1 = study.series['n1']
+    rate = study.laws[0].predicted
+    for index, D in enumerate(('1D', '2D')):
+        color = f"C{index}"
+        bx.semilogy(n1 - 1, study.series[f'hinf {D}'], 'o' if D == '1D' else 's', color=color,
+                    mfc='none' if D == '2D' else None,
+                    label=f"{D}: fitted rate {study.laws[index].fitted:.4f}")
+        ax.plot(n1 - 1, study.series[f'margin {D}'], 'o-' if D == '1D' else 's--', color=color,
+                mfc='none' if D == '2D' else None, label=f"{D} margin (exact)")
+    good = np.isfinite(study.series['hinf 1D'])
+    anchor = np.flatnonzero(good)[-1]
+    bx.semilogy(n1 - 1, study.series['hinf 1D'][anchor] * np.exp(rate * (n1 - n1[anchor])), '-',
+                color='C3', label=f"predicted rate {rate:.4f}")
+    bx.semilogy(n1 - 1, study.series['hinf 1D, eps below'], '^-', color='C2',
+                label=f"1D, eps = {study.parameters['eps below']:g} (below threshold)")
+    ax.plot(n1 - 1, study.series['margin limit'], ':', color='k',
+            label='asymmetric_margin_limit')
+    ax.set_ylim(0, 1.2 * float(np.nanmax(study.series['margin 1D'])))
+    ax.set_ylabel('stability margin $S$')
+    bx.set_ylabel('$\\|G_{we}\\|_\\infty$')
+    for axis in (ax, bx):
+        axis.set_xlabel('vehicles along $x_1$, $n_1 - 1$ ($= N$ in 1-D, $\\sqrt{N}$ in 2-D)')
+        axis.grid(True, which='both', alpha=0.3)
+        axis.legend(fontsize='small')
+    ax.set_title(f"eps = {study.parameters['eps']:g}", fontsize='small')
+    return figure
+
+
+def _coherence(study):
+    figure, (ax, bx) = _figure(2)
+    for index, D in enumerate((1, 2, 3)):
+        N, V = study.series[f'N, {D}D'], study.series[f'V, {D}D']
+        ax.loglog(N, V, 'o-', color=f"C{index}", label=f"{D}D")
+        if D > 1:
+            # Linear V against log N: the 2-D law is a straight line, the 3-D one a plateau.
+            bx.semilogx(N, V, 'o', color=f"C{index}", label=f"{D}D (exact)")
+    N2, N3 = study.series['N, 2D'], study.series['N, 3D']
+    law = study.laws[1]
+    bx.semilogx(N2, study.series['V, 2D'][-1] + law.predicted * np.log(N2 / N2[-1]), '-',
+                color='C1', label='2D: slope 1/(8 pi k0 b0) in log N')
+    bx.semilogx(N3, study.series['V, 3D limit'], '-', color='C2', label='3D: W/(4 k0 b0)')
+    ax.set_ylabel('$\\|G_{we}\\|_2^2 / N$')
+    bx.set_ylabel('$\\|G_{we}\\|_2^2 / N$ (linear scale)')
+    for axis in (ax, bx):
+        axis.set_xlabel('number of vehicles $N$')
+        axis.grid(True, which='both', alpha=0.3)
+        axis.legend(fontsize='small')
+    return figure
+
+
 def _large_scale(study):
     figure, (ax, bx) = _figure(2)
     margin_plot(study.series['N (2D)'], study.series['2D symmetric'], label='2D symmetric',
@@ -187,7 +239,8 @@ def _log_ticks(ax):
 _DRAW = {'aspect_ratio': _aspect_ratio, 'eigenvalue_comparison': _eigenvalues,
          'margin_trend': _margin_trend, 'mistuning': _mistuning, 'perturbation': _perturbation,
          'simulation': _simulation,
-         'disturbance': _disturbance, 'boundary': _boundary, 'large_scale': _large_scale}
+         'disturbance': _disturbance, 'boundary': _boundary, 'large_scale': _large_scale,
+         'bounded_margin': _bounded_margin, 'coherence': _coherence}
 
 
 def study_figure(study):

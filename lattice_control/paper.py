@@ -692,6 +692,18 @@ STUDIES = {
 }
 
 
+# The follow-up literature's studies (lattice_control.literature) join the report after the
+# paper's own; literature imports this module's Comparison, hence the import here.
+from . import literature as _literature  # noqa: E402
+
+for _preset, _sizes in ((DEFAULT, _literature.DEFAULT), (FULL, _literature.FULL),
+                        (TINY, _literature.TINY)):
+    _preset.update(_sizes)
+STUDIES['bounded_margin'] = (_literature.bounded_margin_study,
+                             {'lengths': 'bounded_lengths', 'slycot_max': 'bounded_slycot_max'})
+STUDIES['coherence'] = (_literature.coherence_study, {'sides': 'coherence_sides'})
+
+
 def analysis_point(analysis, shape, k0, b0, eps=0.0, references='x1+'):
     """One sweep point: the margin or H-infinity norm of a lattice formation, as a record.
 

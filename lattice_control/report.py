@@ -42,13 +42,20 @@ CAPTIONS = {
                 "the all-Dirichlet margin with 2 pi^2 k0/(b0 N), and the mistuned one at a "
                 "fixed eps with its corollary. The cases are the paper's "
                 f"Fig. {FIGURE_NUMBERS['bc']}(b) and (c).",
+    'bounded_margin': "Left: the exact margin of 1-D platoons and square 2-D lattices with "
+                      "Theorem 2's gains at a fixed eps, with its size-independent limit; "
+                      "right: ||G_we||_inf on a log scale against the vehicles along x1, "
+                      "with the predicted growth rate and a sub-threshold eps for contrast.",
+    'coherence': "Left: the exact per-vehicle variance ||G_we||_2^2/N for D = 1, 2, 3 "
+                 "(log-log), with the 2-D log N law and the 3-D limit; right: the same "
+                 "relative to its value at the largest N.",
     'large_scale': "Left: exact margins of square 2-D (symmetric and mistuned) and cubic 3-D "
                    "lattices up to N ~ 10^9; right: the H2 norm squared per vehicle against "
                    "N in 1-D, 2-D and 3-D.",
 }
 
 #: What the fitted slopes of a study's series are slopes of (default: the margin S).
-SLOPE_QUANTITIES = {'disturbance': 'log ||G_we||_inf',
+SLOPE_QUANTITIES = {'disturbance': 'log ||G_we||_inf', 'bounded_margin': 'log ||G_we||_inf',
                     'perturbation': 'log dS/deps (and log of the relative error)'}
 
 
@@ -93,6 +100,8 @@ def study_markdown(study, figure_name=None):
     str
     """
     lines = [f"## {study.title}", '']
+    if getattr(study, 'source', ''):
+        lines += [f"Source: {study.source}.", '']
     parameters = ', '.join(f"{key} = {value}" for key, value in study.parameters.items()
                            if key != 'N')
     if parameters:
@@ -131,6 +140,10 @@ def study_markdown(study, figure_name=None):
                 lines.append(f"| {_cell(name)} | {slope:.3f} |")
         lines.append('')
     lines += [f"- {note}" for note in notes]
+    checks = getattr(study, 'checks', [])
+    if checks:
+        lines += ['', 'Independent checks:', '']
+        lines += [f"- {check}" for check in checks]
     lines.append('')
     return '\n'.join(lines)
 
