@@ -103,7 +103,7 @@ DEFAULT = {'bounded_lengths': [11, 21, 31, 41], 'bounded_slycot_max': 31,
 #: Larger sizes (``--full``): the norm as long as it stays accurate (certified), the
 #: variance up to ``N = 10^9`` in 2-D and 3-D (``10^7`` in 1-D, whose exact value is also
 #: the closed form ``(N + 1)/(4 k0 b0)``).
-FULL = {'bounded_lengths': [11, 21, 31, 41, 51, 61, 71, 81, 91, 101, 121],
+FULL = {'bounded_lengths': [21, 41, 61, 71, 81, 91, 101, 121],
         'bounded_slycot_max': 61,
         'coherence_sides': {1: [10, 100, 1000, 10 ** 4, 10 ** 5, 10 ** 6, 10 ** 7],
                             2: [30, 100, 300, 1000, 3000, 10 ** 4, 31623],
@@ -197,11 +197,12 @@ def bounded_margin_study(lengths=None, *, k0=0.01, b0=0.05, eps=0.005, eps_below
             f"log ||G_we||_inf, {D}",
             'exponential growth in N for asymmetric bidirectional control (Herman et al.); '
             'rate per node: hinf_growth_rate (pseudospectra of the Toeplitz operator)',
-            'slope of log ||G_we||_inf against n1', rate, fitted, x[-3:].astype(int).tolist()))
+            'slope of log ||G_we||_inf against n1', rate, fitted,
+            [int(n - 1) ** (1 if D == '1D' else 2) for n in x[-3:]]))
     study.laws.append(Law(
         'margin, 1D', 'bounded away from zero uniformly in N (Hao and Barooah): the limit '
         'asymmetric_margin_limit', 'margin at the largest n1', limit,
-        float(series['margin 1D'][-1]), [int(lengths[-1])]))
+        float(series['margin 1D'][-1]), [int(lengths[-1]) - 1]))
     study.comparisons = [
         _row(law) for law in study.laws]
     good = np.isfinite(series['hinf 1D, eps below'])

@@ -6,8 +6,9 @@ formula beside the exact value with their relative difference.  The command line
 (``lattice-control reproduce``) and the notebooks draw and tabulate these; nothing here
 plots.
 
-:data:`DEFAULT` sizes finish in 10 to 20 seconds on a 2-core machine; :data:`FULL` uses the
-paper's sizes (and more: the exact methods reach ``N = 10^9``).
+:data:`DEFAULT` sizes finish in 20 to 30 seconds on a shared 2-core machine (figures included);
+:data:`FULL` uses the paper's sizes (and more: the exact methods reach ``N = 10^9``) in about
+two minutes.
 """
 
 import dataclasses
@@ -121,7 +122,7 @@ class Study:
                 f"comparisons, slopes {', '.join(self.slopes) or 'none'}>")
 
 
-#: Sizes of the default run (10 to 20 seconds on two cores, figures included).
+#: Sizes of the default run (20 to 30 seconds on a shared 2-core machine, figures included).
 DEFAULT = {
     'aspect_sides': [5, 10, 15, 20, 25, 50, 100, 200, 400],
     'square_sides': [5, 10, 15, 20, 25, 40, 60],
@@ -140,7 +141,7 @@ FULL = {
     'eigen_shape': (26, 25), 'eigen_count': 60, 'pde_basis': 16,
     'hinf_sides': [5, 10, 15, 20, 25, 50, 100],
     'boundary_sides': [10, 20, 40, 80, 160, 320, 640, 1280],
-    'perturbation_sides': [10, 20, 40, 80, 160, 320, 640],
+    'perturbation_sides': [10, 20, 40, 80, 160, 320],
     'simulation_points': 2001, 'large_sides': [1000, 10000, 31623, 100000],
 }
 
