@@ -7,8 +7,8 @@ formula beside the exact value with their relative difference.  The command line
 plots.
 
 :data:`DEFAULT` sizes finish in 20 to 30 seconds on a shared 2-core machine (figures included);
-:data:`FULL` uses the paper's sizes (and more: the exact methods reach ``N = 10^9``) in about
-two minutes.
+:data:`FULL` uses the paper's sizes (and more: the exact methods reach ``N = 10^9``) in
+one to two minutes.
 """
 
 import dataclasses
