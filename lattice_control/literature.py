@@ -114,7 +114,8 @@ TINY = {'bounded_lengths': [11, 16, 21], 'bounded_slycot_max': 11,
 
 
 def _fit_linear(x, y, tail=3):
-    """Slope of ``y`` against ``x`` by least squares over the last `tail` points."""
+    """Slope of ``y`` against ``x`` by least squares over the last `tail` points (``V`` against
+    ``log N``: :func:`lattice_control.fitting.fitted_slope` fits ``log y`` only)."""
     x, y = np.asarray(x, dtype=float)[-tail:], np.asarray(y, dtype=float)[-tail:]
     if x.size < 2:
         return math.nan     # no trend from fewer than two accurate values
@@ -191,8 +192,9 @@ def bounded_margin_study(lengths=None, *, k0=0.01, b0=0.05, eps=0.005, eps_below
                 'margin limit': np.full(n1.size, limit), **series})
     for D in ('1D', '2D'):
         good = np.isfinite(series[f'hinf {D}'])
-        x, y = n1[good], np.log(series[f'hinf {D}'][good])
-        fitted = _fit_linear(x, y)
+        x, y = n1[good], series[f'hinf {D}'][good]
+        # The rate r of ||G_we||_inf ~ C exp(r n1); no trend from fewer than two values.
+        fitted = fitted_slope(x, y, tail=3, scale='semilog') if x.size >= 2 else math.nan
         study.laws.append(Law(
             f"log ||G_we||_inf, {D}",
             'exponential growth in N for asymmetric bidirectional control (Herman et al.); '
