@@ -326,7 +326,7 @@ def dirichlet_symmetric_margin(N, k0, b0):
     -----
     Regime: ``N -> infinity``.  The PDE's least eigenvalue is ``2 pi^2 k0 / (sqrt(N) + 1)^2``
     (its length unit is ``n - 1 = sqrt(N) + 1`` spacings), so against the exact discrete margin
-    the formula errs by about ``-2/sqrt(N)`` relative (``O(1/N^(3/2))`` absolute), not by
+    the formula lies above it by about ``2/sqrt(N)`` relative (``O(1/N^(3/2))`` absolute), not by
     the printed ``O(1/N^2)``.  Against Corollary 1 (``D = 2``) it is 8 times larger: that
     factor is the limit ``N -> infinity`` of the exact ratio, which approaches it like
     ``8 (1 - 1/sqrt(N))``.
