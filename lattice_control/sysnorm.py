@@ -96,7 +96,11 @@ the test runs on one; structured case (b) tests its 1-D block of order ``2 n_a``
 Accuracy.  LU with pivoting is backward stable, so ``"sparse"`` and ``"slycot"`` (which
 also start from the assembled ``L``, whose row sums carry rounding errors ``~ eps k0``)
 lose about ``eps * kappa`` relative accuracy, ``kappa = gain * ||L||``; mistuned platoons
-whose gains point away from the reference reach ``kappa ~ 1e13`` at 20 vehicles.  The
+whose gains point away from the reference reach ``kappa ~ 1e13`` at 20 vehicles.
+``"slycot"`` (AB13DD) also decides by eigenvalues of a Hamiltonian matrix whether a level
+is crossed, which in stiff formations (damping far above the margin) costs about
+``eps ||A|| / margin`` relative: 2e-9 against 40-digit mpmath on a 5 x 2 lattice with
+``k0 = 1``, ``b0 = 3980``, above the 1e-10 it is asked for.  The
 1-D blocks of ``"structured"`` are factored without pivoting in the row-sum
 parametrisation of :func:`lattice_control._spectral.ldl_factor` (all terms positive at
 ``w = 0``), which keeps full relative accuracy there: checked against exact rational

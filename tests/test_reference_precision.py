@@ -333,6 +333,11 @@ def norm_failures(case, formation, which, method, ordinary=False):
             # Documented (sysnorm): about u kappa relative, kappa = gain ||L||_inf.
             tolerance = max(tolerance, 100 * UNIT_ROUNDOFF * reference
                             * np.abs(case.L).sum(axis=1).max())
+        if method == 'slycot':
+            # Documented (sysnorm): AB13DD's imaginary-axis eigenvalue tests of the Hamiltonian
+            # lose about u ||A|| / margin in stiff formations (heavy damping, slow modes).
+            tolerance = max(tolerance, 10 * UNIT_ROUNDOFF * np.abs(case.A).sum(axis=1).max()
+                            / float(case.margin()))
         if not abs(gain / reference - 1) <= tolerance:
             return [f"hinf {method}: gain {gain!r}, reference {reference!r} (relative error "
                     f"{abs(gain / reference - 1):.3g})"]
