@@ -32,10 +32,11 @@ def label(prefix, vehicle, coordinate, spatial_dim):
     return f"{prefix}[{vehicle}{suffix}]"
 
 
-def signal_labels(N, inputs, outputs, velocity, spatial_dim):
+def signal_labels(N, inputs, outputs, velocity, spatial_dim, state_kinds=('p', 'v')):
     """``(states, inputs, outputs)`` labels of a formation model, in ``StateSpace`` order.
 
-    Coordinate by coordinate: ``p`` of every vehicle then ``v``; ``w`` of the disturbed
+    Coordinate by coordinate: ``p`` of every vehicle then ``v`` (then the further state
+    `state_kinds` of the model: ``a``, ``d0``, ...); ``w`` of the disturbed
     vehicles `inputs`; ``e`` of the observed vehicles `outputs`, then ``edot`` with
     `velocity`.
     """
@@ -46,7 +47,7 @@ def signal_labels(N, inputs, outputs, velocity, spatial_dim):
     for c in range(spatial_dim):
         # The suffix of label(), formed once per coordinate (N may be thousands).
         suffix = '' if spatial_dim == 1 else f",{c}"
-        states += [f"{kind}[{i}{suffix}]" for kind in ('p', 'v') for i in range(N)]
+        states += [f"{kind}[{i}{suffix}]" for kind in state_kinds for i in range(N)]
         input_names += [f"w[{i}{suffix}]" for i in inputs]
         output_names += [f"{kind}[{i}{suffix}]" for kind in kinds for i in outputs]
     return states, input_names, output_names
@@ -159,10 +160,17 @@ class Model:
         return self.n_inputs_per_coordinate == 0 or self.n_outputs_per_coordinate == 0
 
     @property
+    def state_kinds(self):
+        """The formation's state prefixes (``('p', 'v')`` for the paper's model)."""
+        from ._dynamics import state_kinds
+        return state_kinds(self.formation)
+
+    @property
     def nstates(self):
+        """States of the model (a delay formation's without Pade states)."""
         if self.foreign:
             return self.state_space().nstates
-        return 2 * self.N * self.spatial_dim
+        return len(self.state_kinds) * self.N * self.spatial_dim
 
     @property
     def ninputs(self):
@@ -204,7 +212,7 @@ class Model:
         if self.foreign:
             return list(self.state_space().state_labels)
         return [label(kind, i, c, self.spatial_dim) for c in range(self.spatial_dim)
-                for kind in ('p', 'v') for i in range(self.N)]
+                for kind in self.state_kinds for i in range(self.N)]
 
     @property
     def input_labels(self):
@@ -239,9 +247,23 @@ class Model:
         return self._ss
 
 
+def _check_model(formation, models, analysis):
+    """Refuse a formation whose vehicle or controller model `analysis` does not handle."""
+    handled = formation.is_classic if models is None else models(formation)
+    if not handled:
+        from ._dynamics import model_text
+        from .exceptions import MethodNotApplicableError
+        raise MethodNotApplicableError(
+            f"{analysis} does not handle this formation's model ({model_text(formation)[2:]}); "
+            "convert it with lattice_control.formation_to_ss(formation) (pade_order=... for a "
+            "delay) and use python-control's functions on that StateSpace, or the analyses "
+            "that handle it (see lattice_control._dynamics)")
+
+
 def resolve(sys, *, name='sys', systems=(ct.StateSpace,),
             expected='a lattice_control.Formation or a control.StateSpace',
-            disturbance_vehicles=None, velocity_outputs=None, spatial_dim=None):
+            disturbance_vehicles=None, velocity_outputs=None, spatial_dim=None,
+            models=None, analysis='this analysis'):
     """The :class:`Model` of `sys`.
 
     Parameters
@@ -259,16 +281,26 @@ def resolve(sys, *, name='sys', systems=(ct.StateSpace,),
         one coordinate); a package ``StateSpace`` fixes them, so giving them is a TypeError,
         and so is giving them with a foreign system.
 
+    models : callable, optional
+        ``models(formation)`` is True for the vehicle and controller models (see
+        :mod:`lattice_control._dynamics`) the analysis handles; None: the paper's model only
+        (:attr:`Formation.is_classic`).  Any other is refused before any work.
+    analysis : str
+        What the analysis is called, for that refusal.
+
     Raises
     ------
     TypeError
         For an object that is none of these, or options that do not apply.
     ValueError
         For invalid options.
+    MethodNotApplicableError
+        For a formation whose model the analysis does not handle (see `models`).
     """
     options = {'disturbance_vehicles': disturbance_vehicles,
                'velocity_outputs': velocity_outputs, 'spatial_dim': spatial_dim}
     if isinstance(sys, Formation):
+        _check_model(sys, models, analysis)
         N = sys.N
         Ds = 1 if spatial_dim is None else spatial_dim
         if isinstance(Ds, (bool, np.bool_)) or not isinstance(Ds, numbers.Integral) or Ds < 1:
@@ -280,7 +312,11 @@ def resolve(sys, *, name='sys', systems=(ct.StateSpace,),
         return Model(sys, sys, inputs, None, velocity, int(Ds), 'formation')
     given = [key for key, value in options.items() if value is not None]
     model = package_model(sys)
+    if model is not None and model.pade_order is not None:
+        # A Pade approximation of a delay formation: analysed as what it is, its matrices.
+        model = None
     if model is not None:
+        _check_model(model.formation, models, analysis)
         if given:
             raise TypeError(
                 f"{', '.join(given)} cannot be given with a StateSpace: its model fixes them; "

@@ -68,7 +68,25 @@ class Formation:
     ----------
     graph : Lattice or InformationGraph
     gains : Gains or GraphGains
-        Gains defined on the same graph.
+        Gains defined on the same graph: the relative position gains ``k_(i,j)`` and the
+        absolute velocity damping ``b_i``.
+    velocity : {'absolute', 'relative', 'mixed'}, optional
+        The velocity feedback: ``'absolute'`` (the paper's, ``-b_i v_i``), ``'relative'``
+        (per-edge relative velocity gains ``b_(i,j)`` alone; ``gains.damping`` is not used)
+        or ``'mixed'`` (both).  See :mod:`lattice_control._dynamics` for the closed loop.
+    velocity_gains : Gains, GraphGains or float, optional
+        The relative velocity gains ``b_(i,j)`` (required by ``'relative'`` and
+        ``'mixed'``): a gains object on the same graph, of which only the edge gains are
+        used, or one positive value for every edge.
+    lag : float or array_like, optional
+        Actuator time constants ``tau_i > 0`` (``tau a' + a = u``; states ``[p; v; a]``),
+        one value or one per node (shaped like the lattice, or ``(num_nodes,)`` for a
+        graph).  None: no lag.
+    delay : float, optional
+        A uniform delay ``h >= 0`` (None or 0: none).
+    delay_on : {'relative', 'feedback'}, optional
+        What the delay acts on: the relative measurements (default) or the whole feedback,
+        absolute damping included.
 
     Attributes
     ----------
@@ -76,6 +94,9 @@ class Formation:
         Number of real vehicles.
     lattice : Lattice or InformationGraph
         The information graph (named ``lattice`` because it usually is one).
+    velocity, velocity_gains, lag, delay, delay_on
+        The model options (``lag`` in its compact broadcastable shape, ``delay`` None when
+        there is none).
 
     Warns
     -----
@@ -98,7 +119,8 @@ class Formation:
     <Formation 4 lattice, N=3 vehicles, references x1+, gains mistuned(k0=1, b0=0.5, eps=0.25, axis=0)>
     """
 
-    def __init__(self, graph, gains):
+    def __init__(self, graph, gains, *, velocity='absolute', velocity_gains=None, lag=None,
+                 delay=None, delay_on='relative'):
         if not isinstance(graph, (Lattice, InformationGraph)):
             raise TypeError("graph must be a lattice_control.Lattice or InformationGraph, "
                             f"got {type(graph).__name__}")
@@ -117,6 +139,10 @@ class Formation:
         self.lattice = graph
         self.gains = gains
         self.N = graph.N
+        from . import _dynamics
+        (self.velocity, self.velocity_gains, self._velocity_part, self.lag, self.delay,
+         self.delay_on) = _dynamics.check_model(self, velocity, velocity_gains, lag, delay,
+                                                delay_on)
         if not self.is_grounded:
             warnings.warn(
                 "some vehicles are connected to no reference vehicle: the formation is not "
@@ -127,6 +153,49 @@ class Formation:
     @property
     def is_lattice(self):
         return isinstance(self.lattice, Lattice)
+
+    @property
+    def is_classic(self):
+        """True for the paper's model: absolute velocity damping, no lag, no delay."""
+        return self.velocity == 'absolute' and self.lag is None and self.delay is None
+
+    @property
+    def velocity_laplacian(self):
+        """The grounded Laplacian ``L_v`` of the relative velocity gains, or None."""
+        return None if self._velocity_part is None else self._velocity_part.laplacian
+
+    @property
+    def velocity_axis_operators(self):
+        """The 1-D operators whose Kronecker sum is ``L_v`` (see :meth:`axis_operators`)."""
+        if self._velocity_part is None:
+            return None
+        return self._velocity_part.axis_operators()
+
+    @functools.cached_property
+    def lag_times(self):
+        """The actuator time constants ``tau_i`` of the vehicles, shape (N,), or None."""
+        if self.lag is None:
+            return None
+        return self._per_vehicle(self.lag)
+
+    @functools.cached_property
+    def uniform_lag(self):
+        """The common ``tau`` when every vehicle has the same one, else None (also no lag)."""
+        if self.lag is None:
+            return None
+        if self.lag.size == 1:
+            return float(self.lag.reshape(-1)[0])
+        values = self.lag_times
+        return float(values[0]) if np.all(values == values[0]) else None
+
+    def _per_vehicle(self, compact):
+        """A compact per-node array (lattice-broadcastable or per node) on the vehicles."""
+        if compact.size == 1:
+            return np.full(self.N, float(compact.reshape(-1)[0]))
+        if self.is_lattice:
+            return np.broadcast_to(compact, self.lattice.shape).reshape(-1)[
+                self.lattice.vehicle_nodes].copy()
+        return np.asarray(compact).reshape(-1)[self.lattice.vehicle_nodes].copy()
 
     @property
     def is_separable(self):
@@ -141,8 +210,11 @@ class Formation:
     def uniform_damping(self):
         """The common damping ``b0`` if every vehicle has the same ``b_i``, else None.
 
-        The damping of reference vehicles enters no equation and is not compared.
+        The damping of reference vehicles enters no equation and is not compared.  With
+        relative velocity feedback alone (``velocity='relative'``) it is 0.
         """
+        if self.velocity == 'relative':
+            return 0.0
         common = self.gains.uniform_damping
         if common is not None or not self.is_lattice:
             return common
@@ -297,7 +369,12 @@ class Formation:
 
     @functools.cached_property
     def damping(self):
-        """The damping gains ``b_i`` of the vehicles, shape (N,)."""
+        """The absolute damping gains ``b_i`` of the vehicles, shape (N,).
+
+        Zero with relative velocity feedback alone (``velocity='relative'``).
+        """
+        if self.velocity == 'relative':
+            return np.zeros(self.N)
         if self.is_lattice:
             full = self.gains.damping
             if full.size == 1:
@@ -306,8 +383,19 @@ class Formation:
                 self.lattice.vehicle_nodes].copy()
         return self.gains.damping[self.lattice.vehicle_nodes].copy()
 
-    def state_matrix(self):
-        """The sparse closed-loop matrix ``A = [[0, I], [-L, -diag(b)]]`` (2N x 2N CSR)."""
+    def state_matrix(self, *, pade_order=None):
+        """The sparse closed-loop matrix ``A = [[0, I], [-L, -diag(b)]]`` (2N x 2N CSR).
+
+        For the other models (:attr:`is_classic` False) the state matrix of
+        :mod:`lattice_control._dynamics`: ``[p; v]``, ``[p; v; a]`` with actuator lag, and
+        ``pade_order`` Pade states per vehicle for a delay (which needs `pade_order`).
+        """
+        if not self.is_classic:
+            from . import _dynamics
+            return _dynamics.state_matrix(self, pade_order)
+        if pade_order is not None:
+            raise ValueError("pade_order applies to a formation with a delay; this one has "
+                             "none")
         identity = sp.identity(self.N, format='csr')
         return sp.block_array([[None, identity], [-self.laplacian, sp.diags_array(-self.damping)]],
                               format='csr')
@@ -356,26 +444,42 @@ class Formation:
                     f"{self.lattice._references_text()}"
         else:
             where = f"graph of {self.lattice.num_nodes} nodes, N={self.N} vehicles"
-        return f"<Formation {where}, gains {self.gains.description}>"
+        from . import _dynamics
+        model = _dynamics.model_text(self)
+        return f"<Formation {where}, gains {self.gains.description}{model}>"
 
     def _repr_html_(self):
         from ._display import formation_html
         return formation_html(self)
 
 
-def lattice_formation(shape, *, k0, b0, eps=0.0, references='x1+', axis=0):
+def lattice_formation(shape, *, k0, b0, eps=0.0, references='x1+', axis=0,
+                      velocity='absolute', bv0=None, eps_v=0.0, lag=None, delay=None,
+                      delay_on='relative'):
     """A lattice formation with the paper's symmetric (``eps = 0``) or mistuned gains.
 
     Parameters
     ----------
     shape : int or sequence of int
     k0, b0 : float
-        Nominal proportional and damping gains, in :data:`lattice_control.GAIN_RANGE`.
+        Nominal proportional and velocity gains, in :data:`lattice_control.GAIN_RANGE`.
+        ``b0`` is the absolute damping ``b_i`` with ``velocity='absolute'`` or ``'mixed'``,
+        and the relative velocity gain ``b_(i,j)`` with ``velocity='relative'``.
     eps : float, optional
         Mistuning of Theorem 2 along `axis` (``0 <= eps < k0``); 0 gives symmetric gains.
     references : see :class:`Lattice`
     axis : int, optional
         The mistuned axis (checked even when ``eps = 0``).
+    velocity : {'absolute', 'relative', 'mixed'}, optional
+        The velocity feedback (see :class:`Formation`).
+    bv0 : float, optional
+        The relative velocity gain of ``velocity='mixed'`` (required there, refused
+        otherwise).
+    eps_v : float, optional
+        Mistuning of the relative velocity gains along `axis` (``b_(i,j) = bv +- eps_v``,
+        ``0 <= eps_v < bv``).
+    lag, delay, delay_on : optional
+        Actuator lag and delay (see :class:`Formation`).
 
     Returns
     -------
@@ -388,13 +492,40 @@ def lattice_formation(shape, *, k0, b0, eps=0.0, references='x1+', axis=0):
     >>> import lattice_control as lc
     >>> lc.lattice_formation((1001, 1000), k0=0.01, b0=0.5, eps=0.001)
     <Formation 1001 x 1000 lattice, N=1000000 vehicles, references x1+, gains mistuned(k0=0.01, b0=0.5, eps=0.001, axis=0)>
+
+    Relative velocity feedback with an actuator lag:
+
+    >>> lc.lattice_formation(10, k0=1.0, b0=0.5, velocity='relative', lag=0.1)
+    <Formation 10 lattice, N=9 vehicles, references x1+, gains symmetric(k0=1, b0=0.5), velocity relative symmetric(b=0.5), lag tau=0.1>
     """
     lattice = Lattice(shape, references=references)
     k0, b0 = check_gain('k0', k0), check_gain('b0', b0)
     eps = check_eps(k0, eps)
     axis = check_axis(axis, lattice)
+    if velocity not in ('absolute', 'relative', 'mixed'):
+        raise ValueError(f"velocity must be 'absolute', 'relative' or 'mixed', got "
+                         f"velocity={velocity!r}")
+    if velocity == 'mixed':
+        if bv0 is None:
+            raise ValueError("velocity='mixed' needs bv0, the relative velocity gain")
+        bv = check_gain('bv0', bv0)
+    else:
+        if bv0 is not None:
+            raise ValueError(f"bv0 applies to velocity='mixed' only (with "
+                             f"velocity={velocity!r}, b0 is the "
+                             f"{'relative velocity gain' if velocity == 'relative' else 'absolute damping'})")
+        bv = b0
     if eps == 0:
         gains = symmetric_gains(lattice, k0, b0)
     else:
         gains = mistuned_gains(lattice, k0, b0, eps, axis=axis)
-    return Formation(lattice, gains)
+    velocity_gains = None
+    if velocity != 'absolute':
+        eps_v = check_eps(bv, eps_v)
+        velocity_gains = (symmetric_gains(lattice, bv, bv) if eps_v == 0
+                          else mistuned_gains(lattice, bv, bv, eps_v, axis=axis))
+    elif eps_v:
+        raise ValueError("eps_v mistunes relative velocity gains: it needs "
+                         "velocity='relative' or 'mixed'")
+    return Formation(lattice, gains, velocity=velocity, velocity_gains=velocity_gains, lag=lag,
+                     delay=delay, delay_on=delay_on)

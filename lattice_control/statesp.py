@@ -133,6 +133,8 @@ class FormationModel:
     # Whether every vehicle is disturbed / observed, decided once when the system is built.
     _full_inputs: bool = False
     _full_outputs: bool = False
+    #: The Pade order of a delay formation's approximation (None: the model is exact).
+    pade_order: object = None
 
     def __repr__(self):
         return (f"<FormationModel of {self.formation!r}: {len(self.disturbance_vehicles)} "
@@ -155,7 +157,8 @@ def _freeze(sys):
 
 
 def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=None,
-                    output_vehicles=None, spatial_dim=1, name=None, max_states=None):
+                    output_vehicles=None, spatial_dim=1, name=None, max_states=None,
+                    pade_order=None):
     """Convert a formation to a python-control ``StateSpace`` with disturbance inputs.
 
     Parameters
@@ -175,6 +178,12 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
         `` (2)``, `` (3)``, ... appended to later systems of the same shape).
     max_states : int, optional
         Refuse to build more states than this (default, None: :data:`DENSE_MAX_STATES`).
+    pade_order : int, optional
+        For a formation with a delay (required there, refused otherwise): the order of the
+        Pade approximation of ``e^{-s h}`` on every vehicle's delayed signal, ``pade_order``
+        more states per vehicle (``d0[i]``, ...).  The system is then an approximation:
+        the analyses treat it as any python-control system (through its matrices), while
+        the Formation itself is analysed exactly.
 
     Integer arguments accept integral values of any numeric type (``2.0``,
     ``np.int64(2)``), but not booleans.
@@ -209,8 +218,11 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
     velocity_outputs = check_flag('velocity_outputs', velocity_outputs)
     if name is not None and not isinstance(name, str):
         raise TypeError(f"name must be a string or None, got name={name!r}")
+    from . import _dynamics
+    pade_order = _dynamics.check_pade_order(formation, pade_order)
+    kinds = _dynamics.state_kinds(formation, pade_order)
     N = formation.N
-    states = 2 * N * spatial_dim
+    states = len(kinds) * N * spatial_dim
     if states > max_states:
         gigabytes = states ** 2 * 8 / 1e9
         raise FormationTooLargeError(
@@ -227,21 +239,26 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
             "disturbance_vehicles=[] with a single output is a system python-control cannot "
             "represent (a 1 x 0 D matrix); give disturbance_vehicles at least one vehicle")
 
-    laplacian = formation.laplacian.toarray()
-    A1 = np.zeros((2 * N, 2 * N))
-    A1[:N, N:] = np.eye(N)
-    A1[N:, :N] = -laplacian
-    A1[N:, N:] = -np.diag(formation.damping)
-    B1 = np.zeros((2 * N, inputs.size))
+    if formation.is_classic:
+        laplacian = formation.laplacian.toarray()
+        A1 = np.zeros((2 * N, 2 * N))
+        A1[:N, N:] = np.eye(N)
+        A1[N:, :N] = -laplacian
+        A1[N:, N:] = -np.diag(formation.damping)
+    else:
+        A1 = formation.state_matrix(pade_order=pade_order).toarray()
+    n1 = A1.shape[0]
+    B1 = np.zeros((n1, inputs.size))
     B1[N + inputs, np.arange(inputs.size)] = 1.0
     rows = outputs.size * (2 if velocity_outputs else 1)
-    C1 = np.zeros((rows, 2 * N))
+    C1 = np.zeros((rows, n1))
     C1[np.arange(outputs.size), outputs] = 1.0
     if velocity_outputs:
         C1[outputs.size + np.arange(outputs.size), N + outputs] = 1.0
 
     state_names, input_names, output_names = signal_labels(N, inputs, outputs,
-                                                           velocity_outputs, spatial_dim)
+                                                           velocity_outputs, spatial_dim,
+                                                           kinds)
     if spatial_dim > 1:
         eye = np.eye(spatial_dim)
         A, B, C = np.kron(eye, A1), np.kron(eye, B1), np.kron(eye, C1)
@@ -254,7 +271,7 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
     every = np.arange(N)
     model = FormationModel(formation, inputs, outputs, bool(velocity_outputs),
                            int(spatial_dim), _freeze(sys), np.array_equal(inputs, every),
-                           np.array_equal(outputs, every))
+                           np.array_equal(outputs, every), pade_order)
     sys._lattice_control_model = model
     return sys
 
