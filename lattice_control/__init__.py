@@ -11,7 +11,7 @@ Information graphs (:mod:`lattice_control.lattice`)
     Lattice, InformationGraph
 Gains (:mod:`lattice_control.gains`)
     Gains, GraphGains, symmetric_gains, mistuned_gains, dirichlet_mistuned_gains,
-    profile_gains, transfer_gains, GAIN_RANGE
+    predecessor_gains, profile_gains, transfer_gains, GAIN_RANGE
 Sparse formation model (:mod:`lattice_control.formation`)
     Formation, AxisOperator, lattice_formation
 python-control systems (:mod:`lattice_control.statesp`)

@@ -15,6 +15,20 @@ here, which take the relatively accurate 1-D spectra from :mod:`lattice_control.
   eigenvector of the symmetrized operator, with the log-scale that maps it back);
 * :func:`rightmost_order` — the ordering of closed-loop eigenvalues every analysis reports.
 
+Directed axes
+-------------
+An axis with a zero gain in one direction of some edge (:func:`is_directed_axis`:
+predecessor following, ``eps = k0``) is block triangular across that edge and typically not
+diagonalizable (a predecessor-following axis is one Jordan block).  Its spectrum is still
+exact: the union of the spectra of the diagonal blocks between such edges
+(:func:`lattice_control._spectral.split_axis`), each a symmetrizable tridiagonal M-matrix,
+solved by the same relatively accurate routines (a 1 x 1 block is its diagonal entry).  The
+eigenvalues of a Kronecker sum are the sums of the axis eigenvalues whether or not the axes
+are diagonalizable (Schur triangularise each axis), so :func:`axis_smallest`,
+:func:`axis_least`, :func:`least_eigenvalue` and :func:`smallest_sums` stay exact.  What
+needs an eigenvector basis (:func:`axis_perron`, modal expansions) refuses such axes with
+:class:`~lattice_control.exceptions.MethodNotApplicableError`.
+
 Ordering
 --------
 Eigenvalues are ordered by real part, descending ("rightmost first").  Neighbouring real
@@ -31,6 +45,7 @@ import scipy.linalg as la
 from scipy.linalg.lapack import dpttrs
 
 from . import _spectral
+from .exceptions import MethodNotApplicableError
 from .formation import AxisOperator
 
 __all__ = []
@@ -76,14 +91,44 @@ def is_symmetric_axis(op):
     return np.array_equal(np.asarray(op.upper), np.asarray(op.lower))
 
 
+def is_directed_axis(op):
+    """Whether an axis operator has an edge looked along in one direction only (or neither)."""
+    return _spectral.is_directed_axis(op)
+
+
+def is_directed(operators):
+    """Whether any of the axis operators is directed (:func:`is_directed_axis`)."""
+    return any(is_directed_axis(op) for op in operators)
+
+
+def refuse_directed(operators, what, instead):
+    """Raise MethodNotApplicableError when an axis is directed: `what` needs eigenvectors.
+
+    `instead` names what to use (a method, or an analysis that stays exact).
+    """
+    for axis, op in enumerate(operators):
+        if is_directed_axis(op):
+            raise MethodNotApplicableError(
+                f"{what} needs a basis of eigenvectors of every axis operator, but axis {axis} "
+                "has a zero gain in one direction (a one-directional or predecessor-following "
+                "axis: L is not diagonalizable); " + instead)
+
+
 def is_grounded_axis(op):
     """Whether some vehicle of the axis sees a reference (nonzero row sums)."""
     return bool(np.any(np.asarray(op.ground) > 0))
 
 
 def axis_smallest(op, count):
-    """The `count` smallest eigenvalues of one axis operator, ascending, relatively accurate."""
+    """The `count` smallest eigenvalues of one axis operator, ascending, relatively accurate.
+
+    Exact for directed axes too (the union over the blocks of :func:`_spectral.split_axis`).
+    """
     count = min(count, op.size)
+    if is_directed_axis(op):
+        values = np.concatenate([axis_smallest(block, count)
+                                 for _, block in _spectral.split_axis(op)])
+        return np.sort(values)[:count]
     if is_grounded_axis(op):
         return _spectral.axis_smallest_eigenvalues(op, count)
     values = np.zeros(count)
@@ -98,6 +143,8 @@ def axis_least(op):
     An ungrounded axis operator has zero row sums, so the constant vector is an exact null
     vector (and all its eigenvalues are real and nonnegative).
     """
+    if is_directed_axis(op):
+        return min(axis_least(block) for _, block in _spectral.split_axis(op))
     if not is_grounded_axis(op):
         return 0.0
     return float(_spectral.axis_smallest_eigenvalues(op, 1)[0])
@@ -159,6 +206,8 @@ def axis_perron(op):
     m = op.size
     if m == 1:
         return float(op.diagonal[0]), np.ones(1), np.zeros(1)
+    refuse_directed([op], "the Perron pair (least eigenvalue with its left and right "
+                          "eigenvectors)", "the least eigenvalue alone is exact (axis_least)")
     diagonal, off, log_scale = _spectral.symmetrize(op)
     if not is_grounded_axis(op):
         # Zero row sums: the constant vector is the exact null vector of L_d itself.

@@ -33,9 +33,17 @@ __all__ = []
 
 
 def symmetrize(op):
-    """Return ``(diagonal, off, log_scale)``: the symmetric ``T = S L S^{-1}``, ``S = exp(log_scale)``."""
+    """Return ``(diagonal, off, log_scale)``: the symmetric ``T = S L S^{-1}``, ``S = exp(log_scale)``.
+
+    Raises ValueError for a directed axis (a zero gain in one direction of an edge): no
+    diagonal similarity symmetrizes it (use :func:`split_axis` for its spectrum).
+    """
     u = -np.asarray(op.upper, dtype=float)
     l = -np.asarray(op.lower, dtype=float)
+    if np.any(u * l == 0):
+        raise ValueError("the axis operator has a zero gain in one direction of an edge (a "
+                         "directed axis): no diagonal similarity makes it symmetric; its "
+                         "spectrum is that of the blocks of split_axis")
     off = -np.sqrt(u * l)
     log_scale = np.concatenate([[0.0], np.cumsum(0.5 * (np.log(u) - np.log(l)))])
     return np.asarray(op.diagonal, dtype=float), off, log_scale
@@ -201,6 +209,68 @@ def symmetrizing_potential(L):
     if mismatch.size and float(mismatch.max()) > 1e-10 * scale:
         return None
     return phi
+
+
+def grounded_vehicles(L, ground):
+    """Boolean mask of the vehicles from which a directed path of positive gains reaches a reference.
+
+    `L` is a grounded Laplacian (sparse, off-diagonal ``-k_ij <= 0``) and `ground` its row sums
+    (the gains to reference neighbours).  Vehicle ``i`` looks at ``j`` when ``L[i, j] < 0``; a
+    breadth-first search from a virtual reference node over the reversed edges finds every
+    vehicle whose information reaches a reference.  Only those are asymptotically stable
+    together: ``L`` is nonsingular exactly when every vehicle is grounded (``L`` is an
+    M-matrix; a set of vehicles that looks only at itself has zero row sums on its block).
+    """
+    N = L.shape[0]
+    coo = sp.coo_array(L)
+    edge = (coo.row != coo.col) & (coo.data < 0)
+    rooted = np.flatnonzero(np.asarray(ground) > 0)
+    # Edges reversed (j -> i when i looks at j), and the virtual node N -> every grounded i.
+    rows = np.concatenate([coo.col[edge], np.full(rooted.size, N)])
+    cols = np.concatenate([coo.row[edge], rooted])
+    graph = sp.csr_array((np.ones(rows.size), (rows, cols)), shape=(N + 1, N + 1))
+    reached = breadth_first_order(graph, N, directed=True, return_predecessors=False)
+    mask = np.zeros(N + 1, dtype=bool)
+    mask[reached] = True
+    return mask[:N]
+
+
+def split_axis(op):
+    """The diagonal blocks of a tridiagonal axis operator cut at its one-directional edges.
+
+    Where ``upper[a] * lower[a] == 0`` (a zero gain in at least one direction of the edge
+    ``a -- a+1``) the operator is block triangular across that edge, so its spectrum is the
+    union of the spectra of the blocks between such edges.  Each block is again an
+    :class:`AxisOperator` whose off-diagonals are all nonzero (symmetrizable, hence
+    diagonalizable with real eigenvalues) and whose ``ground`` is its row sums: the gains to
+    reference neighbours plus those to vehicles outside the block.  A predecessor-following
+    axis splits into 1 x 1 blocks, its diagonal: the exact spectrum of a triangular matrix.
+
+    Returns a list of ``(start, block)``; without one-directional edges, ``[(0, op)]``.
+    """
+    upper = np.asarray(op.upper, dtype=float)
+    lower = np.asarray(op.lower, dtype=float)
+    cuts = np.flatnonzero(upper * lower == 0)
+    if cuts.size == 0:
+        return [(0, op)]
+    diagonal = np.asarray(op.diagonal, dtype=float)
+    ground = np.asarray(op.ground, dtype=float)
+    bounds = np.concatenate([[0], cuts + 1, [diagonal.size]])
+    blocks = []
+    for first, stop in zip(bounds[:-1], bounds[1:]):
+        g = ground[first:stop].copy()
+        if first > 0:
+            g[0] += -lower[first - 1]        # block's first vehicle toward the one before it
+        if stop < diagonal.size:
+            g[-1] += -upper[stop - 1]        # block's last vehicle toward the one after it
+        blocks.append((int(first), type(op)(lower[first:stop - 1], diagonal[first:stop],
+                                            upper[first:stop - 1], g)))
+    return blocks
+
+
+def is_directed_axis(op):
+    """Whether an axis operator has an edge with a zero gain in at least one direction."""
+    return bool(np.any(np.asarray(op.upper) * np.asarray(op.lower) == 0))
 
 
 def mmatrix_solve(weights, row_sums, rhs):

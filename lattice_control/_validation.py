@@ -11,7 +11,9 @@ builder:
   are all 4; ``4.5``, ``nan``, ``inf`` and booleans are rejected with a TypeError.
 - Flags: ``True``/``False`` or ``numpy.bool_``; anything else is a TypeError (a string such
   as ``'no'`` would otherwise be truthy).
-- Gains and damping: finite, > 0 and inside :data:`GAIN_RANGE`.
+- Gains and damping: finite, > 0 and inside :data:`GAIN_RANGE`.  A per-edge gain may also be
+  exactly 0 (the edge is not looked along: a one-directional or predecessor-following
+  formation); damping may not.
 """
 
 import numbers
@@ -185,6 +187,37 @@ def check_gain_array(name, values):
             f"example {float(values[bad].ravel()[0])!r} (see lattice_control.GAIN_RANGE)")
 
 
+def check_edge_gain_array(name, values):
+    """Raise unless every entry of `values` is 0 or a gain (finite, > 0, in :data:`GAIN_RANGE`).
+
+    A zero edge gain means the vehicle does not look along that edge (directed lattices).
+    """
+    values = np.asarray(values)
+    if values.size == 0:
+        return
+    bad = ~np.isfinite(values) | (values < 0)
+    if bad.any():
+        count = int(bad.sum())
+        raise ValueError(
+            f"{name} must be positive and finite everywhere it is used, or exactly 0 (an "
+            f"edge not looked along); found {count} bad entr{'y' if count == 1 else 'ies'}, "
+            f"for example {values[bad].ravel()[0]!r}")
+    check_gain_array(name, values[values != 0])
+
+
+def check_edge_gain(name, value):
+    """Return one edge gain as a float: 0 or a gain in :data:`GAIN_RANGE`."""
+    if is_bool(value) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a nonnegative real number, got {value!r}")
+    value = float(value)
+    if value == 0:
+        return 0.0
+    if not np.isfinite(value) or value < 0:
+        raise ValueError(f"{name} must be positive and finite, or exactly 0 (an edge not "
+                         f"looked along), got {name}={value!r}")
+    return check_gain(name, value)
+
+
 def as_real_array(name, values, *, allow_bool=True):
     """Return `values` as a float64 array, rejecting complex and non-numeric input.
 
@@ -280,16 +313,28 @@ def per_axis(name, value, ndim):
     return [value] * ndim
 
 
-def check_eps(k0, eps, *, positive=False):
+def check_eps(k0, eps, *, positive=False, directed=False):
     """`eps` as a float in ``[0, k0)`` (``(0, k0)`` if `positive`) keeping ``k0 +- eps`` in
-    :data:`GAIN_RANGE`: the paper's mistuning bound, written once."""
+    :data:`GAIN_RANGE`: the paper's mistuning bound, written once.
+
+    With `directed`, ``eps = k0`` is accepted too (``[0, k0]``): the gain ``k0 - eps`` is then
+    exactly 0, a one-directional lattice along the mistuned axis.
+    """
     if is_bool(eps) or not isinstance(eps, numbers.Real):
         raise TypeError(f"eps must be a real number, got {eps!r}")
     eps = float(eps)
     if positive and not (np.isfinite(eps) and 0 < eps < k0):
         raise ValueError(f"eps must be in (0, k0) = (0, {k0!r}), got eps={eps!r}")
+    if directed and eps == k0:
+        if 2.0 * k0 > GAIN_RANGE[1]:
+            raise ValueError(
+                f"eps = k0 must keep the gain k0 + eps = {2.0 * k0!r} in the valid gain "
+                f"range [{GAIN_RANGE[0]:g}, {GAIN_RANGE[1]:g}]; got k0={k0!r}, eps={eps!r} "
+                "(see lattice_control.GAIN_RANGE)")
+        return eps
     if not (np.isfinite(eps) and 0 <= eps < k0):
-        raise ValueError(f"eps must be in [0, k0) = [0, {k0!r}), got eps={eps!r}")
+        also = " or eps = k0 (a one-directional axis)" if directed else ""
+        raise ValueError(f"eps must be in [0, k0) = [0, {k0!r}){also}, got eps={eps!r}")
     low, high = GAIN_RANGE
     if eps > 0 and not (k0 - eps >= low and k0 + eps <= high):
         raise ValueError(

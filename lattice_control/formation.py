@@ -24,6 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from . import _spectral
 from ._validation import check_axis, check_eps, check_gain
 from .gains import Gains, GraphGains, mistuned_gains, symmetric_gains
 from .lattice import InformationGraph, Lattice
@@ -159,15 +160,30 @@ class Formation:
         return float(first) if np.all(values == first) else None
 
     @functools.cached_property
-    def is_grounded(self):
-        """True when every connected group of vehicles has a reference neighbour.
+    def is_directed(self):
+        """True when some edge gain is 0: a one-directional (directed) formation."""
+        return self.gains.is_directed
 
-        Only then is ``L`` nonsingular and the closed loop asymptotically stable.
+    @functools.cached_property
+    def is_grounded(self):
+        """True when a path of positive gains leads from every vehicle to a reference vehicle.
+
+        Only then is ``L`` nonsingular and the closed loop asymptotically stable.  With all
+        gains positive this is: every connected group of vehicles has a reference neighbour.
+        With zero gains (:attr:`is_directed`) the path must follow the direction in which
+        vehicles look; on a separable lattice a vehicle is grounded exactly when some axis
+        grounds its coordinate along that axis, so every vehicle is grounded when one axis
+        operator grounds all its positions (checked per axis).
         """
-        if self.is_lattice:
+        if self.is_lattice and not self.is_directed:
             # A lattice is connected, so every group of vehicles borders some reference
             # vehicle as soon as there is one.
             return self.lattice.N < self.lattice.num_nodes
+        if self.is_separable:
+            return any(bool(_spectral.grounded_vehicles(op.to_sparse(), op.ground).all())
+                       for op in self.axis_operators())
+        if self.is_directed:
+            return bool(_spectral.grounded_vehicles(self.laplacian, self.ground_weights).all())
         ground = self.ground_weights
         adjacency = self.laplacian.copy()
         adjacency.setdiag(0)
@@ -372,7 +388,8 @@ def lattice_formation(shape, *, k0, b0, eps=0.0, references='x1+', axis=0):
     k0, b0 : float
         Nominal proportional and damping gains, in :data:`lattice_control.GAIN_RANGE`.
     eps : float, optional
-        Mistuning of Theorem 2 along `axis` (``0 <= eps < k0``); 0 gives symmetric gains.
+        Mistuning of Theorem 2 along `axis` (``0 <= eps <= k0``); 0 gives symmetric gains,
+        ``k0`` a one-directional axis (no vehicle looks behind along `axis`).
     references : see :class:`Lattice`
     axis : int, optional
         The mistuned axis (checked even when ``eps = 0``).
@@ -391,7 +408,7 @@ def lattice_formation(shape, *, k0, b0, eps=0.0, references='x1+', axis=0):
     """
     lattice = Lattice(shape, references=references)
     k0, b0 = check_gain('k0', k0), check_gain('b0', b0)
-    eps = check_eps(k0, eps)
+    eps = check_eps(k0, eps, directed=True)
     axis = check_axis(axis, lattice)
     if eps == 0:
         gains = symmetric_gains(lattice, k0, b0)

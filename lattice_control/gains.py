@@ -17,7 +17,11 @@ Valid values
 ------------
 Every gain that names an edge, and every damping ``b_i``, must be finite and in
 :data:`GAIN_RANGE` (``[1e-150, 1e150]``), where squares and products of two gains stay
-normal float64 numbers; booleans are refused wherever a number is expected.
+normal float64 numbers; booleans are refused wherever a number is expected.  An edge gain
+may also be exactly 0: the vehicle does not look along that edge.  Zero gains make the
+formation *directed* (one-directional along an axis, predecessor-following): ``L`` is then
+reducible and, typically, not diagonalizable; a vehicle is grounded only when a path of
+positive gains leads from it to a reference (:attr:`Formation.is_grounded`).
 """
 
 import functools
@@ -26,12 +30,13 @@ import numbers
 import numpy as np
 
 from ._validation import (GAIN_RANGE, as_real_array, check_gain, check_gain_array,
-                          check_axis, check_eps, is_bool, per_axis)
+                          check_axis, check_edge_gain_array, check_eps, is_bool, per_axis)
 from . import _gain_arrays
 from .lattice import InformationGraph, Lattice
 
 __all__ = ['Gains', 'GraphGains', 'symmetric_gains', 'mistuned_gains',
-           'dirichlet_mistuned_gains', 'profile_gains', 'transfer_gains', 'GAIN_RANGE']
+           'dirichlet_mistuned_gains', 'predecessor_gains', 'profile_gains', 'transfer_gains',
+           'GAIN_RANGE']
 
 
 def _compress(array):
@@ -96,7 +101,7 @@ class Gains:
         scalar or array (not in a list) applies to every axis.  Entries that name no edge
         (``forward[d]`` on the face ``i_d = n_d - 1``, ``backward[d]`` on ``i_d = 0``, both
         along an axis of length 1) are ignored; every other entry must be finite and in
-        :data:`GAIN_RANGE`.
+        :data:`GAIN_RANGE`, or exactly 0 (that edge is not looked along).
     damping : float or array_like
         ``b_i`` at every node, shaped like the lattice or broadcastable to it; finite and
         in :data:`GAIN_RANGE`.
@@ -135,8 +140,8 @@ class Gains:
         self.damping = _as_lattice_array('damping', damping, lattice)
         for d in range(D):
             n = lattice.shape[d]
-            check_gain_array(f"forward[{d}]", _used(self.forward[d], d, +1, n))
-            check_gain_array(f"backward[{d}]", _used(self.backward[d], d, -1, n))
+            check_edge_gain_array(f"forward[{d}]", _used(self.forward[d], d, +1, n))
+            check_edge_gain_array(f"backward[{d}]", _used(self.backward[d], d, -1, n))
         check_gain_array('damping', self.damping)
         self.description = description or 'custom'
         self.parameters = dict(parameters or {})
@@ -164,6 +169,18 @@ class Gains:
         Only entries that name an edge count (see the module docstring).
         """
         return all(self.axis_profile(d) is not None for d in range(self.lattice.ndim))
+
+    @functools.cached_property
+    def is_directed(self):
+        """True when some gain that names an edge is 0 (a one-directional edge).
+
+        Such formations are *directed*: ``L`` is reducible and typically not diagonalizable.
+        """
+        for d, n in enumerate(self.lattice.shape):
+            for array, direction in ((self.forward[d], +1), (self.backward[d], -1)):
+                if np.any(_used(array, d, direction, n) == 0):
+                    return True
+        return False
 
     @property
     def uniform_damping(self):
@@ -197,6 +214,8 @@ class GraphGains:
         A single gain for every edge, or a mapping ``{(i, j): k_ij}`` over node labels
         giving the gain vehicle ``i`` applies to ``j``'s relative position.  An edge listed
         in one direction only gets the same gain both ways; an unlisted edge is an error.
+        A mapped gain may be exactly 0 (``i`` does not look at ``j``: a directed graph);
+        the single gain must be positive.
     damping : float, mapping or array_like
         ``b_i``: one value, a mapping from node labels, or an array in node order.
 
@@ -231,8 +250,8 @@ class GraphGains:
                     raise TypeError(f"edge_gains keys must be pairs (i, j) of node labels, "
                                     f"got {pair!r}") from None
                 if is_bool(k) or not isinstance(k, numbers.Real):
-                    raise TypeError(f"edge_gains[{pair!r}] must be a positive real number, "
-                                    f"got {k!r}")
+                    raise TypeError(f"edge_gains[{pair!r}] must be a nonnegative real "
+                                    f"number, got {k!r}")
                 if not known:
                     raise ValueError(f"edge_gains names ({u!r}, {v!r}), which is not an edge "
                                      "of the graph")
@@ -255,7 +274,7 @@ class GraphGains:
         else:
             raise TypeError("edge_gains must be a positive number or a mapping "
                             f"{{(i, j): k}}, got {type(edge_gains).__name__}")
-        check_gain_array('edge_gains', values)
+        check_edge_gain_array('edge_gains', values)
         self.source, self.target, self.values = source, target, values
         if hasattr(damping, 'items'):
             position = {label: k for k, label in enumerate(graph.labels)}
@@ -289,6 +308,11 @@ class GraphGains:
         self.damping = damping
         self.description = description or 'custom'
         self.parameters = dict(parameters or {})
+
+    @property
+    def is_directed(self):
+        """True when some edge gain is 0 (``i`` does not look at ``j``: a directed graph)."""
+        return bool(np.any(self.values == 0))
 
     @property
     def uniform_damping(self):
@@ -348,7 +372,9 @@ def mistuned_gains(lattice, k0, b0, eps, axis=0):
     k0, b0 : float
         Nominal gains.
     eps : float
-        Amount of mistuning, ``0 <= eps < k0``, with ``k0 +- eps`` in :data:`GAIN_RANGE`.
+        Amount of mistuning, ``0 <= eps <= k0``, with ``k0 +- eps`` in :data:`GAIN_RANGE`.
+        ``eps = k0`` gives ``k_(i,i^{a-}) = 0``: no vehicle looks behind along `axis` (a
+        one-directional lattice; see :func:`predecessor_gains`).
     axis : int, optional
         The mistuned axis, 0-based.
 
@@ -366,7 +392,7 @@ def mistuned_gains(lattice, k0, b0, eps, axis=0):
     _check_lattice(lattice, 'mistuned_gains')
     k0 = check_gain('k0', k0)
     b0 = check_gain('b0', b0)
-    eps = check_eps(k0, eps)
+    eps = check_eps(k0, eps, directed=True)
     axis = check_axis(axis, lattice)
     forward = [k0] * lattice.ndim
     backward = [k0] * lattice.ndim
@@ -384,7 +410,8 @@ def dirichlet_mistuned_gains(lattice, k0, b0, eps):
     ``k_(i,i^{d-}) = k0 - 2 eps (H(x_d - 1/2) - 1/2)`` with ``x_d = i_d/(n_d - 1)`` and the
     Heaviside step ``H`` (``H(0) = 0.5``): gains point away from the centre, toward the
     nearer reference face.  Meant for lattices with every face a reference face
-    (``references="all"``); asymptotic in ``eps -> 0`` and ``n_d -> infinity``.
+    (``references="all"``); asymptotic in ``eps -> 0`` and ``n_d -> infinity``.  ``eps = k0``
+    is allowed: every vehicle off the centre then looks only toward the nearer face.
 
     Examples
     --------
@@ -399,11 +426,103 @@ def dirichlet_mistuned_gains(lattice, k0, b0, eps):
     _check_lattice(lattice, 'dirichlet_mistuned_gains')
     k0 = check_gain('k0', k0)
     b0 = check_gain('b0', b0)
-    eps = check_eps(k0, eps)
+    eps = check_eps(k0, eps, directed=True)
     shift = [2.0 * eps * (np.heaviside(x - 0.5, 0.5) - 0.5) for x in lattice.grid()]
     return Gains(lattice, [k0 + s for s in shift], [k0 - s for s in shift], b0,
                  description=f"dirichlet_mistuned(k0={k0:g}, b0={b0:g}, eps={eps:g})",
                  parameters={'kind': 'dirichlet_mistuned', 'k0': k0, 'b0': b0, 'eps': eps})
+
+
+def predecessor_gains(lattice, k0, b0, axis=0, *, direction=None):
+    """Predecessor following along `axis`: each vehicle looks only toward the reference side.
+
+    Along `axis` ``a`` every vehicle applies ``k0`` to the neighbour on the reference side and
+    0 to the other one; every other axis keeps ``k0`` both ways, and ``b_i = b0``.  Which side
+    is "toward the reference" follows from the reference faces across `axis`:
+
+    - ``x{a+1}+`` only: the neighbour ``i^{a+}`` (``forward[a] = k0``, ``backward[a] = 0``),
+      the platoon of a leader at ``i_a = n_a - 1``;
+    - ``x{a+1}-`` only: the neighbour ``i^{a-}``;
+    - both faces: toward the nearer face; a centre vehicle (odd ``n_a``) looks both ways with
+      ``k0 / 2`` each, so that every vehicle's gain sum along `axis` is ``k0``.
+
+    Along an axis without reference faces there is no reference side: give `direction`.
+    With a direction that looks away from every reference the last vehicle of each line
+    sees nobody along `axis`; unless other axes ground it, ``L`` is singular and the
+    :class:`Formation` warns (no directed path of positive gains reaches a reference).
+
+    The axis operator of a predecessor-following axis is triangular with ``k0`` on its
+    diagonal: its only eigenvalue is ``k0`` (one Jordan block), so a 1-D platoon's margin
+    does not depend on N (:func:`lattice_control.predecessor_margin`), while its
+    H-infinity norm grows geometrically (:func:`lattice_control.predecessor_hinf_growth_rate`).
+
+    Parameters
+    ----------
+    lattice : Lattice
+    k0, b0 : float
+        Proportional and damping gains, in :data:`GAIN_RANGE`.
+    axis : int, optional
+        The predecessor-following axis, 0-based.
+    direction : {None, +1, -1}, optional
+        The side looked at along `axis`: None (default) toward the reference faces, ``+1``
+        the neighbour ``i^{a+}``, ``-1`` the neighbour ``i^{a-}``.
+
+    Returns
+    -------
+    Gains
+
+    Examples
+    --------
+    A 4-vehicle platoon led from ``x1+``: ``L`` is upper bidiagonal with ``k0`` on the diagonal.
+
+    >>> import lattice_control as lc
+    >>> lat = lc.Lattice(5)
+    >>> lc.Formation(lat, lc.predecessor_gains(lat, k0=2.0, b0=1.0)).laplacian.toarray()
+    array([[ 2., -2.,  0.,  0.],
+           [ 0.,  2., -2.,  0.],
+           [ 0.,  0.,  2., -2.],
+           [ 0.,  0.,  0.,  2.]])
+    >>> g = lc.predecessor_gains(lc.Lattice(5, references='all'), k0=2.0, b0=1.0)
+    >>> g.forward[0].ravel().tolist(), g.backward[0].ravel().tolist()
+    ([0.0, 0.0, 1.0, 2.0, 2.0], [2.0, 2.0, 1.0, 0.0, 0.0])
+    """
+    if isinstance(lattice, InformationGraph):
+        raise ValueError("predecessor_gains needs lattice axes: direction-dependent gains are "
+                         "unavailable for a general InformationGraph; give per-edge gains "
+                         "(0 on the edges not looked along) with GraphGains instead")
+    _check_lattice(lattice, 'predecessor_gains')
+    k0 = check_gain('k0', k0)
+    b0 = check_gain('b0', b0)
+    axis = check_axis(axis, lattice)
+    if direction is not None and (is_bool(direction) or direction not in (1, -1)):
+        raise ValueError(f"direction must be None, +1 or -1, got direction={direction!r}")
+    sides = lattice.face_sides[axis] if lattice.face_sides is not None else (False, False)
+    if direction is None and not any(sides):
+        raise ValueError(
+            f"predecessor_gains has no reference side along axis {axis}: the references "
+            f"{lattice._references_text()!r} include no face x{axis + 1}- or x{axis + 1}+; "
+            "give direction=+1 or direction=-1")
+    n = lattice.shape[axis]
+    shape = [1] * lattice.ndim
+    shape[axis] = n
+    if direction is not None:
+        ahead = np.full(n, 1.0 if direction > 0 else 0.0)
+    elif sides == (False, True):
+        ahead = np.ones(n)
+    elif sides == (True, False):
+        ahead = np.zeros(n)
+    else:
+        x = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(1)
+        ahead = np.heaviside(x - 0.5, 0.5)
+    forward = [k0] * lattice.ndim
+    backward = [k0] * lattice.ndim
+    forward[axis] = (k0 * ahead).reshape(shape)
+    backward[axis] = (k0 * (1.0 - ahead)).reshape(shape)
+    looks = 'toward the references' if direction is None else f"direction={direction:+d}"
+    return Gains(lattice, forward, backward, b0,
+                 description=f"predecessor(k0={k0:g}, b0={b0:g}, axis={axis}, {looks})",
+                 parameters={'kind': 'predecessor', 'k0': k0, 'b0': b0, 'axis': axis,
+                             'direction': direction})
 
 
 def profile_gains(lattice, forward, backward, damping):
