@@ -126,8 +126,11 @@ def axis_smallest(op, count):
     """
     count = min(count, op.size)
     if is_directed_axis(op):
-        values = np.concatenate([axis_smallest(block, count)
-                                 for _, block in _spectral.split_axis(op)])
+        singles, blocks = _spectral.split_axis(op)
+        if singles.size > count:
+            singles = np.partition(singles, count - 1)[:count]
+        values = np.concatenate([singles] + [axis_smallest(block, count)
+                                             for _, block in blocks])
         return np.sort(values)[:count]
     if is_grounded_axis(op):
         return _spectral.axis_smallest_eigenvalues(op, count)
@@ -144,7 +147,11 @@ def axis_least(op):
     vector (and all its eigenvalues are real and nonnegative).
     """
     if is_directed_axis(op):
-        return min(axis_least(block) for _, block in _spectral.split_axis(op))
+        singles, blocks = _spectral.split_axis(op)
+        candidates = [axis_least(block) for _, block in blocks]
+        if singles.size:
+            candidates.append(float(singles.min()))
+        return min(candidates)
     if not is_grounded_axis(op):
         return 0.0
     return float(_spectral.axis_smallest_eigenvalues(op, 1)[0])

@@ -246,26 +246,34 @@ def split_axis(op):
     reference neighbours plus those to vehicles outside the block.  A predecessor-following
     axis splits into 1 x 1 blocks, its diagonal: the exact spectrum of a triangular matrix.
 
-    Returns a list of ``(start, block)``; without one-directional edges, ``[(0, op)]``.
+    Returns
+    -------
+    singles : ndarray
+        The diagonal entries of the 1 x 1 blocks (each is an eigenvalue), in axis order.
+    blocks : list of (int, AxisOperator)
+        The larger blocks with their first position; without one-directional edges,
+        ``[(0, op)]``.
     """
     upper = np.asarray(op.upper, dtype=float)
     lower = np.asarray(op.lower, dtype=float)
+    diagonal = np.asarray(op.diagonal, dtype=float)
     cuts = np.flatnonzero(upper * lower == 0)
     if cuts.size == 0:
-        return [(0, op)]
-    diagonal = np.asarray(op.diagonal, dtype=float)
+        return np.zeros(0), [(0, op)]
     ground = np.asarray(op.ground, dtype=float)
     bounds = np.concatenate([[0], cuts + 1, [diagonal.size]])
+    sizes = np.diff(bounds)
+    singles = diagonal[bounds[:-1][sizes == 1]]
     blocks = []
-    for first, stop in zip(bounds[:-1], bounds[1:]):
+    for first, stop in zip(bounds[:-1][sizes > 1], bounds[1:][sizes > 1]):
         g = ground[first:stop].copy()
         if first > 0:
-            g[0] += -lower[first - 1]        # block's first vehicle toward the one before it
+            g[0] += -lower[first - 1]        # the block's first vehicle toward the one before
         if stop < diagonal.size:
-            g[-1] += -upper[stop - 1]        # block's last vehicle toward the one after it
+            g[-1] += -upper[stop - 1]        # the block's last vehicle toward the one after
         blocks.append((int(first), type(op)(lower[first:stop - 1], diagonal[first:stop],
                                             upper[first:stop - 1], g)))
-    return blocks
+    return singles, blocks
 
 
 def is_directed_axis(op):

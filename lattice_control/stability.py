@@ -151,7 +151,7 @@ import scipy.linalg as la
 import scipy.sparse.linalg as spla  # noqa: F401 (the sparse path's ARPACK, by this name)
 from scipy.sparse.csgraph import connected_components
 
-from . import _limits, _separable, _spectral
+from . import _directed, _limits, _separable, _spectral
 from ._resolve import resolve
 from ._eigensearch import _SparseSolver, _distinct, _format_complex, _from_log  # noqa: F401
 from ._results import ScalarResult
@@ -492,6 +492,17 @@ def _compute(target, method, k, want_vector, auto=False, rng=None, tol=_AUTO_DEN
     """
     if method == 'structured':
         return _exact(target.formation, k, want_vector) + ('structured', True)
+    if target.formation is not None and target.formation.is_directed:
+        # Dense eig of the whole A scatters defective eigenvalues: solve block by block.
+        if want_vector:
+            _directed.refuse_mode_shape(target.formation)
+        method = 'sparse' if auto else method
+        values, certified = _directed.rightmost(target.formation, k, method, rng=rng, tol=tol)
+        if not certified:
+            warnings.warn("the sparse eigen-search could not certify that no eigenvalue of a "
+                          "strongly connected group of vehicles was missed", UserWarning,
+                          stacklevel=3)
+        return values, None, method, certified
     if method == 'dense':
         values, vector = _dense(target, k, want_vector)
         error = _dense_relative_error(target, values)
@@ -541,6 +552,8 @@ def _on_lattice(formation, vehicle_vector):
 
 def _null_mode(formation):
     """Position part of A's null vector: constant on an ungrounded group of vehicles."""
+    if formation.is_directed:
+        _directed.refuse_mode_shape(formation)
     _check_mode_size(formation)
     adjacency = formation.laplacian.copy()
     adjacency.setdiag(0)
@@ -578,6 +591,8 @@ def _exact(formation, k, want_vector):
 
 
 def _exact_mode(formation, operators):
+    if formation.is_directed:
+        _directed.refuse_mode_shape(formation)
     _check_mode_size(formation)
     mode = np.ones(())
     for op in operators:
