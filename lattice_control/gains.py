@@ -250,8 +250,8 @@ class GraphGains:
                     raise TypeError(f"edge_gains keys must be pairs (i, j) of node labels, "
                                     f"got {pair!r}") from None
                 if is_bool(k) or not isinstance(k, numbers.Real):
-                    raise TypeError(f"edge_gains[{pair!r}] must be a nonnegative real "
-                                    f"number, got {k!r}")
+                    raise TypeError(f"edge_gains[{pair!r}] must be a positive real number, "
+                                    f"got {k!r}")
                 if not known:
                     raise ValueError(f"edge_gains names ({u!r}, {v!r}), which is not an edge "
                                      "of the graph")

@@ -70,13 +70,17 @@ def test_bad_array_gains(bad):
     lat = lc.Lattice((3, 3))
     array = np.ones((3, 3))
     array[0, 1] = bad
-    with pytest.raises(ValueError, match=r'forward\[1\] must be positive and finite'):
-        lc.Gains(lat, forward=[1.0, array], backward=1.0, damping=1.0)
+    if bad == 0:
+        # A zero edge gain is a one-directional edge (tests/test_directed.py); damping is not.
+        assert lc.Gains(lat, forward=[1.0, array], backward=1.0, damping=1.0).is_directed
+    else:
+        with pytest.raises(ValueError, match=r'forward\[1\] must be positive and finite'):
+            lc.Gains(lat, forward=[1.0, array], backward=1.0, damping=1.0)
     with pytest.raises(ValueError, match='damping must be positive and finite'):
         lc.Gains(lat, forward=1.0, backward=1.0, damping=array)
 
 
-@pytest.mark.parametrize('eps', [-0.1, 1.0, 1.5, np.nan])
+@pytest.mark.parametrize('eps', [-0.1, 1.5, np.nan])   # eps = k0: tests/test_directed.py
 def test_eps_outside_range(eps):
     with pytest.raises(ValueError, match=r'eps must be in \[0, k0\) = \[0, 1.0\)'):
         lc.mistuned_gains(lc.Lattice((3, 3)), k0=1.0, b0=1.0, eps=eps)

@@ -102,7 +102,8 @@ def check_gains(gains):
             index = [slice(None)] * lattice.ndim
             index[d] = used
             values = array[tuple(index)]
-            assert np.all((values >= LOW) & (values <= HIGH))
+            # An edge gain of exactly 0 is a one-directional edge (tests/test_directed.py).
+            assert np.all((values == 0) | ((values >= LOW) & (values <= HIGH)))
     damping = gains.full('damping')
     assert damping.dtype == np.float64 and np.all((damping >= LOW) & (damping <= HIGH))
 
