@@ -670,10 +670,13 @@ def _structured_hinf(m, case, tol, scan_points):
     op = operators[axis]
     n = len(op.diagonal)
     response = _peaksearch.TridiagonalResponse(op, mu, b, _TRIDIAGONAL_SCAN_LAPACK)
-    diagonal, off, _ = _spectral.symmetrize(op)
-    if n == 1:
-        lam = diagonal + mu
+    if _separable.is_directed_axis(op):
+        # One-directional axis: its spectrum (real, >= 0) is exact from its blocks.
+        lam = _separable.axis_smallest(op, n if n <= 400 else 8) + mu
+    elif n == 1:
+        lam = np.asarray(op.diagonal, dtype=float) + mu
     else:
+        diagonal, off, _ = _spectral.symmetrize(op)
         # Every mode of a short block is a candidate; the lowest 8 of a long one.
         count = n if n <= 400 else 8
         lam = la.eigh_tridiagonal(diagonal, off, eigvals_only=True, select='i',
