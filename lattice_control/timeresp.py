@@ -319,7 +319,7 @@ class _GrowthBound:
     def of(cls, formation):
         """The bound of `formation`, or None when no diagonal scaling symmetrizes ``L``."""
         b0 = formation.uniform_damping
-        if formation.is_separable:
+        if formation.is_separable and not formation.is_directed:
             operators = formation.axis_operators()
             phi = np.zeros(())
             lam_high = 0.0
@@ -685,6 +685,12 @@ class _ModalSolver:
                 "method='structured' needs uniform damping (every b_i equal): non-uniform damping "
                 "couples the modes; use method='sparse'")
         operators = formation.axis_operators()
+        if formation.is_directed:
+            raise MethodNotApplicableError(
+                "method='structured' needs the eigenvectors of every axis operator, but this "
+                "formation has a zero gain in one direction of some edge (a one-directional "
+                "axis: L is not diagonalizable); use method='sparse' (exact Taylor steps of "
+                "the sparse A) or 'dense'")
         scales = [_spectral.symmetrize(op)[2] for op in operators]
         spread = sum(float(ls.max() - ls.min()) for ls in scales)
         self.condition = math.exp(min(spread, 700.0))
@@ -1071,6 +1077,9 @@ class _EigenBound:
     def __init__(self, formation):
         A = formation.state_matrix().toarray()
         try:
+            if formation.is_directed:
+                # Typically defective (no eigenvector basis): no bound of this kind.
+                raise np.linalg.LinAlgError
             values, vectors = np.linalg.eig(A)
             condition = float(np.linalg.cond(vectors))
         except np.linalg.LinAlgError:
