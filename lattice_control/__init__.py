@@ -28,7 +28,8 @@ Time responses (:mod:`lattice_control.timeresp`)
 The paper's closed forms (:mod:`lattice_control.formulas`)
     theorem1_margin, corollary1_margin, theorem2_margin, corollary2_margin,
     dirichlet_symmetric_margin, dirichlet_mistuned_margin, asymmetric_margin_limit,
-    hinf_growth_rate, lemma_least_eigenvalue, lemma_margin, theorem3_eigenvalue,
+    hinf_growth_rate, predecessor_margin, predecessor_hinfnorm, predecessor_hinf_growth_rate,
+    lemma_least_eigenvalue, lemma_margin, theorem3_eigenvalue,
     symmetric_axis_eigenvalues,
     symmetric_laplacian_eigenvalues, symmetric_laplacian_eigenvalue_min,
     symmetric_margin_exact

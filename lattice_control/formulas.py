@@ -19,6 +19,11 @@ Laws of the follow-up literature at fixed asymmetry (``n_1 -> infinity``, ``eps`
     :func:`asymmetric_margin_limit` (the size-independent margin of constant mistuning,
     Hao and Barooah, arXiv 1108.1844) and :func:`hinf_growth_rate` (the exponential growth
     of ``||G_we||_inf``, Herman, Martinec, Hurak and Sebek, arXiv 1409.4605).
+Predecessor following (one-directional lattices, ``eps = k0``)
+    :func:`predecessor_margin` (exact and size-independent), :func:`predecessor_hinfnorm`
+    (exact, below the resonance threshold ``k0 <= b0^2 / 2``) and
+    :func:`predecessor_hinf_growth_rate` (the geometric growth of ``||G_we||_inf`` per
+    vehicle above it).
 Exact discrete closed forms for symmetric gains
     :func:`symmetric_axis_eigenvalues`, :func:`symmetric_laplacian_eigenvalues`,
     :func:`symmetric_laplacian_eigenvalue_min` and :func:`symmetric_margin_exact`, valid for
@@ -50,6 +55,7 @@ from .lattice import Lattice
 __all__ = ['theorem1_margin', 'corollary1_margin', 'theorem2_margin', 'corollary2_margin',
            'dirichlet_symmetric_margin', 'dirichlet_mistuned_margin',
            'asymmetric_margin_limit', 'hinf_growth_rate',
+           'predecessor_margin', 'predecessor_hinfnorm', 'predecessor_hinf_growth_rate',
            'lemma_least_eigenvalue', 'lemma_margin', 'theorem3_eigenvalue',
            'symmetric_axis_eigenvalues', 'symmetric_laplacian_eigenvalues',
            'symmetric_laplacian_eigenvalue_min', 'symmetric_margin_exact']
@@ -745,6 +751,159 @@ def hinf_growth_rate(k0, b0, eps):
     if value >= 1.0:
         return 0.0, 0.0
     return -math.log(value), w
+
+
+# -- predecessor following ----------------------------------------------------------------
+def predecessor_margin(k0, b0):
+    """Exact stability margin of predecessor following, for every size.
+
+    Regime: exact, every ``N``.  A platoon in which every vehicle looks only at its neighbour
+    toward the reference with gain ``k0`` (:func:`~lattice_control.predecessor_gains`, or
+    :func:`~lattice_control.mistuned_gains` with ``eps = k0``, whose forward gain is then
+    ``2 k0``: pass that) has ``L = k0 (I - S)``, ``S`` the shift toward the leader: upper
+    bidiagonal, so its only eigenvalue is its diagonal ``lambda = k0`` (one Jordan block of
+    size ``N``).  Every closed-loop eigenvalue solves ``s^2 + b0 s + k0 = 0`` (eq. s-quad with
+    ``lambda = k0``), hence
+
+        S = b0/2 - sqrt(b0^2/4 - k0)   (k0 <= b0^2/4),    S = b0/2   (k0 > b0^2/4),
+
+    independent of ``N``, unlike the ``1/N^2`` decay of symmetric gains (Theorem 1).  The
+    same holds on a D-dimensional lattice whose only reference face is across the
+    predecessor axis (``'x1+'``): the other axes are Neumann-Neumann and add 0 to
+    ``lambda_min`` (the Kronecker-sum spectrum is the sums of the axis spectra whether or
+    not the axes are diagonalizable).  Dense ``eig`` of ``A`` scatters the ``N``-fold
+    eigenvalue on a circle of radius about ``eps_mach^(1/N)``; the package's structured
+    and block methods give this value exactly.
+
+    Parameters
+    ----------
+    k0, b0 : float or array_like
+        Positive gain toward the predecessor and damping.
+
+    Returns
+    -------
+    float or ndarray
+
+    Examples
+    --------
+    >>> import lattice_control as lc
+    >>> lc.predecessor_margin(0.01, 0.5)
+    0.020871215252208
+    >>> lat = lc.Lattice((1001, 20))
+    >>> f = lc.Formation(lat, lc.predecessor_gains(lat, k0=0.01, b0=0.5))
+    >>> float(lc.stability_margin(f)) == lc.predecessor_margin(0.01, 0.5)
+    True
+    """
+    k0, b0 = np.broadcast_arrays(_positive('k0', k0), _positive('b0', b0))
+    return _out(margin_from_eigenvalue(k0, b0))
+
+
+def predecessor_hinfnorm(n, k0, b0):
+    """Exact H-infinity norm of a predecessor-following platoon below resonance.
+
+    Regime: exact for every ``n``, where ``k0 <= b0^2 / 2``.  With ``z = k0 - w^2 + j w b0``
+    the transfer from the disturbances to the position errors at ``j w`` is
+    ``G = (z I - k0 S)^{-1} = sum_m k0^m S^m / z^(m+1)``: the entry ``m`` places from the
+    diagonal is ``(1/z) (k0/z)^m``, a product of ``m`` identical factors ``k0 / z`` (each
+    vehicle passes the error on through ``k0 / (s^2 + b0 s + k0)``).  Since
+    ``|z|^2 = k0^2 + w^4 + (b0^2 - 2 k0) w^2 >= k0^2`` when ``k0 <= b0^2/2``, every entry is
+    dominated by that of ``G(0) = U / k0`` (``U`` the upper triangular matrix of ones), and for
+    entrywise ``|M| <= P`` with ``P >= 0``, ``||M||_2 <= || |M| ||_2 <= ||P||_2``: the peak is at
+    ``w = 0``.  ``U^{-1} = I - S`` and ``(I - S)(I - S)^T`` is the tridiagonal ``(-1, 2, -1)``
+    with last diagonal entry 1, whose eigenvalues are ``4 sin^2((2j - 1) pi / (2 (2n + 1)))``,
+    so
+
+        ||G_we||_inf = 1 / (2 k0 sin(pi / (2 (2 n + 1)))) ~ (2 n + 1) / (pi k0),
+
+    linear growth in ``n``.  Above the threshold the peak leaves ``w = 0`` and the growth is
+    geometric (:func:`predecessor_hinf_growth_rate`); no closed form is given there.
+
+    Parameters
+    ----------
+    n : int or array_like
+        Number of vehicles in the platoon (the length of the predecessor axis without its
+        reference); the norm of a D-dimensional lattice with references ``'x1+'`` only.
+    k0, b0 : float
+        Gain toward the predecessor and damping, with ``k0 <= b0^2 / 2``.
+
+    Returns
+    -------
+    float or ndarray
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> lat = lc.Lattice(31)
+    >>> f = lc.Formation(lat, lc.predecessor_gains(lat, k0=0.1, b0=1.0))
+    >>> gain = lc.hinfnorm(f).gain
+    >>> bool(np.isclose(gain, lc.predecessor_hinfnorm(30, 0.1, 1.0), rtol=1e-12))
+    True
+    """
+    n = _size('n', n, 1)
+    k0 = float(_positive('k0', k0))
+    b0 = float(_positive('b0', b0))
+    if k0 > b0 * b0 / 2:
+        raise ValueError(f"predecessor_hinfnorm is exact only for k0 <= b0^2/2 (the peak at "
+                         f"w = 0); got k0={k0!r} > b0^2/2 = {b0 * b0 / 2!r}: use "
+                         "lattice_control.hinfnorm (method='structured'), and "
+                         "predecessor_hinf_growth_rate for the growth")
+    return _out(1.0 / (2.0 * k0 * np.sin(np.pi / (2.0 * (2.0 * n + 1.0)))))
+
+
+def predecessor_hinf_growth_rate(k0, b0):
+    """Geometric growth rate of ``||G_we||_inf`` per vehicle under predecessor following.
+
+    Regime: asymptotic, ``n -> infinity`` (the rate is exact; the prefactor is not
+    predicted).  In the notation of :func:`predecessor_hinfnorm`, the entries of
+    ``G(j w)`` have moduli ``r^m / |z|`` with ``r(w) = k0 / |k0 - w^2 + j b0 w|``, so the corner
+    entry bounds ``||G(j w)||_2`` from below and the largest row sum from above:
+
+        r^(n-1) / |z|  <=  ||G(j w)||_2  <=  (1 + r + ... + r^(n-1)) / |z|,
+
+    within a factor ``n`` of each other: ``||G_we||_inf^(1/n) -> max_w r(w) = rho``.
+    ``|z|^2 = (k0 - x)^2 + b0^2 x`` (``x = w^2``) is least at ``x = k0 - b0^2/2``, so for
+    ``k0 > b0^2/2``
+
+        rho = k0 / (b0 sqrt(k0 - b0^2/4)) > 1   at   w = sqrt(k0 - b0^2/2)
+
+    (``rho^2 - 1 = (k0 - b0^2/2)^2 / (b0^2 (k0 - b0^2/4))``); for ``k0 <= b0^2/2`` the maximum is
+    ``r(0) = 1`` and the growth is polynomial (linear: :func:`predecessor_hinfnorm`).  The
+    limit ``eps -> k0`` of :func:`hinf_growth_rate` is this rate with gain ``2 k0``.
+
+    Parameters
+    ----------
+    k0, b0 : float
+        Gain toward the predecessor and damping.
+
+    Returns
+    -------
+    rate : float
+        ``log rho`` per vehicle (0 at and below the threshold).
+    frequency : float
+        The frequency ``w`` of the peak as ``n -> infinity`` (0 at and below the threshold).
+
+    Examples
+    --------
+    The norm of 80 and 160 vehicles (``k0 = b0 = 1``): the logarithm of their ratio per
+    vehicle is ``log(2 / sqrt(3))`` to four digits (the prefactor has settled by then):
+
+    >>> import numpy as np
+    >>> import lattice_control as lc
+    >>> rate, w = lc.predecessor_hinf_growth_rate(1.0, 1.0)
+    >>> print(f"{rate:.6f} {w:.6f}")
+    0.143841 0.707107
+    >>> g = [lc.hinfnorm(lc.Formation(lc.Lattice(n + 1), lc.predecessor_gains(
+    ...     lc.Lattice(n + 1), 1.0, 1.0))).gain for n in (80, 160)]
+    >>> print(f"{np.log(g[1] / g[0]) / 80:.4f}")
+    0.1438
+    """
+    k0 = float(check_positive_scalar('k0', k0))
+    b0 = float(check_positive_scalar('b0', b0))
+    if k0 <= b0 * b0 / 2:
+        return 0.0, 0.0
+    rho = k0 / (b0 * math.sqrt(k0 - b0 * b0 / 4))
+    return math.log(rho), math.sqrt(k0 - b0 * b0 / 2)
 
 
 # -- exact discrete spectra for symmetric gains -------------------------------------------

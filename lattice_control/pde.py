@@ -43,6 +43,7 @@ from . import _separable
 from ._spectral import closed_loop_roots
 from ._resolve import resolve
 from ._validation import check_keywords, check_method, check_tol, per_axis
+from .exceptions import MethodNotApplicableError
 from .formation import Formation
 from .lattice import Lattice
 
@@ -172,6 +173,16 @@ class PDEModel:
         if lattice.face_sides is None:
             raise ValueError("the PDE model needs references on whole lattice faces; this "
                              "formation's references are an explicit set of nodes")
+        if formation.is_directed:
+            # With k^b = 0 the modes decay like exp(-(n - 1) x): one e-fold per vehicle,
+            # where the second-order continuum expansion is no longer an approximation.
+            raise MethodNotApplicableError(
+                "the PDE model needs modes that vary slowly from vehicle to vehicle, but this "
+                "formation has a zero gain in one direction of some edge: a one-directional "
+                "axis' modes decay like exp(-(n - 1) x), and the PDE's least eigenvalue "
+                "k^{f-b}^2 / (2 k^{f+b}) is half the lattice's (k0 / 2 for predecessor "
+                "following, whose exact value is k0); use lattice_control.stability_margin "
+                "(method='structured') for the exact margin")
         p = gains.parameters
         kind = p.get('kind')
         D = lattice.ndim

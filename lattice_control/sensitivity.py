@@ -14,6 +14,7 @@ import numpy as np
 from . import _sensitivity
 from ._threads import small_dense_loop
 from ._validation import check_choice, check_keywords, check_method, check_tol, pop_alias
+from .exceptions import MethodNotApplicableError
 from .formation import Formation
 
 __all__ = ['GainSensitivity', 'gain_sensitivity']
@@ -151,6 +152,15 @@ def gain_sensitivity(formation, quantity='margin', *, method='auto', tol=1e-10, 
     if not formation.is_grounded:
         raise ValueError("the formation is not grounded: its margin is 0 and its norm "
                          "infinite whatever the gains; there is no sensitivity")
+    if formation.is_directed:
+        # A one-directional axis makes lambda_min a multiple, defective eigenvalue: a gain
+        # perturbation h moves it by O(h^(1/n)), so no derivative exists to report.
+        raise MethodNotApplicableError(
+            "gain_sensitivity needs simple eigenvalues and singular vectors, but this "
+            "formation has a zero gain in one direction of some edge (a one-directional "
+            "formation: its least eigenvalue is typically defective and the margin not "
+            "differentiable in the gains); use finite differences of "
+            "lattice_control.stability_margin or lattice_control.hinfnorm, which stay exact")
     if quantity == 'margin':
         solver = _sensitivity.margin_solver(formation, solver, False, True)
         if solver == 'structured':
