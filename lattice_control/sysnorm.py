@@ -175,6 +175,7 @@ similarity does not preserve the H2 norm) every method refuses before any comput
 naming what applies.
 """
 
+import contextlib
 import copy
 import math
 import numbers
@@ -881,10 +882,28 @@ def _package_hinf(m, case, tol, scan_points, c, method=None):
     rescaling ``c``."""
     if method is None:
         method = 'sparse' if isinstance(case, str) else 'structured'
-    if method == 'structured':
-        gain, frequency, certified = _structured_hinf(m, case, tol, scan_points)
+    directed = m.formation.is_directed
+    try:
+        # The norm of a one-directional formation grows geometrically with its length; past
+        # about 1e154 the squared singular values overflow: refuse rather than print inf.
+        with np.errstate(over='raise', invalid='raise') if directed \
+                else contextlib.nullcontext():
+            if method == 'structured':
+                gain, frequency, certified = _structured_hinf(m, case, tol, scan_points)
+            else:
+                gain, frequency, certified = _sparse_hinf(m, tol, scan_points)
+    except (FloatingPointError, OverflowError) as exc:
+        if not directed:
+            raise
+        gain, cause = math.inf, exc
     else:
-        gain, frequency, certified = _sparse_hinf(m, tol, scan_points)
+        cause = None
+    if directed and not math.isfinite(gain):
+        raise MethodNotApplicableError(
+            f"method={method!r}: the H-infinity norm of this directed formation exceeds the "
+            "floating-point range of its square (about 1e154): along a one-directional axis "
+            "it grows geometrically with the length (predecessor_hinf_growth_rate gives the "
+            "rate per vehicle); analyse a shorter formation, or use the growth rate") from cause
     return gain / c, frequency * math.sqrt(c), certified
 
 
