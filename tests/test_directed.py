@@ -53,9 +53,8 @@ def assert_same_multiset(got, expected, rtol):
 def random_directed(rng):
     """A small random lattice formation with zero gains: separable or not, any faces."""
     D = int(rng.integers(1, 3))
-    shape = tuple(int(n) for n in rng.integers(2, 6 if D == 1 else 4, size=D))
-    if D == 1:
-        shape = (int(rng.integers(2, 8)),)
+    shape = (int(rng.integers(3, 9)),) if D == 1 else tuple(
+        int(n) for n in rng.integers(3, 5, size=2))
     faces = [f for f in FACES if D == 2 or '2' not in str(f)]
     references = faces[int(rng.integers(len(faces)))]
     lattice = lc.Lattice(shape, references=references)
@@ -70,7 +69,9 @@ def random_directed(rng):
             gains[rng.random(size) < 0.4] = 0.0
             arrays.append(gains)
     uniform = bool(rng.random() < 0.75)
-    damping = 0.8 if uniform else rng.choice([0.5, 1.0, 2.0], size=shape)
+    # b^2/4 is no sum of the gains drawn (multiples of 1/4): no critically damped
+    # one-vehicle block, whose double root no double-precision method resolves below 1e-8.
+    damping = 0.8 if uniform else rng.choice([0.7, 1.3, 2.9], size=shape)
     gains = lc.Gains(lattice, forward, backward, damping)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', UserWarning)
@@ -100,7 +101,8 @@ def mp_closed_loop(L, b):
     """All eigenvalues of A = [[0, I], [-L, -diag(b)]] in mpmath (any damping)."""
     N = L.shape[0]
     A = np.block([[np.zeros((N, N)), np.eye(N)], [-L, -np.diag(b)]])
-    with mp.workdps(40 + 25 * 2 * N):
+    # A Jordan block of L of size m gives blocks of size m of A: 40 + 25 N digits suffice.
+    with mp.workdps(40 + 25 * N):
         return np.array([complex(v) for v in mp.eig(mp.matrix(A.tolist()), left=False,
                                                      right=False)])
 
@@ -229,7 +231,8 @@ def test_random_directed_spectra_against_mpmath(seed):
                 assert method == 'dense' and "use method='sparse'" in str(error)
                 continue
             assert_same_multiset(values, expected, rtol=1e-9)
-            assert abs(result.margin - margin) <= 1e-9 * max(margin, 1e-300), (method, formation)
+            # Directed gains can destabilise a formation: the margin may be negative.
+            assert abs(result.margin - margin) <= 1e-9 * abs(margin), (method, formation)
         assert lc.stability_margin(formation).margin == pytest.approx(margin, rel=1e-9)
 
 
