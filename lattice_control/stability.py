@@ -98,6 +98,16 @@ Methods
     a foreign ``StateSpace``.  The sparse methods, too, warn where their first-order error
     estimate is more than ``1e-8`` of ``|Re s|``.
 
+Directed formations (zero edge gains: predecessor following, ``eps = k0``) are typically not
+diagonalizable: a predecessor-following axis is one Jordan block, whose eigenvalue dense
+``eig`` scatters by about ``eps^(1/n)``.  The structured method splits each axis at its
+one-directional edges (the spectrum of a triangular block is its diagonal: exact); the sparse
+and dense methods split ``A`` by the strongly connected components of the graph of positive
+gains (:mod:`lattice_control._directed`) and solve each block by the closed-form roots (one
+vehicle), dense ``eig`` where its estimated error is below ``tol`` (``1e-6`` for
+``method='dense'``, which refuses above it) or the sparse search.  ``mode_shape=True``
+refuses them.
+
 The spectral enclosure used by the sparse method: an eigenvalue ``s`` with position vector
 ``x`` (``x^* x = 1``) satisfies ``s^2 + beta s + ell = 0`` with ``beta = x^* B x`` in
 ``[b_min, b_max]`` and ``ell = x^* T x``.  For symmetric ``T`` every non-real ``s`` has

@@ -131,6 +131,36 @@ beyond ``1e-100 .. 1e100`` (where products such as ``sqrt(k_ij k_ji)`` would und
 overflow) are rescaled by a power of 16, exactly, before any method runs (position outputs;
 velocity outputs do not scale like positions).
 
+Directed formations.  With zero edge gains (predecessor following, ``eps = k0``) ``L`` is not
+diagonalizable, but its spectrum stays real and nonnegative on separable lattices (block
+triangular axes with symmetrizable blocks), so structured case (b) holds for a one-directional
+axis unchanged (its candidate modes come from the exact split spectrum), and stability is
+structural.  The norm grows geometrically along such an axis
+(:func:`lattice_control.predecessor_hinf_growth_rate`); once it exceeds about ``1e154`` (its
+square overflows) every method raises :class:`MethodNotApplicableError` instead of returning
+``inf``.  Relative errors against mpmath (power iteration on ``G G^H`` with bidiagonal
+substitutions at 40 digits, at the exact peak frequency ``w = sqrt(k0 - b0^2/2)``; below the
+threshold against the closed form :func:`lattice_control.predecessor_hinfnorm`), for platoons
+of ``n`` vehicles, measured:
+
+===========================  ========  ========  ========  ========  ========  ========
+``k0, b0``; ``n``             40        80        160       1280      10^4      10^6
+===========================  ========  ========  ========  ========  ========  ========
+1, 1 (rho 1.155): structured  1.8e-16   5.3e-16   7.9e-16   9.7e-15   refused   refused
+1, 1: sparse                  2.0e-15   1.3e-15   8.7e-15   1.1e-13   refused   refused
+1, 1: slycot                  1.8e-15   1.3e-13   4.6e-11   (hours)
+1, 1.3 (rho 1.012): struct.   1.7e-15   3.7e-15   7.1e-15   9.2e-14   7.9e-13
+1, 1.3: sparse                1.3e-15   1.1e-15   2.7e-15   6.9e-14   8.2e-13
+0.5, 1 (linear): structured                                 9.7e-17   4.4e-13   1.2e-14
+0.5, 1: sparse                                              8.0e-16   2.3e-13   (1e5: 6.5e-15)
+===========================  ========  ========  ========  ========  ========  ========
+
+Structured and sparse stay accurate (errors growing like ``n eps``) up to the overflow
+(``n = 2466`` at ``rho = 1.155``); AB13DD (``'slycot'``) loses accuracy as the transient
+growth builds up (``eps ||A|| ||G||`` of its Hamiltonian test) and costs ``O(n^3)``: 4.6e-11 at
+``n = 160`` after 270 s, above the 1e-10 asked beyond that.  The certificate (level sets)
+fails beyond ``n = 80`` at ``rho = 1.155`` (``certified=False``) though the values stay exact.
+
 H2 norm (:func:`h2norm`)
 ------------------------
 For symmetric ``L`` and uniform ``b`` each mode ``q_i`` of ``L`` is the scalar system
