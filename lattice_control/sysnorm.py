@@ -148,7 +148,7 @@ of ``n`` vehicles, measured:
 ===========================  ========  ========  ========  ========  ========  ========
 1, 1 (rho 1.155): structured  1.8e-16   5.3e-16   7.9e-16   9.7e-15   refused   refused
 1, 1: sparse                  2.0e-15   1.3e-15   8.7e-15   1.1e-13   refused   refused
-1, 1: slycot                  1.8e-15   1.3e-13   4.6e-11   (hours)
+1, 1: slycot                  1.8e-15   1.3e-13   4.6e-11   not run
 1, 1.3 (rho 1.012): struct.   1.7e-15   3.7e-15   7.1e-15   9.2e-14   7.9e-13
 1, 1.3: sparse                1.3e-15   1.1e-15   2.7e-15   6.9e-14   8.2e-13
 0.5, 1 (linear): structured                                 9.7e-17   4.4e-13   1.2e-14
