@@ -98,6 +98,16 @@ Methods
     a foreign ``StateSpace``.  The sparse methods, too, warn where their first-order error
     estimate is more than ``1e-8`` of ``|Re s|``.
 
+Directed formations (zero edge gains: predecessor following, ``eps = k0``) are typically not
+diagonalizable: a predecessor-following axis is one Jordan block, whose eigenvalue dense
+``eig`` scatters by about ``eps^(1/n)``.  The structured method splits each axis at its
+one-directional edges (the spectrum of a triangular block is its diagonal: exact); the sparse
+and dense methods split ``A`` by the strongly connected components of the graph of positive
+gains (:mod:`lattice_control._directed`) and solve each block by the closed-form roots (one
+vehicle), dense ``eig`` where its estimated error is below ``tol`` (``1e-6`` for
+``method='dense'``, which refuses above it) or the sparse search.  ``mode_shape=True``
+refuses them.
+
 The spectral enclosure used by the sparse method: an eigenvalue ``s`` with position vector
 ``x`` (``x^* x = 1``) satisfies ``s^2 + beta s + ell = 0`` with ``beta = x^* B x`` in
 ``[b_min, b_max]`` and ``ell = x^* T x``.  For symmetric ``T`` every non-real ``s`` has
@@ -151,7 +161,7 @@ import scipy.linalg as la
 import scipy.sparse.linalg as spla  # noqa: F401 (the sparse path's ARPACK, by this name)
 from scipy.sparse.csgraph import connected_components
 
-from . import _limits, _separable, _spectral
+from . import _directed, _limits, _separable, _spectral
 from ._resolve import resolve
 from ._eigensearch import _SparseSolver, _distinct, _format_complex, _from_log  # noqa: F401
 from ._results import ScalarResult
@@ -492,6 +502,17 @@ def _compute(target, method, k, want_vector, auto=False, rng=None, tol=_AUTO_DEN
     """
     if method == 'structured':
         return _exact(target.formation, k, want_vector) + ('structured', True)
+    if target.formation is not None and target.formation.is_directed:
+        # Dense eig of the whole A scatters defective eigenvalues: solve block by block.
+        if want_vector:
+            _directed.refuse_mode_shape(target.formation)
+        method = 'sparse' if auto else method
+        values, certified = _directed.rightmost(target.formation, k, method, rng=rng, tol=tol)
+        if not certified:
+            warnings.warn("the sparse eigen-search could not certify that no eigenvalue of a "
+                          "strongly connected group of vehicles was missed", UserWarning,
+                          stacklevel=3)
+        return values, None, method, certified
     if method == 'dense':
         values, vector = _dense(target, k, want_vector)
         error = _dense_relative_error(target, values)
@@ -541,6 +562,8 @@ def _on_lattice(formation, vehicle_vector):
 
 def _null_mode(formation):
     """Position part of A's null vector: constant on an ungrounded group of vehicles."""
+    if formation.is_directed:
+        _directed.refuse_mode_shape(formation)
     _check_mode_size(formation)
     adjacency = formation.laplacian.copy()
     adjacency.setdiag(0)
@@ -578,6 +601,8 @@ def _exact(formation, k, want_vector):
 
 
 def _exact_mode(formation, operators):
+    if formation.is_directed:
+        _directed.refuse_mode_shape(formation)
     _check_mode_size(formation)
     mode = np.ones(())
     for op in operators:
