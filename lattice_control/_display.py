@@ -241,13 +241,19 @@ def formation_text(formation):
                  f"references {lattice._references_text()}")
     else:
         where = f"graph of {lattice.num_nodes} nodes, N={formation.N} vehicles"
-    return f"{where}, gains {formation.gains.description}"
+    from ._dynamics import model_text
+    return f"{where}, gains {formation.gains.description}{model_text(formation)}"
 
 
 def formation_html(formation):
     """The HTML display of a Formation (nothing N-sized is assembled)."""
+    from ._dynamics import model_text, state_kinds
     rows = lattice_rows(formation.lattice) + gains_rows(formation.gains)
-    rows.append(('states (dense StateSpace)', 2 * formation.N))
+    if not formation.is_classic:
+        rows.append(('model', model_text(formation).lstrip(', ')))
+    states = len(state_kinds(formation)) * formation.N
+    rows.append(('states (dense StateSpace)', states if formation.delay is None else
+                 f"{states} + pade_order x {formation.N} (Pade states of the delay)"))
     return html_table('Formation', rows, lattice_svg(formation.lattice, formation))
 
 
@@ -261,6 +267,8 @@ def _model_text(model):
         text += f", outputs of {len(model.output_vehicles)} of {N} vehicles"
     if model.spatial_dim != 1:
         text += f", spatial_dim={model.spatial_dim}"
+    if getattr(model, 'pade_order', None) is not None:
+        text += f", Pade order {model.pade_order}"
     return text
 
 
@@ -290,6 +298,9 @@ def system_html(sys, model):
     if model is not None:
         formation = model.formation
         rows += lattice_rows(formation.lattice) + gains_rows(formation.gains)
+        if not formation.is_classic:
+            from ._dynamics import model_text
+            rows.append(('vehicle model', model_text(formation).lstrip(', ')))
         extra = _model_text(model)[len(formation_text(formation)):].lstrip(', ')
         if extra:
             rows.append(('model', extra))
