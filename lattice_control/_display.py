@@ -335,6 +335,11 @@ class FormationResponse(ct.TimeResponseData):
     (8, 1)
     """
 
+    #: The Pade order a delay formation was simulated with (None: the response is exact).
+    pade_order = None
+    #: ``lattice_control.PadeError`` of that approximation (None without a delay).
+    pade_error = None
+
     def plot(self, *args, envelope=None, **kwargs):
         """Plot the response: the envelope view for many outputs, else python-control's.
 

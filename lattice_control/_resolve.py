@@ -105,6 +105,8 @@ class Model:
         self.name = name
         self.dt = dt
         self.rng = None
+        # The Pade order a time response simulates a delay formation with (None: exact).
+        self.pade_order = None
         self._ss = sys if isinstance(sys, ct.StateSpace) else None
         self._tables = None
 
@@ -163,7 +165,7 @@ class Model:
     def state_kinds(self):
         """The formation's state prefixes (``('p', 'v')`` for the paper's model)."""
         from ._dynamics import state_kinds
-        return state_kinds(self.formation)
+        return state_kinds(self.formation, self.pade_order)
 
     @property
     def nstates(self):
@@ -243,7 +245,7 @@ class Model:
                 self._ss = formation_to_ss(
                     self.formation, velocity_outputs=self.velocity,
                     disturbance_vehicles=self.inputs, output_vehicles=self.outputs,
-                    spatial_dim=self.spatial_dim)
+                    spatial_dim=self.spatial_dim, pade_order=self.pade_order)
         return self._ss
 
 

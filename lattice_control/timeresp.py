@@ -63,7 +63,7 @@ import control as ct
 import numpy as np
 import scipy.sparse as sp
 
-from . import _limits, _separable, _spectral
+from . import _dynamics, _limits, _separable, _spectral
 from ._display import FormationResponse
 from ._progress import check_progress, progress_bar
 from ._resolve import resolve
@@ -78,7 +78,8 @@ from .statesp import formation_to_ss
 __all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
            'physical_positions', 'decay_horizon', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES',
            'DENSE_AUTO_MAX_CONDITION', 'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS',
-           'DEFAULT_GRID_SECONDS']
+           'DEFAULT_GRID_SECONDS', 'DEFAULT_PADE_ORDER', 'PADE_WARN_RELATIVE', 'PadeError',
+           'pade_error']
 
 #: Largest rounding-error amplification ``prod_d max(S_d) / min(S_d)`` accepted by ``'structured'``
 #: (a product of 1e6 with the unit roundoff keeps responses good to about 1e-10 relative).
@@ -139,18 +140,46 @@ _THETA = {5: 2.40e-3, 10: 1.44e-1, 15: 6.41e-1, 20: 1.44, 25: 2.43, 30: 3.54, 35
           40: 6.0, 45: 7.2, 50: 8.5, 55: 9.9}
 _METHODS = ('auto', 'structured', 'sparse', 'dense')
 
+#: Pade order of the delay of a formation simulated without ``pade_order`` (``pade_order``
+#: more states per vehicle; the reported error ``pade_error`` says what it costs).
+DEFAULT_PADE_ORDER = 6
+
+#: A response of a delay formation warns when the H-infinity norm of ``G_exact - G_pade``
+#: exceeds this fraction of the H-infinity norm of ``G_exact``.
+PADE_WARN_RELATIVE = 1e-3
+
+# Vehicles up to which the Pade error of a formation whose modes do not decouple is
+# computed densely (N x N complex solves at every frequency of the grid).
+_PADE_DENSE_VEHICLES = 80
+
 
 # ---------------------------------------------------------------------------------------------
 # What is simulated: a formation and its model options
 # ---------------------------------------------------------------------------------------------
-def _model(sysdata, disturbance_vehicles=None, velocity_outputs=None, spatial_dim=None):
+def _every_model(formation):
+    """Time responses handle every vehicle and controller model (delays by Pade)."""
+    return True
+
+
+def _model(sysdata, disturbance_vehicles=None, velocity_outputs=None, spatial_dim=None,
+           pade_order=None):
     """The resolved model of `sysdata` (:mod:`lattice_control._resolve`), or None when it is
-    a python-control system the package did not build (simulated by python-control)."""
+    a python-control system the package did not build (simulated by python-control).
+
+    A formation with a delay is simulated as its Pade approximation of order `pade_order`
+    (default :data:`DEFAULT_PADE_ORDER`), whose states the model then has."""
     model = resolve(sysdata, name='sysdata', systems=(ct.InputOutputSystem,),
                     expected='a lattice_control.Formation or a python-control system',
                     disturbance_vehicles=disturbance_vehicles,
-                    velocity_outputs=velocity_outputs, spatial_dim=spatial_dim)
-    return None if model.foreign else model
+                    velocity_outputs=velocity_outputs, spatial_dim=spatial_dim,
+                    models=_every_model, analysis='time responses')
+    if model.foreign:
+        return None
+    formation = model.formation
+    if formation.delay is not None and pade_order is None:
+        pade_order = DEFAULT_PADE_ORDER
+    model.pade_order = _dynamics.check_pade_order(formation, pade_order)
+    return model
 
 
 def _index_list(name, value, count):
@@ -224,6 +253,8 @@ def _default_timepts(model, tfinal, num, is_step):
         from control.timeresp import _default_time_vector
         return _default_time_vector(model.state_space(), N=num, tfinal=tfinal, is_step=is_step)
     formation = model.formation
+    if not formation.is_classic:
+        return _general_default_timepts(model, tfinal, num)
     damping = formation.damping
     if tfinal is None:
         sigma = _slowest_decay_rate(formation)
@@ -234,6 +265,28 @@ def _default_timepts(model, tfinal, num, is_step):
     if num is None:
         diagonal = formation.laplacian.diagonal()
         omega = max(math.sqrt(2.0 * float(diagonal.max())), float(damping.max()), 1e-300)
+        num = int(np.clip(np.ceil(tfinal * 25 * omega / (2 * math.pi)) + 1, 100, 5000))
+    return np.linspace(0.0, float(tfinal), int(num))
+
+
+def _general_default_timepts(model, tfinal, num):
+    """python-control's rule for a large formation of another model, from its sparse ``A``:
+    the slowest decay rate (ARPACK near 0) and a step from the bound ``||A||_inf`` on the
+    fastest mode."""
+    import scipy.sparse.linalg as spla
+    A = model.formation.state_matrix(pade_order=model.pade_order).tocsc()
+    if tfinal is None:
+        try:
+            value = spla.eigs(A, k=1, sigma=0.0, return_eigenvectors=False)[0]
+            sigma = float(-value.real)
+        except (RuntimeError, spla.ArpackNoConvergence):
+            sigma = 0.0
+        if not sigma > 0:
+            raise ValueError("timepts is required: this formation has a mode that does not "
+                             "decay, so no final time follows from it")
+        tfinal = math.log(1000.0) / sigma
+    if num is None:
+        omega = max(float(abs(A).sum(axis=1).max()), 1e-300)
         num = int(np.clip(np.ceil(tfinal * 25 * omega / (2 * math.pi)) + 1, 100, 5000))
     return np.linspace(0.0, float(tfinal), int(num))
 
@@ -425,17 +478,41 @@ def _initial_state(model, initial_state, rng):
         if initial_state != 'random':
             raise ValueError(f"Unknown value {initial_state!r} for initial_state; valid "
                              "options are a number, an array of the states, or 'random'")
-        return _uniform_states(model.nstates, np.random.default_rng(rng), 0.01)
+        return _with_pade_states(model, _uniform_states(_physical_states(model),
+                                                        np.random.default_rng(rng), 0.01))
     if rng is not None:
         raise ValueError("rng is used only with initial_state='random', got initial_state="
                          f"{initial_state!r}")
     x0 = as_real_array('initial_state', initial_state)
+    physical = _physical_states(model)
     if x0.ndim == 0:
-        return np.full(model.nstates, float(x0))
+        return _with_pade_states(model, np.full(physical, float(x0)))
+    if x0.shape in ((physical,), (physical, 1)) and physical != model.nstates:
+        return _with_pade_states(model, x0.reshape(-1))
     if x0.shape not in ((model.nstates,), (model.nstates, 1)):
-        raise ValueError(f"initial_state must have one entry per state ({model.nstates}), "
-                         f"got shape {x0.shape}")
+        extra = (f" or one per state without the Pade states ({physical})"
+                 if physical != model.nstates else "")
+        raise ValueError(f"initial_state must have one entry per state ({model.nstates})"
+                         f"{extra}, got shape {x0.shape}")
     return x0.reshape(-1).copy()
+
+
+def _physical_states(model):
+    """States of the model without the Pade states of a delay (``p``, ``v``, ``a``)."""
+    return len(_dynamics.state_kinds(model.formation)) * model.N * model.spatial_dim
+
+
+def _with_pade_states(model, x0):
+    """`x0` (states without Pade ones) with zero Pade states: a zero history of the
+    delayed signals before ``t = 0``."""
+    physical = _physical_states(model)
+    if physical == model.nstates:
+        return np.array(x0, dtype=float)
+    per, full = physical // model.spatial_dim, model.nstates // model.spatial_dim
+    out = np.zeros(model.nstates)
+    for c in range(model.spatial_dim):
+        out[full * c:full * c + per] = x0[per * c:per * (c + 1)]
+    return out
 
 
 def _uniform_states(nstates, generator, amplitude):
@@ -893,16 +970,17 @@ class _SparseSolver:
     step.
     """
 
-    def __init__(self, formation):
-        self.A = formation.state_matrix().tocsr()
+    def __init__(self, formation, A=None):
+        self.A = (formation.state_matrix() if A is None else A).tocsr()
         self.N = formation.N
+        self.n = self.A.shape[0]
         self.norm1 = float(abs(self.A).sum(axis=0).max()) if self.A.nnz else 0.0
 
     name = 'sparse'
 
     def work_bytes(self, n, rows, forced):
         # A, h A and its scaled copy (CSR), and about ten state vectors.
-        return 3 * (12 * self.A.nnz + 4 * (2 * self.N + 1)) + 8 * 10 * 2 * self.N
+        return 3 * (12 * self.A.nnz + 4 * (self.n + 1)) + 8 * 10 * self.n
 
     def operations(self, n, h, rows, forced):
         degree, substeps = _taylor_parameters(h * self.norm1)
@@ -950,7 +1028,7 @@ class _SparseSolver:
         pos, vel = pos_vehicles, N + vel_vehicles
         Yp = np.empty((pos.size, n))
         Yv = np.empty((vel.size, n))
-        X = np.empty((2 * N, n)) if keep_states else None
+        X = np.empty((self.n, n)) if keep_states else None
         x = x0.astype(float).copy()
 
         def record(k, x):
@@ -1025,15 +1103,17 @@ class _SparseSolver:
 class _DenseSolver:
     """python-control's forced_response on the dense StateSpace of one coordinate."""
 
-    def __init__(self, formation):
+    def __init__(self, formation, pade_order=None):
         self.formation = formation
         self.N = formation.N
+        self.pade_order = pade_order
+        self.n = len(_dynamics.state_kinds(formation, pade_order)) * formation.N
         self._systems = {}
 
     name = 'dense'
 
     def _size(self, forced):
-        return 2 * self.N + (2 * self.N if forced else 0)
+        return self.n + (self.N if forced else 0)
 
     def work_bytes(self, n, rows, forced):
         # python-control: the dense model, expm of the input-augmented matrix (about a
@@ -1051,7 +1131,8 @@ class _DenseSolver:
         key = tuple(disturbance.tolist())
         if key not in self._systems:
             self._systems = {key: formation_to_ss(self.formation,
-                                                  disturbance_vehicles=disturbance)}
+                                                  disturbance_vehicles=disturbance,
+                                                  pade_order=self.pade_order)}
         sys = self._systems[key]
         inputs = 0.0 if U is None else U
         response = ct.forced_response(sys, T, inputs, x0, return_states=True)
@@ -1074,8 +1155,8 @@ class _EigenBound:
     description = "the eigenvector condition number of A (a Kreiss-type bound)"
     slack = math.log(_EIGEN_SLACK)
 
-    def __init__(self, formation):
-        A = formation.state_matrix().toarray()
+    def __init__(self, formation, A=None):
+        A = (formation.state_matrix() if A is None else A).toarray()
         try:
             if formation.is_directed:
                 # Typically defective (no eigenvector basis): no bound of this kind.
@@ -1119,6 +1200,8 @@ def _solver(model, method, tol=_BOUND_RTOL):
     """
     method = check_method(method, _METHODS)
     formation = model.formation
+    if not formation.is_classic:
+        return _general_solver(model, method, tol)
     bound = _GrowthBound.of(formation)
     if bound is None and 2 * model.N <= _limits.DENSE_AUTO_STATES:
         bound = _EigenBound(formation)
@@ -1144,6 +1227,37 @@ def _solver(model, method, tol=_BOUND_RTOL):
         # Strong transient growth: forced responses as steady part plus free transient.
         solver.split = True
         solver.formation = formation
+    return solver
+
+
+def _general_solver(model, method, tol):
+    """The solver of a model other than the paper's: the general sparse ``A``.
+
+    ``A = formation.state_matrix(pade_order=...)`` (:mod:`lattice_control._dynamics`: states
+    ``p, v``, then ``a`` with lag, then the Pade states of a delay), simulated exactly as the
+    paper's model is: python-control on the dense ``StateSpace`` (``'dense'``), or the same
+    Taylor steps of the sparse ``A`` (``'sparse'``).  ``'auto'`` takes ``'dense'`` up to
+    :data:`DENSE_AUTO_STATES` states per coordinate when the eigenvector matrix of ``A`` is
+    well conditioned (at most :data:`DENSE_AUTO_MAX_CONDITION`), else ``'sparse'``; the
+    Kreiss-type bound of that eigendecomposition checks the result.
+    """
+    formation = model.formation
+    if method == 'structured':
+        raise MethodNotApplicableError(
+            "method='structured' solves the paper's model (absolute damping, no lag, no "
+            f"delay) mode by mode; this formation has{_dynamics.model_text(formation)[1:]}: "
+            "use method='sparse' (exact Taylor steps of the sparse A) or 'dense'")
+    A = formation.state_matrix(pade_order=model.pade_order)
+    small = A.shape[0] <= _limits.DENSE_AUTO_STATES
+    bound = _EigenBound(formation, A) if small else None
+    if method == 'auto':
+        dense = small and bound.condition <= DENSE_AUTO_MAX_CONDITION
+    else:
+        dense = method == 'dense'
+    solver = _DenseSolver(formation, model.pade_order) if dense else \
+        _SparseSolver(formation, A)
+    solver.bound = bound
+    solver.tol = tol
     return solver
 
 
@@ -1283,9 +1397,10 @@ def _simulate(model, solver, T, x0, U, rows, keep_states, tick=None):
     `tick(count)` is called as times are finished (``T.size`` per coordinate).
     """
     N, Ds, nd = model.N, model.spatial_dim, model.n_inputs_per_coordinate
+    n1 = model.nstates // Ds                # states of one coordinate
     Y = X = None
     for c in range(Ds):
-        x0c = x0[2 * N * c:2 * N * (c + 1)]
+        x0c = x0[n1 * c:n1 * (c + 1)]
         Uc = None if U is None else U[nd * c:nd * (c + 1)]
         if Uc is not None and not np.any(Uc):
             Uc = None
@@ -1311,7 +1426,7 @@ def _simulate(model, solver, T, x0, U, rows, keep_states, tick=None):
         if keep_states:
             if X is None:
                 X = np.zeros((model.nstates, T.size))
-            X[2 * N * c:2 * N * (c + 1)] = Xc
+            X[n1 * c:n1 * (c + 1)] = Xc
     if Y is None:
         Y = np.zeros((rows.size, T.size))
     if keep_states and X is None:
@@ -1340,6 +1455,257 @@ def _states(X, Y):
 def _keep_states(model, return_states, subset):
     """Store states when asked, or (as python-control does) for dense-sized full models."""
     return bool(return_states) or (not subset and model.nstates <= _limits.DENSE_MAX_STATES)
+
+
+# ---------------------------------------------------------------------------------------------
+# The cost of the Pade approximation of a delay
+# ---------------------------------------------------------------------------------------------
+class PadeError(tuple):
+    """``(error, relative, frequency, how)``: what the Pade approximation of a delay costs.
+
+    Attributes
+    ----------
+    error : float
+        ``||G_exact - G_pade||_inf``, the H-infinity norm of the difference of the position
+        transfers ``G_we = M(s)^{-1} n(s)`` with the exact delay and with its Pade
+        approximation (all disturbances to all position errors).
+    relative : float
+        `error` over ``||G_exact||_inf``.
+    frequency : float
+        Where the difference peaks (rad/s).
+    how : str
+        ``'modes'`` (largest over the modes of a symmetric formation: ``max_w max_lambda
+        |n/chi - n/chi_pade|``, which is the H-infinity norm there), ``'dense'`` (largest
+        singular value of the N x N difference on the frequency grid).
+    """
+
+    __slots__ = ()
+
+    def __new__(cls, error, relative, frequency, how):
+        return super().__new__(cls, (float(error), float(relative), float(frequency), how))
+
+    error = property(lambda self: self[0])
+    relative = property(lambda self: self[1])
+    frequency = property(lambda self: self[2])
+    how = property(lambda self: self[3])
+
+    def __repr__(self):
+        return (f"PadeError(error={self.error:.3g}, relative={self.relative:.3g}, "
+                f"frequency={self.frequency:.4g}, how={self.how!r})")
+
+
+def _pade_factor(delay, order, s):
+    """The order-`order` Pade approximation of ``e^{-s h}`` at the complex array `s`."""
+    num, den = ct.pade(delay, order)
+    return np.polyval(num, s) / np.polyval(den, s)
+
+
+def _frequency_grid(delay, low, high, points_per_decade=80):
+    """Frequencies where a delay formation's transfers and the Pade error live.
+
+    From well below the slowest mode and the delay's corner ``1/h`` to well above the
+    fastest mode (beyond, both transfers fall as ``1/w^2`` and the Pade factor's error is at
+    most 2).
+    """
+    w_low = 1e-3 * min(1.0 / delay, math.sqrt(max(low, 1e-12)))
+    w_high = 1e3 * max(1.0 / delay, math.sqrt(max(high, 1e-12)), 1.0)
+    count = int(min(4000, points_per_decade * math.log10(w_high / w_low) + 1))
+    return np.geomspace(w_low, w_high, count)
+
+
+def _modal_errors(modal, delay, order, lam, w):
+    """Per mode (rows of `lam`): ``max_w |G - G_pade|`` and ``max_w |G|`` on the grid `w`,
+    and the grid index of the former."""
+    s = 1j * w[None, :]
+    exact_factor = np.exp(-s * delay)
+    pade = _pade_factor(delay, order, s)
+    lam = np.asarray(lam, dtype=float)[:, None]
+
+    def chi(factor):
+        outer, inner = (1.0, factor) if modal.delay_on == 'relative' else (factor, 1.0)
+        return (modal.tau * s ** 3 + s * s
+                + outer * (modal.b * s + inner * (lam * (1.0 + modal.beta * s) + modal.c * s)))
+
+    numerator = 1.0 + modal.tau * s
+    with np.errstate(divide='ignore', invalid='ignore'):
+        exact = numerator / chi(exact_factor)
+        difference = np.abs(exact - numerator / chi(pade))
+    difference = np.where(np.isnan(difference), np.inf, difference)
+    return difference.max(axis=1), np.abs(exact).max(axis=1), difference.argmax(axis=1)
+
+
+def _blocked(function, lam, block=4096):
+    """`function` on blocks of `lam` (a grid of frequencies per mode fits in memory)."""
+    parts = [function(lam[start:start + block]) for start in range(0, lam.size, block)]
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def _refine_peak(function, w, k):
+    """The maximum of the scalar `function(w)` near grid point ``w[k]`` (bounded search in
+    log frequency between the neighbouring grid points)."""
+    from scipy.optimize import minimize_scalar
+    a, b = math.log(w[max(k - 1, 0)]), math.log(w[min(k + 1, w.size - 1)])
+    found = minimize_scalar(lambda x: -function(math.exp(x)), bounds=(a, b), method='bounded',
+                            options={'xatol': 1e-10})
+    best = -float(found.fun)
+    return (best, math.exp(found.x)) if best > function(w[k]) else (function(w[k]), w[k])
+
+
+def _symmetric_axes(formation):
+    """Whether every axis operator of `formation` is symmetric (so is ``L_p``, and then
+    ``G`` is normal: its H-infinity norm is the largest modal gain)."""
+    return all(np.array_equal(op.upper, op.lower) for op in formation.axis_operators())
+
+
+def pade_error(formation, pade_order=None):
+    """The H-infinity norm of ``G_exact - G_pade`` of a formation with a delay.
+
+    What a time response of a delay formation costs: it simulates the Pade approximation of
+    order `pade_order` of ``e^{-s h}`` on every delayed measurement
+    (:func:`lattice_control.formation_to_ss`), whose position transfer ``G_pade`` differs
+    from the exact ``G_we`` (:mod:`lattice_control._dynamics`).  For zero initial states (a
+    zero history) and any disturbance ``w`` of finite energy, the position errors of the
+    two differ by at most ``error * ||w||_2`` in energy: ``||e_exact - e_pade||_2 <=
+    ||G_exact - G_pade||_inf ||w||_2``, on every subset of the vehicles' inputs and
+    outputs.  (A step or an initial condition is not of finite energy: the bound speaks of
+    the transfer, and the responses then differ by the same order, not within it.)
+
+    Parameters
+    ----------
+    formation : Formation
+        A formation with a delay.
+    pade_order : int, optional
+        Default :data:`DEFAULT_PADE_ORDER`.
+
+    Returns
+    -------
+    PadeError
+        ``(error, relative, frequency, how)``.
+
+    Notes
+    -----
+    Both transfers are evaluated on a logarithmic frequency grid (80 points per decade,
+    from ``1e-3`` below the slowest mode and ``1/h`` to ``1e3`` above the fastest), and the
+    largest is refined between its neighbours: a sampled maximum, a lower estimate of the
+    supremum to the grid's resolution.  A symmetric formation whose modes decouple
+    (:func:`lattice_control._dynamics.modal_model`) is computed mode by mode,
+    ``max_w max_lambda |n/chi - n/chi_pade|``, over its exact spectrum
+    (:func:`lattice_control._modal.spectrum_maximum`: any N); other formations of at most
+    80 vehicles from the largest singular value of the dense N x N difference.
+
+    Examples
+    --------
+    The error falls fast with the order (one vehicle behind its leader, ``chi = s^2 + b s +
+    k e^{-s h}``), and the reported norm is that of the scalar difference, evaluated here
+    on a fine grid:
+
+    >>> import numpy as np
+    >>> import control as ct
+    >>> import lattice_control as lc
+    >>> f = lc.lattice_formation(2, k0=1.0, b0=1.5, delay=0.3)
+    >>> [f"{lc.pade_error(f, r).error:.1e}" for r in (1, 2, 4)]
+    ['8.6e-02', '1.0e-02', '2.0e-05']
+    >>> w = np.linspace(0.01, 20, 200001); s = 1j * w
+    >>> num, den = ct.pade(0.3, 2)
+    >>> R = np.polyval(num, s) / np.polyval(den, s)
+    >>> ref = np.abs(1 / (s * s + 1.5 * s + np.exp(-0.3 * s)) - 1 / (s * s + 1.5 * s + R)).max()
+    >>> bool(abs(lc.pade_error(f, 2).error - ref) < 1e-6 * ref)
+    True
+    """
+    if not isinstance(formation, Formation):
+        raise TypeError(f"formation must be a lattice_control.Formation, got "
+                        f"{type(formation).__name__}")
+    if formation.delay is None:
+        raise ValueError("pade_error needs a formation with a delay (delay=h > 0); this one "
+                         "has none, and its state space is exact")
+    order = _dynamics.check_pade_order(
+        formation, DEFAULT_PADE_ORDER if pade_order is None else pade_order)
+    delay = formation.delay
+    modal = _dynamics.modal_model(formation)
+    if modal is not None and (_symmetric_axes(formation)
+                              or formation.N > _PADE_DENSE_VEHICLES):
+        return _modal_pade_error(formation, modal, delay, order)
+    if formation.N > _PADE_DENSE_VEHICLES:
+        raise MethodNotApplicableError(
+            f"the Pade error of a formation whose modes do not decouple is computed densely, "
+            f"up to {_PADE_DENSE_VEHICLES} vehicles; this one has N={formation.N}. Use "
+            "uniform damping and lag and velocity gains proportional to the position gains "
+            "(structured modes), or a smaller formation")
+    return _dense_pade_error(formation, delay, order)
+
+
+def _modal_pade_error(formation, modal, delay, order):
+    from . import _modal
+    operators = formation.axis_operators()
+    low, high = _modal.spectrum_bounds(operators)
+    w = _frequency_grid(delay, low, high)
+    # Enumerate small spectra; sample and refine the interior maxima of larger ones.
+    limit = 4096
+    error, lam = _modal.spectrum_maximum(
+        operators, lambda x: _blocked(lambda b: _modal_errors(modal, delay, order, b, w)[0], x),
+        enumerate_max=limit)
+    peak, _ = _modal.spectrum_maximum(
+        operators, lambda x: _blocked(lambda b: _modal_errors(modal, delay, order, b, w)[1], x),
+        enumerate_max=limit)
+    k = int(_modal_errors(modal, delay, order, np.array([lam]), w)[2][0])
+    if not math.isfinite(error):
+        return PadeError(math.inf, math.inf, w[k], 'modes')
+    error, frequency = _refine_peak(
+        lambda x: float(_modal_errors(modal, delay, order, np.array([lam]),
+                                      np.array([x]))[0][0]), w, k)
+    return PadeError(error, error / peak if peak > 0 else math.inf, frequency, 'modes')
+
+
+def _dense_pade_error(formation, delay, order):
+    N = formation.N
+    laplacian = formation.laplacian.toarray()
+    relative_v = (formation.velocity_laplacian.toarray()
+                  if formation.velocity_laplacian is not None else np.zeros((N, N)))
+    damping = np.diag(formation.damping)
+    tau = formation.lag_times
+    tau = np.zeros(N) if tau is None else tau
+    eig = np.linalg.eigvals(laplacian).real
+    w = _frequency_grid(delay, max(float(eig.min()), 0.0), float(eig.max()), 40)
+
+    def gains(x):
+        s = 1j * x
+        numerator = np.diag(1.0 + tau * s)
+        inertia = np.diag(s * s * (1.0 + tau * s))
+        values = []
+        for factor in (np.exp(-s * delay), complex(_pade_factor(delay, order, s))):
+            if formation.delay_on == 'relative':
+                M = inertia + s * damping + factor * (laplacian + s * relative_v)
+            else:
+                M = inertia + factor * (s * damping + laplacian + s * relative_v)
+            values.append(np.linalg.solve(M, numerator))
+        return (float(np.linalg.norm(values[0] - values[1], 2)),
+                float(np.linalg.norm(values[0], 2)))
+
+    table = np.array([gains(x) for x in w])
+    k = int(np.argmax(table[:, 0]))
+    error, frequency = _refine_peak(lambda x: gains(x)[0], w, k)
+    peak = float(table[:, 1].max())
+    return PadeError(error, error / peak if peak > 0 else math.inf, frequency, 'dense')
+
+
+def _attach_pade_error(response, model):
+    """Store the Pade order and error of a delay formation's response (and warn if large)."""
+    if model.pade_order is None:
+        return response
+    try:
+        error = pade_error(model.formation, model.pade_order)
+    except MethodNotApplicableError:
+        error = None
+    response.pade_order = model.pade_order
+    response.pade_error = error
+    if error is not None and error.relative > PADE_WARN_RELATIVE:
+        warnings.warn(
+            f"the Pade approximation of order {model.pade_order} of the delay "
+            f"h={model.formation.delay:g} changes the formation's transfer by "
+            f"||G_exact - G_pade||_inf = {error.error:.3g} ({error.relative:.3g} of "
+            f"||G_exact||_inf, at w={error.frequency:.3g} rad/s): increase pade_order",
+            UserWarning, stacklevel=3)
+    return response
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1385,7 +1751,8 @@ def random_initial_state(sysdata, rng=None, amplitude=0.01, *, spatial_dim=None)
         raise ValueError(f"amplitude must be finite and >= 0, got amplitude={amplitude!r}")
     model = resolve(sysdata, name='sysdata',
                     expected='a lattice_control.Formation or a StateSpace',
-                    spatial_dim=spatial_dim)
+                    spatial_dim=spatial_dim, models=_every_model,
+                    analysis='random_initial_state')
     return _uniform_states(model.nstates, np.random.default_rng(rng), amplitude)
 
 
@@ -1412,7 +1779,7 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
                      timepts_num=None, params=None, transpose=False, return_states=False,
                      squeeze=None, *, output_vehicles=None, method='auto', tol=1e-6,
                      rng=None, velocity_outputs=None, spatial_dim=None, progress=None,
-                     **kwargs):
+                     pade_order=None, **kwargs):
     """Initial-condition response of a formation (python-control's ``initial_response``).
 
     Parameters
@@ -1542,11 +1909,12 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
         return ct.TimeResponseList([initial_response(
             sys, T_, X0, output, T_num, params, transpose, return_x, squeeze,
             output_vehicles=output_vehicles, method=method, tol=tol, rng=rng,
-            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim, progress=progress)
-            for sys in sysdata])
-    model = _model(sysdata, None, velocity_outputs, spatial_dim)
+            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim, progress=progress,
+            pade_order=pade_order) for sys in sysdata])
+    model = _model(sysdata, None, velocity_outputs, spatial_dim, pade_order)
     if model is None:
-        _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles)
+        _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles,
+                       pade_order=pade_order)
         return ct.initial_response(sysdata, T_, _foreign_initial_state(sysdata, X0, rng),
                                    output, T_num, params, transpose, return_x, squeeze)
     rows, single = _select_outputs(model, output, output_vehicles)
@@ -1560,19 +1928,19 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
     with _response_bar(model, solver, T, rows.size, progress, 'initial response') as bar:
         Y, X = _simulate(model, solver, T, x0, None, rows, keep, bar.update)
     issiso = single or (model.noutputs == 1 and model.ninputs == 1)
-    return FormationResponse(
+    return _attach_pade_error(FormationResponse(
         T, Y, _states(X, Y), None, params=params, issiso=issiso,
         output_labels=[model.output_label(r) for r in rows], input_labels=None,
         state_labels=model.state_labels if keep else None, sysname=model.name,
         title="Initial response for " + model.name, trace_types=['initial'],
-        transpose=transpose, return_x=return_x, squeeze=squeeze)
+        transpose=transpose, return_x=return_x, squeeze=squeeze), model)
 
 
 def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpose=False,
                     params=None, interpolate=False, return_states=None, squeeze=None, *,
                     output_indices=None, output_vehicles=None, method='auto', tol=1e-6,
                     rng=None, disturbance_vehicles=None, velocity_outputs=None,
-                    spatial_dim=None, progress=None, **kwargs):
+                    spatial_dim=None, progress=None, pade_order=None, **kwargs):
     """Response to disturbances ``w(t)`` on chosen vehicles (python-control's ``forced_response``).
 
     The disturbances are linear between the given times (python-control's first-order hold),
@@ -1656,11 +2024,12 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
             sys, T_, U_, X0, transpose, params, interpolate, return_x, squeeze,
             output_indices=output_indices, output_vehicles=output_vehicles, method=method,
             tol=tol, rng=rng, disturbance_vehicles=disturbance_vehicles,
-            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim, progress=progress)
-            for sys in sysdata])
-    model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
+            velocity_outputs=velocity_outputs, spatial_dim=spatial_dim, progress=progress,
+            pade_order=pade_order) for sys in sysdata])
+    model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim, pade_order)
     if model is None:
-        _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles)
+        _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles,
+                       pade_order=pade_order)
         response = ct.forced_response(sysdata, T_, U_, _foreign_initial_state(sysdata, X0, rng),
                                       transpose, params, interpolate, return_x, squeeze)
         if output_indices is None:
@@ -1692,19 +2061,20 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
         Y, X = _simulate(model, solver, T, x0, U, rows, keep, bar.update)
     inputs_out = np.zeros((model.ninputs, T.size)) if U is None else U
     issiso = (single and model.ninputs == 1) or (model.noutputs == 1 and model.ninputs == 1)
-    return FormationResponse(
+    return _attach_pade_error(FormationResponse(
         T, Y, _states(X, Y), inputs_out, params=params, issiso=issiso,
         output_labels=[model.output_label(r) for r in rows], input_labels=model.input_labels,
         state_labels=model.state_labels if keep else None, sysname=model.name,
         plot_inputs=True, title="Forced response for " + model.name, trace_types=['forced'],
-        transpose=transpose, return_x=bool(return_x), squeeze=squeeze)
+        transpose=transpose, return_x=bool(return_x), squeeze=squeeze), model)
 
 
 def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
                   output_indices=None, timepts_num=None, transpose=False, return_states=False,
                   squeeze=None, params=None, *, vehicles=None, output_vehicles=None,
                   method='auto', tol=1e-6, rng=None, disturbance_vehicles=None,
-                  velocity_outputs=None, spatial_dim=None, progress=None, **kwargs):
+                  velocity_outputs=None, spatial_dim=None, progress=None, pade_order=None,
+                  **kwargs):
     """Response to unit step disturbances (python-control's ``step_response``, and one more).
 
     Two meanings of "a disturbance step on chosen vehicles":
@@ -1788,11 +2158,12 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
             sys, T_, X0, inputs_sel, output, T_num, transpose, return_x, squeeze, params,
             vehicles=vehicles, output_vehicles=output_vehicles, method=method, tol=tol,
             rng=rng, disturbance_vehicles=disturbance_vehicles, velocity_outputs=velocity_outputs,
-            spatial_dim=spatial_dim, progress=progress) for sys in sysdata])
-    model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim)
+            spatial_dim=spatial_dim, progress=progress, pade_order=pade_order)
+            for sys in sysdata])
+    model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim, pade_order)
     if model is None:
         _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles,
-                       vehicles=vehicles)
+                       vehicles=vehicles, pade_order=pade_order)
         return ct.step_response(sysdata, T_, _foreign_initial_state(sysdata, X0, rng),
                                 inputs_sel, output, T_num, transpose, return_x, squeeze,
                                 params)
@@ -1841,11 +2212,12 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
         with _response_bar(model, solver, T, rows.size, progress, 'step response',
                            forced=True) as bar:
             Y, X = _simulate(model, solver, T, x0, U, rows, keep, bar.update)
-        return FormationResponse(
+        return _attach_pade_error(FormationResponse(
             T, Y, _states(X, Y), U, params=params, issiso=False, output_labels=labels,
             input_labels=model.input_labels, state_labels=model.state_labels if keep else None,
             sysname=model.name, plot_inputs=False, title="Step response for " + model.name,
-            trace_types=['step'], transpose=transpose, return_x=return_x, squeeze=squeeze)
+            trace_types=['step'], transpose=transpose, return_x=return_x, squeeze=squeeze),
+            model)
     Y = np.empty((rows.size, traces.size, T.size))
     X = np.empty((model.nstates, traces.size, T.size)) if keep else None
     U_out = np.zeros((traces.size if single_in else model.ninputs, traces.size, T.size))
@@ -1864,13 +2236,13 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
     input_labels = model.input_labels
     if single_in:
         input_labels = [input_labels[i] for i in traces]
-    return FormationResponse(
+    return _attach_pade_error(FormationResponse(
         T, Y, _states(X, Y), U_out, issiso=issiso, output_labels=labels, input_labels=input_labels,
         state_labels=model.state_labels if keep else None, title="Step response for "
         + model.name, transpose=transpose, return_x=return_x, squeeze=squeeze,
         sysname=model.name, params=params,
         trace_labels=[f"From {model.input_labels[i]}" for i in traces],
-        trace_types=['step'] * traces.size, plot_inputs=False)
+        trace_types=['step'] * traces.size, plot_inputs=False), model)
 
 
 def decay_horizon(margin, *, time_constants=8.0, max_time=math.inf, no_decay=1000.0):
