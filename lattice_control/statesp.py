@@ -14,6 +14,10 @@ coordinate: states ``p[i,c]`` for every vehicle, then ``v[i,c]``, for ``c = 0`` 
 names are made in one place, :func:`lattice_control._resolve.signal_labels`, for these
 systems and for the time responses alike.
 
+The follow-up models (:mod:`lattice_control._dynamics`) add, after ``v[i]``, the actuator
+states ``a[i]`` (``velocity`` of any kind with ``lag``), then the Pade states ``d0[i] ..
+d{r-1}[i]`` of a delay (``pade_order=r``); inputs and outputs are named as above.
+
 ``StateSpace`` stores dense matrices, so :func:`formation_to_ss` refuses models with more
 than :data:`DENSE_MAX_STATES` states; use the sparse operators of
 :class:`lattice_control.Formation` (``laplacian``, ``state_matrix()``) beyond that.
@@ -31,8 +35,13 @@ from ._validation import check_flag, check_integer, check_keywords, vehicle_subs
 from .exceptions import FormationTooLargeError
 from .formation import Formation, lattice_formation
 
-__all__ = ['DENSE_MAX_STATES', 'FormationModel', 'FormationStateSpace',
+__all__ = ['DENSE_MAX_STATES', 'DEFAULT_PADE_ORDER', 'FormationModel', 'FormationStateSpace',
            'formation_to_ss', 'formation_ss', 'formation_model']
+
+#: The Pade order of a delay where the one-liner :func:`formation_ss` and the time responses
+#: are given none (``pade_order`` more states per vehicle; the error it makes is
+#: :func:`lattice_control.pade_error`).
+DEFAULT_PADE_ORDER = 6
 
 # DENSE_MAX_STATES, the largest state dimension converted to a dense StateSpace (8192
 # states: a 512 MB A), is read from _limits (the one place of every size limit) on lookup.
@@ -193,7 +202,11 @@ def formation_to_ss(formation, *, velocity_outputs=False, disturbance_vehicles=N
     FormationStateSpace
         A ``control.StateSpace`` with a short display: ``A = [[0, I], [-L, -diag(b)]]``,
         ``B = [0; I]``, ``C = [I, 0]``, ``D = 0`` (restricted to the chosen vehicles), with
-        the signal names of the module docstring.
+        the signal names of the module docstring.  For the other models ``A`` is
+        ``formation.state_matrix(pade_order=...)`` (states ``p``, ``v``, then ``a`` with an
+        actuator lag, then ``d0 .. d{r-1}`` for a delay; see
+        :mod:`lattice_control._dynamics`), the disturbance still enters ``v'`` and the
+        outputs are still ``e = p`` (and ``edot = v``).
 
     Raises
     ------
@@ -299,7 +312,9 @@ def formation_model(sys):
     return package_model(sys)
 
 
-def formation_ss(shape, *, k0, b0, eps=0.0, references='x1+', axis=0, **kwargs):
+def formation_ss(shape, *, k0, b0, eps=0.0, references='x1+', axis=0, velocity='absolute',
+                 bv0=None, eps_v=0.0, lag=None, delay=None, delay_on='relative',
+                 pade_order=None, **kwargs):
     """One-liner: a lattice formation with symmetric or mistuned gains as a ``StateSpace``.
 
     Parameters
@@ -311,6 +326,12 @@ def formation_ss(shape, *, k0, b0, eps=0.0, references='x1+', axis=0, **kwargs):
         Theorem 2 mistuning along `axis` (0 for symmetric gains).
     references : see :class:`lattice_control.Lattice`
     axis : int, optional
+    velocity, bv0, eps_v, lag, delay, delay_on : optional
+        The vehicle and controller model, as in :func:`lattice_control.lattice_formation`
+        (default: the paper's).
+    pade_order : int, optional
+        With a `delay`: the order of its Pade approximation (default 6, the default of the
+        time responses; see :func:`formation_to_ss`).  Refused without a delay.
     **kwargs
         Options of :func:`formation_to_ss` (``velocity_outputs``, ``disturbance_vehicles``,
         ``output_vehicles``, ``spatial_dim``, ``name``, ``max_states``).
@@ -322,10 +343,21 @@ def formation_ss(shape, *, k0, b0, eps=0.0, references='x1+', axis=0, **kwargs):
     >>> sys = lc.formation_ss(5, k0=0.01, b0=0.5)        # a 4-vehicle platoon
     >>> float(np.max(np.linalg.eigvals(sys.A).real)) < 0
     True
+
+    Relative velocity feedback with an actuator lag (states ``p, v, a``), and a delay on
+    the relative measurements (six Pade states per vehicle):
+
+    >>> lc.formation_ss(5, k0=1.0, b0=0.5, velocity='relative', lag=0.1).state_labels[8:10]
+    ['a[0]', 'a[1]']
+    >>> lc.formation_ss(5, k0=1.0, b0=0.5, delay=0.2).nstates
+    32
     """
     allowed = {'velocity_outputs', 'disturbance_vehicles', 'output_vehicles', 'spatial_dim',
                'name', 'max_states'}
     check_keywords({key: value for key, value in kwargs.items() if key not in allowed})
     formation = lattice_formation(shape, k0=k0, b0=b0, eps=eps, references=references,
-                                  axis=axis)
-    return formation_to_ss(formation, **kwargs)
+                                  axis=axis, velocity=velocity, bv0=bv0, eps_v=eps_v, lag=lag,
+                                  delay=delay, delay_on=delay_on)
+    if formation.delay is not None and pade_order is None:
+        pade_order = DEFAULT_PADE_ORDER
+    return formation_to_ss(formation, pade_order=pade_order, **kwargs)

@@ -14,6 +14,22 @@ then ``v[i,c]`` per spatial coordinate ``c`` when ``spatial_dim > 1``), inputs `
 disturbance on vehicle ``i``'s acceleration) and outputs ``e[i]`` (position errors), followed by
 ``edot[i]`` with velocity outputs.
 
+Vehicle and controller models
+-----------------------------
+Every model of :mod:`lattice_control._dynamics` is simulated.  The paper's (absolute
+damping, no lag, no delay) takes every method below.  The others (relative or mixed velocity
+feedback, actuator lag ``a``) are simulated exactly from their sparse ``A =
+formation.state_matrix()`` with ``'dense'`` or ``'sparse'`` (``'auto'`` chooses as
+:func:`_general_solver` says; ``'structured'`` refuses); their states are ``p[i]``, ``v[i]``
+and ``a[i]``, named as by :func:`lattice_control.formation_to_ss`.  A delay has no finite
+state space: the response is that of the Pade approximation of order ``pade_order``
+(default :data:`lattice_control.DEFAULT_PADE_ORDER`) of every delayed measurement, with
+states ``d0[i] .. d{r-1}[i]`` (zero at ``t = 0`` unless given: a zero history before
+``t = 0``), and the response carries ``pade_order`` and ``pade_error``
+(:func:`pade_error`: ``||G_exact - G_pade||_inf``, which bounds the energy of the error of
+the position errors for a disturbance of unit energy), and warns when that error exceeds
+:data:`PADE_WARN_RELATIVE` of ``||G_exact||_inf``.
+
 Methods (``method=``)
 ---------------------
 ``'structured'`` (alias ``'modal'``, its former name)
@@ -73,12 +89,12 @@ from ._validation import (as_real_array, check_keywords, check_method, check_tol
 from .exceptions import (LongRunWarning, MethodNotApplicableError, ResponseBoundError,
                          ResponseTooLargeError)
 from .formation import Formation
-from .statesp import formation_to_ss
+from .statesp import DEFAULT_PADE_ORDER, formation_to_ss
 
 __all__ = ['initial_response', 'step_response', 'forced_response', 'random_initial_state',
            'physical_positions', 'decay_horizon', 'MODAL_MAX_CONDITION', 'DENSE_AUTO_STATES',
            'DENSE_AUTO_MAX_CONDITION', 'MAX_MEMORY_FRACTION', 'LONG_RUN_SECONDS',
-           'DEFAULT_GRID_SECONDS', 'DEFAULT_PADE_ORDER', 'PADE_WARN_RELATIVE', 'PadeError',
+           'DEFAULT_GRID_SECONDS', 'PADE_WARN_RELATIVE', 'PadeError',
            'pade_error']
 
 #: Largest rounding-error amplification ``prod_d max(S_d) / min(S_d)`` accepted by ``'structured'``
@@ -139,10 +155,6 @@ _EIGEN_SLACK = 1e3
 _THETA = {5: 2.40e-3, 10: 1.44e-1, 15: 6.41e-1, 20: 1.44, 25: 2.43, 30: 3.54, 35: 4.7,
           40: 6.0, 45: 7.2, 50: 8.5, 55: 9.9}
 _METHODS = ('auto', 'structured', 'sparse', 'dense')
-
-#: Pade order of the delay of a formation simulated without ``pade_order`` (``pade_order``
-#: more states per vehicle; the reported error ``pade_error`` says what it costs).
-DEFAULT_PADE_ORDER = 6
 
 #: A response of a delay formation warns when the H-infinity norm of ``G_exact - G_pade``
 #: exceeds this fraction of the H-infinity norm of ``G_exact``.
@@ -1604,8 +1616,8 @@ def pade_error(formation, pade_order=None):
     >>> import lattice_control as lc
     >>> f = lc.lattice_formation(2, k0=1.0, b0=1.5, delay=0.3)
     >>> [f"{lc.pade_error(f, r).error:.1e}" for r in (1, 2, 4)]
-    ['8.6e-02', '1.0e-02', '2.0e-05']
-    >>> w = np.linspace(0.01, 20, 200001); s = 1j * w
+    ['1.6e-03', '1.8e-05', '1.2e-06']
+    >>> w = np.geomspace(1e-3, 1e3, 200001); s = 1j * w
     >>> num, den = ct.pade(0.3, 2)
     >>> R = np.polyval(num, s) / np.polyval(den, s)
     >>> ref = np.abs(1 / (s * s + 1.5 * s + np.exp(-0.3 * s)) - 1 / (s * s + 1.5 * s + R)).max()
@@ -1828,10 +1840,17 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
         interactive sessions for runs estimated to take more than a second, True always,
         False never; a callable is called as ``progress(done, total)`` (times finished, over
         all spatial coordinates and traces) instead.
+    pade_order : int, optional
+        For a formation with a delay only: the order of the Pade approximation simulated
+        (default :data:`lattice_control.DEFAULT_PADE_ORDER`; see the module docstring).
+        `initial_state` may then give every state or only ``p``, ``v`` (and ``a``), the
+        Pade states starting at zero.
 
     Returns
     -------
     control.TimeResponseData
+        With ``pade_order`` and ``pade_error`` (:class:`PadeError`) for a delay formation
+        (None otherwise).
 
     Raises
     ------
@@ -1895,6 +1914,27 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
     >>> x0 = np.zeros(2 * big.N); x0[0] = 0.01
     >>> lc.initial_response(big, [0, 1, 2], x0, output_vehicles=[0, 1]).outputs.shape
     (2, 3)
+
+    Relative velocity feedback with an actuator lag, against the exponential of the ``A``
+    assembled from its Laplacian (``p' = v``, ``v' = a``, ``tau a' = -L (p + b v) - a``):
+
+    >>> import scipy.linalg as sla
+    >>> f = lc.lattice_formation(4, k0=1.0, b0=0.5, velocity='relative', lag=0.2)
+    >>> L, I, Z = f.laplacian.toarray(), np.eye(3), np.zeros((3, 3))
+    >>> A = np.block([[Z, I, Z], [Z, Z, I], [-L / 0.2, -0.5 * L / 0.2, -I / 0.2]])
+    >>> x0 = np.r_[1.0, 0, 0, 0, 0, 0, 0, 0, 0]
+    >>> resp = lc.initial_response(f, [0, 1, 2], x0, return_states=True)
+    >>> bool(np.allclose(resp.states[:, 2], sla.expm(2 * A) @ x0, rtol=0, atol=1e-12))
+    True
+    >>> resp.state_labels[6:]
+    ['a[0]', 'a[1]', 'a[2]']
+
+    A delay is simulated through its Pade approximation, whose cost comes with the result:
+
+    >>> d = lc.lattice_formation(4, k0=1.0, b0=1.0, delay=0.1)
+    >>> resp = lc.step_response(d, np.linspace(0, 10, 101))
+    >>> resp.pade_order, resp.pade_error.relative < 1e-6
+    (6, True)
     """
     T_ = pop_alias(kwargs, 'timepts', 'T', timepts)
     X0 = pop_alias(kwargs, 'initial_state', 'X0', initial_state, 0)
