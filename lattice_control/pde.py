@@ -169,6 +169,13 @@ class PDEModel:
         if not formation.is_lattice:
             raise ValueError("the PDE model needs a lattice information graph; this "
                              "formation is on a general InformationGraph")
+        if not formation.is_classic:
+            from ._dynamics import model_text
+            raise MethodNotApplicableError(
+                "the PDE model is the continuum limit of the paper's model (absolute "
+                f"damping, no lag, no delay); this formation has{model_text(formation)[1:]}: "
+                "use lattice_control.stability_margin and the time responses of the "
+                "Formation itself")
         lattice, gains = formation.lattice, formation.gains
         if lattice.face_sides is None:
             raise ValueError("the PDE model needs references on whole lattice faces; this "

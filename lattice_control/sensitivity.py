@@ -149,6 +149,12 @@ def gain_sensitivity(formation, quantity='margin', *, method='auto', tol=1e-10, 
     quantity = check_choice('quantity', quantity, _QUANTITIES)
     solver = check_method(method, _sensitivity.SOLVERS)
     check_tol(tol)
+    if not formation.is_classic:
+        from ._dynamics import model_text
+        raise MethodNotApplicableError(
+            "gain_sensitivity differentiates the paper's model (absolute damping, no lag, no "
+            f"delay); this formation has{model_text(formation)[1:]}: use finite differences "
+            "of lattice_control.stability_margin or lattice_control.hinfnorm over its gains")
     if not formation.is_grounded:
         raise ValueError("the formation is not grounded: its margin is 0 and its norm "
                          "infinite whatever the gains; there is no sensitivity")
