@@ -112,9 +112,44 @@ def _formation_options(parser):
                         default=_references(DEFAULTS['references']),
                         help="faces such as x1+,x2- or 'all', or node numbers 0,5,9 "
                              f"(default: {DEFAULTS['references']})")
+    _model_options(parser)
     parser.add_argument('--json', action='store_true', help='print JSON')
     parser.add_argument('--quiet', action='store_true',
                         help='no start and finish lines on stderr')
+
+
+#: The vehicle and controller options, as ``lattice_formation``'s keywords (None: not given).
+_MODEL_KEYWORDS = ('velocity', 'bv0', 'eps_v', 'lag', 'delay', 'delay_on')
+
+
+def _model_options(parser, many=False):
+    """The model options of :func:`lattice_control.lattice_formation` (lists with `many`)."""
+    nargs = '+' if many else None
+    parser.add_argument('--velocity', choices=['absolute', 'relative', 'mixed'], nargs=nargs,
+                        default=None, help="velocity feedback: absolute damping b0 (the "
+                        "paper's), relative (b0 is the relative velocity gain) or mixed "
+                        "(absolute b0 and relative --bv0) (default: absolute)")
+    parser.add_argument('--bv0', type=_positive, default=None,
+                        help="relative velocity gain of --velocity mixed")
+    parser.add_argument('--eps-v', type=float, default=None,
+                        help='mistuning of the relative velocity gains along --axis '
+                             '(default: 0)')
+    parser.add_argument('--lag', type=_positive, nargs=nargs, default=None,
+                        help='actuator time constant tau (default: no lag)')
+    parser.add_argument('--delay', type=_positive, nargs=nargs, default=None,
+                        help='delay h of the relative measurements or of the whole feedback '
+                             '(default: no delay)')
+    parser.add_argument('--delay-on', choices=['relative', 'feedback'], default=None,
+                        help='what the delay acts on (default: relative)')
+    if not many:
+        parser.add_argument('--pade-order', type=_integer_at_least(1, ">= 1"), default=None,
+                            help='Pade order of the delay in time responses (default: 6)')
+
+
+def _model_keywords(options):
+    """The model options given, as lattice_formation's keywords."""
+    return {name: getattr(options, name) for name in _MODEL_KEYWORDS
+            if getattr(options, name, None) is not None}
 
 
 def _subparser(commands, name, help):
@@ -180,6 +215,7 @@ def _parser():
                        default=_references(DEFAULTS['references']),
                        help=f"reference faces or node numbers (default: "
                             f"{DEFAULTS['references']})")
+    _model_options(sweep, many=True)
     sweep.add_argument('--serial', action='store_true', help='run in this process')
     sweep.add_argument('--json', action='store_true', help='print JSON')
     sweep.add_argument('--quiet', action='store_true', help='no progress on stderr')
@@ -346,14 +382,24 @@ def _parameters(options, *names):
     """The parameters a result was computed with, for printing beside it."""
     record = {'shape': tuple(options.shape), 'k0': options.k0, 'b0': options.b0,
               'eps': options.eps, 'axis': options.axis, 'references': options.references}
+    record.update(_model_keywords(options))
+    if getattr(options, 'pade_order', None) is not None:
+        record['pade_order'] = options.pade_order
     record.update({name: getattr(options, name) for name in names})
     return record
 
 
 def _formation(options):
     from .formation import lattice_formation
-    return lattice_formation(options.shape, k0=options.k0, b0=options.b0, eps=options.eps,
-                             references=options.references, axis=options.axis)
+    keywords = _model_keywords(options)
+    if 'eps_v' in keywords:
+        keywords['eps_v'] = float(keywords['eps_v'])
+    formation = lattice_formation(options.shape, k0=options.k0, b0=options.b0, eps=options.eps,
+                                  references=options.references, axis=options.axis, **keywords)
+    if options.pade_order is not None and formation.delay is None:
+        raise _UsageError(f"lattice-control {options.command}: error: argument --pade-order: "
+                          "applies to a formation with a delay (give --delay)")
+    return formation
 
 
 def _size(formation):
@@ -408,25 +454,38 @@ def _hinf(options):
 def _simulate(options):
     import numpy as np
 
+    from .exceptions import MethodNotApplicableError
     from .stability import stability_margin
     from .timeresp import decay_horizon, initial_response
     formation = _formation(options)
-    with _Progress(options, f"response of the {_size(formation)} ({2 * formation.N} states) "
-                            f"at {options.points} time points"):
-        margin = stability_margin(formation).margin
+    with _Progress(options, f"response of the {_size(formation)} at {options.points} time "
+                            "points"):
+        try:
+            margin = stability_margin(formation).margin
+        except MethodNotApplicableError as exc:
+            if options.final_time is None:
+                raise MethodNotApplicableError(
+                    f"{exc} (the default horizon needs the margin: give --final-time)") from None
+            margin = None
         final = options.final_time or decay_horizon(margin, max_time=1e5)
         timepts = np.linspace(0.0, final, options.points)
         response = initial_response(formation, timepts, initial_state='random',
-                                    rng=options.seed)
+                                    rng=options.seed, pade_order=options.pade_order)
         outputs = np.asarray(response.outputs).reshape(-1, timepts.size)
         if options.csv:
             response.to_pandas().to_csv(options.csv, index=False)
-    _print({'formation': repr(formation), 'N': formation.N, 'final_time': final,
-            'max_initial_error': float(np.abs(outputs[:, 0]).max()),
-            'max_final_error': float(np.abs(outputs[:, -1]).max()),
-            'stability_margin': margin, 'csv': options.csv,
-            'parameters': _parameters(options, 'points', 'seed') | {'final_time': final}},
-           options.json)
+    record = {'formation': repr(formation), 'N': formation.N, 'final_time': final,
+              'max_initial_error': float(np.abs(outputs[:, 0]).max()),
+              'max_final_error': float(np.abs(outputs[:, -1]).max()),
+              'stability_margin': margin, 'csv': options.csv}
+    if response.pade_order is not None:
+        record['pade_order'] = response.pade_order
+        record['pade_error'] = None if response.pade_error is None else \
+            response.pade_error.error
+        record['pade_relative_error'] = None if response.pade_error is None else \
+            response.pade_error.relative
+    record['parameters'] = _parameters(options, 'points', 'seed') | {'final_time': final}
+    _print(record, options.json)
 
 
 def _sweep(options):
@@ -434,6 +493,8 @@ def _sweep(options):
     from .sweep import sweep
     grid = {'analysis': [options.analysis], 'shape': options.shapes, 'k0': options.k0,
             'b0': options.b0, 'eps': options.eps, 'references': [options.references]}
+    for name, value in _model_keywords(options).items():
+        grid[name] = value if isinstance(value, list) else [value]
     points = math.prod(len(values) for values in grid.values())
     with _Progress(options, f"{options.analysis} at {points} point{'s' * (points != 1)} (shapes "
                             f"{', '.join(map(_cell, options.shapes))})"):

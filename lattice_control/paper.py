@@ -705,8 +705,12 @@ STUDIES['bounded_margin'] = (_literature.bounded_margin_study,
 STUDIES['coherence'] = (_literature.coherence_study, {'sides': 'coherence_sides'})
 
 
-def analysis_point(analysis, shape, k0, b0, eps=0.0, references='x1+'):
+def analysis_point(analysis, shape, k0, b0, eps=0.0, references='x1+', **model):
     """One sweep point: the margin or H-infinity norm of a lattice formation, as a record.
+
+    `model` holds the vehicle and controller keywords of
+    :func:`~lattice_control.lattice_formation` (``velocity``, ``bv0``, ``eps_v``, ``lag``,
+    ``delay``, ``delay_on``), so a sweep may run over them.
 
     Examples
     --------
@@ -715,7 +719,8 @@ def analysis_point(analysis, shape, k0, b0, eps=0.0, references='x1+'):
     >>> sorted(record)
     ['N', 'eigenvalue', 'margin', 'method']
     """
-    formation = lattice_formation(tuple(shape), k0=k0, b0=b0, eps=eps, references=references)
+    formation = lattice_formation(tuple(shape), k0=k0, b0=b0, eps=eps, references=references,
+                                  **model)
     if analysis == 'margin':
         result = stability_margin(formation)
         return {'N': formation.N, 'margin': result.margin,
