@@ -1680,23 +1680,28 @@ def _dense_pade_error(formation, delay, order):
     w = _frequency_grid(delay, max(float(eig.min()), 0.0), float(eig.max()), 40)
 
     def gains(x):
-        s = 1j * x
-        numerator = np.diag(1.0 + tau * s)
-        inertia = np.diag(s * s * (1.0 + tau * s))
+        """``(||G - G_pade||_2, ||G||_2)`` at the frequencies `x` (batched solves)."""
+        s = 1j * np.atleast_1d(np.asarray(x, dtype=float))[:, None, None]
+        eye = np.eye(N)
+        numerator = eye * (1.0 + tau * s)
+        inertia = eye * (s * s * (1.0 + tau * s))
         values = []
-        for factor in (np.exp(-s * delay), complex(_pade_factor(delay, order, s))):
+        for factor in (np.exp(-s * delay), _pade_factor(delay, order, s)):
             if formation.delay_on == 'relative':
                 M = inertia + s * damping + factor * (laplacian + s * relative_v)
             else:
                 M = inertia + factor * (s * damping + laplacian + s * relative_v)
             values.append(np.linalg.solve(M, numerator))
-        return (float(np.linalg.norm(values[0] - values[1], 2)),
-                float(np.linalg.norm(values[0], 2)))
+        return (np.linalg.norm(values[0] - values[1], 2, axis=(1, 2)),
+                np.linalg.norm(values[0], 2, axis=(1, 2)))
 
-    table = np.array([gains(x) for x in w])
-    k = int(np.argmax(table[:, 0]))
-    error, frequency = _refine_peak(lambda x: gains(x)[0], w, k)
-    peak = float(table[:, 1].max())
+    # Blocks of frequencies: a few (block, N, N) complex arrays at a time.
+    pieces = [gains(w[start:start + 64]) for start in range(0, w.size, 64)]
+    difference = np.concatenate([piece[0] for piece in pieces])
+    exact = np.concatenate([piece[1] for piece in pieces])
+    k = int(np.argmax(difference))
+    error, frequency = _refine_peak(lambda x: float(gains(x)[0][0]), w, k)
+    peak = float(exact.max())
     return PadeError(error, error / peak if peak > 0 else math.inf, frequency, 'dense')
 
 

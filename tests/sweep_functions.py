@@ -23,3 +23,11 @@ def blas_threads(x):
     from threadpoolctl import threadpool_info
     return {'threads': max(info['num_threads'] for info in threadpool_info()
                            if info['user_api'] == 'blas')}
+
+
+def final_error(lag, velocity):
+    """The largest position error at t = 4 of a lagged platoon from a uniform initial state."""
+    import numpy as np
+    formation = lc.lattice_formation(4, k0=1.0, b0=0.8, velocity=velocity, lag=lag)
+    response = lc.initial_response(formation, [0.0, 2.0, 4.0], 0.01)
+    return {'error': float(np.abs(response.outputs[:, -1]).max())}

@@ -1,0 +1,466 @@
+"""Time responses of the follow-up models (relative velocity feedback, actuator lag, delays).
+
+Every reference is computed here from matrices assembled in the test from the formation's
+Laplacians, damping and lags (never from ``formation.state_matrix()``): ``scipy.linalg.expm``
+for initial responses, ``scipy.signal.lsim`` (linear interpolation of the input, the
+first-order hold of python-control) for forced ones, and, for delays, a method-of-steps
+integration of the delay equation with an exact first-order-hold step.
+"""
+
+import math
+import pickle
+import warnings
+
+import control as ct
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import scipy.signal as signal
+
+import lattice_control as lc
+from lattice_control.exceptions import MethodNotApplicableError
+
+FAMILIES = ('relative', 'mixed', 'lag', 'relative_lag', 'mixed_lag')
+DELAY_FAMILIES = ('delay_relative', 'delay_feedback', 'delay_lag')
+CASES = 200
+
+
+def random_formation(family, rng):
+    """A small random formation of `family` (1-D or 2-D, symmetric or mistuned gains)."""
+    shape = int(rng.integers(2, 6)) if rng.random() < 0.5 else \
+        (int(rng.integers(2, 4)), int(rng.integers(2, 4)))
+    k0 = float(rng.uniform(0.3, 2.0))
+    b0 = float(rng.uniform(0.5, 2.0))
+    eps = float(rng.uniform(0, 0.5 * k0)) if rng.random() < 0.5 else 0.0
+    keywords = {}
+    if family.startswith('relative') or family.startswith('mixed'):
+        keywords['velocity'] = 'relative' if family.startswith('relative') else 'mixed'
+        bv = b0
+        if keywords['velocity'] == 'mixed':
+            bv = float(rng.uniform(0.2, 1.5))
+            keywords['bv0'] = bv
+        if rng.random() < 0.4:
+            keywords['eps_v'] = float(rng.uniform(0, 0.5 * bv))
+    if family.endswith('lag') or family == 'lag':
+        keywords['lag'] = float(rng.uniform(0.05, 0.4))
+    if family.startswith('delay'):
+        keywords['delay'] = float(rng.uniform(0.05, 0.25))
+        keywords['delay_on'] = 'feedback' if family == 'delay_feedback' else 'relative'
+    return lc.lattice_formation(shape, k0=k0, b0=b0, eps=eps, **keywords)
+
+
+def parts(f):
+    """Dense ``L_p``, ``L_v`` (zero for absolute damping), ``diag(b)``, ``tau`` (or None)."""
+    N = f.N
+    Lp = f.laplacian.toarray()
+    Lv = np.zeros((N, N)) if f.velocity_laplacian is None else f.velocity_laplacian.toarray()
+    return Lp, Lv, np.diag(f.damping), f.lag_times
+
+
+def delay_free_matrices(f):
+    """``(A, B)`` of the delay-free model, assembled from its parts (states p, v[, a])."""
+    Lp, Lv, Bd, tau = parts(f)
+    N = f.N
+    I, Z = np.eye(N), np.zeros((N, N))
+    K = Lv + Bd
+    if tau is None:
+        A = np.block([[Z, I], [-Lp, -K]])
+        B = np.vstack([Z, I])
+    else:
+        T = np.diag(1.0 / tau)
+        A = np.block([[Z, I, Z], [Z, Z, I], [-T @ Lp, -T @ K, -T]])
+        B = np.vstack([Z, I, Z])
+    return A, B
+
+
+def delay_parts(f):
+    """``(A0, A1, B)``: ``x' = A0 x + A1 x(t - h) + B w`` of a delay formation."""
+    Lp, Lv, Bd, tau = parts(f)
+    N = f.N
+    I, Z = np.eye(N), np.zeros((N, N))
+    if f.delay_on == 'relative':
+        now_p, now_v, late_p, late_v = Z, Bd, Lp, Lv
+    else:
+        now_p, now_v, late_p, late_v = Z, Z, Lp, Lv + Bd
+    if tau is None:
+        A0 = np.block([[Z, I], [-now_p, -now_v]])
+        A1 = np.block([[Z, Z], [-late_p, -late_v]])
+        B = np.vstack([Z, I])
+    else:
+        T = np.diag(1.0 / tau)
+        A0 = np.block([[Z, I, Z], [Z, Z, I], [-T @ now_p, -T @ now_v, -T]])
+        A1 = np.block([[Z, Z, Z], [Z, Z, Z], [-T @ late_p, -T @ late_v, Z]])
+        B = np.vstack([Z, I, Z])
+    return A0, A1, B
+
+
+def pade_matrices(f, order):
+    """``(A, B)`` of the Pade approximation, with scipy's realization of the Pade factor
+    (another realization than the package's: only p, v, a are compared)."""
+    A0, A1, B = delay_parts(f)
+    num, den = ct.pade(f.delay, order)
+    Ad, Bd, Cd, Dd = signal.tf2ss(num, den)
+    n, N = A0.shape[0], f.N
+    # The delayed signal y = -A1 x enters through the rows A1 has; z per vehicle.
+    rows = np.flatnonzero(np.abs(A1).sum(axis=1))
+    Y = -A1[rows]                                      # y = Y x (N rows)
+    r = order
+    A = np.zeros((n + r * N, n + r * N))
+    A[:n, :n] = A0 - Dd[0, 0] * (-A1)                  # x' gets -(C z + D y)
+    # z_k[i]' = sum_j Ad[k, j] z_j[i] + Bd[k] y[i]
+    for k in range(r):
+        for j in range(r):
+            A[n + k * N + np.arange(N), n + j * N + np.arange(N)] = Ad[k, j]
+        A[n + k * N:n + (k + 1) * N, :n] = Bd[k, 0] * Y
+        A[rows, n + k * N + np.arange(N)] = -Cd[0, k]
+    Bfull = np.vstack([B, np.zeros((r * N, N))])
+    return A, Bfull
+
+
+def dde_response(f, t, inputs, disturbance, steps_per_delay=100):
+    """Method of steps for ``x' = A0 x + A1 x(t-h) + B w``, zero history: on a grid of step
+    ``dt = h / m`` the delayed term is a stored grid value, and each step is the exact
+    first-order-hold step of ``A0`` with ``f = A1 x(t - h) + B w`` linear between grid
+    points.  Returns the positions at the times `t` (a multiple of dt apart)."""
+    A0, A1, B = delay_parts(f)
+    n, N = A0.shape[0], f.N
+    h = f.delay
+    dt = h / steps_per_delay
+    ratio = (t[1] - t[0]) / dt
+    every = int(round(ratio))
+    assert abs(ratio - every) < 1e-9
+    count = (t.size - 1) * every + 1
+    fine = np.linspace(t[0], t[-1], count)
+    W = np.zeros((N, count))
+    for row, vehicle in enumerate(disturbance):
+        W[vehicle] = np.interp(fine, t, inputs[row])
+    E = sla.expm(np.block([[A0 * dt, np.eye(n) * dt, np.zeros((n, n))],
+                           [np.zeros((n, 2 * n)), np.eye(n)],
+                           [np.zeros((n, 3 * n))]]))
+    Phi, G1, G2 = E[:n, :n], E[:n, n:2 * n], E[:n, 2 * n:]
+    X = np.zeros((n, count))
+    m = steps_per_delay
+
+    def forcing(k):
+        late = X[:, k - m] if k >= m else np.zeros(n)
+        return A1 @ late + B @ W[:, k]
+
+    for k in range(count - 1):
+        f0, f1 = forcing(k), forcing(k + 1)
+        X[:, k + 1] = Phi @ X[:, k] + G1 @ f0 + G2 @ (f1 - f0)
+    return X[:N, ::every]
+
+
+def exponential_samples(A, x0, t):
+    """``expm(A t_k) x0`` on the equally spaced times `t`: one ``expm`` and its powers."""
+    step = sla.expm(A * (t[1] - t[0])) if t.size > 1 else None
+    out = np.empty((x0.size, t.size))
+    out[:, 0] = sla.expm(A * t[0]) @ x0
+    for k in range(1, t.size):
+        out[:, k] = step @ out[:, k - 1]
+    return out
+
+
+def l2(values, t):
+    """``||y||_2`` over the times `t` (rows summed): the trapezoid rule."""
+    return math.sqrt(float(np.trapezoid((values ** 2).sum(axis=0), t)))
+
+
+# -- delay-free models, exactly -------------------------------------------------------------------
+@pytest.mark.parametrize('family', FAMILIES)
+def test_initial_and_forced_responses_equal_the_assembled_model(family):
+    rng = np.random.default_rng(1234 + FAMILIES.index(family))
+    for case in range(CASES):
+        f = random_formation(family, rng)
+        A, B = delay_free_matrices(f)
+        n, N = A.shape[0], f.N
+        t = np.linspace(0, float(rng.uniform(2, 10)), int(rng.integers(3, 12)))
+        method = ('auto', 'sparse', 'dense')[case % 3]
+        if case % 2:
+            x0 = rng.uniform(-1, 1, n)
+            resp = lc.initial_response(f, t, x0, method=method, return_states=True)
+            ref = exponential_samples(A, x0, t)
+            scale = np.abs(ref).max()
+            assert np.abs(resp.states - ref).max() <= 1e-10 * scale, (case, f)
+            assert np.abs(resp.outputs - ref[:N]).max() <= 1e-10 * scale
+        else:
+            chosen = np.sort(rng.choice(N, int(rng.integers(1, N + 1)), replace=False))
+            U = rng.uniform(-1, 1, (chosen.size, t.size))
+            x0 = rng.uniform(-1, 1, n) if case % 4 == 0 else np.zeros(n)
+            resp = lc.forced_response(f, t, U, x0, method=method, disturbance_vehicles=chosen,
+                                      velocity_outputs=True, return_states=True)
+            C = np.vstack([np.eye(n)[:N], np.eye(n)[N:2 * N]])
+            _, y, x = signal.lsim((A, B[:, chosen], C, np.zeros((2 * N, chosen.size))),
+                                  U.T, t, X0=x0, interp=True)
+            scale = max(np.abs(x).max(), 1e-300)
+            assert np.abs(resp.states - x.T).max() <= 1e-9 * scale, (case, f)
+            assert np.abs(resp.outputs - y.T).max() <= 1e-9 * scale
+
+
+@pytest.mark.parametrize('family', ('relative_lag', 'mixed'))
+def test_signals_follow_formation_to_ss(family):
+    f = random_formation(family, np.random.default_rng(7))
+    sys = lc.formation_to_ss(f, velocity_outputs=True)
+    t = np.linspace(0, 3, 31)
+    resp = lc.initial_response(f, t, 0.1, velocity_outputs=True, return_states=True)
+    assert resp.state_labels == sys.state_labels
+    assert resp.output_labels == sys.output_labels
+    kinds = ['p', 'v'] + (['a'] if f.lag is not None else [])
+    assert resp.state_labels == [f"{k}[{i}]" for k in kinds for i in range(f.N)]
+    # python-control's conventions on the package system: same data.
+    ref = ct.initial_response(sys, t, np.full(sys.nstates, 0.1))
+    assert np.allclose(resp.outputs, ref.outputs, rtol=0, atol=1e-12)
+    assert resp.to_pandas().shape == (t.size, 1 + sys.noutputs + sys.nstates)
+    each = lc.step_response(f, t, velocity_outputs=True)
+    assert each.outputs.shape == (2 * f.N, f.N, t.size)
+    assert np.allclose(each.outputs, ct.step_response(sys, t).outputs, rtol=0, atol=1e-12)
+
+
+def test_spatial_dimensions_and_random_initial_state():
+    f = lc.lattice_formation((3, 2), k0=1.0, b0=0.8, velocity='relative', lag=0.2)
+    x0 = lc.random_initial_state(f, rng=3, spatial_dim=2)
+    assert x0.shape == (2 * 3 * f.N,)
+    resp = lc.initial_response(f, [0, 1, 2], x0, spatial_dim=2, return_states=True)
+    A, _ = delay_free_matrices(f)
+    n = A.shape[0]
+    for c in range(2):
+        ref = sla.expm(2 * A) @ x0[n * c:n * (c + 1)]
+        assert np.allclose(resp.states[n * c:n * (c + 1), 2], ref, rtol=0, atol=1e-13)
+    assert resp.state_labels[n] == 'p[0,1]'
+
+
+def test_structured_method_refuses_other_models():
+    f = lc.lattice_formation(4, k0=1.0, b0=0.5, lag=0.1)
+    with pytest.raises(MethodNotApplicableError, match="method='structured' solves the "
+                       "paper's model.*lag tau=0.1.*method='sparse'"):
+        lc.initial_response(f, [0, 1], 0.1, method='structured')
+
+
+# -- delays: the Pade state space, the delay equation and the reported error ------------------
+@pytest.mark.parametrize('family', DELAY_FAMILIES)
+def test_pade_responses_equal_the_assembled_pade_model(family):
+    rng = np.random.default_rng(99 + DELAY_FAMILIES.index(family))
+    for case in range(CASES):
+        f = random_formation(family, rng)
+        order = int(rng.integers(1, 7))
+        A, B = pade_matrices(f, order)
+        N = f.N
+        physical = (3 if f.lag is not None else 2) * N
+        t = np.linspace(0, float(rng.uniform(2, 8)), int(rng.integers(3, 9)))
+        # The sparse Taylor steps take ||h A|| products, large with the Pade poles ~ r / h.
+        method = ('sparse', 'dense', 'auto', 'dense', 'auto', 'dense')[case % 6]
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', UserWarning)     # low orders warn, rightly
+            if case % 2:
+                x0 = rng.uniform(-1, 1, physical)
+                resp = lc.initial_response(f, t, x0, method=method, pade_order=order,
+                                           return_states=True)
+                full = np.r_[x0, np.zeros(A.shape[0] - physical)]
+                ref = exponential_samples(A, full, t)
+            else:
+                U = rng.uniform(-1, 1, (N, t.size))
+                resp = lc.forced_response(f, t, U, method=method, pade_order=order,
+                                          return_states=True)
+                _, _, ref = signal.lsim((A, B, np.eye(A.shape[0])[:1], np.zeros((1, N))),
+                                        U.T, t, interp=True)
+                ref = ref.T
+        scale = np.abs(ref[:physical]).max()
+        # A Pade factor of order r has coefficients spanning (r h)^r: two realizations of it
+        # round differently, by up to about 1e-8 here.
+        assert np.abs(resp.states[:physical] - ref[:physical]).max() <= 1e-7 * scale, case
+        assert resp.pade_order == order
+        assert resp.state_labels[physical] == 'd0[0]'
+
+
+@pytest.mark.parametrize('family', DELAY_FAMILIES)
+def test_pade_response_approaches_the_delay_equation_within_the_reported_bound(family):
+    rng = np.random.default_rng(5 + DELAY_FAMILIES.index(family))
+    for case in range(12):
+        f = random_formation(family, rng)
+        h = f.delay
+        t = np.arange(0, 401) * (h / 10)               # 40 delays; a grid of the DDE's steps
+        vehicle = int(rng.integers(f.N))
+        w = (np.sin(1.3 * t) * np.exp(-0.3 * t))[None, :]     # finite energy
+        # Richardson: the step error of dde_response is O(dt^2) with a smooth expansion.
+        exact = (4 * dde_response(f, t, w, [vehicle], 200)
+                 - dde_response(f, t, w, [vehicle], 100)) / 3
+        energy = l2(w, t)
+        for order in (1, 2, 6):
+            with warnings.catch_warnings():
+                warnings.simplefilter('ignore', UserWarning)
+                resp = lc.forced_response(f, t, w, disturbance_vehicles=[vehicle],
+                                          pade_order=order)
+            error = l2(resp.outputs - exact, t)
+            # ||e_exact - e_pade||_2 <= ||G - G_pade||_inf ||w||_2; the DDE's own step error
+            # is O(dt^2), measured below 1e-6 of the response.
+            bound = resp.pade_error.error * energy
+            assert error <= bound * (1 + 1e-3) + 1e-6 * l2(exact, t), (case, order)
+        assert np.abs(resp.outputs - exact).max() <= 1e-4 * np.abs(exact).max()
+
+
+def dense_difference_norm(f, order, w):
+    """``max_w sigma_max(G_exact - G_pade)`` on the grid `w`, from M(s) assembled here."""
+    Lp, Lv, Bd, tau = parts(f)
+    tau = np.zeros(f.N) if tau is None else tau
+    num, den = ct.pade(f.delay, order)
+    best = 0.0
+    for x in w:
+        s = 1j * x
+        n = np.diag(1 + tau * s)
+        G = []
+        for factor in (np.exp(-s * f.delay), np.polyval(num, s) / np.polyval(den, s)):
+            outer, inner = (1.0, factor) if f.delay_on == 'relative' else (factor, 1.0)
+            M = np.diag(s * s * (1 + tau * s)) + outer * (s * Bd + inner * (Lp + s * Lv))
+            G.append(np.linalg.solve(M, n))
+        best = max(best, np.linalg.norm(G[0] - G[1], 2))
+    return best
+
+
+@pytest.mark.parametrize('family', DELAY_FAMILIES)
+def test_reported_pade_error_is_the_norm_of_the_difference(family):
+    rng = np.random.default_rng(11 + DELAY_FAMILIES.index(family))
+    for case in range(6):
+        f = random_formation(family, rng)
+        order = int(rng.integers(1, 5))
+        reported = lc.pade_error(f, order)
+        # Dense, independent, around the reported peak and on a coarse global grid.
+        w = np.r_[np.geomspace(1e-2, 1e3, 400),
+                  reported.frequency * np.linspace(0.9, 1.1, 201)]
+        ref = dense_difference_norm(f, order, w)
+        assert reported.error >= ref * (1 - 1e-6), (case, reported, ref)
+        assert reported.error <= ref * (1 + 1e-3), (case, reported, ref)
+
+
+def test_pade_error_falls_with_the_order_and_warns_when_large():
+    f = lc.lattice_formation((3, 3), k0=1.0, b0=0.6, delay=0.3)
+    errors = [lc.pade_error(f, r).error for r in (1, 2, 3, 4)]
+    assert all(a > b for a, b in zip(errors, errors[1:]))
+    with pytest.warns(UserWarning, match=r"Pade approximation of order 1 .*increase "
+                                         r"pade_order"):
+        resp = lc.step_response(f, np.linspace(0, 5, 11), pade_order=1, vehicles=[0])
+    assert resp.pade_error.relative > lc.PADE_WARN_RELATIVE
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        resp = lc.step_response(f, np.linspace(0, 5, 11), vehicles=[0])
+    assert resp.pade_order == lc.DEFAULT_PADE_ORDER
+
+
+def test_pade_order_is_refused_without_a_delay_and_checked():
+    f = lc.lattice_formation(4, k0=1.0, b0=0.5, lag=0.1)
+    with pytest.raises(ValueError, match="pade_order applies to a formation with a delay"):
+        lc.initial_response(f, [0, 1], 0.1, pade_order=3)
+    d = lc.lattice_formation(4, k0=1.0, b0=0.5, delay=0.1)
+    with pytest.raises(ValueError, match="pade_order must be an integer >= 1, got "
+                                         "pade_order=0"):
+        lc.initial_response(d, [0, 1], 0.1, pade_order=0)
+    with pytest.raises(ValueError, match=r"initial_state must have one entry per state "
+                                         r"\(12\) or one per state without the Pade states "
+                                         r"\(6\), got shape \(5,\)"):
+        lc.initial_response(d, [0, 1], np.ones(5), pade_order=2)
+    with pytest.raises(ValueError, match="pade_error needs a formation with a delay"):
+        lc.pade_error(f)
+    sys = lc.formation_ss(4, k0=1.0, b0=0.5)
+    with pytest.raises(TypeError, match="pade_order need a lattice_control Formation"):
+        lc.initial_response(ct.ss(sys), [0, 1], 0.1, pade_order=2)
+
+
+# -- the StateSpace one-liner, displays, pickling and python-control's functions ------------------
+@pytest.mark.parametrize('keywords, kinds', [
+    ({'velocity': 'relative'}, ['p', 'v']),
+    ({'velocity': 'mixed', 'bv0': 0.3, 'eps_v': 0.1, 'eps': 0.2}, ['p', 'v']),
+    ({'lag': 0.2}, ['p', 'v', 'a']),
+    ({'delay': 0.1, 'pade_order': 2}, ['p', 'v', 'd0', 'd1']),
+    ({'delay': 0.1, 'delay_on': 'feedback', 'lag': 0.1}, ['p', 'v', 'a'] + [f"d{k}" for k in
+                                                                           range(6)]),
+])
+def test_formation_ss_of_each_model(keywords, kinds):
+    sys = lc.formation_ss((3, 3), k0=1.0, b0=0.5, **keywords)
+    N = 6
+    assert sys.state_labels == [f"{k}[{i}]" for k in kinds for i in range(N)]
+    assert sys.input_labels == [f"w[{i}]" for i in range(N)]
+    model = {key: value for key, value in keywords.items() if key != 'pade_order'}
+    f = lc.lattice_formation((3, 3), k0=1.0, b0=0.5, **model)
+    if 'delay' not in keywords:
+        A, B = delay_free_matrices(f)
+        assert np.allclose(sys.A, A, rtol=0, atol=1e-15) and np.array_equal(sys.B, B)
+    text = repr(sys)
+    assert text.startswith('<FormationStateSpace') and len(text) < 400
+    assert lc._dynamics.model_text(f)[2:] in text
+    if 'delay' in keywords:
+        assert f"Pade order {keywords.get('pade_order', 6)}" in text
+    html = sys._repr_html_()
+    assert 'vehicle model' in html and 'vehicle model' not in lc.formation_ss(
+        3, k0=1.0, b0=0.5)._repr_html_()
+    assert '<th' in f._repr_html_() and 'model' in f._repr_html_()
+    loaded = pickle.loads(pickle.dumps(sys))
+    assert repr(loaded) == text and np.array_equal(loaded.A, sys.A)
+    loop = ct.feedback(sys, np.eye(N))
+    assert loop.nstates == sys.nstates
+    assert np.allclose(loop.A, sys.A - sys.B @ sys.C)
+
+
+def test_formation_ss_refuses_pade_order_without_delay():
+    with pytest.raises(ValueError, match="pade_order applies to a formation with a delay"):
+        lc.formation_ss(3, k0=1.0, b0=0.5, lag=0.1, pade_order=2)
+    with pytest.raises(TypeError, match="unrecognized keyword"):
+        lc.formation_ss(3, k0=1.0, b0=0.5, tau=0.1)
+
+
+# -- the other analyses: handled or refused, naming what to use -------------------------------------
+def _new_model():
+    return lc.lattice_formation((3, 3), k0=1.0, b0=0.5, velocity='relative', lag=0.1)
+
+
+def test_gain_sensitivity_refuses():
+    with pytest.raises(MethodNotApplicableError, match="gain_sensitivity differentiates the "
+                       "paper's model.*velocity relative.*finite differences of "
+                       "lattice_control.stability_margin"):
+        lc.gain_sensitivity(_new_model())
+
+
+def test_pde_refuses():
+    with pytest.raises(MethodNotApplicableError, match="the PDE model is the continuum limit "
+                       "of the paper's model.*lag tau=0.1.*use lattice_control.stability_margin"):
+        lc.PDEModel.from_formation(_new_model())
+    with pytest.raises(MethodNotApplicableError, match="does not handle this formation's "
+                       "model.*formation_to_ss"):
+        lc.pde_eigenvalues(_new_model())
+
+
+def test_design_gains_designs_the_papers_model_only():
+    # design_gains builds its own formations of the paper's model from a lattice: model
+    # keywords are unknown to it.
+    with pytest.raises(TypeError, match="unrecognized keyword"):
+        lc.design_gains((4, 3), 0.01, 0.5, 0.001, lag=0.1)
+
+
+def test_sweep_over_model_keywords():
+    from tests.sweep_functions import final_error
+    table = lc.sweep(final_error, {'lag': [0.1, 0.3], 'velocity': ['absolute', 'relative']},
+                     executor='serial')
+    assert len(table) == 4
+    for record in table:
+        f = lc.lattice_formation(4, k0=1.0, b0=0.8, velocity=record['velocity'],
+                                 lag=record['lag'])
+        A, _ = delay_free_matrices(f)
+        x0 = np.full(A.shape[0], 0.01)
+        assert record['error'] == pytest.approx(np.abs(sla.expm(4.0 * A) @ x0)[:f.N].max(),
+                                                rel=1e-10)
+
+
+def test_paper_analysis_point_passes_model_keywords():
+    import lattice_control.paper as lp
+    with pytest.raises(MethodNotApplicableError, match=r"lag tau=0.2"):
+        lp.analysis_point('margin', (5,), k0=1.0, b0=0.5, lag=0.2)
+
+
+def test_plots_of_responses_of_new_models():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, delay=0.1, lag=0.1)
+    resp = lc.initial_response(f, np.linspace(0, 5, 21), 'random', rng=1)
+    figure = lc.error_plot(resp)
+    assert isinstance(figure, ct.ControlPlot)
+    assert isinstance(resp.plot(), ct.ControlPlot)
+    plt.close('all')
