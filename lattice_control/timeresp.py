@@ -162,7 +162,7 @@ PADE_WARN_RELATIVE = 1e-3
 
 # Vehicles up to which the Pade error of a formation whose modes do not decouple is
 # computed densely (N x N complex solves at every frequency of the grid).
-_PADE_DENSE_VEHICLES = 80
+_PADE_DENSE_VEHICLES = 48
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1603,7 +1603,7 @@ def pade_error(formation, pade_order=None):
     (:func:`lattice_control._dynamics.modal_model`) is computed mode by mode,
     ``max_w max_lambda |n/chi - n/chi_pade|``, over its exact spectrum
     (:func:`lattice_control._modal.spectrum_maximum`: any N); other formations of at most
-    80 vehicles from the largest singular value of the dense N x N difference.
+    48 vehicles from the largest singular value of the dense N x N difference.
 
     Examples
     --------

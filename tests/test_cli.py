@@ -391,3 +391,64 @@ def test_method_names_are_the_librarys(capsys, command, analysis):
     assert main([command, '6x5', '--method', 'magic']) == 2
     message = capsys.readouterr().err.strip()
     assert message.endswith(str(library.value)), message
+
+
+def test_model_options_simulate_the_models_response(capsys):
+    record = _json(capsys, ['simulate', '4x3', '--k0', '1', '--b0', '0.8', '--velocity',
+                            'relative', '--lag', '0.2', '--final-time', '5', '--points', '6',
+                            '--json', '--quiet'])
+    formation = lc.lattice_formation((4, 3), k0=1.0, b0=0.8, velocity='relative', lag=0.2)
+    # Independent reference: expm of the A assembled from the Laplacian (L_v = 0.8 L_p).
+    import scipy.linalg as sla
+    L, N = formation.laplacian.toarray(), formation.N
+    I, Z = np.eye(N), np.zeros((N, N))
+    A = np.block([[Z, I, Z], [Z, Z, I], [-L / 0.2, -0.8 * L / 0.2, -I / 0.2]])
+    x0 = lc.random_initial_state(formation, rng=1234)
+    assert x0.size == 3 * N
+    final = sla.expm(5.0 * A) @ x0
+    assert record['max_final_error'] == pytest.approx(np.abs(final[:N]).max(), rel=1e-9)
+    assert record['parameters']['velocity'] == 'relative'
+    assert record['parameters']['lag'] == 0.2
+    assert record['stability_margin'] is None or record['stability_margin'] > 0
+
+
+def test_delay_options_report_the_pade_error(capsys):
+    record = _json(capsys, ['simulate', '5', '--k0', '1', '--b0', '1', '--delay', '0.2',
+                            '--pade-order', '3', '--final-time', '4', '--points', '5',
+                            '--json', '--quiet'])
+    formation = lc.lattice_formation(5, k0=1.0, b0=1.0, delay=0.2)
+    assert record['pade_order'] == 3
+    assert record['pade_error'] == lc.pade_error(formation, 3).error
+
+
+@pytest.mark.parametrize('argv, code, pattern', [
+    (['margin', '5', '--pade-order', '3'], 2, r"--pade-order: applies to a formation with a "
+                                              r"delay"),
+    (['simulate', '5', '--lag', '0.1', '--velocity', 'relative', '--quiet'], None,
+     r"give --final-time"),
+    (['margin', '5', '--lag', '-1'], 2, r"--lag: must be a positive finite number"),
+    (['margin', '5', '--velocity', 'sideways'], 2, r"--velocity: invalid choice"),
+    (['margin', '5', '--bv0', '0.2'], 1, r"bv0 applies to velocity='mixed' only"),
+])
+def test_model_options_are_checked(capsys, argv, code, pattern):
+    status = main(argv)
+    err = capsys.readouterr().err
+    if code is None:
+        # Refused while the margin of the model is not computed; else it runs.
+        if status != 0:
+            assert status == 1 and re.search(pattern, err)
+        return
+    assert status == code
+    assert re.search(pattern, err.strip().splitlines()[-1])
+
+
+def test_sweep_over_lags_passes_the_model(capsys):
+    status = main(['sweep', 'margin', '--shapes', '5', '--k0', '1', '--b0', '1', '--lag',
+                   '0.1', '0.2', '--serial', '--quiet', '--json'])
+    captured = capsys.readouterr()
+    if status == 0:
+        records = json.loads(captured.out)
+        assert [r['lag'] for r in records] == [0.1, 0.2]
+    else:
+        # The margin of a lagged formation is refused by an analysis that does not handle it.
+        assert status == 1 and 'lag tau=0.1' in captured.err
