@@ -169,7 +169,8 @@ class Model:
 
     @property
     def nstates(self):
-        """States of the model (a delay formation's without Pade states)."""
+        """States of the model (a delay formation's without Pade states unless
+        :attr:`pade_order` is set)."""
         if self.foreign:
             return self.state_space().nstates
         return len(self.state_kinds) * self.N * self.spatial_dim

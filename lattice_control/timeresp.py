@@ -1305,7 +1305,7 @@ def _check_request(model, n, rows, keep, solver=None, h=0.0, traces=1, forced=Fa
         result += model.nstates * traces * n
     # One coordinate's solver rows (and states) exist beside the result while it is filled,
     # and control.TimeResponseData copies the result.
-    transient = nrows * n + (2 * model.N * n if keep else 0)
+    transient = nrows * n + (model.nstates // model.spatial_dim * n if keep else 0)
     work = 0 if solver is None else solver.work_bytes(n, nrows, forced)
     needed = 8 * (2 * result + transient) + work
     available = _available_memory()
@@ -1735,6 +1735,9 @@ def random_initial_state(sysdata, rng=None, amplitude=0.01, *, spatial_dim=None)
     uniform distribution on ``[-0.01, 0.01]``.  The draw is one call
     ``np.random.default_rng(rng).uniform(-amplitude, amplitude, nstates)`` in state order
     (all ``p[i]``, then all ``v[i]``, coordinate by coordinate), so a seed reproduces it.
+    With an actuator lag the states ``a[i]`` after ``v[i]`` are drawn too; the Pade states
+    of a delay are not states of the formation and are not drawn (the time responses start
+    them at zero).
 
     Parameters
     ----------

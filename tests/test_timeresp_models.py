@@ -174,8 +174,10 @@ def test_initial_and_forced_responses_equal_the_assembled_model(family):
         f = random_formation(family, rng)
         A, B = delay_free_matrices(f)
         n, N = A.shape[0], f.N
-        t = np.linspace(0, float(rng.uniform(2, 10)), int(rng.integers(3, 12)))
         method = ('auto', 'sparse', 'dense')[case % 3]
+        # Shorter spans for the sparse Taylor steps (their work grows with ||A|| t).
+        t = np.linspace(0, float(rng.uniform(2, 10 if method != 'sparse' else 4)),
+                        int(rng.integers(3, 12)))
         if case % 2:
             x0 = rng.uniform(-1, 1, n)
             resp = lc.initial_response(f, t, x0, method=method, return_states=True)
@@ -247,8 +249,9 @@ def test_pade_responses_equal_the_assembled_pade_model(family):
         N = f.N
         physical = (3 if f.lag is not None else 2) * N
         t = np.linspace(0, float(rng.uniform(2, 8)), int(rng.integers(3, 9)))
-        # The sparse Taylor steps take ||h A|| products, large with the Pade poles ~ r / h.
-        method = ('sparse', 'dense', 'auto', 'dense', 'auto', 'dense')[case % 6]
+        # The sparse Taylor steps take ||h A|| products, large with the Pade poles ~ r / h:
+        # run on low orders only, to keep the test fast.
+        method = 'sparse' if case % 4 == 0 and order <= 3 else ('dense', 'auto')[case % 2]
         with warnings.catch_warnings():
             warnings.simplefilter('ignore', UserWarning)     # low orders warn, rightly
             if case % 2:
