@@ -1115,10 +1115,12 @@ class _SparseSolver:
 class _DenseSolver:
     """python-control's forced_response on the dense StateSpace of one coordinate."""
 
-    def __init__(self, formation, pade_order=None):
+    def __init__(self, formation, pade_order=None, A=None):
         self.formation = formation
         self.N = formation.N
         self.pade_order = pade_order
+        # The other models' A, already assembled by _general_solver (None: the paper's).
+        self.A = None if A is None else A.toarray()
         self.n = len(_dynamics.state_kinds(formation, pade_order)) * formation.N
         self._systems = {}
 
@@ -1141,10 +1143,14 @@ class _DenseSolver:
     def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states,
               tick=None):
         key = tuple(disturbance.tolist())
-        if key not in self._systems:
+        if key not in self._systems and self.A is not None:
+            B = np.zeros((self.n, disturbance.size))
+            B[self.N + disturbance, np.arange(disturbance.size)] = 1.0
+            self._systems = {key: ct.ss(self.A, B, np.zeros((1, self.n)),
+                                        np.zeros((1, disturbance.size)))}
+        elif key not in self._systems:
             self._systems = {key: formation_to_ss(self.formation,
-                                                  disturbance_vehicles=disturbance,
-                                                  pade_order=self.pade_order)}
+                                                  disturbance_vehicles=disturbance)}
         sys = self._systems[key]
         inputs = 0.0 if U is None else U
         response = ct.forced_response(sys, T, inputs, x0, return_states=True)
@@ -1266,7 +1272,7 @@ def _general_solver(model, method, tol):
         dense = small and bound.condition <= DENSE_AUTO_MAX_CONDITION
     else:
         dense = method == 'dense'
-    solver = _DenseSolver(formation, model.pade_order) if dense else \
+    solver = _DenseSolver(formation, model.pade_order, A) if dense else \
         _SparseSolver(formation, A)
     solver.bound = bound
     solver.tol = tol

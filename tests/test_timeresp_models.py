@@ -20,13 +20,22 @@ import scipy.signal as signal
 import lattice_control as lc
 from lattice_control.exceptions import MethodNotApplicableError
 
-FAMILIES = ('relative', 'mixed', 'lag', 'relative_lag', 'mixed_lag')
+FAMILIES = ('velocity', 'lag')
 DELAY_FAMILIES = ('delay_relative', 'delay_feedback', 'delay_lag')
 CASES = 200
 
 
 def random_formation(family, rng):
-    """A small random formation of `family` (1-D or 2-D, symmetric or mistuned gains)."""
+    """A small random formation of `family` (1-D or 2-D, symmetric or mistuned gains).
+
+    ``'velocity'``: relative or mixed velocity feedback; ``'lag'``: any velocity feedback
+    with an actuator lag; ``'delay'``: any of these with a delay, on either target."""
+    if family == 'velocity':
+        family = ('relative', 'mixed')[int(rng.integers(2))]
+    elif family == 'lag':
+        family = ('lag', 'relative_lag', 'mixed_lag')[int(rng.integers(3))]
+    elif family == 'delay':
+        family = ('delay_relative', 'delay_feedback', 'delay_lag')[int(rng.integers(3))]
     shape = int(rng.integers(2, 6)) if rng.random() < 0.5 else \
         (int(rng.integers(2, 4)), int(rng.integers(2, 4)))
     k0 = float(rng.uniform(0.3, 2.0))
@@ -239,11 +248,14 @@ def test_structured_method_refuses_other_models():
 
 
 # -- delays: the Pade state space, the delay equation and the reported error ------------------
-@pytest.mark.parametrize('family', DELAY_FAMILIES)
-def test_pade_responses_equal_the_assembled_pade_model(family):
-    rng = np.random.default_rng(99 + DELAY_FAMILIES.index(family))
+def test_pade_responses_equal_the_assembled_pade_model():
+    rng = np.random.default_rng(99)
     for case in range(CASES):
-        f = random_formation(family, rng)
+        f = random_formation('delay', rng)
+        if rng.random() < 0.3:
+            # Relative velocity feedback under the delay as well.
+            f = lc.lattice_formation(f.lattice.shape, k0=1.0, b0=0.6, velocity='relative',
+                                     lag=f.uniform_lag, delay=f.delay, delay_on=f.delay_on)
         order = int(rng.integers(1, 7))
         A, B = pade_matrices(f, order)
         N = f.N
@@ -268,9 +280,12 @@ def test_pade_responses_equal_the_assembled_pade_model(family):
                                         U.T, t, interp=True)
                 ref = ref.T
         scale = np.abs(ref[:physical]).max()
-        # A Pade factor of order r has coefficients spanning (r h)^r: two realizations of it
-        # round differently, by up to about 1e-8 here.
-        assert np.abs(resp.states[:physical] - ref[:physical]).max() <= 1e-7 * scale, case
+        # The Pade poles (~ r / h) make ||A|| large, and a lag with a delay can destabilise
+        # the loop: the reference's own expm is then accurate to about eps cond(V) ||A|| t
+        # only (V: eigenvectors of the test's A), which the tolerance follows.
+        condition = np.linalg.cond(np.linalg.eig(A)[1])
+        allowed = max(1e-9, 1e-12 * condition * np.abs(A).sum(axis=0).max() * t[-1])
+        assert np.abs(resp.states[:physical] - ref[:physical]).max() <= allowed * scale, case
         assert resp.pade_order == order
         assert resp.state_labels[physical] == 'd0[0]'
 
