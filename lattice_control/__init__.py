@@ -16,7 +16,7 @@ Sparse formation model (:mod:`lattice_control.formation`)
     Formation, AxisOperator, lattice_formation
 python-control systems (:mod:`lattice_control.statesp`)
     formation_to_ss, formation_ss, formation_model, FormationModel, FormationStateSpace,
-    DENSE_MAX_STATES
+    DENSE_MAX_STATES, DEFAULT_PADE_ORDER
 Stability margin, the paper's Definition 1 (:mod:`lattice_control.stability`)
     stability_margin, least_stable_eigenvalues, StabilityMargin, MODE_SHAPE_MAX_NODES
 Disturbance norms of G_we (:mod:`lattice_control.sysnorm`)
@@ -24,7 +24,8 @@ Disturbance norms of G_we (:mod:`lattice_control.sysnorm`)
 Time responses (:mod:`lattice_control.timeresp`)
     initial_response, step_response, forced_response, random_initial_state,
     physical_positions, decay_horizon, MODAL_MAX_CONDITION, DENSE_AUTO_STATES,
-    DENSE_AUTO_MAX_CONDITION, MAX_MEMORY_FRACTION, LONG_RUN_SECONDS, DEFAULT_GRID_SECONDS
+    DENSE_AUTO_MAX_CONDITION, MAX_MEMORY_FRACTION, LONG_RUN_SECONDS, DEFAULT_GRID_SECONDS,
+    pade_error, PadeError, PADE_WARN_RELATIVE
 The paper's closed forms (:mod:`lattice_control.formulas`)
     theorem1_margin, corollary1_margin, theorem2_margin, corollary2_margin,
     dirichlet_symmetric_margin, dirichlet_mistuned_margin, asymmetric_margin_limit,

@@ -1414,7 +1414,7 @@ def _simulate(model, solver, T, x0, U, rows, keep_states, tick=None):
 
     `tick(count)` is called as times are finished (``T.size`` per coordinate).
     """
-    N, Ds, nd = model.N, model.spatial_dim, model.n_inputs_per_coordinate
+    Ds, nd = model.spatial_dim, model.n_inputs_per_coordinate
     n1 = model.nstates // Ds                # states of one coordinate
     Y = X = None
     for c in range(Ds):

@@ -382,7 +382,7 @@ def test_pade_order_is_refused_without_a_delay_and_checked():
         lc.initial_response(ct.ss(sys), [0, 1], 0.1, pade_order=2)
 
 
-# -- the StateSpace one-liner, displays, pickling and python-control's functions ------------------
+# -- the StateSpace one-liner, displays, pickling and python-control's functions ----------------
 @pytest.mark.parametrize('keywords, kinds', [
     ({'velocity': 'relative'}, ['p', 'v']),
     ({'velocity': 'mixed', 'bv0': 0.3, 'eps_v': 0.1, 'eps': 0.2}, ['p', 'v']),
@@ -424,7 +424,7 @@ def test_formation_ss_refuses_pade_order_without_delay():
         lc.formation_ss(3, k0=1.0, b0=0.5, tau=0.1)
 
 
-# -- the other analyses: handled or refused, naming what to use -------------------------------------
+# -- the other analyses: handled or refused, naming what to use ------------------------------------
 def _new_model():
     return lc.lattice_formation((3, 3), k0=1.0, b0=0.5, velocity='relative', lag=0.1)
 
