@@ -28,7 +28,9 @@ states ``d0[i] .. d{r-1}[i]`` (zero at ``t = 0`` unless given: a zero history be
 ``t = 0``), and the response carries ``pade_order`` and ``pade_error``
 (:func:`pade_error`: ``||G_exact - G_pade||_inf``, which bounds the energy of the error of
 the position errors for a disturbance of unit energy), and warns when that error exceeds
-:data:`PADE_WARN_RELATIVE` of ``||G_exact||_inf``.
+:data:`PADE_WARN_RELATIVE` of ``||G_exact||_inf``.  A ``StateSpace`` already built with a
+Pade order (``formation_to_ss(formation, pade_order=r)``) is simulated as the
+python-control system it is, by python-control.
 
 Methods (``method=``)
 ---------------------

@@ -482,3 +482,22 @@ def test_plots_of_responses_of_new_models():
     assert isinstance(figure, ct.ControlPlot)
     assert isinstance(resp.plot(), ct.ControlPlot)
     plt.close('all')
+
+
+def test_delay_initial_states_per_coordinate():
+    f = lc.lattice_formation((3, 2), k0=1.0, b0=0.8, delay=0.1)
+    x0 = lc.random_initial_state(f, rng=4, spatial_dim=2)
+    assert x0.shape == (2 * 2 * f.N,)                  # p, v per coordinate: no Pade states
+    t = np.linspace(0, 2, 5)
+    resp = lc.initial_response(f, t, x0, spatial_dim=2, pade_order=2, return_states=True)
+    again = lc.initial_response(f, t, 'random', rng=4, spatial_dim=2, pade_order=2)
+    assert np.array_equal(resp.outputs, again.outputs)
+    A, _ = pade_matrices(f, 2)
+    n, physical = A.shape[0], 2 * f.N
+    for c in range(2):
+        full = np.r_[x0[physical * c:physical * (c + 1)], np.zeros(n - physical)]
+        ref = exponential_samples(A, full, t)
+        mine = resp.states[n * c:n * c + physical]
+        assert np.allclose(mine, ref[:physical], rtol=0, atol=1e-12)
+    assert resp.state_labels[n:n + 1] == ['p[0,1]']
+    assert resp.state_labels[physical] == 'd0[0,0]'
