@@ -49,7 +49,14 @@ NEAREST_SUMS_MAX = 20_000_000
 
 
 def axis_largest(op):
-    """The largest eigenvalue of one axis operator (absolute accuracy ``eps ||L_d||``)."""
+    """The largest eigenvalue of one axis operator (absolute accuracy ``eps ||L_d||``).
+
+    A directed axis (:func:`_spectral.split_axis`) has the largest over its blocks.
+    """
+    if _separable.is_directed_axis(op):
+        singles, blocks = _spectral.split_axis(op)
+        return float(max([np.max(singles)] if singles.size else []
+                         + [axis_largest(block) for _, block in blocks]))
     diagonal, off, _ = _spectral.symmetrize(op)
     if diagonal.size == 1:
         return float(diagonal[0])
@@ -59,7 +66,14 @@ def axis_largest(op):
 
 
 def axis_spectrum(op):
-    """All eigenvalues of one axis operator, ascending, the smallest relatively accurate."""
+    """All eigenvalues of one axis operator, ascending, the smallest relatively accurate.
+
+    A directed axis has the union of its blocks' spectra (:func:`_spectral.split_axis`).
+    """
+    if _separable.is_directed_axis(op):
+        singles, blocks = _spectral.split_axis(op)
+        return np.sort(np.concatenate([singles] + [axis_spectrum(block)
+                                                   for _, block in blocks]))
     values = np.sort(np.asarray(_spectral.axis_eigh(op), dtype=float))
     count = min(ACCURATE_SMALLEST, values.size)
     values[:count] = _separable.axis_smallest(op, count)
