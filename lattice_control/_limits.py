@@ -16,6 +16,7 @@ name                               value        unit        exported by
 ``MODE_SHAPE_MAX_NODES``           10 000 000   nodes       stability, ``lc``
 ``MARGIN_AUTO_DENSE_STATES``       400          states
 ``MARGIN_RESCUE_DENSE_STATES``     1000         states
+``DELAY_DENSE_MAX_VEHICLES``       16           vehicles
 ``NORM_DENSE_VEHICLES``            200          vehicles
 ``NORM_EXPLICIT_MAX_SIGNALS``      48           signals
 ``NORM_TRIDIAGONAL_LAPACK_NODES``  5000         nodes
@@ -56,6 +57,9 @@ MODE_SHAPE_MAX_NODES = 10_000_000
 MARGIN_AUTO_DENSE_STATES = 400
 #: A failed sparse margin search falls back to dense ``eig`` below this many states.
 MARGIN_RESCUE_DENSE_STATES = 1000
+#: The margin of a delay formation that does not decouple collocates the N-vehicle delay
+#: equation densely up to this many vehicles (a matrix of 21 x 3N rows per solve).
+DELAY_DENSE_MAX_VEHICLES = 16
 #: H-infinity scans of systems up to this many vehicles use a dense inverse and SVD.
 NORM_DENSE_VEHICLES = 200
 #: Restricted transfers with at most this many inputs or outputs are formed explicitly.
@@ -105,6 +109,8 @@ LIMITS = {
         'states', "below it one dense eig is faster than a sparse factorisation and ARPACK"),
     'MARGIN_RESCUE_DENSE_STATES': (
         'states', "a failed sparse margin search can afford dense eig (refined and counted)"),
+    'DELAY_DENSE_MAX_VEHICLES': (
+        'vehicles', "the collocated delay equation is dense, (M + 1) 3N rows, O(N^3) per eig"),
     'NORM_DENSE_VEHICLES': (
         'vehicles', "a dense inverse and SVD per frequency beats sparse LU below it"),
     'NORM_EXPLICIT_MAX_SIGNALS': (

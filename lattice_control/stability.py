@@ -253,15 +253,116 @@ def _check_k(k):
     return k
 
 
+def _handled(formation):
+    """Every model: the new ones are computed by _model_compute or refused there."""
+    return True
+
+
 def _target(sys):
     """The resolved model of `sys` (a formation, or the dense A of a foreign StateSpace)."""
-    model = resolve(sys)
+    model = resolve(sys, models=_handled, analysis='stability_margin')
     if not model.continuous:
         raise ValueError(f"the stability margin (Definition 1) is defined for "
                          f"continuous-time systems; got a discrete-time system "
                          f"with dt={model.dt!r}")
-    model.states = 2 * model.N if not model.foreign else model.sys.A.shape[0]
+    if model.foreign:
+        model.states = model.sys.A.shape[0]
+    else:
+        model.states = (2 if model.formation.lag is None else 3) * model.N
     return model
+
+
+def _is_new_model(target):
+    return target.formation is not None and not target.formation.is_classic
+
+
+def _choose_model(target, method, requested):
+    """The method for a formation of the follow-up models (see :func:`_model_compute`)."""
+    from . import _dynamics
+    from .exceptions import MethodNotApplicableError
+    f = target.formation
+    modal = _dynamics.modal_model(f)
+    delay = f.delay is not None
+    small_delay = f.N <= _limits.DELAY_DENSE_MAX_VEHICLES
+    if method == 'auto':
+        if modal is not None:
+            return 'structured'
+        if delay and small_delay:
+            return 'dense'
+        if not delay and target.states <= _limits.DENSE_MAX_STATES:
+            return 'dense'
+    elif method == 'structured':
+        if modal is not None:
+            return method
+        raise MethodNotApplicableError(
+            f"method={requested!r} needs modes that decouple (a separable lattice, uniform "
+            "damping and lag, velocity gains proportional to the position gains); got "
+            f"{f!r}; use method='dense'")
+    elif method == 'sparse':
+        raise MethodNotApplicableError(
+            "method='sparse' handles the paper's model only (absolute damping, no lag, no "
+            f"delay); got {f!r}; use method='structured' where the modes decouple or "
+            "method='dense'")
+    elif method == 'dense':
+        if delay and small_delay:
+            return method
+        if not delay and target.states <= _limits.DENSE_MAX_STATES:
+            return method
+    if delay:
+        raise MethodNotApplicableError(
+            f"the margin of a delay formation whose modes do not decouple is computed densely "
+            f"up to DELAY_DENSE_MAX_VEHICLES={_limits.DELAY_DENSE_MAX_VEHICLES} vehicles; got "
+            f"N={f.N} ({f!r}); use a separable lattice with uniform gains, or "
+            "formation_to_ss(formation, pade_order=...) for a Pade approximation")
+    raise MethodNotApplicableError(
+        f"method={requested!r}: the margin of this model needs dense eig of its "
+        f"{target.states} x {target.states} A, more than DENSE_MAX_STATES="
+        f"{_limits.DENSE_MAX_STATES} states, or modes that decouple; got {f!r}")
+
+
+def _model_compute(target, method, k, want_vector, tol):
+    """``(values, vector, method, certified)`` for the follow-up models (module docstring)."""
+    from . import _dynamics, _modelroots
+    f = target.formation
+    if method == 'structured':
+        model = _dynamics.modal_model(f)
+        values, lam, certified = _modelroots.structured_rightmost(f, model, k)
+        vector = None
+        if want_vector:
+            operators = f.axis_operators()
+            if model.has_delay or lam != _separable.least_eigenvalue(operators):
+                raise ValueError(
+                    "mode_shape=True: the least stable mode of this model is not that of "
+                    "lambda_min(L_p) (or has a delay), whose shape is not computed exactly "
+                    "here; use method='dense' on a small formation without delay")
+            vector = _exact_mode(f, operators)
+    elif f.delay is not None:
+        if want_vector:
+            raise ValueError("mode_shape=True is not available for a delay formation")
+        values, certified = _modelroots.dense_delay_roots(f)
+        values = _separable.sort_rightmost(values)
+        if k > values.size:
+            raise ValueError(
+                f"k={k}: with a delay the rightmost roots are computed for the rightmost "
+                f"cluster only, {values.size} here; ask for k <= {values.size}")
+        values, vector = values[:k], None
+    else:
+        values, vector = _dense(target, k, want_vector)
+        error = _dense_relative_error(target, values)
+        if error > min(tol, _DENSE_WARN_RTOL):
+            warnings.warn(
+                f"dense eig of A is accurate to about eps ||A|| times the eigenvalue's "
+                f"condition number; here that is {error:.2g} of |Re s| for the rightmost "
+                "eigenvalues, so the margin has lost its relative accuracy",
+                UserWarning, stacklevel=3)
+        certified = True
+    if not certified:
+        warnings.warn(
+            "the argument-principle count could not confirm that no characteristic root of "
+            "the delay equation lies right of the one found (collocation with up to "
+            f"{_modelroots.COLLOCATION_MAX} points); the margin is an upper bound",
+            UserWarning, stacklevel=3)
+    return values, vector, method, certified
 
 
 def _structured_applies(model):
@@ -408,13 +509,19 @@ def stability_margin(sys, method='auto', *, tol=1e-10, rng=None, mode_shape=Fals
     method = check_method(method, _METHODS)
     tol = check_tol(tol)
     target = _target(sys)
-    method = _choose(target, method, requested)
+    new_model = _is_new_model(target)
+    method = (_choose_model if new_model else _choose)(target, method, requested)
     if target.formation is not None and not target.formation.is_grounded:
         _warn_ungrounded()
         shape = _null_mode(target.formation) if mode_shape else None
         return StabilityMargin(0.0, 0j, method, shape)
-    values, vector, method, certified = _compute(target, method, 1, bool(mode_shape),
-                                                 auto=requested == 'auto', rng=rng, tol=tol)
+    if new_model:
+        values, vector, method, certified = _model_compute(target, method, 1,
+                                                           bool(mode_shape), tol)
+    else:
+        values, vector, method, certified = _compute(target, method, 1, bool(mode_shape),
+                                                     auto=requested == 'auto', rng=rng,
+                                                     tol=tol)
     s = complex(values[0])
     return StabilityMargin(float(-s.real), s, method, vector, certified)
 
@@ -486,9 +593,12 @@ def least_stable_eigenvalues(sys, k, method='auto', *, tol=1e-10, rng=None, **kw
     if k > target.states:
         raise ValueError(f"k must be at most the number of states ({target.states}), "
                          f"got k={k}")
-    method = _choose(target, method, requested)
+    new_model = _is_new_model(target)
+    method = (_choose_model if new_model else _choose)(target, method, requested)
     if target.formation is not None and not target.formation.is_grounded:
         _warn_ungrounded()
+    if new_model:
+        return _model_compute(target, method, k, False, tol)[0]
     values, _, _, _ = _compute(target, method, k, False, auto=requested == 'auto', rng=rng,
                                tol=tol)
     return values

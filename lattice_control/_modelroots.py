@@ -1,0 +1,415 @@
+"""Rightmost characteristic roots of the follow-up models (relative velocity, lag, delay).
+
+Every model of :mod:`lattice_control._dynamics` has the characteristic equation
+``det M(s) = 0``; a structured one factors into the scalar ``chi(s, lambda)`` of each
+eigenvalue ``lambda`` of ``L_p`` (:class:`~lattice_control._dynamics.ModalModel`).
+
+Without delay ``chi`` is a quadratic or a cubic: its roots come from the stable quadratic
+formula or the companion matrix, then two Newton steps on ``chi`` itself, whose evaluation
+error scales with the size of its terms, so that a root of ``1e-9`` beside O(1) coefficients
+is found to a few ulps relative (the companion matrix alone gives ``eps max|coefficient|``
+absolutely).
+
+With a delay ``h`` the mode is the retarded quasi-polynomial
+``chi(s) = tau s^3 + s^2 + E_f (b s + E_r (lambda (1 + beta s) + c s))``, with infinitely
+many roots, finitely many right of any vertical line.  Its rightmost ones are found in three
+steps (Breda, Maset and Vermiglio, *SIAM J. Sci. Comput.* 27, 2005):
+
+1. candidates: the eigenvalues of a Chebyshev collocation, on ``M + 1`` points of
+   ``[-h, 0]``, of the infinitesimal generator of the delay equation
+   ``x' = A_0 x + A_1 x(t - h)`` of the mode (states ``[p, v]`` or ``[p, v, a]``);
+2. each candidate refined by Newton's method on ``chi``;
+3. a count: on a root with ``Re s >= x_0``, ``|e^{-s h}| <= E = max(1, e^{-x_0 h})`` and
+   ``|tau s + 1| >= m = 1 + tau min(x_0, 0)``, so
+   ``m |s|^2 <= P |s| + Q`` with ``P = E b + E^2 |beta lambda + c|`` (``E`` for the
+   feedback delay), ``Q = E^2 lambda`` (``E lambda``): every such root has
+   ``|s| <= R = (P + sqrt(P^2 + 4 m Q)) / (2 m)``.  The winding number of ``chi`` around
+   the rectangle ``[x_0, R + 1] x [-R - 1, R + 1]``, sampled until no step of its argument
+   exceeds ``pi / 8``, counts the roots right of ``x_0``, a line halfway between the
+   rightmost candidate and the next; it must equal the candidates found there.
+
+A formation whose modes do not decouple uses the same three steps with the N-vehicle delay
+equation and ``det M(s)`` (dense, a few vehicles): ``x^* M(s) x = 0`` for a unit null
+vector ``x`` gives the same bound with ``tau_max``, ``b_max``, ``||L_p||_2`` and
+``||L_v||_2``.
+"""
+
+import math
+
+import numpy as np
+
+from . import _dynamics
+
+__all__ = []
+
+#: Chebyshev collocation points of the delay interval (first try; doubled on failure).
+COLLOCATION_POINTS = 20
+#: Largest number of collocation points tried.
+COLLOCATION_MAX = 80
+#: Newton steps on chi.
+NEWTON_STEPS = 6
+
+
+# -- without delay --------------------------------------------------------------------------
+def polynomial_roots(model, lam):
+    """All roots of ``chi(., lam)``, shape ``lam.shape + (degree,)``, polished by Newton."""
+    lam = np.asarray(lam, dtype=float)
+    if model.tau == 0:
+        B = model.b + model.c + model.beta * lam
+        disc = np.sqrt((B * B - 4 * lam).astype(complex))
+        # The root of larger modulus without cancellation, the other from the product lam.
+        sign = np.where(B >= 0, 1.0, -1.0)
+        big = -(B + sign * disc) / 2
+        with np.errstate(divide='ignore', invalid='ignore'):
+            small = np.where(big != 0, lam / big, 0.0)
+        roots = np.stack([big, small], axis=-1)
+        # Complex pairs: -B/2 +- i sqrt(4 lam - B^2)/2 exactly (the division rounds).
+        complex_pair = (B * B - 4 * lam) < 0
+        half = np.sqrt(np.maximum(4 * lam - B * B, 0.0)) / 2
+        pair = np.stack([-B / 2 + 1j * half, -B / 2 - 1j * half], axis=-1)
+        return np.where(complex_pair[..., None], pair, roots)
+    roots = model.roots(lam)
+    return newton(model, roots, lam[..., None])
+
+
+def newton(model, s, lam, steps=2):
+    """`steps` Newton steps on ``chi(., lam)`` from `s` (elementwise), keeping a step only
+    where it lowers ``|chi|``."""
+    s = np.array(s, dtype=complex)
+    lam = np.broadcast_to(lam, s.shape)
+    value = model.value(s, lam)
+    for _ in range(steps):
+        derivative = model.derivative(s, lam)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            trial = s - value / derivative
+        trial_value = model.value(trial, lam)
+        better = np.isfinite(trial) & (np.abs(trial_value) < np.abs(value))
+        s = np.where(better, trial, s)
+        value = np.where(better, trial_value, value)
+    return s
+
+
+def rightmost_real(model, lam):
+    """``max Re s`` over the roots of each mode ``lam`` (no delay), vectorized."""
+    return polynomial_roots(model, lam).real.max(axis=-1)
+
+
+# -- with delay: collocation ----------------------------------------------------------------
+def chebyshev(M):
+    """``(t, D)``: the ``M + 1`` Chebyshev points ``cos(j pi / M)`` and their differentiation
+    matrix (Trefethen, *Spectral Methods in MATLAB*, cheb.m)."""
+    t = np.cos(np.pi * np.arange(M + 1) / M)
+    c = np.ones(M + 1)
+    c[0] = c[-1] = 2.0
+    c = c * (-1.0) ** np.arange(M + 1)
+    X = t[:, None] - t[None, :]
+    D = np.outer(c, 1.0 / c) / (X + np.eye(M + 1))
+    D -= np.diag(D.sum(axis=1))
+    return t, D
+
+
+def delay_blocks(model, lam):
+    """``(A_0, A_1)`` of the delay equation of mode(s) `lam`, shape ``lam.shape + (n, n)``."""
+    lam = np.asarray(lam, dtype=float)
+    n = model.degree
+    kappa = model.beta * lam + model.c
+    A0 = np.zeros(lam.shape + (n, n))
+    A1 = np.zeros(lam.shape + (n, n))
+    A0[..., 0, 1] = 1.0
+    row, scale = (2, 1.0 / model.tau) if model.tau > 0 else (1, 1.0)
+    if model.tau > 0:
+        A0[..., 1, 2] = 1.0
+        A0[..., 2, 2] = -scale
+    A1[..., row, 0] = -scale * lam
+    A1[..., row, 1] = -scale * kappa
+    if model.delay_on == 'relative':
+        A0[..., row, 1] = -scale * model.b
+    else:
+        A1[..., row, 1] -= scale * model.b
+    return A0, A1
+
+
+def collocation_matrix(A0, A1, delay, M):
+    """The ``(M + 1) n`` square collocation of ``x' = A_0 x + A_1 x(t - h)``, batched."""
+    t, D = chebyshev(M)
+    n = A0.shape[-1]
+    batch = A0.shape[:-2]
+    # theta = h (t - 1) / 2 maps t_0 = 1 to 0 and t_M = -1 to -h.
+    derivative = np.kron(D * (2.0 / delay), np.eye(n))
+    matrix = np.broadcast_to(derivative, batch + derivative.shape).copy()
+    matrix[..., :n, :] = 0.0
+    matrix[..., :n, :n] = A0
+    matrix[..., :n, M * n:] = A1
+    return matrix
+
+
+def delay_candidates(model, lam, M=COLLOCATION_POINTS):
+    """Collocation eigenvalues of mode(s) `lam`, Newton-refined on chi, shape
+    ``lam.shape + ((M + 1) n,)``."""
+    lam = np.asarray(lam, dtype=float)
+    A0, A1 = delay_blocks(model, lam)
+    values = np.linalg.eigvals(collocation_matrix(A0, A1, model.delay, M))
+    return newton(model, values, lam[..., None], steps=NEWTON_STEPS)
+
+
+def delay_rightmost_real(model, lam, M=COLLOCATION_POINTS):
+    """``max Re s`` of the refined candidates of each mode (the per-mode search function).
+
+    A refined candidate that is not a root (``|chi|`` not small against its terms) is
+    dropped; the final mode is certified by :func:`certified_delay_roots`.
+    """
+    lam = np.asarray(lam, dtype=float)
+    s = delay_candidates(model, lam, M)
+    ok = _is_root(model, s, lam[..., None])
+    return np.where(ok, s.real, -np.inf).max(axis=-1)
+
+
+def _scale(model, s, lam):
+    """The size of chi's terms at `s` (the scale of its evaluation error)."""
+    a = np.abs(s)
+    e = np.abs(np.exp(-s * model.delay)) if model.has_delay else 1.0
+    return (model.tau * a ** 3 + a * a + e * (model.b * a + e * (np.abs(lam) * (1 + abs(model.beta) * a)
+                                                                 + abs(model.c) * a)) + 1e-300)
+
+
+def _is_root(model, s, lam, rtol=1e-8):
+    return np.isfinite(s) & (np.abs(model.value(s, lam)) <= rtol * _scale(model, s, lam))
+
+
+def root_bound(x0, tau, b, kappa, lam, delay, delay_on):
+    """``R``: every root with ``Re s >= x0`` has ``|s| <= R`` (module docstring), or inf."""
+    E = max(1.0, math.exp(-x0 * delay))
+    m = 1.0 + tau * min(x0, 0.0)
+    if m <= 0:
+        return math.inf
+    if delay_on == 'relative':
+        P, Q = E * b + E * E * kappa, E * E * lam
+    else:
+        P, Q = E * (b + kappa), E * lam
+    return (P + math.sqrt(P * P + 4 * m * Q)) / (2 * m)
+
+
+def winding_number(fun, x0, radius, start=512, max_points=2 ** 20):
+    """Zeros of the analytic `fun` in ``[x0, x0 + radius... ]``: the rectangle
+    ``[x0, radius] x [-radius, radius]``, by the argument principle, or None when the
+    argument cannot be resolved (a zero on the contour, or more than `max_points` samples).
+
+    `fun` maps a complex array to ``(phase, ok)``: unit complex numbers ``f / |f|`` and where
+    ``f`` is finite and nonzero.
+    """
+    corners = [complex(x0, -radius), complex(radius, -radius), complex(radius, radius),
+               complex(x0, radius), complex(x0, -radius)]
+    total = 0.0
+    for a, b in zip(corners[:-1], corners[1:]):
+        t = np.linspace(0.0, 1.0, start + 1)
+        while True:
+            z = a + (b - a) * t
+            phase, ok = fun(z)
+            if not np.all(ok):
+                return None
+            steps = np.angle(phase[1:] / phase[:-1])
+            coarse = np.abs(steps) > np.pi / 8
+            if not coarse.any():
+                break
+            if t.size > max_points:
+                return None
+            mid = (t[:-1][coarse] + t[1:][coarse]) / 2
+            t = np.sort(np.concatenate([t, mid]))
+        total += steps.sum()
+    return int(round(total / (2 * np.pi)))
+
+
+def _cut(values):
+    """``x0``: halfway between the rightmost real part of `values` (with its ties) and the
+    next one, or half a scale left of it when there is no next one."""
+    re = np.sort(values.real)[::-1]
+    first = re[0]
+    scale = max(abs(first), 1e-3 * float(np.max(np.abs(values))), 1e-12)
+    rest = re[re < first - 1e-9 * scale]
+    if rest.size:
+        return float((first + rest[0]) / 2)
+    return float(first - 0.5 * scale - 1e-3)
+
+
+def distinct_roots(values, rtol=1e-7):
+    """`values` without the repeats that several candidates converge to."""
+    kept = []
+    for v in values[np.argsort(-values.real)]:
+        if all(abs(v - w) > rtol * max(abs(v), 1e-12) for w in kept):
+            kept.append(v)
+    return np.array(kept, dtype=complex)
+
+
+def certified_delay_roots(model, lam):
+    """``(roots, certified)``: the rightmost roots of one delayed mode (the conjugate pair or
+    real root with the largest real part, ties included), and whether the count proved that
+    no root lies further right."""
+    lam = float(lam)
+    M = COLLOCATION_POINTS
+    while True:
+        s = delay_candidates(model, np.array(lam), M)
+        s = distinct_roots(s[_is_root(model, s, lam)])
+        if s.size:
+            x0 = _cut(s)
+            known = int(np.sum(s.real > x0))
+            R = root_bound(x0, model.tau, model.b, abs(model.beta * lam + model.c), lam,
+                           model.delay, model.delay_on)
+            if np.isfinite(R):
+                def phase(z):
+                    v = model.value(z, lam)
+                    a = np.abs(v)
+                    ok = np.isfinite(v) & (a > 1e-14 * _scale(model, z, lam))
+                    return np.where(ok, v / np.where(a > 0, a, 1.0), 1.0), ok
+                count = winding_number(phase, x0, max(R, abs(x0)) + 1.0)
+                if count == known:
+                    return s[s.real > x0], True
+        if 2 * M > COLLOCATION_MAX:
+            return (s[s.real > _cut(s)] if s.size else s), False
+        M *= 2
+
+
+# -- the N-vehicle delay equation (dense) ---------------------------------------------------
+def dense_delay_blocks(formation):
+    """``(A_0, A_1)`` of the N-vehicle delay equation, states ``[p; v]`` or ``[p; v; a]``."""
+    N = formation.N
+    Lp = formation.laplacian.toarray()
+    Lv = (formation.velocity_laplacian.toarray() if formation.velocity_laplacian is not None
+          else np.zeros((N, N)))
+    B = np.diag(formation.damping)
+    tau = formation.lag_times
+    n = 3 if tau is not None else 2
+    A0 = np.zeros((n * N, n * N))
+    A1 = np.zeros((n * N, n * N))
+    I = np.eye(N)
+    A0[:N, N:2 * N] = I
+    if tau is not None:
+        A0[N:2 * N, 2 * N:] = I
+        A0[2 * N:, 2 * N:] = -np.diag(1 / tau)
+        scale, row = np.diag(1 / tau), slice(2 * N, 3 * N)
+    else:
+        scale, row = I, slice(N, 2 * N)
+    A1[row, :N] = -scale @ Lp
+    if formation.delay_on == 'relative':
+        A0[row, N:2 * N] = -scale @ B
+        A1[row, N:2 * N] = -scale @ Lv
+    else:
+        A1[row, N:2 * N] = -scale @ (Lv + B)
+    return A0, A1
+
+
+def _det_phase(formation):
+    def phase(z):
+        out = np.empty(z.shape, dtype=complex)
+        ok = np.empty(z.shape, dtype=bool)
+        for i, s in enumerate(z):
+            sign, logabs = np.linalg.slogdet(_dynamics.stiffness(formation, s).toarray())
+            out[i], ok[i] = sign, np.isfinite(logabs) and sign != 0
+        return out, ok
+    return phase
+
+
+def _det_newton(formation, s, steps=NEWTON_STEPS):
+    """Newton on ``det M(s)``: ``s <- s - 1 / tr(M(s)^{-1} M'(s))`` (central difference
+    ``M'``), keeping a step that lowers the smallest singular value of ``M``."""
+    def sigma(z):
+        return np.linalg.svd(_dynamics.stiffness(formation, z).toarray(), compute_uv=False)[-1]
+    current = sigma(s)
+    for _ in range(steps):
+        h = 1e-6 * max(abs(s), 1e-3)
+        M = _dynamics.stiffness(formation, s).toarray()
+        dM = (_dynamics.stiffness(formation, s + h).toarray()
+              - _dynamics.stiffness(formation, s - h).toarray()) / (2 * h)
+        try:
+            trace = np.trace(np.linalg.solve(M, dM))
+        except np.linalg.LinAlgError:
+            break
+        if trace == 0 or not np.isfinite(trace):
+            break
+        trial = s - 1.0 / trace
+        value = sigma(trial)
+        if not value < current:
+            break
+        s, current = trial, value
+    return s, current
+
+
+def dense_delay_roots(formation):
+    """``(roots, certified)`` of a small delay formation: its rightmost characteristic roots
+    (collocation of the N-vehicle equation, Newton on ``det M``, and the count)."""
+    A0, A1 = dense_delay_blocks(formation)
+    N = formation.N
+    Lp_norm = np.linalg.norm(formation.laplacian.toarray(), 2)
+    Lv_norm = (np.linalg.norm(formation.velocity_laplacian.toarray(), 2)
+               if formation.velocity_laplacian is not None else 0.0)
+    b_max = float(np.max(formation.damping)) if N else 0.0
+    tau_max = float(np.max(formation.lag_times)) if formation.lag_times is not None else 0.0
+    M = COLLOCATION_POINTS
+    while True:
+        values = np.linalg.eigvals(collocation_matrix(A0, A1, formation.delay, M))
+        values = values[np.argsort(-values.real)][:max(4, 2 * N)]
+        refined = []
+        for v in values:
+            s, small = _det_newton(formation, complex(v))
+            M_norm = np.linalg.norm(_dynamics.stiffness(formation, s).toarray(), 2)
+            if small <= 1e-8 * max(M_norm, 1e-300):
+                refined.append(s)
+        s = distinct_roots(np.array(refined, dtype=complex))
+        if s.size:
+            x0 = _cut(s)
+            known = int(np.sum(s.real > x0))
+            R = root_bound(x0, tau_max, b_max, Lv_norm, Lp_norm, formation.delay,
+                           formation.delay_on)
+            if np.isfinite(R):
+                count = winding_number(_det_phase(formation), x0, max(R, abs(x0)) + 1.0,
+                                       start=128, max_points=2 ** 14)
+                if count == known:
+                    return s[s.real > x0], True
+        if 2 * M > COLLOCATION_MAX:
+            return (s[s.real > _cut(s)] if s.size else s), False
+        M *= 2
+
+
+# -- structured formations: over the spectrum ------------------------------------------------
+#: Modes sampled (and the most enumerated) by the delayed-mode search over a spectrum: one
+#: batched collocation eigenproblem per mode.
+DELAY_SAMPLES = 1025
+
+
+def structured_rightmost(formation, model, k):
+    """``(values, lam, certified)``: the `k` rightmost roots of a structured formation, the
+    eigenvalue ``lam`` of ``L_p`` of the first, and whether the delayed count succeeded.
+
+    Without delay and with at most :data:`_modal.ENUMERATE_MAX` modes every root is
+    computed; beyond, only ``k = 1`` (or the pair of the rightmost mode) is exact.  With a
+    delay, ``k`` is at most the roots of the rightmost mode's cluster.
+    """
+    from . import _modal, _separable
+    operators = formation.axis_operators()
+    total = int(np.prod([op.size for op in operators], dtype=object))
+    if not model.has_delay:
+        if total <= _modal.ENUMERATE_MAX and k > 1:
+            spectrum = _modal.all_sums([_modal.axis_spectrum(op) for op in operators])
+            roots = polynomial_roots(model, spectrum)
+            order = _separable.rightmost_order(roots.ravel())
+            values = roots.ravel()[order][:k]
+            lam = float(np.broadcast_to(spectrum[:, None], roots.shape).ravel()[order[0]])
+            return values, lam, True
+        _, lam = _modal.spectrum_maximum(operators, lambda x: rightmost_real(model, x))
+        roots = _separable.sort_rightmost(polynomial_roots(model, np.array(lam)))
+        cluster = roots[np.abs(roots.real - roots[0].real) <= 1e-12 * np.abs(roots).max()]
+        if k > cluster.size:
+            raise ValueError(
+                f"k={k} rightmost roots of a structured formation with {total} modes (more "
+                f"than {_modal.ENUMERATE_MAX}) are not computed exactly: the rightmost mode "
+                f"gives {cluster.size}; ask for k <= {cluster.size} (or stability_margin)")
+        return roots[:k], float(lam), True
+    _, lam = _modal.spectrum_maximum(operators, lambda x: delay_rightmost_real(model, x),
+                                     samples=DELAY_SAMPLES, enumerate_max=DELAY_SAMPLES)
+    roots, certified = certified_delay_roots(model, lam)
+    roots = _separable.sort_rightmost(roots)
+    if k > roots.size:
+        raise ValueError(
+            f"k={k}: with a delay the rightmost roots are computed for the rightmost mode "
+            f"only, {roots.size} here (its real root or conjugate pair); ask for "
+            f"k <= {roots.size} (or stability_margin)")
+    return roots[:k], float(lam), certified
