@@ -19,6 +19,9 @@ python-control systems (:mod:`lattice_control.statesp`)
     DENSE_MAX_STATES
 Stability margin, the paper's Definition 1 (:mod:`lattice_control.stability`)
     stability_margin, least_stable_eigenvalues, StabilityMargin, MODE_SHAPE_MAX_NODES
+Delay margins and the follow-up models' closed forms (:mod:`lattice_control.delays`)
+    delay_margin, DelayMargin, mode_delay_margin, delay_margin_limit, rprv_roots,
+    rprv_margin, lag_stability_threshold, critical_size
 Disturbance norms of G_we (:mod:`lattice_control.sysnorm`)
     hinfnorm, HinfNorm, h2norm, H2Norm
 Time responses (:mod:`lattice_control.timeresp`)
@@ -71,6 +74,9 @@ Private cores, imported by the public modules above and by nothing else, one a l
     relatively accurate 1-D axis spectra and closed-loop roots
 ``_separable``
     Kronecker-sum structure: axis spectra, smallest sums, Perron pairs, the rightmost order
+``_modelroots``
+    rightmost roots of the follow-up models: Newton-polished modes, delay collocation and
+    the argument-principle count
 ``_eigensearch``
     the certified sparse search of the rightmost closed-loop eigenvalues
 ``_peaksearch``
@@ -104,6 +110,7 @@ from .gains import *  # noqa: F401,F403
 from .formation import *  # noqa: F401,F403
 from .statesp import *  # noqa: F401,F403
 from .stability import *  # noqa: F401,F403
+from .delays import *  # noqa: F401,F403
 from .formulas import *  # noqa: F401,F403
 from .pde import *  # noqa: F401,F403
 from .sysnorm import *  # noqa: F401,F403
