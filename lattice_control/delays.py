@@ -109,10 +109,10 @@ class DelayMargin(ScalarResult):
 
     Examples
     --------
-    >>> import lattice_control as lc
     The chain of 3 vehicles: lambda_max = 4 sin^2(5 pi / 14), omega^2 = (sqrt(b^4 + 4 lambda^2)
     - b^2) / 2, h = arctan(b / omega) / omega:
 
+    >>> import lattice_control as lc
     >>> lc.delay_margin(lc.lattice_formation(4, k0=1.0, b0=0.5))
     DelayMargin(delay_margin=0.155957, frequency=1.76759, eigenvalue=3.24698, method='structured')
     """
