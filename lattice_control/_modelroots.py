@@ -39,6 +39,7 @@ import math
 import numpy as np
 
 from . import _dynamics
+from ._threads import small_dense_loop
 
 __all__ = []
 
@@ -51,6 +52,7 @@ NEWTON_STEPS = 6
 
 
 # -- without delay --------------------------------------------------------------------------
+@small_dense_loop
 def polynomial_roots(model, lam):
     """All roots of ``chi(., lam)``, shape ``lam.shape + (degree,)``, polished by Newton."""
     lam = np.asarray(lam, dtype=float)
@@ -152,6 +154,7 @@ def delay_candidates(model, lam, M=COLLOCATION_POINTS):
     return newton(model, values, lam[..., None], steps=NEWTON_STEPS)
 
 
+@small_dense_loop
 def delay_rightmost_real(model, lam, M=COLLOCATION_POINTS):
     """``max Re s`` of the refined candidates of each mode (the per-mode search function).
 
@@ -240,6 +243,7 @@ def distinct_roots(values, rtol=1e-7):
     return np.array(kept, dtype=complex)
 
 
+@small_dense_loop
 def certified_delay_roots(model, lam):
     """``(roots, certified)``: the rightmost roots of one delayed mode (the conjugate pair or
     real root with the largest real part, ties included), and whether the count proved that
@@ -333,6 +337,7 @@ def _det_newton(formation, s, steps=NEWTON_STEPS):
     return s, current
 
 
+@small_dense_loop
 def dense_delay_roots(formation):
     """``(roots, certified)`` of a small delay formation: its rightmost characteristic roots
     (collocation of the N-vehicle equation, Newton on ``det M``, and the count)."""
@@ -375,6 +380,7 @@ def dense_delay_roots(formation):
 DELAY_SAMPLES = 1025
 
 
+@small_dense_loop
 def structured_rightmost(formation, model, k):
     """``(values, lam, certified)``: the `k` rightmost roots of a structured formation, the
     eigenvalue ``lam`` of ``L_p`` of the first, and whether the delayed count succeeded.

@@ -42,8 +42,12 @@ Closed forms of the models without delay
 :func:`rprv_margin`
     Its margin at ``lambda_min``: with ``b = 0`` and ``beta lambda_min < 2 / sqrt(lambda_min)``
     (underdamped), ``S = beta lambda_min / 2``: ``O(1/n^2)`` for symmetric gains
-    (``lambda_min ~ pi^2 k0 / (4 n^2)``), ``O(1/n)`` with the mistuning of Theorem 2 applied
-    to both gain sets (``lambda_min`` is then ``O(1/n)``).
+    (``lambda_min ~ pi^2 k0 / (4 n^2)``, so ``S ~ beta pi^2 k0 / (8 n^2)`` along the axis of
+    the references).  With the mistuning of Theorem 2 applied alike to both gain sets
+    (``b_(i,j) = beta k_(i,j)``) the chain's symmetrization is Toeplitz with diagonal ``2 k0``
+    and off-diagonal ``-sqrt(k0^2 - eps^2)``: ``lambda_min -> 2 (k0 - sqrt(k0^2 - eps^2))``
+    and the margin stays bounded away from 0, ``S -> beta (k0 - sqrt(k0^2 - eps^2))``
+    (``~ beta eps^2 / (2 k0)``), approached at ``O(1/n^2)``.
 :func:`lag_stability_threshold`, :func:`critical_size`
     The mode ``tau s^3 + s^2 + (b + c + beta lambda) s + lambda`` is stable (Routh-Hurwitz)
     iff ``lambda > 0``, ``b + c + beta lambda > 0`` and ``b + c + beta lambda > tau
