@@ -417,7 +417,8 @@ def critical_size(k0, b0, tau, *, beta=0.0, dim=1, velocity='absolute', max_side
     gains) whose formation with lag `tau` is unstable, or None when every size is stable.
 
     The mode condition is :func:`lag_stability_threshold`; ``lambda_max(L_p)`` increases with
-    ``n`` (computed exactly by the axis spectra), so the critical ``n`` is found by bisection.
+    ``n`` (computed exactly by the axis spectra) toward ``4 k0 dim``, so the critical ``n`` is
+    found by bisection, and there is none when the threshold is at least ``4 k0 dim``.
 
     Parameters
     ----------
@@ -450,7 +451,9 @@ def critical_size(k0, b0, tau, *, beta=0.0, dim=1, velocity='absolute', max_side
 
     def unstable(n):
         return lam_max(n) >= threshold
-    if not math.isfinite(threshold):
+    # Gershgorin: every row of a symmetric axis operator sums to at most 4 k0, so
+    # lambda_max < 4 k0 dim for every size; below that bound the side is finite.
+    if threshold >= 4 * k0 * dim:
         return None
     low, high = 2, 2
     while not unstable(high):
