@@ -202,6 +202,41 @@ def _coherence(study):
     return figure
 
 
+def _higher_order(study):
+    figure, (ax,) = _figure()
+    for index, D in enumerate((1, 2, 3)):
+        ax.plot(study.series[f'n, {D}D'], study.series[f'margin, {D}D'], 'o-',
+                color=f"C{index}", label=f"{D}D")
+        critical = study.parameters['critical n'].get(D)
+        if critical is not None:
+            ax.axvline(critical, color=f"C{index}", linestyle=':', alpha=0.7)
+    ax.axhline(0.0, color='k', linewidth=0.8)
+    ax.set_xlabel('side $n$ of the $(n,)^D$ lattice')
+    ax.set_ylabel('stability margin $S$')
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize='small')
+    return figure
+
+
+def _delay_margin(study):
+    figure, (ax, bx) = _figure(2)
+    for index, D in enumerate((1, 2, 3)):
+        N = study.series[f'N, {D}D']
+        for kind, style in (('absolute', 'o-'), ('relative', 's--')):
+            h = study.series[f'h {kind}, {D}D']
+            limit = study.series[f'h {kind} limit, {D}D']
+            ax.semilogx(N, h, style, color=f"C{index}", label=f"{D}D {kind}")
+            ax.semilogx(N, limit, ':', color=f"C{index}")
+            bx.loglog(N, h - limit, style, color=f"C{index}", label=f"{D}D {kind}")
+    ax.set_ylabel('delay margin $h$')
+    bx.set_ylabel('$h - h_\\infty$')
+    for axis in (ax, bx):
+        axis.set_xlabel('number of vehicles $N$')
+        axis.grid(True, which='both', alpha=0.3)
+        axis.legend(fontsize='x-small')
+    return figure
+
+
 def _large_scale(study):
     figure, (ax, bx) = _figure(2)
     margin_plot(study.series['N (2D)'], study.series['2D symmetric'], label='2D symmetric',
@@ -240,7 +275,8 @@ _DRAW = {'aspect_ratio': _aspect_ratio, 'eigenvalue_comparison': _eigenvalues,
          'margin_trend': _margin_trend, 'mistuning': _mistuning, 'perturbation': _perturbation,
          'simulation': _simulation,
          'disturbance': _disturbance, 'boundary': _boundary, 'large_scale': _large_scale,
-         'bounded_margin': _bounded_margin, 'coherence': _coherence}
+         'bounded_margin': _bounded_margin, 'coherence': _coherence,
+         'higher_order': _higher_order, 'delay_margin': _delay_margin}
 
 
 def study_figure(study):

@@ -10,6 +10,8 @@ own, so that ``lattice-control reproduce`` draws and reports them; nothing here 
                              linear in the length (Hao and Barooah; Herman et al.)
 :func:`coherence_study`      per-vehicle variance ``||G_we||_2^2 / N`` against D
                              (Bamieh, Jovanovic, Mitra and Patterson)
+:func:`higher_order_study`   critical size of lagged vehicles (Tegling, Bamieh, Sandberg)
+:func:`delay_margin_study`   the delay margin against N, D = 1, 2, 3
 ========================== ========================================================
 """
 
@@ -25,6 +27,7 @@ from .stability import stability_margin
 from .sysnorm import h2norm, hinfnorm
 
 __all__ = ['Law', 'LiteratureStudy', 'bounded_margin_study', 'coherence_study',
+           'higher_order_study', 'delay_margin_study',
            'watson_integral', 'DEFAULT', 'FULL', 'TINY']
 
 
@@ -99,7 +102,10 @@ class LiteratureStudy:
 DEFAULT = {'bounded_lengths': [11, 21, 31, 41], 'bounded_slycot_max': 31,
            'coherence_sides': {1: [10, 100, 1000, 10 ** 4, 10 ** 5, 10 ** 6],
                                2: [30, 100, 300, 1000, 3000, 10 ** 4],
-                               3: [10, 20, 40, 80, 160, 320]}}
+                               3: [10, 20, 40, 80, 160, 320]},
+           'higher_order_sides': {1: [2, 4, 6, 8, 12, 16], 2: [2, 3, 4, 6], 3: [2, 3, 4]},
+           'delay_sides': {1: [10, 30, 100, 300, 1000], 2: [10, 30, 100, 300, 1000],
+                           3: [10, 30, 100, 300, 1000]}}
 #: Larger sizes (``--full``): the norm as long as it stays accurate (certified), the
 #: variance up to ``N = 10^9`` in 2-D and 3-D (``10^7`` in 1-D, whose exact value is also
 #: the closed form ``(N + 1)/(4 k0 b0)``).
@@ -107,10 +113,16 @@ FULL = {'bounded_lengths': [21, 41, 61, 71, 81, 91, 101, 121],
         'bounded_slycot_max': 61,
         'coherence_sides': {1: [10, 100, 1000, 10 ** 4, 10 ** 5, 10 ** 6, 10 ** 7],
                             2: [30, 100, 300, 1000, 3000, 10 ** 4, 31623],
-                            3: [10, 20, 40, 80, 160, 320, 464, 1000]}}
+                            3: [10, 20, 40, 80, 160, 320, 464, 1000]},
+        'higher_order_sides': {1: [2, 4, 6, 8, 12, 16, 32, 64], 2: [2, 3, 4, 6, 8, 16],
+                               3: [2, 3, 4, 6, 8]},
+        'delay_sides': {1: [10, 30, 100, 300, 1000, 10 ** 4], 2: [10, 30, 100, 300, 1000, 31623],
+                        3: [10, 30, 100, 300, 1000]}}
 #: Test sizes.
 TINY = {'bounded_lengths': [11, 16, 21], 'bounded_slycot_max': 11,
-        'coherence_sides': {1: [10, 30, 100], 2: [6, 12, 24], 3: [4, 6, 8]}}
+        'coherence_sides': {1: [10, 30, 100], 2: [6, 12, 24], 3: [4, 6, 8]},
+        'higher_order_sides': {1: [4, 8], 2: [2, 3], 3: [2, 3]},
+        'delay_sides': {1: [10, 30, 100], 2: [10, 30, 100], 3: [10, 30, 100]}}
 
 
 def _fit_linear(x, y, tail=3):
@@ -364,4 +376,149 @@ def coherence_study(sides=None, *, k0=0.01, b0=0.5):
         "a relative quantity there) and V approaches Watson's W/(4 k0 b0) = "
         f"{limit3:.5g} from above, {study.laws[3].relative_difference:+.2%} off at N = "
         f"{int(N3[-1])}: the finite-size excess decays like N^(-1/3).")
+    return study
+
+
+def higher_order_study(sides=None, *, k0=1.0, b0=0.7, bv0=0.1, lag=0.3):
+    """Higher-order vehicles: the critical size beyond which a lagged formation is unstable.
+
+    Vehicles with an actuator lag ``tau`` (third-order modes ``tau s^3 + s^2 + (b0 + beta
+    lambda) s + lambda``, ``beta = bv0 / k0``) are stable exactly while ``lambda_max(L_p) <
+    b0 / (tau - beta)`` (Routh-Hurwitz, :func:`lattice_control.lag_stability_threshold`).
+    ``lambda_max`` grows with the lattice toward ``4 k0 D``, so with ``tau > beta`` every
+    large enough formation is unstable: the finite-size instability of higher-order
+    consensus (Tegling, Bamieh and Sandberg, arXiv 1907.02465), here through ``lambda_max``.
+    With relative velocity feedback alone (``b0 = 0``) the condition is ``beta > tau``, the
+    same for every size.  Lattices ``(n,) * D``, references ``'x1+'``, symmetric gains.
+
+    Parameters
+    ----------
+    sides : dict, optional
+        D -> list of ``n`` for the margin series (default :data:`DEFAULT`).
+    k0, b0, bv0, lag : float
+
+    Returns
+    -------
+    LiteratureStudy
+        Series ``'n, {D}D'`` and ``'margin, {D}D'`` (exact, structured), and in the
+        parameters the critical side of each D.
+
+    Examples
+    --------
+    The threshold is ``0.7 / (0.3 - 0.1) = 3.5``; a chain of ``n`` nodes (``m = n - 1``
+    vehicles) has ``lambda_max = 4 k0 sin^2((2 m - 1) pi / (2 (2 m + 1)))``: 3.247 at ``n = 4``,
+    3.532 at ``n = 5``:
+
+    >>> import lattice_control.literature as lit
+    >>> study = lit.higher_order_study({1: [4, 8], 2: [2, 3], 3: [2, 3]})
+    >>> study.parameters['critical n']
+    {1: 5, 2: 3, 3: 2}
+    """
+    from .delays import critical_size, lag_stability_threshold
+    sides = DEFAULT['higher_order_sides'] if sides is None else sides
+    beta = bv0 / k0
+    threshold = lag_stability_threshold(lag, b=b0, beta=beta)
+    critical = {D: critical_size(k0, b0, lag, beta=beta, dim=D, velocity='mixed')
+                for D in (1, 2, 3)}
+    study = LiteratureStudy(
+        'higher_order', 'Higher-order vehicles: critical size with actuator lag',
+        'Tegling, Bamieh and Sandberg, arXiv 1907.02465 (Routh-Hurwitz per mode)',
+        {'k0': k0, 'b0': b0, 'bv0': bv0, 'lag': lag,
+         'threshold b0/(tau - beta)': float(f"{threshold:.12g}"), 'critical n': critical,
+         'n': {D: list(values) for D, values in sides.items()}})
+
+    def formation(n, D):
+        return lattice_formation((n,) * D, k0=k0, b0=b0, velocity='mixed', bv0=bv0, lag=lag)
+    for D in (1, 2, 3):
+        values = [float(stability_margin(formation(n, D)).margin) for n in sides[D]]
+        study.series[f'n, {D}D'] = np.array(sides[D], dtype=float)
+        study.series[f'margin, {D}D'] = np.array(values)
+    worst = []
+    for D, n in critical.items():
+        if n is None:
+            continue
+        # Dense eig on both sides of the critical side (a check that bypasses the modes).
+        above = -float(stability_margin(formation(n, D), method='dense').margin)
+        below = -float(stability_margin(formation(n - 1, D), method='dense').margin) \
+            if n > 2 else -math.inf
+        worst.append((D, n, below, above))
+        if not (below < 0 <= above + 1e-12):
+            raise AssertionError(f"critical size {n} in {D}-D not confirmed by dense eig")
+    study.checks.append(
+        "dense eig of A on both sides of each critical side: "
+        + "; ".join(f"{D}-D n = {n}: max Re s = {below:.3g} at n - 1, {above:.3g} at n"
+                    for D, n, below, above in worst))
+    study.notes.append(
+        f"With tau = {lag:g} > beta = {beta:g} the modes are stable exactly for lambda < "
+        f"b0/(tau - beta) = {threshold:.4g}; lambda_max of (n,)*D grows to 4 k0 D = "
+        f"{4 * k0:g} D, so the critical sides are {critical}.")
+    return study
+
+
+def delay_margin_study(sides=None, *, k0=1.0, b0=0.5):
+    """The delay margin against N, D = 1, 2, 3, absolute and relative velocity feedback.
+
+    A uniform delay on the relative measurements: each mode's delay margin is the closed form
+    of :func:`lattice_control.mode_delay_margin` (the crossing frequency of ``s^2 + b s +
+    (lambda + kappa s) e^{-s h}``), the formation's the minimum over the spectrum.  As the
+    lattice ``(n + 1, n, ..., n)`` grows its spectrum fills ``(0, 4 k0 D)``: the delay margin
+    decreases to :func:`lattice_control.delay_margin_limit` (positive: large formations keep
+    a delay margin, unlike their stability margin), at the rate ``O(1/n^2)`` at which
+    ``lambda_max`` approaches ``4 k0 D``.
+
+    Returns
+    -------
+    LiteratureStudy
+        Series ``'N, {D}D'``, ``'h {kind}, {D}D'`` and ``'h {kind} limit, {D}D'`` for
+        ``kind`` in ``'absolute'``, ``'relative'``.
+
+    Examples
+    --------
+    >>> import lattice_control.literature as lit
+    >>> study = lit.delay_margin_study({1: [10, 30, 100], 2: [10, 30, 100], 3: [10, 30, 100]})
+    >>> bool(all(abs(law.fitted + 2) < 0.1 for law in study.laws))
+    True
+    """
+    from .delays import delay_margin, delay_margin_limit, mode_delay_margin
+    sides = DEFAULT['delay_sides'] if sides is None else sides
+    study = LiteratureStudy(
+        'delay_margin', 'Delay margin against N (delay on the relative measurements)',
+        'crossing-frequency closed form per mode (this package); Hao and Barooah, arXiv '
+        '1108.1844 (RPRV)',
+        {'k0': k0, 'b0': b0, 'lattices': '(n + 1) x n x ... x n, Assumption 2',
+         'n': {D: list(values) for D, values in sides.items()}})
+    kinds = {'absolute': ({}, dict(b=b0)),
+             'relative': ({'velocity': 'relative'}, dict(b=0.0, beta=b0 / k0))}
+    checks = []
+    for D in (1, 2, 3):
+        for kind, (options, mode) in kinds.items():
+            sizes, values = [], []
+            for n in sides[D]:
+                f = lattice_formation((n + 1,) + (n,) * (D - 1), k0=k0, b0=b0, **options)
+                sizes.append(f.N)
+                values.append(float(delay_margin(f)))
+            limit = delay_margin_limit(lam_max=4 * k0 * D, **mode)
+            study.series[f'N, {D}D'] = np.array(sizes, dtype=float)
+            study.series[f'h {kind}, {D}D'] = np.array(values)
+            study.series[f'h {kind} limit, {D}D'] = np.full(len(sizes), limit)
+            gaps = np.array(values) - limit
+            n = np.array(sides[D], dtype=float)
+            study.laws.append(Law(
+                f"h - h_inf, {kind}, {D}D", 'O(1/n^2): lambda_max(L_p) -> 4 k0 D at that rate',
+                'slope of log(h - h_inf) against log n', -2.0,
+                fitted_slope(n, gaps, tail=3), [int(x) for x in sizes[-3:]]))
+        # The smallest lattice against dense eigenvalues of L_p and the per-mode form.
+        f = lattice_formation((sides[D][0] + 1,) + (sides[D][0],) * (D - 1), k0=k0, b0=b0)
+        if f.N <= 2000:
+            lam = np.linalg.eigvalsh(f.laplacian.toarray())
+            dense = float(np.min(mode_delay_margin(lam, b0)))
+            checks.append(f"{D}-D N = {f.N}: relative difference "
+                          f"{abs(study.series[f'h absolute, {D}D'][0] / dense - 1):.1e}")
+    study.comparisons = [_row(law) for law in study.laws]
+    study.checks.append("absolute damping, the smallest lattice against the per-mode closed "
+                        "form over dense eigvalsh(L_p): " + "; ".join(checks))
+    study.notes.append(
+        "The delay margin decreases with N to a positive limit (the modes near lambda_max "
+        "are the first to cross), approached like 1/n^2; relative velocity feedback keeps a "
+        "larger delay margin (its small modes tolerate delays up to beta).")
     return study

@@ -703,6 +703,8 @@ for _preset, _sizes in ((DEFAULT, _literature.DEFAULT), (FULL, _literature.FULL)
 STUDIES['bounded_margin'] = (_literature.bounded_margin_study,
                              {'lengths': 'bounded_lengths', 'slycot_max': 'bounded_slycot_max'})
 STUDIES['coherence'] = (_literature.coherence_study, {'sides': 'coherence_sides'})
+STUDIES['higher_order'] = (_literature.higher_order_study, {'sides': 'higher_order_sides'})
+STUDIES['delay_margin'] = (_literature.delay_margin_study, {'sides': 'delay_sides'})
 
 
 def analysis_point(analysis, shape, k0, b0, eps=0.0, references='x1+'):

@@ -49,6 +49,13 @@ CAPTIONS = {
     'coherence': "Left: the exact per-vehicle variance ||G_we||_2^2/N for D = 1, 2, 3 "
                  "(log-log), with the 2-D log N law and the 3-D limit; right: the same "
                  "relative to its value at the largest N.",
+    'higher_order': "The exact margin of lagged vehicles (absolute damping b0 and relative "
+                    "velocity gains bv0) against the side n of (n,)*D lattices, D = 1, 2, 3: it "
+                    "changes sign at the critical side where lambda_max(L_p) reaches "
+                    "b0/(tau - beta) (dotted).",
+    'delay_margin': "Left: the delay margin against N for D = 1, 2, 3 with absolute and "
+                    "relative velocity feedback, with its N -> infinity limits; right: its "
+                    "distance to the limit, O(1/n^2).",
     'large_scale': "Left: exact margins of square 2-D (symmetric and mistuned) and cubic 3-D "
                    "lattices up to N ~ 10^9; right: the H2 norm squared per vehicle against "
                    "N in 1-D, 2-D and 3-D.",
