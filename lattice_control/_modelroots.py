@@ -400,7 +400,9 @@ def structured_rightmost(formation, model, k):
             values = roots.ravel()[order][:k]
             lam = float(np.broadcast_to(spectrum[:, None], roots.shape).ravel()[order[0]])
             return values, lam, True
-        _, lam = _modal.spectrum_maximum(operators, lambda x: rightmost_real(model, x))
+        # Sampling beats enumeration beyond a few thousand modes (no full axis spectra).
+        _, lam = _modal.spectrum_maximum(operators, lambda x: rightmost_real(model, x),
+                                         enumerate_max=_modal.SAMPLES)
         roots = _separable.sort_rightmost(polynomial_roots(model, np.array(lam)))
         cluster = roots[np.abs(roots.real - roots[0].real) <= 1e-12 * np.abs(roots).max()]
         if k > cluster.size:

@@ -331,8 +331,10 @@ def delay_margin(sys, method='auto', **kwargs):
             "stability_margin on formations with given delays instead")
     params = dict(b=modal.b, beta=modal.beta, c=modal.c, tau=modal.tau, delay_on=f.delay_on)
     if method == 'structured':
+        # Sampling beats enumeration beyond a few thousand modes (no full axis spectra).
         _, lam = _modal.spectrum_maximum(f.axis_operators(),
-                                         lambda x: -_finite(_mode_margins(x, **params)[0]))
+                                         lambda x: -_finite(_mode_margins(x, **params)[0]),
+                                         enumerate_max=_modal.SAMPLES)
     else:
         if f.N > _limits.DENSE_MAX_STATES // 2:
             raise MethodNotApplicableError(
