@@ -108,6 +108,34 @@ vehicle), dense ``eig`` where its estimated error is below ``tol`` (``1e-6`` for
 ``method='dense'``, which refuses above it) or the sparse search.  ``mode_shape=True``
 refuses them.
 
+The follow-up models
+--------------------
+Relative or mixed velocity feedback, actuator lag and delays (:mod:`lattice_control._dynamics`;
+:attr:`Formation.is_classic` False) have the characteristic equation ``det M(s) = 0``, and the
+margin is ``-Re`` of its rightmost root (:mod:`lattice_control._modelroots`):
+
+* ``"structured"``, where the modes decouple (:func:`lattice_control._dynamics.modal_model`:
+  a separable lattice, uniform damping and lag, ``L_v = beta L_p + c I``; directed axes too):
+  the rightmost root of ``chi(s, lambda)`` maximised over the Kronecker spectrum
+  (:func:`lattice_control._modal.spectrum_maximum`), each root Newton-polished on ``chi``
+  (relatively accurate, checked against mpmath).  ``k > 1`` rightmost roots come from every
+  mode up to ``ENUMERATE_MAX`` modes (2e6), beyond only from the rightmost mode.  With a delay
+  the roots of each mode are the eigenvalues of a Chebyshev collocation of its delay
+  equation, refined by Newton; the rightmost mode's are then counted by the argument
+  principle on a rectangle that provably holds every root right of a cut below them
+  (``certified=False`` and a warning where the count disagrees); ``k`` is at most that mode's
+  rightmost cluster.  ``mode_shape`` is exact (and given) only without delay where the
+  rightmost mode is that of ``lambda_min``.
+* ``"dense"``: ``eig`` of the state matrix (``[p; v]`` or ``[p; v; a]``) with the error
+  estimate of the dense method above, up to ``DENSE_MAX_STATES``; with a delay, the same three
+  steps on the N-vehicle delay equation and ``det M(s)``, up to ``DELAY_DENSE_MAX_VEHICLES``
+  vehicles (``k`` at most the rightmost cluster, no ``mode_shape``).
+* ``"sparse"`` is refused (its certificates assume the paper's ``A``); ``"auto"`` picks
+  ``"structured"``, else ``"dense"`` within its sizes, else refuses with what to use.
+
+The delay margin (the largest delay that keeps the formation stable) is
+:func:`lattice_control.delay_margin`.
+
 The spectral enclosure used by the sparse method: an eigenvalue ``s`` with position vector
 ``x`` (``x^* x = 1``) satisfies ``s^2 + beta s + ell = 0`` with ``beta = x^* B x`` in
 ``[b_min, b_max]`` and ``ell = x^* T x``.  For symmetric ``T`` every non-real ``s`` has
@@ -149,6 +177,17 @@ The margin of the paper's Example (symmetric gains, Assumption 2), against dense
 'structured'
 >>> dense = np.linalg.eigvals(f.state_matrix().toarray())
 >>> bool(np.isclose(result.margin, -dense.real.max(), rtol=1e-12))
+True
+
+Relative velocity feedback with an actuator lag, structured against dense ``eig`` of the
+``[p; v; a]`` state matrix:
+
+>>> g = lc.lattice_formation((6, 5), k0=1.0, b0=0.5, velocity='relative', lag=0.1)
+>>> structured = lc.stability_margin(g)
+>>> structured.method
+'structured'
+>>> dense = np.linalg.eigvals(g.state_matrix().toarray())
+>>> bool(np.isclose(structured.margin, -dense.real.max(), rtol=1e-10))
 True
 """
 

@@ -367,3 +367,40 @@ def test_mode_shape_where_exact():
     result = lc.stability_margin(f, mode_shape=True)
     dense = lc.stability_margin(f, method='dense', mode_shape=True)
     assert np.allclose(np.abs(result.mode_shape), np.abs(dense.mode_shape), atol=1e-8)
+
+
+def _closed_form_spectrum(m1, n2, k0):
+    """Eigenvalues of the symmetric (m1 + 1) x n2 lattice, references x1+: the Dirichlet-
+    Neumann chain 4 k0 sin^2((2j - 1) pi / (2 (2 m1 + 1))) plus the free chain
+    4 k0 sin^2(j pi / (2 n2))."""
+    first = 4 * k0 * np.sin((2 * np.arange(1, m1 + 1) - 1) * np.pi / (2 * (2 * m1 + 1))) ** 2
+    second = 4 * k0 * np.sin(np.arange(n2) * np.pi / (2 * n2)) ** 2
+    return np.add.outer(first, second).ravel()
+
+
+def test_sampled_spectrum_against_every_mode():
+    # 199 x 100 modes: beyond enumeration, the sampled search against every mode's roots.
+    k0, b0, tau, bv0 = 1.0, 0.8, 0.15, 0.1
+    f = lc.lattice_formation((200, 100), k0=k0, b0=b0, velocity='mixed', bv0=bv0, lag=tau)
+    lam = _closed_form_spectrum(199, 100, k0)
+    beta = bv0 / k0
+    companion = np.zeros((lam.size, 3, 3))
+    companion[:, 0, :] = -np.stack([np.full(lam.size, 1 / tau), (b0 + beta * lam) / tau,
+                                    lam / tau], axis=1)
+    companion[:, 1, 0] = companion[:, 2, 1] = 1
+    with single_threaded_blas():
+        expected = np.linalg.eigvals(companion).real.max()
+    assert lc.stability_margin(f).margin == pytest.approx(-expected, rel=1e-9)
+
+
+def test_sampled_delay_spectrum_against_every_mode():
+    k0, b0, h = 1.0, 0.6, 0.25
+    f = lc.lattice_formation((40, 30), k0=k0, b0=b0, velocity='relative', delay=h,
+                             delay_on='feedback')
+    lam = _closed_form_spectrum(39, 30, k0)
+    beta = b0 / k0
+    expected = max((collocated_rightmost(*mode_blocks(x, 0.0, beta * x, 0.0, 'feedback'), h,
+                                         M=24) for x in lam), key=lambda z: z.real)
+    result = lc.stability_margin(f)
+    assert result.certified
+    assert result.margin == pytest.approx(-expected.real, rel=1e-8, abs=1e-12)
