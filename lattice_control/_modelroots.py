@@ -21,8 +21,9 @@ steps (Breda, Maset and Vermiglio, *SIAM J. Sci. Comput.* 27, 2005):
 2. each candidate refined by Newton's method on ``chi``;
 3. a count: on a root with ``Re s >= x_0``, ``|e^{-s h}| <= E = max(1, e^{-x_0 h})`` and
    ``|tau s + 1| >= m = 1 + tau min(x_0, 0)``, so
-   ``m |s|^2 <= P |s| + Q`` with ``P = E b + E^2 |beta lambda + c|`` (``E`` for the
-   feedback delay), ``Q = E^2 lambda`` (``E lambda``): every such root has
+   ``m |s|^2 <= P |s| + Q`` with ``P = b + E |beta lambda + c|`` and ``Q = E lambda`` for
+   the relative delay (``P = E (b + |beta lambda + c|)``, ``Q = E lambda`` for the feedback
+   delay): every such root has
    ``|s| <= R = (P + sqrt(P^2 + 4 m Q)) / (2 m)``.  The winding number of ``chi`` around
    the rectangle ``[x_0, R + 1] x [-R - 1, R + 1]``, sampled until no step of its argument
    exceeds ``pi / 8``, counts the roots right of ``x_0``, a line halfway between the
@@ -186,16 +187,16 @@ def root_bound(x0, tau, b, kappa, lam, delay, delay_on):
     if m <= 0:
         return math.inf
     if delay_on == 'relative':
-        P, Q = E * b + E * E * kappa, E * E * lam
+        P, Q = b + E * kappa, E * lam
     else:
         P, Q = E * (b + kappa), E * lam
     return (P + math.sqrt(P * P + 4 * m * Q)) / (2 * m)
 
 
 def winding_number(fun, x0, radius, start=512, max_points=2 ** 20):
-    """Zeros of the analytic `fun` in ``[x0, x0 + radius... ]``: the rectangle
-    ``[x0, radius] x [-radius, radius]``, by the argument principle, or None when the
-    argument cannot be resolved (a zero on the contour, or more than `max_points` samples).
+    """Zeros of the analytic `fun` in the rectangle ``[x0, radius] x [-radius, radius]``, by
+    the argument principle, or None when the argument cannot be resolved (a zero on the
+    contour, or more than `max_points` samples per edge).
 
     `fun` maps a complex array to ``(phase, ok)``: unit complex numbers ``f / |f|`` and where
     ``f`` is finite and nonzero.
