@@ -87,3 +87,35 @@ def test_bounded_margin_keeps_only_certified_norms():
     study = lit.bounded_margin_study([41, 111], slycot_max=0)
     assert np.isfinite(study.series['hinf 1D'][0]) and np.isnan(study.series['hinf 1D'][1])
     assert any('not certified from n1 = 111' in check for check in study.checks)
+
+
+def test_higher_order_critical_sides_against_assembled_eig():
+    study = lit.TINY['higher_order_sides']
+    study = lit.higher_order_study(study)
+    k0, b0, bv0, tau = 1.0, 0.7, 0.1, 0.3
+    for D, n in study.parameters['critical n'].items():
+        def rightmost(m):
+            f = lc.lattice_formation((m,) * D, k0=k0, b0=b0, velocity='mixed', bv0=bv0,
+                                     lag=tau)
+            N = f.N
+            I, Z = np.eye(N), np.zeros((N, N))
+            K = f.velocity_laplacian.toarray() + b0 * I
+            A = np.block([[Z, I, Z], [Z, Z, I],
+                          [-f.laplacian.toarray() / tau, -K / tau, -I / tau]])
+            return np.linalg.eigvals(A).real.max()
+        assert rightmost(n) > -1e-12
+        if n > 2:
+            assert rightmost(n - 1) < 0
+
+
+def test_delay_margin_study_limits():
+    study = lit.delay_margin_study(lit.TINY['delay_sides'])
+    # Absolute damping, D = 1: the limit is the mode margin at lambda = 4 k0,
+    # h = arctan(b0 / omega) / omega with omega^2 = (sqrt(b0^4 + 4 lambda^2) - b0^2) / 2.
+    omega = np.sqrt((np.sqrt(0.5 ** 4 + 4 * 16) - 0.25) / 2)
+    assert study.series['h absolute limit, 1D'][0] == pytest.approx(
+        np.arctan(0.5 / omega) / omega, rel=1e-9)
+    for D in (1, 2, 3):
+        for kind in ('absolute', 'relative'):
+            h = study.series[f'h {kind}, {D}D']
+            assert np.all(np.diff(h) < 0) and np.all(h > study.series[f'h {kind} limit, {D}D'])
