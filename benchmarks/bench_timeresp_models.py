@@ -2,7 +2,8 @@
 
 Relative velocity feedback with an actuator lag, and a delay on the relative measurements
 (Pade order 6), on square 2-D lattices with one reference row (``(n + 1) x n`` nodes, N =
-n^2 vehicles), ``k0 = 1``, ``b0 = 0.5``, ``tau = 0.1``, ``h = 0.1``, from the random initial
+n^2 vehicles), ``k0 = 1``, ``b0 = 0.5`` (lag, ``tau = 0.1``) or ``b0 = 2`` (delay, ``h = 0.1``:
+stable, unlike ``b0 = 0.5``), from the random initial
 condition over ``t in [0, 50]`` at 501 times.  The ``python-control`` row is
 ``ct.initial_response`` on ``formation_to_ss`` of the same formation (the dense baseline),
 so a ratio can be read off one run.  ``pade_error`` is the cost of reporting the Pade error
@@ -18,9 +19,9 @@ TIMES = np.linspace(0.0, 50.0, 501)
 
 
 def _formation(n, model):
-    keywords = {'lag': {'velocity': 'relative', 'lag': 0.1},
-                'delay': {'delay': 0.1}}[model]
-    return lc.lattice_formation((n + 1, n), k0=1.0, b0=0.5, **keywords)
+    keywords = {'lag': {'b0': 0.5, 'velocity': 'relative', 'lag': 0.1},
+                'delay': {'b0': 2.0, 'delay': 0.1}}[model]
+    return lc.lattice_formation((n + 1, n), k0=1.0, **keywords)
 
 
 class ModelResponse:
@@ -58,7 +59,7 @@ class PadeError:
 
     def setup(self, how):
         eps = 0.0 if how == 'modes' else 0.2
-        self.formation = lc.lattice_formation((7, 6), k0=1.0, b0=0.5, eps=eps, delay=0.1)
+        self.formation = lc.lattice_formation((7, 6), k0=1.0, b0=2.0, eps=eps, delay=0.1)
 
     def time_pade_error(self, how):
         lc.pade_error(self.formation, 6)

@@ -1588,7 +1588,10 @@ def pade_error(formation, pade_order=None):
     two differ by at most ``error * ||w||_2`` in energy: ``||e_exact - e_pade||_2 <=
     ||G_exact - G_pade||_inf ||w||_2``, on every subset of the vehicles' inputs and
     outputs.  (A step or an initial condition is not of finite energy: the bound speaks of
-    the transfer, and the responses then differ by the same order, not within it.)
+    the transfer, and the responses then differ by the same order, not within it.)  The
+    bound needs both loops stable (:func:`lattice_control.stability_margin` > 0); for an
+    unstable formation the number is the peak of the difference on the imaginary axis and
+    bounds nothing.
 
     Parameters
     ----------

@@ -293,8 +293,14 @@ def test_pade_responses_equal_the_assembled_pade_model():
 @pytest.mark.parametrize('family', DELAY_FAMILIES)
 def test_pade_response_approaches_the_delay_equation_within_the_reported_bound(family):
     rng = np.random.default_rng(5 + DELAY_FAMILIES.index(family))
-    for case in range(12):
+    stable = 0
+    for case in range(20):
         f = random_formation(family, rng)
+        # The bound speaks of stable loops (an H-infinity norm); unstable draws are skipped,
+        # judged by the eigenvalues of the test's own order-8 Pade matrix.
+        if np.linalg.eigvals(pade_matrices(f, 8)[0]).real.max() >= 0:
+            continue
+        stable += 1
         h = f.delay
         t = np.arange(0, 401) * (h / 10)               # 40 delays; a grid of the DDE's steps
         vehicle = int(rng.integers(f.N))
@@ -314,6 +320,7 @@ def test_pade_response_approaches_the_delay_equation_within_the_reported_bound(f
             bound = resp.pade_error.error * energy
             assert error <= bound * (1 + 1e-3) + 1e-6 * l2(exact, t), (case, order)
         assert np.abs(resp.outputs - exact).max() <= 1e-4 * np.abs(exact).max()
+    assert stable >= 8
 
 
 def dense_difference_norm(f, order, w):
@@ -350,7 +357,7 @@ def test_reported_pade_error_is_the_norm_of_the_difference(family):
 
 
 def test_pade_error_falls_with_the_order_and_warns_when_large():
-    f = lc.lattice_formation((3, 3), k0=1.0, b0=0.6, delay=0.3)
+    f = lc.lattice_formation((3, 3), k0=0.5, b0=1.5, delay=0.2)
     errors = [lc.pade_error(f, r).error for r in (1, 2, 3, 4)]
     assert all(a > b for a, b in zip(errors, errors[1:]))
     with pytest.warns(UserWarning, match=r"Pade approximation of order 1 .*increase "
@@ -468,15 +475,17 @@ def test_sweep_over_model_keywords():
 
 def test_paper_analysis_point_passes_model_keywords():
     import lattice_control.paper as lp
-    with pytest.raises(MethodNotApplicableError, match=r"lag tau=0.2"):
-        lp.analysis_point('margin', (5,), k0=1.0, b0=0.5, lag=0.2)
+    record = lp.analysis_point('margin', (5,), k0=1.0, b0=2.0, lag=0.2)
+    f = lc.lattice_formation(5, k0=1.0, b0=2.0, lag=0.2)
+    A, _ = delay_free_matrices(f)
+    assert record['margin'] == pytest.approx(-np.linalg.eigvals(A).real.max(), rel=1e-9)
 
 
 def test_plots_of_responses_of_new_models():
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, delay=0.1, lag=0.1)
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=2.0, delay=0.1, lag=0.1)
     resp = lc.initial_response(f, np.linspace(0, 5, 21), 'random', rng=1)
     figure = lc.error_plot(resp)
     assert isinstance(figure, ct.ControlPlot)
