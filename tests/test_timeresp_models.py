@@ -357,7 +357,8 @@ def test_reported_pade_error_is_the_norm_of_the_difference(family):
 
 
 def test_pade_error_falls_with_the_order_and_warns_when_large():
-    f = lc.lattice_formation((3, 3), k0=0.5, b0=1.5, delay=0.2)
+    f = lc.lattice_formation(2, k0=1.0, b0=1.5, delay=0.3)
+    assert lc.stability_margin(f) > 0        # a stable loop: the norm bounds the error
     errors = [lc.pade_error(f, r).error for r in (1, 2, 3, 4)]
     assert all(a > b for a, b in zip(errors, errors[1:]))
     with pytest.warns(UserWarning, match=r"Pade approximation of order 1 .*increase "
