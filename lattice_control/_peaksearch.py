@@ -473,7 +473,9 @@ def maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=No
 
 def refine(evaluate, grid, k, tol):
     """Locate the local maximum bracketed by ``grid[k-1], grid[k+1]`` (``grid[0] = 0``)."""
-    gradient = lambda w: evaluate(w)[1]
+    # A gain that underflows to 0 far from a geometric peak (one-directional strings of
+    # thousands of vehicles) has no derivative (None): it is flat there.
+    gradient = lambda w: evaluate(w)[1] or 0.0
     if k == 0:
         # F is even in w, so F'(0) = 0: the sign of F' just above 0 tells whether w = 0 is
         # the local maximum or a resonance sits below the first scan point.

@@ -670,7 +670,9 @@ def _sparse_hinf(m, tol, scan_points):
         Lc = sp.csc_matrix(L)
         lu = spla.splu(Lc, permc_spec='MMD_AT_PLUS_A')
         inverse = spla.LinearOperator((N, N), matvec=lu.solve, dtype=float)
-        if (L != L.T).nnz == 0:
+        if f.is_directed:
+            lam = _directed_low_eigenvalues(L)
+        elif (L != L.T).nnz == 0:
             lam = spla.eigsh(Lc, k=6, sigma=0.0, which='LM', OPinv=inverse,
                              return_eigenvectors=False)
         else:
@@ -688,6 +690,37 @@ def _sparse_hinf(m, tol, scan_points):
                                          m.velocity, _CERTIFY_ITERATIONS)
     return _peaksearch.maximize(response, candidates, w_low, w_high, scan_points, tol,
                                 level_set)
+
+
+def _directed_low_eigenvalues(L, count=6):
+    """The eigenvalues of a directed ``L`` nearest 0, one strongly connected block at a time.
+
+    A one-directional axis makes ``L`` defective (a Jordan block per line), and shift-invert
+    Arnoldi on the whole ``L`` scatters such an eigenvalue on a circle of radius about
+    ``eps^(1/n)``: the modal candidates of the peak search would miss a narrow resonance.
+    The blocks of :mod:`lattice_control._directed` have the exact spectrum instead.
+    """
+    from . import _directed
+    labels = _directed.components(L)
+    order = np.argsort(labels, kind='stable')
+    starts = np.concatenate([[0], np.cumsum(np.bincount(labels))])
+    L = sp.csr_array(L)
+    found, seen = [], set()
+    for label in range(starts.size - 1):
+        members = order[starts[label]:starts[label + 1]]
+        block = L[members][:, members]
+        block.sort_indices()
+        key = (block.indptr.tobytes(), block.indices.tobytes(), block.data.tobytes())
+        if key in seen:
+            continue
+        seen.add(key)
+        if members.size <= _DENSE_VEHICLES:
+            found.append(la.eigvals(block.toarray()))
+        else:
+            found.append(spla.eigs(sp.csc_matrix(block), k=min(count, members.size - 2),
+                                   sigma=0.0, which='LM', return_eigenvectors=False))
+    lam = np.concatenate(found)
+    return lam[np.argsort(np.abs(lam))[:count]]
 
 
 def _structured_hinf(m, case, tol, scan_points):
@@ -905,6 +938,69 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwa
         return HinfNorm(gpeak, fpeak, 'slycot', certified=bool(np.isfinite(gpeak)))
     gain, frequency, certified = _package_hinf(m, case, tol, scan_points, c, method)
     return HinfNorm(gain, frequency, method, certified=certified)
+
+
+def subset_hinfnorm(formation, disturbance_vehicles, output_vehicles, tol=1e-10, *,
+                    scan_points=None, rng=None):
+    """H-infinity norm from some vehicles' disturbances to some vehicles' errors, sparse.
+
+    What ``hinfnorm(formation_to_ss(formation, disturbance_vehicles=...,
+    output_vehicles=...))`` returns, without the dense ``StateSpace`` (whose ``A`` alone is
+    ``32 N^2`` bytes): the ``"sparse"`` method of :func:`hinfnorm` on the formation's sparse
+    ``L``, one sparse LU of ``M(w)`` per frequency and, for at most
+    ``NORM_EXPLICIT_MAX_SIGNALS`` inputs or outputs, the restricted transfer formed
+    explicitly (for one input and one output a scalar: one solve per frequency).
+
+    Parameters
+    ----------
+    formation : Formation
+    disturbance_vehicles, output_vehicles : int or sequence of int
+        Vehicle numbers (C order over the lattice shape, references excluded).
+    tol, scan_points, rng
+        As in :func:`hinfnorm`.
+
+    Returns
+    -------
+    HinfNorm
+
+    Examples
+    --------
+    The corner entry of a predecessor-following platoon, ``k0^(n-1) / z^n``
+    (``z = k0 - w^2 + j w b0``), peaks where ``|z|`` is least: ``rho^n / k0`` with
+    ``rho = k0 / (b0 sqrt(k0 - b0^2/4))`` (:func:`lattice_control.predecessor_hinf_growth_rate`):
+
+    >>> import math
+    >>> import lattice_control as lc
+    >>> from lattice_control.sysnorm import subset_hinfnorm
+    >>> lat = lc.Lattice(3001)
+    >>> f = lc.Formation(lat, lc.predecessor_gains(lat, k0=1.0, b0=1.0))
+    >>> result = subset_hinfnorm(f, 2999, 0)
+    >>> rate, w = lc.predecessor_hinf_growth_rate(1.0, 1.0)
+    >>> bool(math.isclose(result.gain, math.exp(3000 * rate), rel_tol=1e-11))
+    True
+    """
+    if not isinstance(formation, Formation):
+        raise TypeError(f"formation must be a lattice_control.Formation, got "
+                        f"{type(formation).__name__}")
+    from ._resolve import Model
+    from ._validation import vehicle_subset
+    tol = check_tol(tol)
+    N = formation.N
+    m = Model(formation, formation, vehicle_subset('disturbance_vehicles',
+                                                   disturbance_vehicles, N),
+              vehicle_subset('output_vehicles', output_vehicles, N), False, 1, 'formation')
+    m.rng = rng
+    if not formation.is_grounded:
+        _warn_ungrounded()
+        return HinfNorm(np.inf, 0.0, 'sparse')
+    if m.empty:
+        return HinfNorm(0.0, 0.0, 'sparse')
+    c = _rescale(m)
+    verdict = _formation_stability(m.formation)
+    if verdict is not None and _warn_unstable(verdict, 'H-infinity'):
+        return HinfNorm(np.inf, 0.0, 'sparse')
+    gain, frequency, certified = _package_hinf(m, 'subsets', tol, scan_points, c, 'sparse')
+    return HinfNorm(gain, frequency, 'sparse', certified=certified)
 
 
 def _package_hinf(m, case, tol, scan_points, c, method=None):
