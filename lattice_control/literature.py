@@ -10,6 +10,8 @@ own, so that ``lattice-control reproduce`` draws and reports them; nothing here 
                              linear in the length (Hao and Barooah; Herman et al.)
 :func:`coherence_study`      per-vehicle variance ``||G_we||_2^2 / N`` against D
                              (Bamieh, Jovanovic, Mitra and Patterson)
+:func:`predecessor_study`    first-to-last ``||G||_inf``: geometric in N under predecessor
+                             following, bounded or polynomial bidirectional (Seiler et al.)
 ========================== ========================================================
 """
 
@@ -26,6 +28,7 @@ from .sysnorm import h2norm, hinfnorm
 
 __all__ = ['Law', 'LiteratureStudy', 'bounded_margin_study', 'coherence_study',
            'watson_integral', 'DEFAULT', 'FULL', 'TINY']
+__all__ += ['predecessor_study']
 
 
 @dataclasses.dataclass
@@ -365,3 +368,292 @@ def coherence_study(sides=None, *, k0=0.01, b0=0.5):
         f"{limit3:.5g} from above, {study.laws[3].relative_difference:+.2%} off at N = "
         f"{int(N3[-1])}: the finite-size excess decays like N^(-1/3).")
     return study
+
+
+# -- predecessor following against bidirectional control (Seiler, Pant and Hedrick) --------
+#: Vehicles ``n`` along the predecessor axis x1, the width of the 2-D lattices, and the
+#: largest 1-D ``n`` checked against SLICOT, per preset.  The full norm of predecessor
+#: following passes 1e154 (where its square overflows and ``hinfnorm`` refuses) near
+#: ``n = 2460`` at the default gains, the single-input single-output one 1.8e308 near 4930.
+DEFAULT.update({'predecessor_lengths': [25, 50, 100, 200, 400, 800], 'predecessor_width': 4,
+                'predecessor_slycot_max': 50})
+FULL.update({'predecessor_lengths': [25, 50, 100, 200, 400, 800, 1600, 2400, 3200, 4800],
+             'predecessor_width': 4, 'predecessor_slycot_max': 200})
+TINY.update({'predecessor_lengths': [10, 20, 40], 'predecessor_width': 3,
+             'predecessor_slycot_max': 20})
+
+
+def _predecessor_formations(n, width, k0, b0):
+    """Predecessor-following and symmetric formations of ``n`` vehicles along x1 (leader
+    face ``x1+``), 1-D and ``(n + 1) x width``."""
+    from .formation import Formation
+    from .gains import predecessor_gains
+    from .lattice import Lattice
+    out = {}
+    for D, shape in (('1D', (n + 1,)), ('2D', (n + 1, width))):
+        lattice = Lattice(shape)
+        out['predecessor', D] = Formation(lattice, predecessor_gains(lattice, k0, b0))
+        out['bidirectional', D] = lattice_formation(shape, k0=k0, b0=b0)
+    return out
+
+
+def _first_and_last(n, width, D):
+    """C-order numbers of the vehicle next to the leader and of the last one, on line 0."""
+    if D == '1D':
+        return n - 1, 0
+    return (n - 1) * width, 0
+
+
+def _norm_or_nan(function, *args):
+    """The gain, or NaN where the norm leaves the floating-point range (refused)."""
+    from .exceptions import MethodNotApplicableError
+    try:
+        return float(function(*args).gain)
+    except MethodNotApplicableError:
+        return math.nan
+
+
+def predecessor_study(lengths=None, *, k0=1.0, b0=1.0, k0_below=0.25, width=None,
+                      slycot_max=None):
+    """Predecessor following against bidirectional control: geometric against polynomial.
+
+    Seiler, Pant and Hedrick (IEEE TAC 49(10), 2004) show that under predecessor following
+    the H-infinity norm from the disturbance of the first vehicle (next to the leader) to
+    the error of the last one grows geometrically in the number of vehicles, and far more
+    slowly under bidirectional (symmetric) control.  Here for ``n`` vehicles along the
+    predecessor axis x1 (leader face ``x1+``): 1-D platoons and ``(n + 1) x width`` 2-D
+    lattices (x2 Neumann-Neumann, symmetric), both controls at the same ``k0``, ``b0``
+    (absolute velocity damping), with that single-input single-output norm
+    (:func:`lattice_control.sysnorm.subset_hinfnorm`) and the full ``||G_we||_inf`` beside it.
+
+    Predecessor following: the entry ``m`` places above the diagonal of
+    ``G(j w) = (z I - k0 S)^{-1}``, ``z = k0 - w^2 + j w b0``, is ``(1/z) (k0/z)^m``, so the
+    first-to-last transfer is ``k0^(n-1) / z^n``, whose peak is where ``|z|`` is least:
+
+        ||G_{last, first}||_inf = rho^n / k0,   rho = k0 / (b0 sqrt(k0 - b0^2/4))
+
+    exactly, for every ``n``, when ``k0 > b0^2/2`` (then ``rho > 1``: the rate per vehicle is
+    ``log rho``, :func:`lattice_control.predecessor_hinf_growth_rate`, shared by the full
+    norm); for ``k0 <= b0^2/2`` ``|z| >= k0`` and the peak is ``1/k0`` at DC, bounded (the full
+    norm grows linearly, :func:`lattice_control.predecessor_hinfnorm`).  On the 2-D lattice the
+    x2 modes ``mu_m`` (eigenvectors ``u_m``) give ``sum_m u_m[0]^2 k0^(n-1) / (z + mu_m)^n``:
+    the ``mu_0 = 0`` term ``rho^n / (width k0)`` dominates, at the same rate.
+
+    Bidirectional control: with ``p = s^2 + b0 s`` and ``2 cosh(theta) = 2 + p/k0`` the
+    platoon's recurrence gives ``G_{last, first} = cosh(theta/2) / (k0 cosh((n + 1/2) theta))``:
+    ``1/k0`` at DC for every ``n`` (a constant force on the first vehicle moves the whole
+    string behind it as one), and the peak stays there (checked, not proved): exponent 0.
+    The full norm is ``1/lambda_min = 1 / (4 k0 sin^2(pi / (2 (2 n + 1)))) ~ (2 n + 1)^2 /
+    (pi^2 k0)`` once ``lambda_min <= b0^2/2``: exponent 2; and the last vehicle's own
+    disturbance reaches its error with the DC gain ``L^{-1}_{00} = n/k0``: exponent 1 (the
+    linear and quadratic scalings of Herman, Martinec, Hurak and Sebek).  Seiler et al. state
+    their bidirectional growth for relative velocity feedback; with absolute damping the
+    first-to-last transfer is bounded.
+
+    Parameters
+    ----------
+    lengths : list of int, optional
+        Values of ``n`` (default :data:`DEFAULT`).
+    k0, b0 : float
+        Gains of both controls; the default ``k0 = b0 = 1`` is above ``b0^2/2`` (geometric
+        growth, rate ``log(2/sqrt(3))``).
+    k0_below : float
+        A predecessor gain at or below ``b0^2/2`` (rate 0), for contrast.
+    width : int, optional
+        Vehicles along x2 of the 2-D lattices (default :data:`DEFAULT`).
+    slycot_max : int, optional
+        Largest 1-D ``n`` whose norms are checked against SLICOT (``control.linfnorm`` of the
+        dense model; skipped where slycot is not installed).
+
+    Returns
+    -------
+    LiteratureStudy
+        Series ``'n'``, ``'N (1D)'``, ``'N (2D)'``; ``'{control} {norm} {D}'`` for control
+        ``predecessor``/``bidirectional``, norm ``siso`` (first to last) /``full``, D
+        ``1D``/``2D`` (NaN where the norm leaves the floating-point range);
+        ``'bidirectional last-last 1D'``; ``'predecessor siso 1D, k0 below'`` and
+        ``'predecessor full 1D, k0 below'``; ``'predecessor siso closed form'``.
+
+    Examples
+    --------
+    >>> import math
+    >>> import lattice_control.literature as lit
+    >>> study = lit.predecessor_study([10, 20, 40], width=3, slycot_max=0)
+    >>> rate = math.log(2 / math.sqrt(3))
+    >>> print(f"{study.laws[0].fitted:.12f} {rate:.12f}")
+    0.143841036226 0.143841036226
+    >>> study.series['bidirectional siso 1D'].round(12).tolist()
+    [1.0, 1.0, 1.0]
+    """
+    from .formulas import predecessor_hinf_growth_rate
+    from .sysnorm import subset_hinfnorm
+    lengths = list(DEFAULT['predecessor_lengths'] if lengths is None else lengths)
+    width = DEFAULT['predecessor_width'] if width is None else width
+    slycot_max = DEFAULT['predecessor_slycot_max'] if slycot_max is None else slycot_max
+    rate, frequency = predecessor_hinf_growth_rate(k0, b0)
+    rate_below, _ = predecessor_hinf_growth_rate(k0_below, b0)
+    names = [f'{control} {norm} {D}' for control in ('predecessor', 'bidirectional')
+             for norm in ('siso', 'full') for D in ('1D', '2D')]
+    names += ['bidirectional last-last 1D', 'predecessor siso 1D, k0 below',
+              'predecessor full 1D, k0 below']
+    series = {name: [] for name in names}
+    for n in lengths:
+        formations = _predecessor_formations(n, width, k0, b0)
+        for (control, D), formation in formations.items():
+            first, last = _first_and_last(n, width, D)
+            series[f'{control} siso {D}'].append(
+                _norm_or_nan(subset_hinfnorm, formation, first, last))
+            series[f'{control} full {D}'].append(_norm_or_nan(hinfnorm, formation))
+        series['bidirectional last-last 1D'].append(
+            _norm_or_nan(subset_hinfnorm, formations['bidirectional', '1D'], 0, 0))
+        below = _predecessor_formations(n, width, k0_below, b0)['predecessor', '1D']
+        series['predecessor siso 1D, k0 below'].append(
+            _norm_or_nan(subset_hinfnorm, below, n - 1, 0))
+        series['predecessor full 1D, k0 below'].append(_norm_or_nan(hinfnorm, below))
+    n_values = np.array(lengths, dtype=float)
+    series = {name: np.array(values) for name, values in series.items()}
+    with np.errstate(over='ignore'):
+        closed = np.exp(rate * n_values) / k0
+    study = LiteratureStudy(
+        'predecessor', 'Predecessor following against bidirectional control',
+        'Seiler, Pant and Hedrick, IEEE TAC 49(10), 2004; Herman, Martinec, Hurak and Sebek, '
+        'IEEE TAC 60(8), 2015',
+        {'k0': k0, 'b0': b0, 'k0 below': k0_below, 'threshold b0^2/2': b0 * b0 / 2,
+         'n': lengths, 'lattices': f'(n + 1) and (n + 1) x {width}, leader face x1+',
+         'siso': 'disturbance of the vehicle next to the leader to the error of the last'},
+        series={'n': n_values, 'N (1D)': n_values, 'N (2D)': n_values * width, **series,
+                'predecessor siso closed form': np.where(closed < np.inf, closed, np.nan)})
+    for name in ('predecessor siso 1D', 'predecessor full 1D', 'predecessor siso 2D',
+                 'predecessor full 2D'):
+        study.laws.append(_tail_law(
+            name, n_values, series[name], 'semilog', rate,
+            'geometric growth in the number of vehicles under predecessor following (Seiler '
+            'et al.); rate log rho (predecessor_hinf_growth_rate)',
+            'slope of log ||G||_inf against n'))
+    for name, exponent, published in [
+            ('bidirectional full 1D', 2.0, 'polynomial (Seiler et al.); 1/lambda_min ~ '
+                                           '(2n+1)^2/(pi^2 k0): quadratic (Herman et al.)'),
+            ('bidirectional full 2D', 2.0, 'as 1-D: the x2 axis adds 0 to lambda_min'),
+            ('bidirectional siso 1D', 0.0, 'first to last: 1/k0 at DC for every n, the peak'),
+            ('bidirectional siso 2D', 0.0, 'first to last: 1/(width k0) at DC, the peak'),
+            ('bidirectional last-last 1D', 1.0, 'the last vehicle to itself: n/k0 at DC '
+                                                '(linear, Herman et al.)')]:
+        study.laws.append(_tail_law(name, n_values, series[name], 'loglog', exponent,
+                                    published, 'slope of log ||G||_inf against log n'))
+    study.laws.append(_tail_law(
+        'predecessor full 1D, k0 below', n_values, series['predecessor full 1D, k0 below'],
+        'loglog', 1.0, 'k0 <= b0^2/2: 1/(2 k0 sin(pi/(2(2n+1)))), linear '
+        '(predecessor_hinfnorm)', 'slope of log ||G||_inf against log n'))
+    study.comparisons = [_row(law) for law in study.laws]
+    _predecessor_checks(study, lengths, width, k0, b0, k0_below, slycot_max, closed)
+    siso, full = study.laws[0], study.laws[1]
+    study.notes.append(
+        f"Predecessor following at k0 = {k0:g}, b0 = {b0:g} (k0 > b0^2/2 = {b0 * b0 / 2:g}): the "
+        f"first-to-last norm is rho^n / k0 exactly, fitted rate {siso.fitted:.9f} against log "
+        f"rho = {rate:.9f} per vehicle, peak at w = sqrt(k0 - b0^2/2) = {frequency:.6f} rad/s; "
+        f"the full norm shares the rate (fitted {full.fitted:.6f}, "
+        f"{full.relative_difference:+.1e}) with a prefactor "
+        f"{_last_finite(series['predecessor full 1D'] / series['predecessor siso 1D']):.4g}"
+        " times the corner entry. The 2-D lattice grows at the same rate per vehicle along x1 "
+        f"(its first-to-last norm is 1/{width} of the platoon's: the mu_0 = 0 x2 mode).")
+    bi_full, bi_siso, bi_last = study.laws[4], study.laws[6], study.laws[8]
+    study.notes.append(
+        f"Bidirectional control at the same gains: the full norm grows like n^2 (fitted "
+        f"{bi_full.fitted:.5f}, the (2n+1)^2 bends it below 2 by about 1/(2n)), the last "
+        f"vehicle's own transfer like n (fitted {bi_last.fitted:.5f}), and the first-to-last "
+        f"transfer stays at 1/k0 = {1 / k0:g} (fitted exponent {bi_siso.fitted:.2e}): with "
+        "absolute velocity damping the leader's neighbour cannot excite the tail more than "
+        "a constant force does.")
+    below = study.laws[-1]
+    study.notes.append(
+        f"Below the threshold (k0 = {k0_below:g} <= b0^2/2, rate {rate_below:g}) predecessor "
+        "following no longer amplifies: the first-to-last norm is 1/k0 at DC for every n "
+        f"(largest value {np.nanmax(series['predecessor siso 1D, k0 below']):.12g}) and the "
+        f"full norm grows linearly (fitted exponent {below.fitted:.5f}).")
+    return study
+
+
+def _tail_law(name, x, y, scale, predicted, published, quantity, tail=3):
+    """A :class:`Law` fitted over the last `tail` finite values (NaN from fewer than two)."""
+    good = np.isfinite(y)
+    x, y = x[good][-tail:], y[good][-tail:]
+    fitted = fitted_slope(x, y, scale=scale) if x.size >= 2 else math.nan
+    return Law(name, published, quantity, predicted, fitted, [int(v) for v in x])
+
+
+def _last_finite(values):
+    values = np.asarray(values)[np.isfinite(values)]
+    return float(values[-1]) if values.size else math.nan
+
+
+def _bidirectional_corner_dc(n, width, k0):
+    """DC gain from the first vehicle of x2 line 0 to the last, symmetric ``(n + 1) x width``.
+
+    Over the Neumann-Neumann x2 modes ``mu_m = 2 k0 (1 - cos(pi m / width))``, ``u_m[0]^2 =
+    (2 - [m = 0]) cos^2(pi m / (2 width)) / width``, each platoon block contributes
+    ``cosh(theta/2) / (k0 cosh((n + 1/2) theta))`` with ``cosh(theta) = 1 + mu_m / (2 k0)``,
+    written with ``exp(-theta)`` so that long platoons do not overflow.
+    """
+    m = np.arange(width)
+    mu = 2 * k0 * (1 - np.cos(np.pi * m / width))
+    weight = np.where(m == 0, 1.0, 2.0) * np.cos(np.pi * m / (2 * width)) ** 2 / width
+    theta = np.arccosh(1 + mu / (2 * k0))
+    block = np.exp(-n * theta) * (1 + np.exp(-theta)) / (1 + np.exp(-(2 * n + 1) * theta))
+    return float(np.sum(weight * block) / k0)
+
+
+def _predecessor_checks(study, lengths, width, k0, b0, k0_below, slycot_max, closed):
+    """Closed forms and SLICOT, appended to ``study.checks``."""
+    series, n = study.series, study.series['n']
+    good = np.isfinite(series['predecessor siso 1D']) & np.isfinite(closed)
+    study.checks.append(
+        "1-D first-to-last norm of predecessor following against the closed form rho^n / k0, "
+        f"n = {int(n[good][0])}..{int(n[good][-1])} (up to "
+        f"{series['predecessor siso 1D'][good][-1]:.3g}): largest relative difference "
+        f"{np.max(np.abs(series['predecessor siso 1D'][good] / closed[good] - 1)):.2e}")
+    lam = 4 * k0 * np.sin(np.pi / (2 * (2 * n + 1))) ** 2
+    study.checks.append(
+        "bidirectional full norm against 1/lambda_min = 1/(4 k0 sin^2(pi/(2(2n+1)))), 1-D and "
+        "2-D: largest relative difference "
+        f"{np.max(np.abs(np.concatenate([series['bidirectional full 1D'], series['bidirectional full 2D']]) * np.tile(lam, 2) - 1)):.2e}")
+    dc2 = np.array([_bidirectional_corner_dc(int(m), width, k0) for m in n])
+    study.checks.append(
+        "bidirectional first-to-last (1/k0, 1-D; the x2 mode sum of cosh(theta/2) / (k0 "
+        "cosh((n + 1/2) theta)), 2-D) and last-to-last (n/k0) against their DC values: "
+        "largest relative differences "
+        f"{np.max(np.abs(series['bidirectional siso 1D'] * k0 - 1)):.1e}, "
+        f"{np.max(np.abs(series['bidirectional siso 2D'] / dc2 - 1)):.1e}, "
+        f"{np.max(np.abs(series['bidirectional last-last 1D'] * k0 / n - 1)):.1e} "
+        "(LU of L at DC: about eps cond(L) ~ eps n^2)")
+    try:
+        import control as ct
+        from .formation import Formation
+        from .gains import predecessor_gains
+        from .lattice import Lattice
+        from .statesp import formation_to_ss
+    except ImportError:     # pragma: no cover - control is a dependency
+        return
+    try:
+        import slycot  # noqa: F401
+    except ImportError:
+        study.checks.append('SLICOT check skipped: slycot is not installed')
+        return
+    worst, largest = 0.0, None
+    for index, length in enumerate(lengths):
+        if length > slycot_max:
+            continue
+        lattice = Lattice(length + 1)
+        cases = {'predecessor': Formation(lattice, predecessor_gains(lattice, k0, b0)),
+                 'bidirectional': lattice_formation(length + 1, k0=k0, b0=b0)}
+        for control, formation in cases.items():
+            for norm, subsets in (('siso', {'disturbance_vehicles': [length - 1],
+                                            'output_vehicles': [0]}), ('full', {})):
+                value = series[f'{control} {norm} 1D'][index]
+                gpeak = float(ct.linfnorm(formation_to_ss(formation, **subsets), 1e-12)[0])
+                worst = max(worst, abs(value / gpeak - 1))
+        largest = length
+    if largest is not None:
+        study.checks.append(
+            f"1-D norms (both controls, first-to-last and full) against SLICOT "
+            f"(control.linfnorm of the dense model) up to n = {largest}: largest relative "
+            f"difference {worst:.2e}")
