@@ -202,6 +202,36 @@ def _coherence(study):
     return figure
 
 
+def _predecessor(study):
+    figure, (ax, bx) = _figure(2)
+    n = study.series['n']
+    for name, marker, color in [('siso 1D', 'o-', 'C0'), ('siso 2D', 's--', 'C0'),
+                                ('full 1D', 'o-', 'C1'), ('full 2D', 's--', 'C1')]:
+        ax.semilogy(n, study.series[f'predecessor {name}'], marker, color=color,
+                    mfc='none' if '2D' in name else None, label=f"predecessor, {name}")
+        bx.loglog(n, study.series[f'bidirectional {name}'], marker, color=color,
+                  mfc='none' if '2D' in name else None, label=f"bidirectional, {name}")
+    rate = study.laws[0].predicted
+    ax.semilogy(n, study.series['predecessor siso closed form'], ':', color='k',
+                label=f"rho^n / k0 (rate log rho = {rate:.4f})")
+    ax.semilogy(n, study.series['predecessor full 1D, k0 below'], '^-', color='C2',
+                label=f"full 1D, k0 = {study.parameters['k0 below']:g} (rate 0)")
+    ax.semilogy(n, study.series['predecessor siso 1D, k0 below'], 'v-', color='C2',
+                mfc='none', label=f"siso 1D, k0 = {study.parameters['k0 below']:g}")
+    bx.loglog(n, study.series['bidirectional last-last 1D'], '^-', color='C2',
+              label='bidirectional, last to last 1D')
+    full = study.series['bidirectional full 1D']
+    bx.loglog(n, full[-1] * (n / n[-1]) ** 2, ':', color='k', label='slope 2')
+    ax.set_title('predecessor following (semilog)', fontsize='small')
+    bx.set_title('bidirectional (log-log)', fontsize='small')
+    for axis in (ax, bx):
+        axis.set_xlabel('vehicles along $x_1$, $n$')
+        axis.set_ylabel('$\\|G\\|_\\infty$ (siso: first to last vehicle)')
+        axis.grid(True, which='both', alpha=0.3)
+        axis.legend(fontsize='x-small')
+    return figure
+
+
 def _large_scale(study):
     figure, (ax, bx) = _figure(2)
     margin_plot(study.series['N (2D)'], study.series['2D symmetric'], label='2D symmetric',
@@ -241,6 +271,7 @@ _DRAW = {'aspect_ratio': _aspect_ratio, 'eigenvalue_comparison': _eigenvalues,
          'simulation': _simulation,
          'disturbance': _disturbance, 'boundary': _boundary, 'large_scale': _large_scale,
          'bounded_margin': _bounded_margin, 'coherence': _coherence}
+_DRAW['predecessor'] = _predecessor
 
 
 def study_figure(study):

@@ -703,6 +703,9 @@ for _preset, _sizes in ((DEFAULT, _literature.DEFAULT), (FULL, _literature.FULL)
 STUDIES['bounded_margin'] = (_literature.bounded_margin_study,
                              {'lengths': 'bounded_lengths', 'slycot_max': 'bounded_slycot_max'})
 STUDIES['coherence'] = (_literature.coherence_study, {'sides': 'coherence_sides'})
+STUDIES['predecessor'] = (_literature.predecessor_study,
+                          {'lengths': 'predecessor_lengths', 'width': 'predecessor_width',
+                           'slycot_max': 'predecessor_slycot_max'})
 
 
 def analysis_point(analysis, shape, k0, b0, eps=0.0, references='x1+'):

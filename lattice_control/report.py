@@ -49,6 +49,11 @@ CAPTIONS = {
     'coherence': "Left: the exact per-vehicle variance ||G_we||_2^2/N for D = 1, 2, 3 "
                  "(log-log), with the 2-D log N law and the 3-D limit; right: the same "
                  "relative to its value at the largest N.",
+    'predecessor': "Left: predecessor following, ||G||_inf from the disturbance of the vehicle "
+                   "next to the leader to the last vehicle's error (siso) and the full "
+                   "||G_we||_inf, 1-D and (n + 1) x width lattices, on a log scale against n, "
+                   "with rho^n / k0 and a gain k0 <= b0^2/2 for contrast; right: bidirectional "
+                   "control at the same gains, log-log, with the last vehicle's own transfer.",
     'large_scale': "Left: exact margins of square 2-D (symmetric and mistuned) and cubic 3-D "
                    "lattices up to N ~ 10^9; right: the H2 norm squared per vehicle against "
                    "N in 1-D, 2-D and 3-D.",
