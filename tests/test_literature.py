@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import scipy.integrate as si
 import scipy.linalg as sla
+import scipy.optimize as so
 import scipy.special as sp
 
 import lattice_control as lc
@@ -87,3 +88,123 @@ def test_bounded_margin_keeps_only_certified_norms():
     study = lit.bounded_margin_study([41, 111], slycot_max=0)
     assert np.isfinite(study.series['hinf 1D'][0]) and np.isnan(study.series['hinf 1D'][1])
     assert any('not certified from n1 = 111' in check for check in study.checks)
+
+
+# -- predecessor following against bidirectional control -----------------------------------
+def _corner_gain_dense(L, b, w, first, last):
+    """|e_last^T (L - w^2 I + j w b I)^{-1} e_first| from the matrix assembled in the test."""
+    N = L.shape[0]
+    M = L - w * w * np.eye(N) + 1j * w * b * np.eye(N)
+    rhs = np.zeros(N, dtype=complex)
+    rhs[first] = 1.0
+    return abs(np.linalg.solve(M, rhs)[last])
+
+
+def _platoon_laplacians(shape, k0):
+    """Predecessor-following and symmetric L of a lattice led from x1+, from the definitions
+    (vehicle i applies k0 toward i^{1+} only, or both ways; x2 symmetric both ways)."""
+    from _mpdirected import laplacian
+    mask = np.zeros(shape, dtype=bool)
+    mask[-1] = True                                     # the reference face x1+
+    ones = [np.full(shape, k0) for _ in shape]
+    predecessor_backward = [np.zeros(shape)] + [np.full(shape, k0) for _ in shape[1:]]
+    return (laplacian(shape, mask, ones, predecessor_backward),
+            laplacian(shape, mask, ones, ones))
+
+
+def test_predecessor_study_against_dense_inverses_and_mpmath():
+    import mpmath as mp
+    from _mpdirected import platoon_hinf
+    k0, b0, width = 1.0, 1.0, 3
+    study = lit.predecessor_study([8, 12], k0=k0, b0=b0, width=width, slycot_max=12)
+    n = 12
+    for D, shape in (('1D', (n + 1,)), ('2D', (n + 1, width))):
+        pred, sym = _platoon_laplacians(shape, k0)
+        first = (n - 1) * (width if D == '2D' else 1)
+        for control, L in (('predecessor', pred), ('bidirectional', sym)):
+            # The peak of the dense corner entry: a grid, then bounded Brent around its best.
+            grid = np.concatenate([[0.0], np.linspace(0.005, 2.5, 500)])
+            values = [_corner_gain_dense(L, b0, w, first, 0) for w in grid]
+            best = int(np.argmax(values))
+            peak = values[best]
+            if best > 0:
+                result = so.minimize_scalar(
+                    lambda w: -_corner_gain_dense(L, b0, w, first, 0),
+                    bounds=(grid[best - 1], grid[min(best + 1, grid.size - 1)]),
+                    method='bounded', options={'xatol': 1e-12})
+                peak = max(peak, -result.fun)
+            assert study.series[f'{control} siso {D}'][-1] == pytest.approx(peak, rel=1e-10)
+    # Predecessor following in 1-D peaks where |z| is least, bidirectional control at DC.
+    assert study.series['predecessor siso 1D'][-1] == pytest.approx(
+        _corner_gain_dense(_platoon_laplacians((n + 1,), k0)[0], b0,
+                           math.sqrt(k0 - b0 * b0 / 2), n - 1, 0), rel=1e-12)
+    assert study.series['bidirectional siso 1D'][-1] == pytest.approx(1 / k0, rel=1e-13)
+    # The full norm of the 8-vehicle platoon against 40-digit power iteration in mpmath.
+    gain, _ = platoon_hinf(8, k0, b0)
+    assert study.series['predecessor full 1D'][0] == pytest.approx(float(gain), rel=1e-9)
+    # First to last: k0^(n-1) / |z|^n at the least |z| = b0 sqrt(k0 - b0^2/4), in mpmath.
+    with mp.workdps(40):
+        exact = mp.mpf(k0) ** (n - 1) / (b0 * mp.sqrt(k0 - mp.mpf(b0) ** 2 / 4)) ** n
+    assert study.series['predecessor siso 1D'][-1] == pytest.approx(float(exact), rel=1e-13)
+    assert any('SLICOT' in check for check in study.checks)
+
+
+def test_predecessor_full_norm_at_length_400_against_a_dense_svd():
+    # Beyond the level-set certificate (gain ~ 4e25): sigma_max of the Toeplitz matrix of
+    # entries (1/z) (k0/z)^m, formed entrywise here, at the study's frequency and beside it.
+    import scipy.linalg
+    k0 = b0 = 1.0
+    n = 400
+    study = lit.predecessor_study([200, 300, 400], k0=k0, b0=b0, width=2, slycot_max=0)
+    lat = lc.Lattice(n + 1)
+    peak = lc.hinfnorm(lc.Formation(lat, lc.predecessor_gains(lat, k0, b0)))
+
+    def sigma(w):
+        z = k0 - w * w + 1j * w * b0
+        column = np.zeros(n, dtype=complex)
+        column[0] = 1 / z
+        row = (1 / z) * (k0 / z) ** np.arange(n)
+        return scipy.linalg.svdvals(scipy.linalg.toeplitz(column, row))[0]
+
+    assert study.series['predecessor full 1D'][-1] == pytest.approx(sigma(peak.frequency),
+                                                                    rel=1e-11)
+    for w in (0.999 * peak.frequency, 1.001 * peak.frequency):
+        assert sigma(w) < study.series['predecessor full 1D'][-1]
+    rate, _ = lc.predecessor_hinf_growth_rate(k0, b0)
+    siso, full = study.laws[0], study.laws[1]
+    assert siso.predicted == rate == pytest.approx(math.log(2 / math.sqrt(3)), rel=1e-15)
+    assert siso.fitted == pytest.approx(rate, rel=1e-12)
+    assert full.fitted == pytest.approx(rate, rel=1e-3)
+
+
+def test_bidirectional_first_to_last_closed_form():
+    # G_{last, first}(j w) = cosh(theta/2) / (k0 cosh((n + 1/2) theta)), 2 cosh theta =
+    # 2 + p/k0, p = -w^2 + j w b0: against a dense solve, and bounded by its DC value 1/k0.
+    k0, b0, n = 1.0, 1.0, 30
+    _, sym = _platoon_laplacians((n + 1,), k0)
+    grid = np.linspace(0.0, 2.5, 251)
+    p = -grid ** 2 + 1j * grid * b0
+    theta = np.arccosh(1 + p / (2 * k0))
+    closed = np.abs(np.cosh(theta / 2) / (k0 * np.cosh((n + 0.5) * theta)))
+    dense = np.array([_corner_gain_dense(sym, b0, w, n - 1, 0) for w in grid])
+    assert np.allclose(closed, dense, rtol=1e-10)
+    assert closed[0] == pytest.approx(1 / k0, rel=1e-14) and closed.max() <= 1 / k0 * (1 + 1e-14)
+    study = lit.predecessor_study([10, 20, 30], k0=k0, b0=b0, width=2, slycot_max=0)
+    bidirectional = {law.name: law for law in study.laws}
+    assert bidirectional['bidirectional siso 1D'].fitted == pytest.approx(0.0, abs=1e-12)
+    assert bidirectional['bidirectional last-last 1D'].fitted == pytest.approx(1.0, rel=1e-12)
+    # 1/lambda_min = 1/(4 k0 sin^2(pi/(2(2n+1)))), fitted over n = 10, 20, 30.
+    exact = 1 / (4 * k0 * np.sin(np.pi / (2 * (2 * study.series['n'] + 1))) ** 2)
+    assert bidirectional['bidirectional full 1D'].fitted == pytest.approx(
+        np.polyfit(np.log(study.series['n']), np.log(exact), 1)[0], rel=1e-10)
+    assert np.allclose(study.series['bidirectional last-last 1D'], study.series['n'] / k0,
+                       rtol=1e-12)
+
+
+def test_predecessor_below_threshold_is_bounded_first_to_last():
+    k0, b0 = 0.25, 1.0        # k0 <= b0^2/2: |z| >= k0, the corner peaks at DC with 1/k0
+    study = lit.predecessor_study([10, 20], k0_below=k0, b0=b0, width=2, slycot_max=0)
+    assert np.allclose(study.series['predecessor siso 1D, k0 below'], 1 / k0, rtol=1e-13)
+    n = study.series['n']
+    linear = 1 / (2 * k0 * np.sin(np.pi / (2 * (2 * n + 1))))      # predecessor_hinfnorm's form
+    assert np.allclose(study.series['predecessor full 1D, k0 below'], linear, rtol=1e-10)

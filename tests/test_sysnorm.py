@@ -1370,3 +1370,39 @@ def test_symmetric_heterogeneous_hinf_is_structured_at_scale():
     result = lc.hinfnorm(f)
     assert result.method == 'structured' and result.certified is True
     assert result.gain == pytest.approx(expected, rel=1e-10)
+
+
+# -- subset_hinfnorm --------------------------------------------------------------------------
+def test_subset_hinfnorm_matches_the_dense_state_space_of_the_subsets():
+    from lattice_control.sysnorm import subset_hinfnorm
+    lat = lc.Lattice((5, 8), references='x1-')
+    rng = np.random.default_rng(1234)
+    k = [rng.uniform(0.5, 1.5, lat.shape) for _ in range(4)]
+    f = lc.Formation(lat, lc.Gains(lat, k[:2], k[2:], 0.3))
+    for inputs, outputs in (([3], [30]), ([0, 7, 20], [5, 31]), (list(range(20)), [1])):
+        sys = lc.formation_to_ss(f, disturbance_vehicles=inputs, output_vehicles=outputs)
+        expected = ct.linfnorm(sys, 1e-12)[0]
+        result = subset_hinfnorm(f, inputs, outputs)
+        assert result.method == 'sparse' and result.certified
+        assert result.gain == pytest.approx(expected, rel=1e-9)
+    with pytest.raises(TypeError, match='formation must be a lattice_control.Formation'):
+        subset_hinfnorm(sys, [0], [1])
+    with pytest.raises(ValueError, match="output_vehicles must be vehicle numbers in 0..31"):
+        subset_hinfnorm(f, [0], [32])
+
+
+def test_subset_hinfnorm_finds_the_narrow_peak_of_a_long_predecessor_lattice():
+    # (1601 x 2), predecessor following along x1: the corner entry from the leader's neighbour
+    # to the last vehicle of line 0 is (1/2) k0^(n-1) (1/z^n + 1/(z + 2 k0)^n) over the two
+    # x2 modes (mu = 0, 2 k0; u[0]^2 = 1/2), z = k0 - w^2 + j w b0: a peak of relative width
+    # ~ 1/sqrt(n) at w = sqrt(k0 - b0^2/2), and far from it the gain underflows to 0.
+    from lattice_control.sysnorm import subset_hinfnorm
+    n, k0, b0 = 1600, 1.0, 1.0
+    lat = lc.Lattice((n + 1, 2))
+    f = lc.Formation(lat, lc.predecessor_gains(lat, k0, b0))
+    result = subset_hinfnorm(f, 2 * (n - 1), 0)
+    # The mu = 0 term peaks at rho^n / (2 k0), rho = k0 / (b0 sqrt(k0 - b0^2/4)), where |z|
+    # is least; there |z / (z + 2 k0)|^n < 0.34^1600 leaves the other term below rounding.
+    rho = k0 / (b0 * np.sqrt(k0 - b0 * b0 / 4))
+    assert result.gain == pytest.approx(0.5 * np.exp(n * np.log(rho)) / k0, rel=1e-11)
+    assert result.frequency == pytest.approx(np.sqrt(k0 - b0 * b0 / 2), rel=1e-6)
