@@ -375,8 +375,8 @@ def coherence_study(sides=None, *, k0=0.01, b0=0.5):
 #: largest 1-D ``n`` checked against SLICOT, per preset.  The full norm of predecessor
 #: following passes 1e154 (where its square overflows and ``hinfnorm`` refuses) near
 #: ``n = 2460`` at the default gains, the single-input single-output one 1.8e308 near 4930.
-DEFAULT.update({'predecessor_lengths': [25, 50, 100, 200, 400, 800], 'predecessor_width': 4,
-                'predecessor_slycot_max': 50})
+DEFAULT.update({'predecessor_lengths': [25, 100, 400, 800, 1600], 'predecessor_width': 4,
+                'predecessor_slycot_max': 25})
 FULL.update({'predecessor_lengths': [25, 50, 100, 200, 400, 800, 1600, 2400, 3200, 4800],
              'predecessor_width': 4, 'predecessor_slycot_max': 200})
 TINY.update({'predecessor_lengths': [10, 20, 40], 'predecessor_width': 3,
