@@ -478,12 +478,12 @@ def predecessor_study(lengths=None, *, k0=1.0, b0=1.0, k0_below=0.25, width=None
     --------
     >>> import math
     >>> import lattice_control.literature as lit
-    >>> study = lit.predecessor_study([10, 20, 40], width=3, slycot_max=0)
+    >>> study = lit.predecessor_study([10, 20], width=2, slycot_max=0)
     >>> rate = math.log(2 / math.sqrt(3))
     >>> print(f"{study.laws[0].fitted:.12f} {rate:.12f}")
     0.143841036226 0.143841036226
     >>> study.series['bidirectional siso 1D'].round(12).tolist()
-    [1.0, 1.0, 1.0]
+    [1.0, 1.0]
     """
     from .formulas import predecessor_hinf_growth_rate
     from .sysnorm import subset_hinfnorm

@@ -155,7 +155,7 @@ def test_predecessor_full_norm_at_length_400_against_a_dense_svd():
     import scipy.linalg
     k0 = b0 = 1.0
     n = 400
-    study = lit.predecessor_study([200, 300, 400], k0=k0, b0=b0, width=2, slycot_max=0)
+    study = lit.predecessor_study([300, 350, 400], k0=k0, b0=b0, width=2, slycot_max=0)
     lat = lc.Lattice(n + 1)
     peak = lc.hinfnorm(lc.Formation(lat, lc.predecessor_gains(lat, k0, b0)))
 
