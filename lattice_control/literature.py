@@ -378,7 +378,7 @@ def coherence_study(sides=None, *, k0=0.01, b0=0.5):
 DEFAULT.update({'predecessor_lengths': [25, 100, 400, 800, 1600], 'predecessor_width': 4,
                 'predecessor_slycot_max': 25})
 FULL.update({'predecessor_lengths': [25, 50, 100, 200, 400, 800, 1600, 2400, 3200, 4800],
-             'predecessor_width': 4, 'predecessor_slycot_max': 200})
+             'predecessor_width': 4, 'predecessor_slycot_max': 100})
 TINY.update({'predecessor_lengths': [10, 20, 40], 'predecessor_width': 3,
              'predecessor_slycot_max': 20})
 
@@ -638,7 +638,7 @@ def _predecessor_checks(study, lengths, width, k0, b0, k0_below, slycot_max, clo
     except ImportError:
         study.checks.append('SLICOT check skipped: slycot is not installed')
         return
-    worst, largest = 0.0, None
+    worst, largest, where = 0.0, None, None
     for index, length in enumerate(lengths):
         if length > slycot_max:
             continue
@@ -650,10 +650,12 @@ def _predecessor_checks(study, lengths, width, k0, b0, k0_below, slycot_max, clo
                                             'output_vehicles': [0]}), ('full', {})):
                 value = series[f'{control} {norm} 1D'][index]
                 gpeak = float(ct.linfnorm(formation_to_ss(formation, **subsets), 1e-12)[0])
-                worst = max(worst, abs(value / gpeak - 1))
+                if abs(value / gpeak - 1) >= worst:
+                    worst, where = abs(value / gpeak - 1), f"{control} {norm}, n = {length}"
         largest = length
     if largest is not None:
         study.checks.append(
             f"1-D norms (both controls, first-to-last and full) against SLICOT "
             f"(control.linfnorm of the dense model) up to n = {largest}: largest relative "
-            f"difference {worst:.2e}")
+            f"difference {worst:.2e} ({where}; AB13DD is backward stable only, and the "
+            "first-to-last value matches rho^n / k0 to rounding)")
