@@ -705,6 +705,9 @@ STUDIES['bounded_margin'] = (_literature.bounded_margin_study,
 STUDIES['coherence'] = (_literature.coherence_study, {'sides': 'coherence_sides'})
 STUDIES['higher_order'] = (_literature.higher_order_study, {'sides': 'higher_order_sides'})
 STUDIES['delay_margin'] = (_literature.delay_margin_study, {'sides': 'delay_sides'})
+STUDIES['predecessor'] = (_literature.predecessor_study,
+                          {'lengths': 'predecessor_lengths', 'width': 'predecessor_width',
+                           'slycot_max': 'predecessor_slycot_max'})
 
 
 def analysis_point(analysis, shape, k0, b0, eps=0.0, references='x1+', **model):

@@ -56,6 +56,11 @@ CAPTIONS = {
     'delay_margin': "Left: the delay margin against N for D = 1, 2, 3 with absolute and "
                     "relative velocity feedback, with its N -> infinity limits; right: its "
                     "distance to the limit, O(1/n^2).",
+    'predecessor': "Left: predecessor following, ||G||_inf from the disturbance of the vehicle "
+                   "next to the leader to the last vehicle's error (siso) and the full "
+                   "||G_we||_inf, 1-D and (n + 1) x width lattices, on a log scale against n, "
+                   "with rho^n / k0 and a gain k0 <= b0^2/2 for contrast; right: bidirectional "
+                   "control at the same gains, log-log, with the last vehicle's own transfer.",
     'large_scale': "Left: exact margins of square 2-D (symmetric and mistuned) and cubic 3-D "
                    "lattices up to N ~ 10^9; right: the H2 norm squared per vehicle against "
                    "N in 1-D, 2-D and 3-D.",
