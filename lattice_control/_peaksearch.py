@@ -617,3 +617,119 @@ def default_scan(n, dense):
     if dense:
         return 400
     return int(np.clip(4e4 / max(n, 1), 12, 200))
+
+
+# -- the general vehicle/controller models (lattice_control._dynamics) ----------------------
+class ModelResponse(Response):
+    """``F(w) = sqrt(1 + w^2)^v sigma_max(C_o M(j w)^{-1} n(j w) B_d)`` for any model.
+
+    ``M(s)`` and ``n(s)`` are those of :mod:`lattice_control._dynamics` (relative velocity
+    feedback, actuator lags, an exact delay ``e^{-s h}``); one sparse LU of ``M(j w)`` per
+    frequency, or a dense LU for `dense` systems.  The derivative is
+    ``d sigma / dw = Re(u^H G' v)`` with ``G' = C (-X M' X N + X N') B``, ``X = M^{-1}``,
+    ``N = diag(n)`` and ``M' = dM/dw = j dM/ds`` (:meth:`stiffness_derivative`).
+    """
+
+    def __init__(self, formation, inputs, outputs, velocity, rng=None,
+                 explicit_max=EXPLICIT_MAX, dense=False):
+        super().__init__(formation.N, None, inputs, outputs, velocity, rng, explicit_max)
+        self.formation = formation
+        self.dense = dense
+        tau = formation.lag_times
+        self.tau = np.zeros(formation.N) if tau is None else np.asarray(tau, dtype=float)
+        self.damping_vector = np.asarray(formation.damping, dtype=float)
+        self.Lv = formation.velocity_laplacian
+
+    def stiffness_derivative(self, s):
+        """``dM/ds`` (sparse CSC) at one complex `s`."""
+        from ._dynamics import stiffness
+        f = self.formation
+        N = f.N
+        inertia = 3.0 * self.tau * s * s + 2.0 * s
+        Lv = self.Lv if self.Lv is not None else sp.csr_array((N, N))
+        b = self.damping_vector
+        if f.delay is None:
+            return sp.csc_array(sp.diags_array(inertia + b) + Lv)
+        h = f.delay
+        e = np.exp(-s * h)
+        relative = f.laplacian + s * Lv
+        if f.delay_on == 'relative':
+            return sp.csc_array(sp.diags_array(inertia + b) + e * (Lv - h * relative))
+        feedback = sp.diags_array(b * s) + relative
+        return sp.csc_array(sp.diags_array(inertia) + e * (sp.diags_array(b) + Lv
+                                                            - h * feedback))
+
+    def _factorised(self, w):
+        from ._dynamics import stiffness
+        M = stiffness(self.formation, 1j * w)
+        if self.dense:
+            factors = la.lu_factor(M.toarray(), check_finite=False)
+            return (lambda x: la.lu_solve(factors, x, check_finite=False),
+                    lambda x: la.lu_solve(factors, x, trans=2, check_finite=False))
+        lu = spla.splu(M, permc_spec='MMD_AT_PLUS_A', diag_pivot_thresh=0.1,
+                       options={'SymmetricMode': True})
+        return (lambda x: lu.solve(np.ascontiguousarray(x)),
+                lambda x: lu.solve(np.ascontiguousarray(x), trans='H'))
+
+    def __call__(self, w, accurate=True, derivative=True, tol=1e-10):
+        self.evaluations += 1
+        solve, solve_adjoint = self._factorised(w)
+        n = 1.0 + 1j * w * self.tau
+        scale = lambda x: (n.reshape((-1,) + (1,) * (x.ndim - 1)) * x)
+        scale_conj = lambda x: (np.conj(n).reshape((-1,) + (1,) * (x.ndim - 1)) * x)
+        apply = lambda v: self._restrict(solve(scale(self._embed(v, self.inputs))),
+                                         self.outputs)
+        apply_adjoint = lambda u: self._restrict(
+            scale_conj(solve_adjoint(self._embed(u, self.outputs))), self.inputs)
+        sigma, u, v = self._top_singular(apply, apply_adjoint, accurate, tol, derivative)
+        weight = np.sqrt(1.0 + w * w) if self.velocity else 1.0
+        if not derivative or not np.isfinite(sigma) or sigma == 0:
+            return weight * sigma, None
+        full_v = self._embed(v, self.inputs)
+        p = solve(scale(full_v))
+        q = solve_adjoint(self._embed(u, self.outputs))
+        dM = 1j * self.stiffness_derivative(1j * w)
+        dsigma = np.real(-np.vdot(q, dM @ p) + np.vdot(q, 1j * self.tau * full_v))
+        if self.velocity:
+            return weight * sigma, w / weight * sigma + weight * dsigma
+        return sigma, dsigma
+
+
+class StateLevelSet:
+    """The Hamiltonian level-set test (as `LevelSet`) for any ``(A, B, C)`` with ``D = 0``.
+
+    Time is scaled by ``w0`` (`scale`) so that the state matrix is O(1): ``G(j w) =
+    G~(j w / w0) / w0`` for ``A~ = A / w0``.  ``condition_scale`` is the ``||L||_inf`` of
+    `LevelSet` (``kappa = gain * condition_scale``).
+    """
+
+    def __init__(self, A, B, C, scale, condition_scale, iterations=CERTIFY_ITERATIONS):
+        self.iterations = iterations
+        self.scale = float(scale) if scale > 0 else 1.0
+        self.A = np.asarray(A, dtype=float) / self.scale
+        self.BB = np.asarray(B, dtype=float) @ np.asarray(B, dtype=float).T
+        self.CC = np.asarray(C, dtype=float).T @ np.asarray(C, dtype=float)
+        self.condition_scale = condition_scale
+
+    def crossings(self, gamma):
+        """Frequencies ``w >= 0`` (rad/s) where a singular value may equal `gamma`, sorted."""
+        level = gamma * self.scale
+        H = np.block([[self.A, self.BB / level], [-self.CC / level, -self.A.T]])
+        eigenvalues = la.eigvals(H, overwrite_a=True, check_finite=False)
+        size = float(np.abs(H).sum(axis=0).max()) if np.all(np.isfinite(H)) else np.inf
+        near = np.abs(eigenvalues.real) <= CROSSING_RTOL * size
+        return np.unique(np.abs(eigenvalues[near].imag)) * self.scale
+
+
+def model_frequency_bound(position_norm, velocity_norm, gain_low, velocity):
+    """A frequency above which the gain of a general model is below `gain_low`.
+
+    ``M(s) = diag(s^2 n(s)) + F(s)`` with ``|n(j w)| >= 1`` and ``||F(j w)|| <= k_p + w k_v``
+    (`position_norm`, `velocity_norm`, the delay factors having modulus 1), so
+    ``||M^{-1} N|| = ||(I + (s^2 N)^{-1} F)^{-1}|| / w^2 <= 1 / (w^2 - k_p - w k_v)``, times
+    ``sqrt(1 + w^2) <= 1 + w`` with velocity outputs; this is below ``gain_low`` once
+    ``w^2 - (k_v + v / g) w - (k_p + 1 / g) >= 0``.  Vectorised over its arguments.
+    """
+    a = np.asarray(velocity_norm, dtype=float) + (1.0 / gain_low if velocity else 0.0)
+    c = np.asarray(position_norm, dtype=float) + 1.0 / np.asarray(gain_low, dtype=float)
+    return (a + np.sqrt(a * a + 4.0 * c)) / 2.0

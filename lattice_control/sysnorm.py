@@ -218,7 +218,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from . import _limits, _peaksearch, _selinv, _separable, _spectral
+from . import _dynamics, _limits, _modelnorms, _peaksearch, _selinv, _separable, _spectral
 from ._resolve import resolve
 from ._results import PeakResult, ScalarResult
 from ._validation import check_keywords, check_method, check_tol
@@ -385,9 +385,12 @@ class H2Norm(ScalarResult):
 # -- models --------------------------------------------------------------------------------
 def _model(sys):
     """The resolved model of `sys` (:mod:`lattice_control._resolve`), or a foreign system."""
+    # Every vehicle/controller model is handled: the paper's by the code below, the others
+    # by lattice_control._modelnorms (branched into before any classic assumption).
     return resolve(sys, systems=(ct.LTI,),
                    expected="a lattice_control.Formation or a python-control "
-                            "StateSpace/TransferFunction")
+                            "StateSpace/TransferFunction",
+                   models=lambda formation: True, analysis='the system norms')
 
 
 def _rescale(m):
@@ -888,6 +891,8 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwa
         return HinfNorm(np.inf, 0.0, method if method != 'auto' else 'structured')
     if m.empty:
         return HinfNorm(0.0, 0.0, method if method != 'auto' else 'sparse')
+    if not m.formation.is_classic:
+        return _model_hinf(m, method, tol, scan_points)
     case = _structured_case(m)
     if method == 'structured' and isinstance(case, str):
         raise ValueError(f"method='structured' does not apply: {case}; use method='sparse'")
@@ -904,6 +909,37 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwa
         # AB13DD is a level-set method; an infinite answer for a stable formation is not.
         return HinfNorm(gpeak, fpeak, 'slycot', certified=bool(np.isfinite(gpeak)))
     gain, frequency, certified = _package_hinf(m, case, tol, scan_points, c, method)
+    return HinfNorm(gain, frequency, method, certified=certified)
+
+
+def _model_hinf(m, method, tol, scan_points):
+    """:func:`hinfnorm` of a formation that is not the paper's model (see
+    :mod:`lattice_control._modelnorms`)."""
+    f = m.formation
+    model = _modelnorms.structured_model(m)
+    if method == 'structured' and isinstance(model, str):
+        raise ValueError(f"method='structured' does not apply: {model}; use method='sparse'")
+    if method == 'slycot' and f.delay is not None:
+        raise MethodNotApplicableError(
+            f"method='slycot' needs a finite state space, and a delay (h={f.delay:g}) has "
+            "none: the exact norm is method='sparse' (or 'structured' where it applies), "
+            "which evaluates e^{-jwh} exactly; ct.linfnorm(lc.formation_to_ss(f, "
+            "pade_order=...)) gives the norm of a Pade approximation")
+    if method == 'auto':
+        method = 'sparse' if isinstance(model, str) else 'structured'
+    if method == 'structured':
+        verdict = _modelnorms.structured_stability(model, f.axis_operators())
+    else:
+        verdict = _modelnorms.general_stability(f)
+    if verdict is not None and _modelnorms.warn_unstable(verdict, 'H-infinity'):
+        return HinfNorm(np.inf, 0.0, method)
+    if method == 'slycot':
+        gpeak, fpeak = _slycot_hinf(m, 'model', tol, verdict)
+        return HinfNorm(gpeak, fpeak, 'slycot', certified=bool(np.isfinite(gpeak)))
+    if method == 'structured':
+        gain, frequency, certified = _modelnorms.structured_hinf(f, model, m.velocity)
+    else:
+        gain, frequency, certified = _modelnorms.general_hinf(m, tol, scan_points)
     return HinfNorm(gain, frequency, method, certified=certified)
 
 
@@ -1387,6 +1423,8 @@ def _h2norm(sys, method):
         return float('inf'), method if method != 'auto' else 'structured'
     if m.empty:
         return 0.0, method if method != 'auto' else 'structured'
+    if not m.formation.is_classic:
+        return _model_h2(m, method)
     reason = _structured_h2_reason(m)
     N = m.formation.N
     if method == 'auto' and reason is not None and 2 * N > _limits.DENSE_MAX_STATES:
@@ -1431,6 +1469,42 @@ def _h2norm(sys, method):
         # c = 16^k = 2^(4k) exactly, applied after the root (||G||_2^2 may not fit).
         return math.ldexp(math.sqrt(position), -3 * (math.frexp(c)[1] - 1) // 4), method
     return float(np.sqrt(position + velocity)), method
+
+
+def _model_h2(m, method):
+    """``(value, method)`` of :func:`h2norm` for a formation that is not the paper's model."""
+    f = m.formation
+    if f.delay is not None:
+        raise MethodNotApplicableError(
+            f"h2norm: a delay (h={f.delay:g}) has no finite state space, and the exact H2 "
+            "norm, the integral of ||G_we(jw)||_F^2 dw / (2 pi), is not implemented for it; "
+            "ct.norm(lc.formation_to_ss(f, pade_order=...), 2) gives the H2 norm of a Pade "
+            "approximation (converging as pade_order grows)")
+    model = _modelnorms.structured_model(m)
+    if method == 'structured' and isinstance(model, str):
+        raise ValueError(f"method='structured' for h2norm does not apply: {model}; use "
+                         "method='lyapunov'")
+    if method == 'auto':
+        method = 'lyapunov' if isinstance(model, str) else 'structured'
+    if method == 'structured':
+        verdict = _modelnorms.structured_stability(model, f.axis_operators())
+    else:
+        states = len(_dynamics.state_kinds(f)) * f.N
+        if states > _limits.DENSE_MAX_STATES:
+            raise MethodNotApplicableError(
+                f"h2norm: method={method!r} needs a dense {states} x {states} state matrix, "
+                f"more than DENSE_MAX_STATES={_limits.DENSE_MAX_STATES}; the structured "
+                f"method does not apply ({model if isinstance(model, str) else 'not asked'})")
+        verdict = _modelnorms.general_stability(f)
+    if verdict is not None and _modelnorms.warn_unstable(verdict, 'H2'):
+        return float('inf'), method
+    if method == 'slycot':
+        return _slycot_h2(m, None, verdict), method
+    if method == 'structured':
+        position, velocity = _modelnorms.structured_h2_squared(f, model, m.velocity)
+    else:
+        position, velocity = _modelnorms.lyapunov_h2_squared(m)
+    return float(np.sqrt((position + velocity) * m.spatial_dim)), method
 
 
 def _slycot_h2(m, reason, verdict):

@@ -1,0 +1,509 @@
+"""H-infinity and H2 norms of ``G_we`` for the follow-up models (:mod:`lattice_control._dynamics`).
+
+Every model is ``M(s) P = n(s) W``: ``G_we(s) = C_o M(s)^{-1} n(s) B_d`` (times ``[I; s I]``
+with velocity outputs).  :func:`lattice_control.hinfnorm` and :func:`lattice_control.h2norm`
+branch here for every formation that is not the paper's model; nothing here assumes
+``A = [[0, I], [-L, -diag(b)]]``.
+
+Structured (``modal_model`` is not None, every axis symmetric: ``L_p`` symmetric and
+``L_v = beta L_p + c I``, uniform ``b`` and ``tau``, every vehicle disturbed and observed).
+``G_we = Q diag(n / chi(., lambda_i)) Q^T`` is normal, so
+``||G_we||_inf = max_lambda sup_w |n(j w) / chi(j w, lambda)|`` (times ``sqrt(1 + w^2)``) and
+``||G_we||_2^2 = sum_lambda ||n / chi(., lambda)||_2^2`` (plus the velocity part).
+
+* Delay-free per-mode peak: with ``x = w^2`` and ``a = b + c + beta lambda``,
+  ``|chi(j w)|^2 = q(x) = (lambda - x)^2 + x (a - tau x)^2`` and ``|n|^2 (1 + x)^v = p(x) =
+  (1 + tau^2 x)(1 + x)^v``, so the peak of ``p / q`` over ``x >= 0`` is at ``x = 0`` or at a
+  real root of the polynomial ``p' q - p q'`` (degree at most 4): all of them are evaluated
+  (batched companion eigenvalues, two Newton steps), which certifies the per-mode peak.
+* Delayed per-mode peak: ``|n / chi|`` on a uniform grid of ``[0, w_hi(lambda)]``
+  (:func:`lattice_control._peaksearch.model_frequency_bound`: above it the gain is below
+  ``1 / lambda``, its value at ``w = 0``), at least :data:`DELAY_POINTS_PER_PERIOD` points per
+  period ``2 pi / h`` of the delay factor and :data:`DELAY_MIN_POINTS` in all, its best local
+  maxima refined by golden-section search.  Not certified: a resonance narrower than the
+  grid step between two grid points can be missed.
+* The maximum over the spectrum is :func:`lattice_control._modal.spectrum_maximum` (all
+  eigenvalues up to ``2e6``, else the sampled interior maxima and their nearest Kronecker
+  sums; for delays it samples above :data:`DELAY_ENUMERATE_MAX` eigenvalues).
+* H2 of a delay-free mode (Astrom's table, checked against Lyapunov equations in the tests):
+  ``1 / (2 a lambda)`` (quadratic) and ``(1 + tau^2 lambda) / (2 lambda (a - tau lambda))``
+  (cubic) for positions, ``1 / (2 a)`` and ``(1 + tau a) / (2 (a - tau lambda))`` for
+  velocities; summed over the whole Kronecker spectrum, blocked (no N-sized array).
+
+Stability.  A structured delay-free mode is stable iff (Routh-Hurwitz) ``lambda > 0`` and
+``a > 0`` (quadratic), and also ``a > tau lambda`` (cubic): linear in ``lambda``, so the two
+ends of the spectrum decide.  A delayed mode is stable iff the winding number of
+``chi(j w) / ((tau j w + 1)(j w + 1)^2)`` about 0 over ``w >= 0`` is zero (argument principle;
+the ratio tends to 1 in the closed right half-plane), tracked on the same grid (refined until
+no step turns the phase by more than ``pi / 2``).  General models: the dense eigenvalues of
+the state matrix (delay-free), or the same winding test on ``det M(j w)`` (delays, dense).
+
+General (any model, moderate ``N``): the frequency-peak search of
+:func:`lattice_control._peaksearch.maximize` on
+:class:`lattice_control._peaksearch.ModelResponse` (a sparse LU of ``M(j w)`` per frequency),
+with the poles of the state matrix (of its order-4 Pade approximation for a delay) as
+candidate frequencies and, for a delay, a linear grid of spacing ``pi / (8 h)``; delay-free
+results of at most ``NORM_CERTIFY_MAX_STATES`` states are certified by the Hamiltonian level
+set of the state-space model (:class:`lattice_control._peaksearch.StateLevelSet`).
+"""
+
+import math
+import warnings
+
+import numpy as np
+import scipy.linalg as la
+
+from . import _limits, _modal, _peaksearch, _separable
+from ._dynamics import modal_model, pade_blocks  # noqa: F401  (pade_blocks: documented)
+from .exceptions import FormationTooLargeError, MethodNotApplicableError
+
+__all__ = []
+
+#: Grid points per period ``2 pi / h`` of the delay factor in the delayed per-mode search.
+DELAY_POINTS_PER_PERIOD = 64
+#: Least number of grid points of the delayed per-mode search.
+DELAY_MIN_POINTS = 2048
+#: Most grid points per mode (the per-mode search refuses beyond).
+DELAY_MAX_POINTS = 1 << 17
+#: Delayed structured formations with more eigenvalues are sampled (see the module docstring).
+DELAY_ENUMERATE_MAX = 4096
+#: Golden-section steps refining a delayed per-mode peak (bracket shrinks by 0.618 each).
+GOLDEN_STEPS = 64
+#: General models: dense LU and state matrices up to this many vehicles.
+DENSE_VEHICLES = _limits.NORM_DENSE_VEHICLES
+#: A Hurwitz quantity (or a pole's real part) within this fraction of the scale is zero.
+MARGINAL_RTOL = 1e-10
+#: The exact structured H2 sum refuses beyond this many terms.
+H2_MAX_TERMS = 2_000_000_000
+
+
+# -- which path -----------------------------------------------------------------------------
+def structured_model(m):
+    """The :class:`lattice_control._dynamics.ModalModel` when the structured method applies
+    to the resolved model `m`, else a reason string."""
+    f = m.formation
+    model = modal_model(f)
+    if model is None:
+        return ("the modes do not decouple (L_v is not beta L_p + c I on a separable lattice, "
+                "or the damping or the lag is not uniform)")
+    if not all(_separable.is_symmetric_axis(op) for op in f.axis_operators()):
+        return "L_p is not symmetric (its modal transfer is not normal)"
+    if not (m.full_inputs and m.full_outputs):
+        return "disturbance or output subsets break the modal structure"
+    return model
+
+
+# -- per-mode peaks -------------------------------------------------------------------------
+def _poly_mul(a, b):
+    """Product of coefficient arrays (lowest first, batched on the leading axes)."""
+    out = np.zeros(a.shape[:-1] + (a.shape[-1] + b.shape[-1] - 1,))
+    for i in range(a.shape[-1]):
+        out[..., i:i + b.shape[-1]] += a[..., i:i + 1] * b
+    return out
+
+
+def _poly_der(a):
+    return a[..., 1:] * np.arange(1, a.shape[-1])
+
+
+def _poly_val(a, x):
+    result = np.zeros(np.broadcast_shapes(a.shape[:-1], np.shape(x)))
+    for k in range(a.shape[-1] - 1, -1, -1):
+        result = result * x + a[..., k]
+    return result
+
+
+def _mode_polys(model, lam, velocity):
+    """``(p, q)`` of the module docstring, coefficients lowest first, shape ``lam.shape + (.,)``."""
+    lam = np.asarray(lam, dtype=float)
+    a = model.b + model.c + model.beta * lam
+    tau = model.tau
+    one = np.ones_like(lam)
+    q = np.stack([lam * lam, a * a - 2.0 * lam, one - 2.0 * a * tau, tau * tau * one], axis=-1)
+    p = np.stack([one, tau * tau * one], axis=-1)
+    if velocity:
+        p = _poly_mul(p, np.stack([one, one], axis=-1))
+    # Drop the zero top coefficients of the lag-free case (tau = 0).
+    if tau == 0:
+        q = q[..., :3]
+        p = p[..., :p.shape[-1] - 1]
+    return p, q
+
+
+def mode_peaks(model, lam, velocity):
+    """``(gain, frequency)`` arrays: the delay-free per-mode peak for each ``lambda``."""
+    lam = np.atleast_1d(np.asarray(lam, dtype=float))
+    p, q = _mode_polys(model, lam, velocity)
+    r = _poly_mul(_poly_der(p), q) - _poly_mul(p, _poly_der(q))
+    # Leading coefficient (deg p - deg q) p_top q_top != 0: the polynomial has full degree.
+    while r.shape[-1] > 1 and np.all(r[..., -1] == 0):
+        r = r[..., :-1]
+    x = [np.zeros_like(lam)]
+    degree = r.shape[-1] - 1
+    if degree >= 1:
+        monic = r[..., :-1] / r[..., -1:]
+        companion = np.zeros(lam.shape + (degree, degree))
+        companion[..., 0, :] = -monic[..., ::-1]
+        if degree > 1:
+            index = np.arange(degree - 1)
+            companion[..., index + 1, index] = 1.0
+        roots = np.linalg.eigvals(companion)
+        dr = _poly_der(r)
+        for k in range(degree):
+            # Every real x >= 0 gives a lower bound; near-real roots are the critical points.
+            z = np.where(np.abs(roots[..., k].imag) <= 1e-6 * (1 + np.abs(roots[..., k])),
+                         roots[..., k].real, 0.0)
+            z = np.clip(z, 0.0, None)
+            x.append(z)
+            for _ in range(2):
+                slope = _poly_val(dr, z)
+                step = np.where(slope != 0, _poly_val(r, z) / np.where(slope != 0, slope, 1.0),
+                                0.0)
+                z = np.clip(z - step, 0.0, None)
+                x.append(z)
+    x = np.stack(x, axis=-1)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        g = _poly_val(p[..., None, :], x) / _poly_val(q[..., None, :], x)
+    g = np.where(np.isfinite(g), g, np.inf)
+    best = np.argmax(g, axis=-1)
+    take = np.take_along_axis
+    gain = np.sqrt(take(g, best[..., None], axis=-1)[..., 0])
+    frequency = np.sqrt(take(x, best[..., None], axis=-1)[..., 0])
+    return gain, frequency
+
+
+def _delay_grid(model, lam, velocity):
+    """Per-mode frequency grids ``(w, w_hi)`` (shape ``lam.shape + (K,)``) of a delayed mode."""
+    kv = np.abs(model.b) + np.abs(model.c) + np.abs(model.beta) * lam
+    w_hi = _peaksearch.model_frequency_bound(lam, kv, 1.0 / lam, velocity)
+    periods = float(np.max(w_hi)) * model.delay / (2 * np.pi)
+    K = int(max(DELAY_MIN_POINTS, math.ceil(periods * DELAY_POINTS_PER_PERIOD)))
+    if K > DELAY_MAX_POINTS:
+        raise MethodNotApplicableError(
+            f"the delayed per-mode peak search would need {K} frequencies per mode (delay "
+            f"h={model.delay:g} against the modes' bandwidth {float(np.max(w_hi)):.3g} rad/s), "
+            f"more than DELAY_MAX_POINTS={DELAY_MAX_POINTS}; use method='sparse'")
+    return np.linspace(0.0, 1.0, K)[None, :] * w_hi[:, None], w_hi
+
+
+def _mode_gain(model, lam, w, velocity):
+    s = 1j * w
+    value = np.abs(model.transfer(s, lam[:, None] if np.ndim(w) > 1 else lam))
+    return value * np.sqrt(1.0 + w * w) if velocity else value
+
+
+def delayed_mode_peaks(model, lam, velocity):
+    """``(gain, frequency)`` arrays of delayed modes: grid, then golden-section refinement."""
+    lam = np.atleast_1d(np.asarray(lam, dtype=float))
+    w, _ = _delay_grid(model, lam, velocity)
+    values = _mode_gain(model, lam, w, velocity)
+    padded = np.pad(values, ((0, 0), (1, 1)), constant_values=-np.inf)
+    local = (padded[:, 1:-1] >= padded[:, :-2]) & (padded[:, 1:-1] >= padded[:, 2:])
+    ranked = np.argsort(np.where(local, values, -np.inf), axis=1)[:, ::-1][:, :3]
+    best_gain = values[:, 0].copy()
+    best_w = np.zeros(lam.size)
+    rows = np.arange(lam.size)
+    K = w.shape[1]
+    golden = (math.sqrt(5) - 1) / 2
+    for j in range(ranked.shape[1]):
+        k = ranked[:, j]
+        low = w[rows, np.maximum(k - 1, 0)]
+        high = w[rows, np.minimum(k + 1, K - 1)]
+        x1 = high - golden * (high - low)
+        x2 = low + golden * (high - low)
+        f1 = _mode_gain(model, lam, x1, velocity)
+        f2 = _mode_gain(model, lam, x2, velocity)
+        for _ in range(GOLDEN_STEPS):
+            left = f1 > f2      # the maximum lies in [low, x2]
+            high = np.where(left, x2, high)
+            low = np.where(left, low, x1)
+            new = np.where(left, high - golden * (high - low), low + golden * (high - low))
+            f_new = _mode_gain(model, lam, new, velocity)
+            x1, f1, x2, f2 = (np.where(left, new, x2), np.where(left, f_new, f2),
+                              np.where(left, x1, new), np.where(left, f1, f_new))
+        for x, fx in ((x1, f1), (x2, f2), (w[rows, k], values[rows, k])):
+            better = fx > best_gain
+            best_gain = np.where(better, fx, best_gain)
+            best_w = np.where(better, x, best_w)
+    return best_gain, best_w
+
+
+# -- stability ------------------------------------------------------------------------------
+def _hurwitz_quantities(model, lam):
+    """The Routh-Hurwitz quantities of a delay-free mode (all positive iff stable)."""
+    a = model.b + model.c + model.beta * lam
+    quantities = [lam, a]
+    if model.tau > 0:
+        quantities.append(a - model.tau * lam)
+    return quantities
+
+
+def structured_stability(model, operators):
+    """None when every mode is stable, else ``(kind, message)`` (kind 'unstable'/'marginal')."""
+    low, high = _modal.spectrum_bounds(operators)
+    if not model.has_delay:
+        ends = np.array([low, high])
+        scale = max(abs(model.b) + abs(model.c) + abs(model.beta) * high, high, 1e-300)
+        worst = min(float(np.min(q)) for q in _hurwitz_quantities(model, ends))
+        if worst > MARGINAL_RTOL * scale:
+            return None
+        kind = 'unstable' if worst < -MARGINAL_RTOL * scale else 'marginal'
+        return kind, (f"the formation is {'unstable' if kind == 'unstable' else 'marginally stable'}"
+                      f" (a Routh-Hurwitz quantity of its modes is {worst:.3g} at the ends "
+                      f"of the spectrum [{low:.6g}, {high:.6g}] of L_p)")
+    count, lam = _modal.spectrum_maximum(
+        operators, lambda x: delayed_unstable_roots(model, x).astype(float),
+        enumerate_max=DELAY_ENUMERATE_MAX)
+    if count > 0:
+        return 'unstable', (f"the formation is unstable: the mode lambda={lam:.6g} of L_p has "
+                            f"{int(count)} roots in the right half-plane (argument principle "
+                            f"on chi(jw, lambda), delay h={model.delay:g})")
+    return None
+
+
+def _winding(values):
+    """Total phase change along the rows of `values` and the largest single step."""
+    phase = np.angle(values)
+    steps = np.diff(phase, axis=-1)
+    steps = (steps + np.pi) % (2 * np.pi) - np.pi
+    return steps.sum(axis=-1), np.max(np.abs(steps), axis=-1)
+
+
+def delayed_unstable_roots(model, lam):
+    """Roots of ``chi(., lambda)`` in the open right half-plane, per ``lambda`` (argument
+    principle, see the module docstring); ``inf`` where a root is on the imaginary axis."""
+    lam = np.atleast_1d(np.asarray(lam, dtype=float))
+    kv = np.abs(model.b) + np.abs(model.c) + np.abs(model.beta) * lam
+    # |chi - (tau s + 1)(s + 1)^2| <= 2 tau w^2 + (tau + 2 + kv) w + 1 + lam, against
+    # |(tau s + 1)(s + 1)^2| >= max(1, tau w)(1 + w^2): the ratio is within 1/2 of 1 beyond
+    # w_end, where the phase can no longer wind.
+    w_end = np.full(lam.size, 1.0)
+    for _ in range(200):
+        bound = (2 * model.tau * w_end ** 2 + (model.tau + 2 + kv) * w_end + 1 + lam) / (
+            np.maximum(1.0, model.tau * w_end) * (1 + w_end ** 2))
+        if np.all(bound <= 0.5):
+            break
+        w_end = np.where(bound > 0.5, 2 * w_end, w_end)
+    K = int(max(DELAY_MIN_POINTS, math.ceil(float(np.max(w_end)) * model.delay
+                                            / (2 * np.pi) * DELAY_POINTS_PER_PERIOD)))
+    while True:
+        w = np.linspace(0.0, 1.0, K)[None, :] * w_end[:, None]
+        s = 1j * w
+        ratio = model.value(s, lam[:, None]) / ((model.tau * s + 1) * (s + 1) ** 2)
+        total, largest = _winding(ratio)
+        if np.all(largest < np.pi / 2) or K >= DELAY_MAX_POINTS:
+            break
+        K *= 4
+    total -= np.angle(ratio[:, -1])     # from w_end to infinity the phase returns to 0
+    count = np.rint(-total / np.pi)
+    on_axis = np.min(np.abs(ratio), axis=1) == 0
+    return np.where(on_axis | (largest >= np.pi / 2), np.inf, np.maximum(count, 0))
+
+
+def general_stability(f):
+    """None when the general model `f` is stable, else ``(kind, message)``."""
+    N = f.N
+    if f.delay is None:
+        A = f.state_matrix().toarray()
+        poles = la.eigvals(A)
+        scale = max(float(np.abs(A).sum(axis=1).max()), 1e-300)
+        worst = poles[np.argmax(poles.real)]
+        if worst.real < -MARGINAL_RTOL * scale:
+            return None
+        kind = 'unstable' if worst.real > MARGINAL_RTOL * scale else 'marginal'
+        return kind, (f"the formation is {'unstable' if kind == 'unstable' else 'marginally stable'}"
+                      f" (pole {worst.real:.6g}{worst.imag:+.6g}j of its state matrix)")
+    # det M(j w) / prod_i (tau_i j w + 1)(j w + 1)^2: the argument principle, dense.
+    from ._dynamics import stiffness
+    tau = np.zeros(N) if f.lag_times is None else np.asarray(f.lag_times, dtype=float)
+    Lp = f.laplacian
+    kp = float(np.abs(Lp).sum(axis=1).max())
+    Lv = f.velocity_laplacian
+    kv = float(np.max(f.damping)) + (0.0 if Lv is None else float(np.abs(Lv).sum(axis=1).max()))
+    # Per vehicle, |M_ii - d_i| <= 2 tau_i w^2 + (tau_i + 2) w + 1 and the off-diagonal
+    # Gershgorin radius k_p + w k_v: past w_end every Gershgorin disc of the scaled M stays
+    # within 1/2 of 1, so det does not wind.
+    w_end = 1.0
+    for _ in range(200):
+        bound = (2 * tau * w_end ** 2 + (tau + 2 + 2 * kv) * w_end + 1 + 2 * kp) / (
+            np.maximum(1.0, tau * w_end) * (1 + w_end ** 2))
+        if np.all(bound <= 0.5):
+            break
+        w_end *= 2
+    K = int(max(DELAY_MIN_POINTS // 4, math.ceil(w_end * f.delay / (2 * np.pi) * 16)))
+    K = min(K, 1 << 14)
+    w = np.linspace(0.0, w_end, K)
+    phases = np.empty(K)
+    for i, wi in enumerate(w):
+        s = 1j * wi
+        M = stiffness(f, s).toarray()
+        M /= ((tau * s + 1) * (s + 1) ** 2)[:, None]
+        sign, _ = np.linalg.slogdet(M)
+        if sign == 0:
+            return 'marginal', f"det M(jw) vanishes at w = {wi:.6g}: a pole on the axis"
+        phases[i] = np.angle(sign)
+    steps = (np.diff(phases) + np.pi) % (2 * np.pi) - np.pi
+    if np.max(np.abs(steps)) >= np.pi / 2:
+        return 'unknown', ("its stability could not be established (the phase of det M(jw) "
+                           "turns too fast for the frequency grid)")
+    total = steps.sum() - phases[-1]
+    count = int(round(-total / np.pi))
+    if count > 0:
+        return 'unstable', (f"the formation is unstable ({count} roots of det M(s) in the "
+                            f"right half-plane, argument principle, delay h={f.delay:g})")
+    return None
+
+
+# -- H-infinity -----------------------------------------------------------------------------
+def structured_hinf(f, model, velocity):
+    """``(gain, frequency, certified)`` of a structured formation (see the module docstring)."""
+    operators = f.axis_operators()
+    if model.has_delay:
+        peak = lambda lam: delayed_mode_peaks(model, lam, velocity)
+        gain, lam = _modal.spectrum_maximum(operators, lambda x: peak(x)[0],
+                                            enumerate_max=DELAY_ENUMERATE_MAX)
+        frequency = float(peak(np.array([lam]))[1][0])
+        return float(gain), frequency, False
+    peak = lambda lam: mode_peaks(model, lam, velocity)
+    gain, lam = _modal.spectrum_maximum(operators, lambda x: peak(x)[0])
+    frequency = float(peak(np.array([lam]))[1][0])
+    return float(gain), frequency, True
+
+
+def _norm2_bound(matrix):
+    """``sqrt(||X||_1 ||X||_inf) >= ||X||_2``."""
+    if matrix is None:
+        return 0.0
+    absolute = abs(matrix)
+    return float(np.sqrt(absolute.sum(axis=0).max() * absolute.sum(axis=1).max()))
+
+
+def general_hinf(m, tol, scan_points):
+    """``(gain, frequency, certified)`` by the frequency search on ``M(j w)``."""
+    f = m.formation
+    N = f.N
+    dense = N <= DENSE_VEHICLES
+    response = _peaksearch.ModelResponse(f, m.inputs, m.outputs, m.velocity, rng=m.rng,
+                                         explicit_max=_limits.NORM_EXPLICIT_MAX_SIGNALS,
+                                         dense=dense)
+    g0 = response(0.0, accurate=False, derivative=False)[0]
+    kp = _norm2_bound(f.laplacian)
+    kv = float(np.max(np.abs(f.damping))) + _norm2_bound(f.velocity_laplacian)
+    w_high = float(_peaksearch.model_frequency_bound(kp, kv, g0, m.velocity)) if g0 > 0 \
+        else 1.0
+    candidates = []
+    if 3 * N <= _limits.DENSE_MAX_STATES and N <= 4 * DENSE_VEHICLES:
+        pade = 4 if f.delay is not None else None
+        poles = la.eigvals(f.state_matrix(pade_order=pade).toarray())
+        candidates.append(np.abs(poles.imag))
+    if f.delay is not None:
+        step = np.pi / (8 * f.delay)
+        count = int(min(w_high / step, 4000))
+        candidates.append(np.linspace(0.0, w_high, count + 1)[1:])
+    candidates = np.concatenate(candidates) if candidates else np.array([])
+    positive = candidates[candidates > 0]
+    w_low = min(float(positive.min()) / 10, w_high * 1e-4) if positive.size else w_high * 1e-5
+    if scan_points is None:
+        scan_points = _peaksearch.default_scan(N, dense)
+    level_set = None
+    states = len(f.state_kinds if hasattr(f, 'state_kinds') else ()) or None
+    if f.delay is None and 3 * N <= _limits.NORM_CERTIFY_MAX_STATES:
+        A = f.state_matrix().toarray()
+        n_states = A.shape[0]
+        inputs, outputs = m.vehicles()
+        B = np.zeros((n_states, inputs.size))
+        B[N + inputs, np.arange(inputs.size)] = 1.0
+        rows = outputs.size * (2 if m.velocity else 1)
+        C = np.zeros((rows, n_states))
+        C[np.arange(outputs.size), outputs] = 1.0
+        if m.velocity:
+            C[outputs.size + np.arange(outputs.size), N + outputs] = 1.0
+        w0 = math.sqrt(max(kp, 1e-300))
+        level_set = _peaksearch.StateLevelSet(A, B, C, w0, kp)
+    del states
+    return _peaksearch.maximize(response, candidates, w_low, w_high, scan_points, tol,
+                                level_set)
+
+
+# -- H2 -------------------------------------------------------------------------------------
+def mode_h2_squared(model, lam, velocity):
+    """``(position, velocity)`` per-mode H2^2 arrays of a delay-free structured mode."""
+    lam = np.asarray(lam, dtype=float)
+    a = model.b + model.c + model.beta * lam
+    tau = model.tau
+    if tau == 0:
+        position = 1.0 / (2.0 * a * lam)
+        speed = 1.0 / (2.0 * a) if velocity else np.zeros_like(lam)
+    else:
+        gap = a - tau * lam
+        position = (1.0 + tau * tau * lam) / (2.0 * lam * gap)
+        speed = (1.0 + tau * a) / (2.0 * gap) if velocity else np.zeros_like(lam)
+    return position, speed
+
+
+def structured_h2_squared(f, model, velocity, chunk=1 << 22):
+    """``(position, velocity)`` parts of ``||G_we||_2^2`` (one coordinate): the exact sum over
+    the Kronecker spectrum, blocked over the last two axes."""
+    from .sysnorm import _axis_spectrum, _uniform_axis_spectrum
+    operators = f.axis_operators()
+    N = math.prod(int(op.size) for op in operators)
+    if N > H2_MAX_TERMS:
+        raise FormationTooLargeError(
+            f"the exact structured H2 sum has N = {N} terms, more than H2_MAX_TERMS="
+            f"{H2_MAX_TERMS}; h2norm(f)**2 / N, the per-vehicle variance, can be computed on "
+            "a smaller formation")
+    too_long = [int(op.size) for op in operators
+                if op.size > _limits.H2_SPECTRUM_MAX_LENGTH and _uniform_axis_spectrum(op) is None]
+    if too_long:
+        raise FormationTooLargeError(
+            f"an axis of {too_long[0]} vehicles without uniform gains would need its full "
+            f"O(n^2) spectrum, more than H2_SPECTRUM_MAX_LENGTH={_limits.H2_SPECTRUM_MAX_LENGTH}")
+    spectra = []
+    for op in operators:
+        closed = _uniform_axis_spectrum(op) if op.size > 8 else None
+        spectra.append(np.sort(closed) if closed is not None else _axis_spectrum(op))
+    if len(spectra) == 1:
+        position, speed = mode_h2_squared(model, spectra[0], velocity)
+        return math.fsum(position.tolist()), math.fsum(np.atleast_1d(speed).tolist())
+    *head, second, last = spectra
+    rows = max(chunk // last.size, 1)
+    total_p = total_v = 0.0
+    for index in np.ndindex(*[len(v) for v in head]):
+        shift = sum(float(v[i]) for v, i in zip(head, index))
+        for start in range(0, second.size, rows):
+            block = (second[start:start + rows] + shift)[:, None] + last[None, :]
+            position, speed = mode_h2_squared(model, block, velocity)
+            total_p += float(np.sum(position))
+            total_v += float(np.sum(speed))
+    return total_p, total_v
+
+
+def lyapunov_h2_squared(m):
+    """``(position, velocity)`` parts of ``||G_we||_2^2`` (one coordinate), dense Gramian."""
+    f = m.formation
+    N = f.N
+    A = f.state_matrix().toarray()
+    n_states = A.shape[0]
+    if n_states > _limits.DENSE_MAX_STATES:
+        raise FormationTooLargeError(
+            f"method='lyapunov' needs a dense {n_states} x {n_states} state matrix, more than "
+            f"DENSE_MAX_STATES={_limits.DENSE_MAX_STATES}")
+    inputs, outputs = m.vehicles()
+    B = np.zeros((n_states, inputs.size))
+    B[N + inputs, np.arange(inputs.size)] = 1.0
+    P = la.solve_continuous_lyapunov(A, -B @ B.T)
+    diagonal = np.diag(P)
+    position = float(np.sum(diagonal[outputs]))
+    velocity = float(np.sum(diagonal[N + outputs])) if m.velocity else 0.0
+    return position, velocity
+
+
+def warn_unstable(verdict, norm):
+    kind, message = verdict
+    if kind == 'unknown':
+        warnings.warn(f"{message}; the value returned is the peak of the gain over the "
+                      f"frequency axis, the {norm} norm only if the system is stable",
+                      UserWarning, stacklevel=4)
+        return False
+    warnings.warn(f"{message}: its {norm} norm is reported as inf", UserWarning, stacklevel=4)
+    return True
