@@ -130,6 +130,38 @@ def _mode_polys(model, lam, velocity):
     return p, q
 
 
+def _mode_ratio(model, lam, x, velocity):
+    """``p(x) / q(x)`` with ``q`` as a sum of squares: near a sharp resonance both squares
+    are small and the expanded polynomial would cancel."""
+    a = model.b + model.c + model.beta * lam
+    tau = model.tau
+    with np.errstate(divide='ignore', invalid='ignore'):
+        q = (lam - x) ** 2 + x * (a - tau * x) ** 2
+        p = (1.0 + tau * tau * x) * ((1.0 + x) if velocity else 1.0)
+        g = p / q
+    return np.where(np.isfinite(g), g, np.inf)
+
+
+def _newton_step(model, lam, x, velocity):
+    """One Newton step on ``d log(p/q) / dx`` in the factored (cancellation-free) form."""
+    a = model.b + model.c + model.beta * lam
+    tau = model.tau
+    r, t = lam - x, a - tau * x
+    q = r * r + x * t * t
+    dq = -2.0 * r + t * t - 2.0 * tau * x * t
+    d2q = 2.0 - 6.0 * tau * t + 2.0 * tau * tau * x
+    lagged = tau * tau / (1.0 + tau * tau * x)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        dh = lagged - dq / q
+        d2h = -lagged ** 2 - d2q / q + (dq / q) ** 2
+        if velocity:
+            dh = dh + 1.0 / (1.0 + x)
+            d2h = d2h - 1.0 / (1.0 + x) ** 2
+        step = dh / d2h
+    ok = np.isfinite(step) & (d2h < 0)
+    return np.clip(np.where(ok, x - step, x), 0.0, None)
+
+
 def mode_peaks(model, lam, velocity):
     """``(gain, frequency)`` arrays: the delay-free per-mode peak for each ``lambda``."""
     lam = np.atleast_1d(np.asarray(lam, dtype=float))
@@ -148,23 +180,17 @@ def mode_peaks(model, lam, velocity):
             index = np.arange(degree - 1)
             companion[..., index + 1, index] = 1.0
         roots = np.linalg.eigvals(companion)
-        dr = _poly_der(r)
         for k in range(degree):
-            # Every real x >= 0 gives a lower bound; near-real roots are the critical points.
-            z = np.where(np.abs(roots[..., k].imag) <= 1e-6 * (1 + np.abs(roots[..., k])),
-                         roots[..., k].real, 0.0)
-            z = np.clip(z, 0.0, None)
+            # Every real x >= 0 gives a lower bound, so the real parts of all roots are
+            # tried (a real critical point can come out of the companion matrix as a
+            # slightly complex pair) and polished by Newton on the accurate ratio.
+            z = np.clip(roots[..., k].real, 0.0, None)
             x.append(z)
-            for _ in range(2):
-                slope = _poly_val(dr, z)
-                step = np.where(slope != 0, _poly_val(r, z) / np.where(slope != 0, slope, 1.0),
-                                0.0)
-                z = np.clip(z - step, 0.0, None)
+            for _ in range(3):
+                z = _newton_step(model, lam, z, velocity)
                 x.append(z)
     x = np.stack(x, axis=-1)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        g = _poly_val(p[..., None, :], x) / _poly_val(q[..., None, :], x)
-    g = np.where(np.isfinite(g), g, np.inf)
+    g = _mode_ratio(model, lam[..., None], x, velocity)
     best = np.argmax(g, axis=-1)
     take = np.take_along_axis
     gain = np.sqrt(take(g, best[..., None], axis=-1)[..., 0])
@@ -330,28 +356,60 @@ def general_stability(f):
         if np.all(bound <= 0.5):
             break
         w_end *= 2
-    K = int(max(DELAY_MIN_POINTS // 4, math.ceil(w_end * f.delay / (2 * np.pi) * 16)))
-    K = min(K, 1 << 14)
-    w = np.linspace(0.0, w_end, K)
-    phases = np.empty(K)
-    for i, wi in enumerate(w):
-        s = 1j * wi
-        M = stiffness(f, s).toarray()
-        M /= ((tau * s + 1) * (s + 1) ** 2)[:, None]
-        sign, _ = np.linalg.slogdet(M)
-        if sign == 0:
-            return 'marginal', f"det M(jw) vanishes at w = {wi:.6g}: a pole on the axis"
-        phases[i] = np.angle(sign)
-    steps = (np.diff(phases) + np.pi) % (2 * np.pi) - np.pi
-    if np.max(np.abs(steps)) >= np.pi / 2:
-        return 'unknown', ("its stability could not be established (the phase of det M(jw) "
-                           "turns too fast for the frequency grid)")
+    if N > 4 * DENSE_VEHICLES:
+        raise MethodNotApplicableError(
+            f"the stability of a delay formation that does not decouple is established by the "
+            f"argument principle on the dense det M(jw), up to {4 * DENSE_VEHICLES} vehicles; "
+            f"this one has N={N}")
+    K = int(max(DELAY_MIN_POINTS, math.ceil(w_end * f.delay / (2 * np.pi)
+                                            * DELAY_POINTS_PER_PERIOD)))
+    while True:
+        w = np.linspace(0.0, w_end, K)
+        phases = _det_phases(f, w, tau)
+        if phases is None:
+            return 'marginal', "det M(jw) vanishes on the imaginary axis: a pole on the axis"
+        steps = (np.diff(phases) + np.pi) % (2 * np.pi) - np.pi
+        if np.max(np.abs(steps)) < np.pi / 2:
+            break
+        if K >= DELAY_MAX_POINTS:
+            return 'unknown', ("its stability could not be established (the phase of "
+                               "det M(jw) turns too fast for the frequency grid)")
+        K *= 4
     total = steps.sum() - phases[-1]
     count = int(round(-total / np.pi))
     if count > 0:
         return 'unstable', (f"the formation is unstable ({count} roots of det M(s) in the "
                             f"right half-plane, argument principle, delay h={f.delay:g})")
     return None
+
+
+def _det_phases(f, w, tau, block_bytes=1 << 26):
+    """The phase of ``det M(j w) / prod_i (tau_i j w + 1)(j w + 1)^2`` at each `w` (dense,
+    batched), or None where it vanishes."""
+    N = f.N
+    Lp = f.laplacian.toarray()
+    Lv = np.zeros((N, N)) if f.velocity_laplacian is None else f.velocity_laplacian.toarray()
+    b = np.asarray(f.damping, dtype=float)
+    rows = max(1, block_bytes // (16 * N * N))
+    phases = np.empty(w.size)
+    index = np.arange(N)
+    for start in range(0, w.size, rows):
+        s = 1j * w[start:start + rows, None, None]
+        e = np.exp(-s * f.delay)
+        relative = Lp + s * Lv
+        if f.delay_on == 'relative':
+            M = e * relative
+            M[:, index, index] += s[:, :, 0] * b
+        else:
+            M = e * relative
+            M[:, index, index] += (e * s)[:, :, 0] * b
+        M[:, index, index] += (s * s)[:, :, 0] * (1.0 + tau * s[:, :, 0])
+        M /= ((tau * s[:, :, 0] + 1) * (s[:, :, 0] + 1) ** 2)[:, :, None]
+        sign, _ = np.linalg.slogdet(M)
+        if np.any(sign == 0):
+            return None
+        phases[start:start + rows] = np.angle(sign)
+    return phases
 
 
 # -- H-infinity -----------------------------------------------------------------------------

@@ -639,6 +639,26 @@ class ModelResponse(Response):
         self.tau = np.zeros(formation.N) if tau is None else np.asarray(tau, dtype=float)
         self.damping_vector = np.asarray(formation.damping, dtype=float)
         self.Lv = formation.velocity_laplacian
+        if dense:
+            self.Lp_dense = formation.laplacian.toarray()
+            self.Lv_dense = None if self.Lv is None else self.Lv.toarray()
+
+    def _dense_stiffness(self, s):
+        """``M(s)`` as a dense array (the sparse assembly costs more than the LU here)."""
+        f = self.formation
+        relative = self.Lp_dense.astype(complex)
+        if self.Lv_dense is not None:
+            relative = relative + s * self.Lv_dense
+        e = 1.0 if f.delay is None else np.exp(-s * f.delay)
+        index = np.arange(self.n)
+        if f.delay_on == 'relative':
+            M = e * relative
+            M[index, index] += s * self.damping_vector
+        else:
+            M = e * relative
+            M[index, index] += e * s * self.damping_vector
+        M[index, index] += s * s * (1.0 + self.tau * s)
+        return M
 
     def stiffness_derivative(self, s):
         """``dM/ds`` (sparse CSC) at one complex `s`."""
@@ -661,13 +681,12 @@ class ModelResponse(Response):
 
     def _factorised(self, w):
         from ._dynamics import stiffness
-        M = stiffness(self.formation, 1j * w)
         if self.dense:
-            factors = la.lu_factor(M.toarray(), check_finite=False)
+            factors = la.lu_factor(self._dense_stiffness(1j * w), check_finite=False)
             return (lambda x: la.lu_solve(factors, x, check_finite=False),
                     lambda x: la.lu_solve(factors, x, trans=2, check_finite=False))
-        lu = spla.splu(M, permc_spec='MMD_AT_PLUS_A', diag_pivot_thresh=0.1,
-                       options={'SymmetricMode': True})
+        lu = spla.splu(stiffness(self.formation, 1j * w), permc_spec='MMD_AT_PLUS_A',
+                       diag_pivot_thresh=0.1, options={'SymmetricMode': True})
         return (lambda x: lu.solve(np.ascontiguousarray(x)),
                 lambda x: lu.solve(np.ascontiguousarray(x), trans='H'))
 
