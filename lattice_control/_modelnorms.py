@@ -255,28 +255,38 @@ def delayed_mode_peaks(model, lam, velocity):
 
 
 # -- stability ------------------------------------------------------------------------------
-def _hurwitz_quantities(model, lam):
-    """The Routh-Hurwitz quantities of a delay-free mode (all positive iff stable)."""
-    a = model.b + model.c + model.beta * lam
-    quantities = [lam, a]
+def _hurwitz_quantities(model):
+    """The Routh-Hurwitz quantities of a delay-free mode as ``(q0, q1)``: ``q0 + q1 lambda``
+    (all positive iff the mode is stable)."""
+    a = (model.b + model.c, model.beta)
+    quantities = [(0.0, 1.0), a]
     if model.tau > 0:
-        quantities.append(a - model.tau * lam)
+        quantities.append((a[0], a[1] - model.tau))
     return quantities
 
 
 def structured_stability(model, operators):
-    """None when every mode is stable, else ``(kind, message)`` (kind 'unstable'/'marginal')."""
+    """None when every mode is stable, else ``(kind, message)`` (kind 'unstable'/'marginal').
+
+    A Hurwitz quantity ``q0 + q1 lambda`` counts as zero (marginal) when it is within
+    ``MARGINAL_RTOL`` of its terms' size ``|q0| + |q1| lambda``: ``lambda_min`` itself is
+    relatively accurate, so a tiny but positive ``lambda`` is no cancellation.
+    """
     low, high = _modal.spectrum_bounds(operators)
     if not model.has_delay:
-        ends = np.array([low, high])
-        scale = max(abs(model.b) + abs(model.c) + abs(model.beta) * high, high, 1e-300)
-        worst = min(float(np.min(q)) for q in _hurwitz_quantities(model, ends))
-        if worst > MARGINAL_RTOL * scale:
+        worst, where = np.inf, None
+        for q0, q1 in _hurwitz_quantities(model):
+            for lam in (low, high):
+                size = abs(q0) + abs(q1) * lam
+                value = (q0 + q1 * lam) / size if size > 0 else 0.0
+                if value < worst:
+                    worst, where = value, (q0 + q1 * lam, lam)
+        if worst > MARGINAL_RTOL:
             return None
-        kind = 'unstable' if worst < -MARGINAL_RTOL * scale else 'marginal'
+        kind = 'unstable' if worst < -MARGINAL_RTOL else 'marginal'
         return kind, (f"the formation is {'unstable' if kind == 'unstable' else 'marginally stable'}"
-                      f" (a Routh-Hurwitz quantity of its modes is {worst:.3g} at the ends "
-                      f"of the spectrum [{low:.6g}, {high:.6g}] of L_p)")
+                      f" (a Routh-Hurwitz quantity of its mode lambda={where[1]:.6g} is "
+                      f"{where[0]:.3g}; the spectrum of L_p is [{low:.6g}, {high:.6g}])")
     count, lam = _modal.spectrum_maximum(
         operators, lambda x: delayed_unstable_roots(model, x).astype(float),
         enumerate_max=DELAY_ENUMERATE_MAX)
@@ -425,7 +435,11 @@ def structured_hinf(f, model, velocity):
     peak = lambda lam: mode_peaks(model, lam, velocity)
     gain, lam = _modal.spectrum_maximum(operators, lambda x: peak(x)[0])
     frequency = float(peak(np.array([lam]))[1][0])
-    return float(gain), frequency, True
+    # Certified when every eigenvalue was enumerated (each per-mode peak is certified by
+    # the roots of its derivative); a sampled spectrum is exact only where the sampling
+    # resolves the per-mode peak as a function of lambda.
+    enumerated = math.prod(op.size for op in operators) <= _modal.ENUMERATE_MAX
+    return float(gain), frequency, enumerated
 
 
 def _norm2_bound(matrix):

@@ -24,7 +24,8 @@ from .formulas import asymmetric_margin_limit, hinf_growth_rate
 from .stability import stability_margin
 from .sysnorm import h2norm, hinfnorm
 
-__all__ = ['Law', 'LiteratureStudy', 'bounded_margin_study', 'coherence_study',
+__all__ = ['Law', 'LiteratureStudy', 'bounded_margin_study', 'coherence_relative_study',
+           'coherence_study',
            'watson_integral', 'DEFAULT', 'FULL', 'TINY']
 
 
@@ -99,7 +100,10 @@ class LiteratureStudy:
 DEFAULT = {'bounded_lengths': [11, 21, 31, 41], 'bounded_slycot_max': 31,
            'coherence_sides': {1: [10, 100, 1000, 10 ** 4, 10 ** 5, 10 ** 6],
                                2: [30, 100, 300, 1000, 3000, 10 ** 4],
-                               3: [10, 20, 40, 80, 160, 320]}}
+                               3: [10, 20, 40, 80, 160, 320]},
+           'coherence_relative_sides': {1: [10, 100, 1000, 10 ** 4, 10 ** 5],
+                                        2: [30, 100, 300, 1000],
+                                        3: [10, 20, 40, 80, 100]}}
 #: Larger sizes (``--full``): the norm as long as it stays accurate (certified), the
 #: variance up to ``N = 10^9`` in 2-D and 3-D (``10^7`` in 1-D, whose exact value is also
 #: the closed form ``(N + 1)/(4 k0 b0)``).
@@ -110,7 +114,8 @@ FULL = {'bounded_lengths': [21, 41, 61, 71, 81, 91, 101, 121],
                             3: [10, 20, 40, 80, 160, 320, 464, 1000]}}
 #: Test sizes.
 TINY = {'bounded_lengths': [11, 16, 21], 'bounded_slycot_max': 11,
-        'coherence_sides': {1: [10, 30, 100], 2: [6, 12, 24], 3: [4, 6, 8]}}
+        'coherence_sides': {1: [10, 30, 100], 2: [6, 12, 24], 3: [4, 6, 8]},
+        'coherence_relative_sides': {1: [10, 30, 100], 2: [6, 12, 24], 3: [4, 6, 8]}}
 
 
 def _fit_linear(x, y, tail=3):
@@ -364,4 +369,80 @@ def coherence_study(sides=None, *, k0=0.01, b0=0.5):
         "a relative quantity there) and V approaches Watson's W/(4 k0 b0) = "
         f"{limit3:.5g} from above, {study.laws[3].relative_difference:+.2%} off at N = "
         f"{int(N3[-1])}: the finite-size excess decays like N^(-1/3).")
+    return study
+
+
+def coherence_relative_study(sides=None, *, k0=0.01, bv=0.5):
+    """Per-vehicle variance ``||G_we||_2^2 / N`` for D = 1, 2, 3 with relative velocity
+    feedback only (``velocity='relative'``, no absolute damping).
+
+    Bamieh, Jovanovic, Mitra and Patterson (IEEE TAC 2012, arXiv 1112.4011) show that with
+    relative velocity feedback the coherence is worse: the variance per vehicle grows like
+    ``N^3`` in 1-D, ``N`` in 2-D and ``N^(1/3)`` in 3-D (bounded only from D = 5 on).  Here
+    the velocity gains equal ``bv / k0`` times the position gains, so every mode
+    ``1 / (s^2 + (bv / k0) lambda s + lambda)`` has ``H2^2 = k0 / (2 bv lambda^2)`` and
+
+        V = (1/N) sum_k k0 / (2 bv lambda_k^2) = k0 trace(L^{-2}) / (2 bv N).
+
+    Exponents: the modes of a side-``n`` lattice are ``lambda ~ k0 pi^2 |m|^2 / n^2`` over
+    wavenumbers ``m`` in ``{1..n}^D``, so ``sum 1/lambda^2 ~ n^4 sum_m |m|^(-4) / k0^2``,
+    where ``sum |m|^(-4)`` over ``|m| <= n`` converges for ``D < 4``: ``V ~ n^(4 - D) =
+    N^((4 - D) / D)``, exponents 3, 1 and 1/3.  In 1-D exactly (grounded platoon,
+    ``(L^{-1})_ij = min(i, j) / k0``): ``V = (n + 1)(n^2 + n + 1) / (12 k0 bv)``.  The values
+    are exact: ``h2norm``'s per-mode sum over the Kronecker spectrum.
+
+    Parameters
+    ----------
+    sides : dict, optional
+        D -> list of ``n`` (default :data:`DEFAULT`'s ``'coherence_relative_sides'``).
+    k0, bv : float
+
+    Returns
+    -------
+    LiteratureStudy
+        Series ``'N, {D}D'`` and ``'V, {D}D'`` for D = 1, 2, 3.
+
+    Examples
+    --------
+    >>> import lattice_control.literature as lit
+    >>> study = lit.coherence_relative_study({1: [10, 30, 100], 2: [6, 12, 24], 3: [4, 6, 8]})
+    >>> n = 100
+    >>> closed = (n + 1) * (n * n + n + 1) / (12 * 0.01 * 0.5)
+    >>> bool(abs(study.series['V, 1D'][-1] / closed - 1) < 1e-12)
+    True
+    """
+    sides = DEFAULT['coherence_relative_sides'] if sides is None else sides
+    study = LiteratureStudy(
+        'coherence_relative',
+        'Coherence with relative velocity feedback: per-vehicle variance against dimension',
+        'Bamieh, Jovanovic, Mitra and Patterson, IEEE TAC 2012, arXiv 1112.4011',
+        {'k0': k0, 'bv': bv, 'velocity': 'relative',
+         'lattices': '(n + 1) x n x ... x n, Assumption 2',
+         'n': {D: list(values) for D, values in sides.items()}})
+    for D in (1, 2, 3):
+        sizes, values = [], []
+        for n in sides[D]:
+            formation = lattice_formation((n + 1,) + (n,) * (D - 1), k0=k0, b0=bv,
+                                          velocity='relative')
+            sizes.append(formation.N)
+            values.append(float(h2norm(formation, method='structured')) ** 2 / formation.N)
+        study.series[f'N, {D}D'] = np.array(sizes, dtype=float)
+        study.series[f'V, {D}D'] = np.array(values)
+    for D, exponent in ((1, 3.0), (2, 1.0), (3, 1.0 / 3.0)):
+        N, V = study.series[f'N, {D}D'], study.series[f'V, {D}D']
+        study.laws.append(Law(f'{D}D', f'V ~ N^{exponent:.3g} (Bamieh et al., relative '
+                                       'velocity feedback)',
+                              'slope of log V against log N', exponent,
+                              fitted_slope(N, V, tail=3), N[-3:].astype(int).tolist()))
+    study.comparisons = [_row(law) for law in study.laws]
+    n1 = study.series['N, 1D']
+    closed = (n1 + 1) * (n1 * n1 + n1 + 1) / (12 * k0 * bv)
+    study.checks.append(
+        f"1-D against the closed form (n + 1)(n^2 + n + 1)/(12 k0 bv): largest relative "
+        f"difference {np.max(np.abs(study.series['V, 1D'] / closed - 1)):.2e}")
+    study.notes.append(
+        "Relative velocity feedback raises every exponent against absolute damping (1, log, "
+        "bounded): the low modes are damped only in proportion to lambda, so each carries "
+        "1/lambda^2 instead of 1/lambda.  The fitted 3-D slope approaches 1/3 as the "
+        "finite-size terms decay.")
     return study

@@ -380,12 +380,35 @@ def test_large_structured_formations():
     f = lc.lattice_formation((1000, 1000, 1000), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3,
                              lag=0.2)
     result = lc.hinfnorm(f)
-    assert result.method == 'structured' and result.certified
+    # Each per-mode peak is certified, the maximum over the sampled spectrum is not.
+    assert result.method == 'structured' and result.certified is False
     # x1+ references ground axis 0 only; the other axes are free (least eigenvalue 0), so
     # lambda_min is that of the 1-D axis, from a dense eigvalsh.
     axis = lc.lattice_formation((1000,), k0=1.0, b0=0.5)
-    lam = float(la.eigvalsh(axis.laplacian.toarray())[0])
+    L = axis.laplacian
+    lam = float(la.eigvalsh_tridiagonal(L.diagonal(), L.diagonal(1), select='i',
+                                        select_range=(0, 0))[0])
     s = 1j * np.linspace(0, 2, 200001)
     gain = np.abs((0.2 * s + 1) / (0.2 * s ** 3 + s ** 2 + (0.5 + 0.3 * lam) * s + lam))
     assert result.gain == pytest.approx(gain.max(), rel=1e-6)
     assert result.gain >= gain.max() * (1 - 1e-12)
+
+
+def test_coherence_relative_study():
+    """Relative velocity feedback: the 1-D closed form (n + 1)(n^2 + n + 1)/(12 k0 bv) from
+    (L^{-1})_ij = min(i, j)/k0, and the exponents 3, 1, 1/3 of Bamieh et al."""
+    import lattice_control.literature as lit
+    study = lit.coherence_relative_study({1: [100, 1000, 10 ** 4], 2: [30, 100, 300],
+                                          3: [10, 20, 40]}, k0=0.5, bv=2.0)
+    n = study.series['N, 1D']
+    closed = (n + 1) * (n * n + n + 1) / (12 * 0.5 * 2.0)
+    np.testing.assert_allclose(study.series['V, 1D'], closed, rtol=1e-12)
+    fitted = {law.name: law.fitted for law in study.laws}
+    assert fitted['1D'] == pytest.approx(3.0, abs=0.01)
+    assert fitted['2D'] == pytest.approx(1.0, abs=0.05)
+    assert fitted['3D'] == pytest.approx(1 / 3, abs=0.1)
+    # Against the modal sum done here: V = k0 trace(L^-2) / (2 bv N) on a small 2-D lattice.
+    f = lc.lattice_formation((7, 6), k0=0.5, b0=2.0, velocity='relative')
+    lam = la.eigvalsh(f.laplacian.toarray())
+    assert float(lc.h2norm(f)) ** 2 == pytest.approx(np.sum(0.5 / (2 * 2.0 * lam ** 2)),
+                                                       rel=1e-12)
