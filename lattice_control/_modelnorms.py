@@ -54,7 +54,7 @@ import numpy as np
 import scipy.linalg as la
 
 from . import _limits, _modal, _peaksearch, _separable
-from ._dynamics import modal_model, pade_blocks  # noqa: F401  (pade_blocks: documented)
+from ._dynamics import modal_model, state_kinds as _state_kinds
 from .exceptions import FormationTooLargeError, MethodNotApplicableError
 
 __all__ = []
@@ -336,13 +336,29 @@ def delayed_unstable_roots(model, lam):
     return np.where(on_axis | (largest >= np.pi / 2), np.inf, np.maximum(count, 0))
 
 
-def general_stability(f):
-    """None when the general model `f` is stable, else ``(kind, message)``."""
+def state_poles(f, pade_order=None):
+    """The eigenvalues of the dense state matrix (one BLAS thread: small dense problems are
+    slower multithreaded on a shared machine), and its row-sum norm."""
+    from ._threads import single_threaded_blas
+    A = f.state_matrix(pade_order=pade_order).toarray()
+    with single_threaded_blas():
+        poles = la.eigvals(A, overwrite_a=False, check_finite=False)
+    return poles, float(np.abs(A).sum(axis=1).max())
+
+
+def general_stability(f, poles=None):
+    """None when the general model `f` is stable, else ``(kind, message)``; `poles` are
+    :func:`state_poles` when already computed."""
     N = f.N
     if f.delay is None:
-        A = f.state_matrix().toarray()
-        poles = la.eigvals(A)
-        scale = max(float(np.abs(A).sum(axis=1).max()), 1e-300)
+        states = len(_state_kinds(f)) * N
+        if states > _limits.DENSE_MAX_STATES:
+            raise MethodNotApplicableError(
+                f"the stability of a formation that does not decouple is established by the "
+                f"dense eigenvalues of its state matrix, up to DENSE_MAX_STATES="
+                f"{_limits.DENSE_MAX_STATES} states; this one has {states}")
+        poles, scale = state_poles(f) if poles is None else poles
+        scale = max(scale, 1e-300)
         worst = poles[np.argmax(poles.real)]
         if worst.real < -MARGINAL_RTOL * scale:
             return None
@@ -450,24 +466,26 @@ def _norm2_bound(matrix):
     return float(np.sqrt(absolute.sum(axis=0).max() * absolute.sum(axis=1).max()))
 
 
-def general_hinf(m, tol, scan_points):
-    """``(gain, frequency, certified)`` by the frequency search on ``M(j w)``."""
+def general_hinf(m, tol, scan_points, poles=None):
+    """``(gain, frequency, certified)`` by the frequency search on ``M(j w)``; `poles` as
+    :func:`general_stability`."""
     f = m.formation
     N = f.N
     dense = N <= DENSE_VEHICLES
-    response = _peaksearch.ModelResponse(f, m.inputs, m.outputs, m.velocity, rng=m.rng,
-                                         explicit_max=_limits.NORM_EXPLICIT_MAX_SIGNALS,
-                                         dense=dense)
+    # A dense system forms its restricted transfer explicitly (SVD), as DenseResponse does.
+    response = _peaksearch.ModelResponse(
+        f, m.inputs, m.outputs, m.velocity, rng=m.rng,
+        explicit_max=N if dense else _limits.NORM_EXPLICIT_MAX_SIGNALS, dense=dense)
     g0 = response(0.0, accurate=False, derivative=False)[0]
     kp = _norm2_bound(f.laplacian)
     kv = float(np.max(np.abs(f.damping))) + _norm2_bound(f.velocity_laplacian)
     w_high = float(_peaksearch.model_frequency_bound(kp, kv, g0, m.velocity)) if g0 > 0 \
         else 1.0
     candidates = []
-    if 3 * N <= _limits.DENSE_MAX_STATES and N <= 4 * DENSE_VEHICLES:
-        pade = 4 if f.delay is not None else None
-        poles = la.eigvals(f.state_matrix(pade_order=pade).toarray())
-        candidates.append(np.abs(poles.imag))
+    if poles is None and N <= 4 * DENSE_VEHICLES:
+        poles = state_poles(f, 4 if f.delay is not None else None)
+    if poles is not None:
+        candidates.append(np.abs(poles[0].imag))
     if f.delay is not None:
         step = np.pi / (8 * f.delay)
         count = int(min(w_high / step, 4000))
@@ -478,7 +496,6 @@ def general_hinf(m, tol, scan_points):
     if scan_points is None:
         scan_points = _peaksearch.default_scan(N, dense)
     level_set = None
-    states = len(f.state_kinds if hasattr(f, 'state_kinds') else ()) or None
     if f.delay is None and 3 * N <= _limits.NORM_CERTIFY_MAX_STATES:
         A = f.state_matrix().toarray()
         n_states = A.shape[0]
@@ -492,7 +509,6 @@ def general_hinf(m, tol, scan_points):
             C[outputs.size + np.arange(outputs.size), N + outputs] = 1.0
         w0 = math.sqrt(max(kp, 1e-300))
         level_set = _peaksearch.StateLevelSet(A, B, C, w0, kp)
-    del states
     return _peaksearch.maximize(response, candidates, w_low, w_high, scan_points, tol,
                                 level_set)
 

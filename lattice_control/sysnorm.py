@@ -161,6 +161,41 @@ growth builds up (``eps ||A|| ||G||`` of its Hamiltonian test) and costs ``O(n^3
 ``n = 160`` after 270 s, above the 1e-10 asked beyond that.  The certificate (level sets)
 fails beyond ``n = 80`` at ``rho = 1.155`` (``certified=False``) though the values stay exact.
 
+Follow-up models (relative velocity feedback, actuator lag, delays)
+-------------------------------------------------------------------
+Every formation that is not the paper's model (:attr:`Formation.is_classic` False) branches,
+before anything above that assumes ``A = [[0, I], [-L, -diag(b)]]``, into
+:mod:`lattice_control._modelnorms`, where ``G_we(s) = C_o M(s)^{-1} n(s) B_d`` with the
+``M(s)`` and ``n(s) = tau s + 1`` of :mod:`lattice_control._dynamics`:
+
+* ``'structured'`` (modes decouple, ``L_p`` symmetric, every vehicle disturbed and
+  observed): ``max_lambda sup_w |n / chi(j w, lambda)|`` over the Kronecker spectrum
+  (:func:`lattice_control._modal.spectrum_maximum`).  Without delay each per-mode peak is
+  at ``w = 0`` or a real root of ``d|chi|^2/dw``-type polynomial of degree at most 4 (all
+  evaluated, so certified when the spectrum is enumerated, up to 2e6 eigenvalues); 10^6
+  vehicles in seconds, 10^9 by the sampled spectrum.  With a delay ``e^{-jwh}`` is exact,
+  on a grid of at least 64 points per period ``2 pi / h`` up to a proven bound, refined by
+  golden-section search (not certified).  Stability: Routh-Hurwitz at the spectrum's ends
+  (delay-free; the Hurwitz quantities are linear in ``lambda``) or the argument principle
+  per mode (delays).
+* ``'sparse'`` (any model, moderate ``N``): the frequency search of this module's sparse
+  method on ``M(j w)`` (:class:`lattice_control._peaksearch.ModelResponse`; dense LU up to
+  200 vehicles), the state matrix's poles (its order-4 Pade approximation's with a delay)
+  as candidates, a linear grid of spacing ``pi / (8 h)`` with a delay; delay-free results
+  of up to ``_CERTIFY_MAX_STATES`` states certified by the Hamiltonian level set of the
+  state-space model.  Stability: dense eigenvalues of the state matrix, or the argument
+  principle on the dense ``det M(j w)`` with a delay (up to 800 vehicles).
+* ``'slycot'``: AB13DD on the ``StateSpace`` of :func:`lattice_control.formation_to_ss`;
+  refused for a delay (the exact methods above apply; a ``StateSpace`` built with
+  ``pade_order`` is analysed as the finite system it is).
+
+H2: ``'structured'`` sums the per-mode ``||n / chi||_2^2`` in closed form (``1/(2 a lambda)``,
+``(1 + tau^2 lambda) / (2 lambda (a - tau lambda))``, ``a = b + c + beta lambda``; velocity
+parts ``1/(2 a)``, ``(1 + tau a)/(2 (a - tau lambda))``) over the whole Kronecker spectrum;
+``'lyapunov'`` / ``'slycot'`` take the dense state-space model.  With a delay the H2 norm is
+refused (the exact value is an integral over frequency; the Pade ``StateSpace`` gives an
+approximation).
+
 H2 norm (:func:`h2norm`)
 ------------------------
 For symmetric ``L`` and uniform ``b`` each mode ``q_i`` of ``L`` is the scalar system
@@ -801,6 +836,9 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwa
     ArithmeticError
         When SLICOT fails with ``method='slycot'`` (lightly damped formations, ``b0 <=
         1e-6``); the message names the package's methods, which apply.
+    lattice_control.MethodNotApplicableError
+        For ``method='slycot'`` on a formation with a delay (no finite state space; the
+        message names the exact methods and the Pade ``StateSpace``).
 
     Warns
     -----
@@ -865,6 +903,20 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwa
     >>> bool(np.isclose(result.gain, ct.linfnorm(sys, 1e-12)[0], rtol=1e-9))
     True
 
+    Relative velocity feedback with actuator lag (structured per-mode peaks) against
+    AB13DD on the state space, and an exact delay against a fine Pade approximation:
+
+    >>> f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, lag=0.2)
+    >>> result = lc.hinfnorm(f)
+    >>> result.method, result.certified
+    ('structured', True)
+    >>> bool(np.isclose(result.gain, ct.linfnorm(lc.formation_to_ss(f), 1e-12)[0], rtol=1e-9))
+    True
+    >>> f = lc.lattice_formation((4, 3), k0=1.0, b0=0.8, velocity='relative', delay=0.1)
+    >>> pade = lc.formation_to_ss(f, pade_order=8)
+    >>> bool(np.isclose(lc.hinfnorm(f).gain, ct.linfnorm(pade, 1e-12)[0], rtol=1e-6))
+    True
+
     Theorem 2 mistuning on a million vehicles (structured case (b), no N-sized arrays):
 
     >>> f = lc.lattice_formation((1001, 1000), k0=0.01, b0=0.05, eps=0.001)
@@ -927,10 +979,13 @@ def _model_hinf(m, method, tol, scan_points):
             "pade_order=...)) gives the norm of a Pade approximation")
     if method == 'auto':
         method = 'sparse' if isinstance(model, str) else 'structured'
+    poles = None
     if method == 'structured':
         verdict = _modelnorms.structured_stability(model, f.axis_operators())
     else:
-        verdict = _modelnorms.general_stability(f)
+        if f.delay is None and len(_dynamics.state_kinds(f)) * f.N <= _limits.DENSE_MAX_STATES:
+            poles = _modelnorms.state_poles(f)
+        verdict = _modelnorms.general_stability(f, poles)
     if verdict is not None and _modelnorms.warn_unstable(verdict, 'H-infinity'):
         return HinfNorm(np.inf, 0.0, method)
     if method == 'slycot':
@@ -939,7 +994,7 @@ def _model_hinf(m, method, tol, scan_points):
     if method == 'structured':
         gain, frequency, certified = _modelnorms.structured_hinf(f, model, m.velocity)
     else:
-        gain, frequency, certified = _modelnorms.general_hinf(m, tol, scan_points)
+        gain, frequency, certified = _modelnorms.general_hinf(m, tol, scan_points, poles)
     return HinfNorm(gain, frequency, method, certified=certified)
 
 
@@ -1347,7 +1402,9 @@ def h2norm(sys, method='auto', *, tol=1e-10, **kwargs):
         non-symmetric axis with every vehicle disturbed and observed);
         ``'lyapunov'``: the controllability Gramian of the dense model
         (``scipy.linalg.solve_continuous_lyapunov``, ``O(N^3)``); ``'slycot'``:
-        ``ct.norm(sys, 2)`` on the dense model.  ``'auto'`` takes the first that applies;
+        ``ct.norm(sys, 2)`` on the dense model.  For the follow-up models (relative
+        velocity feedback, lag) ``'structured'`` is the per-mode closed form summed over the
+        spectrum (module docstring); a delay is refused.  ``'auto'`` takes the first that applies;
         foreign systems use ``'slycot'``.  ``'exact'``, ``'modal'`` and ``'closed_form'``
         are aliases of ``'structured'``.
     tol : float, optional
@@ -1401,6 +1458,12 @@ def h2norm(sys, method='auto', *, tol=1e-10, **kwargs):
     True
     >>> h2.method
     'structured'
+
+    Relative velocity feedback with lag: the per-mode closed form against python-control:
+
+    >>> f = lc.lattice_formation((5, 4), k0=1.0, b0=0.4, velocity='relative', lag=0.1)
+    >>> bool(np.isclose(lc.h2norm(f), ct.norm(lc.formation_to_ss(f), 2), rtol=1e-9))
+    True
     """
     check_keywords(kwargs)
     method = check_method(method, _H2_METHODS)

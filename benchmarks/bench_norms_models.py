@@ -1,0 +1,60 @@
+"""Benchmarks of the H-infinity and H2 norms of the follow-up models (relative velocity
+feedback, actuator lag, delays) against python-control.
+
+Run with ``asv run --python=same --quick -b NormsModels`` from ``benchmarks/``.  The
+``ct.norm`` rows (slycot AB13DD / Lyapunov on the dense ``StateSpace``) sit in the same
+parameter grids where a dense model exists, so ratios read off one run.
+"""
+
+import control as ct
+
+import lattice_control as lc
+
+MODEL = dict(k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, lag=0.2)
+
+
+class NormsModelsStructured:
+    """Structured mixed velocity feedback with lag on an (n+1) x n lattice: N = 10^6 (all
+    modes enumerated), and 10^9 on a cube (sampled spectrum)."""
+
+    params = [['hinf 1e6', 'hinf 1e9', 'hinf 1e6 delay', 'h2 1e6']]
+    param_names = ['case']
+    timeout = 300
+
+    def setup(self, case):
+        delay = {'delay': 0.1} if 'delay' in case else {}
+        model = dict(MODEL, **delay)
+        if 'delay' in case:
+            model.pop('lag')
+        shape = (1000, 1000, 1000) if '1e9' in case else (1001, 1000)
+        self.formation = lc.lattice_formation(shape, **model)
+
+    def time_norm(self, case):
+        if case.startswith('h2'):
+            lc.h2norm(self.formation)
+        else:
+            lc.hinfnorm(self.formation)
+
+
+class NormsModelsGeneral:
+    """Velocity gains mistuned apart from the position gains (no modal decoupling): the
+    frequency search on M(jw), and slycot on the dense StateSpace (delay-free)."""
+
+    params = [[(10, 10), (30, 30), (60, 60)], ['sparse', 'slycot', 'sparse delay']]
+    param_names = ['shape', 'method']
+    timeout = 600
+
+    def setup(self, shape, method):
+        delay = {'delay': 0.1} if 'delay' in method else {}
+        self.formation = lc.lattice_formation(shape, k0=1.0, b0=0.5, velocity='mixed',
+                                              bv0=0.3, eps_v=0.1, **delay)
+        if method == 'slycot':
+            if self.formation.N > 400:
+                raise NotImplementedError("the dense AB13DD baseline is run up to 400 vehicles")
+            self.sys = lc.formation_to_ss(self.formation)
+
+    def time_hinfnorm(self, shape, method):
+        if method == 'slycot':
+            ct.linfnorm(self.sys, 1e-10)
+        else:
+            lc.hinfnorm(self.formation, method='sparse')
