@@ -38,9 +38,12 @@ class NormsModelsStructured:
 
 class NormsModelsGeneral:
     """Velocity gains mistuned apart from the position gains (no modal decoupling): the
-    frequency search on M(jw), and slycot on the dense StateSpace (delay-free)."""
+    frequency search on M(jw), and slycot on the dense StateSpace (delay-free).  N = 870
+    (30 x 30) is the largest general delay-free size within a minute (33 s on a loaded
+    2-core machine, against 217 s at N = 1980, dominated by the dense eigenvalues that
+    establish stability)."""
 
-    params = [[(10, 10), (30, 30), (60, 60)], ['sparse', 'slycot', 'sparse delay']]
+    params = [[(8, 8), (20, 20), (30, 30)], ['sparse', 'slycot', 'sparse delay']]
     param_names = ['shape', 'method']
     timeout = 600
 
@@ -48,6 +51,9 @@ class NormsModelsGeneral:
         delay = {'delay': 0.1} if 'delay' in method else {}
         self.formation = lc.lattice_formation(shape, k0=1.0, b0=0.5, velocity='mixed',
                                               bv0=0.3, eps_v=0.1, **delay)
+        if 'delay' in method and self.formation.N > 64:
+            raise NotImplementedError("the delayed general search establishes stability up "
+                                      "to 64 vehicles")
         if method == 'slycot':
             if self.formation.N > 400:
                 raise NotImplementedError("the dense AB13DD baseline is run up to 400 vehicles")

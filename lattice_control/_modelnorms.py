@@ -73,6 +73,9 @@ GOLDEN_STEPS = 64
 DENSE_VEHICLES = _limits.NORM_DENSE_VEHICLES
 #: A Hurwitz quantity (or a pole's real part) within this fraction of the scale is zero.
 MARGINAL_RTOL = 1e-10
+#: Delay formations that do not decouple: the argument principle on ``det M(j w)`` (dense)
+#: establishes stability up to this many vehicles.
+DELAY_STABILITY_VEHICLES = 64
 #: The exact structured H2 sum refuses beyond this many terms.
 H2_MAX_TERMS = 2_000_000_000
 
@@ -382,11 +385,14 @@ def general_stability(f, poles=None):
         if np.all(bound <= 0.5):
             break
         w_end *= 2
-    if N > 4 * DENSE_VEHICLES:
+    if N > DELAY_STABILITY_VEHICLES:
         raise MethodNotApplicableError(
-            f"the stability of a delay formation that does not decouple is established by the "
-            f"argument principle on the dense det M(jw), up to {4 * DENSE_VEHICLES} vehicles; "
-            f"this one has N={N}")
+            f"the stability of a delay formation whose modes do not decouple is established "
+            f"by the argument principle on the dense det M(jw), up to "
+            f"DELAY_STABILITY_VEHICLES={DELAY_STABILITY_VEHICLES} vehicles (the phase of det "
+            f"winds with every mode, so the frequency grid grows with N); this one has N={N}. "
+            "ct.linfnorm(lc.formation_to_ss(f, pade_order=...)) after checking its poles gives "
+            "the norm of a Pade approximation")
     K = int(max(DELAY_MIN_POINTS, math.ceil(w_end * f.delay / (2 * np.pi)
                                             * DELAY_POINTS_PER_PERIOD)))
     while True:

@@ -184,7 +184,7 @@ before anything above that assumes ``A = [[0, I], [-L, -diag(b)]]``, into
   as candidates, a linear grid of spacing ``pi / (8 h)`` with a delay; delay-free results
   of up to ``_CERTIFY_MAX_STATES`` states certified by the Hamiltonian level set of the
   state-space model.  Stability: dense eigenvalues of the state matrix, or the argument
-  principle on the dense ``det M(j w)`` with a delay (up to 800 vehicles).
+  principle on the dense ``det M(j w)`` with a delay (up to 64 vehicles).
 * ``'slycot'``: AB13DD on the ``StateSpace`` of :func:`lattice_control.formation_to_ss`;
   refused for a delay (the exact methods above apply; a ``StateSpace`` built with
   ``pade_order`` is analysed as the finite system it is).
