@@ -20,7 +20,8 @@ Structured (``modal_model`` is not None, every axis symmetric: ``L_p`` symmetric
   (:func:`lattice_control._peaksearch.model_frequency_bound`: above it the gain is below
   ``1 / lambda``, its value at ``w = 0``), at least :data:`DELAY_POINTS_PER_PERIOD` points per
   period ``2 pi / h`` of the delay factor and :data:`DELAY_MIN_POINTS` in all, its best local
-  maxima refined by golden-section search.  Not certified: a resonance narrower than the
+  maxima refined by golden-section search (:data:`DELAY_SAMPLES` points of the spectrum's
+  interval beyond :data:`DELAY_ENUMERATE_MAX` eigenvalues).  Not certified: a resonance narrower than the
   grid step between two grid points can be missed.
 * The maximum over the spectrum is :func:`lattice_control._modal.spectrum_maximum` (all
   eigenvalues up to ``2e6``, else the sampled interior maxima and their nearest Kronecker
@@ -62,11 +63,13 @@ __all__ = []
 #: Grid points per period ``2 pi / h`` of the delay factor in the delayed per-mode search.
 DELAY_POINTS_PER_PERIOD = 64
 #: Least number of grid points of the delayed per-mode search.
-DELAY_MIN_POINTS = 2048
+DELAY_MIN_POINTS = 1024
 #: Most grid points per mode (the per-mode search refuses beyond).
 DELAY_MAX_POINTS = 1 << 17
-#: Delayed structured formations with more eigenvalues are sampled (see the module docstring).
+#: Delayed structured formations with more eigenvalues are sampled (see the module docstring)
+#: at this many points of the spectrum's interval.
 DELAY_ENUMERATE_MAX = 4096
+DELAY_SAMPLES = 1025
 #: Golden-section steps refining a delayed per-mode peak (bracket shrinks by 0.618 each).
 GOLDEN_STEPS = 64
 #: General models: dense LU and state matrices up to this many vehicles.
@@ -292,7 +295,7 @@ def structured_stability(model, operators):
                       f"{where[0]:.3g}; the spectrum of L_p is [{low:.6g}, {high:.6g}])")
     count, lam = _modal.spectrum_maximum(
         operators, lambda x: delayed_unstable_roots(model, x).astype(float),
-        enumerate_max=DELAY_ENUMERATE_MAX)
+        enumerate_max=DELAY_ENUMERATE_MAX, samples=DELAY_SAMPLES)
     if count > 0:
         return 'unstable', (f"the formation is unstable: the mode lambda={lam:.6g} of L_p has "
                             f"{int(count)} roots in the right half-plane (argument principle "
@@ -451,7 +454,8 @@ def structured_hinf(f, model, velocity):
     if model.has_delay:
         peak = lambda lam: delayed_mode_peaks(model, lam, velocity)
         gain, lam = _modal.spectrum_maximum(operators, lambda x: peak(x)[0],
-                                            enumerate_max=DELAY_ENUMERATE_MAX)
+                                            enumerate_max=DELAY_ENUMERATE_MAX,
+                                            samples=DELAY_SAMPLES)
         frequency = float(peak(np.array([lam]))[1][0])
         return float(gain), frequency, False
     peak = lambda lam: mode_peaks(model, lam, velocity)

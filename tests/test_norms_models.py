@@ -412,3 +412,50 @@ def test_coherence_relative_study():
     lam = la.eigvalsh(f.laplacian.toarray())
     assert float(lc.h2norm(f)) ** 2 == pytest.approx(np.sum(0.5 / (2 * 2.0 * lam ** 2)),
                                                        rel=1e-12)
+
+
+def test_subsets_velocity_outputs_and_copies_against_slycot():
+    """Disturbance/output subsets (which break the modal structure: the sparse search),
+    velocity outputs and D_s copies, against AB13DD and a Lyapunov solve on the A
+    assembled here."""
+    rng = np.random.default_rng(99)
+    for case in range(CASES // 4):
+        f = (structured_formation if case % 2 else general_formation)(rng)
+        A, B, C = assembled(f, velocity=True)
+        if stable_or_skip(A) <= 0:
+            continue
+        N = f.N
+        inputs = np.sort(rng.choice(N, size=int(rng.integers(1, N + 1)), replace=False))
+        outputs = np.sort(rng.choice(N, size=int(rng.integers(1, N + 1)), replace=False))
+        sys = lc.formation_to_ss(f, disturbance_vehicles=inputs, output_vehicles=outputs,
+                                 velocity_outputs=True, spatial_dim=2)
+        rows = np.concatenate([outputs, N + outputs])
+        Bs, Cs = B[:, inputs], C[rows]
+        reference = ct.ss(A, Bs, Cs, np.zeros((rows.size, inputs.size)))
+        assert lc.hinfnorm(sys).gain == pytest.approx(ct.linfnorm(reference, 1e-12)[0],
+                                                       rel=1e-8), (case, f)
+        P = la.solve_continuous_lyapunov(A, -Bs @ Bs.T)
+        # Two independent coordinates: the squared H2 norm doubles.
+        assert lc.h2norm(sys) == pytest.approx(np.sqrt(2 * np.trace(Cs @ P @ Cs.T)), rel=1e-8)
+
+
+def test_general_delay_refused_beyond_its_size():
+    f = lc.lattice_formation((9, 9), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, eps_v=0.1,
+                             delay=0.1)
+    with pytest.raises(MethodNotApplicableError, match="DELAY_STABILITY_VEHICLES=64"):
+        lc.hinfnorm(f)
+
+
+def test_structured_delay_million_vehicles():
+    """A million-vehicle delayed formation (sampled spectrum) against the per-mode peak at
+    lambda_min on a dense frequency grid."""
+    f = lc.lattice_formation((1001, 1000), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3,
+                             delay=0.1)
+    result = lc.hinfnorm(f)
+    assert result.method == 'structured'
+    L = lc.lattice_formation((1001,), k0=1.0, b0=0.5).laplacian
+    lam = float(la.eigvalsh_tridiagonal(L.diagonal(), L.diagonal(1), select='i',
+                                        select_range=(0, 0))[0])
+    s = 1j * np.linspace(0, 3, 300001)
+    gain = np.abs(1 / (s * s + 0.5 * s + np.exp(-0.1 * s) * lam * (1 + 0.3 * s)))
+    assert result.gain == pytest.approx(gain.max(), rel=1e-9)
