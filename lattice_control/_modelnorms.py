@@ -372,7 +372,6 @@ def general_stability(f, poles=None):
         return kind, (f"the formation is {'unstable' if kind == 'unstable' else 'marginally stable'}"
                       f" (pole {worst.real:.6g}{worst.imag:+.6g}j of its state matrix)")
     # det M(j w) / prod_i (tau_i j w + 1)(j w + 1)^2: the argument principle, dense.
-    from ._dynamics import stiffness
     tau = np.zeros(N) if f.lag_times is None else np.asarray(f.lag_times, dtype=float)
     Lp = f.laplacian
     kp = float(np.abs(Lp).sum(axis=1).max())

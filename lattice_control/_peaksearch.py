@@ -662,7 +662,6 @@ class ModelResponse(Response):
 
     def stiffness_derivative(self, s):
         """``dM/ds`` (sparse CSC) at one complex `s`."""
-        from ._dynamics import stiffness
         f = self.formation
         N = f.N
         inertia = 3.0 * self.tau * s * s + 2.0 * s

@@ -989,7 +989,13 @@ def _model_hinf(m, method, tol, scan_points):
     if verdict is not None and _modelnorms.warn_unstable(verdict, 'H-infinity'):
         return HinfNorm(np.inf, 0.0, method)
     if method == 'slycot':
-        gpeak, fpeak = _slycot_hinf(m, 'model', tol, verdict)
+        from slycot.exceptions import SlycotArithmeticError
+        try:
+            gpeak, fpeak = ct.linfnorm(m.state_space(), tol)
+        except SlycotArithmeticError as exc:
+            raise ArithmeticError(
+                f"method='slycot': SLICOT AB13DD failed on this formation "
+                f"({' '.join(str(exc).split())}); use method='sparse'") from exc
         return HinfNorm(gpeak, fpeak, 'slycot', certified=bool(np.isfinite(gpeak)))
     if method == 'structured':
         gain, frequency, certified = _modelnorms.structured_hinf(f, model, m.velocity)
@@ -1562,7 +1568,10 @@ def _model_h2(m, method):
     if verdict is not None and _modelnorms.warn_unstable(verdict, 'H2'):
         return float('inf'), method
     if method == 'slycot':
-        return _slycot_h2(m, None, verdict), method
+        # Stability is established above; python-control's own test only adds warnings.
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', UserWarning)
+            return float(ct.norm(m.state_space(), 2)), method
     if method == 'structured':
         position, velocity = _modelnorms.structured_h2_squared(f, model, m.velocity)
     else:
