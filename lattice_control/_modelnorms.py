@@ -15,7 +15,9 @@ Structured (``modal_model`` is not None, every axis symmetric: ``L_p`` symmetric
   ``|chi(j w)|^2 = q(x) = (lambda - x)^2 + x (a - tau x)^2`` and ``|n|^2 (1 + x)^v = p(x) =
   (1 + tau^2 x)(1 + x)^v``, so the peak of ``p / q`` over ``x >= 0`` is at ``x = 0`` or at a
   real root of the polynomial ``p' q - p q'`` (degree at most 4): all of them are evaluated
-  (batched companion eigenvalues, two Newton steps), which certifies the per-mode peak.
+  (batched companion eigenvalues, then three Newton steps on ``d log(p/q) / dx`` and the
+  ratio itself in the factored form above: near a sharp resonance both squares of ``q`` are
+  small and its expanded coefficients cancel), which certifies the per-mode peak.
 * Delayed per-mode peak: ``|n / chi|`` on a uniform grid of ``[0, w_hi(lambda)]``
   (:func:`lattice_control._peaksearch.model_frequency_bound`: above it the gain is below
   ``1 / lambda``, its value at ``w = 0``), at least :data:`DELAY_POINTS_PER_PERIOD` points per
@@ -37,7 +39,9 @@ ends of the spectrum decide.  A delayed mode is stable iff the winding number of
 ``chi(j w) / ((tau j w + 1)(j w + 1)^2)`` about 0 over ``w >= 0`` is zero (argument principle;
 the ratio tends to 1 in the closed right half-plane), tracked on the same grid (refined until
 no step turns the phase by more than ``pi / 2``).  General models: the dense eigenvalues of
-the state matrix (delay-free), or the same winding test on ``det M(j w)`` (delays, dense).
+the state matrix (delay-free), or the same winding test on ``det M(j w)`` (delays, dense, up
+to :data:`DELAY_STABILITY_VEHICLES` vehicles: the phase of the determinant winds with every
+mode, so its grid grows with ``N``; refused beyond).
 
 General (any model, moderate ``N``): the frequency-peak search of
 :func:`lattice_control._peaksearch.maximize` on
