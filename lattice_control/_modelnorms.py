@@ -31,7 +31,8 @@ Structured (``modal_model`` is not None, every axis symmetric: ``L_p`` symmetric
 * H2 of a delay-free mode (Astrom's table, checked against Lyapunov equations in the tests):
   ``1 / (2 a lambda)`` (quadratic) and ``(1 + tau^2 lambda) / (2 lambda (a - tau lambda))``
   (cubic) for positions, ``1 / (2 a)`` and ``(1 + tau a) / (2 (a - tau lambda))`` for
-  velocities; summed over the whole Kronecker spectrum, blocked (no N-sized array).
+  velocities; summed over the whole Kronecker spectrum, blocked (no N-sized array).  With a
+  delay: :func:`delayed_h2_squared`, adaptive quadrature of the exact per-mode response.
 
 Stability.  A structured delay-free mode is stable iff (Routh-Hurwitz) ``lambda > 0`` and
 ``a > 0`` (quadratic), and also ``a > tau lambda`` (cubic): linear in ``lambda``, so the two
@@ -577,6 +578,40 @@ def structured_h2_squared(f, model, velocity, chunk=1 << 22):
             total_p += float(np.sum(position))
             total_v += float(np.sum(speed))
     return total_p, total_v
+
+
+def delayed_h2_squared(f, model, tol):
+    """``(||G_we||_2^2, error bound)`` of a structured delayed formation (one coordinate):
+    ``sum_lambda (1 / pi) int_0^inf |n(j w) / chi(j w, lambda)|^2 dw`` by adaptive quadrature
+    (:func:`scipy.integrate.quad_vec`, vectorised over the modes, split at the bound of
+    :func:`lattice_control._peaksearch.model_frequency_bound` with the per-mode peak
+    frequencies as break points).  Every eigenvalue is enumerated, so at most
+    :data:`DELAY_ENUMERATE_MAX` of them."""
+    from scipy.integrate import quad_vec
+    operators = f.axis_operators()
+    count = math.prod(int(op.size) for op in operators)
+    if count > DELAY_ENUMERATE_MAX:
+        raise MethodNotApplicableError(
+            f"h2norm of a delayed formation integrates every mode's |G(jw)|^2, up to "
+            f"DELAY_ENUMERATE_MAX={DELAY_ENUMERATE_MAX} modes; this one has N={count}. "
+            "ct.norm(lc.formation_to_ss(f, pade_order=...), 2) gives the H2 norm of a Pade "
+            "approximation")
+    lam = _modal.all_sums([_modal.axis_spectrum(op) for op in operators])
+    _, peaks = delayed_mode_peaks(model, lam, False)
+    kv = np.abs(model.b) + np.abs(model.c) + np.abs(model.beta) * lam
+    w_end = float(np.max(_peaksearch.model_frequency_bound(lam, kv, 1.0 / lam, False)))
+    integrand = lambda w: np.abs(model.transfer(1j * w, lam)) ** 2 / np.pi
+    breaks = np.unique(peaks[(peaks > 0) & (peaks < w_end)])
+    if breaks.size > 200:
+        breaks = breaks[np.linspace(0, breaks.size - 1, 200).astype(int)]
+    rtol = max(tol, 1e-13)
+    body, body_error = quad_vec(integrand, 0.0, w_end, epsrel=rtol, norm='max',
+                                points=breaks.tolist() or None, limit=20000)
+    tail, tail_error = quad_vec(integrand, w_end, np.inf, epsrel=rtol, norm='max',
+                                limit=20000)
+    # quad_vec bounds the largest error of a mode ('max'): N times it bounds the sum's.
+    return (math.fsum(body.tolist()) + math.fsum(tail.tolist()),
+            lam.size * (body_error + tail_error))
 
 
 def lyapunov_h2_squared(m):

@@ -192,9 +192,11 @@ before anything above that assumes ``A = [[0, I], [-L, -diag(b)]]``, into
 H2: ``'structured'`` sums the per-mode ``||n / chi||_2^2`` in closed form (``1/(2 a lambda)``,
 ``(1 + tau^2 lambda) / (2 lambda (a - tau lambda))``, ``a = b + c + beta lambda``; velocity
 parts ``1/(2 a)``, ``(1 + tau a)/(2 (a - tau lambda))``) over the whole Kronecker spectrum;
-``'lyapunov'`` / ``'slycot'`` take the dense state-space model.  With a delay the H2 norm is
-refused (the exact value is an integral over frequency; the Pade ``StateSpace`` gives an
-approximation).
+``'lyapunov'`` / ``'slycot'`` take the dense state-space model.  With a delay the exact
+``sum_lambda (1/pi) int_0^inf |n / chi(j w, lambda)|^2 dw`` of a structured formation is
+integrated by adaptive quadrature (``scipy.integrate.quad_vec``, vectorised over the modes,
+up to 4096 of them; a warning when its error bound exceeds ``tol``); other delayed
+formations are refused (the Pade ``StateSpace`` gives an approximation).
 
 H2 norm (:func:`h2norm`)
 ------------------------
@@ -1410,7 +1412,8 @@ def h2norm(sys, method='auto', *, tol=1e-10, **kwargs):
         (``scipy.linalg.solve_continuous_lyapunov``, ``O(N^3)``); ``'slycot'``:
         ``ct.norm(sys, 2)`` on the dense model.  For the follow-up models (relative
         velocity feedback, lag) ``'structured'`` is the per-mode closed form summed over the
-        spectrum (module docstring); a delay is refused.  ``'auto'`` takes the first that applies;
+        spectrum (module docstring), and with a delay the quadrature of the exact
+        frequency response (structured formations only).  ``'auto'`` takes the first that applies;
         foreign systems use ``'slycot'``.  ``'exact'``, ``'modal'`` and ``'closed_form'``
         are aliases of ``'structured'``.
     tol : float, optional
@@ -1474,11 +1477,11 @@ def h2norm(sys, method='auto', *, tol=1e-10, **kwargs):
     check_keywords(kwargs)
     method = check_method(method, _H2_METHODS)
     check_tol(tol)
-    value, used = _h2norm(sys, method)
+    value, used = _h2norm(sys, method, tol)
     return H2Norm(value, method=used)
 
 
-def _h2norm(sys, method):
+def _h2norm(sys, method, tol=1e-10):
     """``(value, method used)`` of :func:`h2norm`."""
     m = _model(sys)
     if m.foreign:
@@ -1493,7 +1496,7 @@ def _h2norm(sys, method):
     if m.empty:
         return 0.0, method if method != 'auto' else 'structured'
     if not m.formation.is_classic:
-        return _model_h2(m, method)
+        return _model_h2(m, method, tol)
     reason = _structured_h2_reason(m)
     N = m.formation.N
     if method == 'auto' and reason is not None and 2 * N > _limits.DENSE_MAX_STATES:
@@ -1540,16 +1543,27 @@ def _h2norm(sys, method):
     return float(np.sqrt(position + velocity)), method
 
 
-def _model_h2(m, method):
+def _model_h2(m, method, tol):
     """``(value, method)`` of :func:`h2norm` for a formation that is not the paper's model."""
     f = m.formation
-    if f.delay is not None:
-        raise MethodNotApplicableError(
-            f"h2norm: a delay (h={f.delay:g}) has no finite state space, and the exact H2 "
-            "norm, the integral of ||G_we(jw)||_F^2 dw / (2 pi), is not implemented for it; "
-            "ct.norm(lc.formation_to_ss(f, pade_order=...), 2) gives the H2 norm of a Pade "
-            "approximation (converging as pade_order grows)")
     model = _modelnorms.structured_model(m)
+    if f.delay is not None:
+        if isinstance(model, str) or method not in ('auto', 'structured'):
+            reason = model if isinstance(model, str) else f"method={method!r} needs a state space"
+            raise MethodNotApplicableError(
+                f"h2norm: a delay (h={f.delay:g}) has no finite state space, and the exact H2 "
+                "norm, the integral of ||G_we(jw)||_F^2 dw / (2 pi), is computed only for "
+                f"structured formations (method='structured'), which this is not ({reason}); "
+                "ct.norm(lc.formation_to_ss(f, pade_order=...), 2) gives the H2 norm of a "
+                "Pade approximation (converging as pade_order grows)")
+        verdict = _modelnorms.structured_stability(model, f.axis_operators())
+        if verdict is not None and _modelnorms.warn_unstable(verdict, 'H2'):
+            return float('inf'), 'structured'
+        value, error = _modelnorms.delayed_h2_squared(f, model, tol)
+        if error > tol * value:
+            warnings.warn(f"h2norm: the quadrature's error bound {error:.2g} exceeds tol={tol:g} "
+                          f"relative to ||G_we||_2^2 = {value:.6g}", UserWarning, stacklevel=4)
+        return float(np.sqrt(value * m.spatial_dim)), 'structured'
     if method == 'structured' and isinstance(model, str):
         raise ValueError(f"method='structured' for h2norm does not apply: {model}; use "
                          "method='lyapunov'")

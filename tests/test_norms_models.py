@@ -364,8 +364,11 @@ def test_refusals():
     f = lc.lattice_formation((4,), k0=1.0, b0=0.8, velocity='relative', delay=0.1)
     with pytest.raises(MethodNotApplicableError, match="method='slycot' needs a finite state"):
         lc.hinfnorm(f, method='slycot')
-    with pytest.raises(MethodNotApplicableError, match="h2norm: a delay"):
-        lc.h2norm(f)
+    with pytest.raises(MethodNotApplicableError, match="h2norm: a delay .* which this is not"):
+        lc.h2norm(lc.lattice_formation((4,), k0=1.0, b0=0.8, eps=0.3, velocity='relative',
+                                       delay=0.1))
+    with pytest.raises(MethodNotApplicableError, match="h2norm: a delay .* needs a state"):
+        lc.h2norm(f, method='lyapunov')
     g = lc.lattice_formation((4,), k0=1.0, b0=0.8, eps=0.3, velocity='relative')
     with pytest.raises(ValueError, match="method='structured' does not apply: the modes do not"):
         lc.hinfnorm(g, method='structured')
@@ -459,3 +462,30 @@ def test_structured_delay_million_vehicles():
     s = 1j * np.linspace(0, 3, 300001)
     gain = np.abs(1 / (s * s + 0.5 * s + np.exp(-0.1 * s) * lam * (1 + 0.3 * s)))
     assert result.gain == pytest.approx(gain.max(), rel=1e-9)
+
+
+def test_delay_h2_against_quadrature_of_the_frequency_response():
+    """The exact H2 norm of a delayed structured formation against scipy's quad of
+    ||G_we(jw)||_F^2 / pi over [0, inf) on the transfer assembled here."""
+    from scipy.integrate import quad
+    rng = np.random.default_rng(31)
+    compared = 0
+    for case in range(30):
+        f = structured_formation(rng, delay=True)
+        if pade_abscissa(f) > -1e-3:
+            continue
+        frobenius = lambda w: float(np.sum(np.abs(transfer(f, [w])) ** 2)) / np.pi
+        peaks = np.linspace(0.0, 10.0, 41)[1:]
+        with warnings.catch_warnings():
+            # quad reports reaching rounding at epsrel=1e-12: the level asked of it.
+            warnings.simplefilter('ignore')
+            parts = [quad(frobenius, a, b, epsabs=0, epsrel=1e-12, limit=400)[0]
+                     for a, b in zip(np.concatenate([[0.0], peaks[:-1]]), peaks)]
+            parts.append(quad(frobenius, peaks[-1], np.inf, epsabs=0, epsrel=1e-12,
+                              limit=400)[0])
+        expected = np.sqrt(sum(parts))
+        h2 = norm_quietly(lc.h2norm, f)
+        assert h2 == pytest.approx(expected, rel=1e-8), (case, f)
+        assert h2.method == 'structured'
+        compared += 1
+    assert compared >= 10
