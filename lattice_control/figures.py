@@ -202,6 +202,21 @@ def _coherence(study):
     return figure
 
 
+def _coherence_relative(study):
+    figure, (ax,) = _figure()
+    for index, D in enumerate((1, 2, 3)):
+        N, V = study.series[f'N, {D}D'], study.series[f'V, {D}D']
+        ax.loglog(N, V, 'o-', color=f"C{index}", label=f"{D}D (exact)")
+        exponent = (4 - D) / D
+        ax.loglog(N, V[-1] * (N / N[-1]) ** exponent, ':', color=f"C{index}",
+                  label=f"{D}D: N^{exponent:.3g}")
+    ax.set_xlabel('number of vehicles $N$')
+    ax.set_ylabel('$\\|G_{we}\\|_2^2 / N$')
+    ax.grid(True, which='both', alpha=0.3)
+    ax.legend(fontsize='small')
+    return figure
+
+
 def _higher_order(study):
     figure, (ax,) = _figure()
     for index, D in enumerate((1, 2, 3)):
@@ -307,7 +322,7 @@ _DRAW = {'aspect_ratio': _aspect_ratio, 'eigenvalue_comparison': _eigenvalues,
          'disturbance': _disturbance, 'boundary': _boundary, 'large_scale': _large_scale,
          'bounded_margin': _bounded_margin, 'coherence': _coherence,
          'higher_order': _higher_order, 'delay_margin': _delay_margin,
-         'predecessor': _predecessor}
+         'predecessor': _predecessor, 'coherence_relative': _coherence_relative}
 
 
 def study_figure(study):

@@ -10,6 +10,7 @@ own, so that ``lattice-control reproduce`` draws and reports them; nothing here 
                              linear in the length (Hao and Barooah; Herman et al.)
 :func:`coherence_study`      per-vehicle variance ``||G_we||_2^2 / N`` against D
                              (Bamieh, Jovanovic, Mitra and Patterson)
+:func:`coherence_relative_study` the same with relative velocity feedback only
 :func:`higher_order_study`   critical size of lagged vehicles (Tegling, Bamieh, Sandberg)
 :func:`delay_margin_study`   the delay margin against N, D = 1, 2, 3
 :func:`predecessor_study`    first-to-last ``||G||_inf``: geometric in N under predecessor
@@ -28,7 +29,8 @@ from .formulas import asymmetric_margin_limit, hinf_growth_rate
 from .stability import stability_margin
 from .sysnorm import h2norm, hinfnorm
 
-__all__ = ['Law', 'LiteratureStudy', 'bounded_margin_study', 'coherence_study',
+__all__ = ['Law', 'LiteratureStudy', 'bounded_margin_study', 'coherence_relative_study',
+           'coherence_study',
            'higher_order_study', 'delay_margin_study',
            'watson_integral', 'DEFAULT', 'FULL', 'TINY']
 
@@ -815,3 +817,89 @@ def _predecessor_checks(study, lengths, width, k0, b0, k0_below, slycot_max, clo
             f"(control.linfnorm of the dense model) up to n = {largest}: largest relative "
             f"difference {worst:.2e} ({where}; AB13DD is backward stable only, and the "
             "first-to-last value matches rho^n / k0 to rounding)")
+
+
+# -- coherence with relative velocity feedback (Bamieh et al.) ---------------------------
+
+DEFAULT['coherence_relative_sides'] = {1: [10, 100, 1000, 10 ** 4, 10 ** 5],
+                                       2: [30, 100, 300, 1000], 3: [10, 20, 40, 80, 100]}
+FULL['coherence_relative_sides'] = {1: [10, 100, 1000, 10 ** 4, 10 ** 5, 10 ** 6],
+                                    2: [30, 100, 300, 1000, 3000],
+                                    3: [10, 20, 40, 80, 160, 320]}
+TINY['coherence_relative_sides'] = {1: [10, 30, 100], 2: [6, 12, 24], 3: [4, 6, 8]}
+
+
+def coherence_relative_study(sides=None, *, k0=0.01, bv=0.5):
+    """Per-vehicle variance ``||G_we||_2^2 / N`` for D = 1, 2, 3 with relative velocity
+    feedback only (``velocity='relative'``, no absolute damping).
+
+    Bamieh, Jovanovic, Mitra and Patterson (IEEE TAC 2012, arXiv 1112.4011) show that with
+    relative velocity feedback the coherence is worse: the variance per vehicle grows like
+    ``N^3`` in 1-D, ``N`` in 2-D and ``N^(1/3)`` in 3-D (bounded only from D = 5 on).  Here
+    the velocity gains equal ``bv / k0`` times the position gains, so every mode
+    ``1 / (s^2 + (bv / k0) lambda s + lambda)`` has ``H2^2 = k0 / (2 bv lambda^2)`` and
+
+        V = (1/N) sum_k k0 / (2 bv lambda_k^2) = k0 trace(L^{-2}) / (2 bv N).
+
+    Exponents: the modes of a side-``n`` lattice are ``lambda ~ k0 pi^2 |m|^2 / n^2`` over
+    wavenumbers ``m`` in ``{1..n}^D``, so ``sum 1/lambda^2 ~ n^4 sum_m |m|^(-4) / k0^2``,
+    where ``sum |m|^(-4)`` over ``|m| <= n`` converges for ``D < 4``: ``V ~ n^(4 - D) =
+    N^((4 - D) / D)``, exponents 3, 1 and 1/3.  In 1-D exactly (grounded platoon,
+    ``(L^{-1})_ij = min(i, j) / k0``): ``V = (n + 1)(n^2 + n + 1) / (12 k0 bv)``.  The values
+    are exact: ``h2norm``'s per-mode sum over the Kronecker spectrum.
+
+    Parameters
+    ----------
+    sides : dict, optional
+        D -> list of ``n`` (default :data:`DEFAULT`'s ``'coherence_relative_sides'``).
+    k0, bv : float
+
+    Returns
+    -------
+    LiteratureStudy
+        Series ``'N, {D}D'`` and ``'V, {D}D'`` for D = 1, 2, 3.
+
+    Examples
+    --------
+    >>> import lattice_control.literature as lit
+    >>> study = lit.coherence_relative_study({1: [10, 30, 100], 2: [6, 12, 24], 3: [4, 6, 8]})
+    >>> n = 100
+    >>> closed = (n + 1) * (n * n + n + 1) / (12 * 0.01 * 0.5)
+    >>> bool(abs(study.series['V, 1D'][-1] / closed - 1) < 1e-12)
+    True
+    """
+    sides = DEFAULT['coherence_relative_sides'] if sides is None else sides
+    study = LiteratureStudy(
+        'coherence_relative',
+        'Coherence with relative velocity feedback: per-vehicle variance against dimension',
+        'Bamieh, Jovanovic, Mitra and Patterson, IEEE TAC 2012, arXiv 1112.4011',
+        {'k0': k0, 'bv': bv, 'velocity': 'relative',
+         'lattices': '(n + 1) x n x ... x n, Assumption 2',
+         'n': {D: list(values) for D, values in sides.items()}})
+    for D in (1, 2, 3):
+        sizes, values = [], []
+        for n in sides[D]:
+            formation = lattice_formation((n + 1,) + (n,) * (D - 1), k0=k0, b0=bv,
+                                          velocity='relative')
+            sizes.append(formation.N)
+            values.append(float(h2norm(formation, method='structured')) ** 2 / formation.N)
+        study.series[f'N, {D}D'] = np.array(sizes, dtype=float)
+        study.series[f'V, {D}D'] = np.array(values)
+    for D, exponent in ((1, 3.0), (2, 1.0), (3, 1.0 / 3.0)):
+        N, V = study.series[f'N, {D}D'], study.series[f'V, {D}D']
+        study.laws.append(Law(f'{D}D', f'V ~ N^{exponent:.3g} (Bamieh et al., relative '
+                                       'velocity feedback)',
+                              'slope of log V against log N', exponent,
+                              fitted_slope(N, V, tail=3), N[-3:].astype(int).tolist()))
+    study.comparisons = [_row(law) for law in study.laws]
+    n1 = study.series['N, 1D']
+    closed = (n1 + 1) * (n1 * n1 + n1 + 1) / (12 * k0 * bv)
+    study.checks.append(
+        f"1-D against the closed form (n + 1)(n^2 + n + 1)/(12 k0 bv): largest relative "
+        f"difference {np.max(np.abs(study.series['V, 1D'] / closed - 1)):.2e}")
+    study.notes.append(
+        "Relative velocity feedback raises every exponent against absolute damping (1, log, "
+        "bounded): the low modes are damped only in proportion to lambda, so each carries "
+        "1/lambda^2 instead of 1/lambda.  The fitted 3-D slope approaches 1/3 as the "
+        "finite-size terms decay.")
+    return study

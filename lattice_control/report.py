@@ -46,6 +46,9 @@ CAPTIONS = {
                       "Theorem 2's gains at a fixed eps, with its size-independent limit; "
                       "right: ||G_we||_inf on a log scale against the vehicles along x1, "
                       "with the predicted growth rate and a sub-threshold eps for contrast.",
+    'coherence_relative': "The exact per-vehicle variance ||G_we||_2^2/N with relative velocity "
+                          "feedback only (velocity gains bv/k0 times the position gains), "
+                          "D = 1, 2, 3, with the exponents (4 - D)/D = 3, 1, 1/3 (dotted).",
     'coherence': "Left: the exact per-vehicle variance ||G_we||_2^2/N for D = 1, 2, 3 "
                  "(log-log), with the 2-D log N law and the 3-D limit; right: the same "
                  "relative to its value at the largest N.",

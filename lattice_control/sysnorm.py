@@ -161,6 +161,43 @@ growth builds up (``eps ||A|| ||G||`` of its Hamiltonian test) and costs ``O(n^3
 ``n = 160`` after 270 s, above the 1e-10 asked beyond that.  The certificate (level sets)
 fails beyond ``n = 80`` at ``rho = 1.155`` (``certified=False``) though the values stay exact.
 
+Follow-up models (relative velocity feedback, actuator lag, delays)
+-------------------------------------------------------------------
+Every formation that is not the paper's model (:attr:`Formation.is_classic` False) branches,
+before anything above that assumes ``A = [[0, I], [-L, -diag(b)]]``, into
+:mod:`lattice_control._modelnorms`, where ``G_we(s) = C_o M(s)^{-1} n(s) B_d`` with the
+``M(s)`` and ``n(s) = tau s + 1`` of :mod:`lattice_control._dynamics`:
+
+* ``'structured'`` (modes decouple, ``L_p`` symmetric, every vehicle disturbed and
+  observed): ``max_lambda sup_w |n / chi(j w, lambda)|`` over the Kronecker spectrum
+  (:func:`lattice_control._modal.spectrum_maximum`).  Without delay each per-mode peak is
+  at ``w = 0`` or a real root of ``d|chi|^2/dw``-type polynomial of degree at most 4 (all
+  evaluated, so certified when the spectrum is enumerated, up to 2e6 eigenvalues); 10^6
+  vehicles in seconds, 10^9 by the sampled spectrum.  With a delay ``e^{-jwh}`` is exact,
+  on a grid of at least 64 points per period ``2 pi / h`` up to a proven bound, refined by
+  golden-section search (not certified).  Stability: Routh-Hurwitz at the spectrum's ends
+  (delay-free; the Hurwitz quantities are linear in ``lambda``) or the argument principle
+  per mode (delays).
+* ``'sparse'`` (any model, moderate ``N``): the frequency search of this module's sparse
+  method on ``M(j w)`` (:class:`lattice_control._peaksearch.ModelResponse`; dense LU up to
+  200 vehicles), the state matrix's poles (its order-4 Pade approximation's with a delay)
+  as candidates, a linear grid of spacing ``pi / (8 h)`` with a delay; delay-free results
+  of up to ``_CERTIFY_MAX_STATES`` states certified by the Hamiltonian level set of the
+  state-space model.  Stability: dense eigenvalues of the state matrix, or the argument
+  principle on the dense ``det M(j w)`` with a delay (up to 64 vehicles).
+* ``'slycot'``: AB13DD on the ``StateSpace`` of :func:`lattice_control.formation_to_ss`;
+  refused for a delay (the exact methods above apply; a ``StateSpace`` built with
+  ``pade_order`` is analysed as the finite system it is).
+
+H2: ``'structured'`` sums the per-mode ``||n / chi||_2^2`` in closed form (``1/(2 a lambda)``,
+``(1 + tau^2 lambda) / (2 lambda (a - tau lambda))``, ``a = b + c + beta lambda``; velocity
+parts ``1/(2 a)``, ``(1 + tau a)/(2 (a - tau lambda))``) over the whole Kronecker spectrum;
+``'lyapunov'`` / ``'slycot'`` take the dense state-space model.  With a delay the exact
+``sum_lambda (1/pi) int_0^inf |n / chi(j w, lambda)|^2 dw`` of a structured formation is
+integrated by adaptive quadrature (``scipy.integrate.quad_vec``, vectorised over the modes,
+up to 4096 of them; a warning when its error bound exceeds ``tol``); other delayed
+formations are refused (the Pade ``StateSpace`` gives an approximation).
+
 H2 norm (:func:`h2norm`)
 ------------------------
 For symmetric ``L`` and uniform ``b`` each mode ``q_i`` of ``L`` is the scalar system
@@ -218,7 +255,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from . import _limits, _peaksearch, _selinv, _separable, _spectral
+from . import _dynamics, _limits, _modelnorms, _peaksearch, _selinv, _separable, _spectral
 from ._resolve import resolve
 from ._results import PeakResult, ScalarResult
 from ._validation import check_keywords, check_method, check_tol
@@ -385,9 +422,12 @@ class H2Norm(ScalarResult):
 # -- models --------------------------------------------------------------------------------
 def _model(sys):
     """The resolved model of `sys` (:mod:`lattice_control._resolve`), or a foreign system."""
+    # Every vehicle/controller model is handled: the paper's by the code below, the others
+    # by lattice_control._modelnorms (branched into before any classic assumption).
     return resolve(sys, systems=(ct.LTI,),
                    expected="a lattice_control.Formation or a python-control "
-                            "StateSpace/TransferFunction")
+                            "StateSpace/TransferFunction",
+                   models=lambda formation: True, analysis='the system norms')
 
 
 def _rescale(m):
@@ -831,6 +871,9 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwa
     ArithmeticError
         When SLICOT fails with ``method='slycot'`` (lightly damped formations, ``b0 <=
         1e-6``); the message names the package's methods, which apply.
+    lattice_control.MethodNotApplicableError
+        For ``method='slycot'`` on a formation with a delay (no finite state space; the
+        message names the exact methods and the Pade ``StateSpace``).
 
     Warns
     -----
@@ -895,6 +938,20 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwa
     >>> bool(np.isclose(result.gain, ct.linfnorm(sys, 1e-12)[0], rtol=1e-9))
     True
 
+    Relative velocity feedback with actuator lag (structured per-mode peaks) against
+    AB13DD on the state space, and an exact delay against a fine Pade approximation:
+
+    >>> f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, lag=0.2)
+    >>> result = lc.hinfnorm(f)
+    >>> result.method, result.certified
+    ('structured', True)
+    >>> bool(np.isclose(result.gain, ct.linfnorm(lc.formation_to_ss(f), 1e-12)[0], rtol=1e-9))
+    True
+    >>> f = lc.lattice_formation((4, 3), k0=1.0, b0=0.8, velocity='relative', delay=0.1)
+    >>> pade = lc.formation_to_ss(f, pade_order=8)
+    >>> bool(np.isclose(lc.hinfnorm(f).gain, ct.linfnorm(pade, 1e-12)[0], rtol=1e-6))
+    True
+
     Theorem 2 mistuning on a million vehicles (structured case (b), no N-sized arrays):
 
     >>> f = lc.lattice_formation((1001, 1000), k0=0.01, b0=0.05, eps=0.001)
@@ -921,6 +978,8 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwa
         return HinfNorm(np.inf, 0.0, method if method != 'auto' else 'structured')
     if m.empty:
         return HinfNorm(0.0, 0.0, method if method != 'auto' else 'sparse')
+    if not m.formation.is_classic:
+        return _model_hinf(m, method, tol, scan_points)
     case = _structured_case(m)
     if method == 'structured' and isinstance(case, str):
         raise ValueError(f"method='structured' does not apply: {case}; use method='sparse'")
@@ -984,6 +1043,11 @@ def subset_hinfnorm(formation, disturbance_vehicles, output_vehicles, tol=1e-10,
                         f"{type(formation).__name__}")
     from ._resolve import Model
     from ._validation import vehicle_subset
+    if not formation.is_classic:
+        raise MethodNotApplicableError(
+            "subset_hinfnorm handles the paper's model (absolute damping, no lag, no delay); "
+            "use hinfnorm(formation_to_ss(formation, disturbance_vehicles=..., "
+            "output_vehicles=...)) for the other models")
     tol = check_tol(tol)
     N = formation.N
     m = Model(formation, formation, vehicle_subset('disturbance_vehicles',
@@ -1001,6 +1065,46 @@ def subset_hinfnorm(formation, disturbance_vehicles, output_vehicles, tol=1e-10,
         return HinfNorm(np.inf, 0.0, 'sparse')
     gain, frequency, certified = _package_hinf(m, 'subsets', tol, scan_points, c, 'sparse')
     return HinfNorm(gain, frequency, 'sparse', certified=certified)
+
+
+def _model_hinf(m, method, tol, scan_points):
+    """:func:`hinfnorm` of a formation that is not the paper's model (see
+    :mod:`lattice_control._modelnorms`)."""
+    f = m.formation
+    model = _modelnorms.structured_model(m)
+    if method == 'structured' and isinstance(model, str):
+        raise ValueError(f"method='structured' does not apply: {model}; use method='sparse'")
+    if method == 'slycot' and f.delay is not None:
+        raise MethodNotApplicableError(
+            f"method='slycot' needs a finite state space, and a delay (h={f.delay:g}) has "
+            "none: the exact norm is method='sparse' (or 'structured' where it applies), "
+            "which evaluates e^{-jwh} exactly; ct.linfnorm(lc.formation_to_ss(f, "
+            "pade_order=...)) gives the norm of a Pade approximation")
+    if method == 'auto':
+        method = 'sparse' if isinstance(model, str) else 'structured'
+    poles = None
+    if method == 'structured':
+        verdict = _modelnorms.structured_stability(model, f.axis_operators())
+    else:
+        if f.delay is None and len(_dynamics.state_kinds(f)) * f.N <= _limits.DENSE_MAX_STATES:
+            poles = _modelnorms.state_poles(f)
+        verdict = _modelnorms.general_stability(f, poles)
+    if verdict is not None and _modelnorms.warn_unstable(verdict, 'H-infinity'):
+        return HinfNorm(np.inf, 0.0, method)
+    if method == 'slycot':
+        from slycot.exceptions import SlycotArithmeticError
+        try:
+            gpeak, fpeak = ct.linfnorm(m.state_space(), tol)
+        except SlycotArithmeticError as exc:
+            raise ArithmeticError(
+                f"method='slycot': SLICOT AB13DD failed on this formation "
+                f"({' '.join(str(exc).split())}); use method='sparse'") from exc
+        return HinfNorm(gpeak, fpeak, 'slycot', certified=bool(np.isfinite(gpeak)))
+    if method == 'structured':
+        gain, frequency, certified = _modelnorms.structured_hinf(f, model, m.velocity)
+    else:
+        gain, frequency, certified = _modelnorms.general_hinf(m, tol, scan_points, poles)
+    return HinfNorm(gain, frequency, method, certified=certified)
 
 
 def _package_hinf(m, case, tol, scan_points, c, method=None):
@@ -1407,7 +1511,10 @@ def h2norm(sys, method='auto', *, tol=1e-10, **kwargs):
         non-symmetric axis with every vehicle disturbed and observed);
         ``'lyapunov'``: the controllability Gramian of the dense model
         (``scipy.linalg.solve_continuous_lyapunov``, ``O(N^3)``); ``'slycot'``:
-        ``ct.norm(sys, 2)`` on the dense model.  ``'auto'`` takes the first that applies;
+        ``ct.norm(sys, 2)`` on the dense model.  For the follow-up models (relative
+        velocity feedback, lag) ``'structured'`` is the per-mode closed form summed over the
+        spectrum (module docstring), and with a delay the quadrature of the exact
+        frequency response (structured formations only).  ``'auto'`` takes the first that applies;
         foreign systems use ``'slycot'``.  ``'exact'``, ``'modal'`` and ``'closed_form'``
         are aliases of ``'structured'``.
     tol : float, optional
@@ -1461,15 +1568,21 @@ def h2norm(sys, method='auto', *, tol=1e-10, **kwargs):
     True
     >>> h2.method
     'structured'
+
+    Relative velocity feedback with lag: the per-mode closed form against python-control:
+
+    >>> f = lc.lattice_formation((5, 4), k0=1.0, b0=0.4, velocity='relative', lag=0.1)
+    >>> bool(np.isclose(lc.h2norm(f), ct.norm(lc.formation_to_ss(f), 2), rtol=1e-9))
+    True
     """
     check_keywords(kwargs)
     method = check_method(method, _H2_METHODS)
     check_tol(tol)
-    value, used = _h2norm(sys, method)
+    value, used = _h2norm(sys, method, tol)
     return H2Norm(value, method=used)
 
 
-def _h2norm(sys, method):
+def _h2norm(sys, method, tol=1e-10):
     """``(value, method used)`` of :func:`h2norm`."""
     m = _model(sys)
     if m.foreign:
@@ -1483,6 +1596,8 @@ def _h2norm(sys, method):
         return float('inf'), method if method != 'auto' else 'structured'
     if m.empty:
         return 0.0, method if method != 'auto' else 'structured'
+    if not m.formation.is_classic:
+        return _model_h2(m, method, tol)
     reason = _structured_h2_reason(m)
     N = m.formation.N
     if method == 'auto' and reason is not None and 2 * N > _limits.DENSE_MAX_STATES:
@@ -1527,6 +1642,56 @@ def _h2norm(sys, method):
         # c = 16^k = 2^(4k) exactly, applied after the root (||G||_2^2 may not fit).
         return math.ldexp(math.sqrt(position), -3 * (math.frexp(c)[1] - 1) // 4), method
     return float(np.sqrt(position + velocity)), method
+
+
+def _model_h2(m, method, tol):
+    """``(value, method)`` of :func:`h2norm` for a formation that is not the paper's model."""
+    f = m.formation
+    model = _modelnorms.structured_model(m)
+    if f.delay is not None:
+        if isinstance(model, str) or method not in ('auto', 'structured'):
+            reason = model if isinstance(model, str) else f"method={method!r} needs a state space"
+            raise MethodNotApplicableError(
+                f"h2norm: a delay (h={f.delay:g}) has no finite state space, and the exact H2 "
+                "norm, the integral of ||G_we(jw)||_F^2 dw / (2 pi), is computed only for "
+                f"structured formations (method='structured'), which this is not ({reason}); "
+                "ct.norm(lc.formation_to_ss(f, pade_order=...), 2) gives the H2 norm of a "
+                "Pade approximation (converging as pade_order grows)")
+        verdict = _modelnorms.structured_stability(model, f.axis_operators())
+        if verdict is not None and _modelnorms.warn_unstable(verdict, 'H2'):
+            return float('inf'), 'structured'
+        value, error = _modelnorms.delayed_h2_squared(f, model, tol)
+        if error > tol * value:
+            warnings.warn(f"h2norm: the quadrature's error bound {error:.2g} exceeds tol={tol:g} "
+                          f"relative to ||G_we||_2^2 = {value:.6g}", UserWarning, stacklevel=4)
+        return float(np.sqrt(value * m.spatial_dim)), 'structured'
+    if method == 'structured' and isinstance(model, str):
+        raise ValueError(f"method='structured' for h2norm does not apply: {model}; use "
+                         "method='lyapunov'")
+    if method == 'auto':
+        method = 'lyapunov' if isinstance(model, str) else 'structured'
+    if method == 'structured':
+        verdict = _modelnorms.structured_stability(model, f.axis_operators())
+    else:
+        states = len(_dynamics.state_kinds(f)) * f.N
+        if states > _limits.DENSE_MAX_STATES:
+            raise MethodNotApplicableError(
+                f"h2norm: method={method!r} needs a dense {states} x {states} state matrix, "
+                f"more than DENSE_MAX_STATES={_limits.DENSE_MAX_STATES}; the structured "
+                f"method does not apply ({model if isinstance(model, str) else 'not asked'})")
+        verdict = _modelnorms.general_stability(f)
+    if verdict is not None and _modelnorms.warn_unstable(verdict, 'H2'):
+        return float('inf'), method
+    if method == 'slycot':
+        # Stability is established above; python-control's own test only adds warnings.
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', UserWarning)
+            return float(ct.norm(m.state_space(), 2)), method
+    if method == 'structured':
+        position, velocity = _modelnorms.structured_h2_squared(f, model, m.velocity)
+    else:
+        position, velocity = _modelnorms.lyapunov_h2_squared(m)
+    return float(np.sqrt((position + velocity) * m.spatial_dim)), method
 
 
 def _slycot_h2(m, reason, verdict):
