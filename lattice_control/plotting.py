@@ -114,9 +114,12 @@ def _eigenvalues(name, data, count):
     if isinstance(data, (Formation, ct.StateSpace)):
         from ._resolve import resolve
         from .stability import least_stable_eigenvalues
-        model = resolve(data)
+        # A delay has infinitely many eigenvalues: it is refused here (its least stable
+        # ones come from least_stable_eigenvalues with a count).
+        model = resolve(data, models=lambda formation: formation.delay is None,
+                        analysis='eigenvalue_plot')
         # A package system's A is spatial_dim copies of its formation's: one copy's states.
-        states = model.nstates if model.foreign else 2 * model.N
+        states = model.nstates if model.foreign else len(model.state_kinds) * model.N
         if count is None:
             count = states if states <= _limits.EIGENVALUE_PLOT_ALL_STATES else 200
         return least_stable_eigenvalues(data, min(count, states))

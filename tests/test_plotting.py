@@ -167,3 +167,19 @@ def test_margin_plot_formula_takes_its_series_colour():
         assert formula.get_color() == points.get_color()
     assert first.lines[0, 0][0].get_color() != second.lines[0, 0][0].get_color()
     plt.close(ax.figure)
+
+
+def test_eigenvalue_plot_of_a_lagged_formation_draws_every_state():
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, lag=0.1)
+    N = f.N
+    I, Z = np.eye(N), np.zeros((N, N))
+    A = np.block([[Z, I, Z], [Z, Z, I],
+                  [-f.laplacian.toarray() / 0.1, -0.5 * I / 0.1, -I / 0.1]])
+    expected = np.linalg.eigvals(A)
+    cp = lc.eigenvalue_plot(f)
+    drawn = cp.axes[0, 0].lines[0]
+    points = np.asarray(drawn.get_xdata()) + 1j * np.asarray(drawn.get_ydata())
+    assert points.size == 3 * N
+    assert np.abs(points[:, None] - expected[None, :]).min(axis=1).max() < 1e-9
+    with pytest.raises(lc.MethodNotApplicableError, match="eigenvalue_plot does not handle"):
+        lc.eigenvalue_plot(lc.lattice_formation((4, 3), k0=1.0, b0=0.5, delay=0.1))
