@@ -252,31 +252,39 @@ def _delay_margin(study):
     return figure
 
 
+def _log10(values):
+    """log10 of a positive series (nan where it is not); a log axis cannot span 1e300."""
+    values = np.asarray(values, dtype=float)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return np.where(values > 0, np.log10(values), np.nan)
+
+
 def _predecessor(study):
     figure, (ax, bx) = _figure(2)
     n = study.series['n']
     for name, marker, color in [('siso 1D', 'o-', 'C0'), ('siso 2D', 's--', 'C0'),
                                 ('full 1D', 'o-', 'C1'), ('full 2D', 's--', 'C1')]:
-        ax.semilogy(n, study.series[f'predecessor {name}'], marker, color=color,
-                    mfc='none' if '2D' in name else None, label=f"predecessor, {name}")
+        ax.plot(n, _log10(study.series[f'predecessor {name}']), marker, color=color,
+                mfc='none' if '2D' in name else None, label=f"predecessor, {name}")
         bx.loglog(n, study.series[f'bidirectional {name}'], marker, color=color,
                   mfc='none' if '2D' in name else None, label=f"bidirectional, {name}")
     rate = study.laws[0].predicted
-    ax.semilogy(n, study.series['predecessor siso closed form'], ':', color='k',
-                label=f"rho^n / k0 (rate log rho = {rate:.4f})")
-    ax.semilogy(n, study.series['predecessor full 1D, k0 below'], '^-', color='C2',
-                label=f"full 1D, k0 = {study.parameters['k0 below']:g} (rate 0)")
-    ax.semilogy(n, study.series['predecessor siso 1D, k0 below'], 'v-', color='C2',
-                mfc='none', label=f"siso 1D, k0 = {study.parameters['k0 below']:g}")
+    ax.plot(n, _log10(study.series['predecessor siso closed form']), ':', color='k',
+            label=f"rho^n / k0 (rate log rho = {rate:.4f})")
+    ax.plot(n, _log10(study.series['predecessor full 1D, k0 below']), '^-', color='C2',
+            label=f"full 1D, k0 = {study.parameters['k0 below']:g} (rate 0)")
+    ax.plot(n, _log10(study.series['predecessor siso 1D, k0 below']), 'v-', color='C2',
+            mfc='none', label=f"siso 1D, k0 = {study.parameters['k0 below']:g}")
     bx.loglog(n, study.series['bidirectional last-last 1D'], '^-', color='C2',
               label='bidirectional, last to last 1D')
     full = study.series['bidirectional full 1D']
     bx.loglog(n, full[-1] * (n / n[-1]) ** 2, ':', color='k', label='slope 2')
-    ax.set_title('predecessor following (semilog)', fontsize='small')
+    ax.set_title('predecessor following (log10 against n)', fontsize='small')
     bx.set_title('bidirectional (log-log)', fontsize='small')
+    ax.set_ylabel('$\\log_{10} \\|G\\|_\\infty$ (siso: first to last vehicle)')
+    bx.set_ylabel('$\\|G\\|_\\infty$ (siso: first to last vehicle)')
     for axis in (ax, bx):
         axis.set_xlabel('vehicles along $x_1$, $n$')
-        axis.set_ylabel('$\\|G\\|_\\infty$ (siso: first to last vehicle)')
         axis.grid(True, which='both', alpha=0.3)
         axis.legend(fontsize='x-small')
     return figure
