@@ -260,7 +260,8 @@ def _check_model(formation, models, analysis):
             f"{analysis} does not handle this formation's model ({model_text(formation)[2:]}); "
             "convert it with lattice_control.formation_to_ss(formation) (pade_order=... for a "
             "delay) and use python-control's functions on that StateSpace, or the analyses "
-            "that handle it (see lattice_control._dynamics)")
+            "that take these models (stability_margin, delay_margin, hinfnorm, h2norm and the "
+            "time responses)")
 
 
 def resolve(sys, *, name='sys', systems=(ct.StateSpace,),
@@ -283,7 +284,6 @@ def resolve(sys, *, name='sys', systems=(ct.StateSpace,),
         Model options for a Formation (None: all vehicles disturbed, no velocity outputs,
         one coordinate); a package ``StateSpace`` fixes them, so giving them is a TypeError,
         and so is giving them with a foreign system.
-
     models : callable, optional
         ``models(formation)`` is True for the vehicle and controller models (see
         :mod:`lattice_control._dynamics`) the analysis handles; None: the paper's model only
