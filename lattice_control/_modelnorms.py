@@ -546,7 +546,7 @@ def mode_h2_squared(model, lam, velocity):
 def structured_h2_squared(f, model, velocity, chunk=1 << 22):
     """``(position, velocity)`` parts of ``||G_we||_2^2`` (one coordinate): the exact sum over
     the Kronecker spectrum, blocked over the last two axes."""
-    from .sysnorm import _axis_spectrum, _uniform_axis_spectrum
+    from .sysnorm import _uniform_axis_spectrum
     operators = f.axis_operators()
     N = math.prod(int(op.size) for op in operators)
     if N > H2_MAX_TERMS:
@@ -563,7 +563,7 @@ def structured_h2_squared(f, model, velocity, chunk=1 << 22):
     spectra = []
     for op in operators:
         closed = _uniform_axis_spectrum(op) if op.size > 8 else None
-        spectra.append(np.sort(closed) if closed is not None else _axis_spectrum(op))
+        spectra.append(np.sort(closed) if closed is not None else _modal.axis_spectrum(op))
     if len(spectra) == 1:
         position, speed = mode_h2_squared(model, spectra[0], velocity)
         return math.fsum(position.tolist()), math.fsum(np.atleast_1d(speed).tolist())

@@ -298,6 +298,19 @@ def watson_integral():
     return math.sqrt(6) / (96 * math.pi ** 3) * g(1 / 24) * g(5 / 24) * g(7 / 24) * g(11 / 24)
 
 
+def _variance_series(study, sides, **model):
+    """Series ``'N, {D}D'`` and ``'V, {D}D'``: the exact ``||G_we||_2^2 / N`` of the
+    ``(n + 1) x n x ... x n`` lattices of `sides` (the structured H2 sum)."""
+    for D in (1, 2, 3):
+        sizes, values = [], []
+        for n in sides[D]:
+            formation = lattice_formation((n + 1,) + (n,) * (D - 1), **model)
+            sizes.append(formation.N)
+            values.append(float(h2norm(formation, method='structured')) ** 2 / formation.N)
+        study.series[f'N, {D}D'] = np.array(sizes, dtype=float)
+        study.series[f'V, {D}D'] = np.array(values)
+
+
 def coherence_study(sides=None, *, k0=0.01, b0=0.5):
     """Per-vehicle variance ``||G_we||_2^2 / N`` for D = 1, 2, 3, absolute velocity damping.
 
@@ -337,14 +350,7 @@ def coherence_study(sides=None, *, k0=0.01, b0=0.5):
         'Bamieh, Jovanovic, Mitra and Patterson, IEEE TAC 2012, arXiv 1112.4011',
         {'k0': k0, 'b0': b0, 'lattices': '(n + 1) x n x ... x n, Assumption 2',
          'n': {D: list(values) for D, values in sides.items()}})
-    for D in (1, 2, 3):
-        sizes, values = [], []
-        for n in sides[D]:
-            formation = lattice_formation((n + 1,) + (n,) * (D - 1), k0=k0, b0=b0)
-            sizes.append(formation.N)
-            values.append(float(h2norm(formation, method='structured')) ** 2 / formation.N)
-        study.series[f'N, {D}D'] = np.array(sizes, dtype=float)
-        study.series[f'V, {D}D'] = np.array(values)
+    _variance_series(study, sides, k0=k0, b0=b0)
     N1, V1 = study.series['N, 1D'], study.series['V, 1D']
     N2, V2 = study.series['N, 2D'], study.series['V, 2D']
     N3, V3 = study.series['N, 3D'], study.series['V, 3D']
@@ -876,15 +882,7 @@ def coherence_relative_study(sides=None, *, k0=0.01, bv=0.5):
         {'k0': k0, 'bv': bv, 'velocity': 'relative',
          'lattices': '(n + 1) x n x ... x n, Assumption 2',
          'n': {D: list(values) for D, values in sides.items()}})
-    for D in (1, 2, 3):
-        sizes, values = [], []
-        for n in sides[D]:
-            formation = lattice_formation((n + 1,) + (n,) * (D - 1), k0=k0, b0=bv,
-                                          velocity='relative')
-            sizes.append(formation.N)
-            values.append(float(h2norm(formation, method='structured')) ** 2 / formation.N)
-        study.series[f'N, {D}D'] = np.array(sizes, dtype=float)
-        study.series[f'V, {D}D'] = np.array(values)
+    _variance_series(study, sides, k0=k0, b0=bv, velocity='relative')
     for D, exponent in ((1, 3.0), (2, 1.0), (3, 1.0 / 3.0)):
         N, V = study.series[f'N, {D}D'], study.series[f'V, {D}D']
         study.laws.append(Law(f'{D}D', f'V ~ N^{exponent:.3g} (Bamieh et al., relative '

@@ -255,7 +255,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from . import _dynamics, _limits, _modelnorms, _peaksearch, _selinv, _separable, _spectral
+from . import _dynamics, _limits, _modal, _modelnorms, _peaksearch, _selinv, _separable, _spectral
 from ._resolve import resolve
 from ._results import PeakResult, ScalarResult
 from ._validation import check_keywords, check_method, check_tol
@@ -1341,20 +1341,9 @@ def _h2_plan(operators):
             f"uniform; more than _H2_MAX_SECONDS = {_H2_MAX_SECONDS} s.  h2norm(f)**2 / N, "
             "the per-vehicle variance, can be computed on a smaller formation")
     spectra = [None if plan == 'trace' and d == axis else
-               _uniform_axis_spectrum(op) if c else _axis_spectrum(op)
+               _uniform_axis_spectrum(op) if c else _modal.axis_spectrum(op)
                for d, (c, op) in enumerate(zip(closed, operators))]
     return plan, axis, spectra
-
-
-def _axis_spectrum(op):
-    """All eigenvalues of a symmetric axis operator, the smallest few relatively accurate."""
-    values = np.sort(_spectral.axis_eigh(op))
-    if np.any(np.asarray(op.ground) > 0):
-        k = min(8, values.size)
-        values[:k] = _spectral.axis_smallest_eigenvalues(op, k)
-    else:
-        values[0] = 0.0
-    return values
 
 
 def _block_h2_squared(op, mu, b, velocity):
@@ -1458,7 +1447,7 @@ def _structured_h2_squared(m, c=1.0):
     axis = case[1]
     operators = f.axis_operators()
     op = operators[axis]
-    others = [_axis_spectrum(o) for d, o in enumerate(operators) if d != axis]
+    others = [_modal.axis_spectrum(o) for d, o in enumerate(operators) if d != axis]
     mus = np.zeros(1)
     for values in others:
         mus = (mus[:, None] + values[None, :]).ravel()
