@@ -239,7 +239,7 @@ class _ModalSolver:
     axes) the method refuses and ``'auto'`` uses ``'sparse'``.
     """
 
-    def __init__(self, formation):
+    def __init__(self, formation, modal=None):
         if not formation.is_separable:
             raise MethodNotApplicableError(
                 "method='structured' needs a separable formation (a lattice with reference faces "
@@ -278,6 +278,10 @@ class _ModalSolver:
             total = np.add.outer(total, lam)
         self.eigenvalues = np.asarray(total, dtype=float).reshape(-1)
         self.b0 = b0
+        if modal is not None:
+            # L_v = beta L_p + c I shares the eigenvectors of L_p: each mode's velocity
+            # feedback is b + c + beta lambda (per mode; the paper's model has b alone).
+            self.b0 = modal.b + modal.c + modal.beta * self.eigenvalues
         self.N = formation.N
         self._propagators = {}
 
@@ -427,6 +431,167 @@ class _ModalSolver:
             if tick is not None:
                 tick(rows)
         # The solution at the first time is x0 itself: keep it free of basis round trips.
+        Yp[:, 0], Yv[:, 0] = x0[pos_vehicles], x0[N + vel_vehicles]
+        if keep_states:
+            X[:, 0] = x0
+        return Yp, Yv, X
+
+
+def _block_propagators(X, y, with_inputs, block=_MODE_BLOCK):
+    """Exact one-step maps of per-mode linear systems ``x' = A x + b f`` (first-order hold).
+
+    `X` is ``A h`` per mode, shape ``(n, n, M)``, and `y` is ``b h``, shape ``(n, M)``.
+    Returns ``E = exp(A h)`` (shape ``(n, n, M)``) and, with inputs, ``G0 = h phi1(A h) b``
+    and ``G1 = h phi2(A h) b`` (shape ``(n, M)`` each): the blocks of python-control's
+    ``expm([[A h, b h, 0], [0, 0, 1], [0, 0, 0]])``, as :func:`_mode_propagators` forms them
+    for ``n = 2``.  Scaling and squaring of the same degree-18 Taylor series (``||A h / 2^s||_1
+    <= 1/2``, one ``s`` for every mode), on blocks of `block` modes; no eigenvalues, so
+    repeated roots and ``lambda -> 0`` are ordinary cases.
+    """
+    n, M = X.shape[0], X.shape[2]
+    norm = float(np.abs(X).sum(axis=0).max(initial=0.0))
+    s = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0 else 0
+    scale = 2.0 ** -s
+    m = 18
+    E = np.empty((n, n, M))
+    G0 = np.empty((n, M)) if with_inputs else None
+    G1 = np.empty((n, M)) if with_inputs else None
+    eye = np.eye(n)[:, :, None]
+
+    def times(A, B):
+        return np.einsum('ijm,jkm->ikm', A, B)
+
+    for lo in range(0, M, block):
+        part = slice(lo, min(lo + block, M))
+        Xs = X[:, :, part] * scale
+        e = np.broadcast_to(eye, Xs.shape).copy()
+        for j in range(m, 0, -1):
+            e = eye + times(Xs, e) / j
+        if with_inputs:
+            ys = y[:, part] * scale
+            p, q = ys.copy(), ys.copy()
+            for j in range(m + 1, 1, -1):
+                p = ys + np.einsum('ijm,jm->im', Xs, p) / j
+            for j in range(m + 2, 2, -1):
+                q = ys + np.einsum('ijm,jm->im', Xs, q) / j
+            tau = scale
+            q = tau * q / 2.0
+            for _ in range(s):
+                q = np.einsum('ijm,jm->im', e, q) + tau * p + q
+                p = np.einsum('ijm,jm->im', e, p) + p
+                e = times(e, e)
+                tau *= 2.0
+            G0[:, part], G1[:, part] = p, q
+        else:
+            for _ in range(s):
+                e = times(e, e)
+        E[:, :, part] = e
+    return E, G0, G1
+
+
+class _LagModalSolver(_ModalSolver):
+    """Exact modal responses of a formation with a uniform actuator lag whose modes decouple.
+
+    The modes of :func:`lattice_control._dynamics.modal_model` without a delay: per
+    eigenvalue ``lambda`` of ``L_p``, the states ``(p, v, a)`` of the mode obey ``p' = v``,
+    ``v' = a + f``, ``tau a' = -lambda p - d v - a`` with ``d = b + c + beta lambda`` (the
+    characteristic polynomial ``tau s^3 + s^2 + d s + lambda``), advanced by the exact
+    exponential of this 3 x 3 matrix (:func:`_block_propagators`) with python-control's
+    first-order hold of ``f``.  Modal transforms, outputs and the conditioning check are
+    those of :class:`_ModalSolver`.
+    """
+
+    def __init__(self, formation, modal):
+        super().__init__(formation, modal)
+        self.tau = float(modal.tau)
+        self.damping = self.b0
+
+    order = 3
+
+    def _mode_matrix(self, h):
+        """``A h`` per mode, shape (3, 3, N)."""
+        N, tau = self.N, self.tau
+        X = np.zeros((3, 3, N))
+        X[0, 1] = h
+        X[1, 2] = h
+        X[2, 0] = -self.eigenvalues * (h / tau)
+        X[2, 1] = -self.damping * (h / tau)
+        X[2, 2] = -h / tau
+        return X
+
+    def propagators(self, h, with_inputs):
+        key = (h, with_inputs)
+        if key not in self._propagators:
+            y = np.zeros((3, self.N))
+            y[1] = h                  # the disturbance enters v'
+            self._propagators = {key: _block_propagators(self._mode_matrix(h), y,
+                                                         with_inputs)}
+        return self._propagators[key]
+
+    def work_bytes(self, n, rows, forced):
+        N = self.N
+        chunk = _chunk_length(N, n)
+        # E, G0, G1 (15 per mode), the propagators' block temporaries, three state
+        # components per time of a chunk with their time-last copies, the input chunk.
+        per_mode = 15 + 3
+        bases = sum(4 * m * m for m in self.shape)
+        heads = min(rows * sum(self.shape), 3 * _HEAD_BYTES // 8)
+        block = 12 * 9 * min(_MODE_BLOCK, N)
+        return 8 * (per_mode * N + bases + heads + block + (10 if forced else 8) * chunk * N)
+
+    def operations(self, n, h, rows, forced):
+        # Nine multiply-adds of E and six of the forcing per mode and time, memory-bound
+        # like _ModalSolver's updates.
+        return n * (self.N * (60 if forced else 36) + max(rows, 1) * sum(self.shape))
+
+    def solve(self, T, x0, U, disturbance, pos_vehicles, vel_vehicles, keep_states,
+              tick=None):
+        N, n = self.N, T.size
+        shape = self.shape
+        h = float(T[1] - T[0]) if n > 1 else 0.0
+        leftT = [w.T for w in self.left]
+        z = np.stack([_ttm(x0[k * N:(k + 1) * N].reshape(shape), leftT, 0).reshape(-1)
+                      for k in range(3)])
+        E, G0, G1 = self.propagators(h, U is not None)
+        if U is not None:
+            before, after = G0 - G1, G1        # multiply f_k and f_{k+1}
+            scatter = _Scatter(self.left, self._coords(disturbance), shape)
+        gather_p = _Gather(self.right, self._coords(pos_vehicles), shape)
+        gather_v = _Gather(self.right, self._coords(vel_vehicles), shape)
+        Yp = np.empty((pos_vehicles.size, n))
+        Yv = np.empty((vel_vehicles.size, n))
+        X = np.empty((3 * N, n)) if keep_states else None
+        chunk = _chunk_length(N, n, _CHUNK_BYTES // 4)
+        Z = np.empty((chunk, 3, N))
+        for start in range(0, n, chunk):
+            stop = min(start + chunk, n)
+            rows = stop - start
+            if U is not None:
+                first = max(start - 1, 0)
+                F = np.ascontiguousarray(scatter(U[:, first:stop]).reshape(N, -1).T)
+                offset = start - first          # F[k - start + offset] is f at time k
+            for k in range(start, stop):
+                if k > 0:
+                    z = np.einsum('ijm,jm->im', E, z)
+                    if U is not None:
+                        z += before * F[k - 1 - start + offset] + after * F[k - start + offset]
+                Z[k - start] = z
+            for component, Yc, vehicles, gather in ((0, Yp, pos_vehicles, gather_p),
+                                                    (1, Yv, vel_vehicles, gather_v)):
+                Zc = Z[:rows, component].reshape((rows,) + shape)
+                if not keep_states:
+                    Yc[:, start:stop] = gather(Zc)
+            if keep_states:
+                for component in range(3):
+                    Zt = np.ascontiguousarray(Z[:rows, component].T).reshape(shape + (rows,))
+                    part = X[component * N:(component + 1) * N, start:stop] = \
+                        _ttm(Zt, self.right, 0).reshape(N, rows)
+                    if component == 0:
+                        Yp[:, start:stop] = part[pos_vehicles]
+                    elif component == 1:
+                        Yv[:, start:stop] = part[vel_vehicles]
+            if tick is not None:
+                tick(rows)
         Yp[:, 0], Yv[:, 0] = x0[pos_vehicles], x0[N + vel_vehicles]
         if keep_states:
             X[:, 0] = x0
@@ -724,31 +889,50 @@ def _solver(model, method, tol=_BOUND_RTOL):
 
 
 def _general_solver(model, method, tol):
-    """The solver of a model other than the paper's: the general sparse ``A``.
+    """The solver of a model other than the paper's.
 
-    ``A = formation.state_matrix(pade_order=...)`` (:mod:`lattice_control._dynamics`: states
-    ``p, v``, then ``a`` with lag, then the Pade states of a delay), simulated exactly as the
+    Where the modes decouple (:func:`lattice_control._dynamics.modal_model`: a separable
+    lattice, uniform damping and lag, velocity gains ``beta`` times the position gains up to
+    a constant) and there is no delay, ``'structured'`` and ``'auto'`` solve mode by mode
+    (:class:`_ModalSolver` with per-mode damping ``b + c + beta lambda``, or
+    :class:`_LagModalSolver` with a lag).  Otherwise ``A =
+    formation.state_matrix(pade_order=...)`` (:mod:`lattice_control._dynamics`: states
+    ``p, v``, then ``a`` with lag, then the Pade states of a delay) is simulated exactly as the
     paper's model is: python-control on the dense ``StateSpace`` (``'dense'``), or the same
     Taylor steps of the sparse ``A`` (``'sparse'``).  ``'auto'`` takes ``'dense'`` up to
     :data:`DENSE_AUTO_STATES` states per coordinate when the eigenvector matrix of ``A`` is
     well conditioned (at most :data:`DENSE_AUTO_MAX_CONDITION`), else ``'sparse'``; the
-    Kreiss-type bound of that eigendecomposition checks the result.
+    Kreiss-type bound of that eigendecomposition checks the result (of the modal solvers
+    too, up to that size).
     """
     formation = model.formation
-    if method == 'structured':
+    modal = _dynamics.modal_model(formation)
+    solver = None
+    if formation.delay is None and modal is not None and method in ('structured', 'auto'):
+        try:
+            solver = (_LagModalSolver if modal.tau > 0 else _ModalSolver)(formation, modal)
+        except MethodNotApplicableError:
+            if method == 'structured':
+                raise
+    if solver is None and method == 'structured':
         raise MethodNotApplicableError(
-            "method='structured' solves the paper's model (absolute damping, no lag, no "
-            f"delay) mode by mode; this formation has{_dynamics.model_text(formation)[1:]}: "
-            "use method='sparse' (exact Taylor steps of the sparse A) or 'dense'")
-    A = formation.state_matrix(pade_order=model.pade_order)
-    small = A.shape[0] <= _limits.DENSE_AUTO_STATES
+            "method='structured' solves the paper's model and the follow-up models whose "
+            "modes decouple (a separable lattice, uniform damping and lag, velocity gains "
+            "proportional to the position gains, no delay) mode by mode; this formation "
+            f"has{_dynamics.model_text(formation)[1:]}: use method='sparse' (exact Taylor "
+            "steps of the sparse A) or 'dense'")
+    states = len(_dynamics.state_kinds(formation, model.pade_order)) * formation.N
+    small = states <= _limits.DENSE_AUTO_STATES
+    A = formation.state_matrix(pade_order=model.pade_order) if small or solver is None \
+        else None
     bound = _EigenBound(formation, A) if small else None
-    if method == 'auto':
-        dense = small and bound.condition <= DENSE_AUTO_MAX_CONDITION
-    else:
-        dense = method == 'dense'
-    solver = _DenseSolver(formation, model.pade_order, A) if dense else \
-        _SparseSolver(formation, A)
+    if solver is None:
+        if method == 'auto':
+            dense = small and bound.condition <= DENSE_AUTO_MAX_CONDITION
+        else:
+            dense = method == 'dense'
+        solver = _DenseSolver(formation, model.pade_order, A) if dense else \
+            _SparseSolver(formation, A)
     solver.bound = bound
     solver.tol = tol
     return solver

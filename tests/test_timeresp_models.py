@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 import scipy.signal as signal
+from hypothesis import given, settings, strategies as st
 
 import lattice_control as lc
+from lattice_control import timeresp
 from lattice_control.exceptions import MethodNotApplicableError
 
 FAMILIES = ('velocity', 'lag')
@@ -241,10 +243,97 @@ def test_spatial_dimensions_and_random_initial_state():
 
 
 def test_structured_method_refuses_other_models():
-    f = lc.lattice_formation(4, k0=1.0, b0=0.5, lag=0.1)
+    # Velocity gains not proportional to the mistuned position gains: the modes couple.
+    f = lc.lattice_formation(4, k0=1.0, b0=0.5, eps=0.2, velocity='relative', lag=0.1)
     with pytest.raises(MethodNotApplicableError, match="method='structured' solves the "
                        "paper's model.*lag tau=0.1.*method='sparse'"):
         lc.initial_response(f, [0, 1], 0.1, method='structured')
+
+
+# -- decoupled follow-up models, mode by mode ------------------------------------------------------
+def decoupled_formation(draw):
+    """A small formation of a follow-up model whose modes decouple: velocity gains
+    proportional to the (possibly mistuned) position gains, uniform damping and lag."""
+    rng = np.random.default_rng(draw)
+    shape = int(rng.integers(2, 7)) if rng.random() < 0.5 else \
+        (int(rng.integers(2, 5)), int(rng.integers(2, 4)))
+    k0 = float(rng.uniform(0.3, 2.0))
+    b0 = float(rng.uniform(0.3, 2.0))
+    eps = float(rng.uniform(0, 0.5 * k0)) if rng.random() < 0.5 else 0.0
+    kind = ('relative', 'mixed', 'lag', 'relative_lag', 'mixed_lag')[int(rng.integers(5))]
+    keywords = {}
+    if kind.startswith('relative') or kind.startswith('mixed'):
+        keywords['velocity'] = 'relative' if kind.startswith('relative') else 'mixed'
+        bv = b0 if keywords['velocity'] == 'relative' else float(rng.uniform(0.2, 1.5))
+        if keywords['velocity'] == 'mixed':
+            keywords['bv0'] = bv
+        keywords['eps_v'] = eps * bv / k0          # beta = bv / k0 on every edge
+    if kind.endswith('lag'):
+        keywords['lag'] = float(rng.uniform(0.05, 0.5))
+    return lc.lattice_formation(shape, k0=k0, b0=b0, eps=eps, **keywords), rng
+
+
+@settings(max_examples=CASES, deadline=None, derandomize=True, database=None)
+@given(st.integers(0, 2 ** 32 - 1))
+def test_structured_responses_of_decoupled_models_equal_the_assembled_model(draw):
+    f, rng = decoupled_formation(draw)
+    assert timeresp._solver(timeresp._model(f), 'auto').name == 'structured'
+    A, B = delay_free_matrices(f)
+    n, N = A.shape[0], f.N
+    t = np.linspace(0, float(rng.uniform(2, 15)), int(rng.integers(2, 14)))
+    x0 = rng.uniform(-1, 1, n)
+    resp = lc.initial_response(f, t, x0, method='structured', return_states=True)
+    ref = exponential_samples(A, x0, t)
+    assert np.abs(resp.states - ref).max() <= 1e-11 * np.abs(ref).max(), f
+    chosen = np.sort(rng.choice(N, int(rng.integers(1, N + 1)), replace=False))
+    U = rng.uniform(-1, 1, (chosen.size, t.size))
+    x0 = x0 if rng.random() < 0.5 else np.zeros(n)
+    resp = lc.forced_response(f, t, U, x0, method='structured', disturbance_vehicles=chosen,
+                              velocity_outputs=True, return_states=True)
+    C = np.vstack([np.eye(n)[:N], np.eye(n)[N:2 * N]])
+    _, y, x = signal.lsim((A, B[:, chosen], C, np.zeros((2 * N, chosen.size))), U.T, t,
+                          X0=x0, interp=True)
+    scale = max(np.abs(x).max(), 1e-300)
+    assert np.abs(resp.states - x.T).max() <= 1e-10 * scale, f
+    assert np.abs(resp.outputs - y.T).max() <= 1e-10 * scale
+
+
+def test_structured_lag_mode_with_a_triple_root_and_a_slow_mode():
+    # tau s^3 + s^2 + d s + k = tau (s + r)^3 for r = 1 / (3 tau), d = 3 tau r^2, k = tau r^3:
+    # one vehicle behind its leader; x(t) = exp(-r t) (c0 + c1 t + c2 t^2) in closed form.
+    tau = 0.25
+    r = 1.0 / (3 * tau)
+    one = lc.lattice_formation(2, k0=tau * r ** 3, b0=3 * tau * r ** 2, lag=tau)
+    t = np.linspace(0, 12, 25)
+    p0, v0, a0 = 1.0, -0.5, 0.25
+    resp = lc.initial_response(one, t, [p0, v0, a0], method='structured')
+    # p = exp(-r t)(c0 + c1 t + c2 t^2) with p(0) = p0, p'(0) = v0, p''(0) = a0.
+    c0 = p0
+    c1 = v0 + r * c0
+    c2 = (a0 - r * r * c0 + 2 * r * c1) / 2
+    closed = np.exp(-r * t) * (c0 + c1 * t + c2 * t * t)
+    assert np.abs(np.ravel(resp.outputs) - closed).max() <= 1e-13
+    # A slow mode (lambda ~ 1e-6, relative velocity feedback) against expm of the test's A.
+    slow = lc.lattice_formation(40, k0=1e-3, b0=0.2, velocity='relative', lag=0.1)
+    A, _ = delay_free_matrices(slow)
+    x0 = np.random.default_rng(3).uniform(-1, 1, A.shape[0])
+    t = np.linspace(0, 200, 5)
+    resp = lc.initial_response(slow, t, x0, method='structured', return_states=True)
+    ref = exponential_samples(A, x0, t)
+    assert np.abs(resp.states - ref).max() <= 1e-10 * np.abs(ref).max()
+
+
+def test_auto_takes_the_modes_of_a_large_decoupled_formation():
+    # 10^4 vehicles with a lag, one vehicle observed: the modal solver, against the sparse
+    # Taylor steps of the general A on the same request.
+    big = lc.lattice_formation((101, 100), k0=1.0, b0=0.5, velocity='relative', lag=0.1)
+    model = timeresp._model(big)
+    assert timeresp._solver(model, 'auto').name == 'structured'
+    x0 = lc.random_initial_state(big, rng=2)
+    t = np.linspace(0, 2, 5)
+    modal = lc.initial_response(big, t, x0, output_vehicles=[0, 5000])
+    sparse = lc.initial_response(big, t, x0, output_vehicles=[0, 5000], method='sparse')
+    assert np.abs(modal.outputs - sparse.outputs).max() <= 1e-11 * np.abs(x0).max()
 
 
 # -- delays: the Pade state space, the delay equation and the reported error ------------------
