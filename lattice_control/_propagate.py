@@ -26,6 +26,7 @@ import scipy.sparse as sp
 
 from . import _dynamics, _limits, _separable, _spectral
 from ._axisproducts import _HEAD_BYTES, _Gather, _Scatter, _ttm
+from ._delaysteps import _DelayModalSolver
 from ._threads import small_dense_loop
 from ._validation import check_method
 from .exceptions import MethodNotApplicableError
@@ -319,6 +320,29 @@ class _ModalSolver:
                                                         with_inputs)}
         return self._propagators[key]
 
+    def chunk_rows(self, n):
+        """Times per chunk of the solvers that keep every state component of a time."""
+        return _chunk_length(self.N, n, _CHUNK_BYTES // 4)
+
+    def record_components(self, Z, rows, start, stop, order, Yp, Yv, X, gather_p, gather_v,
+                          pos_vehicles, vel_vehicles):
+        """Outputs (and states) of the times ``start:stop`` from their modal states
+        ``Z[:rows]``, shape (rows, order, N): components ``p, v[, a]``."""
+        N, shape = self.N, self.shape
+        keep = X is not None
+        if keep:
+            for component in range(order):
+                Zt = np.ascontiguousarray(Z[:rows, component].T).reshape(shape + (rows,))
+                part = X[component * N:(component + 1) * N, start:stop] = \
+                    _ttm(Zt, self.right, 0).reshape(N, rows)
+                if component == 0:
+                    Yp[:, start:stop] = part[pos_vehicles]
+                elif component == 1:
+                    Yv[:, start:stop] = part[vel_vehicles]
+        if not keep:
+            Yp[:, start:stop] = gather_p(Z[:rows, 0].reshape((rows,) + shape))
+            Yv[:, start:stop] = gather_v(Z[:rows, 1].reshape((rows,) + shape))
+
     @staticmethod
     def _force(row, rowd, t, f0, f1, coefficients):
         """Add ``(G0 - G1) f_k + G1 f_{k+1}`` to the new modal state (both components)."""
@@ -561,7 +585,7 @@ class _LagModalSolver(_ModalSolver):
         Yp = np.empty((pos_vehicles.size, n))
         Yv = np.empty((vel_vehicles.size, n))
         X = np.empty((3 * N, n)) if keep_states else None
-        chunk = _chunk_length(N, n, _CHUNK_BYTES // 4)
+        chunk = self.chunk_rows(n)
         Z = np.empty((chunk, 3, N))
         for start in range(0, n, chunk):
             stop = min(start + chunk, n)
@@ -576,20 +600,8 @@ class _LagModalSolver(_ModalSolver):
                     if U is not None:
                         z += before * F[k - 1 - start + offset] + after * F[k - start + offset]
                 Z[k - start] = z
-            for component, Yc, vehicles, gather in ((0, Yp, pos_vehicles, gather_p),
-                                                    (1, Yv, vel_vehicles, gather_v)):
-                Zc = Z[:rows, component].reshape((rows,) + shape)
-                if not keep_states:
-                    Yc[:, start:stop] = gather(Zc)
-            if keep_states:
-                for component in range(3):
-                    Zt = np.ascontiguousarray(Z[:rows, component].T).reshape(shape + (rows,))
-                    part = X[component * N:(component + 1) * N, start:stop] = \
-                        _ttm(Zt, self.right, 0).reshape(N, rows)
-                    if component == 0:
-                        Yp[:, start:stop] = part[pos_vehicles]
-                    elif component == 1:
-                        Yv[:, start:stop] = part[vel_vehicles]
+            self.record_components(Z, rows, start, stop, 3, Yp, Yv, X, gather_p, gather_v,
+                                   pos_vehicles, vel_vehicles)
             if tick is not None:
                 tick(rows)
         Yp[:, 0], Yv[:, 0] = x0[pos_vehicles], x0[N + vel_vehicles]
@@ -914,11 +926,16 @@ def _general_solver(model, method, tol):
         except MethodNotApplicableError:
             if method == 'structured':
                 raise
+    if formation.delay is not None and modal is not None and method == 'structured':
+        solver = _DelayModalSolver(_ModalSolver(formation), modal)
+        solver.bound = None         # no growth bound of the delay equation is known here
+        solver.tol = tol
+        return solver
     if solver is None and method == 'structured':
         raise MethodNotApplicableError(
             "method='structured' solves the paper's model and the follow-up models whose "
             "modes decouple (a separable lattice, uniform damping and lag, velocity gains "
-            "proportional to the position gains, no delay) mode by mode; this formation "
+            "proportional to the position gains; a delay by the method of steps) mode by mode; this formation "
             f"has{_dynamics.model_text(formation)[1:]}: use method='sparse' (exact Taylor "
             "steps of the sparse A) or 'dense'")
     states = len(_dynamics.state_kinds(formation, model.pade_order)) * formation.N

@@ -156,12 +156,14 @@ def _every_model(formation):
 
 
 def _model(sysdata, disturbance_vehicles=None, velocity_outputs=None, spatial_dim=None,
-           pade_order=None):
+           pade_order=None, exact_delay=False):
     """The resolved model of `sysdata` (:mod:`lattice_control._resolve`), or None when it is
     a python-control system the package did not build (simulated by python-control).
 
     A formation with a delay is simulated as its Pade approximation of order `pade_order`
-    (default :data:`DEFAULT_PADE_ORDER`), whose states the model then has."""
+    (default :data:`DEFAULT_PADE_ORDER`), whose states the model then has, unless
+    `exact_delay` (``method='structured'``): the delay equation itself, with the states
+    ``p``, ``v`` (and ``a``) alone."""
     model = resolve(sysdata, name='sysdata', systems=(ct.InputOutputSystem,),
                     expected='a lattice_control.Formation or a python-control system',
                     disturbance_vehicles=disturbance_vehicles,
@@ -170,6 +172,15 @@ def _model(sysdata, disturbance_vehicles=None, velocity_outputs=None, spatial_di
     if model.foreign:
         return None
     formation = model.formation
+    if formation.delay is not None and exact_delay:
+        if pade_order is not None:
+            raise ValueError(
+                f"pade_order chooses the Pade state space of the delay, but method='structured' "
+                f"solves the delay equation exactly: give one or the other, got "
+                f"pade_order={pade_order!r}")
+        model.pade_order = None
+        model.exact_delay = True
+        return model
     if formation.delay is not None and pade_order is None:
         pade_order = DEFAULT_PADE_ORDER
     model.pade_order = _dynamics.check_pade_order(formation, pade_order)
@@ -345,6 +356,11 @@ def _column_norms(Y):
 def _resolve_times(model, timepts, timepts_num, transpose, is_step, check=None):
     """The time vector; `check(count)` runs on the number of times before it is built."""
     num = _time_count(timepts_num)
+    if getattr(model, 'exact_delay', False) and (timepts is None or np.ndim(timepts) == 0):
+        raise ValueError(
+            "method='structured' on a delay formation needs timepts as an array of equally "
+            "spaced times whose step and the delay h are commensurate (h / step a ratio of "
+            f"integers), got timepts={timepts!r}")
     if timepts is None or np.ndim(timepts) == 0:
         tfinal = None if timepts is None else _final_time(timepts)
         if check is not None and num is not None:
@@ -990,7 +1006,8 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
             output_vehicles=output_vehicles, method=method, tol=tol, rng=rng,
             velocity_outputs=velocity_outputs, spatial_dim=spatial_dim, progress=progress,
             pade_order=pade_order) for sys in sysdata])
-    model = _model(sysdata, None, velocity_outputs, spatial_dim, pade_order)
+    model = _model(sysdata, None, velocity_outputs, spatial_dim, pade_order,
+                   exact_delay=method == 'structured')
     if model is None:
         _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles,
                        pade_order=pade_order)
@@ -1105,7 +1122,8 @@ def forced_response(sysdata, timepts=None, inputs=0., initial_state=0., transpos
             tol=tol, rng=rng, disturbance_vehicles=disturbance_vehicles,
             velocity_outputs=velocity_outputs, spatial_dim=spatial_dim, progress=progress,
             pade_order=pade_order) for sys in sysdata])
-    model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim, pade_order)
+    model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim, pade_order,
+                   exact_delay=method == 'structured')
     if model is None:
         _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles,
                        pade_order=pade_order)
@@ -1239,7 +1257,8 @@ def step_response(sysdata, timepts=None, initial_state=0., input_indices=None,
             rng=rng, disturbance_vehicles=disturbance_vehicles, velocity_outputs=velocity_outputs,
             spatial_dim=spatial_dim, progress=progress, pade_order=pade_order)
             for sys in sysdata])
-    model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim, pade_order)
+    model = _model(sysdata, disturbance_vehicles, velocity_outputs, spatial_dim, pade_order,
+                   exact_delay=method == 'structured')
     if model is None:
         _check_foreign(sysdata, requested, method, output_vehicles=output_vehicles,
                        vehicles=vehicles, pade_order=pade_order)
