@@ -12,11 +12,14 @@ import pickle
 import warnings
 
 import control as ct
+import bisect
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
 import scipy.signal as signal
 from hypothesis import given, settings, strategies as st
+from scipy.integrate import solve_ivp
 
 import lattice_control as lc
 from lattice_control import timeresp
@@ -160,6 +163,43 @@ def dde_response(f, t, inputs, disturbance, steps_per_delay=100):
         f0, f1 = forcing(k), forcing(k + 1)
         X[:, k + 1] = Phi @ X[:, k] + G1 @ f0 + G2 @ (f1 - f0)
     return X[:N, ::every]
+
+
+def dde_reference(f, t, x0, inputs=None, disturbance=()):
+    """``x' = A0 x + A1 x(s - h) + B w`` with ``x(s) = 0`` for ``s < 0`` and ``x(0) = x0``,
+    by scipy's DOP853 (rtol 1e-12) between consecutive breakpoints (the times `t`, where the
+    first-order hold of `w` bends, and the multiples of h, where the solution does), the
+    delayed state read from the dense output of the earlier pieces.  Returns the states."""
+    A0, A1, B = delay_parts(f)
+    h, N = f.delay, f.N
+    W = np.zeros((N, t.size))
+    if inputs is not None:
+        W[list(disturbance)] = inputs
+    cuts = np.union1d(t, np.arange(0.0, t[-1] + h, h))
+    cuts = cuts[cuts <= t[-1]]
+    starts, pieces = [], []
+
+    def past(s):
+        if s < 0:
+            return np.zeros(A0.shape[0])
+        if not pieces:                   # s = h to rounding, inside the first piece
+            return np.array(x0, dtype=float)
+        k = max(bisect.bisect_right(starts, s) - 1, 0)
+        return pieces[k](s)
+
+    def rhs(s, x):
+        w = np.array([np.interp(s, t, W[i]) for i in range(N)])
+        return A0 @ x + A1 @ past(s - h) + B @ w
+
+    x = np.array(x0, dtype=float)
+    scale = max(np.abs(x).max(), 1.0)
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        sol = solve_ivp(rhs, (a, b), x, method='DOP853', rtol=1e-12, atol=1e-15 * scale,
+                        dense_output=True)
+        starts.append(a)
+        pieces.append(sol.sol)
+        x = sol.y[:, -1]
+    return np.stack([x0 if s == t[0] else past(s) for s in t], axis=1)
 
 
 def exponential_samples(A, x0, t):
@@ -600,3 +640,108 @@ def test_delay_initial_states_per_coordinate():
         assert np.allclose(mine, ref[:physical], rtol=0, atol=1e-12)
     assert resp.state_labels[n:n + 1] == ['p[0,1]']
     assert resp.state_labels[physical] == 'd0[0,0]'
+
+
+# -- delays exactly: the method of steps mode by mode ----------------------------------------------
+def decoupled_delay_formation(rng):
+    """A small delay formation whose modes decouple (either target, with or without a lag and
+    relative velocity feedback proportional to the position gains)."""
+    shape = int(rng.integers(2, 6)) if rng.random() < 0.5 else \
+        (int(rng.integers(2, 4)), int(rng.integers(2, 4)))
+    k0 = float(rng.uniform(0.3, 1.5))
+    eps = float(rng.uniform(0, 0.4 * k0)) if rng.random() < 0.5 else 0.0
+    keywords = {'delay': float(rng.choice([0.1, 0.2, 0.25, 0.3])),
+                'delay_on': ('relative', 'feedback')[int(rng.integers(2))]}
+    if rng.random() < 0.4:
+        keywords['lag'] = float(rng.uniform(0.05, 0.3))
+    if rng.random() < 0.4:
+        keywords.update(velocity='mixed', bv0=0.5, eps_v=eps * 0.5 / k0)
+    return lc.lattice_formation(shape, k0=k0, b0=float(rng.uniform(1.0, 2.0)), eps=eps,
+                                **keywords)
+
+
+def test_exact_delay_responses_equal_an_independent_integrator():
+    rng = np.random.default_rng(2024)
+    for case in range(8):
+        f = decoupled_delay_formation(rng)
+        n = (3 if f.lag is not None else 2) * f.N
+        # Output steps h / 2, h or 2 h / 3: the grid holds both.
+        step = f.delay * (0.5, 1.0, 2 / 3)[case % 3]
+        t = np.arange(0, int(3.0 / step) + 1) * step
+        if case % 2:
+            x0 = rng.uniform(-1, 1, n)
+            resp = lc.initial_response(f, t, x0, method='structured', return_states=True)
+            ref = dde_reference(f, t, x0)
+        else:
+            chosen = np.sort(rng.choice(f.N, int(rng.integers(1, f.N + 1)), replace=False))
+            U = rng.uniform(-1, 1, (chosen.size, t.size))
+            resp = lc.forced_response(f, t, U, method='structured', return_states=True,
+                                      disturbance_vehicles=chosen)
+            ref = dde_reference(f, t, np.zeros(n), U, chosen)
+        assert resp.pade_order is None and resp.states.shape == (n, t.size)
+        # DOP853 at rtol 1e-12 is the limit of the reference.
+        assert np.abs(resp.states - ref).max() <= 1e-9 * np.abs(ref).max(), (case, f)
+
+
+def test_exact_delay_converges_with_the_step(monkeypatch):
+    # Degree 3 on each interval: the error falls as dt^4 (a factor 16 per halving) to
+    # rounding; the package's degree is at rounding already on the coarsest grid.
+    from lattice_control import _delaysteps
+    f = lc.lattice_formation((5, 4), k0=1.0, b0=1.2, delay=0.25, lag=0.15)
+    t = np.arange(0, 41) * 0.25
+    x0 = lc.random_initial_state(f, rng=3)
+    U = np.random.default_rng(1).uniform(-1, 1, (f.N, t.size))
+
+    def run(scale, degree):
+        monkeypatch.setattr(_delaysteps, '_STEP_SCALE', scale)
+        monkeypatch.setattr(_delaysteps, '_DEGREE', degree)
+        return lc.forced_response(f, t, U, x0, method='structured', return_states=True).states
+
+    ref = run(0.5, 12)
+    scale = np.abs(ref).max()
+    errors = [np.abs(run(s, 3) - ref).max() / scale for s in (16.0, 8.0, 4.0, 2.0)]
+    assert all(a / b > 12 for a, b in zip(errors, errors[1:])), errors
+    assert np.abs(run(16.0, 12) - ref).max() <= 1e-12 * scale
+
+
+def test_pade_responses_converge_to_the_exact_delay():
+    # The Pade state space of order r approaches the exact delay as r grows; at r = 12 the
+    # two differ by less than 1e-7 of the response.  The difference is what pade_error
+    # bounds in energy for a disturbance of finite energy.
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=1.5, delay=0.3)
+    t = np.arange(0, 201) * 0.05
+    w = (np.sin(1.3 * t) * np.exp(-0.3 * t))[None, :]
+    exact = lc.forced_response(f, t, w, disturbance_vehicles=[4], method='structured')
+    differences = []
+    for order in (2, 4, 8, 12):
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', UserWarning)
+            pade = lc.forced_response(f, t, w, disturbance_vehicles=[4], pade_order=order)
+        differences.append(np.abs(pade.outputs - exact.outputs).max())
+        assert l2(pade.outputs - exact.outputs, t) <= \
+            pade.pade_error.error * l2(w, t) * (1 + 1e-3) + 1e-12
+    assert all(a > b for a, b in zip(differences, differences[1:])), differences
+    assert differences[-1] <= 1e-7 * np.abs(exact.outputs).max()
+
+
+def test_exact_delay_of_a_large_formation_and_its_refusals():
+    # 10^4 vehicles, three chosen outputs, checked by linearity: the response to a step on
+    # two vehicles is the sum of the responses to each.
+    big = lc.lattice_formation((101, 100), k0=1.0, b0=2.0, delay=0.1)
+    t = np.arange(0, 21) * 0.05
+    both = lc.step_response(big, t, vehicles=[0, 7], output_vehicles=[0, 7, 5000],
+                            method='structured')
+    each = [lc.step_response(big, t, vehicles=[v], output_vehicles=[0, 7, 5000],
+                             method='structured').outputs for v in (0, 7)]
+    assert np.allclose(both.outputs, each[0] + each[1], rtol=0, atol=1e-13)
+    f = lc.lattice_formation(4, k0=1.0, b0=1.5, delay=0.3)
+    with pytest.raises(MethodNotApplicableError, match=r'ratio of integers'):
+        lc.initial_response(f, np.linspace(0, 1, 8) * np.pi, 0.1, method='structured')
+    with pytest.raises(ValueError, match=r'needs timepts as an array'):
+        lc.initial_response(f, 5.0, 0.1, method='structured')
+    with pytest.raises(ValueError, match=r'give one or the other'):
+        lc.initial_response(f, [0, 0.1], 0.1, method='structured', pade_order=4)
+    coupled = lc.lattice_formation(4, k0=1.0, b0=1.5, eps=0.2, velocity='mixed', bv0=0.5,
+                                   delay=0.3)
+    with pytest.raises(MethodNotApplicableError, match=r'modes decouple.*delay h=0.3'):
+        lc.initial_response(coupled, [0, 0.1], 0.1, method='structured')
