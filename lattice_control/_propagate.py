@@ -587,6 +587,7 @@ class _LagModalSolver(_ModalSolver):
         X = np.empty((3 * N, n)) if keep_states else None
         chunk = self.chunk_rows(n)
         Z = np.empty((chunk, 3, N))
+        tmp = np.empty((3, min(_MODE_BLOCK, N)))
         for start in range(0, n, chunk):
             stop = min(start + chunk, n)
             rows = stop - start
@@ -594,12 +595,32 @@ class _LagModalSolver(_ModalSolver):
                 first = max(start - 1, 0)
                 F = np.ascontiguousarray(scatter(U[:, first:stop]).reshape(N, -1).T)
                 offset = start - first          # F[k - start + offset] is f at time k
-            for k in range(start, stop):
-                if k > 0:
-                    z = np.einsum('ijm,jm->im', E, z)
+            # Modes in cache-sized blocks, times inside: nine multiply-adds per mode and
+            # time on arrays that stay in cache.
+            for lo in range(0, N, _MODE_BLOCK):
+                blk = slice(lo, min(lo + _MODE_BLOCK, N))
+                Eb = E[:, :, blk]
+                t = tmp[:, :blk.stop - lo]
+                for k in range(start, stop):
+                    row = Z[k - start, :, blk]
+                    if k == 0:
+                        row[...] = z[:, blk]
+                        continue
+                    previous = Z[k - 1 - start, :, blk] if k > start else z[:, blk]
+                    for i in range(3):
+                        np.multiply(Eb[i, 0], previous[0], out=row[i])
+                        np.multiply(Eb[i, 1], previous[1], out=t[i])
+                        row[i] += t[i]
+                        np.multiply(Eb[i, 2], previous[2], out=t[i])
+                        row[i] += t[i]
                     if U is not None:
-                        z += before * F[k - 1 - start + offset] + after * F[k - start + offset]
-                Z[k - start] = z
+                        f0, f1 = F[k - 1 - start + offset, blk], F[k - start + offset, blk]
+                        for i in range(3):
+                            np.multiply(before[i, blk], f0, out=t[i])
+                            row[i] += t[i]
+                            np.multiply(after[i, blk], f1, out=t[i])
+                            row[i] += t[i]
+            z = Z[rows - 1].copy()
             self.record_components(Z, rows, start, stop, 3, Yp, Yv, X, gather_p, gather_v,
                                    pos_vehicles, vel_vehicles)
             if tick is not None:
@@ -914,8 +935,7 @@ def _general_solver(model, method, tol):
     Taylor steps of the sparse ``A`` (``'sparse'``).  ``'auto'`` takes ``'dense'`` up to
     :data:`DENSE_AUTO_STATES` states per coordinate when the eigenvector matrix of ``A`` is
     well conditioned (at most :data:`DENSE_AUTO_MAX_CONDITION`), else ``'sparse'``; the
-    Kreiss-type bound of that eigendecomposition checks the result (of the modal solvers
-    too, up to that size).
+    Kreiss-type bound of that eigendecomposition checks the result.
     """
     formation = model.formation
     modal = _dynamics.modal_model(formation)
@@ -940,8 +960,13 @@ def _general_solver(model, method, tol):
             "steps of the sparse A) or 'dense'")
     states = len(_dynamics.state_kinds(formation, model.pade_order)) * formation.N
     small = states <= _limits.DENSE_AUTO_STATES
-    A = formation.state_matrix(pade_order=model.pade_order) if small or solver is None \
-        else None
+    if solver is not None:
+        # Its own conditioning check (MODAL_MAX_CONDITION) guards the modal solver; the
+        # dense eigendecomposition of a Kreiss-type bound would cost more than the response.
+        solver.bound = None
+        solver.tol = tol
+        return solver
+    A = formation.state_matrix(pade_order=model.pade_order)
     bound = _EigenBound(formation, A) if small else None
     if solver is None:
         if method == 'auto':
