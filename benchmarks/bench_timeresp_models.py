@@ -6,7 +6,12 @@ n^2 vehicles), ``k0 = 1``, ``b0 = 0.5`` (lag, ``tau = 0.1``) or ``b0 = 2`` (dela
 stable, unlike ``b0 = 0.5``), from the random initial
 condition over ``t in [0, 50]`` at 501 times.  The ``python-control`` row is
 ``ct.initial_response`` on ``formation_to_ss`` of the same formation (the dense baseline),
-so a ratio can be read off one run.  ``pade_error`` is the cost of reporting the Pade error
+so a ratio can be read off one run.  ``'structured'`` is the modal solution (the lag: each
+mode's exact 3 x 3 exponential; ``'auto'`` takes it too) and, for the delay, the exact delay
+equation by the method of steps (``'auto'`` and python-control simulate the Pade state
+space); ``'sparse'`` is the general solver (Taylor steps of the sparse ``A``).
+``LargeModelResponse`` continues the structured rows to 10^5 vehicles (two outputs) beside
+the sparse general solver at the first size.  ``pade_error`` is the cost of reporting the Pade error
 of a delay response.  Run with ``asv run --python=same --quick -b ModelResponse``.
 """
 
@@ -25,9 +30,10 @@ def _formation(n, model):
 
 
 class ModelResponse:
-    """Initial responses, every output: lattice_control ('auto' and 'sparse') vs python-control."""
+    """Initial responses, every output: lattice_control ('structured', 'auto', 'sparse') vs
+    python-control."""
 
-    params = [['lag', 'delay'], [8, 16], ['auto', 'sparse', 'python-control']]
+    params = [['lag', 'delay'], [8, 16], ['structured', 'auto', 'sparse', 'python-control']]
     param_names = ['model', 'n', 'implementation']
     timeout = 300
 
@@ -49,6 +55,25 @@ class ModelResponse:
 
     def peakmem_initial_response(self, model, n, implementation):
         self._run(implementation)
+
+
+class LargeModelResponse:
+    """Two outputs of large formations: 'structured' against the general 'sparse' solver."""
+
+    params = [['lag', 'delay'], [100, 316], ['structured', 'sparse']]
+    param_names = ['model', 'n', 'implementation']
+    timeout = 600
+
+    def setup(self, model, n, implementation):
+        if implementation == 'sparse' and n > 100:
+            raise NotImplementedError("the general solver's row stops at the first size")
+        self.formation = _formation(n, model)
+        self.x0 = lc.random_initial_state(self.formation, rng=1234)
+        self.outputs = [0, self.formation.N - 1]
+
+    def time_initial_response(self, model, n, implementation):
+        lc.initial_response(self.formation, TIMES, self.x0, method=implementation,
+                            output_vehicles=self.outputs)
 
 
 class PadeError:

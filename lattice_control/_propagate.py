@@ -304,8 +304,9 @@ class _ModalSolver:
 
         The per-mode updates are elementwise and memory-bound: about 100 bytes move per mode
         and time (the state pair, the doubling or forcing terms, their time-last copies),
-        which costs what 16 multiply-adds do at ``lattice_control.timeresp._OPERATIONS_PER_SECOND`` (measured: about
-        20 ns per mode and time at N = 10^6 on one core of a loaded two-core machine).
+        which costs what 16 multiply-adds do at the rate the run-time estimate assumes
+        (``lattice_control.timeresp._OPERATIONS_PER_SECOND``; measured: about 20 ns per mode
+        and time at N = 10^6 on one core of a loaded two-core machine).
         """
         return n * (self.N * (32 if forced else 16) + max(rows, 1) * sum(self.shape))
 
@@ -955,9 +956,9 @@ def _general_solver(model, method, tol):
         raise MethodNotApplicableError(
             "method='structured' solves the paper's model and the follow-up models whose "
             "modes decouple (a separable lattice, uniform damping and lag, velocity gains "
-            "proportional to the position gains; a delay by the method of steps) mode by mode; this formation "
-            f"has{_dynamics.model_text(formation)[1:]}: use method='sparse' (exact Taylor "
-            "steps of the sparse A) or 'dense'")
+            "proportional to the position gains; a delay by the method of steps) mode by "
+            f"mode; this formation has{_dynamics.model_text(formation)[1:]}: use "
+            "method='sparse' (exact Taylor steps of the sparse A) or 'dense'")
     states = len(_dynamics.state_kinds(formation, model.pade_order)) * formation.N
     small = states <= _limits.DENSE_AUTO_STATES
     if solver is not None:

@@ -16,37 +16,54 @@ disturbance on vehicle ``i``'s acceleration) and outputs ``e[i]`` (position erro
 
 Vehicle and controller models
 -----------------------------
-Every model of :mod:`lattice_control._dynamics` is simulated.  The paper's (absolute
-damping, no lag, no delay) takes every method below.  The others (relative or mixed velocity
-feedback, actuator lag ``a``) are simulated exactly from their sparse ``A =
-formation.state_matrix()`` with ``'dense'`` or ``'sparse'`` (``'auto'`` chooses as
-:func:`_general_solver` says; ``'structured'`` refuses); their states are ``p[i]``, ``v[i]``
-and ``a[i]``, named as by :func:`lattice_control.formation_to_ss`.  A delay has no finite
-state space: the response is that of the Pade approximation of order ``pade_order``
-(default :data:`lattice_control.DEFAULT_PADE_ORDER`) of every delayed measurement, with
-states ``d0[i] .. d{r-1}[i]`` (zero at ``t = 0`` unless given: a zero history before
-``t = 0``), and the response carries ``pade_order`` and ``pade_error``
-(:func:`pade_error`: ``||G_exact - G_pade||_inf``, which bounds the energy of the error of
-the position errors for a disturbance of unit energy), and warns when that error exceeds
-:data:`PADE_WARN_RELATIVE` of ``||G_exact||_inf``.  A ``StateSpace`` already built with a
-Pade order (``formation_to_ss(formation, pade_order=r)``) is simulated as the
-python-control system it is, by python-control.
+Every model of :mod:`lattice_control._dynamics` is simulated.  Where its modes decouple
+(:func:`lattice_control._dynamics.modal_model`: a separable lattice, uniform damping and
+lag, relative velocity gains ``beta`` times the position gains up to a constant), the
+responses are solved mode by mode (``'structured'``, which ``'auto'`` takes); otherwise the
+relative or mixed velocity feedback and the actuator lag are simulated exactly from their
+sparse ``A = formation.state_matrix()`` with ``'dense'`` or ``'sparse'`` (``'auto'`` chooses
+as :func:`lattice_control._propagate._general_solver` says).  Their states are ``p[i]``,
+``v[i]`` and ``a[i]``, named as by :func:`lattice_control.formation_to_ss`.  A delay has no
+finite state space: by default (``'auto'``, ``'dense'``, ``'sparse'``) the response is that of
+the Pade approximation of order ``pade_order`` (default
+:data:`lattice_control.DEFAULT_PADE_ORDER`) of every delayed measurement, with states
+``d0[i] .. d{r-1}[i]`` (zero at ``t = 0`` unless given: a zero history before ``t = 0``), and
+the response carries ``pade_order`` and ``pade_error`` (:func:`pade_error`: ``||G_exact -
+G_pade||_inf``, which bounds the energy of the error of the position errors for a
+disturbance of unit energy), and warns when that error exceeds :data:`PADE_WARN_RELATIVE`
+of ``||G_exact||_inf``.  With ``method='structured'`` a delay formation whose modes decouple
+is solved exactly instead, each mode's delay equation by the method of steps
+(:mod:`lattice_control._delaysteps`: the delayed measurements are zero before ``t = 0``,
+the meaning of the Pade states starting at zero; states ``p``, ``v`` (``a``) only; the
+times must be an array whose step and ``h`` are commensurate); its response has
+``pade_order = pade_error = None``, and the difference of a Pade response from it is the
+Pade error in time.  A ``StateSpace`` already built with a Pade order
+(``formation_to_ss(formation, pade_order=r)``) is simulated as the python-control system it
+is, by python-control.
 
 Methods (``method=``)
 ---------------------
-``'structured'`` (alias ``'modal'``, its former name)
-    Exact modal solution for separable formations with uniform damping, by per-axis matrix
-    products on the lattice-shaped array (no N x N matrix; see :class:`_ModalSolver`).
-``'sparse'``
-    Any formation: the sparse ``A`` advanced by python-control's exact discretization,
-    applied as a truncated Taylor series (Al-Mohy and Higham 2011; see
-    :class:`_SparseSolver`).
-``'dense'``
-    python-control's ``forced_response`` on the dense ``StateSpace``; the reference.
-``'auto'``
-    ``'structured'`` where it applies, else ``'dense'`` for at most :data:`DENSE_AUTO_STATES`
-    states per coordinate when the formation is well conditioned (condition number at most
-    :data:`DENSE_AUTO_MAX_CONDITION`), else ``'sparse'`` (why accuracy decides: ``_solver``).
+============================  ===================================================================
+``'structured'``              Exact modal solution where the modes decouple, by per-axis matrix
+(alias ``'modal'``)           products on the lattice-shaped array (no N x N matrix): the paper's
+                              model and relative/mixed velocity feedback by each mode's exact
+                              2 x 2 exponential, a lag by its 3 x 3 one
+                              (:class:`lattice_control._propagate._ModalSolver`,
+                              :class:`~lattice_control._propagate._LagModalSolver`), a delay
+                              exactly by the method of steps
+                              (:class:`lattice_control._delaysteps._DelayModalSolver`).
+``'sparse'``                  Any formation: the sparse ``A`` advanced by python-control's exact
+                              discretization, applied as a truncated Taylor series (Al-Mohy and
+                              Higham 2011; :class:`lattice_control._propagate._SparseSolver`); a
+                              delay through its Pade state space.
+``'dense'``                   python-control's ``forced_response`` on the dense ``StateSpace``;
+                              the reference (a delay through its Pade state space).
+``'auto'``                    ``'structured'`` where it applies (a delay: its Pade state space),
+                              else ``'dense'`` for at most :data:`DENSE_AUTO_STATES` states per
+                              coordinate when the formation is well conditioned (condition number
+                              at most :data:`DENSE_AUTO_MAX_CONDITION`), else ``'sparse'`` (why
+                              accuracy decides: :func:`lattice_control._propagate._solver`).
+============================  ===================================================================
 
 Checks
 ------
@@ -54,10 +71,11 @@ Before any work, a request estimated to need more than :data:`MAX_MEMORY_FRACTIO
 available memory is refused (:class:`ResponseTooLargeError`), and one estimated to take more
 than :data:`LONG_RUN_SECONDS` (:data:`DEFAULT_GRID_SECONDS` on a time grid the user did not
 choose) warns (:class:`LongRunWarning`); long runs show a tqdm bar in interactive sessions
-(``progress=``).  After the simulation the
-result must be finite and, where a rigorous growth bound of the exact solution is known
-(diagonally symmetrizable ``L``: :class:`_GrowthBound`; small formations otherwise: the
-Kreiss-type :class:`_EigenBound`), within it up to the relative error `tol`
+(``progress=``).  After the simulation the result must be finite and, where a rigorous
+growth bound of the exact solution is known (the paper's model with a diagonally
+symmetrizable ``L``: :class:`~lattice_control._propagate._GrowthBound`; small formations of
+the general solvers otherwise: the Kreiss-type
+:class:`~lattice_control._propagate._EigenBound`), within it up to the relative error `tol`
 (:class:`ResponseBoundError` otherwise).
 
 Times must be equally spaced (as in python-control); every method samples the same exact
@@ -879,7 +897,9 @@ def initial_response(sysdata, timepts=None, initial_state=0, output_indices=None
         Return only these vehicles' outputs (every coordinate; ``e`` then ``edot``);
         alternative to `output_indices` for large formations.
     method : {'auto', 'structured', 'sparse', 'dense'}, optional
-        See the module docstring (``'modal'`` is an alias of ``'structured'``).
+        See the module docstring (``'modal'`` is an alias of ``'structured'``; for a delay
+        formation whose modes decouple, ``'structured'`` solves the delay exactly and
+        `timepts` must be an array whose step and the delay are commensurate).
     tol : float, optional
         Relative error, in ``(0, 1)``, accepted beyond the rigorous growth bound of the exact
         response when the result is checked (default ``1e-6``; see the module docstring).
