@@ -556,9 +556,11 @@ class _LagModalSolver(_ModalSolver):
     def work_bytes(self, n, rows, forced):
         N = self.N
         chunk = _chunk_length(N, n)
-        # E, G0, G1 (15 per mode), the propagators' block temporaries, three state
-        # components per time of a chunk with their time-last copies, the input chunk.
-        per_mode = 15 + 3
+        # Per mode: E, G0, G1 (15), the mode matrices they come from (9), the forcing
+        # coefficients (6), the state (3) and the damping and eigenvalues; the propagators'
+        # block temporaries; three state components per time of a chunk with their
+        # time-last copies, and the input chunk.
+        per_mode = 36
         bases = sum(4 * m * m for m in self.shape)
         heads = min(rows * sum(self.shape), 3 * _HEAD_BYTES // 8)
         block = 12 * 9 * min(_MODE_BLOCK, N)

@@ -745,3 +745,27 @@ def test_exact_delay_of_a_large_formation_and_its_refusals():
                                    delay=0.3)
     with pytest.raises(MethodNotApplicableError, match=r'modes decouple.*delay h=0.3'):
         lc.initial_response(coupled, [0, 0.1], 0.1, method='structured')
+
+
+@pytest.mark.parametrize('keywords, t', [
+    ({'velocity': 'relative', 'lag': 0.1, 'b0': 0.5}, np.linspace(0, 20, 201)),
+    ({'delay': 0.1, 'b0': 2.0}, np.arange(0, 201) * 0.1)])
+def test_memory_estimates_of_the_structured_models_bound_the_peak(monkeypatch, keywords, t):
+    import tracemalloc
+    f = lc.lattice_formation((51, 50), k0=1.0, **keywords)
+    estimates = []
+    original = timeresp._check_request
+
+    def spy(*args, **kwargs):
+        estimates.append(original(*args, **kwargs))
+        return estimates[-1]
+
+    monkeypatch.setattr(timeresp, '_check_request', spy)
+    x0 = lc.random_initial_state(f, rng=1)
+    tracemalloc.start()
+    try:
+        lc.initial_response(f, t, x0, method='structured')
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak <= estimates[-1]
