@@ -123,5 +123,4 @@ from .sensitivity import *  # noqa: F401,F403
 from .design import *  # noqa: F401,F403
 from .studies import *  # noqa: F401,F403
 from .benchmarks import *  # noqa: F401,F403
-
-__version__ = '0.1.0'
+from ._version import __version__  # noqa: F401

@@ -6,7 +6,8 @@ a small hand-written SVG drawn only for lattices of at most :data:`THUMBNAIL_MAX
 :class:`Gains`, :class:`Formation` and of package-built ``StateSpace`` systems call these
 functions; so does the ``plot`` of :class:`FormationResponse`, the time responses of the
 package, which draws the envelope view of
-:func:`lattice_control.plotting.error_plot` for many outputs.
+:func:`lattice_control.plotting.error_plot` (drawn by :mod:`lattice_control._drawing`) for many
+outputs.
 """
 
 import html
@@ -17,6 +18,8 @@ import re
 import control as ct
 
 from . import _limits
+from ._drawing import error_plot
+from ._dynamics import model_text, state_kinds
 
 __all__ = []
 
@@ -241,13 +244,11 @@ def formation_text(formation):
                  f"references {lattice._references_text()}")
     else:
         where = f"graph of {lattice.num_nodes} nodes, N={formation.N} vehicles"
-    from ._dynamics import model_text
     return f"{where}, gains {formation.gains.description}{model_text(formation)}"
 
 
 def formation_html(formation):
     """The HTML display of a Formation (nothing N-sized is assembled)."""
-    from ._dynamics import model_text, state_kinds
     rows = lattice_rows(formation.lattice) + gains_rows(formation.gains)
     if not formation.is_classic:
         rows.append(('model', model_text(formation).lstrip(', ')))
@@ -299,7 +300,6 @@ def system_html(sys, model):
         formation = model.formation
         rows += lattice_rows(formation.lattice) + gains_rows(formation.gains)
         if not formation.is_classic:
-            from ._dynamics import model_text
             rows.append(('vehicle model', model_text(formation).lstrip(', ')))
         extra = _model_text(model)[len(formation_text(formation)):].lstrip(', ')
         if extra:
@@ -369,6 +369,5 @@ class FormationResponse(ct.TimeResponseData):
                 "the envelope view (envelope=True) takes only the keywords ax, outputs and "
                 f"max_traces; got {len(args)} positional argument(s) and keyword(s) "
                 f"{unknown}; use envelope=False for python-control's plot options")
-        from .plotting import error_plot
         kwargs.setdefault('max_traces', _limits.PANEL_MAX_OUTPUTS - 1)
         return error_plot(self, **kwargs)

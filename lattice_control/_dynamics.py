@@ -46,83 +46,12 @@ import numbers
 import numpy as np
 import scipy.sparse as sp
 
-from ._validation import as_real_array, check_choice, is_bool
+from ._validation import is_bool
 
 __all__ = []
 
 VELOCITY_KINDS = ('absolute', 'relative', 'mixed')
 DELAY_TARGETS = ('relative', 'feedback')
-
-
-# -- the options of a Formation -----------------------------------------------------------
-def check_model(formation, velocity, velocity_gains, lag, delay, delay_on):
-    """The checked model options of `formation`:
-    ``(velocity, velocity_gains, velocity_part, lag, delay, delay_on)``.
-
-    ``velocity_part`` is a classic :class:`Formation` on the velocity gains (its Laplacian is
-    ``L_v``), or None.
-    """
-    from .formation import Formation
-    from .gains import Gains, GraphGains, symmetric_gains
-    velocity = check_choice('velocity', velocity, VELOCITY_KINDS)
-    delay_on = check_choice('delay_on', delay_on, DELAY_TARGETS)
-    graph = formation.lattice
-    part = None
-    if velocity == 'absolute':
-        if velocity_gains is not None:
-            raise ValueError("velocity_gains are relative velocity gains: give "
-                             "velocity='relative' or 'mixed' with them")
-    else:
-        if velocity_gains is None:
-            raise ValueError(f"velocity={velocity!r} needs velocity_gains, the relative "
-                             "velocity gains b_(i,j) (a gains object or one value)")
-        if isinstance(velocity_gains, (Gains, GraphGains)):
-            owner = getattr(velocity_gains, 'lattice', None) or velocity_gains.graph
-            if owner is not graph and owner != graph:
-                raise ValueError("velocity_gains were made for a different graph than "
-                                 "the formation's")
-        elif isinstance(velocity_gains, numbers.Real) and not is_bool(velocity_gains):
-            value = float(velocity_gains)
-            velocity_gains = symmetric_gains(graph, value, value)
-        else:
-            raise TypeError("velocity_gains must be a Gains or GraphGains object or a "
-                            f"positive number, got {type(velocity_gains).__name__}")
-        import warnings
-        with warnings.catch_warnings():
-            # Grounding is the position Laplacian's matter, warned about there.
-            warnings.simplefilter('ignore', UserWarning)
-            part = Formation(graph, velocity_gains)
-    if lag is not None:
-        lag = _compact_lag(lag, formation)
-    if delay is not None:
-        if is_bool(delay) or not isinstance(delay, numbers.Real):
-            raise TypeError(f"delay must be a real number >= 0 or None, got {delay!r}")
-        delay = float(delay)
-        if not np.isfinite(delay) or delay < 0:
-            raise ValueError(f"delay must be finite and >= 0, got delay={delay!r}")
-        if delay == 0:
-            delay = None
-    return velocity, velocity_gains, part, lag, delay, delay_on
-
-
-def _compact_lag(lag, formation):
-    from .gains import _as_lattice_array, _compress
-    graph = formation.lattice
-    if formation.is_lattice:
-        array = _as_lattice_array('lag', lag, graph)
-    else:
-        array = as_real_array('lag', lag, allow_bool=False)
-        if array.ndim == 0:
-            array = array.reshape(1)
-        elif array.shape != (graph.num_nodes,):
-            raise ValueError(f"lag must be one value or one per node, shape "
-                             f"({graph.num_nodes},), got shape {array.shape}")
-        array = _compress(array)
-    used = array if array.size == 1 else formation._per_vehicle(array)
-    if np.any(~np.isfinite(used)) or np.any(used <= 0):
-        raise ValueError("lag must be positive and finite for every vehicle (None for no "
-                         f"lag), got for example {float(np.ravel(used)[~(np.ravel(used) > 0) | ~np.isfinite(np.ravel(used))][0])!r}")
-    return array
 
 
 def model_text(formation):

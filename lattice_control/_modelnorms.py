@@ -61,6 +61,8 @@ import scipy.linalg as la
 
 from . import _limits, _modal, _peaksearch, _separable
 from ._dynamics import modal_model, state_kinds as _state_kinds
+from ._spectral import uniform_axis_spectrum as _uniform_axis_spectrum
+from ._threads import single_threaded_blas
 from .exceptions import FormationTooLargeError, MethodNotApplicableError
 
 __all__ = []
@@ -350,7 +352,6 @@ def delayed_unstable_roots(model, lam):
 def state_poles(f, pade_order=None):
     """The eigenvalues of the dense state matrix (one BLAS thread: small dense problems are
     slower multithreaded on a shared machine), and its row-sum norm."""
-    from ._threads import single_threaded_blas
     A = f.state_matrix(pade_order=pade_order).toarray()
     with single_threaded_blas():
         poles = la.eigvals(A, overwrite_a=False, check_finite=False)
@@ -546,7 +547,6 @@ def mode_h2_squared(model, lam, velocity):
 def structured_h2_squared(f, model, velocity, chunk=1 << 22):
     """``(position, velocity)`` parts of ``||G_we||_2^2`` (one coordinate): the exact sum over
     the Kronecker spectrum, blocked over the last two axes."""
-    from .sysnorm import _uniform_axis_spectrum
     operators = f.axis_operators()
     N = math.prod(int(op.size) for op in operators)
     if N > H2_MAX_TERMS:

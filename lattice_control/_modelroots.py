@@ -39,7 +39,7 @@ import math
 
 import numpy as np
 
-from . import _dynamics
+from . import _dynamics, _modal, _separable
 from ._threads import small_dense_loop
 
 __all__ = []
@@ -390,7 +390,6 @@ def structured_rightmost(formation, model, k):
     computed; beyond, only ``k = 1`` (or the pair of the rightmost mode) is exact.  With a
     delay, ``k`` is at most the roots of the rightmost mode's cluster.
     """
-    from . import _modal, _separable
     operators = formation.axis_operators()
     total = int(np.prod([op.size for op in operators], dtype=object))
     if not model.has_delay:

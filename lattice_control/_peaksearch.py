@@ -31,6 +31,7 @@ from scipy.linalg.lapack import zgttrf, zgttrs
 from scipy.optimize import brentq, minimize_scalar
 
 from . import _spectral
+from ._dynamics import stiffness
 from ._threads import small_dense_loop
 
 __all__ = []
@@ -681,7 +682,6 @@ class ModelResponse(Response):
                                                             - h * feedback))
 
     def _factorised(self, w):
-        from ._dynamics import stiffness
         if self.dense:
             factors = la.lu_factor(self._dense_stiffness(1j * w), check_finite=False)
             return (lambda x: la.lu_solve(factors, x, check_finite=False),

@@ -9,8 +9,9 @@ system the package did not build (a *foreign* system, analysed through its matri
 built for a Formation (N may be 10^9), and the dense ``StateSpace`` is made only when an
 analysis asks for it (:meth:`Model.state_space`).
 
-It also owns the signal names (:func:`signal_labels`), used by :func:`formation_to_ss`
-and by the time responses: states ``p[i]`` then ``v[i]``, inputs ``w[i]``, outputs ``e[i]``
+The signal names come from one place, :mod:`lattice_control._statespace` (``signal_labels``
+and ``label``), for :func:`formation_to_ss` and for the time responses (the labels of a
+:class:`Model`) alike: states ``p[i]`` then ``v[i]``, inputs ``w[i]``, outputs ``e[i]``
 followed by ``edot[i]``, with ``spatial_dim > 1`` one block per coordinate ``c`` labelled
 ``p[i,c]``, ``w[i,c]``, ...
 """
@@ -20,56 +21,13 @@ import numbers
 import control as ct
 import numpy as np
 
+from ._dynamics import model_text, state_kinds
+from ._formation import Formation
+from ._statespace import formation_to_ss, label, package_model
 from ._validation import check_flag, vehicle_subset
-from .formation import Formation
+from .exceptions import MethodNotApplicableError
 
 __all__ = []
-
-
-def label(prefix, vehicle, coordinate, spatial_dim):
-    """``'w[3]'``, or ``'w[3,1]'`` when ``spatial_dim > 1``."""
-    suffix = '' if spatial_dim == 1 else f",{coordinate}"
-    return f"{prefix}[{vehicle}{suffix}]"
-
-
-def signal_labels(N, inputs, outputs, velocity, spatial_dim, state_kinds=('p', 'v')):
-    """``(states, inputs, outputs)`` labels of a formation model, in ``StateSpace`` order.
-
-    Coordinate by coordinate: ``p`` of every vehicle then ``v`` (then the further state
-    `state_kinds` of the model: ``a``, ``d0``, ...); ``w`` of the disturbed
-    vehicles `inputs`; ``e`` of the observed vehicles `outputs`, then ``edot`` with
-    `velocity`.
-    """
-    states, input_names, output_names = [], [], []
-    kinds = ('e', 'edot') if velocity else ('e',)
-    # Python ints format twice as fast as numpy integers.
-    inputs, outputs = np.asarray(inputs).tolist(), np.asarray(outputs).tolist()
-    for c in range(spatial_dim):
-        # The suffix of label(), formed once per coordinate (N may be thousands).
-        suffix = '' if spatial_dim == 1 else f",{c}"
-        states += [f"{kind}[{i}{suffix}]" for kind in state_kinds for i in range(N)]
-        input_names += [f"w[{i}{suffix}]" for i in inputs]
-        output_names += [f"{kind}[{i}{suffix}]" for kind in kinds for i in outputs]
-    return states, input_names, output_names
-
-
-def package_model(sys):
-    """The ``FormationModel`` of a package-built ``StateSpace``, or None.
-
-    A package system holds, still read-only, exactly the matrix objects it was built with
-    (``statesp._freeze``); rebinding ``sys.A`` or re-enabling writes makes it foreign.  Two
-    identity tests per matrix, instead of hashing them (1.4 s at 8192 states).
-    """
-    model = getattr(sys, '_lattice_control_model', None)
-    if model is None:
-        return None
-    built = model._matrices
-    if len(built) != 4:
-        return None
-    for current, original in zip((sys.A, sys.B, sys.C, sys.D), built):
-        if current is not original or original.flags.writeable:
-            return None
-    return model
 
 
 class Model:
@@ -164,7 +122,6 @@ class Model:
     @property
     def state_kinds(self):
         """The formation's state prefixes (``('p', 'v')`` for the paper's model)."""
-        from ._dynamics import state_kinds
         return state_kinds(self.formation, self.pade_order)
 
     @property
@@ -242,7 +199,6 @@ class Model:
             if self.foreign:
                 self._ss = ct.ss(self.sys)
             else:
-                from .statesp import formation_to_ss
                 self._ss = formation_to_ss(
                     self.formation, velocity_outputs=self.velocity,
                     disturbance_vehicles=self.inputs, output_vehicles=self.outputs,
@@ -254,8 +210,6 @@ def _check_model(formation, models, analysis):
     """Refuse a formation whose vehicle or controller model `analysis` does not handle."""
     handled = formation.is_classic if models is None else models(formation)
     if not handled:
-        from ._dynamics import model_text
-        from .exceptions import MethodNotApplicableError
         raise MethodNotApplicableError(
             f"{analysis} does not handle this formation's model ({model_text(formation)[2:]}); "
             "convert it with lattice_control.formation_to_ss(formation) (pade_order=... for a "

@@ -24,7 +24,7 @@ theorem).  With the top singular pair ``G v = gamma u``, ``u^H G = gamma v^H`` a
 ``G v = gamma u`` give ``d gamma = -gamma^2 Re(v^H dM u)``.
 
 The peak ``(gamma, w*)`` comes from :func:`lattice_control.hinfnorm` (structured where it
-applies, sparse otherwise), the pair from one factorization at ``w*``: a sparse LU of
+applies, sparse otherwise; its callers pass it in), the pair from one factorization at ``w*``: a sparse LU of
 ``M(w*)`` and Lanczos on ``G^H G`` through it (dense up to ``DENSE_TRIPLE_STATES``).  For a
 separable formation with uniform damping and at most one non-symmetric axis ``a`` (the
 structured case (b) of :mod:`lattice_control.sysnorm`), the unit Perron vectors ``q_e`` of
@@ -65,7 +65,6 @@ import scipy.sparse.linalg as spla
 
 from . import _limits, _separable, _spectral
 from ._threads import single_threaded_blas
-from .sysnorm import hinfnorm
 
 __all__ = []
 
@@ -447,12 +446,12 @@ def hinf_piece(formation, w, with_damping, profile=False, gamma=None):
     return Piece(float(gamma), Gradient(forward, backward, damping), frequency=float(w))
 
 
-def hinf_pieces(formation, count, with_damping, profile=False, previous=(), tol=1e-12,
-                scan_points=None):
+def hinf_pieces(formation, norm, count, with_damping, profile=False, previous=()):
     """The H-infinity norm's piece and `count` - 1 padding pieces at other frequencies.
 
-    The first piece is the norm of :func:`lattice_control.hinfnorm` (structured where it
-    applies, sparse otherwise) with its gradient at the peak frequency.  The others are
+    The first piece is `norm`, the :func:`lattice_control.hinfnorm` of `formation`
+    (structured where it applies, sparse otherwise; the caller computes it, this core sits
+    below the analyses), with its gradient at the peak frequency.  The others are
     ``sigma_max(G(j w))`` at the frequencies `previous` (earlier peaks, most recent first),
     then at ``w = 0`` and at octaves around the peak: each is a lower bound of the norm, so
     an epigraph constraint ``sigma(w) <= t`` on it is implied by the norm's and informs the
@@ -464,12 +463,10 @@ def hinf_pieces(formation, count, with_damping, profile=False, previous=(), tol=
     small = formation.N <= DENSE_TRIPLE_STATES or (
         formation.is_separable and formation.uniform_damping is not None)
     with single_threaded_blas() if small else contextlib.nullcontext():
-        return _hinf_pieces(formation, count, with_damping, profile, previous, tol,
-                            scan_points)
+        return _hinf_pieces(formation, norm, count, with_damping, profile, previous)
 
 
-def _hinf_pieces(formation, count, with_damping, profile, previous, tol, scan_points):
-    norm = hinfnorm(formation, tol=tol, scan_points=scan_points)
+def _hinf_pieces(formation, norm, count, with_damping, profile, previous):
     peak = float(norm.frequency)
     pieces = [hinf_piece(formation, peak, with_damping, profile, gamma=float(norm.gain))]
     pieces[0].method = norm.method

@@ -45,8 +45,8 @@ import scipy.linalg as la
 from scipy.linalg.lapack import dpttrs
 
 from . import _spectral
+from ._formation import AxisOperator
 from .exceptions import MethodNotApplicableError
-from .formation import AxisOperator
 
 __all__ = []
 

@@ -126,9 +126,12 @@ import numpy as np
 import scipy.io
 import scipy.sparse as sp
 
+from ._version import __version__
 from .formation import Formation, lattice_formation
 from .gains import dirichlet_mistuned_gains, symmetric_gains
 from .lattice import Lattice
+from .stability import stability_margin
+from .sysnorm import h2norm, hinfnorm
 
 __all__ = ['BENCHMARKS', 'BenchmarkMember', 'Benchmark', 'LoadedBenchmark', 'SolverCheck',
            'benchmark', 'benchmark_sizes', 'export_benchmark', 'load_benchmark',
@@ -294,7 +297,6 @@ def _versions():
     import control
     import scipy
 
-    from . import __version__
     versions = {'lattice_control': __version__, 'python-control': control.__version__,
                 'numpy': np.__version__, 'scipy': scipy.__version__,
                 'python': platform.python_version()}
@@ -359,8 +361,6 @@ class Benchmark:
 
 
 def _references(formation, symmetric):
-    from .stability import stability_margin
-    from .sysnorm import h2norm, hinfnorm
     margin = stability_margin(formation, method='exact')
     hinf = hinfnorm(formation, method='structured', tol=_HINF_TOL)
     try:

@@ -287,7 +287,7 @@ class _Version(argparse.Action):
 
         import control
 
-        from . import __version__
+        from ._version import __version__
         print(f"lattice-control {__version__} (python-control {control.__version__}, "
               f"numpy {numpy.__version__}, scipy {scipy.__version__})")
         parser.exit()
@@ -526,7 +526,7 @@ def _reproduce(options):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    from . import __version__
+    from ._version import __version__
     from .figures import kopt_mistuned_figure, study_figure
     from .paper import DEFAULT, FULL, STUDIES, TINY
     from .report import environment_info, report_markdown

@@ -83,10 +83,12 @@ import numbers
 
 import numpy as np
 
-from . import _dynamics, _limits, _modal
+from . import _dynamics, _limits, _modal, _modelroots
 from ._resolve import resolve
 from ._results import ScalarResult
-from ._validation import check_keywords, check_method
+from ._validation import check_choice, check_keywords, check_method
+from .exceptions import MethodNotApplicableError
+from .formation import lattice_formation
 
 __all__ = ['DelayMargin', 'delay_margin', 'mode_delay_margin', 'delay_margin_limit',
            'rprv_roots', 'rprv_margin', 'lag_stability_threshold', 'critical_size']
@@ -236,7 +238,6 @@ def mode_delay_margin(lam, b=0.0, *, beta=0.0, c=0.0, tau=0.0, delay_on='relativ
     >>> bool(np.isclose(lc.mode_delay_margin(lam, b), np.arctan(b / omega) / omega))
     True
     """
-    from ._validation import check_choice
     delay_on = check_choice('delay_on', delay_on, _dynamics.DELAY_TARGETS)
     h, _ = _mode_margins(np.asarray(lam, dtype=float), float(b), float(beta), float(c),
                          float(tau), delay_on)
@@ -308,7 +309,6 @@ def delay_margin(sys, method='auto', **kwargs):
     requested = method
     method = check_method(method, _METHODS)
     f = resolve(sys, models=_handled, analysis='delay_margin').formation
-    from .exceptions import MethodNotApplicableError
     if f is None:
         raise MethodNotApplicableError(
             "delay_margin needs a Formation or a StateSpace built by lattice_control (the "
@@ -371,7 +371,6 @@ def rprv_roots(lam, beta, b=0.0):
     """
     lam = np.asarray(lam, dtype=float)
     model = _dynamics.ModalModel(b=float(b), beta=float(beta))
-    from . import _modelroots
     roots = _modelroots.polynomial_roots(model, lam)
     order = np.argsort(-roots.real, axis=-1, kind='stable')
     return np.take_along_axis(roots, order, axis=-1)
@@ -443,7 +442,6 @@ def critical_size(k0, b0, tau, *, beta=0.0, dim=1, velocity='absolute', max_side
     >>> n, unstable(n - 1), unstable(n)
     (3, False, True)
     """
-    from .formation import lattice_formation
     threshold = lag_stability_threshold(tau, b=b0, beta=beta)
     bv = None if velocity == 'absolute' else beta * k0
 

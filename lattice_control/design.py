@@ -77,7 +77,6 @@ True
 True
 """
 
-import dataclasses
 import math
 import numbers
 import warnings
@@ -86,6 +85,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from . import _gain_arrays, _limits, _sensitivity
+from ._gaindesign import _OBJECTIVES, GainDesign
 from ._threads import small_dense_loop
 from ._validation import check_choice, check_eps, check_keywords, check_positive_scalar
 from .formation import Formation
@@ -96,7 +96,6 @@ from .sysnorm import hinfnorm
 
 __all__ = ['GainDesign', 'design_gains']
 
-_OBJECTIVES = ('margin', 'hinf')
 _PARAMETRIZATIONS = ('edge', 'profile')
 _METHODS = ('auto', 'slsqp', 'lbfgsb')
 _STARTS = ('paper', 'symmetric', 'random')
@@ -414,10 +413,10 @@ class _Evaluator:
             out['margin'] = ([p.value for p in pieces],
                              [param.reduce(p.gradient) for p in pieces])
         if 'hinf' in self.uses:
-            pieces = _sensitivity.hinf_pieces(formation, self.n_peaks, damping,
+            norm = hinfnorm(formation, tol=1e-12, scan_points=self.scan_points)
+            pieces = _sensitivity.hinf_pieces(formation, norm, self.n_peaks, damping,
                                               profile=param.kind == 'profile',
-                                              previous=self.previous,
-                                              scan_points=self.scan_points)
+                                              previous=self.previous)
             peak = pieces[0].frequency
             self.previous = [peak] + [w for w in self.previous if not math.isclose(
                 w, peak, rel_tol=1e-8)][:self.n_peaks]
@@ -427,77 +426,6 @@ class _Evaluator:
 
 
 # -- public results --------------------------------------------------------------------------
-@dataclasses.dataclass(eq=False, repr=False)
-class GainDesign:
-    """Result of :func:`design_gains`.
-
-    Attributes
-    ----------
-    gains : Gains
-        The optimized gains (unused entries carry the nearest used value).
-    objective : str
-        ``'margin'``, ``'hinf'``, the weighted combination (e.g.
-        ``'1*-log S + 0.5*log hinf'``) or the callable's name.
-    value, paper_value : float
-        The objective for the optimized and for the paper's design (Theorem 2's
-        :func:`~lattice_control.mistuned_gains` with the same ``k0, b0, eps``): the margin,
-        the H-infinity norm, ``-w_m log(S / S_paper) + w_h log(gamma / gamma_paper)`` (0 for
-        the paper's design) or the callable's value.
-    improvement : float
-        Relative margin gain ``value / paper_value - 1`` (margin), relative norm reduction
-        ``1 - value / paper_value`` (hinf), or ``paper_value - value`` (combinations):
-        positive means better than the paper's design.
-    margin, paper_margin : float
-        Stability margins from :func:`lattice_control.stability_margin`.
-    hinf, paper_hinf : float or None
-        H-infinity norms of ``G_we`` from :func:`lattice_control.hinfnorm` when the objective
-        involves the norm, else None.
-    history : ndarray
-        The objective (in its own units, as `value`) at the start and after every iteration.
-    parametrization, method, solver : str
-        The parametrization, the optimizer, and the margin's solver (or, for the
-        H-infinity objective alone, the method of :func:`~lattice_control.hinfnorm` on the
-        final design).
-    nit, nfev : int
-        Iterations and objective evaluations.
-    success : bool
-    message : str
-        The optimizer's message.
-    paper_gains : Gains
-    """
-
-    gains: Gains
-    objective: str
-    value: float
-    paper_value: float
-    improvement: float
-    margin: float
-    paper_margin: float
-    hinf: float
-    paper_hinf: float
-    history: np.ndarray
-    parametrization: str
-    method: str
-    solver: str
-    nit: int
-    nfev: int
-    success: bool
-    message: str
-    paper_gains: Gains
-
-    @property
-    def formation(self):
-        """The optimized design as a :class:`~lattice_control.Formation`."""
-        return Formation(self.gains.lattice, self.gains)
-
-    def __repr__(self):
-        change = f"{100 * self.improvement:+.3g}%" if self.objective in _OBJECTIVES \
-            else f"{self.improvement:+.4g}"
-        return (f"<GainDesign {self.objective} ({self.parametrization}): {self.value:.6g} vs "
-                f"paper {self.paper_value:.6g} ({change}), {self.nit} iterations, on "
-                f"{self.gains.lattice!r}>")
-
-
 # -- public functions ------------------------------------------------------------------------
 # Every step solves dense eigen/SVD problems of at most a few hundred vehicles (or sparse
 # ones): many small LAPACK calls, which extra BLAS threads only slow down.

@@ -6,6 +6,9 @@ with the plotting functions of :mod:`lattice_control.plotting`; it computes noth
 
 import numpy as np
 
+from .formation import Formation
+from .gains import mistuned_gains
+from .lattice import Lattice
 from .plotting import (eigenvalue_plot, error_plot, hinf_plot, lattice_plot, margin_plot,
                        mode_plot)
 
@@ -361,9 +364,6 @@ def study_figure(study):
 
 def kopt_mistuned_figure(k0=0.01, b0=0.5, eps=0.001):
     """Fig. 5 (``fig:kopt-mistuned``): the 3 x 3 lattice with Theorem 2's gains drawn as arrows."""
-    from .formation import Formation
-    from .gains import mistuned_gains
-    from .lattice import Lattice
     lattice = Lattice((3, 3))
     figure, (ax,) = _figure()
     lattice_plot(Formation(lattice, mistuned_gains(lattice, k0, b0, eps)), ax=ax)

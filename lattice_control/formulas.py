@@ -48,7 +48,7 @@ import numpy as np
 import scipy.integrate as si
 from scipy.optimize import minimize_scalar
 
-from ._spectral import closed_loop_roots, margin_from_eigenvalue
+from ._spectral import closed_loop_roots, margin_from_eigenvalue, symmetric_axis_eigenvalues
 from ._validation import check_positive_scalar, check_shape
 from .lattice import Lattice
 
@@ -907,83 +907,6 @@ def predecessor_hinf_growth_rate(k0, b0):
 
 
 # -- exact discrete spectra for symmetric gains -------------------------------------------
-def _faces(faces):
-    try:
-        low, high = faces
-    except (TypeError, ValueError):
-        raise TypeError(f"faces must be a pair (low, high) of booleans telling whether the "
-                        f"nodes i = 0 and i = n - 1 are references, got {faces!r}") from None
-    for value in (low, high):
-        if not isinstance(value, (bool, np.bool_)):
-            raise TypeError(f"faces must be a pair of booleans, got {faces!r}")
-    return bool(low), bool(high)
-
-
-def symmetric_axis_eigenvalues(n, k0, faces=(False, True)):
-    """Eigenvalues of one axis' grounded 1-D operator with symmetric gains, ascending.
-
-    ``4 k0 sin^2(theta_j / 2)`` with ``theta_j`` set by the axis' boundary types, for the
-    ``m`` vehicles on the axis:
-
-    ============================  ==========  ===============================
-    references on the axis        ``m``       ``theta_j``
-    ============================  ==========  ===============================
-    none (Neumann-Neumann)        ``n``       ``j pi / m``, ``j = 0..m-1``
-    one end (Neumann-Dirichlet)   ``n - 1``   ``(2j - 1) pi / (2m + 1)``, ``j = 1..m``
-    both ends (Dirichlet-D.)      ``n - 2``   ``j pi / (m + 1)``, ``j = 1..m``
-    ============================  ==========  ===============================
-
-    Parameters
-    ----------
-    n : int
-        Nodes along the axis, reference nodes included.
-    k0 : float
-        The common gain.
-    faces : (bool, bool), optional
-        Whether the nodes ``i = 0`` and ``i = n - 1`` are reference vehicles (the entry of
-        :attr:`lattice_control.Lattice.face_sides` for the axis); default ``(False, True)``,
-        the ``x1`` axis under Assumption 2.
-
-    Returns
-    -------
-    ndarray, shape (m,)
-
-    Notes
-    -----
-    Exact for every ``n``.  The modes over the vehicles ``a = 0..m-1`` are
-    ``cos((a + 1/2) theta_j)`` without references and with one reference end (mirror ``a``
-    for a reference at ``i = 0``; it vanishes at the reference ``a = m``), and
-    ``sin((a + 1) theta_j)`` with two.  The sine form computes even the tiny eigenvalues to
-    full relative accuracy (no cancellation).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> import lattice_control as lc
-    >>> f = lc.lattice_formation((9, 7), k0=0.3, b0=1.0, references=['x1+', 'x2-', 'x2+'])
-    >>> ops = f.axis_operators()
-    >>> [bool(np.allclose(np.linalg.eigvalsh(op.toarray()),
-    ...                   lc.symmetric_axis_eigenvalues(n, 0.3, faces), rtol=1e-13, atol=0))
-    ...  for op, n, faces in zip(ops, (9, 7), f.lattice.face_sides)]
-    [True, True]
-    """
-    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
-        raise ValueError(f"n must be a positive integer (nodes on the axis), got n={n!r}")
-    k0 = check_positive_scalar('k0', k0)
-    low, high = _faces(faces)
-    m = int(n) - low - high
-    if m < 1:
-        raise ValueError(f"an axis of n={n} nodes with references at both ends "
-                         f"(faces={faces!r}) has no vehicles")
-    if low and high:
-        theta = np.arange(1, m + 1) * np.pi / (m + 1)
-    elif low or high:
-        theta = (2 * np.arange(1, m + 1) - 1) * np.pi / (2 * m + 1)
-    else:
-        theta = np.arange(m) * np.pi / m
-    return 4.0 * k0 * np.sin(theta / 2.0) ** 2
-
-
 def _face_lattice(lattice, references):
     if isinstance(lattice, Lattice):
         if references is not None:

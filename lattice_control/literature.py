@@ -23,11 +23,18 @@ import math
 
 import numpy as np
 
+from ._study import Comparison, Study
+from .delays import (critical_size, delay_margin, delay_margin_limit, lag_stability_threshold,
+                     mode_delay_margin)
+from .exceptions import MethodNotApplicableError
 from .fitting import fitted_slope
-from .formation import lattice_formation
-from .formulas import asymmetric_margin_limit, hinf_growth_rate
+from .formation import Formation, lattice_formation
+from .formulas import asymmetric_margin_limit, hinf_growth_rate, predecessor_hinf_growth_rate
+from .gains import predecessor_gains
+from .lattice import Lattice
 from .stability import stability_margin
-from .sysnorm import h2norm, hinfnorm
+from .statesp import formation_ss, formation_to_ss
+from .sysnorm import h2norm, hinfnorm, subset_hinfnorm
 
 __all__ = ['Law', 'LiteratureStudy', 'bounded_margin_study', 'coherence_relative_study',
            'coherence_study',
@@ -70,31 +77,26 @@ class Law:
 
 
 @dataclasses.dataclass
-class LiteratureStudy:
-    """The recomputed data of one follow-up study (the fields of
-    :class:`lattice_control.paper.Study`, plus the source, laws and checks).
+class LiteratureStudy(Study):
+    """The recomputed data of one follow-up study: a :class:`lattice_control.paper.Study`
+    with the source, laws and checks.
 
     Attributes
     ----------
-    key, title, source : str
+    key, title : str
     parameters, series : dict
+    comparisons, slopes, notes
+        As in :class:`lattice_control.paper.Study` (the report's tables).
+    source : str
+        Where the law is published (keyword-only).
     laws : list of Law
     checks : list of str
         Each independent check that was run, with its numbers.
-    comparisons, slopes, notes
-        As in :class:`lattice_control.paper.Study` (the report's tables).
     """
 
-    key: str
-    title: str
-    source: str
-    parameters: dict
-    series: dict = dataclasses.field(default_factory=dict)
+    source: str = dataclasses.field(kw_only=True)
     laws: list = dataclasses.field(default_factory=list)
     checks: list = dataclasses.field(default_factory=list)
-    comparisons: list = dataclasses.field(default_factory=list)
-    slopes: dict = dataclasses.field(default_factory=dict)
-    notes: list = dataclasses.field(default_factory=list)
 
     def __repr__(self):
         laws = ', '.join(f"{law.name} {law.fitted:.4g} vs {law.predicted:.4g}"
@@ -201,9 +203,11 @@ def bounded_margin_study(lengths=None, *, k0=0.01, b0=0.05, eps=0.005, eps_below
     series = {name: np.array(values) for name, values in series.items()}
     study = LiteratureStudy(
         'bounded_margin', 'Bounded margin, exploding ||G_we||_inf (fixed asymmetry)',
-        'Hao and Barooah, arXiv 1108.1844; Herman, Martinec, Hurak and Sebek, arXiv 1409.4605',
-        {'k0': k0, 'b0': b0, 'eps': eps, 'eps below': eps_below,
-         'threshold b0 sqrt(k0)/2': float(f"{b0 * math.sqrt(k0) / 2:.12g}"), 'n1': lengths},
+        source='Hao and Barooah, arXiv 1108.1844; Herman, Martinec, Hurak and Sebek, '
+               'arXiv 1409.4605',
+        parameters={'k0': k0, 'b0': b0, 'eps': eps, 'eps below': eps_below,
+                    'threshold b0 sqrt(k0)/2': float(f"{b0 * math.sqrt(k0) / 2:.12g}"),
+                    'n1': lengths},
         series={'n1': n1, 'N (1D)': n1 - 1, 'N (2D)': (n1 - 1) ** 2,
                 'margin limit': np.full(n1.size, limit), **series})
     for D in ('1D', '2D'):
@@ -228,7 +232,6 @@ def bounded_margin_study(lengths=None, *, k0=0.01, b0=0.05, eps=0.005, eps_below
     # Checks that do not use the package's norm.
     try:
         import control as ct
-        from .statesp import formation_ss
         worst, largest = 0.0, None
         for value, length in zip(series['hinf 1D'], lengths):
             if length > slycot_max or not np.isfinite(value):
@@ -272,7 +275,6 @@ def _gain_at(lengths, length, k0, b0, eps):
 
 
 def _row(law):
-    from .paper import Comparison
     return Comparison(f"{law.name} (N = {law.sizes[0]}..{law.sizes[-1]})", law.published,
                       law.predicted, law.fitted, note=law.quantity)
 
@@ -347,9 +349,9 @@ def coherence_study(sides=None, *, k0=0.01, b0=0.5):
     sides = DEFAULT['coherence_sides'] if sides is None else sides
     study = LiteratureStudy(
         'coherence', 'Coherence: per-vehicle variance against dimension',
-        'Bamieh, Jovanovic, Mitra and Patterson, IEEE TAC 2012, arXiv 1112.4011',
-        {'k0': k0, 'b0': b0, 'lattices': '(n + 1) x n x ... x n, Assumption 2',
-         'n': {D: list(values) for D, values in sides.items()}})
+        source='Bamieh, Jovanovic, Mitra and Patterson, IEEE TAC 2012, arXiv 1112.4011',
+        parameters={'k0': k0, 'b0': b0, 'lattices': '(n + 1) x n x ... x n, Assumption 2',
+                    'n': {D: list(values) for D, values in sides.items()}})
     _variance_series(study, sides, k0=k0, b0=b0)
     N1, V1 = study.series['N, 1D'], study.series['V, 1D']
     N2, V2 = study.series['N, 2D'], study.series['V, 2D']
@@ -424,7 +426,6 @@ def higher_order_study(sides=None, *, k0=1.0, b0=0.7, bv0=0.1, lag=0.3):
     >>> study.parameters['critical n']
     {1: 5, 2: 3, 3: 2}
     """
-    from .delays import critical_size, lag_stability_threshold
     sides = DEFAULT['higher_order_sides'] if sides is None else sides
     beta = bv0 / k0
     threshold = lag_stability_threshold(lag, b=b0, beta=beta)
@@ -432,10 +433,11 @@ def higher_order_study(sides=None, *, k0=1.0, b0=0.7, bv0=0.1, lag=0.3):
                 for D in (1, 2, 3)}
     study = LiteratureStudy(
         'higher_order', 'Higher-order vehicles: critical size with actuator lag',
-        'Tegling, Bamieh and Sandberg, arXiv 1907.02465 (Routh-Hurwitz per mode)',
-        {'k0': k0, 'b0': b0, 'bv0': bv0, 'lag': lag,
-         'threshold b0/(tau - beta)': float(f"{threshold:.12g}"), 'critical n': critical,
-         'n': {D: list(values) for D, values in sides.items()}})
+        source='Tegling, Bamieh and Sandberg, arXiv 1907.02465 (Routh-Hurwitz per mode)',
+        parameters={'k0': k0, 'b0': b0, 'bv0': bv0, 'lag': lag,
+                    'threshold b0/(tau - beta)': float(f"{threshold:.12g}"),
+                    'critical n': critical,
+                    'n': {D: list(values) for D, values in sides.items()}})
 
     def formation(n, D):
         return lattice_formation((n,) * D, k0=k0, b0=b0, velocity='mixed', bv0=bv0, lag=lag)
@@ -489,14 +491,13 @@ def delay_margin_study(sides=None, *, k0=1.0, b0=0.5):
     >>> bool(all(abs(law.fitted + 2) < 0.1 for law in study.laws))
     True
     """
-    from .delays import delay_margin, delay_margin_limit, mode_delay_margin
     sides = DEFAULT['delay_sides'] if sides is None else sides
     study = LiteratureStudy(
         'delay_margin', 'Delay margin against N (delay on the relative measurements)',
-        'crossing-frequency closed form per mode (this package); Hao and Barooah, arXiv '
-        '1108.1844 (RPRV)',
-        {'k0': k0, 'b0': b0, 'lattices': '(n + 1) x n x ... x n, Assumption 2',
-         'n': {D: list(values) for D, values in sides.items()}})
+        source='crossing-frequency closed form per mode (this package); Hao and Barooah, arXiv '
+               '1108.1844 (RPRV)',
+        parameters={'k0': k0, 'b0': b0, 'lattices': '(n + 1) x n x ... x n, Assumption 2',
+                    'n': {D: list(values) for D, values in sides.items()}})
     kinds = {'absolute': ({}, dict(b=b0)),
              'relative': ({'velocity': 'relative'}, dict(b=0.0, beta=b0 / k0))}
     checks = []
@@ -550,9 +551,6 @@ TINY.update({'predecessor_lengths': [10, 20, 40], 'predecessor_width': 3,
 def _predecessor_formations(n, width, k0, b0):
     """Predecessor-following and symmetric formations of ``n`` vehicles along x1 (leader
     face ``x1+``), 1-D and ``(n + 1) x width``."""
-    from .formation import Formation
-    from .gains import predecessor_gains
-    from .lattice import Lattice
     out = {}
     for D, shape in (('1D', (n + 1,)), ('2D', (n + 1, width))):
         lattice = Lattice(shape)
@@ -570,7 +568,6 @@ def _first_and_last(n, width, D):
 
 def _norm_or_nan(function, *args):
     """The gain, or NaN where the norm leaves the floating-point range (refused)."""
-    from .exceptions import MethodNotApplicableError
     try:
         return float(function(*args).gain)
     except MethodNotApplicableError:
@@ -649,8 +646,6 @@ def predecessor_study(lengths=None, *, k0=1.0, b0=1.0, k0_below=0.25, width=None
     >>> study.series['bidirectional siso 1D'].round(12).tolist()
     [1.0, 1.0]
     """
-    from .formulas import predecessor_hinf_growth_rate
-    from .sysnorm import subset_hinfnorm
     lengths = list(DEFAULT['predecessor_lengths'] if lengths is None else lengths)
     width = DEFAULT['predecessor_width'] if width is None else width
     slycot_max = DEFAULT['predecessor_slycot_max'] if slycot_max is None else slycot_max
@@ -680,11 +675,12 @@ def predecessor_study(lengths=None, *, k0=1.0, b0=1.0, k0_below=0.25, width=None
         closed = np.exp(rate * n_values) / k0
     study = LiteratureStudy(
         'predecessor', 'Predecessor following against bidirectional control',
-        'Seiler, Pant and Hedrick, IEEE TAC 49(10), 2004; Herman, Martinec, Hurak and Sebek, '
-        'IEEE TAC 60(8), 2015',
-        {'k0': k0, 'b0': b0, 'k0 below': k0_below, 'threshold b0^2/2': b0 * b0 / 2,
-         'n': lengths, 'lattices': f'(n + 1) and (n + 1) x {width}, leader face x1+',
-         'siso': 'disturbance of the vehicle next to the leader to the error of the last'},
+        source='Seiler, Pant and Hedrick, IEEE TAC 49(10), 2004; Herman, Martinec, Hurak and '
+               'Sebek, IEEE TAC 60(8), 2015',
+        parameters={'k0': k0, 'b0': b0, 'k0 below': k0_below, 'threshold b0^2/2': b0 * b0 / 2,
+                    'n': lengths, 'lattices': f'(n + 1) and (n + 1) x {width}, leader face x1+',
+                    'siso': 'disturbance of the vehicle next to the leader to the error of the '
+                            'last'},
         series={'n': n_values, 'N (1D)': n_values, 'N (2D)': n_values * width, **series,
                 'predecessor siso closed form': np.where(closed < np.inf, closed, np.nan)})
     for name in ('predecessor siso 1D', 'predecessor full 1D', 'predecessor siso 2D',
@@ -791,10 +787,6 @@ def _predecessor_checks(study, lengths, width, k0, b0, k0_below, slycot_max, clo
         "(LU of L at DC: about eps cond(L) ~ eps n^2)")
     try:
         import control as ct
-        from .formation import Formation
-        from .gains import predecessor_gains
-        from .lattice import Lattice
-        from .statesp import formation_to_ss
     except ImportError:     # pragma: no cover - control is a dependency
         return
     try:
@@ -878,10 +870,10 @@ def coherence_relative_study(sides=None, *, k0=0.01, bv=0.5):
     study = LiteratureStudy(
         'coherence_relative',
         'Coherence with relative velocity feedback: per-vehicle variance against dimension',
-        'Bamieh, Jovanovic, Mitra and Patterson, IEEE TAC 2012, arXiv 1112.4011',
-        {'k0': k0, 'bv': bv, 'velocity': 'relative',
-         'lattices': '(n + 1) x n x ... x n, Assumption 2',
-         'n': {D: list(values) for D, values in sides.items()}})
+        source='Bamieh, Jovanovic, Mitra and Patterson, IEEE TAC 2012, arXiv 1112.4011',
+        parameters={'k0': k0, 'bv': bv, 'velocity': 'relative',
+                    'lattices': '(n + 1) x n x ... x n, Assumption 2',
+                    'n': {D: list(values) for D, values in sides.items()}})
     _variance_series(study, sides, k0=k0, b0=bv, velocity='relative')
     for D, exponent in ((1, 3.0), (2, 1.0), (3, 1.0 / 3.0)):
         N, V = study.series[f'N, {D}D'], study.series[f'V, {D}D']

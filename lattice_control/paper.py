@@ -11,11 +11,12 @@ plots.
 one to two minutes.
 """
 
-import dataclasses
 import math
 
 import numpy as np
 
+from . import literature as _literature
+from ._study import Comparison, Study
 from .formation import Formation, lattice_formation
 from .formulas import (corollary1_margin, corollary2_margin, dirichlet_mistuned_margin,
                        dirichlet_symmetric_margin, lemma_margin, theorem1_margin,
@@ -70,56 +71,6 @@ def _eq(label):
 
 _COROLLARY1 = f"Corollary 1, {_eq('stability-margin-symmetric-square')}"
 _COROLLARY2 = f"Corollary 2, {_eq('stability-margin-asymmetric-square')}"
-
-
-@dataclasses.dataclass
-class Comparison:
-    """One row of the report: an asymptotic formula beside the exact value."""
-
-    quantity: str
-    formula: str
-    predicted: float
-    computed: float
-    note: str = ''
-
-    @property
-    def relative_difference(self):
-        """``(predicted - computed) / computed``."""
-        if self.computed == 0:
-            return math.inf if self.predicted != 0 else 0.0
-        return (self.predicted - self.computed) / abs(self.computed)
-
-
-@dataclasses.dataclass
-class Study:
-    """The recomputed data of one figure group.
-
-    Attributes
-    ----------
-    key, title : str
-    parameters : dict
-        The gains and sizes used.
-    series : dict
-        Named arrays to plot (see each study's docstring).
-    comparisons : list of Comparison
-    slopes : dict
-        Fitted log-log slopes, name -> (computed, expected).
-    notes : list of str
-        Explanations, in particular of where an asymptotic formula departs from the exact
-        value and why.
-    """
-
-    key: str
-    title: str
-    parameters: dict
-    series: dict = dataclasses.field(default_factory=dict)
-    comparisons: list = dataclasses.field(default_factory=list)
-    slopes: dict = dataclasses.field(default_factory=dict)
-    notes: list = dataclasses.field(default_factory=list)
-
-    def __repr__(self):
-        return (f"<Study {self.key}: {len(self.series)} series, {len(self.comparisons)} "
-                f"comparisons, slopes {', '.join(self.slopes) or 'none'}>")
 
 
 #: Sizes of the default run (20 to 30 seconds on a shared 2-core machine, figures included).
@@ -694,9 +645,7 @@ STUDIES = {
 
 
 # The follow-up literature's studies (lattice_control.literature) join the report after the
-# paper's own; literature imports this module's Comparison, hence the import here.
-from . import literature as _literature  # noqa: E402
-
+# paper's own.
 for _preset, _sizes in ((DEFAULT, _literature.DEFAULT), (FULL, _literature.FULL),
                         (TINY, _literature.TINY)):
     _preset.update(_sizes)

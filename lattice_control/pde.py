@@ -40,6 +40,7 @@ import scipy.interpolate as interpolate
 import scipy.linalg as la
 
 from . import _separable
+from ._dynamics import model_text
 from ._spectral import closed_loop_roots
 from ._resolve import resolve
 from ._validation import check_keywords, check_method, check_tol, per_axis
@@ -170,7 +171,6 @@ class PDEModel:
             raise ValueError("the PDE model needs a lattice information graph; this "
                              "formation is on a general InformationGraph")
         if not formation.is_classic:
-            from ._dynamics import model_text
             raise MethodNotApplicableError(
                 "the PDE model is the continuum limit of the paper's model (absolute "
                 f"damping, no lag, no delay); this formation has{model_text(formation)[1:]}: "

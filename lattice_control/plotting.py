@@ -9,24 +9,15 @@ import control as ct
 import numpy as np
 
 from . import _limits
+from ._drawing import _axes, _control_plot, error_plot
+from ._resolve import resolve
 from .fitting import fitted_slope
+from .formation import Formation
+from .lattice import Lattice
+from .stability import least_stable_eigenvalues
 
 __all__ = ['margin_plot', 'eigenvalue_plot', 'error_plot', 'hinf_plot', 'lattice_plot',
            'mode_plot']
-
-
-def _axes(ax):
-    import matplotlib.pyplot as plt
-    if ax is None:
-        figure, ax = plt.subplots()
-    return ax.figure, ax
-
-
-def _control_plot(lines, ax, legend=None):
-    array = np.empty((1, 1), dtype=object)
-    array[0, 0] = list(lines)
-    axes = np.array([[ax]], dtype=object)
-    return ct.ControlPlot(array, axes, ax.figure, legend)
 
 
 def margin_plot(N, margin, *, formula=None, formula_label='formula', label='computed',
@@ -108,12 +99,9 @@ __getattr__ = _limits.forward(__name__, {'EIGENVALUE_PLOT_ALL_STATES':
 
 def _eigenvalues(name, data, count):
     """The eigenvalues to draw: given values, or those of a formation or an LTI system."""
-    from .formation import Formation
     if isinstance(data, ct.LTI) and not isinstance(data, ct.StateSpace):
         data = ct.ss(data)
     if isinstance(data, (Formation, ct.StateSpace)):
-        from ._resolve import resolve
-        from .stability import least_stable_eigenvalues
         # A delay has infinitely many eigenvalues: it is refused here (its least stable
         # ones come from least_stable_eigenvalues with a count).
         model = resolve(data, models=lambda formation: formation.delay is None,
@@ -173,61 +161,6 @@ def eigenvalue_plot(eigenvalues, *, reference=None, labels=('state space', 'PDE'
     return _control_plot(lines, ax, ax.legend())
 
 
-def error_plot(response, *, outputs=None, max_traces=50, ax=None):
-    """Position-error traces ``p~_i(t)`` of a time response, or their envelope.
-
-    Parameters
-    ----------
-    response : control.TimeResponseData
-        A response whose outputs are position errors (``e[i]``).
-    outputs : sequence of int, optional
-        Which outputs to draw (default all).
-    max_traces : int, optional
-        With more outputs than this, draw the min-max envelope and the first few traces.
-
-    Examples
-    --------
-    >>> import matplotlib
-    >>> matplotlib.use('Agg')
-    >>> import numpy as np, control as ct
-    >>> import lattice_control as lc, lattice_control.plotting as lcp
-    >>> sys = lc.formation_ss(4, k0=1.0, b0=1.0)
-    >>> resp = ct.initial_response(sys, np.linspace(0, 5, 50), np.ones(6))
-    >>> len(lcp.error_plot(resp).lines[0, 0])
-    3
-    """
-    figure, ax = _axes(ax)
-    time = np.asarray(response.time)
-    data = np.asarray(response.outputs).reshape(-1, time.size)
-    labels = list(response.output_labels) if response.output_labels is not None else \
-        [f"y[{i}]" for i in range(data.shape[0])]
-    what = 'vehicles'
-    traces = getattr(response, 'ntraces', 0)
-    if traces and data.shape[0] == len(labels) * traces:
-        # A response with several traces (a step from each input): rows are output-major.
-        names = response.trace_labels or [f"trace {j}" for j in range(traces)]
-        labels = [f"{label}, {name}" for label in labels for name in names]
-        what = 'traces'
-    chosen = list(range(data.shape[0])) if outputs is None else list(outputs)
-    lines = []
-    if len(chosen) <= max_traces:
-        for i in chosen:
-            lines += ax.plot(time, data[i], lw=1.0, label=labels[i])
-    else:
-        band = data[chosen]
-        ax.fill_between(time, band.min(axis=0), band.max(axis=0), color='C0', alpha=0.25,
-                        label=f"envelope of {len(chosen)} {what}")
-        for i in chosen[:5]:
-            lines += ax.plot(time, data[i], lw=1.0, label=labels[i])
-    ax.set_xlabel('time $t$')
-    if any(labels[i].startswith('edot[') for i in chosen):
-        ax.set_ylabel('errors $\\tilde p_i(t)$ and $\\dot{\\tilde p}_i(t)$')
-    else:
-        ax.set_ylabel('$\\tilde p_i(t) = p_i(t) - p_i^*(t)$')
-    legend = ax.legend(fontsize='small', ncol=2) if len(lines) <= 10 else None
-    return _control_plot(lines, ax, legend)
-
-
 def lattice_plot(formation_or_lattice, *, arrows=True, ax=None):
     """Draw a 1-D or 2-D lattice: vehicles, reference vehicles and gain arrows.
 
@@ -244,8 +177,6 @@ def lattice_plot(formation_or_lattice, *, arrows=True, ax=None):
     >>> cplt.axes[0, 0].get_xlabel()
     '$x_1$'
     """
-    from .formation import Formation
-    from .lattice import Lattice
     formation = formation_or_lattice if isinstance(formation_or_lattice, Formation) else None
     lattice = formation.lattice if formation is not None else formation_or_lattice
     if not isinstance(lattice, Lattice) or lattice.ndim > 2:

@@ -10,6 +10,7 @@ import pathlib
 import platform
 import subprocess
 
+from ._version import __version__
 from .paper import EQUATION_NUMBERS, FIGURE_NUMBERS
 
 __all__ = ['study_markdown', 'report_markdown', 'environment_info']
@@ -201,7 +202,6 @@ def environment_info():
 
     import control
 
-    from . import __version__
     return {'date': datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC'),
             'lattice_control': __version__, 'python-control': control.__version__,
             'numpy': numpy.__version__, 'scipy': scipy.__version__,

@@ -12,10 +12,12 @@ import dataclasses
 import numpy as np
 
 from . import _sensitivity
+from ._dynamics import model_text
 from ._threads import small_dense_loop
 from ._validation import check_choice, check_keywords, check_method, check_tol, pop_alias
 from .exceptions import MethodNotApplicableError
 from .formation import Formation
+from .sysnorm import hinfnorm
 
 __all__ = ['GainSensitivity', 'gain_sensitivity']
 
@@ -150,7 +152,6 @@ def gain_sensitivity(formation, quantity='margin', *, method='auto', tol=1e-10, 
     solver = check_method(method, _sensitivity.SOLVERS)
     check_tol(tol)
     if not formation.is_classic:
-        from ._dynamics import model_text
         raise MethodNotApplicableError(
             "gain_sensitivity differentiates the paper's model (absolute damping, no lag, no "
             f"delay); this formation has{model_text(formation)[1:]}: use finite differences "
@@ -177,7 +178,7 @@ def gain_sensitivity(formation, quantity='margin', *, method='auto', tol=1e-10, 
                 formation, 1, True)
             piece = pieces[0]
     else:
-        piece = _sensitivity.hinf_pieces(formation, 1, True)[0]
+        piece = _sensitivity.hinf_pieces(formation, hinfnorm(formation, tol=1e-12), 1, True)[0]
         solver = piece.method
     gradient = piece.gradient
     damping = gradient.damping

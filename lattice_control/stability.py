@@ -200,12 +200,12 @@ import scipy.linalg as la
 import scipy.sparse.linalg as spla  # noqa: F401 (the sparse path's ARPACK, by this name)
 from scipy.sparse.csgraph import connected_components
 
-from . import _directed, _limits, _separable, _spectral
+from . import _directed, _dynamics, _limits, _modelroots, _separable, _spectral
 from ._resolve import resolve
 from ._eigensearch import _SparseSolver, _distinct, _format_complex, _from_log  # noqa: F401
 from ._results import ScalarResult
 from ._validation import check_keywords, check_method, check_tol
-from .exceptions import MarginNoConvergence
+from .exceptions import MarginNoConvergence, MethodNotApplicableError
 
 __all__ = ['StabilityMargin', 'stability_margin',
            'least_stable_eigenvalues', 'MODE_SHAPE_MAX_NODES']
@@ -317,8 +317,6 @@ def _is_new_model(target):
 
 def _choose_model(target, method, requested):
     """The method for a formation of the follow-up models (see :func:`_model_compute`)."""
-    from . import _dynamics
-    from .exceptions import MethodNotApplicableError
     f = target.formation
     modal = _dynamics.modal_model(f)
     delay = f.delay is not None
@@ -361,7 +359,6 @@ def _choose_model(target, method, requested):
 
 def _model_compute(target, method, k, want_vector, tol):
     """``(values, vector, method, certified)`` for the follow-up models (module docstring)."""
-    from . import _dynamics, _modelroots
     f = target.formation
     if method == 'structured':
         model = _dynamics.modal_model(f)

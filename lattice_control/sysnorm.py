@@ -255,12 +255,14 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from . import _dynamics, _limits, _modal, _modelnorms, _peaksearch, _selinv, _separable, _spectral
-from ._resolve import resolve
+from . import (_directed, _dynamics, _limits, _modal, _modelnorms, _peaksearch, _selinv,
+               _separable, _spectral)
+from ._resolve import Model, resolve
 from ._results import PeakResult, ScalarResult
-from ._validation import check_keywords, check_method, check_tol
+from ._spectral import uniform_axis as _uniform_axis
+from ._spectral import uniform_axis_spectrum as _uniform_axis_spectrum
+from ._validation import check_keywords, check_method, check_tol, vehicle_subset
 from .formation import Formation
-from .formulas import symmetric_axis_eigenvalues
 from .stability import MarginNoConvergence, stability_margin
 from .exceptions import FormationTooLargeError, MethodNotApplicableError
 from ._threads import single_threaded_blas
@@ -740,7 +742,6 @@ def _directed_low_eigenvalues(L, count=6):
     ``eps^(1/n)``: the modal candidates of the peak search would miss a narrow resonance.
     The blocks of :mod:`lattice_control._directed` have the exact spectrum instead.
     """
-    from . import _directed
     labels = _directed.components(L)
     order = np.argsort(labels, kind='stable')
     starts = np.concatenate([[0], np.cumsum(np.bincount(labels))])
@@ -1041,8 +1042,6 @@ def subset_hinfnorm(formation, disturbance_vehicles, output_vehicles, tol=1e-10,
     if not isinstance(formation, Formation):
         raise TypeError(f"formation must be a lattice_control.Formation, got "
                         f"{type(formation).__name__}")
-    from ._resolve import Model
-    from ._validation import vehicle_subset
     if not formation.is_classic:
         raise MethodNotApplicableError(
             "subset_hinfnorm handles the paper's model (absolute damping, no lag, no delay); "
@@ -1260,41 +1259,6 @@ def _resolvent_traces(op, shifts, chunk=1 << 14):
             total += y
         result[start:start + chunk] = total
     return result
-
-
-def _uniform_axis_spectrum(op):
-    """The closed-form spectrum of an axis with one symmetric gain everywhere, or None.
-
-    :func:`lattice_control.symmetric_axis_eigenvalues`, relatively accurate in every
-    eigenvalue, for the Neumann/Dirichlet ends that ``ground`` shows.
-    """
-    uniform = _uniform_axis(op)
-    if uniform is None:
-        return None
-    nodes, k, faces = uniform
-    return np.asarray(symmetric_axis_eigenvalues(nodes, k, faces), dtype=float)
-
-
-def _uniform_axis(op):
-    """``(nodes, k, faces)`` of an axis with one symmetric gain ``k`` everywhere, or None."""
-    upper, lower = -np.asarray(op.upper, dtype=float), -np.asarray(op.lower, dtype=float)
-    if upper.size == 0:
-        return None
-    k = float(upper[0])
-    if not (np.all(upper == k) and np.all(lower == k)):
-        return None
-    ground = np.asarray(op.ground, dtype=float)
-    faces = (bool(ground[0] > 0), bool(ground[-1] > 0))
-    expected = np.zeros(ground.size)
-    expected[0] += k if faces[0] else 0.0
-    expected[-1] += k if faces[1] else 0.0
-    diagonal = np.full(ground.size, 2.0 * k)
-    diagonal[0] -= 0.0 if faces[0] else k
-    diagonal[-1] -= 0.0 if faces[1] else k
-    if not (np.array_equal(ground, expected)
-            and np.array_equal(np.asarray(op.diagonal, dtype=float), diagonal)):
-        return None
-    return ground.size + sum(faces), k, faces
 
 
 def _symmetric_inverse_trace(operators):

@@ -81,7 +81,7 @@ import control as ct
 import numpy as np
 import scipy.sparse as sp
 
-from . import _dynamics, _limits, _separable, _spectral
+from . import _dynamics, _limits, _modal, _separable, _spectral
 from ._display import FormationResponse
 from ._progress import check_progress, progress_bar
 from ._resolve import resolve
@@ -1658,7 +1658,6 @@ def pade_error(formation, pade_order=None):
 
 
 def _modal_pade_error(formation, modal, delay, order):
-    from . import _modal
     operators = formation.axis_operators()
     low, high = _modal.spectrum_bounds(operators)
     w = _frequency_grid(delay, low, high)

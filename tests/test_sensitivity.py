@@ -147,8 +147,8 @@ def test_structured_hinf_piece_matches_central_differences_of_hinfnorm(shape, re
     formation = lc.Formation(lattice, gains)
     norm = lc.hinfnorm(formation, tol=1e-12)
     assert norm.method == 'structured'
-    full = _sensitivity.hinf_pieces(formation, 1, True)[0]
-    profile = _sensitivity.hinf_pieces(formation, 1, False, profile=True)[0]
+    full = _sensitivity.hinf_pieces(formation, norm, 1, True)[0]
+    profile = _sensitivity.hinf_pieces(formation, norm, 1, False, profile=True)[0]
     assert full.value == profile.value == norm.gain and full.frequency == norm.frequency
 
     def hinf(moved):
@@ -213,7 +213,8 @@ def test_padding_pieces_are_lower_bounds_at_distinct_frequencies():
     lattice = lc.Lattice((6, 4))
     formation = lc.Formation(lattice, random_gains(lattice, np.random.default_rng(1234),
                                                    0.5 * K0, b0=B0_LIGHT))
-    pieces = _sensitivity.hinf_pieces(formation, 4, False, previous=[0.02])
+    pieces = _sensitivity.hinf_pieces(formation, lc.hinfnorm(formation, tol=1e-12), 4, False,
+                                      previous=[0.02])
     frequencies = [p.frequency for p in pieces]
     assert len(set(frequencies)) == 4 and frequencies[1] == 0.02
     assert pieces[0].peak and not any(p.peak for p in pieces[1:])
