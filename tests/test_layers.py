@@ -192,6 +192,25 @@ def test_package_imports_are_deferred_only_at_the_top(package_edges):
     assert not found, '\n'.join(found)
 
 
+def test_public_names_resolve_where_they_are_documented(package_edges):
+    """Every name of a public module's ``__all__`` is there (re-exported from its core), and
+    the package namespace holds the same objects for the modules it star-imports."""
+    import importlib
+
+    import lattice_control
+    starred = {imported for importer, imported, names, _, _ in package_edges
+               if importer == '__init__' and names == ['*']}
+    assert {'formation', 'statesp', 'gains', 'lattice'} <= starred
+    for path in sorted(ROOT.glob('*.py')):
+        if is_core(path.stem) or path.stem.startswith('__'):
+            continue
+        module = importlib.import_module(f"{PACKAGE}.{path.stem}")
+        for name in module.__all__:
+            value = getattr(module, name)
+            if path.stem in starred:
+                assert getattr(lattice_control, name) is value, (path.stem, name)
+
+
 # -- the checks themselves fail where they should ------------------------------------------
 FAULTY = {
     # A deferred import closing a cycle a -> b -> a, and a core borrowing from the API.
