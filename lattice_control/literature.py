@@ -5,17 +5,17 @@ to the exact values, the law as its source states it, and the independent checks
 run, all plain data.  :mod:`lattice_control.paper` lists these studies beside the paper's
 own, so that ``lattice-control reproduce`` draws and reports them; nothing here plots.
 
-========================== ========================================================
-:func:`bounded_margin_study` fixed asymmetry: bounded margin, ``log ||G_we||_inf``
-                             linear in the length (Hao and Barooah; Herman et al.)
-:func:`coherence_study`      per-vehicle variance ``||G_we||_2^2 / N`` against D
-                             (Bamieh, Jovanovic, Mitra and Patterson)
+================================ ==============================================================
+:func:`bounded_margin_study`     fixed asymmetry: bounded margin, ``log ||G_we||_inf``
+                                 linear in the length (Hao and Barooah; Herman et al.)
+:func:`coherence_study`          per-vehicle variance ``||G_we||_2^2 / N`` against D
+                                 (Bamieh, Jovanovic, Mitra and Patterson)
 :func:`coherence_relative_study` the same with relative velocity feedback only
-:func:`higher_order_study`   critical size of lagged vehicles (Tegling, Bamieh, Sandberg)
-:func:`delay_margin_study`   the delay margin against N, D = 1, 2, 3
-:func:`predecessor_study`    first-to-last ``||G||_inf``: geometric in N under predecessor
-                             following, bounded or polynomial bidirectional (Seiler et al.)
-========================== ========================================================
+:func:`higher_order_study`       critical size of lagged vehicles (Tegling, Bamieh, Sandberg)
+:func:`delay_margin_study`       the delay margin against N, D = 1, 2, 3
+:func:`predecessor_study`        first-to-last ``||G||_inf``: geometric in N under predecessor
+                                 following, bounded or polynomial bidirectional (Seiler et al.)
+================================ ==============================================================
 """
 
 import dataclasses

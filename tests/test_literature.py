@@ -240,3 +240,41 @@ def test_predecessor_below_threshold_is_bounded_first_to_last():
     n = study.series['n']
     linear = 1 / (2 * k0 * np.sin(np.pi / (2 * (2 * n + 1))))      # predecessor_hinfnorm's form
     assert np.allclose(study.series['predecessor full 1D, k0 below'], linear, rtol=1e-10)
+
+
+def test_module_docstring_table_fits_its_columns():
+    """The RST simple table of the module docstring: no text in a column margin (the rule
+    docutils reports as a malformed table), so every study's row is one row."""
+    lines = lit.__doc__.splitlines()
+    borders = [i for i, line in enumerate(lines) if line.startswith('===')]
+    assert len(borders) == 2
+    border = lines[borders[0]]
+    assert lines[borders[1]] == border
+    margins = [i for i, char in enumerate(border) if char == ' ']
+    rows = lines[borders[0] + 1:borders[1]]
+    for row in rows:
+        assert len(row) <= len(border), row
+        assert all(i >= len(row) or row[i] == ' ' for i in margins), row
+    names = [row.split()[0] for row in rows if not row.startswith(' ')]
+    assert ':func:`coherence_relative_study`' in names and len(names) == 6
+
+
+def test_literature_studies_are_the_papers_study_class():
+    """One Study class: the follow-up studies extend the paper's (same Comparison rows), and
+    both keep their displays."""
+    import dataclasses
+    import lattice_control.paper as lp
+    assert issubclass(lit.LiteratureStudy, lp.Study) and lit.Comparison is lp.Comparison
+    common = [field.name for field in dataclasses.fields(lp.Study)]
+    assert common == ['key', 'title', 'parameters', 'series', 'comparisons', 'slopes', 'notes']
+    study = lit.LiteratureStudy('k', 'a title', {'n': [1, 2]}, source='a source',
+                                series={'x': np.ones(2)})
+    study.laws.append(lit.Law('slope', 'V ~ N', 'slope of log V', 1.0, 0.5, [10, 20]))
+    study.comparisons.append(lit._row(study.laws[0]))
+    assert repr(study) == "<LiteratureStudy k: 1 series; laws slope 0.5 vs 1>"
+    assert study.comparisons[0] == lp.Comparison('slope (N = 10..20)', 'V ~ N', 1.0, 0.5,
+                                                 note='slope of log V')
+    paper_study = lp.Study('k', 'a title', {}, series={'x': np.ones(2)}, slopes={'s': (1, 2)})
+    assert repr(paper_study) == "<Study k: 1 series, 0 comparisons, slopes s>"
+    with pytest.raises(TypeError, match="source"):
+        lit.LiteratureStudy('k', 'a title', {})
