@@ -63,10 +63,19 @@ result is a number first: :class:`StabilityMargin` and :class:`H2Norm` are froze
 subclasses and :class:`HinfNorm` a ``(gain, frequency)`` tuple that acts as its gain, each
 carrying the method that computed it.
 
-Private cores, imported by the public modules above and by nothing else, one a line:
+Private cores, one a line.  The public modules above import them, and they import each
+other and :mod:`~lattice_control.exceptions` only (never a public module); no import forms a
+cycle, deferred ones included (``tests/test_layers.py``):
 
+``_lattice``, ``_gains``, ``_formation``
+    the model's classes: information graphs, gains (with ``symmetric_gains``), the Formation
+    with its axis operators and model options
+``_statespace``
+    the dense ``StateSpace`` of a formation, its signal labels and its identity
 ``_resolve``
-    the one resolver from a Formation or a StateSpace to the analysed model; signal labels
+    the one resolver from a Formation or a StateSpace to the analysed model
+``_dynamics``
+    the vehicle and controller models: ``M(s)``, state matrices, modal decoupling
 ``_limits``
     every size limit (dense/sparse cut-offs) with its unit and reason
 ``_validation``
@@ -75,23 +84,35 @@ Private cores, imported by the public modules above and by nothing else, one a l
     relatively accurate 1-D axis spectra and closed-loop roots
 ``_separable``
     Kronecker-sum structure: axis spectra, smallest sums, Perron pairs, the rightmost order
+``_modal``
+    extrema of a per-mode quantity over the Kronecker-sum spectrum
 ``_modelroots``
     rightmost roots of the follow-up models: Newton-polished modes, delay collocation and
     the argument-principle count
 ``_eigensearch``
     the certified sparse search of the rightmost closed-loop eigenvalues
+``_directed``
+    closed-loop spectra of directed formations, block by strongly connected block
 ``_peaksearch``
     the frequency-peak search of the H-infinity norms
+``_modelnorms``
+    H-infinity and H2 norms of the follow-up models
 ``_selinv``
     the diagonal of a sparse SPD inverse by selected inversion (nested dissection)
 ``_sensitivity``
     gradients of margin and norm, shared by sensitivity and design
 ``_gain_arrays``
     which entries of per-node gain arrays name an edge
+``_gaindesign``
+    ``GainDesign``, the result of a design
 ``_results``
     number-like frozen results
-``_threads``, ``_progress``, ``_display``
-    BLAS threads for small dense loops, tqdm bars, short and HTML displays
+``_study``
+    the studies' data (``Study``, ``Comparison``) of paper and literature
+``_drawing``
+    matplotlib drawing shared by the plots and the displays of responses
+``_threads``, ``_progress``, ``_display``, ``_version``
+    BLAS threads for small dense loops, tqdm bars, short and HTML displays, the version
 
 Not star-imported: :mod:`lattice_control.paper` (the paper's experiments),
 :mod:`lattice_control.figures` (their figures), :mod:`lattice_control.report` and

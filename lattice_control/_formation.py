@@ -192,7 +192,7 @@ class Formation:
 
     @property
     def is_separable(self):
-        """True when ``L`` is a Kronecker sum of 1-D operators (see the module docstring).
+        """True when ``L`` is a Kronecker sum of 1-D operators (:mod:`lattice_control.formation`).
 
         Gain entries that name no edge play no part (:attr:`Gains.is_separable`).
         """

@@ -91,7 +91,7 @@ class Gains:
     Attributes
     ----------
     forward, backward : tuple of ndarray
-        Compact broadcastable arrays (see the module docstring).
+        Compact broadcastable arrays (see :mod:`lattice_control.gains`).
     damping : ndarray
     parameters : dict
         The design parameters when made by a factory (``kind``, ``k0``, ``b0``, ...).
@@ -146,7 +146,7 @@ class Gains:
     def is_separable(self):
         """True when direction d's gains depend only on ``i_d`` for every axis d.
 
-        Only entries that name an edge count (see the module docstring).
+        Only entries that name an edge count (see :mod:`lattice_control.gains`).
         """
         return all(self.axis_profile(d) is not None for d in range(self.lattice.ndim))
 

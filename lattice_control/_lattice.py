@@ -47,9 +47,9 @@ class Lattice:
         Which nodes are reference vehicles.  A face name ``"x1+"`` (the default, the paper's
         Assumption 2: every node with ``i_1 = n_1 - 1``), ``"x1-"``, ``"x2+"``, ...; a list of
         face names; ``"all"`` for every face (the all-Dirichlet corollaries); a node number
-        or an array of node numbers (C order, see the module docstring; integral values of
-        any numeric type, such as ``4.0``, count as integers, booleans do not); or ``None`` /
-        ``[]`` for no references (an ungrounded formation).
+        or an array of node numbers (C order, see :mod:`lattice_control.lattice`; integral
+        values of any numeric type, such as ``4.0``, count as integers, booleans do not); or
+        ``None`` / ``[]`` for no references (an ungrounded formation).
 
     Attributes
     ----------

@@ -26,10 +26,9 @@ than :data:`DENSE_MAX_STATES` states; use the sparse operators of
 import numpy as np
 
 from . import _limits, _statespace
-from ._formation import Formation
 from ._statespace import FormationModel, FormationStateSpace, package_model
 from ._validation import check_keywords
-from .formation import lattice_formation
+from .formation import Formation, lattice_formation
 
 __all__ = ['DENSE_MAX_STATES', 'DEFAULT_PADE_ORDER', 'FormationModel', 'FormationStateSpace',
            'formation_to_ss', 'formation_ss', 'formation_model']
