@@ -48,9 +48,12 @@ def import_edges(sources):
     edges = []
     for importer, text in sources.items():
         tree = ast.parse(text, filename=f"{importer}.py")
-        top_level = {id(node) for node in tree.body}
+        in_function = set()
         for node in ast.walk(tree):
-            deferred = id(node) not in top_level
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                in_function.update(id(inner) for inner in ast.walk(node) if inner is not node)
+        for node in ast.walk(tree):
+            deferred = id(node) in in_function
             if isinstance(node, ast.ImportFrom):
                 if node.level == 1:
                     parts = (node.module or '').split('.')
@@ -238,7 +241,8 @@ def test_checks_find_a_deferred_cycle_and_upward_imports():
 
 def test_checks_pass_a_layered_package():
     layered = {name: text for name, text in FAULTY.items() if name not in ('b', '_core')}
-    layered['b'] = "import numpy\n\n\ndef helper():\n    import matplotlib\n"
+    layered['b'] = ("try:\n    from . import _other\nexcept ImportError:\n    pass\n\n\n"
+                    "def helper():\n    import matplotlib\n")
     layered['_core'] = "from . import exceptions, _other\n"
     edges = import_edges(layered)
     assert not find_cycles(edges)
