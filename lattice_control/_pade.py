@@ -13,7 +13,10 @@ import math
 import control as ct
 import numpy as np
 
+from . import _modal
+
 __all__ = []
+
 
 def _pade_factor(delay, order, s):
     """The order-`order` Pade approximation of ``e^{-s h}`` at the complex array `s`."""
@@ -79,7 +82,6 @@ def _symmetric_axes(formation):
 
 
 def _modal_pade_error(formation, modal, delay, order):
-    from . import _modal
     operators = formation.axis_operators()
     low, high = _modal.spectrum_bounds(operators)
     w = _frequency_grid(delay, low, high)
