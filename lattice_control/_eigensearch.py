@@ -194,6 +194,18 @@ _FOV_MAX_FACTORISATIONS = 40
 _FOV_SAFETY = 1e-12
 
 
+def parabola_gap(a, c, b, sigma):
+    """``a - v - c^2 / q``: positive where ``lambda = a + i c`` lies in ``P(sigma)``.
+
+    ``P(sigma)`` (the comment above, ``0 <= sigma < b / 2``) is where both roots of
+    ``s^2 + b s + lambda`` lie left of ``-sigma``; elementwise over arrays.  The one test
+    of the field-of-values certificate here and of the dense certificate of the norms'
+    stability verdicts (:mod:`lattice_control._verdicts`).
+    """
+    v, q = b * sigma - sigma * sigma, (b - 2 * sigma)**2
+    return a - v - c * c / q
+
+
 def _two_sum(a, b):
     s = a + b
     bb = s - a
@@ -364,8 +376,7 @@ class _FovPolygon:
     @staticmethod
     def _inside(point, b, sigma):
         a, c = point
-        v, q = b * sigma - sigma * sigma, (b - 2 * sigma)**2
-        return a - v - c * c / q >= 4 * np.finfo(float).eps * abs(a)
+        return parabola_gap(a, c, b, sigma) >= 4 * np.finfo(float).eps * abs(a)
 
     def certify(self, b, sigma):
         """True when the polygon lies right of the parabola of ``Re s = -sigma``."""

@@ -21,6 +21,8 @@ name                               value        unit        exported by
 ``NORM_EXPLICIT_MAX_SIGNALS``      48           signals
 ``NORM_TRIDIAGONAL_LAPACK_NODES``  5000         nodes
 ``NORM_CERTIFY_MAX_STATES``        400          states
+``NORM_BLOCK_ALL_MODES_NODES``     400          nodes
+``NORM_DENSE_STABILITY_VEHICLES``  1024         vehicles
 ``H2_CLOSED_FORM_AXIS``            2048         nodes
 ``H2_SPECTRUM_MAX_LENGTH``         2^26         values
 ``DENSE_AUTO_STATES``              800          states      timeresp, ``lc``
@@ -69,6 +71,12 @@ NORM_TRIDIAGONAL_LAPACK_NODES = 5000
 #: H-infinity scans of systems with at most this many states are certified by the
 #: Hamiltonian level-set test (one dense eigenproblem of twice this order per iteration).
 NORM_CERTIFY_MAX_STATES = 400
+#: 1-D blocks of structured H-infinity case (b) up to this long take every mode as a
+#: candidate frequency (and 64 scan points); longer ones their 8 lowest.
+NORM_BLOCK_ALL_MODES_NODES = 400
+#: Norms of formations with uniform damping, a non-symmetrisable ``L`` and at most this many
+#: vehicles first try the dense eigenvalues of ``L`` for stability (``O(N^3)``, about 2 s).
+NORM_DENSE_STABILITY_VEHICLES = 1024
 #: H2 axes longer than this use their closed-form spectrum or the resolvent-trace
 #: recurrence instead of LAPACK's O(n^2) eigenvalues.
 H2_CLOSED_FORM_AXIS = 2048
@@ -120,6 +128,12 @@ LIMITS = {
     'NORM_CERTIFY_MAX_STATES': (
         'states', "one dense Hamiltonian eigenproblem per level-set step costs less than "
         "the scan it certifies"),
+    'NORM_BLOCK_ALL_MODES_NODES': (
+        'nodes', "all modes of a short 1-D block cost less than the scan; a long one's few "
+        "lowest carry its resonances"),
+    'NORM_DENSE_STABILITY_VEHICLES': (
+        'vehicles', "dense eig of L with error bounds (O(N^3)) beats the sparse margin search "
+        "below it"),
     'H2_CLOSED_FORM_AXIS': (
         'nodes', "LAPACK's O(n^2) axis spectrum is slower than the closed form beyond it"),
     'H2_SPECTRUM_MAX_LENGTH': (

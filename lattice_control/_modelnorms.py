@@ -60,6 +60,7 @@ import numpy as np
 import scipy.linalg as la
 
 from . import _limits, _modal, _peaksearch, _separable
+from ._h2 import uniform_axis_spectrum
 from ._dynamics import modal_model, state_kinds as _state_kinds
 from .exceptions import FormationTooLargeError, MethodNotApplicableError
 
@@ -546,7 +547,6 @@ def mode_h2_squared(model, lam, velocity):
 def structured_h2_squared(f, model, velocity, chunk=1 << 22):
     """``(position, velocity)`` parts of ``||G_we||_2^2`` (one coordinate): the exact sum over
     the Kronecker spectrum, blocked over the last two axes."""
-    from .sysnorm import _uniform_axis_spectrum
     operators = f.axis_operators()
     N = math.prod(int(op.size) for op in operators)
     if N > H2_MAX_TERMS:
@@ -555,14 +555,14 @@ def structured_h2_squared(f, model, velocity, chunk=1 << 22):
             f"{H2_MAX_TERMS}; h2norm(f)**2 / N, the per-vehicle variance, can be computed on "
             "a smaller formation")
     too_long = [int(op.size) for op in operators
-                if op.size > _limits.H2_SPECTRUM_MAX_LENGTH and _uniform_axis_spectrum(op) is None]
+                if op.size > _limits.H2_SPECTRUM_MAX_LENGTH and uniform_axis_spectrum(op) is None]
     if too_long:
         raise FormationTooLargeError(
             f"an axis of {too_long[0]} vehicles without uniform gains would need its full "
             f"O(n^2) spectrum, more than H2_SPECTRUM_MAX_LENGTH={_limits.H2_SPECTRUM_MAX_LENGTH}")
     spectra = []
     for op in operators:
-        closed = _uniform_axis_spectrum(op) if op.size > 8 else None
+        closed = uniform_axis_spectrum(op) if op.size > 8 else None
         spectra.append(np.sort(closed) if closed is not None else _modal.axis_spectrum(op))
     if len(spectra) == 1:
         position, speed = mode_h2_squared(model, spectra[0], velocity)

@@ -106,6 +106,19 @@ def axis_smallest_eigenvalues(op, k=1, iterations=3):
     return np.sort(1.0 / mu)
 
 
+def uniform_axis_eigenvalues(m, k0, low, high):
+    """Eigenvalues ``4 k0 sin^2(theta_j / 2)`` of an axis of `m` vehicles with one symmetric
+    gain, ascending; `low`, `high`: references beyond its ends (see
+    :func:`lattice_control.symmetric_axis_eigenvalues`, which checks the arguments)."""
+    if low and high:
+        theta = np.arange(1, m + 1) * np.pi / (m + 1)
+    elif low or high:
+        theta = (2 * np.arange(1, m + 1) - 1) * np.pi / (2 * m + 1)
+    else:
+        theta = np.arange(m) * np.pi / m
+    return 4.0 * k0 * np.sin(theta / 2.0) ** 2
+
+
 def closed_loop_roots(lam, b):
     """Roots ``(s_plus, s_minus)`` of ``s^2 + b s + lam = 0``, elementwise, as complex arrays.
 

@@ -48,7 +48,7 @@ import numpy as np
 import scipy.integrate as si
 from scipy.optimize import minimize_scalar
 
-from ._spectral import closed_loop_roots, margin_from_eigenvalue
+from ._spectral import closed_loop_roots, margin_from_eigenvalue, uniform_axis_eigenvalues
 from ._validation import check_positive_scalar, check_shape
 from .lattice import Lattice
 
@@ -975,13 +975,7 @@ def symmetric_axis_eigenvalues(n, k0, faces=(False, True)):
     if m < 1:
         raise ValueError(f"an axis of n={n} nodes with references at both ends "
                          f"(faces={faces!r}) has no vehicles")
-    if low and high:
-        theta = np.arange(1, m + 1) * np.pi / (m + 1)
-    elif low or high:
-        theta = (2 * np.arange(1, m + 1) - 1) * np.pi / (2 * m + 1)
-    else:
-        theta = np.arange(m) * np.pi / m
-    return 4.0 * k0 * np.sin(theta / 2.0) ** 2
+    return uniform_axis_eigenvalues(m, k0, low, high)
 
 
 def _face_lattice(lattice, references):

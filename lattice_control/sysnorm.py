@@ -78,7 +78,7 @@ H-infinity norm (:func:`hinfnorm`)
     makes the scan denser.  The search itself lives in :mod:`lattice_control._peaksearch`
     and runs with one BLAS thread (each frequency is a small problem).
 
-Certificate (``"sparse"`` and ``"structured"`` case (b), up to ``_CERTIFY_MAX_STATES``
+Certificate (``"sparse"`` and ``"structured"`` case (b), up to ``NORM_CERTIFY_MAX_STATES``
 states).  After the scan, the Hamiltonian level-set test of Boyd, Balakrishnan and Kabamba
 (1989) and Bruinsma and Steinbuch (1990) checks the peak ``gamma`` found: with ``D = 0``,
 some singular value of ``G(j w)`` equals ``gamma'`` exactly where ``j w`` is an eigenvalue of
@@ -114,9 +114,9 @@ to a symmetric matrix (symmetric gains, and every separable formation: the struc
 cases) is stable by structure: with ``S L S^{-1} = T`` symmetric positive definite and
 ``S`` commuting with ``diag(b)``, the energy ``x^T T x + v^T v`` decays.  Direction-dependent
 gains can destabilise a formation; for those with uniform damping and at most
-``_DENSE_STABILITY_VEHICLES`` vehicles the dense eigenvalues of ``L`` certify stability
+``NORM_DENSE_STABILITY_VEHICLES`` vehicles the dense eigenvalues of ``L`` certify stability
 when they lie, with their error bounds, inside the parabola ``Im^2 < b^2 Re`` (see
-`_dense_stability_certificate`); otherwise the margin of
+:func:`lattice_control._verdicts.dense_stability_certificate`); otherwise the margin of
 :func:`lattice_control.stability_margin` decides, and a margin within ``1e-10 (||L||_inf +
 max b)`` of 0 (the accuracy of the eigenvalues) is reported as marginal (``inf``, with a
 warning).  Foreign (not lattice_control-built) systems are checked the same way
@@ -182,7 +182,7 @@ before anything above that assumes ``A = [[0, I], [-L, -diag(b)]]``, into
   method on ``M(j w)`` (:class:`lattice_control._peaksearch.ModelResponse`; dense LU up to
   200 vehicles), the state matrix's poles (its order-4 Pade approximation's with a delay)
   as candidates, a linear grid of spacing ``pi / (8 h)`` with a delay; delay-free results
-  of up to ``_CERTIFY_MAX_STATES`` states certified by the Hamiltonian level set of the
+  of up to ``NORM_CERTIFY_MAX_STATES`` states certified by the Hamiltonian level set of the
   state-space model.  Stability: dense eigenvalues of the state matrix, or the argument
   principle on the dense ``det M(j w)`` with a delay (up to 64 vehicles).
 * ``'slycot'``: AB13DD on the ``StateSpace`` of :func:`lattice_control.formation_to_ss`;
@@ -212,7 +212,7 @@ Patterson (the paper's ref. bamjovmitCDC08), here for the grounded formation's a
 errors.  ``sum_i 1/lambda_i = trace(L^{-1})``; for a separable ``L`` it is the sum of
 ``1 / (lambda_1 + ... + lambda_D)`` over the Kronecker spectrum, evaluated exactly in one of
 two ways, whichever is estimated cheaper (and refused up front, with the estimate, above
-``_H2_MAX_SECONDS``):
+``_h2.H2_MAX_SECONDS``):
 
 * all 1-D spectra (closed forms for axes with uniform symmetric gains, else LAPACK's
   ``O(n^2)`` eigenvalues) and a blocked numpy sum of the ``N`` terms (about 4 ns each: a
@@ -225,7 +225,7 @@ two ways, whichever is estimated cheaper (and refused up front, with the estimat
 A symmetric ``L`` that is not separable (gains drawn per undirected edge, references at
 arbitrary nodes, information graphs) takes ``trace(L^{-1})``, or with a disturbance or an
 output subset the chosen entries of ``diag(L^{-1})`` (the identity and its limits are
-derived in `_structured_h2_squared`), by selected inversion
+derived in :func:`lattice_control._h2.structured_h2_squared`), by selected inversion
 (:mod:`lattice_control._selinv`: nested dissection on the lattice coordinates, a
 multifrontal Cholesky factorisation with dense fronts, then the Takahashi recurrences for
 the inverse on the factor's pattern; ``O(N^{3/2})`` flops on a 2-D lattice, 10^6
@@ -243,87 +243,33 @@ naming what applies.
 """
 
 import contextlib
-import copy
 import math
 import numbers
 import warnings
-from collections import namedtuple
 
 import control as ct
 import numpy as np
-import scipy.linalg as la
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
-from . import _dynamics, _limits, _modal, _modelnorms, _peaksearch, _selinv, _separable, _spectral
+from . import _dynamics, _h2, _hinf, _limits, _modelnorms, _verdicts
 from ._resolve import resolve
 from ._results import PeakResult, ScalarResult
 from ._validation import check_keywords, check_method, check_tol
 from .formation import Formation
-from .formulas import symmetric_axis_eigenvalues
-from .stability import MarginNoConvergence, stability_margin
+from .stability import stability_margin
 from .exceptions import FormationTooLargeError, MethodNotApplicableError
-from ._threads import single_threaded_blas
 
 __all__ = ['HinfNorm', 'H2Norm', 'hinfnorm', 'h2norm']
 
 _HINF_METHODS = ('auto', 'structured', 'sparse', 'slycot')
 _H2_METHODS = ('auto', 'structured', 'lyapunov', 'slycot')
 
-# The size limits live in _limits; these module names are what the peak search reads.
-#: Systems up to this many vehicles are evaluated with a dense inverse and SVD.
-_DENSE_VEHICLES = _limits.NORM_DENSE_VEHICLES
-
-#: Restricted transfers with at most this many inputs or outputs are formed explicitly
-#: (passed to the evaluators of :mod:`lattice_control._peaksearch`).
-_EXPLICIT_MAX = _limits.NORM_EXPLICIT_MAX_SIGNALS
-
-#: Scan results of systems with at most this many states (``2 N``, or ``2 n_a`` for the 1-D
-#: block of structured case (b)) are certified by the Hamiltonian level-set test: one dense
-#: eigenvalue problem of order ``2 n`` (800 here, about 0.4 s on one core) per iteration,
-#: less than the dense 400-point scan of a 200-vehicle system it checks.
-_CERTIFY_MAX_STATES = _limits.NORM_CERTIFY_MAX_STATES
-
-#: Level-set iterations before the search gives up certifying, 1-D blocks longer than this
-#: use LAPACK ``zgttrf`` at scan points (:mod:`lattice_control._peaksearch`).
-_CERTIFY_ITERATIONS = _peaksearch.CERTIFY_ITERATIONS
-_TRIDIAGONAL_SCAN_LAPACK = _limits.NORM_TRIDIAGONAL_LAPACK_NODES
-
 #: Largest number of dense 2n_a x 2n_a Lyapunov flops the structured H2 path accepts.
 _H2_BLOCK_FLOPS = 2e11
 
-#: Cost model of the structured H2 sum (seconds on one core, measured): all eigenvalues of
-#: an order-n axis operator (``x n^2``), one term of the Kronecker sum, one term of the
-#: resolvent-trace recurrence, and the per-step overhead of the recurrence's array calls.
-_SECONDS_SPECTRUM = 1.3e-8
-_SECONDS_SUM = 4e-9
-_SECONDS_RECURRENCE = 1.2e-8
-_SECONDS_STEP = 1.5e-5
-#: The structured H2 norm refuses plans estimated above this.
-_H2_MAX_SECONDS = 120.0
-#: Axes longer than this use their closed-form spectrum (uniform symmetric gains) or the
-#: resolvent-trace recurrence instead of LAPACK's O(n^2) eigenvalues.
-_CLOSED_FORM_AXIS = _limits.H2_CLOSED_FORM_AXIS
-#: Longest axis whose full spectrum is formed (8 bytes per eigenvalue).
-_SPECTRUM_MAX_LENGTH = _limits.H2_SPECTRUM_MAX_LENGTH
 #: ``method='auto'`` refuses a dense Lyapunov solve estimated above this many seconds
-#: (``_SECONDS_LYAPUNOV (2N)^3``); ``method='lyapunov'`` warns instead.
-_SECONDS_LYAPUNOV = 3e-9
+#: (:func:`lattice_control._h2.lyapunov_seconds`); ``method='lyapunov'`` warns instead.
 _LYAPUNOV_AUTO_SECONDS = 30.0
 
-#: A stability margin within this fraction of ``||L||_inf + max b`` (the scale of ``A``) is
-#: zero to the accuracy of the eigenvalue computation (backward stable eigenvalue solvers
-#: are accurate to ``eps ||A||`` times the condition of the eigenvalue).
-_MARGIN_RTOL = 1e-10
-
-#: Formations with uniform damping, a non-symmetrisable ``L`` and at most this many
-#: vehicles are first checked for stability by the dense eigenvalues of ``L``
-#: (`_dense_stability_certificate`, ``O(N^3)``: about 2 s of one core at this size).
-_DENSE_STABILITY_VEHICLES = 1024
-
-#: Gains (and squared dampings) outside ``[1/_EXTREME_GAIN, _EXTREME_GAIN]`` are rescaled
-#: to O(1) before a norm is computed (see `_gain_scale`).
-_EXTREME_GAIN = 1e100
 
 
 class HinfNorm(PeakResult):
@@ -349,7 +295,7 @@ class HinfNorm(PeakResult):
         frequency scan whose result passed the Hamiltonian level-set test (no frequency
         where the gain exceeds it by more than the tolerance; see :func:`hinfnorm`).
         False when the scan and local refinement alone decided (systems above
-        ``_CERTIFY_MAX_STATES`` states, conditions ``gain ||L||_inf`` beyond the test's
+        ``NORM_CERTIFY_MAX_STATES`` states, conditions ``gain ||L||_inf`` beyond the test's
         resolution, or a level-set search that did not settle).
         None where no peak was searched (``inf`` for an ungrounded or unstable system,
         0 without disturbances or outputs) or not given.
@@ -431,11 +377,13 @@ def _model(sys):
 
 
 def _rescale(m):
-    """Replace the formation of `m` by its O(1) rescaling (see `_gain_scale`); return ``c``.
+    """Replace the formation of `m` by its O(1) rescaling; return ``c``.
+
+    See :func:`lattice_control._hinf.gain_scale`.
 
     Velocity outputs do not scale like positions, so they keep the gains as they are.
     """
-    c = _gain_scale(m.formation)
+    c = _hinf.gain_scale(m.formation)
     if c != 1.0 and m.velocity:
         warnings.warn("velocity outputs with gains or dampings beyond 1e-100 .. 1e100 "
                       "are computed without rescaling and may have lost accuracy; the "
@@ -443,7 +391,7 @@ def _rescale(m):
                       stacklevel=3)
         return 1.0
     if c != 1.0:
-        m.formation = _scaled_formation(m.formation, c)
+        m.formation = _hinf.scaled_formation(m.formation, c)
     return c
 
 
@@ -453,127 +401,10 @@ def _warn_ungrounded():
                   stacklevel=3)
 
 
-# -- stability -----------------------------------------------------------------------------
-class _Unstable(namedtuple('_Unstable', ['kind', 'message'])):
-    """Why a norm is not finite (or not certified): ``kind`` is 'unstable', 'marginal' or
-    'unknown' (stability could not be established)."""
-
-
-def _symmetrisable(formation):
-    """True when ``L`` is diagonally similar to a symmetric matrix, without assembling it.
-
-    Separable formations are (each axis operator is, through ``S = exp(log_scale)`` of
-    :func:`lattice_control._spectral.symmetrize`), and so is a symmetric ``L``.
-    """
-    if formation.is_separable:
-        return True
-    L = formation.laplacian
-    return (L != L.T).nnz == 0
-
-
-def _formation_stability(formation):
-    """None when the grounded formation is asymptotically stable, else an `_Unstable`.
-
-    Structure first: if ``S L S^{-1} = T`` is symmetric for a diagonal ``S`` (which commutes
-    with ``diag(b)``), ``A`` is similar to ``[[0, I], [-T, -diag(b)]]`` with ``T`` positive
-    definite (grounded) and ``b > 0``, which is stable (``V = x^T T x + v^T v`` decreases
-    along trajectories, strictly by LaSalle).  Otherwise the margin of
-    :func:`lattice_control.stability_margin` decides; one within ``_MARGIN_RTOL`` of the
-    scale ``||L||_inf + max b`` of ``A`` is zero to the accuracy of the eigenvalues.
-    """
-    if _symmetrisable(formation):
-        return None
-    scale = _peaksearch.gershgorin(formation.laplacian) + float(np.max(formation.damping))
-    if _dense_stability_certificate(formation, scale * _MARGIN_RTOL):
-        return None
-    try:
-        result = stability_margin(formation)
-    except MarginNoConvergence as exc:
-        return _Unstable('unknown', f"its stability could not be established (the sparse "
-                                    f"eigenvalue search did not converge: {exc})")
-    return _margin_verdict(result.margin, result.eigenvalue, scale * _MARGIN_RTOL,
-                           'the formation')
-
-
-def _dense_stability_certificate(formation, accuracy):
-    """True when the dense eigenvalues of ``L`` prove every pole left of ``-accuracy``.
-
-    With uniform damping ``b``, ``det(s^2 I + b s I + L) = prod_i (s^2 + b s + lambda_i)``
-    (Schur form of ``L``), and both roots of ``s^2 + b s + lambda`` lie in the open left
-    half-plane exactly when ``lambda`` lies inside the parabola ``Im^2 < b^2 Re`` (its
-    boundary ``lambda = w^2 - j b w`` is where a root crosses ``j w``).  LAPACK's
-    eigenvalues are within about ``delta_i = eps ||L||_F kappa_i`` of the exact ones
-    (``kappa_i = 1 / |y_i^H x_i|``, unit left and right eigenvectors; a factor ``10 N`` on
-    top): the certificate holds when every disk of radius ``delta_i`` lies inside the
-    parabola and the first-order bound ``|d s| <= delta_i / |2 s + b|`` keeps each root left
-    of ``-accuracy``.  Otherwise (non-uniform damping, more than
-    ``_DENSE_STABILITY_VEHICLES`` vehicles, ill-conditioned or nearly unstable modes) the
-    caller asks :func:`lattice_control.stability_margin`.  ``O(N^3)``: 0.26 s of one core
-    at ``N = 625``, where the sparse margin's certified search needs minutes.
-    """
-    b = formation.uniform_damping
-    N = formation.N
-    if b is None or N > _DENSE_STABILITY_VEHICLES:
-        return False
-    L = formation.laplacian.toarray()
-    with single_threaded_blas():
-        lam, left, right = la.eig(L, left=True, right=True)
-    overlap = np.abs(np.sum(np.conj(left) * right, axis=0))
-    if not np.all(overlap > 0):
-        return False
-    delta = 10.0 * N * np.finfo(float).eps * float(np.linalg.norm(L)) / overlap
-    x, y = lam.real, np.abs(lam.imag)
-    inside = (x > delta) & (b * b * (x - delta) > (y + delta) ** 2)
-    s = _spectral.closed_loop_roots(np.asarray(lam, dtype=complex), b)[0]
-    slope = np.abs(2.0 * s + b)
-    with np.errstate(divide='ignore'):
-        left_of = -s.real - delta / slope > accuracy
-    return bool(np.all(inside & (slope > 0) & left_of))
-
-
-def _margin_verdict(margin, eigenvalue, accuracy, what):
-    if margin > accuracy:
-        return None
-    s = f"{eigenvalue.real:.6g}{eigenvalue.imag:+.6g}j"
-    if margin < -accuracy:
-        return _Unstable('unstable', f"{what} is unstable (stability margin {margin:.6g} < 0, "
-                                     f"least stable eigenvalue {s})")
-    return _Unstable('marginal', f"the stability margin of {what}, {margin:.3g}, is zero to "
-                                 f"within its accuracy ({accuracy:.1g}; least stable "
-                                 f"eigenvalue {s}): its stability cannot be established")
-
-
-def _foreign_stability(sys):
-    """None for a stable python-control system, else an `_Unstable`.
-
-    Continuous time: the margin of :func:`lattice_control.stability_margin` (dense
-    eigenvalues of ``A``).  Discrete time: the spectral radius of ``A`` against 1.
-    """
-    ss = sys if isinstance(sys, ct.StateSpace) else ct.ss(sys)
-    if ss.nstates == 0:
-        return None
-    scale = max(float(np.max(np.abs(ss.A).sum(axis=1))), np.finfo(float).tiny)
-    if not sys.isctime():
-        poles = np.asarray(ss.poles())
-        pole = poles[np.argmax(np.abs(poles))]
-        radius = float(abs(pole))
-        accuracy = _MARGIN_RTOL * max(scale, 1.0)
-        if radius < 1 - accuracy:
-            return None
-        p = f"{pole.real:.6g}{pole.imag:+.6g}j"
-        if radius > 1 + accuracy:
-            return _Unstable('unstable', f"the discrete-time system (dt={sys.dt!r}) is unstable "
-                                         f"(pole {p} outside the unit circle, |z| = {radius:.6g})")
-        return _Unstable('marginal', f"the discrete-time system (dt={sys.dt!r}) has a pole {p} "
-                                     f"on the unit circle to within {accuracy:.1g}: its "
-                                     "stability cannot be established")
-    result = stability_margin(ss)
-    return _margin_verdict(result.margin, result.eigenvalue, scale * _MARGIN_RTOL,
-                           'the system')
-
-
+# -- stability ---------------------------------------------------------------------------
 def _warn_unstable(verdict, norm, stacklevel=3):
-    """Warn for `verdict` (an `_Unstable`); True when the norm is to be reported as inf."""
+    """Warn for `verdict` (a :class:`lattice_control._verdicts.Unstable`); True when the
+    norm is to be reported as inf."""
     if verdict.kind == 'unknown':
         warnings.warn(f"{verdict.message}; the value returned is the peak of the gain over "
                       f"the frequency axis, the {norm} norm only if the system is stable",
@@ -585,221 +416,6 @@ def _warn_unstable(verdict, norm, stacklevel=3):
         extra = "; its " + norm + " norm is reported as inf"
     warnings.warn(verdict.message + extra, UserWarning, stacklevel=stacklevel)
     return True
-
-
-# -- extreme gains -------------------------------------------------------------------------
-def _gain_scale(formation):
-    """``c = 16^k`` bringing the gains to O(1), or 1 when they are moderate.
-
-    With every ``k`` divided by ``c`` and every ``b`` by ``sqrt(c) = 4^k`` (exact in binary),
-    ``G_we(s) = G_1(s / sqrt(c)) / c`` for the scaled formation's ``G_1`` (substitute
-    ``s = sqrt(c) sigma`` in ``(s^2 I + s B + L)^{-1}``), so ``||G_we||_inf = ||G_1||_inf / c``
-    at ``sqrt(c)`` times the frequency, and ``||G_we||_2 = c^(-3/4) ||G_1||_2 = 8^(-k)
-    ||G_1||_2`` (the velocity outputs' part scales as ``c^(-1/4)``).  Products such as
-    ``sqrt(u l)`` of gains near 1e-300 or 1e200 would under- or overflow otherwise.
-    """
-    gains = formation.gains
-    if formation.is_lattice:
-        values = np.concatenate([np.ravel(a) for a in gains.forward + gains.backward])
-    else:
-        values = np.asarray(gains.values)
-    values = values[np.isfinite(values) & (values > 0)]
-    damping = np.asarray(gains.damping, dtype=float)
-    damping = damping[np.isfinite(damping) & (damping > 0)]
-    if values.size == 0:
-        return 1.0
-    low, high = float(values.min()), float(values.max())
-    squares = (damping.min() ** 2, damping.max() ** 2) if damping.size else (1.0, 1.0)
-    if all(_EXTREME_GAIN ** -1 <= v <= _EXTREME_GAIN for v in (low, high) + squares):
-        return 1.0
-    # Centre the gains (logarithmically) at 1.
-    k = round((math.log(low) + math.log(high)) / (2 * math.log(16.0)))
-    return 16.0 ** k
-
-
-def _scaled_formation(formation, c):
-    """The formation with every gain divided by `c` and every damping by ``sqrt(c)``."""
-    gains = copy.copy(formation.gains)
-    root = math.sqrt(c)
-    if formation.is_lattice:
-        gains.forward = tuple(a / c for a in formation.gains.forward)
-        gains.backward = tuple(a / c for a in formation.gains.backward)
-    else:
-        gains.values = formation.gains.values / c
-    gains.damping = formation.gains.damping / root
-    return Formation(formation.lattice, gains)
-
-
-# -- spectra -------------------------------------------------------------------------------
-def _least_eigenvalue(formation):
-    """``lambda_min`` of a symmetric grounded ``L`` (separable: no N-sized arrays)."""
-    if formation.is_separable:
-        return _separable.least_eigenvalue(formation.axis_operators())
-    L = formation.laplacian
-    if formation.N <= _DENSE_VEHICLES:
-        return float(la.eigvalsh(L.toarray())[0])
-    value = spla.eigsh(L.tocsc(), k=1, sigma=0.0, which='LM', return_eigenvectors=False)
-    return float(value[0])
-
-
-def _symmetric_structure(formation):
-    """'symmetric', ('one-axis', axis) or None: which structured case applies to ``L``."""
-    if formation.is_separable:
-        flags = [_separable.is_symmetric_axis(op) for op in formation.axis_operators()]
-        if all(flags):
-            return 'symmetric'
-        if flags.count(False) == 1:
-            return ('one-axis', flags.index(False))
-        return None
-    L = formation.laplacian
-    return 'symmetric' if (L != L.T).nnz == 0 else None
-
-
-def _structured_case(m):
-    """('a', None) / ('b', axis) for the structured H-infinity method, or a reason string."""
-    f = m.formation
-    if f.uniform_damping is None:
-        return "the damping is not uniform"
-    if not (m.full_inputs and m.full_outputs):
-        return "disturbance or output subsets break the structure"
-    case = _symmetric_structure(f)
-    if case == 'symmetric':
-        return ('a', None)
-    if case is None:
-        return ("L is neither symmetric nor separable with a single non-symmetric axis")
-    if m.velocity:
-        return "velocity outputs with a non-symmetric axis are not covered"
-    return ('b', case[1])
-
-
-# -- closed forms (case a) -----------------------------------------------------------------
-def _symmetric_peak(lam, b, velocity):
-    """Peak gain and frequency of ``[1; s]^v / (s^2 + b s + lam)`` (see module docstring)."""
-    if not velocity:
-        if lam <= b * b / 2:
-            return 1.0 / lam, 0.0
-        return 1.0 / (b * np.sqrt(lam - b * b / 4)), float(np.sqrt(lam - b * b / 2))
-    numerator = lam * (lam + 2.0) - b * b
-    x = numerator / (1.0 + np.sqrt((1.0 + lam) ** 2 - b * b)) if numerator > 0 else 0.0
-    gain = np.sqrt((1.0 + x) / ((lam - x) ** 2 + b * b * x))
-    return float(gain), float(np.sqrt(x))
-
-
-def _sparse_hinf(m, tol, scan_points):
-    f = m.formation
-    L = f.laplacian
-    damping = np.asarray(f.damping, dtype=float)
-    mean_damping = float(np.mean(damping))
-    N = f.N
-    dense = N <= _DENSE_VEHICLES
-    if dense:
-        response = _peaksearch.DenseResponse(L.toarray(), damping, m.inputs, m.outputs,
-                                             m.velocity, ground=f.ground_weights)
-    else:
-        response = _peaksearch.SparseResponse(L, damping, m.inputs, m.outputs, m.velocity,
-                                              rng=m.rng, explicit_max=_EXPLICIT_MAX)
-    if N <= max(_DENSE_VEHICLES, 8):
-        # Every mode of a small system is a candidate.
-        dense_L = L.toarray()
-        A = np.block([[np.zeros((N, N)), np.eye(N)], [-dense_L, -np.diag(damping)]])
-        lam = np.linalg.eigvals(dense_L)
-        candidates = np.concatenate([np.abs(np.linalg.eigvals(A).imag),
-                                     _peaksearch.modal_frequencies(lam, mean_damping)])
-    else:
-        # The lowest modes: a few eigenvalues of L nearest 0, by shift-invert.
-        Lc = sp.csc_matrix(L)
-        lu = spla.splu(Lc, permc_spec='MMD_AT_PLUS_A')
-        inverse = spla.LinearOperator((N, N), matvec=lu.solve, dtype=float)
-        if f.is_directed:
-            lam = _directed_low_eigenvalues(L)
-        elif (L != L.T).nnz == 0:
-            lam = spla.eigsh(Lc, k=6, sigma=0.0, which='LM', OPinv=inverse,
-                             return_eigenvectors=False)
-        else:
-            lam = spla.eigs(Lc, k=6, sigma=0.0, which='LM', OPinv=inverse,
-                            return_eigenvectors=False)
-        candidates = _peaksearch.modal_frequencies(lam, mean_damping)
-    lam_low = float(np.min(np.abs(lam)))
-    if scan_points is None:
-        scan_points = _peaksearch.default_scan(N, dense)
-    w_low, w_high = _peaksearch.frequency_range(_peaksearch.gershgorin(L), m.velocity,
-                                                lam_low)
-    level_set = None
-    if 2 * N <= _CERTIFY_MAX_STATES:
-        level_set = _peaksearch.LevelSet(L.toarray(), damping, m.inputs, m.outputs,
-                                         m.velocity, _CERTIFY_ITERATIONS)
-    return _peaksearch.maximize(response, candidates, w_low, w_high, scan_points, tol,
-                                level_set)
-
-
-def _directed_low_eigenvalues(L, count=6):
-    """The eigenvalues of a directed ``L`` nearest 0, one strongly connected block at a time.
-
-    A one-directional axis makes ``L`` defective (a Jordan block per line), and shift-invert
-    Arnoldi on the whole ``L`` scatters such an eigenvalue on a circle of radius about
-    ``eps^(1/n)``: the modal candidates of the peak search would miss a narrow resonance.
-    The blocks of :mod:`lattice_control._directed` have the exact spectrum instead.
-    """
-    from . import _directed
-    labels = _directed.components(L)
-    order = np.argsort(labels, kind='stable')
-    starts = np.concatenate([[0], np.cumsum(np.bincount(labels))])
-    L = sp.csr_array(L)
-    found, seen = [], set()
-    for label in range(starts.size - 1):
-        members = order[starts[label]:starts[label + 1]]
-        block = L[members][:, members]
-        block.sort_indices()
-        key = (block.indptr.tobytes(), block.indices.tobytes(), block.data.tobytes())
-        if key in seen:
-            continue
-        seen.add(key)
-        if members.size <= _DENSE_VEHICLES:
-            found.append(la.eigvals(block.toarray()))
-        else:
-            found.append(spla.eigs(sp.csc_matrix(block), k=min(count, members.size - 2),
-                                   sigma=0.0, which='LM', return_eigenvectors=False))
-    lam = np.concatenate(found)
-    return lam[np.argsort(np.abs(lam))[:count]]
-
-
-def _structured_hinf(m, case, tol, scan_points):
-    f = m.formation
-    b = f.uniform_damping
-    if case[0] == 'a':
-        return _symmetric_peak(_least_eigenvalue(f), b, m.velocity) + (True,)
-    axis = case[1]
-    operators = f.axis_operators()
-    mu = _separable.least_eigenvalue(op for d, op in enumerate(operators) if d != axis)
-    op = operators[axis]
-    n = len(op.diagonal)
-    response = _peaksearch.TridiagonalResponse(op, mu, b, _TRIDIAGONAL_SCAN_LAPACK)
-    if _separable.is_directed_axis(op):
-        # One-directional axis: its spectrum (real, >= 0) is exact from its blocks.
-        lam = _separable.axis_smallest(op, n if n <= 400 else 8) + mu
-    elif n == 1:
-        lam = np.asarray(op.diagonal, dtype=float) + mu
-    else:
-        diagonal, off, _ = _spectral.symmetrize(op)
-        # Every mode of a short block is a candidate; the lowest 8 of a long one.
-        count = n if n <= 400 else 8
-        lam = la.eigh_tridiagonal(diagonal, off, eigvals_only=True, select='i',
-                                  select_range=(0, count - 1)) + mu
-    rows = np.abs(np.asarray(op.diagonal, dtype=float) + mu)
-    rows[:-1] += np.abs(op.upper)
-    rows[1:] += np.abs(op.lower)
-    bound = float(rows.max())
-    lam_low = float(max(lam[0], 0.0))
-    w_low, w_high = _peaksearch.frequency_range(bound, False, lam_low)
-    if scan_points is None:
-        scan_points = 64 if n <= 400 else int(np.clip(4e5 / n, 48, 400))
-    level_set = None
-    if 2 * n <= _CERTIFY_MAX_STATES:
-        # The block (s^2 + b s + mu + L_a)^{-1}, every vehicle of the axis in and out.
-        level_set = _peaksearch.LevelSet(op.toarray() + mu * np.eye(n), np.full(n, b), None,
-                                         None, False, _CERTIFY_ITERATIONS)
-    return _peaksearch.maximize(response, _peaksearch.modal_frequencies(lam, b), w_low,
-                                w_high, scan_points, tol, level_set)
 
 
 def _check_foreign_method(method):
@@ -852,7 +468,7 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwa
         scan whose peak passed the Hamiltonian level-set test of the module docstring: no
         frequency has a gain above it by more than ``10 tol``, to the accuracy of the
         Hamiltonian's eigenvalues); False when the peak was found by the frequency scan and
-        local refinement alone (systems above ``_CERTIFY_MAX_STATES = 400`` states, 1-D
+        local refinement alone (systems above ``NORM_CERTIFY_MAX_STATES = 400`` states, 1-D
         blocks above 200 vehicles in structured case (b), or a condition ``kappa = gain
         ||L||_inf`` beyond what the test resolves, ``eps kappa > 1e-6``); then it is the
         largest of the local maxima at ``w = 0``, the modal and pole candidates and the scan
@@ -968,7 +584,7 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwa
     m.rng = rng
     if m.foreign:
         _check_foreign_method(method)
-        verdict = _foreign_stability(sys)
+        verdict = _verdicts.foreign_stability(sys, stability_margin)
         if verdict is not None and _warn_unstable(verdict, 'H-infinity'):
             return HinfNorm(np.inf, 0.0, 'slycot')
         gpeak, fpeak = ct.linfnorm(sys, tol)
@@ -980,13 +596,13 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwa
         return HinfNorm(0.0, 0.0, method if method != 'auto' else 'sparse')
     if not m.formation.is_classic:
         return _model_hinf(m, method, tol, scan_points)
-    case = _structured_case(m)
+    case = _hinf.structured_case(m)
     if method == 'structured' and isinstance(case, str):
         raise ValueError(f"method='structured' does not apply: {case}; use method='sparse'")
     if method == 'auto':
         method = 'sparse' if isinstance(case, str) else 'structured'
     c = _rescale(m)
-    verdict = _formation_stability(m.formation)
+    verdict = _verdicts.formation_stability(m.formation, stability_margin)
     if verdict is not None and _warn_unstable(verdict, 'H-infinity'):
         return HinfNorm(np.inf, 0.0, method)
     if method == 'slycot':
@@ -1060,7 +676,7 @@ def subset_hinfnorm(formation, disturbance_vehicles, output_vehicles, tol=1e-10,
     if m.empty:
         return HinfNorm(0.0, 0.0, 'sparse')
     c = _rescale(m)
-    verdict = _formation_stability(m.formation)
+    verdict = _verdicts.formation_stability(m.formation, stability_margin)
     if verdict is not None and _warn_unstable(verdict, 'H-infinity'):
         return HinfNorm(np.inf, 0.0, 'sparse')
     gain, frequency, certified = _package_hinf(m, 'subsets', tol, scan_points, c, 'sparse')
@@ -1119,9 +735,9 @@ def _package_hinf(m, case, tol, scan_points, c, method=None):
         with np.errstate(over='raise', invalid='raise') if directed \
                 else contextlib.nullcontext():
             if method == 'structured':
-                gain, frequency, certified = _structured_hinf(m, case, tol, scan_points)
+                gain, frequency, certified = _hinf.structured_hinf(m, case, tol, scan_points)
             else:
-                gain, frequency, certified = _sparse_hinf(m, tol, scan_points)
+                gain, frequency, certified = _hinf.sparse_hinf(m, tol, scan_points)
     except (FloatingPointError, OverflowError) as exc:
         if not directed:
             raise
@@ -1183,179 +799,6 @@ def _slycot_hinf(m, case, tol, verdict):
 
 
 # -- H2 ------------------------------------------------------------------------------------
-def _kronecker_inverse_sum(spectra, chunk=1 << 22):
-    """``sum 1 / (lam_1[i_1] + ... + lam_D[i_D])`` over the Kronecker sum, in O(chunk) memory.
-
-    The last two axes are summed block by block and the others looped over, so a 10^9-term
-    sum costs seconds and no N-sized array.
-    """
-    spectra = [np.asarray(s, dtype=float) for s in spectra]
-    if len(spectra) == 1:
-        return float(np.sum(1.0 / spectra[0]))
-    *head, second, last = spectra
-    rows = max(chunk // last.size, 1)
-    buffer = np.empty((min(rows, second.size), last.size))
-    total = 0.0
-    for index in np.ndindex(*[len(v) for v in head]):
-        shift = sum(float(v[i]) for v, i in zip(head, index))
-        for start in range(0, second.size, rows):
-            block = second[start:start + rows] + shift
-            out = buffer[:block.size]
-            np.add(block[:, None], last[None, :], out=out)
-            np.divide(1.0, out, out=out)
-            total += float(np.sum(out))
-    return total
-
-
-def _resolvent_traces(op, shifts, chunk=1 << 14):
-    """``trace((x I + L_d)^{-1})`` for each shift ``x >= 0``, without the spectrum of ``L_d``.
-
-    ``trace((x I + M)^{-1}) = d/dx log det(x I + M) = sum_a p_a' / p_a`` over the pivots
-    ``p_a`` of Gaussian elimination on ``x I + M``.  In the row-sum parametrisation of
-    :func:`lattice_control._spectral.ldl_factor` (``s_a = g_a + x + l_(a-1) s_(a-1) /
-    p_(a-1)``, ``p_a = s_a + u_a``) the derivative obeys ``s_a' = 1 + l_(a-1) u_(a-1)
-    s_(a-1)' / p_(a-1)^2`` (``p' = s'``): every term is positive, so each trace is
-    relatively accurate (errors ``O(n eps)``) for any grounded operator, however small its
-    least eigenvalue.  ``O(n)`` per shift, vectorised over the shifts.
-    """
-    u = (-np.asarray(op.upper, dtype=float)).tolist() + [0.0]
-    l = (-np.asarray(op.lower, dtype=float)).tolist()
-    g = np.asarray(op.ground, dtype=float).tolist()
-    n = len(g)
-    product = [a * b for a, b in zip(l, u)]
-    shifts = np.asarray(shifts, dtype=float)
-    if shifts.size == 1:
-        # One shift (a 1-D formation): Python floats beat numpy calls on length-1 arrays.
-        x = float(shifts[0])
-        s = g[0] + x
-        p = s + u[0]
-        y = 1.0 / p
-        values = [y]
-        for a in range(1, n):
-            derivative = 1.0 + product[a - 1] * y / p
-            s = g[a] + x + l[a - 1] * (s / p)
-            p = s + u[a]
-            y = derivative / p
-            values.append(y)
-        return np.array([math.fsum(values)])
-    result = np.empty(shifts.size)
-    for start in range(0, shifts.size, chunk):
-        x = shifts[start:start + chunk]
-        s = x + g[0]
-        p = s + u[0]
-        y = 1.0 / p
-        total = y.copy()
-        derivative, scratch = np.empty_like(x), np.empty_like(x)
-        for a in range(1, n):
-            np.divide(y, p, out=derivative)
-            derivative *= product[a - 1]
-            derivative += 1.0
-            np.divide(s, p, out=scratch)
-            scratch *= l[a - 1]
-            scratch += x
-            scratch += g[a]
-            s, scratch = scratch, s
-            np.add(s, u[a], out=p)
-            np.divide(derivative, p, out=y)
-            total += y
-        result[start:start + chunk] = total
-    return result
-
-
-def _uniform_axis_spectrum(op):
-    """The closed-form spectrum of an axis with one symmetric gain everywhere, or None.
-
-    :func:`lattice_control.symmetric_axis_eigenvalues`, relatively accurate in every
-    eigenvalue, for the Neumann/Dirichlet ends that ``ground`` shows.
-    """
-    uniform = _uniform_axis(op)
-    if uniform is None:
-        return None
-    nodes, k, faces = uniform
-    return np.asarray(symmetric_axis_eigenvalues(nodes, k, faces), dtype=float)
-
-
-def _uniform_axis(op):
-    """``(nodes, k, faces)`` of an axis with one symmetric gain ``k`` everywhere, or None."""
-    upper, lower = -np.asarray(op.upper, dtype=float), -np.asarray(op.lower, dtype=float)
-    if upper.size == 0:
-        return None
-    k = float(upper[0])
-    if not (np.all(upper == k) and np.all(lower == k)):
-        return None
-    ground = np.asarray(op.ground, dtype=float)
-    faces = (bool(ground[0] > 0), bool(ground[-1] > 0))
-    expected = np.zeros(ground.size)
-    expected[0] += k if faces[0] else 0.0
-    expected[-1] += k if faces[1] else 0.0
-    diagonal = np.full(ground.size, 2.0 * k)
-    diagonal[0] -= 0.0 if faces[0] else k
-    diagonal[-1] -= 0.0 if faces[1] else k
-    if not (np.array_equal(ground, expected)
-            and np.array_equal(np.asarray(op.diagonal, dtype=float), diagonal)):
-        return None
-    return ground.size + sum(faces), k, faces
-
-
-def _symmetric_inverse_trace(operators):
-    """``trace(L^{-1})`` of a symmetric separable ``L``: the sum over its Kronecker spectrum.
-
-    Two plans, sized before anything runs (see `_h2_plan`): the sum of ``1/(lam_1 + ... +
-    lam_D)`` over all 1-D eigenvalues (:func:`_kronecker_inverse_sum`), or, to avoid the
-    ``O(n^2)`` spectrum of a long axis ``r``, ``sum_mu trace((mu I + L_r)^{-1})`` over the
-    Kronecker spectrum ``mu`` of the other axes (:func:`_resolvent_traces`).  Both are
-    exact sums of positive terms.
-    """
-    plan, axis, spectra = _h2_plan(operators)
-    if plan == 'sum':
-        return _kronecker_inverse_sum(spectra)
-    mus = np.zeros(1)
-    for d, values in enumerate(spectra):
-        if d != axis:
-            mus = (mus[:, None] + values[None, :]).ravel()
-    return math.fsum(_resolvent_traces(operators[axis], mus).tolist())
-
-
-def _h2_plan(operators):
-    """('sum' or 'trace', axis, spectra): the cheaper plan, or ValueError with the estimate."""
-    sizes = [int(op.size) for op in operators]
-    N = math.prod(sizes)
-    closed = [n > _CLOSED_FORM_AXIS and _uniform_axis(op) is not None for op, n in
-              zip(operators, sizes)]
-    costs = [0.0 if c else _SECONDS_SPECTRUM * n * n for c, n in zip(closed, sizes)]
-    sum_cost = sum(costs) + _SECONDS_SUM * N
-    if max(sizes) > _SPECTRUM_MAX_LENGTH:
-        sum_cost = np.inf     # the spectrum alone would not fit in memory
-    axis = int(max(range(len(sizes)), key=lambda d: (costs[d], sizes[d])))
-    other = N // sizes[axis]
-    trace_cost = (sum(costs) - costs[axis] + _SECONDS_RECURRENCE * N
-                  + _SECONDS_STEP * sizes[axis] * math.ceil(other / (1 << 14)))
-    long_axes = [n for c, n in zip(closed, sizes) if not c and n > _CLOSED_FORM_AXIS]
-    plan = 'sum' if not long_axes or sum_cost <= trace_cost else 'trace'
-    cost = sum_cost if plan == 'sum' else trace_cost
-    if cost > _H2_MAX_SECONDS:
-        raise ValueError(
-            f"method='structured' for h2norm would take about {cost:.3g} s on this formation "
-            f"(axis lengths {tuple(sizes)}, N = {N}): an exact sum of N terms over the "
-            "Kronecker spectrum, each axis' eigenvalues costing O(n^2) unless its gains are "
-            f"uniform; more than _H2_MAX_SECONDS = {_H2_MAX_SECONDS} s.  h2norm(f)**2 / N, "
-            "the per-vehicle variance, can be computed on a smaller formation")
-    spectra = [None if plan == 'trace' and d == axis else
-               _uniform_axis_spectrum(op) if c else _modal.axis_spectrum(op)
-               for d, (c, op) in enumerate(zip(closed, operators))]
-    return plan, axis, spectra
-
-
-def _block_h2_squared(op, mu, b, velocity):
-    """``||(s^2 + b s + mu + L_a)^{-1}||_2^2`` and, with `velocity`, ``||s (...)^{-1}||_2^2``."""
-    La = op.toarray() + mu * np.eye(len(op.diagonal))
-    n = La.shape[0]
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-La, -b * np.eye(n)]])
-    B = np.vstack([np.zeros((n, n)), np.eye(n)])
-    P = la.solve_continuous_lyapunov(A, -B @ B.T)
-    return float(np.trace(P[:n, :n])), float(np.trace(P[n:, n:])) if velocity else 0.0
-
-
 def _structured_h2_reason(m):
     """Why the structured H2 method does not apply to `m`, or None.
 
@@ -1366,7 +809,7 @@ def _structured_h2_reason(m):
     f = m.formation
     if f.uniform_damping is None:
         return "method='structured' for h2norm needs uniform damping; use method='lyapunov'"
-    case = _symmetric_structure(f)
+    case = _hinf.symmetric_structure(f)
     if case == 'symmetric':
         if not (m.full_inputs or m.full_outputs):
             return ("method='structured' for h2norm needs every vehicle disturbed or every "
@@ -1399,63 +842,6 @@ def _h2_applies(N):
             "most one direction-dependent axis and uniform damping")
 
 
-def _inverse_diagonal(formation):
-    """``diag(L^{-1})`` of a symmetric grounded formation by selected inversion.
-
-    Nested dissection cuts along the lattice's coordinate planes (graph levels for an
-    :class:`lattice_control.InformationGraph`); see :mod:`lattice_control._selinv`.
-    """
-    coordinates = None
-    if formation.is_lattice:
-        coordinates = formation.lattice.coordinates(formation.lattice.vehicle_nodes)
-    return _selinv.inverse_diagonal(formation.laplacian, coordinates)
-
-
-def _structured_h2_squared(m, c=1.0):
-    """``(position part, velocity part)`` of ``||G_we||_2^2`` by the modal sums.
-
-    The caller has checked that the method applies (`_structured_h2_reason`).  With
-    rescaled gains (`c` of `_gain_scale`) the position part is that of the original
-    formation times ``c^(3/2)`` (the caller rescales it); the velocity part is computed from
-    the original damping.
-
-    Symmetric ``L``, uniform ``b``: with ``L = Q Lambda Q^T`` the transfer
-    ``G(s) = Q diag(1 / (s^2 + b s + lambda_i)) Q^T`` gives the Gramian blocks
-    ``X = int G G^H dw / 2 pi = Q diag(1 / (2 b lambda_i)) Q^T = L^{-1} / (2 b)`` (positions)
-    and ``Z = I / (2 b)`` (velocities): the Lyapunov equation ``A P + P A^T + B B^T = 0``
-    with ``P = [[X, Y], [Y^T, Z]]`` reads ``Y + Y^T = 0``, ``Z = X L + b Y`` and
-    ``2 b Z = I - L Y + Y L``, which ``Y = 0`` solves (``L X = X L``).  An output subset
-    ``C_o`` takes ``trace(C_o X C_o^T)``, the observed entries of ``diag(L^{-1}) / (2 b)``;
-    a disturbance subset gives the same with the disturbed entries (``G`` is symmetric, so
-    ``||C G B||_2 = ||B^T G C^T||_2``).  With both subsets, or a non-symmetric ``L`` (even
-    one diagonally similar to a symmetric matrix, ``G = S^{-1} G_T S``, whose Frobenius
-    norms differ), ``Y != 0`` couples the modes and no such identity holds.
-    """
-    f = m.formation
-    b = f.uniform_damping
-    case = _symmetric_structure(f)
-    if case == 'symmetric':
-        if f.is_separable and m.full_inputs and m.full_outputs:
-            total, count = _symmetric_inverse_trace(f.axis_operators()), f.N
-        else:
-            inputs, outputs = m.vehicles()
-            chosen = outputs if m.full_inputs else inputs
-            diagonal = _inverse_diagonal(f)
-            total, count = math.fsum(diagonal[chosen].tolist()), len(chosen)
-        velocity_term = count / (2.0 * b * math.sqrt(c)) if m.velocity else 0.0
-        return total / (2.0 * b) * m.spatial_dim, velocity_term * m.spatial_dim
-    axis = case[1]
-    operators = f.axis_operators()
-    op = operators[axis]
-    others = [_modal.axis_spectrum(o) for d, o in enumerate(operators) if d != axis]
-    mus = np.zeros(1)
-    for values in others:
-        mus = (mus[:, None] + values[None, :]).ravel()
-    parts = [_block_h2_squared(op, float(mu), b, m.velocity) for mu in mus]
-    return (sum(p for p, _ in parts) * m.spatial_dim,
-            sum(v for _, v in parts) * m.spatial_dim)
-
-
 def _check_lyapunov_size(N, reason):
     if 2 * N > _limits.DENSE_MAX_STATES:
         extra = ("" if reason is None else
@@ -1463,26 +849,6 @@ def _check_lyapunov_size(N, reason):
         raise FormationTooLargeError(
             f"method='lyapunov' needs a dense {2 * N} x {2 * N} state matrix, more than "
             f"DENSE_MAX_STATES={_limits.DENSE_MAX_STATES}" + extra + "; " + _h2_applies(N))
-
-
-def _lyapunov_seconds(N):
-    return _SECONDS_LYAPUNOV * (2.0 * N) ** 3
-
-
-def _lyapunov_h2_squared(m):
-    """``(position part, velocity part)`` of ``||G_we||_2^2`` from the dense Gramian."""
-    f = m.formation
-    N = f.N
-    _check_lyapunov_size(N, None)
-    L = f.laplacian.toarray()
-    A = np.block([[np.zeros((N, N)), np.eye(N)], [-L, -np.diag(f.damping)]])
-    inputs, outputs = m.vehicles()
-    B = np.zeros((2 * N, len(inputs)))
-    B[N + inputs, np.arange(len(inputs))] = 1.0
-    P = la.solve_continuous_lyapunov(A, -B @ B.T)
-    position = float(np.sum(np.diag(P)[outputs]))
-    velocity = float(np.sum(np.diag(P)[N + outputs])) if m.velocity else 0.0
-    return position * m.spatial_dim, velocity * m.spatial_dim
 
 
 def h2norm(sys, method='auto', *, tol=1e-10, **kwargs):
@@ -1531,7 +897,7 @@ def h2norm(sys, method='auto', *, tol=1e-10, **kwargs):
         :class:`lattice_control.MethodNotApplicableError` when none applies (beyond
         ``DENSE_MAX_STATES`` without the structure), before any computation;
         for ``'structured'`` on a formation whose exact sum is estimated above
-        ``_H2_MAX_SECONDS``; for ``'auto'`` when only a dense Lyapunov solve applies and it
+        ``_h2.H2_MAX_SECONDS``; for ``'auto'`` when only a dense Lyapunov solve applies and it
         is estimated above ``_LYAPUNOV_AUTO_SECONDS`` (``method='lyapunov'`` runs it).
 
     Warns
@@ -1576,7 +942,7 @@ def _h2norm(sys, method, tol=1e-10):
     m = _model(sys)
     if m.foreign:
         _check_foreign_method(method)
-        verdict = _foreign_stability(sys)
+        verdict = _verdicts.foreign_stability(sys, stability_margin)
         if verdict is not None and _warn_unstable(verdict, 'H2'):
             return float('inf'), 'slycot'
         return float(ct.norm(sys, 2)), 'slycot'
@@ -1598,16 +964,16 @@ def _h2norm(sys, method, tol=1e-10):
     if method == 'auto':
         method = 'structured' if reason is None else 'lyapunov'
         if method == 'lyapunov' and 2 * m.formation.N <= _limits.DENSE_MAX_STATES \
-                and _lyapunov_seconds(m.formation.N) > _LYAPUNOV_AUTO_SECONDS:
+                and _h2.lyapunov_seconds(m.formation.N) > _LYAPUNOV_AUTO_SECONDS:
             raise ValueError(
                 f"h2norm: the structured method does not apply ({reason.split(';')[0]}) and "
                 f"the dense Lyapunov solve of order {2 * m.formation.N} would take about "
-                f"{_lyapunov_seconds(m.formation.N):.3g} s; pass method='lyapunov' to run it "
+                f"{_h2.lyapunov_seconds(m.formation.N):.3g} s; pass method='lyapunov' to run it "
                 "anyway")
     elif method == 'lyapunov' and 2 * m.formation.N <= _limits.DENSE_MAX_STATES \
-            and _lyapunov_seconds(m.formation.N) > _LYAPUNOV_AUTO_SECONDS:
+            and _h2.lyapunov_seconds(m.formation.N) > _LYAPUNOV_AUTO_SECONDS:
         warnings.warn(f"h2norm: the dense Lyapunov solve of order {2 * m.formation.N} will "
-                      f"take about {_lyapunov_seconds(m.formation.N):.3g} s", UserWarning,
+                      f"take about {_h2.lyapunov_seconds(m.formation.N):.3g} s", UserWarning,
                       stacklevel=2)
     if method == 'structured' and reason is not None:
         if 2 * N > _limits.DENSE_MAX_STATES:
@@ -1617,15 +983,16 @@ def _h2norm(sys, method, tol=1e-10):
         _check_lyapunov_size(N, reason)
     c = _rescale(m)
     # The structured cases (symmetric or separable L) are stable by structure.
-    verdict = None if method == 'structured' else _formation_stability(m.formation)
+    verdict = None if method == 'structured' else _verdicts.formation_stability(
+        m.formation, stability_margin)
     if verdict is not None and _warn_unstable(verdict, 'H2'):
         return float('inf'), method
     if method == 'slycot':
         return _slycot_h2(m, reason, verdict), method
     if method == 'lyapunov':
-        position, velocity = _lyapunov_h2_squared(m)
+        position, velocity = _h2.lyapunov_h2_squared(m)
     else:
-        position, velocity = _structured_h2_squared(m, c)
+        position, velocity = _h2.structured_h2_squared(m, c)
     if c != 1.0:
         # Only positions are rescaled (`_rescale`): ||G||_2 = c^(-3/4) ||G_1||_2, with
         # c = 16^k = 2^(4k) exactly, applied after the root (||G||_2^2 may not fit).

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import lattice_control as lc
-from lattice_control import (_display, _limits, _sensitivity, plotting, stability, statesp,
-                             sysnorm, timeresp)
+from lattice_control import (_display, _h2, _hinf, _limits, _sensitivity, _verdicts, plotting,
+                             stability, statesp, sysnorm, timeresp)
 
 
 def _limit_names():
@@ -47,14 +47,18 @@ def test_package_namespace_exports_the_public_limits():
         (8192, 10_000_000, 800)
 
 
-def test_aliases_of_the_moving_solvers_agree():
-    # The sparse eigen- and peak-search read these module names (bound from _limits).
-    assert sysnorm._DENSE_VEHICLES == _limits.NORM_DENSE_VEHICLES
-    assert sysnorm._EXPLICIT_MAX == _limits.NORM_EXPLICIT_MAX_SIGNALS
-    assert sysnorm._TRIDIAGONAL_SCAN_LAPACK == _limits.NORM_TRIDIAGONAL_LAPACK_NODES
-    assert sysnorm._CERTIFY_MAX_STATES == _limits.NORM_CERTIFY_MAX_STATES
-    assert sysnorm._CLOSED_FORM_AXIS == _limits.H2_CLOSED_FORM_AXIS
-    assert sysnorm._SPECTRUM_MAX_LENGTH == _limits.H2_SPECTRUM_MAX_LENGTH
+def test_norm_limits_patched_in_limits(monkeypatch):
+    # The norms' cores read their cut-offs from _limits when called: no copies to drift.
+    for module in (sysnorm, _hinf, _h2, _verdicts):
+        for name in ('_DENSE_VEHICLES', '_EXPLICIT_MAX', '_TRIDIAGONAL_SCAN_LAPACK',
+                     '_CERTIFY_MAX_STATES', '_CLOSED_FORM_AXIS', '_SPECTRUM_MAX_LENGTH',
+                     '_DENSE_STABILITY_VEHICLES'):
+            assert not hasattr(module, name), (module.__name__, name)
+    assert not hasattr(stability, '_RESCUE_DENSE_STATES')
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, eps=0.2)      # case (b), 3-node axis
+    assert lc.hinfnorm(f).certified is True
+    monkeypatch.setattr(_limits, 'NORM_CERTIFY_MAX_STATES', 5)
+    assert lc.hinfnorm(f).certified is False
 
 
 def test_dense_statespace_limit_patched_in_limits(monkeypatch):

@@ -17,7 +17,7 @@ import scipy.sparse.linalg  # noqa: F401  (sp.linalg)
 from hypothesis import assume, event, given, settings, strategies as st
 
 import lattice_control as lc
-from lattice_control import _selinv, sysnorm
+from lattice_control import _h2, _hinf, _limits, _peaksearch, _selinv, _verdicts, sysnorm
 
 
 # -- references -------------------------------------------------------------------------------
@@ -238,8 +238,8 @@ def test_sparse_factorisation_and_lanczos_paths_match_slycot(case):
     formation, options = case
     sys = formation.to_ss(**options)
     stable = is_stable(formation)
-    with mock.patch.object(sysnorm, '_DENSE_VEHICLES', 0), \
-            mock.patch.object(sysnorm, '_EXPLICIT_MAX', 0):
+    with mock.patch.object(_limits, 'NORM_DENSE_VEHICLES', 0), \
+            mock.patch.object(_limits, 'NORM_EXPLICIT_MAX_SIGNALS', 0):
         if not stable:
             check_infinite(lambda: lc.hinfnorm(sys, method='sparse', scan_points=60).gain)
             return
@@ -283,11 +283,11 @@ def test_level_set_certificate_finds_the_peak_a_coarse_scan_misses(scan_points):
     assert result.frequency == pytest.approx(fpeak, rel=1e-6)
     assert result.certified is True
     # Without the certificate the coarse scan stops at the lower local peak.
-    with mock.patch.object(sysnorm, '_CERTIFY_MAX_STATES', 0):
+    with mock.patch.object(_limits, 'NORM_CERTIFY_MAX_STATES', 0):
         scan_only = lc.hinfnorm(sys, method='sparse', scan_points=60)
     assert scan_only.certified is False and scan_only.gain < gpeak * (1 - 1e-3)
     # A level-set search that has not settled when its iterations run out does not certify.
-    with mock.patch.object(sysnorm, '_CERTIFY_ITERATIONS', 0):
+    with mock.patch.object(_peaksearch, 'CERTIFY_ITERATIONS', 0):
         unsettled = lc.hinfnorm(sys, method='sparse', scan_points=60)
     assert unsettled.certified is False and tuple(unsettled) == tuple(scan_only)
 
@@ -329,10 +329,10 @@ def test_level_set_certificate_with_coarse_scans_matches_slycot(case):
     gpeak, fpeak = ct.linfnorm(sys, 1e-12)
     rtol = tolerance(condition(formation, gpeak), 1e-9)
     # The certificate also checks the large-system evaluators (splu, Lanczos on G^H G).
-    with mock.patch.object(sysnorm, '_DENSE_VEHICLES',
-                           0 if factorised else sysnorm._DENSE_VEHICLES), \
-            mock.patch.object(sysnorm, '_EXPLICIT_MAX',
-                              0 if factorised else sysnorm._EXPLICIT_MAX):
+    with mock.patch.object(_limits, 'NORM_DENSE_VEHICLES',
+                           0 if factorised else _limits.NORM_DENSE_VEHICLES), \
+            mock.patch.object(_limits, 'NORM_EXPLICIT_MAX_SIGNALS',
+                              0 if factorised else _limits.NORM_EXPLICIT_MAX_SIGNALS):
         result = lc.hinfnorm(sys, method='sparse', scan_points=scan_points)
     assert result.certified is True
     check_against_slycot(sys, result, gpeak, fpeak, rtol)
@@ -364,7 +364,7 @@ def test_certified_flag_of_large_systems_slycot_and_inf():
     forward = [rng.uniform(0.5, 1.5, lat.shape) for _ in range(2)]
     backward = [rng.uniform(0.5, 1.5, lat.shape) for _ in range(2)]
     formation = lc.Formation(lat, lc.Gains(lat, forward, backward, 0.5))
-    assert 2 * formation.N > sysnorm._CERTIFY_MAX_STATES
+    assert 2 * formation.N > _limits.NORM_CERTIFY_MAX_STATES
     large = lc.hinfnorm(formation, scan_points=12)
     assert large.method == 'sparse' and large.certified is False
     assert 'certified=False' in repr(large)
@@ -399,7 +399,7 @@ def test_certificate_needs_the_gain_resolved_by_the_assembled_model(eps, certifi
     kappa = condition(f, result.gain)
     assert (kappa < 1e7) if certified else (kappa > 1e15)
     assert result.method == 'structured' and result.certified is certified
-    with mock.patch.object(sysnorm, '_CERTIFY_MAX_STATES', 0):
+    with mock.patch.object(_limits, 'NORM_CERTIFY_MAX_STATES', 0):
         assert tuple(lc.hinfnorm(f)) == tuple(result)
 
 
@@ -464,7 +464,7 @@ def test_peak_over_eigenvalues_is_attained_by_the_least():
             if velocity:
                 values *= np.sqrt(1 + x)
             brute.append(values.max())
-            gain, w = sysnorm._symmetric_peak(lam, b, velocity)
+            gain, w = _hinf.symmetric_peak(lam, b, velocity)
             assert gain == pytest.approx(values.max(), rel=1e-7)
             assert gain >= values.max()
         assert np.all(np.diff(brute) < 0)
@@ -574,7 +574,7 @@ def test_long_platoon_with_a_resonant_peak():
     # the scan switches to LAPACK zgttrf above _TRIDIAGONAL_SCAN_LAPACK vehicles (lowered
     # here from 5000 so the test stays fast).
     f = lc.lattice_formation((1201,), k0=0.01, b0=0.05, eps=0.003)
-    with mock.patch.object(sysnorm, '_TRIDIAGONAL_SCAN_LAPACK', 1000):
+    with mock.patch.object(_limits, 'NORM_TRIDIAGONAL_LAPACK_NODES', 1000):
         structured = lc.hinfnorm(f)
     sparse = lc.hinfnorm(f, method='sparse')
     assert structured.frequency > 0.04
@@ -587,7 +587,7 @@ def test_non_separable_symmetric_uses_sparse_eigenvalues():
     # not a Kronecker sum; N = 250 > the dense limit, so lambda_min comes from eigsh.
     lat = lc.Lattice((17, 16), references=list(range(256, 272)) + [17, 100, 201])
     f = lc.Formation(lat, lc.symmetric_gains(lat, 1.0, 0.05))
-    assert not f.is_separable and f.N > sysnorm._DENSE_VEHICLES
+    assert not f.is_separable and f.N > _limits.NORM_DENSE_VEHICLES
     lam = np.linalg.eigvalsh(f.laplacian.toarray())[0]
     result = lc.hinfnorm(f)
     assert result.method == 'structured'
@@ -839,7 +839,7 @@ def test_marginal_margins_are_not_trusted():
                                    [rng.uniform(.5, 1.5, (4, 3)) for _ in range(2)], 0.5))
     abscissa, scale = dense_abscissa(f)
     assert abscissa < 0
-    with mock.patch.object(sysnorm, '_MARGIN_RTOL', 2 * -abscissa / scale):
+    with mock.patch.object(_verdicts, 'MARGIN_RTOL', 2 * -abscissa / scale):
         check_infinite(lambda: lc.hinfnorm(f).gain, 'zero to within its accuracy')
         check_infinite(lambda: lc.h2norm(f), 'zero to within its accuracy')
     # A foreign system with a pole 1e-14 off the imaginary axis (scale 1).
@@ -964,7 +964,7 @@ def test_h2_resolvent_trace_plan_matches_python_control(case):
     # onto small formations, where python-control's Gramian is the reference.
     formation, options = case
     sys = formation.to_ss(**options)
-    with mock.patch.object(sysnorm, '_CLOSED_FORM_AXIS', 1):
+    with mock.patch.object(_limits, 'H2_CLOSED_FORM_AXIS', 1):
         value = lc.h2norm(sys, method='structured')
     kappa = condition(formation, lc.hinfnorm(sys).gain)
     assert value == pytest.approx(ct.norm(sys, 2), rel=tolerance(kappa, 1e-8))
@@ -997,8 +997,8 @@ def test_h2_resolvent_traces_against_dense_inverses():
                     M[a, a] -= M[a, a - 1]
             inverse = M ** -1
             expected.append(float(sum(inverse[a, a] for a in range(n))))
-    assert sysnorm._resolvent_traces(op, shifts) == pytest.approx(expected, rel=1e-13)
-    assert sysnorm._resolvent_traces(op, shifts[:1]) == pytest.approx(expected[:1], rel=1e-13)
+    assert _h2.resolvent_traces(op, shifts) == pytest.approx(expected, rel=1e-13)
+    assert _h2.resolvent_traces(op, shifts[:1]) == pytest.approx(expected[:1], rel=1e-13)
 
 
 def test_h2_refuses_a_trillion_terms_up_front():
@@ -1017,7 +1017,7 @@ def test_dense_lyapunov_cost_is_estimated_before_it_runs():
                                    [rng.uniform(.5, 1.5, (5, 4)) for _ in range(2)], 0.5))
     assert lc.stability_margin(f).margin > 0
     # Pretend the machine is 3e5 times slower: order 32 is estimated like order 2200.
-    with mock.patch.object(sysnorm, '_SECONDS_LYAPUNOV', 1e-3):
+    with mock.patch.object(_h2, 'SECONDS_LYAPUNOV', 1e-3):
         with pytest.raises(ValueError, match=r"structured method does not apply .* dense "
                                              r"Lyapunov solve of order 32 would take about 32.8 "
                                              r"s; pass method='lyapunov'"):
@@ -1285,9 +1285,9 @@ def test_h2_refuses_before_any_work_and_names_what_applies():
     f = directed_random_formation((66, 64), np.random.default_rng(0))
     assert 2 * f.N > lc.DENSE_MAX_STATES
     expensive = dict(side_effect=AssertionError("ran before the refusal"))
-    with mock.patch.object(sysnorm, '_formation_stability', **expensive), \
+    with mock.patch.object(_verdicts, 'formation_stability', **expensive), \
             mock.patch.object(sysnorm, 'stability_margin', **expensive), \
-            mock.patch.object(sysnorm, '_lyapunov_h2_squared', **expensive), \
+            mock.patch.object(_h2, 'lyapunov_h2_squared', **expensive), \
             mock.patch.object(_selinv, 'inverse_diagonal', **expensive):
         for method in ('auto', 'structured', 'lyapunov'):
             with pytest.raises(ValueError, match=r"dense Lyapunov method \(method='lyapunov', "
@@ -1335,8 +1335,8 @@ def test_hinf_of_heterogeneous_formations_by_the_large_system_path_matches_slyco
         return
     sys = f.to_ss()
     gpeak, fpeak = ct.linfnorm(sys, 1e-12)
-    with mock.patch.object(sysnorm, '_DENSE_VEHICLES', 0), \
-            mock.patch.object(sysnorm, '_CERTIFY_MAX_STATES', 0):
+    with mock.patch.object(_limits, 'NORM_DENSE_VEHICLES', 0), \
+            mock.patch.object(_limits, 'NORM_CERTIFY_MAX_STATES', 0):
         result = lc.hinfnorm(f, method='sparse')
     assert result.certified is False
     check_against_slycot(sys, result, gpeak, fpeak, tolerance(condition(f, gpeak), 1e-8))
@@ -1353,7 +1353,7 @@ def test_dense_stability_certificate_replaces_the_sparse_margin():
         result = lc.hinfnorm(f)
     assert result.method == 'sparse' and np.isfinite(result.gain)
     # Non-uniform damping: the certificate does not apply.
-    assert not sysnorm._dense_stability_certificate(
+    assert not _verdicts.dense_stability_certificate(
         lc.Formation(f.lattice, lc.Gains(f.lattice, f.gains.forward, f.gains.backward,
                                          np.linspace(0.04, 0.06, 225).reshape(15, 15))),
         1e-12)
