@@ -25,12 +25,21 @@ name                               value        unit        exported by
 ``NORM_DENSE_STABILITY_VEHICLES``  1024         vehicles
 ``H2_CLOSED_FORM_AXIS``            2048         nodes
 ``H2_SPECTRUM_MAX_LENGTH``         2^26         values
+``H2_MAX_TERMS``                   2 * 10^9     values
+``MODAL_ENUMERATE_MAX``            2 000 000    values
+``MODAL_NEAREST_SUMS_MAX``         20 000 000   values
+``DELAY_ENUMERATE_MAX``            4096         values
+``DELAY_STABILITY_VEHICLES``       64           vehicles
+``TIME_PADE_DENSE_VEHICLES``       48           vehicles
 ``DENSE_AUTO_STATES``              800          states      timeresp, ``lc``
 ``TIME_DEFAULT_DENSE_STATES``      1000         states
 ``STEP_MAX_TRACE_VALUES``          2^28         values
 ``SENSITIVITY_AUTO_DENSE_VEHICLES`` 300         vehicles
 ``SENSITIVITY_DENSE_MAX_VEHICLES``  2000        vehicles
+``SENSITIVITY_DENSE_TRIPLE_STATES`` 300         states
+``DESIGN_SCAN_VEHICLES``           200          vehicles
 ``SLSQP_MAX_VARIABLES``            1200         variables
+``STUDY_DENSE_CHECK_VEHICLES``     2000         vehicles
 ``EIGENVALUE_PLOT_ALL_STATES``     2000         states      plotting
 ``THUMBNAIL_MAX_NODES``            400          nodes
 ``THUMBNAIL_MAX_SIDE``             40           nodes
@@ -38,13 +47,6 @@ name                               value        unit        exported by
 =================================  ===========  ==========  ===============================
 
 :data:`LIMITS` maps each name to its unit and its reason (one line each).
-
-The sparse eigen-search of :mod:`~lattice_control.stability` and the peak search and H2
-sums of :mod:`~lattice_control.sysnorm` still read their cut-offs through module names bound
-from here when those modules are imported (``stability._RESCUE_DENSE_STATES``,
-``sysnorm._DENSE_VEHICLES``, ``_EXPLICIT_MAX``, ``_TRIDIAGONAL_SCAN_LAPACK``,
-``_CERTIFY_MAX_STATES``, ``_CLOSED_FORM_AXIS``, ``_SPECTRUM_MAX_LENGTH``), until those solvers
-move to their own core modules and read this one when called.
 """
 
 __all__ = []
@@ -82,6 +84,23 @@ NORM_DENSE_STABILITY_VEHICLES = 1024
 H2_CLOSED_FORM_AXIS = 2048
 #: Longest axis whose full spectrum the H2 sum forms (8 bytes per eigenvalue).
 H2_SPECTRUM_MAX_LENGTH = 1 << 26
+#: The exact structured H2 sum of the follow-up models refuses beyond this many terms.
+H2_MAX_TERMS = 2_000_000_000
+#: Per-mode maxima over spectra with at most this many eigenvalues are enumerated (and
+#: certified); larger spectra are sampled (:mod:`lattice_control._modal`).
+MODAL_ENUMERATE_MAX = 2_000_000
+#: The nearest-sum search forms the Kronecker sums of all axes but the longest up to this
+#: many.
+MODAL_NEAREST_SUMS_MAX = 20_000_000
+#: Delayed structured formations with more eigenvalues have their per-mode peaks sampled
+#: across the spectrum's interval, and their exact H2 quadrature is refused.
+DELAY_ENUMERATE_MAX = 4096
+#: Delay formations that do not decouple: the argument principle on the dense
+#: ``det M(j w)`` establishes stability up to this many vehicles.
+DELAY_STABILITY_VEHICLES = 64
+#: The Pade error of a delay formation whose modes do not decouple is computed densely up
+#: to this many vehicles (N x N complex solves at every frequency of its grid).
+TIME_PADE_DENSE_VEHICLES = 48
 #: Time responses' ``'auto'`` hands well-conditioned formations up to this many states per
 #: spatial coordinate, which the structured method cannot take, to python-control.
 DENSE_AUTO_STATES = 800
@@ -94,8 +113,16 @@ STEP_MAX_TRACE_VALUES = 1 << 28
 SENSITIVITY_AUTO_DENSE_VEHICLES = 300
 #: The dense sensitivity solver's limit: dense eig with left and right vectors, O(N^3).
 SENSITIVITY_DENSE_MAX_VEHICLES = 2000
+#: The singular triple of ``G(j w)`` for norm gradients comes from a dense SVD up to this
+#: many states, above from one sparse LU and Lanczos.
+SENSITIVITY_DENSE_TRIPLE_STATES = 300
+#: Designs of formations up to this many vehicles scan the H-infinity norm at 48 points
+#: instead of ``hinfnorm``'s 400.
+DESIGN_SCAN_VEHICLES = 200
 #: The design's ``'auto'`` uses SLSQP up to this many variables (its subproblem is dense).
 SLSQP_MAX_VARIABLES = 1200
+#: Studies check their smallest lattice against dense eigenvalues up to this many vehicles.
+STUDY_DENSE_CHECK_VEHICLES = 2000
 #: :func:`eigenvalue_plot` draws every eigenvalue up to this many states, else the 200
 #: rightmost.
 EIGENVALUE_PLOT_ALL_STATES = 2000
@@ -138,6 +165,19 @@ LIMITS = {
         'nodes', "LAPACK's O(n^2) axis spectrum is slower than the closed form beyond it"),
     'H2_SPECTRUM_MAX_LENGTH': (
         'values', "the full axis spectrum takes 8 bytes per eigenvalue"),
+    'H2_MAX_TERMS': (
+        'values', "an exact sum of 2e9 terms takes about 10 s; beyond, the per-vehicle "
+        "variance of a smaller formation is the answer"),
+    'MODAL_ENUMERATE_MAX': (
+        'values', "every eigenvalue evaluated (certified) costs O(N); beyond, sampling"),
+    'MODAL_NEAREST_SUMS_MAX': (
+        'values', "the sums of the other axes are held in memory, 8 bytes each"),
+    'DELAY_ENUMERATE_MAX': (
+        'values', "each delayed mode needs its own frequency grid and quadrature"),
+    'DELAY_STABILITY_VEHICLES': (
+        'vehicles', "the phase of det M(jw) winds with every mode: its grid grows with N"),
+    'TIME_PADE_DENSE_VEHICLES': (
+        'vehicles', "N x N complex solves at every frequency of the Pade error grid"),
     'DENSE_AUTO_STATES': (
         'states', "dense expm per step is fast and accurate for small well-conditioned "
         "formations"),
@@ -149,8 +189,15 @@ LIMITS = {
         'vehicles', "below it dense eig with left and right vectors is faster than sparse"),
     'SENSITIVITY_DENSE_MAX_VEHICLES': (
         'vehicles', "dense eig with both eigenvector sets is O(N^3) in time, O(N^2) in memory"),
+    'SENSITIVITY_DENSE_TRIPLE_STATES': (
+        'states', "a dense SVD of M(w) is cheaper than ARPACK's setup below it"),
+    'DESIGN_SCAN_VEHICLES': (
+        'vehicles', "each design iteration scans the norm: a coarser scan, kept exact by the "
+        "level-set certificate of small systems"),
     'SLSQP_MAX_VARIABLES': (
         'variables', "SLSQP's quadratic subproblem is dense, O(n^3) per iteration"),
+    'STUDY_DENSE_CHECK_VEHICLES': (
+        'vehicles', "the dense check of a study is O(N^3); beyond, the closed forms alone"),
     'EIGENVALUE_PLOT_ALL_STATES': (
         'states', "beyond it drawing every eigenvalue is slow and unreadable"),
     'THUMBNAIL_MAX_NODES': (

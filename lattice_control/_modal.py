@@ -31,21 +31,21 @@ import numpy as np
 import scipy.linalg as la
 from scipy.optimize import minimize_scalar
 
-from . import _separable, _spectral
+from . import _limits, _separable, _spectral
 
 __all__ = []
 
-#: Spectra with at most this many eigenvalues are enumerated.
-ENUMERATE_MAX = 2_000_000
+# ENUMERATE_MAX (spectra with at most this many eigenvalues are enumerated) and
+# NEAREST_SUMS_MAX (the sums of all axes but one are formed explicitly up to this many) are
+# read from _limits, the one place of every size limit.
+__getattr__ = _limits.forward(__name__, {'ENUMERATE_MAX': 'MODAL_ENUMERATE_MAX',
+                                         'NEAREST_SUMS_MAX': 'MODAL_NEAREST_SUMS_MAX'})
 
 #: Points at which ``g`` is sampled across the spectrum of a larger formation.
 SAMPLES = 4097
 
 #: Relatively accurate smallest eigenvalues kept per axis (the rest from a full solve).
 ACCURATE_SMALLEST = 8
-
-#: The sums of all axes but one are formed explicitly up to this many (nearest-sum search).
-NEAREST_SUMS_MAX = 20_000_000
 
 
 def axis_largest(op):
@@ -105,10 +105,10 @@ def nearest_sums(per_axis, target):
     longest = int(np.argmax([values.size for values in per_axis]))
     others = [values for d, values in enumerate(per_axis) if d != longest]
     count = int(np.prod([values.size for values in others])) if others else 1
-    if count > NEAREST_SUMS_MAX:
+    if count > _limits.MODAL_NEAREST_SUMS_MAX:
         raise ValueError(
             f"finding the eigenvalues nearest a point needs the {count} sums of all axes "
-            f"but the longest, more than {NEAREST_SUMS_MAX}")
+            f"but the longest, more than {_limits.MODAL_NEAREST_SUMS_MAX}")
     partial = all_sums(others) if others else np.zeros(1)
     axis = per_axis[longest]
     rest = target - partial
@@ -131,7 +131,7 @@ def sample_points(low, high, count=SAMPLES):
     return points[(points >= low) & (points <= high)]
 
 
-def spectrum_maximum(operators, g, *, samples=SAMPLES, enumerate_max=ENUMERATE_MAX):
+def spectrum_maximum(operators, g, *, samples=SAMPLES, enumerate_max=None):
     """``(value, lam)``: the maximum of ``g`` over the eigenvalues of ``L = (+)_d L_d``.
 
     Parameters
@@ -150,6 +150,8 @@ def spectrum_maximum(operators, g, *, samples=SAMPLES, enumerate_max=ENUMERATE_M
     lam : float
         An eigenvalue of ``L`` where the maximum is attained.
     """
+    if enumerate_max is None:
+        enumerate_max = _limits.MODAL_ENUMERATE_MAX
     sizes = [op.size for op in operators]
     total = int(np.prod(sizes, dtype=object))
     if total <= enumerate_max:

@@ -23,11 +23,11 @@ Structured (``modal_model`` is not None, every axis symmetric: ``L_p`` symmetric
   ``1 / lambda``, its value at ``w = 0``), at least :data:`DELAY_POINTS_PER_PERIOD` points per
   period ``2 pi / h`` of the delay factor and :data:`DELAY_MIN_POINTS` in all, its best local
   maxima refined by golden-section search (:data:`DELAY_SAMPLES` points of the spectrum's
-  interval beyond :data:`DELAY_ENUMERATE_MAX` eigenvalues).  Not certified: a resonance narrower than the
+  interval beyond ``_limits.DELAY_ENUMERATE_MAX`` eigenvalues).  Not certified: a resonance narrower than the
   grid step between two grid points can be missed.
 * The maximum over the spectrum is :func:`lattice_control._modal.spectrum_maximum` (all
   eigenvalues up to ``2e6``, else the sampled interior maxima and their nearest Kronecker
-  sums; for delays it samples above :data:`DELAY_ENUMERATE_MAX` eigenvalues).
+  sums; for delays it samples above ``_limits.DELAY_ENUMERATE_MAX`` eigenvalues).
 * H2 of a delay-free mode (Astrom's table, checked against Lyapunov equations in the tests):
   ``1 / (2 a lambda)`` (quadratic) and ``(1 + tau^2 lambda) / (2 lambda (a - tau lambda))``
   (cubic) for positions, ``1 / (2 a)`` and ``(1 + tau a) / (2 (a - tau lambda))`` for
@@ -41,7 +41,7 @@ ends of the spectrum decide.  A delayed mode is stable iff the winding number of
 the ratio tends to 1 in the closed right half-plane), tracked on the same grid (refined until
 no step turns the phase by more than ``pi / 2``).  General models: the dense eigenvalues of
 the state matrix (delay-free), or the same winding test on ``det M(j w)`` (delays, dense, up
-to :data:`DELAY_STABILITY_VEHICLES` vehicles: the phase of the determinant winds with every
+to ``_limits.DELAY_STABILITY_VEHICLES`` vehicles: the phase of the determinant winds with every
 mode, so its grid grows with ``N``; refused beyond).
 
 General (any model, moderate ``N``): the frequency-peak search of
@@ -72,21 +72,13 @@ DELAY_POINTS_PER_PERIOD = 64
 DELAY_MIN_POINTS = 1024
 #: Most grid points per mode (the per-mode search refuses beyond).
 DELAY_MAX_POINTS = 1 << 17
-#: Delayed structured formations with more eigenvalues are sampled (see the module docstring)
-#: at this many points of the spectrum's interval.
-DELAY_ENUMERATE_MAX = 4096
+#: Delayed structured formations with more than ``_limits.DELAY_ENUMERATE_MAX`` eigenvalues
+#: are sampled (see the module docstring) at this many points of the spectrum's interval.
 DELAY_SAMPLES = 1025
 #: Golden-section steps refining a delayed per-mode peak (bracket shrinks by 0.618 each).
 GOLDEN_STEPS = 64
-#: General models: dense LU and state matrices up to this many vehicles.
-DENSE_VEHICLES = _limits.NORM_DENSE_VEHICLES
 #: A Hurwitz quantity (or a pole's real part) within this fraction of the scale is zero.
 MARGINAL_RTOL = 1e-10
-#: Delay formations that do not decouple: the argument principle on ``det M(j w)`` (dense)
-#: establishes stability up to this many vehicles.
-DELAY_STABILITY_VEHICLES = 64
-#: The exact structured H2 sum refuses beyond this many terms.
-H2_MAX_TERMS = 2_000_000_000
 
 
 # -- which path -----------------------------------------------------------------------------
@@ -301,7 +293,7 @@ def structured_stability(model, operators):
                       f"{where[0]:.3g}; the spectrum of L_p is [{low:.6g}, {high:.6g}])")
     count, lam = _modal.spectrum_maximum(
         operators, lambda x: delayed_unstable_roots(model, x).astype(float),
-        enumerate_max=DELAY_ENUMERATE_MAX, samples=DELAY_SAMPLES)
+        enumerate_max=_limits.DELAY_ENUMERATE_MAX, samples=DELAY_SAMPLES)
     if count > 0:
         return 'unstable', (f"the formation is unstable: the mode lambda={lam:.6g} of L_p has "
                             f"{int(count)} roots in the right half-plane (argument principle "
@@ -393,11 +385,12 @@ def general_stability(f, poles=None):
         if np.all(bound <= 0.5):
             break
         w_end *= 2
-    if N > DELAY_STABILITY_VEHICLES:
+    if N > _limits.DELAY_STABILITY_VEHICLES:
         raise MethodNotApplicableError(
             f"the stability of a delay formation whose modes do not decouple is established "
             f"by the argument principle on the dense det M(jw), up to "
-            f"DELAY_STABILITY_VEHICLES={DELAY_STABILITY_VEHICLES} vehicles (the phase of det "
+            f"DELAY_STABILITY_VEHICLES={_limits.DELAY_STABILITY_VEHICLES} vehicles (the phase "
+            "of det "
             f"winds with every mode, so the frequency grid grows with N); this one has N={N}. "
             "ct.linfnorm(lc.formation_to_ss(f, pade_order=...)) after checking its poles gives "
             "the norm of a Pade approximation")
@@ -459,7 +452,7 @@ def structured_hinf(f, model, velocity):
     if model.has_delay:
         peak = lambda lam: delayed_mode_peaks(model, lam, velocity)
         gain, lam = _modal.spectrum_maximum(operators, lambda x: peak(x)[0],
-                                            enumerate_max=DELAY_ENUMERATE_MAX,
+                                            enumerate_max=_limits.DELAY_ENUMERATE_MAX,
                                             samples=DELAY_SAMPLES)
         frequency = float(peak(np.array([lam]))[1][0])
         return float(gain), frequency, False
@@ -469,7 +462,7 @@ def structured_hinf(f, model, velocity):
     # Certified when every eigenvalue was enumerated (each per-mode peak is certified by
     # the roots of its derivative); a sampled spectrum is exact only where the sampling
     # resolves the per-mode peak as a function of lambda.
-    enumerated = math.prod(op.size for op in operators) <= _modal.ENUMERATE_MAX
+    enumerated = math.prod(op.size for op in operators) <= _limits.MODAL_ENUMERATE_MAX
     return float(gain), frequency, enumerated
 
 
@@ -486,7 +479,7 @@ def general_hinf(m, tol, scan_points, poles=None):
     :func:`general_stability`."""
     f = m.formation
     N = f.N
-    dense = N <= DENSE_VEHICLES
+    dense = N <= _limits.NORM_DENSE_VEHICLES
     # A dense system forms its restricted transfer explicitly (SVD), as DenseResponse does.
     response = _peaksearch.ModelResponse(
         f, m.inputs, m.outputs, m.velocity, rng=m.rng,
@@ -497,7 +490,7 @@ def general_hinf(m, tol, scan_points, poles=None):
     w_high = float(_peaksearch.model_frequency_bound(kp, kv, g0, m.velocity)) if g0 > 0 \
         else 1.0
     candidates = []
-    if poles is None and N <= 4 * DENSE_VEHICLES:
+    if poles is None and N <= 4 * _limits.NORM_DENSE_VEHICLES:
         poles = state_poles(f, 4 if f.delay is not None else None)
     if poles is not None:
         candidates.append(np.abs(poles[0].imag))
@@ -549,10 +542,11 @@ def structured_h2_squared(f, model, velocity, chunk=1 << 22):
     the Kronecker spectrum, blocked over the last two axes."""
     operators = f.axis_operators()
     N = math.prod(int(op.size) for op in operators)
-    if N > H2_MAX_TERMS:
+    if N > _limits.H2_MAX_TERMS:
         raise FormationTooLargeError(
             f"the exact structured H2 sum has N = {N} terms, more than H2_MAX_TERMS="
-            f"{H2_MAX_TERMS}; h2norm(f)**2 / N, the per-vehicle variance, can be computed on "
+            f"{_limits.H2_MAX_TERMS}; h2norm(f)**2 / N, the per-vehicle variance, can be "
+            "computed on "
             "a smaller formation")
     too_long = [int(op.size) for op in operators
                 if op.size > _limits.H2_SPECTRUM_MAX_LENGTH and uniform_axis_spectrum(op) is None]
@@ -586,14 +580,14 @@ def delayed_h2_squared(f, model, tol):
     (:func:`scipy.integrate.quad_vec`, vectorised over the modes, split at the bound of
     :func:`lattice_control._peaksearch.model_frequency_bound` with the per-mode peak
     frequencies as break points).  Every eigenvalue is enumerated, so at most
-    :data:`DELAY_ENUMERATE_MAX` of them."""
+    ``_limits.DELAY_ENUMERATE_MAX`` of them."""
     from scipy.integrate import quad_vec
     operators = f.axis_operators()
     count = math.prod(int(op.size) for op in operators)
-    if count > DELAY_ENUMERATE_MAX:
+    if count > _limits.DELAY_ENUMERATE_MAX:
         raise MethodNotApplicableError(
             f"h2norm of a delayed formation integrates every mode's |G(jw)|^2, up to "
-            f"DELAY_ENUMERATE_MAX={DELAY_ENUMERATE_MAX} modes; this one has N={count}. "
+            f"DELAY_ENUMERATE_MAX={_limits.DELAY_ENUMERATE_MAX} modes; this one has N={count}. "
             "ct.norm(lc.formation_to_ss(f, pade_order=...), 2) gives the H2 norm of a Pade "
             "approximation")
     lam = _modal.all_sums([_modal.axis_spectrum(op) for op in operators])

@@ -30,16 +30,10 @@ import scipy.sparse.linalg as spla
 from scipy.linalg.lapack import zgttrf, zgttrs
 from scipy.optimize import brentq, minimize_scalar
 
-from . import _spectral
+from . import _limits, _spectral
 from ._threads import small_dense_loop
 
 __all__ = []
-
-#: Restricted transfers with at most this many inputs or outputs are formed explicitly.
-EXPLICIT_MAX = 48
-
-#: 1-D blocks longer than this use LAPACK ``zgttrf`` (partial pivoting) at scan points.
-TRIDIAGONAL_SCAN_LAPACK = 5000
 
 #: Poles found near the scan frequencies (large systems) that become candidates.
 POLE_CANDIDATES = 12
@@ -75,7 +69,7 @@ class Response:
     """
 
     def __init__(self, n, damping, inputs, outputs, velocity, rng=None,
-                 explicit_max=EXPLICIT_MAX):
+                 explicit_max=None):
         self.n = n
         self.damping = damping
         self.inputs = inputs
@@ -86,7 +80,9 @@ class Response:
         self._start = None
         self._rng = np.random.default_rng(DEFAULT_SEED if rng is None else rng)
         self.evaluations = 0
-        self.explicit_max = explicit_max
+        # None: NORM_EXPLICIT_MAX_SIGNALS, read when the response is built.
+        self.explicit_max = (_limits.NORM_EXPLICIT_MAX_SIGNALS if explicit_max is None
+                             else explicit_max)
 
     # Subclasses: factor(w) -> (solve, solve_adjoint) acting on (n,) or (n, k) arrays.
     def _embed(self, x, index):
@@ -243,7 +239,7 @@ class SparseResponse(Response):
     """A large system: one ``splu`` of ``M(w)`` per frequency (minimum degree on ``M + M^T``)."""
 
     def __init__(self, L, damping, inputs, outputs, velocity, rng=None,
-                 explicit_max=EXPLICIT_MAX):
+                 explicit_max=None):
         super().__init__(L.shape[0], damping, inputs, outputs, velocity, rng, explicit_max)
         self.L = sp.csc_matrix(L)
         self.poles = []
@@ -317,7 +313,7 @@ class TridiagonalResponse(Response):
     with these factors (no interchanges).  Scan points of large blocks use plain ``zgttrf``.
     """
 
-    def __init__(self, op, mu, b, lapack_above=TRIDIAGONAL_SCAN_LAPACK):
+    def __init__(self, op, mu, b, lapack_above=None):
         n = len(op.diagonal)
         super().__init__(n, np.full(n, b), None, None, False)
         self.u = -np.asarray(op.upper, dtype=float)
@@ -326,7 +322,8 @@ class TridiagonalResponse(Response):
         self.mu = mu
         self.b = b
         self.pivots = np.arange(1, n + 1, dtype=np.int32)
-        self.lapack_above = lapack_above
+        self.lapack_above = (_limits.NORM_TRIDIAGONAL_LAPACK_NODES if lapack_above is None
+                             else lapack_above)
 
     def _factors(self, w):
         z = self.mu - w * w + 1j * w * self.b
@@ -633,7 +630,7 @@ class ModelResponse(Response):
     """
 
     def __init__(self, formation, inputs, outputs, velocity, rng=None,
-                 explicit_max=EXPLICIT_MAX, dense=False):
+                 explicit_max=None, dense=False):
         super().__init__(formation.N, None, inputs, outputs, velocity, rng, explicit_max)
         self.formation = formation
         self.dense = dense

@@ -74,12 +74,14 @@ __all__ = []
 # size limit).
 __getattr__ = _limits.forward(__name__, {
     'AUTO_DENSE_VEHICLES': 'SENSITIVITY_AUTO_DENSE_VEHICLES',
-    'DENSE_MAX_VEHICLES': 'SENSITIVITY_DENSE_MAX_VEHICLES'})
+    'DENSE_MAX_VEHICLES': 'SENSITIVITY_DENSE_MAX_VEHICLES',
+    'DESIGN_SCAN_VEHICLES': 'DESIGN_SCAN_VEHICLES',
+    'DENSE_TRIPLE_STATES': 'SENSITIVITY_DENSE_TRIPLE_STATES'})
 #: Frequencies of the design's H-infinity scans (``hinfnorm``'s `scan_points`, on top of
-#: ``w = 0`` and the modes) for formations of up to ``DESIGN_SCAN_VEHICLES`` vehicles, where
-#: ``hinfnorm`` would scan 400; larger ones keep ``hinfnorm``'s default (fewer points).
+#: ``w = 0`` and the modes) for formations of up to ``DESIGN_SCAN_VEHICLES`` vehicles (read
+#: from _limits), where ``hinfnorm`` would scan 400; larger ones keep ``hinfnorm``'s
+#: default (fewer points).
 SCAN_POINTS = 48
-DESIGN_SCAN_VEHICLES = 200
 #: Solver names for the margin pieces.
 SOLVERS = ('auto', 'structured', 'dense', 'sparse')
 
@@ -296,9 +298,8 @@ def structured_margin_piece(formation, full=False):
 
 
 # -- H-infinity --------------------------------------------------------------------------------
-#: Up to this many states the singular triple of ``G(j w)`` comes from a dense SVD of
-#: ``M(w)`` (cheaper than ARPACK's setup); above, from one sparse LU and Lanczos on ``G^H G``.
-DENSE_TRIPLE_STATES = 300
+# Up to DENSE_TRIPLE_STATES (read from _limits) the singular triple of G(j w) comes from a
+# dense SVD of M(w) (cheaper than ARPACK's setup); above, from one sparse LU and Lanczos.
 #: Relative distance below which two frequencies are the same padding candidate.
 _SAME_FREQUENCY = 1e-8
 
@@ -320,7 +321,7 @@ def top_singular_triple(M, tol=1e-12):
     to the gap below ``gamma`` (the value itself comes from ``hinfnorm`` at the peak).
     """
     n = M.shape[0]
-    if n <= DENSE_TRIPLE_STATES:
+    if n <= _limits.SENSITIVITY_DENSE_TRIPLE_STATES:
         # The least singular triple of M, M v_M = s u_M, is G u_M = v_M / s: no inverse
         # (whose LAPACK condition warning would fire on exponentially non-normal blocks).
         U, S, Vh = la.svd(M.toarray())
@@ -461,7 +462,7 @@ def hinf_pieces(formation, count, with_damping, profile=False, previous=(), tol=
     # The structured norm and pairs are loops of small dense problems (1-D blocks, the
     # certificate's Hamiltonian of order 2 n_a), as is everything up to DENSE_TRIPLE_STATES:
     # one BLAS thread.  Large sparse factorizations keep every thread.
-    small = formation.N <= DENSE_TRIPLE_STATES or (
+    small = formation.N <= _limits.SENSITIVITY_DENSE_TRIPLE_STATES or (
         formation.is_separable and formation.uniform_damping is not None)
     with single_threaded_blas() if small else contextlib.nullcontext():
         return _hinf_pieces(formation, count, with_damping, profile, previous, tol,

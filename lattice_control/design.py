@@ -383,7 +383,7 @@ class _Evaluator:
                                             param.kind == 'profile')
         if self.margin_solver == 'structured':
             self.k_rightmost = 1   # the Perron mode alone: exact and smooth
-        if formation.N <= _sensitivity.DESIGN_SCAN_VEHICLES:
+        if formation.N <= _limits.DESIGN_SCAN_VEHICLES:
             # hinfnorm scans small systems at 400 frequencies; an optimizer evaluating
             # hundreds of designs takes a coarser scan (plus the modes and the previous
             # peaks), and the final design is checked at hinfnorm's default.

@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from . import _limits
 from .fitting import fitted_slope
 from .formation import lattice_formation
 from .formulas import asymmetric_margin_limit, hinf_growth_rate
@@ -519,7 +520,7 @@ def delay_margin_study(sides=None, *, k0=1.0, b0=0.5):
                 fitted_slope(n, gaps, tail=3), [int(x) for x in sizes[-3:]]))
         # The smallest lattice against dense eigenvalues of L_p and the per-mode form.
         f = lattice_formation((sides[D][0] + 1,) + (sides[D][0],) * (D - 1), k0=k0, b0=b0)
-        if f.N <= 2000:
+        if f.N <= _limits.STUDY_DENSE_CHECK_VEHICLES:
             lam = np.linalg.eigvalsh(f.laplacian.toarray())
             dense = float(np.min(mode_delay_margin(lam, b0)))
             checks.append(f"{D}-D N = {f.N}: relative difference "

@@ -162,9 +162,8 @@ _METHODS = ('auto', 'structured', 'sparse', 'dense')
 #: exceeds this fraction of the H-infinity norm of ``G_exact``.
 PADE_WARN_RELATIVE = 1e-3
 
-# Vehicles up to which the Pade error of a formation whose modes do not decouple is
-# computed densely (N x N complex solves at every frequency of the grid).
-_PADE_DENSE_VEHICLES = 48
+# The Pade error of a formation whose modes do not decouple is computed densely up to
+# _limits.TIME_PADE_DENSE_VEHICLES vehicles.
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1646,12 +1645,12 @@ def pade_error(formation, pade_order=None):
     delay = formation.delay
     modal = _dynamics.modal_model(formation)
     if modal is not None and (_symmetric_axes(formation)
-                              or formation.N > _PADE_DENSE_VEHICLES):
+                              or formation.N > _limits.TIME_PADE_DENSE_VEHICLES):
         return _modal_pade_error(formation, modal, delay, order)
-    if formation.N > _PADE_DENSE_VEHICLES:
+    if formation.N > _limits.TIME_PADE_DENSE_VEHICLES:
         raise MethodNotApplicableError(
             f"the Pade error of a formation whose modes do not decouple is computed densely, "
-            f"up to {_PADE_DENSE_VEHICLES} vehicles; this one has N={formation.N}. Use "
+            f"up to {_limits.TIME_PADE_DENSE_VEHICLES} vehicles; this one has N={formation.N}. Use "
             "uniform damping and lag and velocity gains proportional to the position gains "
             "(structured modes), or a smaller formation")
     return _dense_pade_error(formation, delay, order)

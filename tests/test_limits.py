@@ -122,3 +122,37 @@ def test_sensitivity_limits_patched_in_limits(monkeypatch):
     monkeypatch.setattr(_limits, 'SENSITIVITY_DENSE_MAX_VEHICLES', 3)
     with pytest.raises(ValueError, match="solver='dense' is limited to N <= 3 vehicles"):
         _sensitivity.margin_solver(f, 'dense', False, False)
+
+
+def test_model_and_norm_limits_patched_in_limits(monkeypatch):
+    # The follow-up models' per-mode maxima: enumerated (certified) up to
+    # MODAL_ENUMERATE_MAX eigenvalues, sampled beyond.
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='relative', lag=0.2)
+    assert lc.hinfnorm(f).certified is True
+    monkeypatch.setattr(_limits, 'MODAL_ENUMERATE_MAX', 5)
+    assert lc.hinfnorm(f).certified is False
+    monkeypatch.setattr(_limits, 'DELAY_STABILITY_VEHICLES', 3)
+    g = lc.lattice_formation((3, 2), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, eps_v=0.1,
+                             delay=0.1)
+    with pytest.raises(lc.MethodNotApplicableError, match="DELAY_STABILITY_VEHICLES=3"):
+        lc.hinfnorm(g)
+    monkeypatch.setattr(_limits, 'H2_MAX_TERMS', 8)               # N = 9
+    with pytest.raises(lc.FormationTooLargeError, match="more than H2_MAX_TERMS=8"):
+        lc.h2norm(f)
+
+
+def test_dense_stability_limit_patched_in_limits(monkeypatch):
+    # Direction-dependent gains (not symmetrisable): stability from the dense eigenvalues
+    # of L up to NORM_DENSE_STABILITY_VEHICLES, else from the stability margin.
+    lattice = lc.Lattice((4, 3), references='x1-')
+    rng = np.random.default_rng(1234)
+    k = [rng.uniform(0.5, 1.5, lattice.shape) for _ in range(4)]
+    f = lc.Formation(lattice, lc.Gains(lattice, k[:2], k[2:], 0.5))
+    calls = []
+    original = sysnorm.stability_margin
+    monkeypatch.setattr(sysnorm, 'stability_margin',
+                        lambda *args, **kw: calls.append(1) or original(*args, **kw))
+    first = lc.hinfnorm(f)
+    assert calls == []
+    monkeypatch.setattr(_limits, 'NORM_DENSE_STABILITY_VEHICLES', 5)
+    assert lc.hinfnorm(f).gain == first.gain and calls == [1]

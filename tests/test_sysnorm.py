@@ -571,7 +571,7 @@ def test_structured_matches_sparse_on_larger_lattices(shape, k0, eps):
 
 def test_long_platoon_with_a_resonant_peak():
     # eps = 0.3 k0 exceeds b0 sqrt(k0)/2, so the peak is a non-modal resonance at w ~ 0.05;
-    # the scan switches to LAPACK zgttrf above _TRIDIAGONAL_SCAN_LAPACK vehicles (lowered
+    # the scan switches to LAPACK zgttrf above NORM_TRIDIAGONAL_LAPACK_NODES vehicles (lowered
     # here from 5000 so the test stays fast).
     f = lc.lattice_formation((1201,), k0=0.01, b0=0.05, eps=0.003)
     with mock.patch.object(_limits, 'NORM_TRIDIAGONAL_LAPACK_NODES', 1000):
