@@ -9,6 +9,8 @@ every analysis that needs such a peak:
   sparse-LU and tridiagonal subclasses);
 * `maximize`: a scan over ``w = 0``, candidate frequencies and log-spaced points, local
   maxima refined by a root search on the analytic derivative (`refine`);
+* `top_singular_triple`: the largest singular triple of a transfer given by its solves
+  (also the norm gradients' of :mod:`lattice_control._sensitivity`);
 * `LevelSet` and `certify`: the Hamiltonian level-set test that certifies the peak of a
   small system (Boyd, Balakrishnan and Kabamba 1989; Bruinsma and Steinbuch 1990);
 * the scan range (`frequency_range`), the modal candidate frequencies
@@ -115,65 +117,87 @@ class Response:
         return sigma, dsigma
 
     def _top_singular(self, apply, apply_adjoint, accurate, tol, vectors=True):
-        if min(self.n_in, self.n_out) <= self.explicit_max:
-            if self.n_in <= self.n_out:
-                G = apply(np.eye(self.n_in, dtype=complex))
-            else:
-                G = apply_adjoint(np.eye(self.n_out, dtype=complex)).conj().T
-            if not np.all(np.isfinite(G)):
-                return np.inf, None, None
-            if not vectors:
-                return float(np.linalg.svd(G, compute_uv=False)[0]), None, None
-            U, s, Vh = np.linalg.svd(G)
-            return float(s[0]), U[:, 0], Vh[0].conj()
-        if self.n_in <= self.n_out:
-            size, first, second = self.n_in, apply, apply_adjoint
+        sigma, u, v, last = top_singular_triple(
+            apply, apply_adjoint, self.n_in, self.n_out, tol, explicit_max=self.explicit_max,
+            accurate=accurate, vectors=vectors, rng=self._rng, previous=self._start)
+        if last is not None:
+            self._start = last
+        return sigma, u, v
+
+
+def top_singular_triple(apply, apply_adjoint, n_in, n_out, tol, *, explicit_max,
+                        accurate=True, vectors=True, rng=None, previous=None, start=None):
+    """``(sigma, u, v, last)``: the largest singular value of ``G``, ``G v = sigma u``.
+
+    ``G`` (``n_out x n_in``) is given by its action `apply` and that of ``G^H``,
+    `apply_adjoint` (on vectors and on ``(n, k)`` blocks), e.g. through the LU factors of
+    ``M(w)``.  The one routine for the singular triples of the H-infinity search and of the
+    norm gradients (:mod:`lattice_control._sensitivity`):
+
+    * up to `explicit_max` inputs or outputs ``G`` is formed and its SVD taken;
+    * else Lanczos on ``G^H G`` (or ``G G^H``, the smaller): ARPACK on its real symmetric
+      embedding to `tol` when `accurate`, 8 fully reorthogonalised steps otherwise (scan
+      points: a lower bound good to a few digits).  The start is `start`, or a fresh random
+      vector of `rng` plus the `previous` call's vector (the previous vector alone can lie in
+      an invariant subspace, a formation in several disconnected pieces, and hide the
+      largest singular value from the Krylov space).
+
+    `last` is the Krylov vector to pass as `previous` at the next frequency (None when ``G``
+    was formed); ``u`` and ``v`` are None when not `vectors` or not `accurate`.
+    """
+    if min(n_in, n_out) <= explicit_max:
+        if n_in <= n_out:
+            G = apply(np.eye(n_in, dtype=complex))
         else:
-            size, first, second = self.n_out, apply_adjoint, apply
-        # Warm start from the previous frequency's vector, mixed with a fresh random one: the
-        # previous vector alone can lie in an invariant subspace (a formation in several
-        # disconnected pieces) and hide the largest singular value from the Krylov space.
-        start = self._rng.standard_normal(size) + 1j * self._rng.standard_normal(size)
+            G = apply_adjoint(np.eye(n_out, dtype=complex)).conj().T
+        if not np.all(np.isfinite(G)):
+            return np.inf, None, None, None
+        if not vectors:
+            return float(np.linalg.svd(G, compute_uv=False)[0]), None, None, None
+        U, s, Vh = np.linalg.svd(G)
+        return float(s[0]), U[:, 0], Vh[0].conj(), None
+    if n_in <= n_out:
+        size, first, second = n_in, apply, apply_adjoint
+    else:
+        size, first, second = n_out, apply_adjoint, apply
+    if start is None:
+        start = rng.standard_normal(size) + 1j * rng.standard_normal(size)
         start /= np.linalg.norm(start)
-        if self._start is not None and self._start.size == size:
-            start = start + self._start
-        scale = np.linalg.norm(first(start)) / np.linalg.norm(start)
-        if not np.isfinite(scale):
-            return np.inf, None, None
-        scale = scale or 1.0
+        if previous is not None and previous.size == size:
+            start = start + previous
+    scale = np.linalg.norm(first(start)) / np.linalg.norm(start)
+    if not np.isfinite(scale):
+        return np.inf, None, None, None
+    scale = scale or 1.0
 
-        if not accurate:
-            # Scan points need the gain to a few digits only: a short Lanczos run from the
-            # previous frequency's vector (its Ritz value is a lower bound on sigma^2).
-            x, theta = short_lanczos(lambda x: second(first(x / scale)) / scale, start,
-                                      min(size, 8))
-            self._start = x
-            return float(scale * np.sqrt(max(theta, 0.0))), None, None
+    if not accurate:
+        x, theta = short_lanczos(lambda x: second(first(x / scale)) / scale, start,
+                                  min(size, 8))
+        return float(scale * np.sqrt(max(theta, 0.0))), None, None, x
 
-        # ARPACK has no complex Hermitian driver: Lanczos on the real symmetric embedding
-        # [[Re H, -Im H], [Im H, Re H]] of H = G^H G / scale^2 (each eigenvalue doubled).
-        def matvec(x):
-            y = second(first((x[:size] + 1j * x[size:]) / scale)) / scale
-            return np.concatenate([y.real, y.imag])
-        operator = spla.LinearOperator((2 * size, 2 * size), dtype=float, matvec=matvec)
-        try:
-            _, vector = spla.eigsh(operator, k=1, which='LA',
-                                   v0=np.concatenate([start.real, start.imag]),
-                                   tol=tol, maxiter=100 * size)
-        except spla.ArpackNoConvergence as exc:
-            if len(exc.eigenvalues) == 0:
-                raise
-            vector = exc.eigenvectors
-        x = vector[:size, 0] + 1j * vector[size:, 0]
-        x /= np.linalg.norm(x)
-        self._start = x
-        y = first(x)
-        sigma = float(np.linalg.norm(y))
-        y = y / sigma if sigma > 0 else y
-        # With the adjoint side first, x is a left singular vector: swap the roles.
-        if first is apply:
-            return sigma, y, x
-        return sigma, x, y
+    # ARPACK has no complex Hermitian driver: Lanczos on the real symmetric embedding
+    # [[Re H, -Im H], [Im H, Re H]] of H = G^H G / scale^2 (each eigenvalue doubled).
+    def matvec(x):
+        y = second(first((x[:size] + 1j * x[size:]) / scale)) / scale
+        return np.concatenate([y.real, y.imag])
+    operator = spla.LinearOperator((2 * size, 2 * size), dtype=float, matvec=matvec)
+    try:
+        _, vector = spla.eigsh(operator, k=1, which='LA',
+                               v0=np.concatenate([start.real, start.imag]),
+                               tol=tol, maxiter=100 * size)
+    except spla.ArpackNoConvergence as exc:
+        if len(exc.eigenvalues) == 0:
+            raise
+        vector = exc.eigenvectors
+    x = vector[:size, 0] + 1j * vector[size:, 0]
+    x /= np.linalg.norm(x)
+    y = first(x)
+    sigma = float(np.linalg.norm(y))
+    y = y / sigma if sigma > 0 else y
+    # With the adjoint side first, x is a left singular vector: swap the roles.
+    if first is apply:
+        return sigma, y, x, x
+    return sigma, x, y, x
 
 
 def short_lanczos(matvec, start, steps):

@@ -63,7 +63,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from . import _limits, _separable, _spectral
+from . import _limits, _peaksearch, _separable, _spectral
 from ._threads import single_threaded_blas
 from .sysnorm import hinfnorm
 
@@ -316,7 +316,9 @@ def top_singular_triple(M, tol=1e-12):
     """``(gamma, v, u)``: the largest singular value of ``G = M^{-1}``, ``G v = gamma u``.
 
     The dense SVD of `M` up to :data:`DENSE_TRIPLE_STATES`; above, one sparse LU of `M`
-    and ARPACK (Lanczos) on ``G^H G`` applied through the factors, no dense N x N array.
+    and Lanczos on ``G^H G`` applied through the factors, no dense N x N array
+    (:func:`lattice_control._peaksearch.top_singular_triple`, the routine of the
+    H-infinity search).
     Both are backward stable: the pair is accurate to about ``eps gamma ||M||`` relative
     to the gap below ``gamma`` (the value itself comes from ``hinfnorm`` at the peak).
     """
@@ -326,16 +328,13 @@ def top_singular_triple(M, tol=1e-12):
         # (whose LAPACK condition warning would fire on exponentially non-normal blocks).
         U, S, Vh = la.svd(M.toarray())
         return 1.0 / float(S[-1]), U[:, -1], np.conj(Vh[-1])
-    lu = spla.splu(sp.csc_array(M))
-    trans = 'H' if np.iscomplexobj(M.data) else 'T'
-    operator = spla.LinearOperator((n, n), dtype=M.dtype,
-                                   matvec=lambda x: lu.solve(lu.solve(x), trans=trans))
+    # Complex factors (also at w = 0) for the complex Lanczos vectors of the shared routine.
+    lu = spla.splu(sp.csc_array(M, dtype=complex))
     # A positive start overlaps the Perron-like top singular vector of the low modes.
-    start = np.ones(n, dtype=M.dtype) / math.sqrt(n)
-    values, vectors = spla.eigsh(operator, k=1, which='LM', v0=start, tol=tol)
-    gamma = math.sqrt(float(values[0]))
-    v = vectors[:, 0]
-    return gamma, v, lu.solve(v) / gamma
+    start = np.ones(n, dtype=complex) / math.sqrt(n)
+    gamma, u, v, _ = _peaksearch.top_singular_triple(
+        lu.solve, lambda x: lu.solve(x, trans='H'), n, n, tol, explicit_max=0, start=start)
+    return gamma, v, u
 
 
 def _hinf_gradient(gamma, w, terms, weights, damping_weights, profile, with_damping):
