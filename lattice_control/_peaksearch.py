@@ -8,7 +8,8 @@ every analysis that needs such a peak:
 * evaluators of ``F(w) = sigma_max(G(j w))`` and ``dF/dw`` (`Response` and its dense,
   sparse-LU and tridiagonal subclasses);
 * `maximize`: a scan over ``w = 0``, candidate frequencies and log-spaced points, local
-  maxima refined by a root search on the analytic derivative (`refine`);
+  maxima refined by a root search on the analytic derivative (`refine`), a maximum at
+  ``w = 0`` decided by the curvature there (`Response.dc_peak`);
 * `top_singular_triple`: the largest singular triple of a transfer given by its solves
   (also the norm gradients' of :mod:`lattice_control._sensitivity`);
 * `LevelSet` and `certify`: the Hamiltonian level-set test that certifies the peak of a
@@ -45,6 +46,10 @@ POLE_STEPS = 16
 
 #: The seed of the Krylov start vectors when no rng is given (reproducible results).
 DEFAULT_SEED = 1234
+
+#: Conjugate-gradient steps of the curvature test at ``w = 0`` (`Response.dc_peak`) before it
+#: leaves the decision to the root search.
+DC_CG_STEPS = 60
 
 #: Level-set iterations before the search gives up certifying (it converges quadratically,
 #: Boyd and Balakrishnan 1990; two or three iterations are typical).
@@ -124,6 +129,114 @@ class Response:
             self._start = last
         return sigma, u, v
 
+    def dc_peak(self, tol, w_first):
+        """``F(0)`` when ``w = 0`` is the peak of ``F`` on ``[0, w_first]`` to `tol`, else None.
+
+        ``F`` is even in ``w``, so ``F(w)^2 = F(0)^2 + c w^2 + O(w^4)``, and ``w = 0`` is the
+        local maximum to `tol` when ``c w_first^2 <= 2 tol F(0)^2`` (`dc_curvature`): no
+        root search on a derivative that vanishes at 0 (and is rounding noise near it) is
+        needed.
+        """
+        found = self.dc_curvature(tol, w_first)
+        if found is None or found[1] > self._dc_limit(found[0], tol, w_first):
+            return None
+        return found[0]         # F(0) = sigma(0), velocity outputs too
+
+    @staticmethod
+    def _dc_limit(s0, tol, w_first):
+        return 2.0 * max(tol, 4 * np.finfo(float).eps) * s0 * s0 / (w_first * w_first)
+
+    def dc_curvature(self, tol, w_first=None):
+        """``(F(0), c)``: ``F(w)^2 = F(0)^2 + c w^2 + O(w^4)``, or None when not settled.
+
+        With `w_first`, ``c`` may be a lower bound that already exceeds the limit of
+        `dc_peak` (the computation stops there).  With ``X = M(0)^{-1}`` (real),
+        ``M' = j D`` and ``M'' = -2 I`` (``D = diag(b)``),
+        ``G(j w) = G0 + j w G1 + w^2 G2 + O(w^3)`` with ``G0 = C X B``,
+        ``G1 = -C X D X B`` and ``G2 = C (X^2 - X D X D X) B``, all real, and second-order
+        perturbation of the top eigenvalue ``s0^2`` of ``G^H G`` (unit real ``v``,
+        ``G0 v = s0 u``) gives
+
+            ``c = |G1 v|^2 + 2 s0 u^T G2 v + r^T (s0^2 I - G0^T G0)^+ r``,
+            ``r = G0^T G1 v - s0 G1^T u``
+
+        (``r`` is orthogonal to ``v``; with velocity outputs ``F^2 = (1 + w^2) sigma^2`` adds
+        ``s0^2``).  The last term is nonnegative and is summed over the SVD of an explicit
+        ``G0``, or by conjugate gradients on the complement of ``v`` (each step two solves
+        with the factors at 0); None when they do not settle.  The factors at ``w = 0`` are
+        the accurate ones of the subclass (row sums of the tridiagonal block).
+        """
+        solve, solve_adjoint = self.factor(0.0, True)
+        cols = lambda x: self._embed(x, self.inputs)
+        rows = lambda y: self._embed(y, self.outputs)
+        apply = lambda v: self._restrict(solve(cols(v)), self.outputs)
+        adjoint = lambda u: self._restrict(solve_adjoint(rows(u)), self.inputs)
+        s0, u, v = self._top_singular(apply, adjoint, True, tol, True)
+        if not (np.isfinite(s0) and s0 > 0):
+            return None
+        # The top pair of a real G0 is real up to one phase.
+        phase = v[np.argmax(np.abs(v))]
+        v = (v * (abs(phase) / phase)).real
+        v /= np.linalg.norm(v)
+        p = solve(cols(v)).real                       # X B v
+        u = self._restrict(p, self.outputs) / s0
+        d = np.asarray(self.damping, dtype=float)
+        dp = solve(d * p).real                        # X D X B v
+        g1v = -self._restrict(dp, self.outputs)
+        g2v = self._restrict(solve(p).real - solve(d * dp).real, self.outputs)
+        xu = solve_adjoint(rows(u)).real              # X^T C^T u
+        g1tu = -self._restrict(solve_adjoint(d * xu).real, self.inputs)
+        r = adjoint(g1v).real - s0 * g1tu
+        r -= v * (v @ r)
+        frozen = float(g1v @ g1v + 2.0 * s0 * (u @ g2v))
+        if self.velocity:
+            frozen += s0 * s0
+        limit = np.inf if w_first is None else self._dc_limit(s0, tol, w_first)
+        if frozen > limit:
+            return float(s0), frozen      # the correction only adds
+        lam0 = s0 * s0
+        gram = lambda x: adjoint(apply(x)).real
+        if min(self.n_in, self.n_out) <= self.explicit_max:
+            G = apply(np.eye(self.n_in, dtype=complex)).real
+            _, sv, Vh = np.linalg.svd(G, full_matrices=True)
+            values = np.zeros(self.n_in)
+            values[:sv.size] = sv * sv
+            coefficients = Vh @ r
+            gaps = lam0 - values
+            keep = np.abs(Vh @ v) < 0.5               # every vector but v's
+            if np.any(gaps[keep] <= 0):
+                return None
+            correction = float(np.sum(coefficients[keep] ** 2 / gaps[keep]))
+        else:
+            # Conjugate gradients on (s0^2 I - G0^T G0) x = r, x orthogonal to v: the energy
+            # r^T x grows monotonically to the correction.
+            project = lambda x: x - v * (v @ x)
+            x = np.zeros_like(r)
+            residual, direction = r.copy(), r.copy()
+            rr = float(r @ r)
+            norm_r = math.sqrt(rr)
+            correction, settled = 0.0, norm_r == 0
+            for _ in range(DC_CG_STEPS):
+                if settled:
+                    break
+                q = project(lam0 * direction - gram(direction))
+                curvature = float(direction @ q)
+                if not curvature > 0:
+                    return None
+                alpha = rr / curvature
+                x += alpha * direction
+                residual -= alpha * q
+                correction = float(r @ x)
+                if frozen + correction > limit:
+                    return float(s0), frozen + correction
+                rr_next = float(residual @ residual)
+                settled = math.sqrt(rr_next) <= 1e-10 * norm_r
+                direction = residual + (rr_next / rr) * direction
+                rr = rr_next
+            if not settled:
+                return None
+        return float(s0), frozen + correction
+
 
 def top_singular_triple(apply, apply_adjoint, n_in, n_out, tol, *, explicit_max,
                         accurate=True, vectors=True, rng=None, previous=None, start=None):
@@ -136,8 +249,8 @@ def top_singular_triple(apply, apply_adjoint, n_in, n_out, tol, *, explicit_max,
 
     * up to `explicit_max` inputs or outputs ``G`` is formed and its SVD taken;
     * else Lanczos on ``G^H G`` (or ``G G^H``, the smaller): ARPACK on its real symmetric
-      embedding to `tol` when `accurate`, 8 fully reorthogonalised steps otherwise (scan
-      points: a lower bound good to a few digits).  The start is `start`, or a fresh random
+      embedding to `tol` when `accurate`, 8 steps of :func:`short_lanczos` otherwise
+      (scan points: a lower bound good to a few digits).  The start is `start`, or a fresh random
       vector of `rng` plus the `previous` call's vector (the previous vector alone can lie in
       an invariant subspace, a formation in several disconnected pieces, and hide the
       largest singular value from the Krylov space).
@@ -201,17 +314,26 @@ def top_singular_triple(apply, apply_adjoint, n_in, n_out, tol, *, explicit_max,
 
 
 def short_lanczos(matvec, start, steps):
-    """Largest Ritz pair of a Hermitian operator after `steps` fully reorthogonalised steps."""
-    # The basis vectors are rows, and V^H w is formed as conj(w^H V): no conjugated copy
-    # of the basis per step.
-    basis = np.zeros((steps, start.size), dtype=complex)
+    """Largest Ritz pair of a Hermitian operator after `steps` Lanczos steps.
+
+    Each step orthogonalises against the last two basis vectors only (twice, classical
+    Gram-Schmidt): in so few steps the three-term recurrence keeps the basis orthogonal
+    to about ``eps`` times the growth of the Ritz value's convergence, and a full
+    reorthogonalisation against every earlier vector costs ``O(steps^2 n)`` memory passes,
+    more than the solves themselves for long 1-D blocks (10^6 vehicles).  The Ritz value is a
+    lower bound of the largest eigenvalue to that accuracy, which is what a scan point needs.
+    """
+    # The basis vectors are rows; V^H w is formed as conj(w^H V) (no conjugated copies).
+    # Rows past the last step are never read.
+    basis = np.empty((steps, start.size), dtype=complex)
     basis[0] = start / np.linalg.norm(start)
     alpha, beta = [], []
     for k in range(steps):
         w = matvec(basis[k])
         alpha.append(float(np.real(np.vdot(basis[k], w))))
+        recent = basis[max(k - 1, 0):k + 1]
         for _ in range(2):
-            w = w - basis[:k + 1].T @ (w.conj() @ basis[:k + 1].T).conj()
+            w = w - recent.T @ (w.conj() @ recent.T).conj()
         norm = float(np.linalg.norm(w))
         if k == steps - 1 or norm <= 1e-12 * abs(alpha[0]):
             break
@@ -224,6 +346,8 @@ def short_lanczos(matvec, start, steps):
 
 class DenseResponse(Response):
     """A small system: the dense inverse ``M(w)^{-1}`` (LU with partial pivoting) and SVD."""
+
+    dc_peak = None      # its root search at 0 is cheap
 
     def __init__(self, L, damping, inputs, outputs, velocity, ground=None):
         super().__init__(L.shape[0], damping, inputs, outputs, velocity)
@@ -479,6 +603,13 @@ def maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=No
 
     found = [0.0]
     for k in peaks:
+        if k == 0 and len(grid) > 1 and getattr(response, 'dc_peak', None) is not None:
+            # The even F peaks at 0 when its curvature there says so: F(0) is evaluated
+            # once, accurately, and no root search runs toward 0.
+            gain = response.dc_peak(tol, float(grid[1]))
+            if gain is not None:
+                cache[0.0] = (gain, 0.0)
+                continue
         found.append(refine(evaluate, grid, k, tol))
         if k > 0:
             found.append(float(grid[k]))    # evaluated accurately by the refinement
@@ -652,6 +783,8 @@ class ModelResponse(Response):
     ``d sigma / dw = Re(u^H G' v)`` with ``G' = C (-X M' X N + X N') B``, ``X = M^{-1}``,
     ``N = diag(n)`` and ``M' = dM/dw = j dM/ds`` (:meth:`stiffness_derivative`).
     """
+
+    dc_peak = None      # M(s) is not L - w^2 I + j w D: no curvature formula at 0
 
     def __init__(self, formation, inputs, outputs, velocity, rng=None,
                  explicit_max=None, dense=False):

@@ -71,7 +71,13 @@ H-infinity norm (:func:`hinfnorm`)
     The best local maxima of the samples (up to 3, within a factor 4 of the best) are
     refined by a root search (Brent) on the analytic derivative
     ``d sigma/d w = -Re(q^H M'(w) p)`` (``p = M^{-1} B v``, ``q = M^{-H} C^T u`` from the
-    singular triple), falling back to bounded Brent on the gain.  Every bracketed peak is
+    singular triple), falling back to bounded Brent on the gain.  A local maximum of the
+    samples at ``w = 0`` is decided without a root search (the derivative vanishes there
+    and is rounding noise near it): ``F`` is even, and the curvature of ``F^2`` at 0, from
+    second-order perturbation of the top singular value of the real ``G(0)``
+    (:meth:`lattice_control._peaksearch.Response.dc_curvature`, a few solves with the
+    factors at 0), says whether ``F`` can rise by more than ``tol`` before the first scan
+    point; if not the peak is ``F(0)``, else the root search runs.  Every bracketed peak is
     found to rounding; what the search can miss is a narrow peak between scan points that
     is neither at a mode it found nor near one of the 12 least damped: possible for large,
     strongly non-normal, lightly and non-uniformly damped formations.  ``scan_points``
