@@ -81,7 +81,13 @@ Private cores, imported by the public modules above and by nothing else, one a l
 ``_eigensearch``
     the certified sparse search of the rightmost closed-loop eigenvalues
 ``_peaksearch``
-    the frequency-peak search of the H-infinity norms
+    the frequency-peak search of the H-infinity norms and the one singular-triple routine
+``_hinf``
+    the H-infinity drivers of the paper's model: structured cases, sparse search, rescaling
+``_h2``
+    the exact H2 sums: Kronecker spectra, resolvent traces, selected inversion, Gramians
+``_verdicts``
+    stability verdicts before a norm: structure, dense certificate, the margin
 ``_selinv``
     the diagonal of a sparse SPD inverse by selected inversion (nested dissection)
 ``_sensitivity``
