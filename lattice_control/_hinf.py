@@ -117,7 +117,11 @@ def structured_case(m):
 
 
 def symmetric_peak(lam, b, velocity):
-    """Peak gain and frequency of ``[1; s]^v / (s^2 + b s + lam)`` (see module docstring)."""
+    """Peak gain and frequency of ``[1; s]^v / (s^2 + b s + lam)``.
+
+    The two regimes (peak at ``w = 0`` for ``lam <= b^2/2``, else a resonance) and the
+    velocity outputs' maximiser are derived in :mod:`lattice_control.sysnorm`.
+    """
     if not velocity:
         if lam <= b * b / 2:
             return 1.0 / lam, 0.0
@@ -129,6 +133,12 @@ def symmetric_peak(lam, b, velocity):
 
 
 def sparse_hinf(m, tol, scan_points):
+    """``(gain, frequency, certified)`` of the resolved model `m` by the frequency search.
+
+    Dense inverse and SVD up to ``NORM_DENSE_VEHICLES``, one sparse LU per frequency above;
+    every mode a candidate for small systems, the lowest few (shift-invert) otherwise; the
+    level-set certificate up to ``NORM_CERTIFY_MAX_STATES`` states.
+    """
     f = m.formation
     L = f.laplacian
     damping = np.asarray(f.damping, dtype=float)
@@ -143,7 +153,8 @@ def sparse_hinf(m, tol, scan_points):
                                               rng=m.rng,
                                               explicit_max=_limits.NORM_EXPLICIT_MAX_SIGNALS)
     if N <= max(_limits.NORM_DENSE_VEHICLES, 8):
-        # Every mode of a small system is a candidate.
+        # Every mode of a small system is a candidate (and below 9 vehicles ARPACK's
+        # shift-invert for the 6 lowest modes, k < N - 1, cannot run).
         dense_L = L.toarray()
         A = np.block([[np.zeros((N, N)), np.eye(N)], [-dense_L, -np.diag(damping)]])
         lam = np.linalg.eigvals(dense_L)
@@ -207,6 +218,8 @@ def directed_low_eigenvalues(L, count=6):
 
 
 def structured_hinf(m, case, tol, scan_points):
+    """``(gain, frequency, certified)`` of structured case (a) (closed form) or (b) (the 1-D
+    search on the block of the non-symmetric axis at the least eigenvalue of the others)."""
     f = m.formation
     b = f.uniform_damping
     if case[0] == 'a':
