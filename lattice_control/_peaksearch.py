@@ -50,6 +50,15 @@ DEFAULT_SEED = 1234
 #: Conjugate-gradient steps of the curvature test at ``w = 0`` (`Response.dc_peak`) before it
 #: leaves the decision to the root search.
 DC_CG_STEPS = 60
+#: Power steps for the top singular vector of ``G(0)`` in that test, and the agreement of
+#: consecutive iterates that ends them.
+DC_POWER_STEPS = 60
+DC_VECTOR_RTOL = 1e-14
+#: Rounding of the curvature, in units of ``sqrt(n) eps`` times the size of its cancelling
+#: terms: the solves' componentwise errors add up along the block like a random walk
+#: (measured on predecessor platoons at the threshold, where c = 0 exactly: at most 0.4
+#: from 10^2 to 10^6 vehicles).
+DC_ROUNDING = 2
 
 #: Level-set iterations before the search gives up certifying (it converges quadratically,
 #: Boyd and Balakrishnan 1990; two or three iterations are typical).
@@ -133,21 +142,28 @@ class Response:
         """``F(0)`` when ``w = 0`` is the peak of ``F`` on ``[0, w_first]`` to `tol`, else None.
 
         ``F`` is even in ``w``, so ``F(w)^2 = F(0)^2 + c w^2 + O(w^4)``, and ``w = 0`` is the
-        local maximum to `tol` when ``c w_first^2 <= 2 tol F(0)^2`` (`dc_curvature`): no
-        root search on a derivative that vanishes at 0 (and is rounding noise near it) is
-        needed.
+        local maximum to `tol` when ``c w_first^2 <= 2 tol F(0)^2`` (`dc_curvature`), or
+        when ``c`` is zero to the rounding of its terms (the threshold case ``k0 = b0^2/2`` of
+        predecessor platoons, where ``c = 0`` exactly; ``F`` then exceeds ``F(0)`` on
+        ``[0, w_first]`` by at most ``noise w_first^2 / (4 F(0)^2)`` relative, the resolution
+        of the problem in floating point there): no root search on a derivative that
+        vanishes at 0 (and is rounding noise near it) is needed.
         """
         found = self.dc_curvature(tol, w_first)
-        if found is None or found[1] > self._dc_limit(found[0], tol, w_first):
+        if found is None:
             return None
-        return found[0]         # F(0) = sigma(0), velocity outputs too
+        gain, c, noise = found
+        if c > max(self._dc_limit(gain, tol, w_first), noise):
+            return None
+        return gain             # F(0) = sigma(0), velocity outputs too
 
     @staticmethod
     def _dc_limit(s0, tol, w_first):
         return 2.0 * max(tol, 4 * np.finfo(float).eps) * s0 * s0 / (w_first * w_first)
 
     def dc_curvature(self, tol, w_first=None):
-        """``(F(0), c)``: ``F(w)^2 = F(0)^2 + c w^2 + O(w^4)``, or None when not settled.
+        """``(F(0), c, noise)``: ``F(w)^2 = F(0)^2 + c w^2 + O(w^4)``, ``c`` to about
+        ``noise`` (rounding), or None when not settled.
 
         With `w_first`, ``c`` may be a lower bound that already exceeds the limit of
         `dc_peak` (the computation stops there).  With ``X = M(0)^{-1}`` (real),
@@ -163,7 +179,8 @@ class Response:
         (``r`` is orthogonal to ``v``; with velocity outputs ``F^2 = (1 + w^2) sigma^2`` adds
         ``s0^2``).  The last term is nonnegative and is summed over the SVD of an explicit
         ``G0``, or by conjugate gradients on the complement of ``v`` (each step two solves
-        with the factors at 0); None when they do not settle.  The factors at ``w = 0`` are
+        with the factors at 0), ``v`` then from power iteration to rounding (the terms
+        cancel where ``c ~ 0``); None when they do not settle.  The factors at ``w = 0`` are
         the accurate ones of the subclass (row sums of the tridiagonal block).
         """
         solve, solve_adjoint = self.factor(0.0, True)
@@ -171,31 +188,61 @@ class Response:
         rows = lambda y: self._embed(y, self.outputs)
         apply = lambda v: self._restrict(solve(cols(v)), self.outputs)
         adjoint = lambda u: self._restrict(solve_adjoint(rows(u)), self.inputs)
-        s0, u, v = self._top_singular(apply, adjoint, True, tol, True)
+        gram = lambda x: adjoint(apply(x)).real
+        if min(self.n_in, self.n_out) <= self.explicit_max:
+            s0, u, v = self._top_singular(apply, adjoint, True, tol, True)
+            if not (np.isfinite(s0) and s0 > 0):
+                return None
+            # The top pair of a real G0 is real up to one phase.
+            phase = v[np.argmax(np.abs(v))]
+            v = (v * (abs(phase) / phase)).real
+            v /= np.linalg.norm(v)
+        else:
+            # The terms of c are of size s0^4 b^2 and cancel where c ~ 0, so v must be
+            # accurate to rounding, not to tol: power iteration on G0^T G0 (nonnegative,
+            # X being the inverse of an M-matrix) from the positive vector of ones, until
+            # the iterates agree to DC_VECTOR_RTOL.
+            v = np.full(self.n_in, 1.0 / math.sqrt(self.n_in))
+            for _ in range(DC_POWER_STEPS):
+                y = gram(v)
+                size = float(np.linalg.norm(y))
+                if not (np.isfinite(size) and size > 0):
+                    return None
+                y /= size
+                change = float(np.linalg.norm(y - v))
+                v = y
+                if change <= DC_VECTOR_RTOL:
+                    break
+            else:
+                return None
+        p = solve(cols(v)).real                       # X B v
+        s0 = float(np.linalg.norm(self._restrict(p, self.outputs)))
         if not (np.isfinite(s0) and s0 > 0):
             return None
-        # The top pair of a real G0 is real up to one phase.
-        phase = v[np.argmax(np.abs(v))]
-        v = (v * (abs(phase) / phase)).real
-        v /= np.linalg.norm(v)
-        p = solve(cols(v)).real                       # X B v
         u = self._restrict(p, self.outputs) / s0
         d = np.asarray(self.damping, dtype=float)
         dp = solve(d * p).real                        # X D X B v
         g1v = -self._restrict(dp, self.outputs)
-        g2v = self._restrict(solve(p).real - solve(d * dp).real, self.outputs)
+        xp = self._restrict(solve(p).real, self.outputs)
+        xdxdp = self._restrict(solve(d * dp).real, self.outputs)
+        g2v = xp - xdxdp
         xu = solve_adjoint(rows(u)).real              # X^T C^T u
         g1tu = -self._restrict(solve_adjoint(d * xu).real, self.inputs)
         r = adjoint(g1v).real - s0 * g1tu
         r -= v * (v @ r)
         frozen = float(g1v @ g1v + 2.0 * s0 * (u @ g2v))
+        # The terms of `frozen` are of size `terms` (s0^4 b^2) and cancel where c ~ 0: c
+        # is known to about DC_ROUNDING sqrt(n) eps terms.
+        terms = float(g1v @ g1v + 2.0 * s0 * (abs(u @ xp) + abs(u @ xdxdp)))
         if self.velocity:
             frozen += s0 * s0
-        limit = np.inf if w_first is None else self._dc_limit(s0, tol, w_first)
+            terms += s0 * s0
+        noise = (DC_ROUNDING * math.sqrt(max(self.n_in, self.n_out)) * np.finfo(float).eps
+                 * terms)
+        limit = np.inf if w_first is None else max(self._dc_limit(s0, tol, w_first), noise)
         if frozen > limit:
-            return float(s0), frozen      # the correction only adds
+            return float(s0), frozen, noise       # the correction only adds
         lam0 = s0 * s0
-        gram = lambda x: adjoint(apply(x)).real
         if min(self.n_in, self.n_out) <= self.explicit_max:
             G = apply(np.eye(self.n_in, dtype=complex)).real
             _, sv, Vh = np.linalg.svd(G, full_matrices=True)
@@ -228,14 +275,14 @@ class Response:
                 residual -= alpha * q
                 correction = float(r @ x)
                 if frozen + correction > limit:
-                    return float(s0), frozen + correction
+                    return float(s0), frozen + correction, noise
                 rr_next = float(residual @ residual)
                 settled = math.sqrt(rr_next) <= 1e-10 * norm_r
                 direction = residual + (rr_next / rr) * direction
                 rr = rr_next
             if not settled:
                 return None
-        return float(s0), frozen + correction
+        return float(s0), frozen + correction, noise
 
 
 def top_singular_triple(apply, apply_adjoint, n_in, n_out, tol, *, explicit_max,
@@ -323,25 +370,30 @@ def short_lanczos(matvec, start, steps):
     more than the solves themselves for long 1-D blocks (10^6 vehicles).  The Ritz value is a
     lower bound of the largest eigenvalue to that accuracy, which is what a scan point needs.
     """
-    # The basis vectors are rows; V^H w is formed as conj(w^H V) (no conjugated copies).
-    # Rows past the last step are never read.
+    # The basis vectors are rows (contiguous: BLAS dot and axpy on each); rows past the
+    # last step are never read.
     basis = np.empty((steps, start.size), dtype=complex)
-    basis[0] = start / np.linalg.norm(start)
+    basis[0] = start / _norm(start)
     alpha, beta = [], []
     for k in range(steps):
-        w = matvec(basis[k])
-        alpha.append(float(np.real(np.vdot(basis[k], w))))
-        recent = basis[max(k - 1, 0):k + 1]
+        w = np.array(matvec(basis[k]), dtype=complex)
+        alpha.append(float(np.vdot(basis[k], w).real))
         for _ in range(2):
-            w = w - recent.T @ (w.conj() @ recent.T).conj()
-        norm = float(np.linalg.norm(w))
+            for row in basis[max(k - 1, 0):k + 1]:
+                w -= np.vdot(row, w) * row
+        norm = _norm(w)
         if k == steps - 1 or norm <= 1e-12 * abs(alpha[0]):
             break
         beta.append(norm)
-        basis[k + 1] = w / norm
+        np.divide(w, norm, out=basis[k + 1])
     values, vectors = la.eigh_tridiagonal(np.array(alpha), np.array(beta[:len(alpha) - 1]))
-    ritz = basis[:len(alpha)].T @ vectors[:, -1]
-    return ritz / np.linalg.norm(ritz), float(values[-1])
+    ritz = vectors[:, -1].astype(complex) @ basis[:len(alpha)]
+    return ritz / _norm(ritz), float(values[-1])
+
+
+def _norm(x):
+    """The 2-norm of a complex vector by one BLAS dot (``np.linalg.norm`` forms ``|x|``)."""
+    return math.sqrt(max(float(np.vdot(x, x).real), 0.0))
 
 
 class DenseResponse(Response):

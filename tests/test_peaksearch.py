@@ -59,7 +59,7 @@ def test_curvature_at_zero_matches_differences_of_the_dense_gain(seed):
     for explicit_max in (n, 0):
         response = _peaksearch.SparseResponse(L, damping, inputs, outputs, velocity,
                                               explicit_max=explicit_max)
-        gain, c = response.dc_curvature(1e-13)
+        gain, c, _ = response.dc_curvature(1e-13)
         assert gain == pytest.approx(dense(0.0), rel=1e-11)
         # The step changes F^2 by about 1e-5 relative: rounding and truncation far below
         # the tolerance (the computed c only picks the step).
@@ -76,7 +76,7 @@ def test_curvature_at_zero_of_a_platoon_block():
         lattice = lc.Lattice(31)
         op = lc.Formation(lattice, lc.predecessor_gains(lattice, k0, b0)).axis_operators()[0]
         response = _peaksearch.TridiagonalResponse(op, 0.0, b0)
-        gain, c = response.dc_curvature(1e-13)
+        gain, c, _ = response.dc_curvature(1e-13)
         with mp.workdps(40):
             h = mp.mpf('1e-6')
             f0 = platoon_gain(30, k0, b0, 0, iterations=600) ** 2
