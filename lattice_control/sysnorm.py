@@ -76,8 +76,9 @@ H-infinity norm (:func:`hinfnorm`)
     and is rounding noise near it): ``F`` is even, and the curvature of ``F^2`` at 0, from
     second-order perturbation of the top singular value of the real ``G(0)``
     (:meth:`lattice_control._peaksearch.Response.dc_curvature`, a few solves with the
-    factors at 0), says whether ``F`` can rise by more than ``tol`` before the first scan
-    point; if not the peak is ``F(0)``, else the root search runs.  Every bracketed peak is
+    factors at 0), says whether ``F`` can rise by more than ``tol`` (or than the rounding
+    of the curvature's terms) before the first scan point; if not the peak is ``F(0)``,
+    else the root search runs.  Every bracketed peak is
     found to rounding; what the search can miss is a narrow peak between scan points that
     is neither at a mode it found nor near one of the 12 least damped: possible for large,
     strongly non-normal, lightly and non-uniformly damped formations.  ``scan_points``
