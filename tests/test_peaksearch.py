@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import lattice_control as lc
-from lattice_control import _peaksearch
+from lattice_control import _peaksearch, _sensitivity
 
 from _mpdirected import platoon_gain
 
@@ -117,7 +117,6 @@ def test_sensitivity_triple_is_the_peak_search_routine():
     rng = np.random.default_rng(1234)
     k = [rng.uniform(0.5, 1.5, lattice.shape) for _ in range(4)]
     f = lc.Formation(lattice, lc.Gains(lattice, k[:2], k[2:], 0.3))
-    from lattice_control import _sensitivity
     M = _sensitivity.resolvent(f.laplacian, f.damping, 0.2)
     with mock.patch.object(_peaksearch, 'top_singular_triple',
                            wraps=_peaksearch.top_singular_triple) as shared:
