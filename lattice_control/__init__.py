@@ -93,8 +93,22 @@ cycle, deferred ones included (``tests/test_layers.py``):
     the certified sparse search of the rightmost closed-loop eigenvalues
 ``_directed``
     closed-loop spectra of directed formations, block by strongly connected block
+``_propagate``
+    the time-response solvers, their growth bounds and the choice among them
+``_axisproducts``
+    per-axis (Kronecker) products on the lattice-shaped array
+``_delaysteps``
+    exact time responses of decoupled delay formations by the method of steps
+``_pade``
+    the H-infinity error of the Pade approximation of a delay
 ``_peaksearch``
-    the frequency-peak search of the H-infinity norms
+    the frequency-peak search of the H-infinity norms and the one singular-triple routine
+``_hinf``
+    the H-infinity drivers of the paper's model: structured cases, sparse search, rescaling
+``_h2``
+    the exact H2 sums: Kronecker spectra, resolvent traces, selected inversion, Gramians
+``_verdicts``
+    stability verdicts before a norm: structure, dense certificate, the margin
 ``_modelnorms``
     H-infinity and H2 norms of the follow-up models
 ``_selinv``

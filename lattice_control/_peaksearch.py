@@ -8,7 +8,10 @@ every analysis that needs such a peak:
 * evaluators of ``F(w) = sigma_max(G(j w))`` and ``dF/dw`` (`Response` and its dense,
   sparse-LU and tridiagonal subclasses);
 * `maximize`: a scan over ``w = 0``, candidate frequencies and log-spaced points, local
-  maxima refined by a root search on the analytic derivative (`refine`);
+  maxima refined by a root search on the analytic derivative (`refine`), a maximum at
+  ``w = 0`` decided by the curvature there (`Response.dc_peak`);
+* `top_singular_triple`: the largest singular triple of a transfer given by its solves
+  (also the norm gradients' of :mod:`lattice_control._sensitivity`);
 * `LevelSet` and `certify`: the Hamiltonian level-set test that certifies the peak of a
   small system (Boyd, Balakrishnan and Kabamba 1989; Bruinsma and Steinbuch 1990);
 * the scan range (`frequency_range`), the modal candidate frequencies
@@ -30,17 +33,11 @@ import scipy.sparse.linalg as spla
 from scipy.linalg.lapack import zgttrf, zgttrs
 from scipy.optimize import brentq, minimize_scalar
 
-from . import _spectral
+from . import _limits, _spectral
 from ._dynamics import stiffness
 from ._threads import small_dense_loop
 
 __all__ = []
-
-#: Restricted transfers with at most this many inputs or outputs are formed explicitly.
-EXPLICIT_MAX = 48
-
-#: 1-D blocks longer than this use LAPACK ``zgttrf`` (partial pivoting) at scan points.
-TRIDIAGONAL_SCAN_LAPACK = 5000
 
 #: Poles found near the scan frequencies (large systems) that become candidates.
 POLE_CANDIDATES = 12
@@ -50,6 +47,19 @@ POLE_STEPS = 16
 
 #: The seed of the Krylov start vectors when no rng is given (reproducible results).
 DEFAULT_SEED = 1234
+
+#: Conjugate-gradient steps of the curvature test at ``w = 0`` (`Response.dc_peak`) before it
+#: leaves the decision to the root search.
+DC_CG_STEPS = 60
+#: Power steps for the top singular vector of ``G(0)`` in that test, and the agreement of
+#: consecutive iterates that ends them.
+DC_POWER_STEPS = 60
+DC_VECTOR_RTOL = 1e-14
+#: Rounding of the curvature, in units of ``sqrt(n) eps`` times the size of its cancelling
+#: terms: the solves' componentwise errors add up along the block like a random walk
+#: (measured on predecessor platoons at the threshold, where c = 0 exactly: at most 0.4
+#: from 10^2 to 10^6 vehicles).
+DC_ROUNDING = 2
 
 #: Level-set iterations before the search gives up certifying (it converges quadratically,
 #: Boyd and Balakrishnan 1990; two or three iterations are typical).
@@ -76,7 +86,7 @@ class Response:
     """
 
     def __init__(self, n, damping, inputs, outputs, velocity, rng=None,
-                 explicit_max=EXPLICIT_MAX):
+                 explicit_max=None):
         self.n = n
         self.damping = damping
         self.inputs = inputs
@@ -87,7 +97,9 @@ class Response:
         self._start = None
         self._rng = np.random.default_rng(DEFAULT_SEED if rng is None else rng)
         self.evaluations = 0
-        self.explicit_max = explicit_max
+        # None: NORM_EXPLICIT_MAX_SIGNALS, read when the response is built.
+        self.explicit_max = (_limits.NORM_EXPLICIT_MAX_SIGNALS if explicit_max is None
+                             else explicit_max)
 
     # Subclasses: factor(w) -> (solve, solve_adjoint) acting on (n,) or (n, k) arrays.
     def _embed(self, x, index):
@@ -120,91 +132,275 @@ class Response:
         return sigma, dsigma
 
     def _top_singular(self, apply, apply_adjoint, accurate, tol, vectors=True):
+        sigma, u, v, last = top_singular_triple(
+            apply, apply_adjoint, self.n_in, self.n_out, tol, explicit_max=self.explicit_max,
+            accurate=accurate, vectors=vectors, rng=self._rng, previous=self._start)
+        if last is not None:
+            self._start = last
+        return sigma, u, v
+
+    def dc_peak(self, tol, w_first):
+        """``F(0)`` when ``w = 0`` is the peak of ``F`` on ``[0, w_first]`` to `tol`, else None.
+
+        ``F`` is even in ``w``, so ``F(w)^2 = F(0)^2 + c w^2 + O(w^4)``, and ``w = 0`` is the
+        local maximum to `tol` when ``c w_first^2 <= 2 tol F(0)^2`` (`dc_curvature`), or
+        when ``c`` is zero to the rounding of its terms (the threshold case ``k0 = b0^2/2`` of
+        predecessor platoons, where ``c = 0`` exactly; ``F`` then exceeds ``F(0)`` on
+        ``[0, w_first]`` by at most ``noise w_first^2 / (4 F(0)^2)`` relative, the resolution
+        of the problem in floating point there): no root search on a derivative that
+        vanishes at 0 (and is rounding noise near it) is needed.
+        """
+        found = self.dc_curvature(tol, w_first)
+        if found is None:
+            return None
+        gain, c, noise = found
+        if c > max(self._dc_limit(gain, tol, w_first), noise):
+            return None
+        return gain             # F(0) = sigma(0), velocity outputs too
+
+    @staticmethod
+    def _dc_limit(s0, tol, w_first):
+        return 2.0 * max(tol, 4 * np.finfo(float).eps) * s0 * s0 / (w_first * w_first)
+
+    def dc_curvature(self, tol, w_first=None):
+        """``(F(0), c, noise)``: ``F(w)^2 = F(0)^2 + c w^2 + O(w^4)``, ``c`` to about
+        ``noise`` (rounding), or None when not settled.
+
+        With `w_first`, ``c`` may be a lower bound that already exceeds the limit of
+        `dc_peak` (the computation stops there).  With ``X = M(0)^{-1}`` (real),
+        ``M' = j D`` and ``M'' = -2 I`` (``D = diag(b)``),
+        ``G(j w) = G0 + j w G1 + w^2 G2 + O(w^3)`` with ``G0 = C X B``,
+        ``G1 = -C X D X B`` and ``G2 = C (X^2 - X D X D X) B``, all real, and second-order
+        perturbation of the top eigenvalue ``s0^2`` of ``G^H G`` (unit real ``v``,
+        ``G0 v = s0 u``) gives
+
+            ``c = |G1 v|^2 + 2 s0 u^T G2 v + r^T (s0^2 I - G0^T G0)^+ r``,
+            ``r = G0^T G1 v - s0 G1^T u``
+
+        (``r`` is orthogonal to ``v``; with velocity outputs ``F^2 = (1 + w^2) sigma^2`` adds
+        ``s0^2``).  The last term is nonnegative and is summed over the SVD of an explicit
+        ``G0``, or by conjugate gradients on the complement of ``v`` (each step two solves
+        with the factors at 0), ``v`` then from power iteration to rounding (the terms
+        cancel where ``c ~ 0``); None when they do not settle.  The factors at ``w = 0`` are
+        the accurate ones of the subclass (row sums of the tridiagonal block).
+        """
+        solve, solve_adjoint = self.factor(0.0, True)
+        cols = lambda x: self._embed(x, self.inputs)
+        rows = lambda y: self._embed(y, self.outputs)
+        apply = lambda v: self._restrict(solve(cols(v)), self.outputs)
+        adjoint = lambda u: self._restrict(solve_adjoint(rows(u)), self.inputs)
+        gram = lambda x: adjoint(apply(x)).real
         if min(self.n_in, self.n_out) <= self.explicit_max:
-            if self.n_in <= self.n_out:
-                G = apply(np.eye(self.n_in, dtype=complex))
-            else:
-                G = apply_adjoint(np.eye(self.n_out, dtype=complex)).conj().T
-            if not np.all(np.isfinite(G)):
-                return np.inf, None, None
-            if not vectors:
-                return float(np.linalg.svd(G, compute_uv=False)[0]), None, None
-            U, s, Vh = np.linalg.svd(G)
-            return float(s[0]), U[:, 0], Vh[0].conj()
-        if self.n_in <= self.n_out:
-            size, first, second = self.n_in, apply, apply_adjoint
+            s0, u, v = self._top_singular(apply, adjoint, True, tol, True)
+            if not (np.isfinite(s0) and s0 > 0):
+                return None
+            # The top pair of a real G0 is real up to one phase.
+            phase = v[np.argmax(np.abs(v))]
+            v = (v * (abs(phase) / phase)).real
+            v /= np.linalg.norm(v)
         else:
-            size, first, second = self.n_out, apply_adjoint, apply
-        # Warm start from the previous frequency's vector, mixed with a fresh random one: the
-        # previous vector alone can lie in an invariant subspace (a formation in several
-        # disconnected pieces) and hide the largest singular value from the Krylov space.
-        start = self._rng.standard_normal(size) + 1j * self._rng.standard_normal(size)
+            # The terms of c are of size s0^4 b^2 and cancel where c ~ 0, so v must be
+            # accurate to rounding, not to tol: power iteration on G0^T G0 (nonnegative,
+            # X being the inverse of an M-matrix) from the positive vector of ones, until
+            # the iterates agree to DC_VECTOR_RTOL.
+            v = np.full(self.n_in, 1.0 / math.sqrt(self.n_in))
+            for _ in range(DC_POWER_STEPS):
+                y = gram(v)
+                size = float(np.linalg.norm(y))
+                if not (np.isfinite(size) and size > 0):
+                    return None
+                y /= size
+                change = float(np.linalg.norm(y - v))
+                v = y
+                if change <= DC_VECTOR_RTOL:
+                    break
+            else:
+                return None
+        p = solve(cols(v)).real                       # X B v
+        s0 = float(np.linalg.norm(self._restrict(p, self.outputs)))
+        if not (np.isfinite(s0) and s0 > 0):
+            return None
+        u = self._restrict(p, self.outputs) / s0
+        d = np.asarray(self.damping, dtype=float)
+        dp = solve(d * p).real                        # X D X B v
+        g1v = -self._restrict(dp, self.outputs)
+        xp = self._restrict(solve(p).real, self.outputs)
+        xdxdp = self._restrict(solve(d * dp).real, self.outputs)
+        g2v = xp - xdxdp
+        xu = solve_adjoint(rows(u)).real              # X^T C^T u
+        g1tu = -self._restrict(solve_adjoint(d * xu).real, self.inputs)
+        r = adjoint(g1v).real - s0 * g1tu
+        r -= v * (v @ r)
+        frozen = float(g1v @ g1v + 2.0 * s0 * (u @ g2v))
+        # The terms of `frozen` are of size `terms` (s0^4 b^2) and cancel where c ~ 0: c
+        # is known to about DC_ROUNDING sqrt(n) eps terms.
+        terms = float(g1v @ g1v + 2.0 * s0 * (abs(u @ xp) + abs(u @ xdxdp)))
+        if self.velocity:
+            frozen += s0 * s0
+            terms += s0 * s0
+        noise = (DC_ROUNDING * math.sqrt(max(self.n_in, self.n_out)) * np.finfo(float).eps
+                 * terms)
+        limit = np.inf if w_first is None else max(self._dc_limit(s0, tol, w_first), noise)
+        if frozen > limit:
+            return float(s0), frozen, noise       # the correction only adds
+        lam0 = s0 * s0
+        if min(self.n_in, self.n_out) <= self.explicit_max:
+            G = apply(np.eye(self.n_in, dtype=complex)).real
+            _, sv, Vh = np.linalg.svd(G, full_matrices=True)
+            values = np.zeros(self.n_in)
+            values[:sv.size] = sv * sv
+            coefficients = Vh @ r
+            gaps = lam0 - values
+            keep = np.abs(Vh @ v) < 0.5               # every vector but v's
+            if np.any(gaps[keep] <= 0):
+                return None
+            correction = float(np.sum(coefficients[keep] ** 2 / gaps[keep]))
+        else:
+            # Conjugate gradients on (s0^2 I - G0^T G0) x = r, x orthogonal to v: the energy
+            # r^T x grows monotonically to the correction.
+            project = lambda x: x - v * (v @ x)
+            x = np.zeros_like(r)
+            residual, direction = r.copy(), r.copy()
+            rr = float(r @ r)
+            norm_r = math.sqrt(rr)
+            correction, settled = 0.0, norm_r == 0
+            for _ in range(DC_CG_STEPS):
+                if settled:
+                    break
+                q = project(lam0 * direction - gram(direction))
+                curvature = float(direction @ q)
+                if not curvature > 0:
+                    return None
+                alpha = rr / curvature
+                x += alpha * direction
+                residual -= alpha * q
+                correction = float(r @ x)
+                if frozen + correction > limit:
+                    return float(s0), frozen + correction, noise
+                rr_next = float(residual @ residual)
+                settled = math.sqrt(rr_next) <= 1e-10 * norm_r
+                direction = residual + (rr_next / rr) * direction
+                rr = rr_next
+            if not settled:
+                return None
+        return float(s0), frozen + correction, noise
+
+
+def top_singular_triple(apply, apply_adjoint, n_in, n_out, tol, *, explicit_max,
+                        accurate=True, vectors=True, rng=None, previous=None, start=None):
+    """``(sigma, u, v, last)``: the largest singular value of ``G``, ``G v = sigma u``.
+
+    ``G`` (``n_out x n_in``) is given by its action `apply` and that of ``G^H``,
+    `apply_adjoint` (on vectors and on ``(n, k)`` blocks), e.g. through the LU factors of
+    ``M(w)``.  The one routine for the singular triples of the H-infinity search and of the
+    norm gradients (:mod:`lattice_control._sensitivity`):
+
+    * up to `explicit_max` inputs or outputs ``G`` is formed and its SVD taken;
+    * else Lanczos on ``G^H G`` (or ``G G^H``, the smaller): ARPACK on its real symmetric
+      embedding to `tol` when `accurate`, 8 steps of :func:`short_lanczos` otherwise
+      (scan points: a lower bound good to a few digits).  The start is `start`, or a fresh random
+      vector of `rng` plus the `previous` call's vector (the previous vector alone can lie in
+      an invariant subspace, a formation in several disconnected pieces, and hide the
+      largest singular value from the Krylov space).
+
+    `last` is the Krylov vector to pass as `previous` at the next frequency (None when ``G``
+    was formed); ``u`` and ``v`` are None when not `vectors` or not `accurate`.
+    """
+    if min(n_in, n_out) <= explicit_max:
+        if n_in <= n_out:
+            G = apply(np.eye(n_in, dtype=complex))
+        else:
+            G = apply_adjoint(np.eye(n_out, dtype=complex)).conj().T
+        if not np.all(np.isfinite(G)):
+            return np.inf, None, None, None
+        if not vectors:
+            return float(np.linalg.svd(G, compute_uv=False)[0]), None, None, None
+        U, s, Vh = np.linalg.svd(G)
+        return float(s[0]), U[:, 0], Vh[0].conj(), None
+    if n_in <= n_out:
+        size, first, second = n_in, apply, apply_adjoint
+    else:
+        size, first, second = n_out, apply_adjoint, apply
+    if start is None:
+        start = rng.standard_normal(size) + 1j * rng.standard_normal(size)
         start /= np.linalg.norm(start)
-        if self._start is not None and self._start.size == size:
-            start = start + self._start
-        scale = np.linalg.norm(first(start)) / np.linalg.norm(start)
-        if not np.isfinite(scale):
-            return np.inf, None, None
-        scale = scale or 1.0
+        if previous is not None and previous.size == size:
+            start = start + previous
+    scale = np.linalg.norm(first(start)) / np.linalg.norm(start)
+    if not np.isfinite(scale):
+        return np.inf, None, None, None
+    scale = scale or 1.0
 
-        if not accurate:
-            # Scan points need the gain to a few digits only: a short Lanczos run from the
-            # previous frequency's vector (its Ritz value is a lower bound on sigma^2).
-            x, theta = short_lanczos(lambda x: second(first(x / scale)) / scale, start,
-                                      min(size, 8))
-            self._start = x
-            return float(scale * np.sqrt(max(theta, 0.0))), None, None
+    if not accurate:
+        x, theta = short_lanczos(lambda x: second(first(x / scale)) / scale, start,
+                                  min(size, 8))
+        return float(scale * np.sqrt(max(theta, 0.0))), None, None, x
 
-        # ARPACK has no complex Hermitian driver: Lanczos on the real symmetric embedding
-        # [[Re H, -Im H], [Im H, Re H]] of H = G^H G / scale^2 (each eigenvalue doubled).
-        def matvec(x):
-            y = second(first((x[:size] + 1j * x[size:]) / scale)) / scale
-            return np.concatenate([y.real, y.imag])
-        operator = spla.LinearOperator((2 * size, 2 * size), dtype=float, matvec=matvec)
-        try:
-            _, vector = spla.eigsh(operator, k=1, which='LA',
-                                   v0=np.concatenate([start.real, start.imag]),
-                                   tol=tol, maxiter=100 * size)
-        except spla.ArpackNoConvergence as exc:
-            if len(exc.eigenvalues) == 0:
-                raise
-            vector = exc.eigenvectors
-        x = vector[:size, 0] + 1j * vector[size:, 0]
-        x /= np.linalg.norm(x)
-        self._start = x
-        y = first(x)
-        sigma = float(np.linalg.norm(y))
-        y = y / sigma if sigma > 0 else y
-        # With the adjoint side first, x is a left singular vector: swap the roles.
-        if first is apply:
-            return sigma, y, x
-        return sigma, x, y
+    # ARPACK has no complex Hermitian driver: Lanczos on the real symmetric embedding
+    # [[Re H, -Im H], [Im H, Re H]] of H = G^H G / scale^2 (each eigenvalue doubled).
+    def matvec(x):
+        y = second(first((x[:size] + 1j * x[size:]) / scale)) / scale
+        return np.concatenate([y.real, y.imag])
+    operator = spla.LinearOperator((2 * size, 2 * size), dtype=float, matvec=matvec)
+    try:
+        _, vector = spla.eigsh(operator, k=1, which='LA',
+                               v0=np.concatenate([start.real, start.imag]),
+                               tol=tol, maxiter=100 * size)
+    except spla.ArpackNoConvergence as exc:
+        if len(exc.eigenvalues) == 0:
+            raise
+        vector = exc.eigenvectors
+    x = vector[:size, 0] + 1j * vector[size:, 0]
+    x /= np.linalg.norm(x)
+    y = first(x)
+    sigma = float(np.linalg.norm(y))
+    y = y / sigma if sigma > 0 else y
+    # With the adjoint side first, x is a left singular vector: swap the roles.
+    if first is apply:
+        return sigma, y, x, x
+    return sigma, x, y, x
 
 
 def short_lanczos(matvec, start, steps):
-    """Largest Ritz pair of a Hermitian operator after `steps` fully reorthogonalised steps."""
-    # The basis vectors are rows, and V^H w is formed as conj(w^H V): no conjugated copy
-    # of the basis per step.
-    basis = np.zeros((steps, start.size), dtype=complex)
-    basis[0] = start / np.linalg.norm(start)
+    """Largest Ritz pair of a Hermitian operator after `steps` Lanczos steps.
+
+    Each step orthogonalises against the last two basis vectors only (twice, classical
+    Gram-Schmidt): in so few steps the three-term recurrence keeps the basis orthogonal
+    to about ``eps`` times the growth of the Ritz value's convergence, and a full
+    reorthogonalisation against every earlier vector costs ``O(steps^2 n)`` memory passes,
+    more than the solves themselves for long 1-D blocks (10^6 vehicles).  The Ritz value is a
+    lower bound of the largest eigenvalue to that accuracy, which is what a scan point needs.
+    """
+    # The basis vectors are rows (contiguous: BLAS dot and axpy on each); rows past the
+    # last step are never read.
+    basis = np.empty((steps, start.size), dtype=complex)
+    basis[0] = start / _norm(start)
     alpha, beta = [], []
     for k in range(steps):
-        w = matvec(basis[k])
-        alpha.append(float(np.real(np.vdot(basis[k], w))))
+        w = np.array(matvec(basis[k]), dtype=complex)
+        alpha.append(float(np.vdot(basis[k], w).real))
         for _ in range(2):
-            w = w - basis[:k + 1].T @ (w.conj() @ basis[:k + 1].T).conj()
-        norm = float(np.linalg.norm(w))
+            for row in basis[max(k - 1, 0):k + 1]:
+                w -= np.vdot(row, w) * row
+        norm = _norm(w)
         if k == steps - 1 or norm <= 1e-12 * abs(alpha[0]):
             break
         beta.append(norm)
-        basis[k + 1] = w / norm
+        np.divide(w, norm, out=basis[k + 1])
     values, vectors = la.eigh_tridiagonal(np.array(alpha), np.array(beta[:len(alpha) - 1]))
-    ritz = basis[:len(alpha)].T @ vectors[:, -1]
-    return ritz / np.linalg.norm(ritz), float(values[-1])
+    ritz = vectors[:, -1].astype(complex) @ basis[:len(alpha)]
+    return ritz / _norm(ritz), float(values[-1])
+
+
+def _norm(x):
+    """The 2-norm of a complex vector by one BLAS dot (``np.linalg.norm`` forms ``|x|``)."""
+    return math.sqrt(max(float(np.vdot(x, x).real), 0.0))
 
 
 class DenseResponse(Response):
     """A small system: the dense inverse ``M(w)^{-1}`` (LU with partial pivoting) and SVD."""
+
+    dc_peak = None      # its root search at 0 is cheap
 
     def __init__(self, L, damping, inputs, outputs, velocity, ground=None):
         super().__init__(L.shape[0], damping, inputs, outputs, velocity)
@@ -244,7 +440,7 @@ class SparseResponse(Response):
     """A large system: one ``splu`` of ``M(w)`` per frequency (minimum degree on ``M + M^T``)."""
 
     def __init__(self, L, damping, inputs, outputs, velocity, rng=None,
-                 explicit_max=EXPLICIT_MAX):
+                 explicit_max=None):
         super().__init__(L.shape[0], damping, inputs, outputs, velocity, rng, explicit_max)
         self.L = sp.csc_matrix(L)
         self.poles = []
@@ -318,7 +514,7 @@ class TridiagonalResponse(Response):
     with these factors (no interchanges).  Scan points of large blocks use plain ``zgttrf``.
     """
 
-    def __init__(self, op, mu, b, lapack_above=TRIDIAGONAL_SCAN_LAPACK):
+    def __init__(self, op, mu, b, lapack_above=None):
         n = len(op.diagonal)
         super().__init__(n, np.full(n, b), None, None, False)
         self.u = -np.asarray(op.upper, dtype=float)
@@ -327,7 +523,8 @@ class TridiagonalResponse(Response):
         self.mu = mu
         self.b = b
         self.pivots = np.arange(1, n + 1, dtype=np.int32)
-        self.lapack_above = lapack_above
+        self.lapack_above = (_limits.NORM_TRIDIAGONAL_LAPACK_NODES if lapack_above is None
+                             else lapack_above)
 
     def _factors(self, w):
         z = self.mu - w * w + 1j * w * self.b
@@ -459,6 +656,13 @@ def maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=No
 
     found = [0.0]
     for k in peaks:
+        if k == 0 and len(grid) > 1 and getattr(response, 'dc_peak', None) is not None:
+            # The even F peaks at 0 when its curvature there says so: F(0) is evaluated
+            # once, accurately, and no root search runs toward 0.
+            gain = response.dc_peak(tol, float(grid[1]))
+            if gain is not None:
+                cache[0.0] = (gain, 0.0)
+                continue
         found.append(refine(evaluate, grid, k, tol))
         if k > 0:
             found.append(float(grid[k]))    # evaluated accurately by the refinement
@@ -633,8 +837,10 @@ class ModelResponse(Response):
     ``N = diag(n)`` and ``M' = dM/dw = j dM/ds`` (:meth:`stiffness_derivative`).
     """
 
+    dc_peak = None      # M(s) is not L - w^2 I + j w D: no curvature formula at 0
+
     def __init__(self, formation, inputs, outputs, velocity, rng=None,
-                 explicit_max=EXPLICIT_MAX, dense=False):
+                 explicit_max=None, dense=False):
         super().__init__(formation.N, None, inputs, outputs, velocity, rng, explicit_max)
         self.formation = formation
         self.dense = dense

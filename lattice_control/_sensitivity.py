@@ -63,7 +63,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from . import _limits, _separable, _spectral
+from . import _limits, _peaksearch, _separable, _spectral
 from ._threads import single_threaded_blas
 
 __all__ = []
@@ -73,12 +73,14 @@ __all__ = []
 # size limit).
 __getattr__ = _limits.forward(__name__, {
     'AUTO_DENSE_VEHICLES': 'SENSITIVITY_AUTO_DENSE_VEHICLES',
-    'DENSE_MAX_VEHICLES': 'SENSITIVITY_DENSE_MAX_VEHICLES'})
+    'DENSE_MAX_VEHICLES': 'SENSITIVITY_DENSE_MAX_VEHICLES',
+    'DESIGN_SCAN_VEHICLES': 'DESIGN_SCAN_VEHICLES',
+    'DENSE_TRIPLE_STATES': 'SENSITIVITY_DENSE_TRIPLE_STATES'})
 #: Frequencies of the design's H-infinity scans (``hinfnorm``'s `scan_points`, on top of
-#: ``w = 0`` and the modes) for formations of up to ``DESIGN_SCAN_VEHICLES`` vehicles, where
-#: ``hinfnorm`` would scan 400; larger ones keep ``hinfnorm``'s default (fewer points).
+#: ``w = 0`` and the modes) for formations of up to ``DESIGN_SCAN_VEHICLES`` vehicles (read
+#: from _limits), where ``hinfnorm`` would scan 400; larger ones keep ``hinfnorm``'s
+#: default (fewer points).
 SCAN_POINTS = 48
-DESIGN_SCAN_VEHICLES = 200
 #: Solver names for the margin pieces.
 SOLVERS = ('auto', 'structured', 'dense', 'sparse')
 
@@ -295,9 +297,8 @@ def structured_margin_piece(formation, full=False):
 
 
 # -- H-infinity --------------------------------------------------------------------------------
-#: Up to this many states the singular triple of ``G(j w)`` comes from a dense SVD of
-#: ``M(w)`` (cheaper than ARPACK's setup); above, from one sparse LU and Lanczos on ``G^H G``.
-DENSE_TRIPLE_STATES = 300
+# Up to DENSE_TRIPLE_STATES (read from _limits) the singular triple of G(j w) comes from a
+# dense SVD of M(w) (cheaper than ARPACK's setup); above, from one sparse LU and Lanczos.
 #: Relative distance below which two frequencies are the same padding candidate.
 _SAME_FREQUENCY = 1e-8
 
@@ -314,26 +315,25 @@ def top_singular_triple(M, tol=1e-12):
     """``(gamma, v, u)``: the largest singular value of ``G = M^{-1}``, ``G v = gamma u``.
 
     The dense SVD of `M` up to :data:`DENSE_TRIPLE_STATES`; above, one sparse LU of `M`
-    and ARPACK (Lanczos) on ``G^H G`` applied through the factors, no dense N x N array.
+    and Lanczos on ``G^H G`` applied through the factors, no dense N x N array
+    (:func:`lattice_control._peaksearch.top_singular_triple`, the routine of the
+    H-infinity search).
     Both are backward stable: the pair is accurate to about ``eps gamma ||M||`` relative
     to the gap below ``gamma`` (the value itself comes from ``hinfnorm`` at the peak).
     """
     n = M.shape[0]
-    if n <= DENSE_TRIPLE_STATES:
+    if n <= _limits.SENSITIVITY_DENSE_TRIPLE_STATES:
         # The least singular triple of M, M v_M = s u_M, is G u_M = v_M / s: no inverse
         # (whose LAPACK condition warning would fire on exponentially non-normal blocks).
         U, S, Vh = la.svd(M.toarray())
         return 1.0 / float(S[-1]), U[:, -1], np.conj(Vh[-1])
-    lu = spla.splu(sp.csc_array(M))
-    trans = 'H' if np.iscomplexobj(M.data) else 'T'
-    operator = spla.LinearOperator((n, n), dtype=M.dtype,
-                                   matvec=lambda x: lu.solve(lu.solve(x), trans=trans))
+    # Complex factors (also at w = 0) for the complex Lanczos vectors of the shared routine.
+    lu = spla.splu(sp.csc_array(M, dtype=complex))
     # A positive start overlaps the Perron-like top singular vector of the low modes.
-    start = np.ones(n, dtype=M.dtype) / math.sqrt(n)
-    values, vectors = spla.eigsh(operator, k=1, which='LM', v0=start, tol=tol)
-    gamma = math.sqrt(float(values[0]))
-    v = vectors[:, 0]
-    return gamma, v, lu.solve(v) / gamma
+    start = np.ones(n, dtype=complex) / math.sqrt(n)
+    gamma, u, v, _ = _peaksearch.top_singular_triple(
+        lu.solve, lambda x: lu.solve(x, trans='H'), n, n, tol, explicit_max=0, start=start)
+    return gamma, v, u
 
 
 def _hinf_gradient(gamma, w, terms, weights, damping_weights, profile, with_damping):
@@ -460,7 +460,7 @@ def hinf_pieces(formation, norm, count, with_damping, profile=False, previous=()
     # The structured norm and pairs are loops of small dense problems (1-D blocks, the
     # certificate's Hamiltonian of order 2 n_a), as is everything up to DENSE_TRIPLE_STATES:
     # one BLAS thread.  Large sparse factorizations keep every thread.
-    small = formation.N <= DENSE_TRIPLE_STATES or (
+    small = formation.N <= _limits.SENSITIVITY_DENSE_TRIPLE_STATES or (
         formation.is_separable and formation.uniform_damping is not None)
     with single_threaded_blas() if small else contextlib.nullcontext():
         return _hinf_pieces(formation, norm, count, with_damping, profile, previous)

@@ -160,10 +160,6 @@ _BOUND_FLOOR = 1e-250
 #: exceeds this fraction of the H-infinity norm of ``G_exact``.
 PADE_WARN_RELATIVE = 1e-3
 
-# Vehicles up to which the Pade error of a formation whose modes do not decouple is
-# computed densely (N x N complex solves at every frequency of the grid).
-_PADE_DENSE_VEHICLES = 48
-
 
 # ---------------------------------------------------------------------------------------------
 # What is simulated: a formation and its model options
@@ -759,12 +755,12 @@ def pade_error(formation, pade_order=None):
     delay = formation.delay
     modal = _dynamics.modal_model(formation)
     if modal is not None and (_pade._symmetric_axes(formation)
-                              or formation.N > _PADE_DENSE_VEHICLES):
+                              or formation.N > _limits.TIME_PADE_DENSE_VEHICLES):
         return PadeError(*_pade._modal_pade_error(formation, modal, delay, order))
-    if formation.N > _PADE_DENSE_VEHICLES:
+    if formation.N > _limits.TIME_PADE_DENSE_VEHICLES:
         raise MethodNotApplicableError(
             f"the Pade error of a formation whose modes do not decouple is computed densely, "
-            f"up to {_PADE_DENSE_VEHICLES} vehicles; this one has N={formation.N}. Use "
+            f"up to {_limits.TIME_PADE_DENSE_VEHICLES} vehicles; this one has N={formation.N}. Use "
             "uniform damping and lag and velocity gains proportional to the position gains "
             "(structured modes), or a smaller formation")
     return PadeError(*_pade._dense_pade_error(formation, delay, order))
