@@ -1382,3 +1382,439 @@ class _SparseSolver:
                     column = vectors[:self.N, index]
                     best, vector = distance, np.conj(column) if mirrored else column
         return self._position_vector(vector)
+
+
+# -- the follow-up models without delay: the matrix polynomial ---------------------------------
+#
+# Relative or mixed velocity feedback and actuator lag (lattice_control._dynamics) give the
+# characteristic matrix P(s) = s^3 T + s^2 I + s D + K, with K = L_p, D = L_v + diag(b) and
+# T = diag(tau) (T = 0 without lag); the closed-loop eigenvalues are the s with P(s) x = 0.
+#
+# The certificate (the numerical-range argument).  Let x be a unit null vector of P(s), and
+# c a real cut.  Expanding P around c, x^* P(s) x = sum_j a_j (s - c)^j = 0 with
+# a_j = x^* P^(j)(c) x / j!.  When K, D (and T) are symmetric, every a_j is real, so s - c
+# is a root of a real polynomial of degree 2 or 3, and Re s < c as soon as that polynomial
+# is Hurwitz:
+#
+# * quadratic (no lag): a_0 = x^* P(c) x > 0 and a_1 = x^* (D + 2 c I) x > 0;
+# * cubic (lag): a_3 = t = x^* T x in [tau_min, tau_max], a_2 = 1 + 3 c t, a_1 = x^* P'(c) x
+#   and a_0 = x^* P(c) x, Hurwitz iff all are positive and a_2 a_1 > a_3 a_0.  The last is
+#   (1 + 3 c t) a_1 - t a_0, linear in t, so it holds for every t in [tau_min, tau_max]
+#   when it holds at both ends: x^* H_t x > 0 with H_t = (1 + 3 c t) P'(c) - t P(c),
+#   t = tau_min and t = tau_max.
+#
+# Each condition is "a symmetric matrix is positive definite" for every x at once, which an
+# L D L^T factorisation without row interchanges proves (Sylvester's law of inertia: all
+# pivots positive).  The factorisation is exact for a matrix within its backward error
+# (a multiple of eps |L| |D| |L^T|, bounded by eps times the longest column of L times the
+# matrix's scale); the test is made on the matrix minus eta I with eta above that bound, so
+# that positive pivots prove the matrix itself positive definite.  A cut c just right of the
+# rightmost eigenvalue found passes exactly when that eigenvalue is real and no other lies
+# right of it, or complex with its x^* D x the least value of the numerical range of D
+# (uniform damping, no relative velocity feedback): then the margin is proved.  Otherwise
+# the cuts that do pass prove a lower bound on the margin, which is reported with the
+# uncertified value.  Gains that a diagonal similarity makes symmetric (the same one for
+# L_p and L_v) are symmetrised first; other gains get no certificate.
+#
+# The k > 1 rightmost eigenvalues of the quadratic are certified complete by an inertia
+# count: for a real cut c with D + 2 c I positive definite only real eigenvalues lie right
+# of c (a non-real root of the scalar quadratic has Re s = -a_1' / 2 with a_1' = x^* D x),
+# and for real s >= c every eigenvalue branch of the symmetric P(s) increases (P'(s) =
+# 2 s I + D is positive definite), so the eigenvalues right of c are as many as the
+# negative pivots of P(c).
+_PENCIL_NEV = 20
+# Relative residual ||P(s) x|| / (scale ||x||) above which a Ritz pair is rejected.
+_PENCIL_RESIDUAL = 1e-8
+# Bisection steps on the cut when only a lower bound on the margin can be proved.
+_PENCIL_BOUND_STEPS = 12
+# Most restarts of the unshifted ARPACK run that looks for eigenvalues of largest real part.
+_PENCIL_LR_ITERATIONS = 300
+# ... run only up to this many states (beyond, it converges too slowly to be worth its cost).
+_PENCIL_LR_MAX_STATES = 20000
+
+
+class _PencilSolver:
+    """Rightmost eigenvalues of ``P(s) = s^3 T + s^2 I + s D + K`` (sparse), certified.
+
+    See the comment above.  ``solve(k, want_vector)`` returns the `k` rightmost
+    eigenvalues in the order of :func:`lattice_control._separable.sort_rightmost` and the
+    position part of the first eigenvector; :attr:`uncertified` and :attr:`inaccurate` are
+    set to messages when the result is not proved complete or not accurate to `tol`.
+    """
+
+    _arpack = _SparseSolver._arpack
+
+    def __init__(self, formation, rng=None, *, tol=1e-10):
+        self.formation = formation
+        self.tol = float(tol)
+        self.N = N = formation.N
+        self.rng = np.random.default_rng(_DEFAULT_SEED if rng is None else rng)
+        L = sp.csr_array(formation.laplacian)
+        Lv = formation.velocity_laplacian
+        damping = sp.diags_array(np.asarray(formation.damping, dtype=float))
+        D = sp.csr_array(damping if Lv is None else sp.csr_array(Lv) + damping)
+        tau = formation.lag_times
+        self.tau = None if tau is None else np.asarray(tau, dtype=float)
+        phi = _spectral.symmetrizing_potential(L)
+        if phi is not None and Lv is not None and not _same_potential(sp.csr_array(Lv), phi):
+            phi = None
+        self.phi = phi
+        self.symmetric = phi is not None
+        if self.symmetric:
+            self.K, self.D = _symmetrized(L), _symmetrized(D)
+        else:
+            self.K, self.D = L, D
+        self.degree = 2 if self.tau is None else 3
+        self.uncertified = None
+        self.inaccurate = None
+        self.lower_bound = None
+
+    # The polynomial --------------------------------------------------------------------
+    def _matrix(self, s, order=0):
+        """``P^(order)(s) / order!`` at a real `s` (sparse, CSC)."""
+        N, eye = self.N, sp.identity(self.N, format='csr')
+        tau = self.tau if self.tau is not None else np.zeros(N)
+        if order == 0:
+            diagonal = s ** 3 * tau + s * s
+            return sp.csc_array(self.K + s * self.D + sp.diags_array(diagonal))
+        if order == 1:
+            return sp.csc_array(self.D + sp.diags_array(3 * s * s * tau + 2 * s))
+        raise ValueError(order)
+
+    def _apply(self, s, x):
+        """``P(s) x`` (complex `s` allowed)."""
+        out = self.K @ x + s * (self.D @ x) + s * s * x
+        if self.tau is not None:
+            out = out + s ** 3 * (self.tau * x)
+        return out
+
+    def _scale(self, s):
+        a = abs(s)
+        t = 0.0 if self.tau is None else float(self.tau.max())
+        return (float(abs(self.K).sum(axis=1).max()) + a * float(abs(self.D).sum(axis=1).max())
+                + a * a + t * a ** 3 + 1e-300)
+
+    def _operator(self, sigma):
+        """``(A - sigma I)^-1`` through one sparse LU of ``P(sigma)`` (module comment)."""
+        N = self.N
+        lu = _splu(self._matrix(sigma), False)
+        D, tau = self.D, self.tau
+        if tau is None:
+            def matvec(z):
+                z = np.asarray(z).ravel()
+                f, g = z[:N], z[N:]
+                x = -lu.solve(np.ascontiguousarray(g + D @ f + sigma * f))
+                return np.concatenate([x, f + sigma * x])
+            n = 2 * N
+        else:
+            def matvec(z):
+                z = np.asarray(z).ravel()
+                f, g, h = z[:N], z[N:2 * N], z[2 * N:]
+                rhs = -tau * h - D @ f - (g + sigma * f) - sigma * tau * (g + sigma * f)
+                x = lu.solve(np.ascontiguousarray(rhs))
+                y = f + sigma * x
+                return np.concatenate([x, y, g + sigma * y])
+            n = 3 * N
+        return spla.LinearOperator((n, n), matvec=matvec, dtype=float)
+
+    def _rayleigh(self, s, x):
+        """The root nearest `s` of ``x^T P(z) x = 0`` (symmetric ``P``: stationary)."""
+        c0, c1, c2 = x @ (self.K @ x), x @ (self.D @ x), x @ x
+        if self.tau is None:
+            disc = np.sqrt(complex(c1 * c1 - 4 * c2 * c0))
+            if (np.conj(c1) * disc).real < 0:
+                disc = -disc
+            q = -(c1 + disc) / 2
+            roots = [q / c2] + ([c0 / q] if q != 0 else [])
+        else:
+            roots = list(np.roots([x @ (self.tau * x), c2, c1, c0]))
+        best = min(roots, key=lambda z: abs(z - s))
+        return complex(best)
+
+    # Search ----------------------------------------------------------------------------
+    def _candidates(self, k):
+        """Eigenvalues and position vectors nearest the origin (and their conjugates)."""
+        n = self.degree * self.N
+        nev = min(n - 2, max(k + 10, _PENCIL_NEV))
+        if n <= nev + 2 or n <= 2 * _PENCIL_NEV:
+            # Too small for ARPACK: the dense linearisation (still certified below).
+            A = self.formation.state_matrix().toarray()
+            if self.symmetric:
+                A = _similar_state_matrix(A, self.phi, self.degree)
+            values, vectors = np.linalg.eig(A)
+            return values, vectors[:self.N]
+        operator = self._operator(0.0)
+        v0 = self.rng.random(n) + 0.5
+        try:
+            theta, vectors = self._arpack(spla.eigs, operator, nev, v0, relaxed=1e-10)
+        except _Unconverged as exc:
+            raise MarginNoConvergence(
+                f"ARPACK did not converge for the eigenvalues nearest the origin (N={self.N}) "
+                f"after {_RETRIES} retries; the eigenvalues carried are the converged ones",
+                _separable.sort_rightmost(1.0 / exc.partial[exc.partial != 0])) from None
+        values = 1.0 / theta
+        return values, vectors[:self.N]
+
+    def _apply_A(self, z):
+        """The state matrix (in the symmetrised coordinates) times `z`."""
+        N = self.N
+        p, v = z[:N], z[N:2 * N]
+        force = -(self.K @ p) - self.D @ v
+        if self.tau is None:
+            return np.concatenate([v, force])
+        a = z[2 * N:]
+        return np.concatenate([v, a, (force - a) / self.tau])
+
+    def _largest_real(self, nev):
+        """Eigenvalues of largest real part by ARPACK on the state matrix itself (no shift):
+        the modes that shift-invert at the origin reaches last, such as the oscillatory
+        instability of a long lag.  Converged values only (None when none converged)."""
+        n = self.degree * self.N
+        operator = spla.LinearOperator((n, n), matvec=lambda z: self._apply_A(
+            np.asarray(z).ravel()), dtype=float)
+        v0 = self.rng.random(n) + 0.5
+        try:
+            with single_threaded_blas():
+                values, vectors = spla.eigs(operator, k=nev, which='LR', v0=v0,
+                                            ncv=min(n, max(2 * nev + 1, 40)),
+                                            maxiter=_PENCIL_LR_ITERATIONS)
+        except spla.ArpackNoConvergence as exc:
+            values, vectors = exc.eigenvalues, exc.eigenvectors
+        if values is None or len(values) == 0:
+            return None
+        return np.asarray(values), np.asarray(vectors)[:self.N]
+
+    def solve(self, k, want_vector):
+        values, vectors = self._candidates(k)
+        values, vectors = self._merged(values, vectors, k)
+        if self._margin_failed and 2 * _PENCIL_NEV < self.degree * self.N \
+                <= _PENCIL_LR_MAX_STATES:
+            extra = self._largest_real(min(self.degree * self.N - 2, max(k + 4, 8)))
+            if extra is not None and np.max(extra[0].real) > values[0].real:
+                self.uncertified = None
+                values, vectors = self._merged(np.concatenate([values, extra[0]]),
+                                               np.hstack([vectors, extra[1]]), k)
+        refined, positions, errors = values, vectors, self._errors
+        self._check_accuracy(refined[:k], errors[:k])
+        vector = self._position_vector(positions[:, 0]) if want_vector else None
+        return refined[:k], vector
+
+    def _merged(self, values, vectors, k):
+        """Refined, distinct, ordered candidates (and their certificate, :meth:`_certify`)."""
+        refined, positions, errors = [], [], []
+        for s, x in zip(values, vectors.T):
+            norm = np.linalg.norm(x)
+            if not norm > 0:
+                continue
+            x = x / norm
+            if self.symmetric:
+                real = abs(s.imag) <= 1e-12 * max(abs(s), 1e-300)
+                if real:
+                    x = (x * np.exp(-1j * np.angle(x[np.argmax(np.abs(x))]))).real
+                    x = x / np.linalg.norm(x)
+                t = self._rayleigh(s, x)
+                if abs(self._apply(t, x)).max() <= abs(self._apply(s, x)).max():
+                    s = complex(t.real) if real else t
+            scale = self._scale(s)
+            if np.linalg.norm(self._apply(s, x)) > _PENCIL_RESIDUAL * scale:
+                continue
+            slope = abs(np.vdot(np.conj(x), self.D @ x + 2 * s * x
+                                + (0 if self.tau is None else 3 * s * s * self.tau * x)))
+            refined.append(s)
+            positions.append(x)
+            errors.append(np.finfo(float).eps * scale / slope if slope > 0 else math.inf)
+            if s.imag != 0 and not np.any(np.isclose(values, np.conj(s), rtol=1e-9, atol=0)):
+                refined.append(np.conj(s))
+                positions.append(np.conj(x))
+                errors.append(errors[-1])
+        if len(refined) < k:
+            raise MarginNoConvergence(
+                f"the sparse search found {len(refined)} converged eigenvalues, fewer than "
+                f"k={k} (N={self.N})", _separable.sort_rightmost(np.asarray(refined)))
+        refined = np.array(refined, dtype=complex)
+        positions = np.column_stack(positions)
+        errors = np.array(errors)
+        keep = _distinct(refined, positions, errors)
+        refined, positions, errors = refined[keep], positions[:, keep], errors[keep]
+        order = _separable.rightmost_order(refined)
+        refined, positions, errors = refined[order], positions[:, order], errors[order]
+        if refined.size < k:
+            raise MarginNoConvergence(
+                f"the sparse search found {refined.size} distinct eigenvalues, fewer than "
+                f"k={k} (N={self.N})", refined)
+        self.uncertified = None
+        self._margin_failed = False
+        self._certify(refined, k, errors)
+        self._errors = errors
+        return refined, positions
+
+    def _check_accuracy(self, values, errors):
+        real = np.abs(values.real)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            relative = np.where(real > 0, errors / real, np.inf)
+        worst = float(np.max(relative)) if relative.size else 0.0
+        if worst > _SPARSE_WARN_RTOL:
+            self.inaccurate = (
+                f"the rightmost eigenvalues are only accurate to about {worst:.2g} of |Re s| "
+                "(eps times the scale of P(s) over |x^T P'(s) x|); the margin may have lost "
+                "its relative accuracy and its sign")
+
+    def _position_vector(self, q):
+        phi = self.phi if self.phi is not None else np.zeros(self.N)
+        q = np.asarray(q, dtype=complex)
+        with np.errstate(divide='ignore'):
+            log_magnitude = -phi + np.log(np.abs(q))
+        phase = np.where(q != 0, q / np.where(q != 0, np.abs(q), 1.0), 0.0)
+        return _from_log(log_magnitude, phase)
+
+    # Certificate -----------------------------------------------------------------------
+    def _definite(self, matrix):
+        """True when the symmetric sparse `matrix` is proved positive definite."""
+        matrix = sp.csc_array(matrix)
+        scale = float(abs(matrix).sum(axis=1).max()) + 1e-300
+        eps = np.finfo(float).eps
+        eta = 1e3 * eps * scale
+        for _ in range(2):
+            shifted = sp.csc_array(matrix - eta * sp.identity(self.N, format='csc'))
+            try:
+                lu = _splu(shifted, True)
+            except RuntimeError:
+                return False
+            if not np.array_equal(lu.perm_r, lu.perm_c):
+                return False
+            # The backward error of L D L^T: eps times the longest column of L times the
+            # matrix's scale (times a safety factor of 8).
+            needed = 8 * eps * float(np.max(np.diff(sp.csc_array(lu.L).indptr))) * scale
+            if needed <= eta:
+                return bool(np.all(lu.U.diagonal() > 0))
+            eta = needed
+        return False
+
+    def _hurwitz(self, c):
+        """Is every eigenvalue proved to have ``Re s < c`` (the comment above)?"""
+        if not self.symmetric:
+            return False
+        tau = self.tau
+        if tau is not None and not np.all(1 + 3 * c * tau > 0):
+            return False
+        P, dP = self._matrix(c), self._matrix(c, 1)
+        if tau is None:
+            return self._definite(dP) and self._definite(P)
+        for t in sorted({float(tau.min()), float(tau.max())}):
+            if not self._definite((1 + 3 * c * t) * dP - t * P):
+                return False
+        return self._definite(dP) and self._definite(P)
+
+    def _inertia_count(self, c):
+        """Eigenvalues right of the real cut `c` (no lag, ``D + 2 c I`` definite), or None."""
+        if not self.symmetric or self.tau is not None or not self._definite(self._matrix(c, 1)):
+            return None
+        try:
+            lu = _splu(self._matrix(c), True)
+        except RuntimeError:
+            return None
+        pivots = lu.U.diagonal()
+        scale = self._scale(c)
+        if not np.array_equal(lu.perm_r, lu.perm_c) \
+                or np.min(np.abs(pivots)) < 1e3 * np.finfo(float).eps * scale:
+            return None
+        return int(np.sum(pivots < 0))
+
+    def _certify(self, values, k, errors):
+        first = values[0]
+        size = max(abs(first), 1e-300)
+        # The cut must clear the factorisations' rounding: P(c) grows like (c - s) P'(s).
+        floor = 4e3 * float(errors[0]) if np.isfinite(errors[0]) else math.inf
+        offset = max(self.tol * max(abs(first.real), 1e-300), floor, 1e-15 * size)
+        if not math.isfinite(offset):
+            self.uncertified = ("the sparse margin could not be certified: the rightmost "
+                                "eigenvalue found is ill-conditioned (x^T P'(s) x = 0)")
+            return
+        if k > 1:
+            kth, rest = values[k - 1].real, values.real[k:]
+            below = rest[rest < kth - _separable.TIE_RTOL * size]
+            if below.size == 0:
+                self.uncertified = (
+                    f"the {k} rightmost eigenvalues could not be certified complete: the "
+                    "sparse search found no eigenvalue left of the k-th to place a cut")
+                return
+            cut = 0.5 * (kth + float(below.max()))
+            count = self._inertia_count(cut)
+            found = int(np.sum(values.real > cut))
+            if count is None:
+                self.uncertified = (
+                    f"the {k} rightmost eigenvalues could not be certified complete: an "
+                    "inertia count of P(c) needs symmetric (or symmetrisable) gains, no lag "
+                    "and only real eigenvalues right of the cut; the margin itself is "
+                    + ("proved" if self._hurwitz(first.real + offset) else "not proved"))
+            elif count != found:
+                raise MarginNoConvergence(
+                    f"an inertia count finds {count} eigenvalues right of Re s = {cut:.6g}, the "
+                    f"sparse search found {found} (N={self.N})", values)
+            return
+        if self._hurwitz(first.real + offset):
+            self.lower_bound = -(first.real + offset)
+            return
+        self._margin_failed = True
+        self.uncertified = ("the sparse margin could not be certified: "
+                            + self._bound_note(first.real + offset))
+
+    def _bound_note(self, low):
+        if not self.symmetric:
+            return ("the numerical-range certificate needs gains that one diagonal similarity "
+                    "makes symmetric for both L_p and L_v; no lower bound on the margin was "
+                    "proved (an eigenvalue right of the one found may have been missed)")
+        high = max(0.0, low) + 1e-300
+        if not self._hurwitz(high):
+            return ("no cut Re s = c with c <= 0 passes the numerical-range test, so no lower "
+                    "bound on the margin was proved (an eigenvalue right of the one found may "
+                    "have been missed)")
+        for _ in range(_PENCIL_BOUND_STEPS):
+            middle = 0.5 * (low + high)
+            if self._hurwitz(middle):
+                high = middle
+            else:
+                low = middle
+        self.lower_bound = -high
+        return (f"the numerical-range test proves every eigenvalue has Re s < {high:.6g}, a "
+                f"margin of at least {-high:.6g}; the value returned is the rightmost "
+                "eigenvalue found (the rightmost one is non-real with x^* D x above the least "
+                "value of D's numerical range, or another lies right of it)")
+
+
+def _symmetrized(M):
+    """``S M S^-1`` for the diagonal ``S`` that symmetrises `M`, entrywise: ``-sqrt(m_ij m_ji)``
+    off the diagonal (no overflow of ``S`` on long mistuned lattices)."""
+    off = M - sp.diags_array(M.diagonal())
+    root = sp.csr_array(abs(off).multiply(sp.csr_array(abs(off).T))).sqrt()
+    return sp.csr_array(sp.diags_array(M.diagonal()) - root)
+
+
+def _same_potential(M, phi):
+    """Does ``exp(phi)`` symmetrise `M` too (``phi_i - phi_j = log(m_ji / m_ij) / 2``)?"""
+    coo = sp.coo_array(M)
+    off = coo.row != coo.col
+    rows, cols, vals = coo.row[off], coo.col[off], -coo.data[off]
+    if rows.size == 0:
+        return True
+    if np.any(vals <= 0):
+        return False
+    W = sp.csr_array((vals, (rows, cols)), shape=M.shape)
+    W.sum_duplicates()
+    transposed = sp.csr_array(W.T)
+    W.sort_indices()
+    transposed.sort_indices()
+    if not (np.array_equal(W.indptr, transposed.indptr)
+            and np.array_equal(W.indices, transposed.indices)):
+        return False
+    r = np.repeat(np.arange(M.shape[0]), np.diff(W.indptr))
+    c = W.indices
+    wanted = 0.5 * (np.log(transposed.data) - np.log(W.data))
+    have = phi[r] - phi[c]
+    return bool(np.all(np.abs(wanted - have) <= 1e-10 * (1 + np.abs(have))))
+
+
+def _similar_state_matrix(A, phi, degree):
+    """``blockdiag(S, .., S) A blockdiag(S, .., S)^-1`` with ``S = exp(phi)`` (small A only)."""
+    s = np.tile(np.exp(phi - phi.max()), degree)
+    return (A * s[:, None]) / s[None, :]

@@ -330,6 +330,8 @@ def _choose_model(target, method, requested):
             return 'dense'
         if not delay and target.states <= _limits.DENSE_MAX_STATES:
             return 'dense'
+        if not delay:
+            return 'sparse'
     elif method == 'structured':
         if modal is not None:
             return method
@@ -338,10 +340,16 @@ def _choose_model(target, method, requested):
             "damping and lag, velocity gains proportional to the position gains); got "
             f"{f!r}; use method='dense'")
     elif method == 'sparse':
+        if not delay:
+            if f.is_directed:
+                raise MethodNotApplicableError(
+                    "method='sparse' of the follow-up models needs positive gains on every "
+                    "edge (a one-directional lattice is not diagonalizable); got "
+                    f"{f!r}; use method='structured' (separable lattices) or 'dense'")
+            return method
         raise MethodNotApplicableError(
-            "method='sparse' handles the paper's model only (absolute damping, no lag, no "
-            f"delay); got {f!r}; use method='structured' where the modes decouple or "
-            "method='dense'")
+            "method='sparse' handles the follow-up models without delay only; got "
+            f"{f!r}; use method='structured' where the modes decouple or method='dense'")
     elif method == 'dense':
         if delay and small_delay:
             return method
@@ -359,7 +367,7 @@ def _choose_model(target, method, requested):
         f"{_limits.DENSE_MAX_STATES} states, or modes that decouple; got {f!r}")
 
 
-def _model_compute(target, method, k, want_vector, tol):
+def _model_compute(target, method, k, want_vector, tol, rng=None):
     """``(values, vector, method, certified)`` for the follow-up models (module docstring)."""
     from . import _dynamics, _modelroots
     f = target.formation
@@ -385,6 +393,16 @@ def _model_compute(target, method, k, want_vector, tol):
                 f"k={k}: with a delay the rightmost roots are computed for the rightmost "
                 f"cluster only, {values.size} here; ask for k <= {values.size}")
         values, vector = values[:k], None
+    elif method == 'sparse':
+        from ._eigensearch import _PencilSolver
+        solver = _PencilSolver(f, rng, tol=tol)
+        values, vector = solver.solve(k, want_vector)
+        if vector is not None:
+            vector = _on_lattice(f, vector)
+        for message in (solver.uncertified, solver.inaccurate):
+            if message is not None:
+                warnings.warn(message, UserWarning, stacklevel=3)
+        return values, vector, method, solver.uncertified is None
     else:
         values, vector = _dense(target, k, want_vector)
         error = _dense_relative_error(target, values)
@@ -556,7 +574,7 @@ def stability_margin(sys, method='auto', *, tol=1e-10, rng=None, mode_shape=Fals
         return StabilityMargin(0.0, 0j, method, shape)
     if new_model:
         values, vector, method, certified = _model_compute(target, method, 1,
-                                                           bool(mode_shape), tol)
+                                                           bool(mode_shape), tol, rng)
     else:
         values, vector, method, certified = _compute(target, method, 1, bool(mode_shape),
                                                      auto=requested == 'auto', rng=rng,
@@ -637,7 +655,7 @@ def least_stable_eigenvalues(sys, k, method='auto', *, tol=1e-10, rng=None, **kw
     if target.formation is not None and not target.formation.is_grounded:
         _warn_ungrounded()
     if new_model:
-        return _model_compute(target, method, k, False, tol)[0]
+        return _model_compute(target, method, k, False, tol, rng)[0]
     values, _, _, _ = _compute(target, method, k, False, auto=requested == 'auto', rng=rng,
                                tol=tol)
     return values

@@ -340,8 +340,10 @@ def test_critical_size_both_sides(dim):
 
 # -- refusals --------------------------------------------------------------------------------
 def test_refusals():
-    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='relative', lag=0.1)
-    with pytest.raises(MethodNotApplicableError, match="method='sparse' handles the paper"):
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='relative', lag=0.1,
+                             delay=0.1)
+    with pytest.raises(MethodNotApplicableError, match="method='sparse' handles the follow-up "
+                                                       "models without delay only"):
         lc.stability_margin(f, method='sparse')
     g = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='relative', eps_v=0.2)
     with pytest.raises(MethodNotApplicableError, match='modes that decouple'):
@@ -404,3 +406,116 @@ def test_sampled_delay_spectrum_against_every_mode():
     result = lc.stability_margin(f)
     assert result.certified
     assert result.margin == pytest.approx(-expected.real, rel=1e-8, abs=1e-12)
+
+
+# -- the sparse certified path of the follow-up models (no delay) --------------------------
+def random_symmetric_graph_formation(rng):
+    """A random connected graph with symmetric per-edge gains (positions, and velocities
+    unlike them), per-vehicle damping and lags: modes that do not decouple."""
+    import networkx as nx
+    n = int(rng.integers(12, 26))
+    G = nx.connected_watts_strogatz_graph(n, 4, 0.3, seed=int(rng.integers(1 << 30)))
+    graph = lc.InformationGraph(G, references=[0])
+    labels = graph.labels
+    edges = [(labels[i], labels[j]) for i, j in graph.edges()]
+    damping = (rng.uniform(0.0, 1.0, graph.num_nodes) if rng.random() < 0.7
+               else float(rng.uniform(0.1, 1.0)))
+    gains = lc.GraphGains(graph, {e: float(rng.uniform(0.05, 2.0)) for e in edges}, damping)
+    family = rng.choice(['mixed', 'relative', 'lag', 'mixed lag'])
+    kw = {}
+    if family != 'lag':
+        kw['velocity'] = 'relative' if family == 'relative' else 'mixed'
+        kw['velocity_gains'] = lc.GraphGains(
+            graph, {e: float(rng.uniform(0.01, 1.0)) for e in edges}, 1.0)
+    if 'lag' in family:
+        kw['lag'] = (rng.uniform(0.005, 0.2, graph.num_nodes) if rng.random() < 0.6
+                     else float(rng.uniform(0.01, 0.2)))
+    return lc.Formation(graph, gains, **kw)
+
+
+def test_sparse_random_models_against_assembled_eig():
+    rng = np.random.default_rng(1234)
+    certified = 0
+    for _ in range(200):
+        f = random_symmetric_graph_formation(rng)
+        assert _dynamics.modal_model(f) is None
+        with single_threaded_blas():
+            values = np.linalg.eigvals(assembled_A(f))
+        expected = rightmost(values)
+        scale = np.abs(values).max()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter('always')
+            result = lc.stability_margin(f, method='sparse')
+        assert result.method == 'sparse'
+        assert abs(result.margin + expected.real) <= 1e-9 * scale
+        messages = [str(w.message) for w in caught]
+        if result.certified:
+            certified += 1
+            assert not any('could not be certified' in m for m in messages)
+        else:
+            # Never silently: the warning says so, and any bound it proves holds.
+            assert any('could not be certified' in m for m in messages)
+            bound = [m for m in messages if 'a margin of at least' in m]
+            if bound:
+                proved = float(bound[0].split('a margin of at least ')[1].split(';')[0])
+                assert proved <= -expected.real + 1e-9 * scale
+    # The overdamped (real rightmost) cases are certified.
+    assert certified >= 20
+
+
+def overdamped_grid(shape, lag=None, seed=0):
+    """Per-vehicle damping (no decoupling) with symmetric relative velocity gains."""
+    lattice = lc.Lattice(shape)
+    damping = np.random.default_rng(seed).uniform(0.4, 0.6, shape)
+    return lc.Formation(lattice, lc.Gains(lattice, 0.01, 0.01, damping), velocity='mixed',
+                        velocity_gains=lc.symmetric_gains(lattice, 0.05, 0.05), lag=lag)
+
+
+def test_sparse_against_dense_eig_2000_states():
+    f = overdamped_grid((40, 25))
+    result = lc.stability_margin(f, method='sparse')
+    assert result.certified and f.N == 975
+    values = np.linalg.eigvals(assembled_A(f))
+    order = np.argsort(-values.real)
+    assert result.margin == pytest.approx(-values[order[0]].real, rel=1e-9)
+    four = lc.least_stable_eigenvalues(f, 4, method='sparse')
+    assert np.allclose(four, values[order[:4]], rtol=1e-8)
+
+
+@pytest.mark.parametrize('lag', [None, 0.1])
+def test_sparse_against_structured_where_modes_decouple(lag):
+    # 12 000 / 18 000 states; uniform damping and velocity gains proportional to the
+    # position gains, so the structured path applies and is independent of the sparse one.
+    f = lc.lattice_formation((101, 60), k0=0.01, b0=0.5, velocity='mixed', bv0=0.02,
+                             lag=lag)
+    assert _dynamics.modal_model(f) is not None
+    sparse = lc.stability_margin(f, method='sparse')
+    structured = lc.stability_margin(f, method='structured')
+    assert sparse.certified
+    assert sparse.margin == pytest.approx(structured.margin, rel=1e-10)
+    if lag is None:
+        k = lc.least_stable_eigenvalues(f, 3, method='sparse')
+        assert np.allclose(k, lc.least_stable_eigenvalues(f, 3, method='structured'),
+                           rtol=1e-9)
+
+
+def test_sparse_auto_above_dense_size_and_uncertified_warning(monkeypatch):
+    from lattice_control import _limits
+    f = overdamped_grid((12, 10), lag=0.05)
+    monkeypatch.setattr(_limits, 'DENSE_MAX_STATES', 100)
+    result = lc.stability_margin(f)
+    assert result.method == 'sparse' and result.certified
+    values = np.linalg.eigvals(assembled_A(f))
+    assert result.margin == pytest.approx(-values.real.max(), rel=1e-9)
+    # Velocity gains mistuned unlike the position gains: no symmetrising similarity.
+    g = lc.lattice_formation((12, 10), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, eps_v=0.1)
+    with pytest.warns(UserWarning, match='could not be certified: the numerical-range '
+                                         'certificate needs gains'):
+        uncertified = lc.stability_margin(g, method='sparse')
+    assert not uncertified.certified
+    values = np.linalg.eigvals(assembled_A(g))
+    assert uncertified.margin == pytest.approx(-values.real.max(), rel=1e-9)
+    directed = lc.lattice_formation((6, 5), k0=1.0, b0=0.5, eps=1.0, velocity='mixed',
+                                    bv0=0.3, lag=0.1)
+    with pytest.raises(MethodNotApplicableError, match='positive gains on every edge'):
+        lc.stability_margin(directed, method='sparse')
