@@ -416,9 +416,210 @@ def structured_rightmost(formation, model, k):
                                      samples=DELAY_SAMPLES, enumerate_max=DELAY_SAMPLES)
     roots, certified = certified_delay_roots(model, lam)
     roots = _separable.sort_rightmost(roots)
+    found = spectrum_delay_roots(model, operators, roots, k) if roots.size else None
+    if found is not None:
+        values, lam_first = found
+        return values[:k], lam_first, True
     if k > roots.size:
         raise ValueError(
-            f"k={k}: with a delay the rightmost roots are computed for the rightmost mode "
-            f"only, {roots.size} here (its real root or conjugate pair); ask for "
-            f"k <= {roots.size} (or stability_margin)")
-    return roots[:k], float(lam), certified
+            f"k={k}: the {k} rightmost roots of this delayed formation could not be "
+            f"certified over its whole spectrum; the rightmost mode gives {roots.size} (its "
+            f"real root or conjugate pair); ask for k <= {roots.size} (or stability_margin)")
+    return roots[:k], float(lam), False
+
+
+# -- delayed modes over the whole spectrum: one contour for every lambda ----------------------
+#
+# A structured mode is affine in lambda: chi(s, lambda) = A(s) + lambda B(s) with
+# A(s) = chi(s, 0) and B(s) = e^{-s h} (1 + beta s) (both delay targets).  On a rectangle
+# Omega = [x0, R] x [-R, R] that holds every root with Re s > x0 of every mode of the spectrum
+# (R = root_bound with the spectrum's largest lambda and |beta lambda + c|: the bound grows
+# with both), the argument principle gives the number of roots of mode lambda in Omega as
+#
+#     n(lambda) = W(lambda) + Z_B,   W(lambda) = winding number of Gamma = Lambda(dOmega)
+#                                                about the point lambda,
+#
+# with Lambda(s) = -A(s) / B(s) (chi = B (lambda - Lambda)) and Z_B the zeros of B in Omega
+# (s = -1/beta when x0 < -1/beta; the pole of Lambda there cancels).  Gamma does not depend on
+# lambda: one sampled contour gives n(lambda) for every real lambda at once, a step function
+# that changes only where Gamma crosses the real axis.  So the modes with a root right of x0
+# are the eigenvalues of L_p in the intervals where n > 0; they are enumerated (the Kronecker
+# sums in each interval), each mode's roots there are computed (collocation and Newton) and
+# checked against n(lambda).  This certifies the rightmost roots over every mode, the
+# sampled ones and all the others, and gives the k rightmost over all modes.
+#
+# The contour is sampled adaptively: a step is accepted when Lambda moves by less than half
+# its distance from the spectrum's interval [lo, hi] at both ends (the curve in between, held
+# to that disc, cannot reach the interval: its crossings of the real axis there all lie on
+# one side of every lambda of the spectrum, and only their directions count), or, when Im
+# Lambda changes sign, when it is short enough to place the crossing to 1e-12 of the
+# spectrum's scale.  The one assumption is that the curve does not leave that disc between
+# two samples (Lambda is analytic and sampled finely against its own variation).
+#: Most contour evaluations of the whole-spectrum certificate.
+CONTOUR_MAX_POINTS = 400_000
+#: Most modes enumerated inside the intervals where some root lies right of the cut.
+CONTOUR_MAX_MODES = 4096
+
+
+def _contour_crossings(model, x0, radius, lo, hi):
+    """``[(x, direction)]``: where ``Lambda(dOmega)`` crosses the real axis, or None."""
+    h = model.delay
+
+    def Lam(z):
+        z = np.asarray(z, dtype=complex)
+        with np.errstate(all='ignore'):
+            return -model.value(z, 0.0) / (np.exp(-z * h) * (1.0 + model.beta * z))
+
+    def distance(z):
+        return math.hypot(max(lo - z.real, 0.0, z.real - hi), z.imag)
+
+    # The real points of the contour are corners too: Lambda is real there exactly, where
+    # sampled imaginary parts would be rounding noise.
+    corners = [complex(x0, -radius), complex(radius, -radius), complex(radius, 0.0),
+               complex(radius, radius), complex(x0, radius), complex(x0, 0.0)]
+    scale = max(abs(hi), abs(lo), 1e-300)
+    crossings = []
+    evaluations = 0
+    for a, b in zip(corners, corners[1:] + corners[:1]):
+        t = np.linspace(0.0, 1.0, 513)
+        values = Lam(a + (b - a) * t)
+        values = np.where((a + (b - a) * t).imag == 0, values.real + 0j, values)
+        evaluations += t.size
+        stack = [(t[j], t[j + 1], values[j], values[j + 1]) for j in range(t.size - 2, -1, -1)]
+        while stack:
+            ta, tb, fa, fb = stack.pop()
+            if not (np.isfinite(fa) and np.isfinite(fb)):
+                return None
+            step = abs(fb - fa)
+            ia, ib = fa.imag, fb.imag
+            far = step <= 0.5 * min(distance(fa), distance(fb))
+            if (ia > 0) != (ib > 0):
+                if far or step <= 1e-12 * scale:
+                    # Far from [lo, hi] only the side of the crossing matters.
+                    x = fa.real if far else \
+                        fa.real - ia * (fb.real - fa.real) / (ib - ia)
+                    crossings.append((x, 1 if ib > ia else -1))
+                    continue
+            elif far or step <= 1e-12 * scale:
+                continue
+            if tb - ta < 1e-15 or evaluations > CONTOUR_MAX_POINTS:
+                return None
+            tm = 0.5 * (ta + tb)
+            fm = complex(Lam(a + (b - a) * tm))
+            evaluations += 1
+            stack.append((tm, tb, fm, fb))
+            stack.append((ta, tm, fa, fm))
+    return crossings
+
+
+def _count_function(crossings, zeros_b):
+    """``n(lambda)`` from the crossings (vectorized over `lambda`)."""
+    xs = np.array([x for x, _ in crossings], dtype=float)
+    ds = np.array([d for _, d in crossings], dtype=float)
+    order = np.argsort(xs)
+    xs, ds = xs[order], ds[order]
+    # W(lambda) = the directions of the crossings right of lambda (counterclockwise: +1
+    # where Gamma crosses upward).
+    suffix = np.concatenate([np.cumsum(ds[::-1])[::-1], [0.0]])
+
+    def count(lam):
+        index = np.searchsorted(xs, np.asarray(lam, dtype=float), side='right')
+        return np.rint(suffix[index]).astype(int) + zeros_b
+    return count, xs
+
+
+def sums_between(per_axis, low, high, limit):
+    """The Kronecker sums of the ascending arrays `per_axis` in ``[low, high]``, sorted, or
+    None when there are more than `limit`."""
+    per_axis = [np.asarray(v, dtype=float) for v in per_axis]
+    D = len(per_axis)
+    rest_min = np.concatenate([np.cumsum([v[0] for v in per_axis][::-1])[::-1], [0.0]])
+    rest_max = np.concatenate([np.cumsum([v[-1] for v in per_axis][::-1])[::-1], [0.0]])
+    found = []
+
+    def walk(d, partial):
+        values = per_axis[d]
+        a = np.searchsorted(values, low - partial - rest_max[d + 1], side='left')
+        b = np.searchsorted(values, high - partial - rest_min[d + 1], side='right')
+        if d == D - 1:
+            found.extend((partial + values[a:b]).tolist())
+            return len(found) <= limit
+        for x in values[a:b]:
+            if not walk(d + 1, partial + x):
+                return False
+        return True
+    if not walk(0, 0.0):
+        return None
+    return np.sort(np.array(found))
+
+
+def spectrum_delay_roots(model, operators, first, k):
+    """``(values, lam)``: the `k` rightmost roots over every mode of a structured delayed
+    formation (at least the first cluster), certified by the contour above, and the
+    eigenvalue of the first; None when the certificate fails.  `first` are the certified
+    rightmost roots of the sampled search's mode."""
+    from . import _modal, _separable
+    low, high = _modal.spectrum_bounds(operators)
+    kappa = max(abs(model.beta * low + model.c), abs(model.beta * high + model.c))
+    spectra = None
+    rightmost = float(first[0].real)
+    spread = max(abs(rightmost), 1e-3 * float(np.max(np.abs(first))), 1e-9)
+    width = 1e-3 * spread
+    for _ in range(12):
+        x0 = rightmost - width
+        R = root_bound(x0, model.tau, model.b, kappa, high, model.delay, model.delay_on)
+        if not np.isfinite(R):
+            return None
+        radius = max(R, abs(x0)) + 1.0
+        zeros_b = int(model.beta > 0 and x0 < -1.0 / model.beta < radius)
+        if zeros_b and abs(x0 + 1.0 / model.beta) < 1e-9 * radius:
+            x0 -= 1e-6 * radius
+        crossings = _contour_crossings(model, x0, radius, low, high)
+        if crossings is None:
+            width *= 1.7        # another cut (the curve may touch the axis at this one)
+            continue
+        count, xs = _count_function(crossings, zeros_b)
+        # The intervals of lambda in [low, high] where n(lambda) > 0.
+        edges = np.unique(np.concatenate([[low], xs[(xs > low) & (xs < high)], [high]]))
+        if edges.size == 1:
+            edges = np.array([low, high])     # one mode
+        middles = 0.5 * (edges[:-1] + edges[1:])
+        positive = count(middles) > 0
+        if spectra is None:
+            spectra = [_modal.axis_spectrum(op) for op in operators]
+        modes = []
+        # Padded: a Kronecker sum may round to just outside [low, high] or a crossing.
+        pad = 1e-12 * max(abs(high), 1e-300)
+        for j in np.flatnonzero(positive):
+            inside = sums_between(spectra, edges[j] - pad, edges[j + 1] + pad,
+                                  CONTOUR_MAX_MODES)
+            if inside is None:
+                return None
+            modes.append(inside)
+        lam = np.unique(np.concatenate(modes)) if modes else np.empty(0)
+        if lam.size > CONTOUR_MAX_MODES:
+            return None
+        values, owners = [], []
+        for x in lam:
+            for M in (COLLOCATION_POINTS, 2 * COLLOCATION_POINTS, COLLOCATION_MAX):
+                s = delay_candidates(model, np.array(x), M)
+                s = distinct_roots(s[_is_root(model, s, x)])
+                s = s[s.real > x0]
+                if s.size == int(count(x)):
+                    break
+            else:
+                # The collocation misses a root that the contour counts, or the mode sits
+                # on a crossing (its count is ambiguous): another cut.
+                values = None
+                break
+            values.append(s)
+            owners.append(np.full(s.size, x))
+        if values is None:
+            width *= 1.7
+            continue
+        if values and sum(v.size for v in values) >= k:
+            values, owners = np.concatenate(values), np.concatenate(owners)
+            order = _separable.rightmost_order(values)
+            return values[order], float(owners[order[0]])
+        width *= 4
+    return None

@@ -121,17 +121,36 @@ margin is ``-Re`` of its rightmost root (:mod:`lattice_control._modelroots`):
   (relatively accurate, checked against mpmath).  ``k > 1`` rightmost roots come from every
   mode up to ``ENUMERATE_MAX`` modes (2e6), beyond only from the rightmost mode.  With a delay
   the roots of each mode are the eigenvalues of a Chebyshev collocation of its delay
-  equation, refined by Newton; the rightmost mode's are then counted by the argument
-  principle on a rectangle that provably holds every root right of a cut below them
-  (``certified=False`` and a warning where the count disagrees); ``k`` is at most that mode's
-  rightmost cluster.  ``mode_shape`` is exact (and given) only without delay where the
-  rightmost mode is that of ``lambda_min``.
+  equation, refined by Newton; they are certified over **every** mode of the spectrum (the
+  sampled ones and all others) by one argument-principle contour: ``chi`` is affine in
+  ``lambda``, so the number of roots of mode ``lambda`` right of a cut is the winding number
+  of one curve about the point ``lambda`` (:func:`lattice_control._modelroots.spectrum_delay_roots`),
+  which gives the intervals of ``lambda`` with a root right of the cut; the eigenvalues in
+  them are enumerated and their roots counted.  The ``k`` rightmost roots over all modes
+  come from the same intervals (``certified=False`` and a warning, and ``k`` at most the
+  rightmost mode's cluster, where the contour fails).  ``mode_shape`` is exact (and given)
+  only without delay where the rightmost mode is that of ``lambda_min``.
 * ``"dense"``: ``eig`` of the state matrix (``[p; v]`` or ``[p; v; a]``) with the error
   estimate of the dense method above, up to ``DENSE_MAX_STATES``; with a delay, the same three
   steps on the N-vehicle delay equation and ``det M(s)``, up to ``DELAY_DENSE_MAX_VEHICLES``
   vehicles (``k`` at most the rightmost cluster, no ``mode_shape``).
-* ``"sparse"`` is refused (its certificates assume the paper's ``A``); ``"auto"`` picks
-  ``"structured"``, else ``"dense"`` within its sizes, else refuses with what to use.
+* ``"sparse"`` (no delay, any size a sparse LU of ``P(s)`` allows): shift-invert Arnoldi on
+  the matrix polynomial ``P(s) = s^3 T + s^2 I + s D + K`` (``K = L_p``, ``D = L_v +
+  diag(b)``, ``T = diag(tau)``) through sparse LUs of ``P(sigma)``, each value polished by
+  the Rayleigh quotient of ``P``, and certified by the numerical range
+  (:class:`lattice_control._eigensearch._PencilSolver`): for a unit null vector ``x`` of
+  ``P(s)``, ``x^* P(s) x`` is a real quadratic or cubic in ``s - c`` whose coefficients are
+  the quadratic forms of ``P(c)``, ``P'(c)``, ...; when these matrices pass the Hurwitz
+  conditions (each a positive definiteness proved by an ``L D L^T`` inertia), every
+  eigenvalue has ``Re s < c``.  Symmetric (or simultaneously symmetrisable) gains: a cut just
+  right of a real rightmost eigenvalue passes, so overdamped formations (the large-N regime
+  with absolute damping) are certified, and ``k > 1`` by an inertia count; a non-real
+  rightmost eigenvalue is certified only to the bound ``lambda_min(D) / 2``, which is then
+  reported with ``certified=False`` and a warning; gains without a symmetrising similarity
+  (velocity gains mistuned unlike the position gains) get the value with ``certified=False``
+  and a warning.  Directed lattices and delays are refused.
+* ``"auto"`` picks ``"structured"``, else ``"dense"`` within its sizes, else ``"sparse"``
+  without delay, else refuses with what to use.
 
 The delay margin (the largest delay that keeps the formation stable) is
 :func:`lattice_control.delay_margin`.
@@ -416,9 +435,9 @@ def _model_compute(target, method, k, want_vector, tol, rng=None):
     if not certified:
         warnings.warn(
             "the argument-principle count could not confirm that no characteristic root of "
-            "the delay equation lies right of the one found (collocation with up to "
-            f"{_modelroots.COLLOCATION_MAX} points); the margin is an upper bound",
-            UserWarning, stacklevel=3)
+            "the delay equation lies right of the one found (over every mode of the "
+            f"spectrum, collocation with up to {_modelroots.COLLOCATION_MAX} points); the "
+            "margin is an upper bound", UserWarning, stacklevel=3)
     return values, vector, method, certified
 
 

@@ -357,8 +357,6 @@ def test_refusals():
     d = lc.lattice_formation(5, k0=1.0, b0=0.5, delay=0.1)
     with pytest.raises(ValueError, match='mode_shape=True'):
         lc.stability_margin(d, mode_shape=True)
-    with pytest.raises(ValueError, match='k=3: with a delay'):
-        lc.least_stable_eigenvalues(d, 3)
     huge = lc.lattice_formation((3000, 3000), k0=1.0, b0=0.5, velocity='relative')
     with pytest.raises(ValueError, match='are not computed exactly'):
         lc.least_stable_eigenvalues(huge, 5)
@@ -519,3 +517,64 @@ def test_sparse_auto_above_dense_size_and_uncertified_warning(monkeypatch):
                                     bv0=0.3, lag=0.1)
     with pytest.raises(MethodNotApplicableError, match='positive gains on every edge'):
         lc.stability_margin(directed, method='sparse')
+
+
+# -- delays: the rightmost roots over every mode -------------------------------------------
+def every_mode_roots(lams, b, beta, c, tau, on, h, top=4, M=24):
+    """The `top` rightmost roots of every mode (the test's own collocation, Newton-refined on
+    the scalar quasi-polynomial), merged."""
+    found = []
+    with single_threaded_blas():
+        for lam in lams:
+            A0, A1 = mode_blocks(lam, b, beta * lam + c, tau, on)
+            n = A0.shape[0]
+            G = np.kron(cheb(M) * 2 / h, np.eye(n))
+            G[:n, :] = 0
+            G[:n, :n] = A0
+            G[:n, -n:] = A1
+            values = np.linalg.eigvals(G)
+            kept = []
+            for s in values[np.argsort(-values.real)][:3 * top]:
+                for _ in range(8):
+                    Ms = s * np.eye(n) - A0 - A1 * np.exp(-s * h)
+                    dM = np.eye(n) + h * A1 * np.exp(-s * h)
+                    try:
+                        step = 1 / np.trace(np.linalg.solve(Ms, dM))
+                    except np.linalg.LinAlgError:
+                        break
+                    s = s - step
+                    if abs(step) < 1e-15 * abs(s):
+                        break
+                Ms = s * np.eye(n) - A0 - A1 * np.exp(-s * h)
+                size = abs(s) + np.abs(A0).max() + np.abs(A1).max() * abs(np.exp(-s * h))
+                # A root (not a spurious eigenvalue of the discretisation), found once.
+                if np.linalg.svd(Ms, compute_uv=False)[-1] <= 1e-9 * size \
+                        and all(abs(s - t) > 1e-8 * abs(s) for t in kept):
+                    kept.append(s)
+            found += kept[:top]
+    found = np.array(found)
+    return found[np.argsort(-found.real, kind='stable')]
+
+
+@pytest.mark.parametrize('case', [
+    dict(shape=(40, 30), k0=1.0, b0=0.6, velocity='relative', delay=0.25, delay_on='feedback'),
+    dict(shape=(60, 25), k0=1.0, b0=0.5, velocity='mixed', bv0=0.2, delay=0.1),
+    dict(shape=(9,), k0=1.0, b0=0.5, lag=0.1, delay=0.1),
+])
+def test_delay_k_rightmost_over_every_mode(case):
+    case = dict(case)
+    shape = case.pop('shape')
+    f = lc.lattice_formation(shape, **case)
+    model = _dynamics.modal_model(f)
+    if len(shape) == 2:
+        lams = _closed_form_spectrum(shape[0] - 1, shape[1], case['k0'])
+    else:
+        lams = np.linalg.eigvalsh(f.laplacian.toarray())
+    expected = every_mode_roots(lams, model.b, model.beta, model.c, model.tau, f.delay_on,
+                                f.delay)
+    assert lc.stability_margin(f).certified
+    ours = lc.least_stable_eigenvalues(f, 6)
+    # Real parts in order, and each value among the expected ones.
+    assert np.allclose(ours.real, expected.real[:6], rtol=1e-8, atol=1e-12)
+    for s in ours:
+        assert np.min(np.abs(expected[:12] - s)) <= 1e-8 * abs(s)
