@@ -387,8 +387,9 @@ def structured_rightmost(formation, model, k):
     eigenvalue ``lam`` of ``L_p`` of the first, and whether the delayed count succeeded.
 
     Without delay and with at most :data:`_modal.ENUMERATE_MAX` modes every root is
-    computed; beyond, only ``k = 1`` (or the pair of the rightmost mode) is exact.  With a
-    delay, ``k`` is at most the roots of the rightmost mode's cluster.
+    computed; beyond, and with a delay, the `k` rightmost over every mode come from the
+    contour of :func:`spectrum_delay_roots` (where it fails, ``k`` is at most the rightmost
+    mode's cluster, uncertified with a delay).
     """
     from . import _modal, _separable
     operators = formation.axis_operators()
@@ -406,6 +407,9 @@ def structured_rightmost(formation, model, k):
                                          enumerate_max=_modal.SAMPLES)
         roots = _separable.sort_rightmost(polynomial_roots(model, np.array(lam)))
         cluster = roots[np.abs(roots.real - roots[0].real) <= 1e-12 * np.abs(roots).max()]
+        found = spectrum_delay_roots(model, operators, roots, k) if k > cluster.size else None
+        if found is not None:
+            return found[0][:k], found[1], True
         if k > cluster.size:
             raise ValueError(
                 f"k={k} rightmost roots of a structured formation with {total} modes (more "
@@ -466,15 +470,15 @@ def _contour_crossings(model, x0, radius, lo, hi):
     h = model.delay
 
     def Lam(z):
-        z = np.asarray(z, dtype=complex)
         with np.errstate(all='ignore'):
-            return -model.value(z, 0.0) / (np.exp(-z * h) * (1.0 + model.beta * z))
+            value = -model.value(z, 0.0) / (np.exp(-z * h) * (1.0 + model.beta * z))
+        # Lambda is real on the real axis exactly (sampled imaginary parts would be noise).
+        return np.where(z.imag == 0, value.real + 0j, value)
 
     def distance(z):
-        return math.hypot(max(lo - z.real, 0.0, z.real - hi), z.imag)
+        return np.hypot(np.maximum(np.maximum(lo - z.real, z.real - hi), 0.0), z.imag)
 
-    # The real points of the contour are corners too: Lambda is real there exactly, where
-    # sampled imaginary parts would be rounding noise.
+    # The real points of the contour are corners, so that they are sampled exactly.
     corners = [complex(x0, -radius), complex(radius, -radius), complex(radius, 0.0),
                complex(radius, radius), complex(x0, radius), complex(x0, 0.0)]
     scale = max(abs(hi), abs(lo), 1e-300)
@@ -482,33 +486,35 @@ def _contour_crossings(model, x0, radius, lo, hi):
     evaluations = 0
     for a, b in zip(corners, corners[1:] + corners[:1]):
         t = np.linspace(0.0, 1.0, 513)
-        values = Lam(a + (b - a) * t)
-        values = np.where((a + (b - a) * t).imag == 0, values.real + 0j, values)
+        f = Lam(a + (b - a) * t)
         evaluations += t.size
-        stack = [(t[j], t[j + 1], values[j], values[j + 1]) for j in range(t.size - 2, -1, -1)]
-        while stack:
-            ta, tb, fa, fb = stack.pop()
-            if not (np.isfinite(fa) and np.isfinite(fb)):
+        ta, tb, fa, fb = t[:-1], t[1:], f[:-1], f[1:]
+        while ta.size:
+            if not (np.all(np.isfinite(fa)) and np.all(np.isfinite(fb))):
                 return None
-            step = abs(fb - fa)
-            ia, ib = fa.imag, fb.imag
-            far = step <= 0.5 * min(distance(fa), distance(fb))
-            if (ia > 0) != (ib > 0):
-                if far or step <= 1e-12 * scale:
-                    # Far from [lo, hi] only the side of the crossing matters.
-                    x = fa.real if far else \
-                        fa.real - ia * (fb.real - fa.real) / (ib - ia)
-                    crossings.append((x, 1 if ib > ia else -1))
-                    continue
-            elif far or step <= 1e-12 * scale:
-                continue
-            if tb - ta < 1e-15 or evaluations > CONTOUR_MAX_POINTS:
+            step = np.abs(fb - fa)
+            far = step <= 0.5 * np.minimum(distance(fa), distance(fb))
+            fine = step <= 1e-12 * scale
+            sign_change = (fa.imag > 0) != (fb.imag > 0)
+            done = far | fine
+            cross = done & sign_change
+            if cross.any():
+                ia, ib = fa.imag[cross], fb.imag[cross]
+                ra, rb = fa.real[cross], fb.real[cross]
+                with np.errstate(all='ignore'):
+                    placed = np.where(far[cross], ra, ra - ia * (rb - ra) / (ib - ia))
+                crossings.extend(zip(placed.tolist(), np.where(ib > ia, 1, -1).tolist()))
+            keep = ~done
+            ta, tb, fa, fb = ta[keep], tb[keep], fa[keep], fb[keep]
+            if not ta.size:
+                break
+            if np.any(tb - ta < 1e-15) or evaluations + ta.size > CONTOUR_MAX_POINTS:
                 return None
             tm = 0.5 * (ta + tb)
-            fm = complex(Lam(a + (b - a) * tm))
-            evaluations += 1
-            stack.append((tm, tb, fm, fb))
-            stack.append((ta, tm, fa, fm))
+            fm = Lam(a + (b - a) * tm)
+            evaluations += tm.size
+            ta, tb = np.concatenate([ta, tm]), np.concatenate([tm, tb])
+            fa, fb = np.concatenate([fa, fm]), np.concatenate([fm, fb])
     return crossings
 
 
@@ -602,8 +608,11 @@ def spectrum_delay_roots(model, operators, first, k):
         values, owners = [], []
         for x in lam:
             for M in (COLLOCATION_POINTS, 2 * COLLOCATION_POINTS, COLLOCATION_MAX):
-                s = delay_candidates(model, np.array(x), M)
-                s = distinct_roots(s[_is_root(model, s, x)])
+                if model.has_delay:
+                    s = delay_candidates(model, np.array(x), M)
+                    s = distinct_roots(s[_is_root(model, s, x)])
+                else:
+                    s = polynomial_roots(model, np.array(x))
                 s = s[s.real > x0]
                 if s.size == int(count(x)):
                     break

@@ -119,7 +119,8 @@ margin is ``-Re`` of its rightmost root (:mod:`lattice_control._modelroots`):
   the rightmost root of ``chi(s, lambda)`` maximised over the Kronecker spectrum
   (:func:`lattice_control._modal.spectrum_maximum`), each root Newton-polished on ``chi``
   (relatively accurate, checked against mpmath).  ``k > 1`` rightmost roots come from every
-  mode up to ``ENUMERATE_MAX`` modes (2e6), beyond only from the rightmost mode.  With a delay
+  mode up to ``ENUMERATE_MAX`` modes (2e6), beyond from the contour described next for the
+  delays (which applies without delay too).  With a delay
   the roots of each mode are the eigenvalues of a Chebyshev collocation of its delay
   equation, refined by Newton; they are certified over **every** mode of the spectrum (the
   sampled ones and all others) by one argument-principle contour: ``chi`` is affine in

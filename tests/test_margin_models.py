@@ -357,9 +357,6 @@ def test_refusals():
     d = lc.lattice_formation(5, k0=1.0, b0=0.5, delay=0.1)
     with pytest.raises(ValueError, match='mode_shape=True'):
         lc.stability_margin(d, mode_shape=True)
-    huge = lc.lattice_formation((3000, 3000), k0=1.0, b0=0.5, velocity='relative')
-    with pytest.raises(ValueError, match='are not computed exactly'):
-        lc.least_stable_eigenvalues(huge, 5)
 
 
 def test_mode_shape_where_exact():
@@ -578,3 +575,17 @@ def test_delay_k_rightmost_over_every_mode(case):
     assert np.allclose(ours.real, expected.real[:6], rtol=1e-8, atol=1e-12)
     for s in ours:
         assert np.min(np.abs(expected[:12] - s)) <= 1e-8 * abs(s)
+
+
+def test_k_rightmost_beyond_enumeration_closed_form():
+    # 9 million RPRV modes (beyond enumeration): the contour's k rightmost roots against the
+    # closed-form spectrum (Dirichlet-Neumann chain (+) free chain) and the quadratic formula.
+    huge = lc.lattice_formation((3000, 3000), k0=1.0, b0=0.5, velocity='relative')
+    lam = _closed_form_spectrum(2999, 3000, 1.0).reshape(2999, 3000)[:20, :20].ravel()
+    B = 0.5 * lam
+    roots = (-B + np.sqrt((B * B - 4 * lam).astype(complex))) / 2
+    roots = np.concatenate([roots, roots.conj()])
+    expected = roots[np.argsort(-roots.real, kind='stable')][:5]
+    ours = lc.least_stable_eigenvalues(huge, 5)
+    assert np.allclose(ours.real, expected.real, rtol=1e-9)
+    assert np.allclose(np.abs(ours.imag), np.abs(expected.imag), rtol=1e-9)
