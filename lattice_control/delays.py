@@ -282,7 +282,14 @@ def delay_margin(sys, method='auto', **kwargs):
         (:func:`lattice_control._dynamics.modal_model`), the per-mode closed form minimised
         over the spectrum (:func:`lattice_control._modal.spectrum_maximum`, exact up to 10^9
         vehicles).  ``'dense'``: dense eigenvalues of ``L_p`` (real) for a formation whose
-        modes decouple otherwise (absolute velocity feedback, uniform damping and lag).
+        modes decouple otherwise (absolute velocity feedback, uniform damping and lag); for
+        a formation whose modes do not decouple (velocity gains unlike the position gains,
+        per-vehicle damping or lag, general graphs), up to ``NORM_DENSE_VEHICLES`` (200)
+        vehicles, the crossing frequencies of the pencil ``P0(i omega) x = -z P1(i omega)
+        x`` with ``|z| = 1`` (``M(s) = P0(s) + e^{-s h} P1(s)``), found on a frequency scan
+        and refined by bisection (not certified: crossings closer than the scan step can be
+        missed; ``eigenvalue`` is then nan).  ``'auto'`` picks ``'structured'`` where it
+        applies, else ``'dense'``.
 
     Returns
     -------
@@ -291,8 +298,9 @@ def delay_margin(sys, method='auto', **kwargs):
     Raises
     ------
     MethodNotApplicableError
-        For a formation whose modes do not decouple (velocity gains not proportional to the
-        position gains, non-uniform damping or lag), or non-real eigenvalues of ``L_p``.
+        For ``method='structured'`` on a formation whose modes do not decouple (velocity
+        gains not proportional to the position gains, non-uniform damping or lag), for more
+        than ``NORM_DENSE_VEHICLES`` vehicles there, or non-real eigenvalues of ``L_p``.
 
     Examples
     --------
@@ -323,6 +331,8 @@ def delay_margin(sys, method='auto', **kwargs):
         structured = modal is not None
     if method == 'auto':
         method = 'structured' if structured else 'dense'
+    if modal is None and method == 'dense':
+        return _general_delay_margin(f)
     if modal is None or (method == 'structured' and not structured):
         raise MethodNotApplicableError(
             f"method={requested!r}: the delay margin is computed per mode, which needs modes "
@@ -350,6 +360,96 @@ def delay_margin(sys, method='auto', **kwargs):
         lam = float(spectrum[int(np.argmin(h_all))])
     h, omega = _mode_margins(np.array(lam), **params)
     return DelayMargin(float(h), float(omega), lam, method)
+
+
+# -- formations whose modes do not decouple ---------------------------------------------------
+#: Frequencies of the first scan of the general delay margin (refined at each crossing).
+GENERAL_SCAN_POINTS = 4096
+
+
+def _delay_parts(f):
+    """``(P0, P1)``: ``M(s) = P0(s) + e^{-s h} P1(s)`` (dense N x N callables of `s`)."""
+    N = f.N
+    Lp = f.laplacian.toarray()
+    Lv = np.zeros((N, N)) if f.velocity_laplacian is None else f.velocity_laplacian.toarray()
+    B = np.diag(np.asarray(f.damping, dtype=float))
+    tau = np.zeros(N) if f.lag_times is None else np.asarray(f.lag_times, dtype=float)
+
+    def P0(s):
+        inertia = np.diag(s * s * (1.0 + tau * s))
+        return inertia + s * B if f.delay_on == 'relative' else inertia + 0j
+
+    def P1(s):
+        return Lp + s * Lv if f.delay_on == 'relative' else Lp + s * (Lv + B)
+    return P0, P1, Lp, Lv, B
+
+
+def _general_delay_margin(f):
+    """The delay margin of a formation whose modes do not decouple (dense, small N).
+
+    A root crosses the imaginary axis at ``s = i omega`` for the delay ``h`` exactly when
+    ``z = e^{-i omega h}`` is an eigenvalue of the pencil ``P0(i omega) x = -z P1(i omega) x``
+    on the unit circle.  The frequencies where some ``|z|`` crosses 1 are found on a scan of
+    ``(0, omega_max]`` (beyond ``omega_max``, ``sigma_min(P0) >= omega^2 > ||P1(i omega)||``:
+    no crossing) and refined by bisection on the count of ``|z| < 1``; each gives the first
+    delay ``((-arg z) mod 2 pi) / omega``, and the margin is the least of them (the first
+    root to reach the axis as ``h`` grows comes from the left).  Not certified: two
+    crossings closer than the scan step may be missed.
+    """
+    from . import _modelnorms
+    from .exceptions import MethodNotApplicableError
+    if f.N > _limits.NORM_DENSE_VEHICLES:
+        raise MethodNotApplicableError(
+            f"the delay margin of a formation whose modes do not decouple scans the dense "
+            f"N x N pencil of M(i omega), up to NORM_DENSE_VEHICLES="
+            f"{_limits.NORM_DENSE_VEHICLES} vehicles; got N={f.N}")
+    undelayed = _without_delay(f)
+    verdict = _modelnorms.general_stability(undelayed)
+    if verdict is not None:
+        return DelayMargin(0.0, math.nan, math.nan, 'dense')
+    P0, P1, Lp, Lv, B = _delay_parts(f)
+    kp = float(np.linalg.norm(Lp, 2))
+    kv = float(np.linalg.norm(Lv + (B if f.delay_on == 'feedback' else 0), 2))
+    # omega^2 > kp + omega kv past the positive root: |P0 x| >= omega^2 |x| > |P1 x|.
+    omega_max = 1.01 * (kv + math.sqrt(kv * kv + 4 * kp)) / 2 + 1e-12
+    import scipy.linalg as la
+
+    def inside(omega):
+        z = la.eigvals(P0(1j * omega), -P1(1j * omega))
+        return z, int(np.sum(np.abs(z) < 1))
+
+    grid = np.unique(np.concatenate([
+        np.geomspace(omega_max * 1e-6, omega_max, GENERAL_SCAN_POINTS // 2),
+        np.linspace(0, omega_max, GENERAL_SCAN_POINTS // 2)[1:]]))
+    counts = np.array([inside(w)[1] for w in grid])
+    best = (math.inf, math.nan)
+    for j in np.flatnonzero(np.diff(counts) != 0):
+        low, high = grid[j], grid[j + 1]
+        c_low = counts[j]
+        for _ in range(60):
+            middle = 0.5 * (low + high)
+            if inside(middle)[1] == c_low:
+                low = middle
+            else:
+                high = middle
+        omega = 0.5 * (low + high)
+        z, _ = inside(omega)
+        z = z[np.argmin(np.abs(np.abs(z) - 1))]
+        h = float(np.mod(-np.angle(z), 2 * np.pi) / omega)
+        if h < best[0]:
+            best = (h, omega)
+    h, omega = best
+    return DelayMargin(h, omega, math.nan, 'dense')
+
+
+def _without_delay(f):
+    """`f` with the same gains, velocity feedback and lag, and no delay."""
+    from .formation import Formation
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', UserWarning)
+        return Formation(f.lattice, f.gains, velocity=f.velocity,
+                         velocity_gains=f.velocity_gains, lag=f.lag)
 
 
 def _finite(values):

@@ -349,7 +349,7 @@ def test_refusals():
     with pytest.raises(MethodNotApplicableError, match='modes that decouple'):
         lc.stability_margin(g, method='structured')
     with pytest.raises(MethodNotApplicableError, match='modes that decouple'):
-        lc.delay_margin(g)
+        lc.delay_margin(g, method='structured')
     big = lc.lattice_formation((10, 10), k0=1.0, b0=0.5, velocity='relative', eps_v=0.2,
                                delay=0.1)
     with pytest.raises(MethodNotApplicableError, match='DELAY_DENSE_MAX_VEHICLES=16'):
@@ -589,3 +589,39 @@ def test_k_rightmost_beyond_enumeration_closed_form():
     ours = lc.least_stable_eigenvalues(huge, 5)
     assert np.allclose(ours.real, expected.real, rtol=1e-9)
     assert np.allclose(np.abs(ours.imag), np.abs(expected.imag), rtol=1e-9)
+
+
+# -- the delay margin of formations whose modes do not decouple ---------------------------
+def test_delay_margin_general_sides_and_structured():
+    kw = dict(k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, eps_v=0.2, lag=0.05)
+    g = lc.lattice_formation((4, 3), **kw)
+    assert _dynamics.modal_model(g) is None
+    hm = lc.delay_margin(g)
+    assert hm.method == 'dense' and 0 < hm < np.inf
+    # Either side, the margin of the delayed formation (the N-vehicle collocation, a
+    # computation that shares nothing with the pencil scan) changes sign.
+    below = lc.stability_margin(lc.lattice_formation((4, 3), delay=0.98 * hm, **kw))
+    above = lc.stability_margin(lc.lattice_formation((4, 3), delay=1.02 * hm, **kw))
+    assert below > 0 > above
+    # At the margin a root sits on the axis at the crossing frequency.
+    A0, A1 = _modelroots_blocks(lc.lattice_formation((4, 3), delay=float(hm), **kw))
+    s = collocated_rightmost(A0, A1, float(hm))
+    assert abs(s.real) < 1e-7 and abs(abs(s.imag) - hm.frequency) < 1e-6 * hm.frequency
+    # Where the modes decouple the scan agrees with the per-mode closed form.
+    f = lc.lattice_formation((5, 4), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3)
+    from lattice_control import delays
+    assert float(delays._general_delay_margin(f)) == pytest.approx(float(lc.delay_margin(f)),
+                                                                   rel=1e-10)
+
+
+def _modelroots_blocks(f):
+    """The N-vehicle delay equation's blocks, assembled here from L_p, L_v, b and tau."""
+    N = f.N
+    Lp = f.laplacian.toarray()
+    Lv = f.velocity_laplacian.toarray() if f.velocity_laplacian is not None else 0 * Lp
+    B = np.diag(f.damping)
+    T = np.diag(1 / f.lag_times)
+    I, Z = np.eye(N), np.zeros((N, N))
+    A0 = np.block([[Z, I, Z], [Z, Z, I], [Z, -T @ B, -T]])
+    A1 = np.block([[Z, Z, Z], [Z, Z, Z], [-T @ Lp, -T @ Lv, Z]])
+    return A0, A1
