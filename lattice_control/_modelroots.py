@@ -632,3 +632,213 @@ def spectrum_delay_roots(model, operators, first, k):
             return values[order], float(owners[order[0]])
         width *= 4
     return None
+
+
+# -- the N-vehicle delay equation beyond the dense size (sparse) --------------------------------
+#: Eigenvectors of L_p at each end of its spectrum that span the projection space.
+PROJECTION_VECTORS = 6
+
+
+class _Stiffness:
+    """``M(s)`` of one formation on a fixed CSC pattern: the data of each term is stored
+    once, and ``M(s)`` costs one linear combination (``_dynamics.stiffness`` assembles)."""
+
+    def __init__(self, formation):
+        import scipy.sparse as sp
+        f = formation
+        N = f.N
+        eye = sp.identity(N, format='csc')
+        tau = f.lag_times
+        terms = [f.laplacian, f.velocity_laplacian, sp.diags_array(np.asarray(f.damping)),
+                 eye, sp.diags_array(tau) if tau is not None else None]
+        terms = [sp.csc_array(t) if t is not None else sp.csc_array((N, N)) for t in terms]
+        pattern = sp.csc_array(sum(abs(t) for t in terms) + eye)
+        pattern.sort_indices()
+        self.indices, self.indptr, self.shape = pattern.indices, pattern.indptr, pattern.shape
+        self.data = []
+        for t in terms:
+            aligned = sp.csc_array(t + 0 * pattern)
+            aligned.sort_indices()
+            full = sp.csc_array((np.zeros(pattern.nnz), pattern.indices, pattern.indptr),
+                                shape=pattern.shape)
+            full = sp.csc_array(full + aligned)
+            full.sort_indices()
+            if not (np.array_equal(full.indices, pattern.indices)
+                    and np.array_equal(full.indptr, pattern.indptr)):
+                full = sp.csc_array((np.asarray(full[pattern.nonzero()]).ravel(),
+                                     pattern.indices, pattern.indptr), shape=pattern.shape)
+            self.data.append(full.data.astype(float))
+        self.delay, self.delay_on = f.delay or 0.0, f.delay_on
+
+    def __call__(self, s):
+        import scipy.sparse as sp
+        Lp, Lv, B, I, T = self.data
+        e = np.exp(-s * self.delay)
+        relative = Lp + s * Lv
+        if self.delay_on == 'relative':
+            data = s * s * I + s ** 3 * T + s * B + e * relative
+        else:
+            data = s * s * I + s ** 3 * T + e * (s * B + relative)
+        return sp.csc_array((data, self.indices, self.indptr), shape=self.shape)
+
+
+def _sparse_logdet_phase(formation):
+    """``phase(z)`` of :func:`winding_number` for ``det M(z)`` from sparse LU factors."""
+    import scipy.sparse.linalg as spla
+    from ._eigensearch import _parity
+
+    stiffness = _Stiffness(formation)
+
+    def phase(z):
+        out = np.empty(z.shape, dtype=complex)
+        ok = np.ones(z.shape, dtype=bool)
+        for i, s in enumerate(z):
+            try:
+                lu = spla.splu(stiffness(s), permc_spec='COLAMD')
+            except RuntimeError:
+                ok[i] = False
+                out[i] = 1.0
+                continue
+            pivots = lu.U.diagonal()
+            if np.any(pivots == 0):
+                ok[i] = False
+                out[i] = 1.0
+                continue
+            angle = float(np.sum(np.angle(pivots)))
+            angle += math.pi * (_parity(lu.perm_r) + _parity(lu.perm_c))
+            out[i] = np.exp(1j * angle)
+        return out, ok
+    return phase
+
+
+def _rayleigh_newton(formation, s, x, steps=NEWTON_STEPS):
+    """Two-sided Rayleigh-functional iteration on ``M(s) x = 0`` (sparse LU per step):
+    ``x <- M(s)^-1 M'(s) x``, ``y <- M(s)^-H M'(s)^H y``, ``s <- s - y^H M x / y^H M' x``.
+    Returns ``(s, relative residual)``."""
+    import scipy.sparse.linalg as spla
+    y = x.copy()
+    stiffness = _Stiffness(formation)
+
+    def derivative(z):
+        d = 1e-7 * max(abs(z), 1e-3)
+        return (stiffness(z + d) - stiffness(z - d)) / (2 * d)
+    for _ in range(steps):
+        M = stiffness(s)
+        try:
+            lu = spla.splu(M, permc_spec='COLAMD')
+        except RuntimeError:
+            break           # singular to working precision: s is a root
+        dM = derivative(s)
+        x_new = lu.solve(dM @ x)
+        y_new = lu.solve(np.ascontiguousarray(dM.conj().T @ y), trans='H')
+        if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(y_new))):
+            break
+        x, y = x_new / np.linalg.norm(x_new), y_new / np.linalg.norm(y_new)
+        denominator = np.vdot(y, dM @ x)
+        if denominator == 0:
+            break
+        step = np.vdot(y, M @ x) / denominator
+        s = s - step
+        if abs(step) <= 1e-15 * abs(s):
+            break
+    M = stiffness(s)
+    scale = float(abs(M).sum(axis=1).max()) + 1e-300
+    residual = float(np.linalg.norm(M @ x) / scale)
+    return complex(s), residual
+
+
+def _projection_basis(formation, count):
+    """Orthonormal eigenvectors of ``L_p`` (or of ``L_p + L_v``) at both ends of its spectrum."""
+    import scipy.sparse.linalg as spla
+    L = formation.laplacian
+    if formation.velocity_laplacian is not None:
+        L = L + formation.velocity_laplacian
+    N = formation.N
+    count = min(count, (N - 2) // 2)
+    vectors = []
+    for which in ('SM', 'LM'):
+        try:
+            if which == 'SM':
+                _, v = spla.eigs(sp_csc(L), k=count, sigma=0.0, which='LM')
+            else:
+                _, v = spla.eigs(sp_csc(L), k=count, which='LM')
+        except Exception:       # ARPACK: no convergence, or too small
+            continue
+        vectors.append(v)
+    V = np.hstack(vectors + [np.ones((N, 1))])
+    q, r = np.linalg.qr(np.hstack([V.real, V.imag]))
+    diagonal = np.abs(np.diag(r))
+    return q[:, diagonal > 1e-10 * diagonal.max()]
+
+
+def sp_csc(matrix):
+    import scipy.sparse as sp
+    return sp.csc_array(matrix)
+
+
+def sparse_delay_roots(formation):
+    """``(roots, certified)`` of a delay formation beyond the dense size: candidates from the
+    delay equation projected on eigenvectors of ``L_p`` (both ends of its spectrum),
+    collocated densely; each refined on the full ``M(s)`` by the two-sided Rayleigh
+    functional (sparse LU); certified by the argument principle on ``det M(s)`` (sparse LU
+    factors) around the rectangle of :func:`root_bound`."""
+    f = formation
+    V = _projection_basis(f, PROJECTION_VECTORS)
+    m = V.shape[1]
+    Lp = V.T @ (f.laplacian @ V)
+    Lv = V.T @ (f.velocity_laplacian @ V) if f.velocity_laplacian is not None \
+        else np.zeros((m, m))
+    B = V.T @ (np.asarray(f.damping)[:, None] * V)
+    tau = f.lag_times
+    n = 3 if tau is not None else 2
+    I = np.eye(m)
+    A0 = np.zeros((n * m, n * m))
+    A1 = np.zeros((n * m, n * m))
+    A0[:m, m:2 * m] = I
+    if tau is not None:
+        Tinv = np.linalg.inv(V.T @ (np.asarray(tau)[:, None] * V))
+        A0[m:2 * m, 2 * m:] = I
+        A0[2 * m:, 2 * m:] = -Tinv
+        scale, row = Tinv, slice(2 * m, 3 * m)
+    else:
+        scale, row = I, slice(m, 2 * m)
+    A1[row, :m] = -scale @ Lp
+    if f.delay_on == 'relative':
+        A0[row, m:2 * m] = -scale @ B
+        A1[row, m:2 * m] = -scale @ Lv
+    else:
+        A1[row, m:2 * m] = -scale @ (Lv + B)
+    values, vectors = np.linalg.eig(collocation_matrix(A0, A1, f.delay, COLLOCATION_POINTS))
+    order = np.argsort(-values.real)[:max(8, m)]
+    refined = []
+    for j in order:
+        if values[j].imag < -1e-12 * abs(values[j]):
+            continue
+        x = V @ vectors[:m, j]
+        if not np.linalg.norm(x) > 0:
+            continue
+        s, residual = _rayleigh_newton(f, complex(values[j]), x / np.linalg.norm(x))
+        if residual <= 1e-9:
+            refined.append(s)
+            if abs(s.imag) > 1e-12 * abs(s):
+                refined.append(np.conj(s))
+    s = distinct_roots(np.array(refined, dtype=complex))
+    if not s.size:
+        return s, False
+    x0 = _cut(s)
+    known = int(np.sum(s.real > x0))
+
+    def norm2(matrix):
+        if matrix is None:
+            return 0.0
+        a = abs(matrix)
+        return float(np.sqrt(a.sum(axis=0).max() * a.sum(axis=1).max()))
+    tau_max = float(np.max(tau)) if tau is not None else 0.0
+    R = root_bound(x0, tau_max, float(np.max(f.damping)), norm2(f.velocity_laplacian),
+                   norm2(f.laplacian), f.delay, f.delay_on)
+    certified = False
+    if np.isfinite(R):
+        count = winding_number(_sparse_logdet_phase(f), x0, max(R, abs(x0)) + 1.0,
+                               start=256, max_points=2 ** 13)
+        certified = count == known
+    return s[s.real > x0], certified

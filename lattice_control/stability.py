@@ -149,7 +149,14 @@ margin is ``-Re`` of its rightmost root (:mod:`lattice_control._modelroots`):
   rightmost eigenvalue is certified only to the bound ``lambda_min(D) / 2``, which is then
   reported with ``certified=False`` and a warning; gains without a symmetrising similarity
   (velocity gains mistuned unlike the position gains) get the value with ``certified=False``
-  and a warning.  Directed lattices and delays are refused.
+  and a warning.  Directed lattices are refused.  With a delay (only when asked for:
+  ``"auto"`` stops at the dense size): candidates from the delay equation projected on
+  eigenvectors of ``L_p`` at both ends of its spectrum, collocated densely, each refined on
+  the full ``M(s)`` by the two-sided Rayleigh functional (sparse LU), and the argument
+  principle on ``det M(s)`` (sparse LU factors) around the rectangle that holds every root
+  right of the cut; where the count fails (its sampling budget grows with the roots near
+  the contour), ``certified=False`` and a warning.  Tried up to about 100 vehicles (minutes
+  there); ``k`` at most the rightmost cluster.
 * ``"auto"`` picks ``"structured"``, else ``"dense"`` within its sizes, else ``"sparse"``
   without delay, else refuses with what to use.
 
@@ -350,7 +357,7 @@ def _choose_model(target, method, requested):
             return 'dense'
         if not delay and target.states <= _limits.DENSE_MAX_STATES:
             return 'dense'
-        if not delay:
+        if not delay and not f.is_directed:
             return 'sparse'
     elif method == 'structured':
         if modal is not None:
@@ -360,16 +367,12 @@ def _choose_model(target, method, requested):
             "damping and lag, velocity gains proportional to the position gains); got "
             f"{f!r}; use method='dense'")
     elif method == 'sparse':
-        if not delay:
-            if f.is_directed:
-                raise MethodNotApplicableError(
-                    "method='sparse' of the follow-up models needs positive gains on every "
-                    "edge (a one-directional lattice is not diagonalizable); got "
-                    f"{f!r}; use method='structured' (separable lattices) or 'dense'")
-            return method
-        raise MethodNotApplicableError(
-            "method='sparse' handles the follow-up models without delay only; got "
-            f"{f!r}; use method='structured' where the modes decouple or method='dense'")
+        if f.is_directed:
+            raise MethodNotApplicableError(
+                "method='sparse' of the follow-up models needs positive gains on every "
+                "edge (a one-directional lattice is not diagonalizable); got "
+                f"{f!r}; use method='structured' (separable lattices) or 'dense'")
+        return method
     elif method == 'dense':
         if delay and small_delay:
             return method
@@ -379,7 +382,8 @@ def _choose_model(target, method, requested):
         raise MethodNotApplicableError(
             f"the margin of a delay formation whose modes do not decouple is computed densely "
             f"up to DELAY_DENSE_MAX_VEHICLES={_limits.DELAY_DENSE_MAX_VEHICLES} vehicles; got "
-            f"N={f.N} ({f!r}); use a separable lattice with uniform gains, or "
+            f"N={f.N} ({f!r}); use a separable lattice with uniform gains, method='sparse' "
+            "(a projected collocation refined on M(s), slow and often uncertified), or "
             "formation_to_ss(formation, pade_order=...) for a Pade approximation")
     raise MethodNotApplicableError(
         f"method={requested!r}: the margin of this model needs dense eig of its "
@@ -406,7 +410,10 @@ def _model_compute(target, method, k, want_vector, tol, rng=None):
     elif f.delay is not None:
         if want_vector:
             raise ValueError("mode_shape=True is not available for a delay formation")
-        values, certified = _modelroots.dense_delay_roots(f)
+        if method == 'sparse':
+            values, certified = _modelroots.sparse_delay_roots(f)
+        else:
+            values, certified = _modelroots.dense_delay_roots(f)
         values = _separable.sort_rightmost(values)
         if k > values.size:
             raise ValueError(

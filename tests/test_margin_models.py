@@ -340,10 +340,9 @@ def test_critical_size_both_sides(dim):
 
 # -- refusals --------------------------------------------------------------------------------
 def test_refusals():
-    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='relative', lag=0.1,
-                             delay=0.1)
-    with pytest.raises(MethodNotApplicableError, match="method='sparse' handles the follow-up "
-                                                       "models without delay only"):
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='relative', lag=0.1, eps=1.0)
+    with pytest.raises(MethodNotApplicableError, match="method='sparse' of the follow-up "
+                                                       "models needs positive gains"):
         lc.stability_margin(f, method='sparse')
     g = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='relative', eps_v=0.2)
     with pytest.raises(MethodNotApplicableError, match='modes that decouple'):
@@ -625,3 +624,19 @@ def _modelroots_blocks(f):
     A0 = np.block([[Z, I, Z], [Z, Z, I], [Z, -T @ B, -T]])
     A1 = np.block([[Z, Z, Z], [Z, Z, Z], [-T @ Lp, -T @ Lv, Z]])
     return A0, A1
+
+
+def test_sparse_delay_against_collocation():
+    # Modes that do not decouple: the projected collocation refined on the sparse M(s) and
+    # counted on det M(s), against the test's own collocation of the N-vehicle equation.
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, eps_v=0.2,
+                             delay=0.3)
+    result = lc.stability_margin(f, method='sparse')
+    assert result.method == 'sparse' and result.certified
+    N = f.N
+    Lp, Lv = f.laplacian.toarray(), f.velocity_laplacian.toarray()
+    I, Z = np.eye(N), np.zeros((N, N))
+    A0 = np.block([[Z, I], [Z, -np.diag(f.damping)]])
+    A1 = np.block([[Z, Z], [-Lp, -Lv]])
+    expected = collocated_rightmost(A0, A1, 0.3)
+    assert result.margin == pytest.approx(-expected.real, rel=1e-9)
