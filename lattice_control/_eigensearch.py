@@ -17,6 +17,11 @@ The paths, cheapest first:
 
 The caller passes the size limits (the shift budget, the size below which a failed search
 falls back to dense ``eig``) and the certificate's relative tolerance.
+
+:class:`_PencilSolver` does the same for the follow-up models without delay (relative
+velocity feedback, per-vehicle damping and lags, general graphs): shift-invert Arnoldi on the
+matrix polynomial ``s^3 T + s^2 I + s D + K`` through sparse LUs of ``P(sigma)``, certified
+by the Hurwitz test of the numerical range (the comment above the class).
 """
 
 import math

@@ -32,7 +32,12 @@ steps (Breda, Maset and Vermiglio, *SIAM J. Sci. Comput.* 27, 2005):
 A formation whose modes do not decouple uses the same three steps with the N-vehicle delay
 equation and ``det M(s)`` (dense, a few vehicles): ``x^* M(s) x = 0`` for a unit null
 vector ``x`` gives the same bound with ``tau_max``, ``b_max``, ``||L_p||_2`` and
-``||L_v||_2``.
+``||L_v||_2``.  Beyond the dense size (:func:`sparse_delay_roots`) the collocated equation is
+the one projected on eigenvectors of ``L_p`` at both ends of its spectrum, each candidate is
+refined on the full sparse ``M(s)`` and the count uses sparse LU factors of ``M(s)``.
+
+Over a structured spectrum the rightmost roots of every mode are certified at once by one
+contour (:func:`spectrum_delay_roots`, the comment above it): ``chi`` is affine in ``lambda``.
 """
 
 import math
