@@ -32,7 +32,12 @@ steps (Breda, Maset and Vermiglio, *SIAM J. Sci. Comput.* 27, 2005):
 A formation whose modes do not decouple uses the same three steps with the N-vehicle delay
 equation and ``det M(s)`` (dense, a few vehicles): ``x^* M(s) x = 0`` for a unit null
 vector ``x`` gives the same bound with ``tau_max``, ``b_max``, ``||L_p||_2`` and
-``||L_v||_2``.
+``||L_v||_2``.  Beyond the dense size (:func:`sparse_delay_roots`) the collocated equation is
+the one projected on eigenvectors of ``L_p`` at both ends of its spectrum, each candidate is
+refined on the full sparse ``M(s)`` and the count uses sparse LU factors of ``M(s)``.
+
+Over a structured spectrum the rightmost roots of every mode are certified at once by one
+contour (:func:`spectrum_delay_roots`, the comment above it): ``chi`` is affine in ``lambda``.
 """
 
 import math
@@ -387,8 +392,9 @@ def structured_rightmost(formation, model, k):
     eigenvalue ``lam`` of ``L_p`` of the first, and whether the delayed count succeeded.
 
     Without delay and with at most :data:`_modal.ENUMERATE_MAX` modes every root is
-    computed; beyond, only ``k = 1`` (or the pair of the rightmost mode) is exact.  With a
-    delay, ``k`` is at most the roots of the rightmost mode's cluster.
+    computed; beyond, and with a delay, the `k` rightmost over every mode come from the
+    contour of :func:`spectrum_delay_roots` (where it fails, ``k`` is at most the rightmost
+    mode's cluster, uncertified with a delay).
     """
     operators = formation.axis_operators()
     total = int(np.prod([op.size for op in operators], dtype=object))
@@ -405,6 +411,9 @@ def structured_rightmost(formation, model, k):
                                          enumerate_max=_modal.SAMPLES)
         roots = _separable.sort_rightmost(polynomial_roots(model, np.array(lam)))
         cluster = roots[np.abs(roots.real - roots[0].real) <= 1e-12 * np.abs(roots).max()]
+        found = spectrum_delay_roots(model, operators, roots, k) if k > cluster.size else None
+        if found is not None:
+            return found[0][:k], found[1], True
         if k > cluster.size:
             raise ValueError(
                 f"k={k} rightmost roots of a structured formation with {total} modes (more "
@@ -415,9 +424,425 @@ def structured_rightmost(formation, model, k):
                                      samples=DELAY_SAMPLES, enumerate_max=DELAY_SAMPLES)
     roots, certified = certified_delay_roots(model, lam)
     roots = _separable.sort_rightmost(roots)
+    found = spectrum_delay_roots(model, operators, roots, k) if roots.size else None
+    if found is not None:
+        values, lam_first = found
+        return values[:k], lam_first, True
     if k > roots.size:
         raise ValueError(
-            f"k={k}: with a delay the rightmost roots are computed for the rightmost mode "
-            f"only, {roots.size} here (its real root or conjugate pair); ask for "
-            f"k <= {roots.size} (or stability_margin)")
-    return roots[:k], float(lam), certified
+            f"k={k}: the {k} rightmost roots of this delayed formation could not be "
+            f"certified over its whole spectrum; the rightmost mode gives {roots.size} (its "
+            f"real root or conjugate pair); ask for k <= {roots.size} (or stability_margin)")
+    return roots[:k], float(lam), False
+
+
+# -- delayed modes over the whole spectrum: one contour for every lambda ----------------------
+#
+# A structured mode is affine in lambda: chi(s, lambda) = A(s) + lambda B(s) with
+# A(s) = chi(s, 0) and B(s) = e^{-s h} (1 + beta s) (both delay targets).  On a rectangle
+# Omega = [x0, R] x [-R, R] that holds every root with Re s > x0 of every mode of the spectrum
+# (R = root_bound with the spectrum's largest lambda and |beta lambda + c|: the bound grows
+# with both), the argument principle gives the number of roots of mode lambda in Omega as
+#
+#     n(lambda) = W(lambda) + Z_B,   W(lambda) = winding number of Gamma = Lambda(dOmega)
+#                                                about the point lambda,
+#
+# with Lambda(s) = -A(s) / B(s) (chi = B (lambda - Lambda)) and Z_B the zeros of B in Omega
+# (s = -1/beta when x0 < -1/beta; the pole of Lambda there cancels).  Gamma does not depend on
+# lambda: one sampled contour gives n(lambda) for every real lambda at once, a step function
+# that changes only where Gamma crosses the real axis.  So the modes with a root right of x0
+# are the eigenvalues of L_p in the intervals where n > 0; they are enumerated (the Kronecker
+# sums in each interval), each mode's roots there are computed (collocation and Newton) and
+# checked against n(lambda).  This certifies the rightmost roots over every mode, the
+# sampled ones and all the others, and gives the k rightmost over all modes.
+#
+# The contour is sampled adaptively: a step is accepted when Lambda moves by less than half
+# its distance from the spectrum's interval [lo, hi] at both ends (the curve in between, held
+# to that disc, cannot reach the interval: its crossings of the real axis there all lie on
+# one side of every lambda of the spectrum, and only their directions count), or, when Im
+# Lambda changes sign, when it is short enough to place the crossing to 1e-12 of the
+# spectrum's scale.  The one assumption is that the curve does not leave that disc between
+# two samples (Lambda is analytic and sampled finely against its own variation).
+#: Most contour evaluations of the whole-spectrum certificate.
+CONTOUR_MAX_POINTS = 400_000
+#: Most modes enumerated inside the intervals where some root lies right of the cut.
+CONTOUR_MAX_MODES = 4096
+
+
+def _contour_crossings(model, x0, radius, lo, hi):
+    """``[(x, direction)]``: where ``Lambda(dOmega)`` crosses the real axis, or None."""
+    h = model.delay
+
+    def Lam(z):
+        with np.errstate(all='ignore'):
+            value = -model.value(z, 0.0) / (np.exp(-z * h) * (1.0 + model.beta * z))
+        # Lambda is real on the real axis exactly (sampled imaginary parts would be noise).
+        return np.where(z.imag == 0, value.real + 0j, value)
+
+    def distance(z):
+        return np.hypot(np.maximum(np.maximum(lo - z.real, z.real - hi), 0.0), z.imag)
+
+    # The real points of the contour are corners, so that they are sampled exactly.
+    corners = [complex(x0, -radius), complex(radius, -radius), complex(radius, 0.0),
+               complex(radius, radius), complex(x0, radius), complex(x0, 0.0)]
+    scale = max(abs(hi), abs(lo), 1e-300)
+    crossings = []
+    evaluations = 0
+    for a, b in zip(corners, corners[1:] + corners[:1]):
+        t = np.linspace(0.0, 1.0, 513)
+        f = Lam(a + (b - a) * t)
+        evaluations += t.size
+        ta, tb, fa, fb = t[:-1], t[1:], f[:-1], f[1:]
+        while ta.size:
+            if not (np.all(np.isfinite(fa)) and np.all(np.isfinite(fb))):
+                return None
+            step = np.abs(fb - fa)
+            far = step <= 0.5 * np.minimum(distance(fa), distance(fb))
+            fine = step <= 1e-12 * scale
+            sign_change = (fa.imag > 0) != (fb.imag > 0)
+            done = far | fine
+            cross = done & sign_change
+            if cross.any():
+                ia, ib = fa.imag[cross], fb.imag[cross]
+                ra, rb = fa.real[cross], fb.real[cross]
+                with np.errstate(all='ignore'):
+                    placed = np.where(far[cross], ra, ra - ia * (rb - ra) / (ib - ia))
+                crossings.extend(zip(placed.tolist(), np.where(ib > ia, 1, -1).tolist()))
+            keep = ~done
+            ta, tb, fa, fb = ta[keep], tb[keep], fa[keep], fb[keep]
+            if not ta.size:
+                break
+            if np.any(tb - ta < 1e-15) or evaluations + ta.size > CONTOUR_MAX_POINTS:
+                return None
+            tm = 0.5 * (ta + tb)
+            fm = Lam(a + (b - a) * tm)
+            evaluations += tm.size
+            ta, tb = np.concatenate([ta, tm]), np.concatenate([tm, tb])
+            fa, fb = np.concatenate([fa, fm]), np.concatenate([fm, fb])
+    return crossings
+
+
+def _count_function(crossings, zeros_b):
+    """``n(lambda)`` from the crossings (vectorized over `lambda`)."""
+    xs = np.array([x for x, _ in crossings], dtype=float)
+    ds = np.array([d for _, d in crossings], dtype=float)
+    order = np.argsort(xs)
+    xs, ds = xs[order], ds[order]
+    # W(lambda) = the directions of the crossings right of lambda (counterclockwise: +1
+    # where Gamma crosses upward).
+    suffix = np.concatenate([np.cumsum(ds[::-1])[::-1], [0.0]])
+
+    def count(lam):
+        index = np.searchsorted(xs, np.asarray(lam, dtype=float), side='right')
+        return np.rint(suffix[index]).astype(int) + zeros_b
+    return count, xs
+
+
+def sums_between(per_axis, low, high, limit):
+    """The Kronecker sums of the ascending arrays `per_axis` in ``[low, high]``, sorted, or
+    None when there are more than `limit`."""
+    per_axis = [np.asarray(v, dtype=float) for v in per_axis]
+    D = len(per_axis)
+    rest_min = np.concatenate([np.cumsum([v[0] for v in per_axis][::-1])[::-1], [0.0]])
+    rest_max = np.concatenate([np.cumsum([v[-1] for v in per_axis][::-1])[::-1], [0.0]])
+    found = []
+
+    def walk(d, partial):
+        values = per_axis[d]
+        a = np.searchsorted(values, low - partial - rest_max[d + 1], side='left')
+        b = np.searchsorted(values, high - partial - rest_min[d + 1], side='right')
+        if d == D - 1:
+            found.extend((partial + values[a:b]).tolist())
+            return len(found) <= limit
+        for x in values[a:b]:
+            if not walk(d + 1, partial + x):
+                return False
+        return True
+    if not walk(0, 0.0):
+        return None
+    return np.sort(np.array(found))
+
+
+def spectrum_delay_roots(model, operators, first, k):
+    """``(values, lam)``: the `k` rightmost roots over every mode of a structured delayed
+    formation (at least the first cluster), certified by the contour above, and the
+    eigenvalue of the first; None when the certificate fails.  `first` are the certified
+    rightmost roots of the sampled search's mode."""
+    from . import _modal, _separable
+    low, high = _modal.spectrum_bounds(operators)
+    kappa = max(abs(model.beta * low + model.c), abs(model.beta * high + model.c))
+    spectra = None
+    rightmost = float(first[0].real)
+    spread = max(abs(rightmost), 1e-3 * float(np.max(np.abs(first))), 1e-9)
+    width = 1e-3 * spread
+    for _ in range(12):
+        x0 = rightmost - width
+        R = root_bound(x0, model.tau, model.b, kappa, high, model.delay, model.delay_on)
+        if not np.isfinite(R):
+            return None
+        radius = max(R, abs(x0)) + 1.0
+        zeros_b = int(model.beta > 0 and x0 < -1.0 / model.beta < radius)
+        if zeros_b and abs(x0 + 1.0 / model.beta) < 1e-9 * radius:
+            x0 -= 1e-6 * radius
+        crossings = _contour_crossings(model, x0, radius, low, high)
+        if crossings is None:
+            width *= 1.7        # another cut (the curve may touch the axis at this one)
+            continue
+        count, xs = _count_function(crossings, zeros_b)
+        # The intervals of lambda in [low, high] where n(lambda) > 0.
+        edges = np.unique(np.concatenate([[low], xs[(xs > low) & (xs < high)], [high]]))
+        if edges.size == 1:
+            edges = np.array([low, high])     # one mode
+        middles = 0.5 * (edges[:-1] + edges[1:])
+        positive = count(middles) > 0
+        if spectra is None:
+            spectra = [_modal.axis_spectrum(op) for op in operators]
+        modes = []
+        # Padded: a Kronecker sum may round to just outside [low, high] or a crossing.
+        pad = 1e-12 * max(abs(high), 1e-300)
+        for j in np.flatnonzero(positive):
+            inside = sums_between(spectra, edges[j] - pad, edges[j + 1] + pad,
+                                  CONTOUR_MAX_MODES)
+            if inside is None:
+                return None
+            modes.append(inside)
+        lam = np.unique(np.concatenate(modes)) if modes else np.empty(0)
+        if lam.size > CONTOUR_MAX_MODES:
+            return None
+        values, owners = [], []
+        for x in lam:
+            for M in (COLLOCATION_POINTS, 2 * COLLOCATION_POINTS, COLLOCATION_MAX):
+                if model.has_delay:
+                    s = delay_candidates(model, np.array(x), M)
+                    s = distinct_roots(s[_is_root(model, s, x)])
+                else:
+                    s = polynomial_roots(model, np.array(x))
+                s = s[s.real > x0]
+                if s.size == int(count(x)):
+                    break
+            else:
+                # The collocation misses a root that the contour counts, or the mode sits
+                # on a crossing (its count is ambiguous): another cut.
+                values = None
+                break
+            values.append(s)
+            owners.append(np.full(s.size, x))
+        if values is None:
+            width *= 1.7
+            continue
+        if values and sum(v.size for v in values) >= k:
+            values, owners = np.concatenate(values), np.concatenate(owners)
+            order = _separable.rightmost_order(values)
+            return values[order], float(owners[order[0]])
+        width *= 4
+    return None
+
+
+# -- the N-vehicle delay equation beyond the dense size (sparse) --------------------------------
+#: Eigenvectors of L_p at each end of its spectrum that span the projection space.
+PROJECTION_VECTORS = 6
+
+
+class _Stiffness:
+    """``M(s)`` of one formation on a fixed CSC pattern: the data of each term is stored
+    once, and ``M(s)`` costs one linear combination (``_dynamics.stiffness`` assembles)."""
+
+    def __init__(self, formation):
+        import scipy.sparse as sp
+        f = formation
+        N = f.N
+        eye = sp.identity(N, format='csc')
+        tau = f.lag_times
+        terms = [f.laplacian, f.velocity_laplacian, sp.diags_array(np.asarray(f.damping)),
+                 eye, sp.diags_array(tau) if tau is not None else None]
+        terms = [sp.csc_array(t) if t is not None else sp.csc_array((N, N)) for t in terms]
+        pattern = sp.csc_array(sum(abs(t) for t in terms) + eye)
+        pattern.sort_indices()
+        self.indices, self.indptr, self.shape = pattern.indices, pattern.indptr, pattern.shape
+        self.data = []
+        for t in terms:
+            aligned = sp.csc_array(t + 0 * pattern)
+            aligned.sort_indices()
+            full = sp.csc_array((np.zeros(pattern.nnz), pattern.indices, pattern.indptr),
+                                shape=pattern.shape)
+            full = sp.csc_array(full + aligned)
+            full.sort_indices()
+            if not (np.array_equal(full.indices, pattern.indices)
+                    and np.array_equal(full.indptr, pattern.indptr)):
+                full = sp.csc_array((np.asarray(full[pattern.nonzero()]).ravel(),
+                                     pattern.indices, pattern.indptr), shape=pattern.shape)
+            self.data.append(full.data.astype(float))
+        self.delay, self.delay_on = f.delay or 0.0, f.delay_on
+
+    def __call__(self, s):
+        import scipy.sparse as sp
+        Lp, Lv, B, I, T = self.data
+        e = np.exp(-s * self.delay)
+        relative = Lp + s * Lv
+        if self.delay_on == 'relative':
+            data = s * s * I + s ** 3 * T + s * B + e * relative
+        else:
+            data = s * s * I + s ** 3 * T + e * (s * B + relative)
+        return sp.csc_array((data, self.indices, self.indptr), shape=self.shape)
+
+
+def _sparse_logdet_phase(formation):
+    """``phase(z)`` of :func:`winding_number` for ``det M(z)`` from sparse LU factors."""
+    import scipy.sparse.linalg as spla
+    from ._eigensearch import _parity
+
+    stiffness = _Stiffness(formation)
+
+    def phase(z):
+        out = np.empty(z.shape, dtype=complex)
+        ok = np.ones(z.shape, dtype=bool)
+        for i, s in enumerate(z):
+            try:
+                lu = spla.splu(stiffness(s), permc_spec='COLAMD')
+            except RuntimeError:
+                ok[i] = False
+                out[i] = 1.0
+                continue
+            pivots = lu.U.diagonal()
+            if np.any(pivots == 0):
+                ok[i] = False
+                out[i] = 1.0
+                continue
+            angle = float(np.sum(np.angle(pivots)))
+            angle += math.pi * (_parity(lu.perm_r) + _parity(lu.perm_c))
+            out[i] = np.exp(1j * angle)
+        return out, ok
+    return phase
+
+
+def _rayleigh_newton(formation, s, x, steps=NEWTON_STEPS):
+    """Two-sided Rayleigh-functional iteration on ``M(s) x = 0`` (sparse LU per step):
+    ``x <- M(s)^-1 M'(s) x``, ``y <- M(s)^-H M'(s)^H y``, ``s <- s - y^H M x / y^H M' x``.
+    Returns ``(s, relative residual)``."""
+    import scipy.sparse.linalg as spla
+    y = x.copy()
+    stiffness = _Stiffness(formation)
+
+    def derivative(z):
+        d = 1e-7 * max(abs(z), 1e-3)
+        return (stiffness(z + d) - stiffness(z - d)) / (2 * d)
+    for _ in range(steps):
+        M = stiffness(s)
+        try:
+            lu = spla.splu(M, permc_spec='COLAMD')
+        except RuntimeError:
+            break           # singular to working precision: s is a root
+        dM = derivative(s)
+        x_new = lu.solve(dM @ x)
+        y_new = lu.solve(np.ascontiguousarray(dM.conj().T @ y), trans='H')
+        if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(y_new))):
+            break
+        x, y = x_new / np.linalg.norm(x_new), y_new / np.linalg.norm(y_new)
+        denominator = np.vdot(y, dM @ x)
+        if denominator == 0:
+            break
+        step = np.vdot(y, M @ x) / denominator
+        s = s - step
+        if abs(step) <= 1e-15 * abs(s):
+            break
+    M = stiffness(s)
+    scale = float(abs(M).sum(axis=1).max()) + 1e-300
+    residual = float(np.linalg.norm(M @ x) / scale)
+    return complex(s), residual
+
+
+def _projection_basis(formation, count):
+    """Orthonormal eigenvectors of ``L_p`` (or of ``L_p + L_v``) at both ends of its spectrum."""
+    import scipy.sparse.linalg as spla
+    L = formation.laplacian
+    if formation.velocity_laplacian is not None:
+        L = L + formation.velocity_laplacian
+    N = formation.N
+    count = min(count, (N - 2) // 2)
+    vectors = []
+    for which in ('SM', 'LM'):
+        try:
+            if which == 'SM':
+                _, v = spla.eigs(sp_csc(L), k=count, sigma=0.0, which='LM')
+            else:
+                _, v = spla.eigs(sp_csc(L), k=count, which='LM')
+        except Exception:       # ARPACK: no convergence, or too small
+            continue
+        vectors.append(v)
+    V = np.hstack(vectors + [np.ones((N, 1))])
+    q, r = np.linalg.qr(np.hstack([V.real, V.imag]))
+    diagonal = np.abs(np.diag(r))
+    return q[:, diagonal > 1e-10 * diagonal.max()]
+
+
+def sp_csc(matrix):
+    import scipy.sparse as sp
+    return sp.csc_array(matrix)
+
+
+def sparse_delay_roots(formation):
+    """``(roots, certified)`` of a delay formation beyond the dense size: candidates from the
+    delay equation projected on eigenvectors of ``L_p`` (both ends of its spectrum),
+    collocated densely; each refined on the full ``M(s)`` by the two-sided Rayleigh
+    functional (sparse LU); certified by the argument principle on ``det M(s)`` (sparse LU
+    factors) around the rectangle of :func:`root_bound`."""
+    f = formation
+    V = _projection_basis(f, PROJECTION_VECTORS)
+    m = V.shape[1]
+    Lp = V.T @ (f.laplacian @ V)
+    Lv = V.T @ (f.velocity_laplacian @ V) if f.velocity_laplacian is not None \
+        else np.zeros((m, m))
+    B = V.T @ (np.asarray(f.damping)[:, None] * V)
+    tau = f.lag_times
+    n = 3 if tau is not None else 2
+    I = np.eye(m)
+    A0 = np.zeros((n * m, n * m))
+    A1 = np.zeros((n * m, n * m))
+    A0[:m, m:2 * m] = I
+    if tau is not None:
+        Tinv = np.linalg.inv(V.T @ (np.asarray(tau)[:, None] * V))
+        A0[m:2 * m, 2 * m:] = I
+        A0[2 * m:, 2 * m:] = -Tinv
+        scale, row = Tinv, slice(2 * m, 3 * m)
+    else:
+        scale, row = I, slice(m, 2 * m)
+    A1[row, :m] = -scale @ Lp
+    if f.delay_on == 'relative':
+        A0[row, m:2 * m] = -scale @ B
+        A1[row, m:2 * m] = -scale @ Lv
+    else:
+        A1[row, m:2 * m] = -scale @ (Lv + B)
+    values, vectors = np.linalg.eig(collocation_matrix(A0, A1, f.delay, COLLOCATION_POINTS))
+    order = np.argsort(-values.real)[:max(8, m)]
+    refined = []
+    for j in order:
+        if values[j].imag < -1e-12 * abs(values[j]):
+            continue
+        x = V @ vectors[:m, j]
+        if not np.linalg.norm(x) > 0:
+            continue
+        s, residual = _rayleigh_newton(f, complex(values[j]), x / np.linalg.norm(x))
+        if residual <= 1e-9:
+            refined.append(s)
+            if abs(s.imag) > 1e-12 * abs(s):
+                refined.append(np.conj(s))
+    s = distinct_roots(np.array(refined, dtype=complex))
+    if not s.size:
+        return s, False
+    x0 = _cut(s)
+    known = int(np.sum(s.real > x0))
+
+    def norm2(matrix):
+        if matrix is None:
+            return 0.0
+        a = abs(matrix)
+        return float(np.sqrt(a.sum(axis=0).max() * a.sum(axis=1).max()))
+    tau_max = float(np.max(tau)) if tau is not None else 0.0
+    R = root_bound(x0, tau_max, float(np.max(f.damping)), norm2(f.velocity_laplacian),
+                   norm2(f.laplacian), f.delay, f.delay_on)
+    certified = False
+    if np.isfinite(R):
+        count = winding_number(_sparse_logdet_phase(f), x0, max(R, abs(x0)) + 1.0,
+                               start=256, max_points=2 ** 13)
+        certified = count == known
+    return s[s.real > x0], certified

@@ -119,19 +119,46 @@ margin is ``-Re`` of its rightmost root (:mod:`lattice_control._modelroots`):
   the rightmost root of ``chi(s, lambda)`` maximised over the Kronecker spectrum
   (:func:`lattice_control._modal.spectrum_maximum`), each root Newton-polished on ``chi``
   (relatively accurate, checked against mpmath).  ``k > 1`` rightmost roots come from every
-  mode up to ``ENUMERATE_MAX`` modes (2e6), beyond only from the rightmost mode.  With a delay
+  mode up to ``ENUMERATE_MAX`` modes (2e6), beyond from the contour described next for the
+  delays (which applies without delay too).  With a delay
   the roots of each mode are the eigenvalues of a Chebyshev collocation of its delay
-  equation, refined by Newton; the rightmost mode's are then counted by the argument
-  principle on a rectangle that provably holds every root right of a cut below them
-  (``certified=False`` and a warning where the count disagrees); ``k`` is at most that mode's
-  rightmost cluster.  ``mode_shape`` is exact (and given) only without delay where the
-  rightmost mode is that of ``lambda_min``.
+  equation, refined by Newton; they are certified over **every** mode of the spectrum (the
+  sampled ones and all others) by one argument-principle contour: ``chi`` is affine in
+  ``lambda``, so the number of roots of mode ``lambda`` right of a cut is the winding number
+  of one curve about the point ``lambda`` (:func:`lattice_control._modelroots.spectrum_delay_roots`),
+  which gives the intervals of ``lambda`` with a root right of the cut; the eigenvalues in
+  them are enumerated and their roots counted.  The ``k`` rightmost roots over all modes
+  come from the same intervals (``certified=False`` and a warning, and ``k`` at most the
+  rightmost mode's cluster, where the contour fails).  ``mode_shape`` is exact (and given)
+  only without delay where the rightmost mode is that of ``lambda_min``.
 * ``"dense"``: ``eig`` of the state matrix (``[p; v]`` or ``[p; v; a]``) with the error
   estimate of the dense method above, up to ``DENSE_MAX_STATES``; with a delay, the same three
   steps on the N-vehicle delay equation and ``det M(s)``, up to ``DELAY_DENSE_MAX_VEHICLES``
   vehicles (``k`` at most the rightmost cluster, no ``mode_shape``).
-* ``"sparse"`` is refused (its certificates assume the paper's ``A``); ``"auto"`` picks
-  ``"structured"``, else ``"dense"`` within its sizes, else refuses with what to use.
+* ``"sparse"`` (no delay, any size a sparse LU of ``P(s)`` allows): shift-invert Arnoldi on
+  the matrix polynomial ``P(s) = s^3 T + s^2 I + s D + K`` (``K = L_p``, ``D = L_v +
+  diag(b)``, ``T = diag(tau)``) through sparse LUs of ``P(sigma)``, each value polished by
+  the Rayleigh quotient of ``P``, and certified by the numerical range
+  (:class:`lattice_control._eigensearch._PencilSolver`): for a unit null vector ``x`` of
+  ``P(s)``, ``x^* P(s) x`` is a real quadratic or cubic in ``s - c`` whose coefficients are
+  the quadratic forms of ``P(c)``, ``P'(c)``, ...; when these matrices pass the Hurwitz
+  conditions (each a positive definiteness proved by an ``L D L^T`` inertia), every
+  eigenvalue has ``Re s < c``.  Symmetric (or simultaneously symmetrisable) gains: a cut just
+  right of a real rightmost eigenvalue passes, so overdamped formations (the large-N regime
+  with absolute damping) are certified, and ``k > 1`` by an inertia count; a non-real
+  rightmost eigenvalue is certified only to the bound ``lambda_min(D) / 2``, which is then
+  reported with ``certified=False`` and a warning; gains without a symmetrising similarity
+  (velocity gains mistuned unlike the position gains) get the value with ``certified=False``
+  and a warning.  Directed lattices are refused.  With a delay (only when asked for:
+  ``"auto"`` stops at the dense size): candidates from the delay equation projected on
+  eigenvectors of ``L_p`` at both ends of its spectrum, collocated densely, each refined on
+  the full ``M(s)`` by the two-sided Rayleigh functional (sparse LU), and the argument
+  principle on ``det M(s)`` (sparse LU factors) around the rectangle that holds every root
+  right of the cut; where the count fails (its sampling budget grows with the roots near
+  the contour), ``certified=False`` and a warning.  Tried up to about 100 vehicles (minutes
+  there); ``k`` at most the rightmost cluster.
+* ``"auto"`` picks ``"structured"``, else ``"dense"`` within its sizes, else ``"sparse"``
+  without delay, else refuses with what to use.
 
 The delay margin (the largest delay that keeps the formation stable) is
 :func:`lattice_control.delay_margin`.
@@ -328,6 +355,8 @@ def _choose_model(target, method, requested):
             return 'dense'
         if not delay and target.states <= _limits.DENSE_MAX_STATES:
             return 'dense'
+        if not delay and not f.is_directed:
+            return 'sparse'
     elif method == 'structured':
         if modal is not None:
             return method
@@ -336,10 +365,12 @@ def _choose_model(target, method, requested):
             "damping and lag, velocity gains proportional to the position gains); got "
             f"{f!r}; use method='dense'")
     elif method == 'sparse':
-        raise MethodNotApplicableError(
-            "method='sparse' handles the paper's model only (absolute damping, no lag, no "
-            f"delay); got {f!r}; use method='structured' where the modes decouple or "
-            "method='dense'")
+        if f.is_directed:
+            raise MethodNotApplicableError(
+                "method='sparse' of the follow-up models needs positive gains on every "
+                "edge (a one-directional lattice is not diagonalizable); got "
+                f"{f!r}; use method='structured' (separable lattices) or 'dense'")
+        return method
     elif method == 'dense':
         if delay and small_delay:
             return method
@@ -349,7 +380,8 @@ def _choose_model(target, method, requested):
         raise MethodNotApplicableError(
             f"the margin of a delay formation whose modes do not decouple is computed densely "
             f"up to DELAY_DENSE_MAX_VEHICLES={_limits.DELAY_DENSE_MAX_VEHICLES} vehicles; got "
-            f"N={f.N} ({f!r}); use a separable lattice with uniform gains, or "
+            f"N={f.N} ({f!r}); use a separable lattice with uniform gains, method='sparse' "
+            "(a projected collocation refined on M(s), slow and often uncertified), or "
             "formation_to_ss(formation, pade_order=...) for a Pade approximation")
     raise MethodNotApplicableError(
         f"method={requested!r}: the margin of this model needs dense eig of its "
@@ -357,7 +389,7 @@ def _choose_model(target, method, requested):
         f"{_limits.DENSE_MAX_STATES} states, or modes that decouple; got {f!r}")
 
 
-def _model_compute(target, method, k, want_vector, tol):
+def _model_compute(target, method, k, want_vector, tol, rng=None):
     """``(values, vector, method, certified)`` for the follow-up models (module docstring)."""
     f = target.formation
     if method == 'structured':
@@ -375,13 +407,26 @@ def _model_compute(target, method, k, want_vector, tol):
     elif f.delay is not None:
         if want_vector:
             raise ValueError("mode_shape=True is not available for a delay formation")
-        values, certified = _modelroots.dense_delay_roots(f)
+        if method == 'sparse':
+            values, certified = _modelroots.sparse_delay_roots(f)
+        else:
+            values, certified = _modelroots.dense_delay_roots(f)
         values = _separable.sort_rightmost(values)
         if k > values.size:
             raise ValueError(
                 f"k={k}: with a delay the rightmost roots are computed for the rightmost "
                 f"cluster only, {values.size} here; ask for k <= {values.size}")
         values, vector = values[:k], None
+    elif method == 'sparse':
+        from ._eigensearch import _PencilSolver
+        solver = _PencilSolver(f, rng, tol=tol)
+        values, vector = solver.solve(k, want_vector)
+        if vector is not None:
+            vector = _on_lattice(f, vector)
+        for message in (solver.uncertified, solver.inaccurate):
+            if message is not None:
+                warnings.warn(message, UserWarning, stacklevel=3)
+        return values, vector, method, solver.uncertified is None
     else:
         values, vector = _dense(target, k, want_vector)
         error = _dense_relative_error(target, values)
@@ -395,9 +440,9 @@ def _model_compute(target, method, k, want_vector, tol):
     if not certified:
         warnings.warn(
             "the argument-principle count could not confirm that no characteristic root of "
-            "the delay equation lies right of the one found (collocation with up to "
-            f"{_modelroots.COLLOCATION_MAX} points); the margin is an upper bound",
-            UserWarning, stacklevel=3)
+            "the delay equation lies right of the one found (over every mode of the "
+            f"spectrum, collocation with up to {_modelroots.COLLOCATION_MAX} points); the "
+            "margin is an upper bound", UserWarning, stacklevel=3)
     return values, vector, method, certified
 
 
@@ -553,7 +598,7 @@ def stability_margin(sys, method='auto', *, tol=1e-10, rng=None, mode_shape=Fals
         return StabilityMargin(0.0, 0j, method, shape)
     if new_model:
         values, vector, method, certified = _model_compute(target, method, 1,
-                                                           bool(mode_shape), tol)
+                                                           bool(mode_shape), tol, rng)
     else:
         values, vector, method, certified = _compute(target, method, 1, bool(mode_shape),
                                                      auto=requested == 'auto', rng=rng,
@@ -634,7 +679,7 @@ def least_stable_eigenvalues(sys, k, method='auto', *, tol=1e-10, rng=None, **kw
     if target.formation is not None and not target.formation.is_grounded:
         _warn_ungrounded()
     if new_model:
-        return _model_compute(target, method, k, False, tol)[0]
+        return _model_compute(target, method, k, False, tol, rng)[0]
     values, _, _, _ = _compute(target, method, k, False, auto=requested == 'auto', rng=rng,
                                tol=tol)
     return values

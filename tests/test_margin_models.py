@@ -340,14 +340,15 @@ def test_critical_size_both_sides(dim):
 
 # -- refusals --------------------------------------------------------------------------------
 def test_refusals():
-    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='relative', lag=0.1)
-    with pytest.raises(MethodNotApplicableError, match="method='sparse' handles the paper"):
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='relative', lag=0.1, eps=1.0)
+    with pytest.raises(MethodNotApplicableError, match="method='sparse' of the follow-up "
+                                                       "models needs positive gains"):
         lc.stability_margin(f, method='sparse')
     g = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='relative', eps_v=0.2)
     with pytest.raises(MethodNotApplicableError, match='modes that decouple'):
         lc.stability_margin(g, method='structured')
     with pytest.raises(MethodNotApplicableError, match='modes that decouple'):
-        lc.delay_margin(g)
+        lc.delay_margin(g, method='structured')
     big = lc.lattice_formation((10, 10), k0=1.0, b0=0.5, velocity='relative', eps_v=0.2,
                                delay=0.1)
     with pytest.raises(MethodNotApplicableError, match='DELAY_DENSE_MAX_VEHICLES=16'):
@@ -355,11 +356,6 @@ def test_refusals():
     d = lc.lattice_formation(5, k0=1.0, b0=0.5, delay=0.1)
     with pytest.raises(ValueError, match='mode_shape=True'):
         lc.stability_margin(d, mode_shape=True)
-    with pytest.raises(ValueError, match='k=3: with a delay'):
-        lc.least_stable_eigenvalues(d, 3)
-    huge = lc.lattice_formation((3000, 3000), k0=1.0, b0=0.5, velocity='relative')
-    with pytest.raises(ValueError, match='are not computed exactly'):
-        lc.least_stable_eigenvalues(huge, 5)
 
 
 def test_mode_shape_where_exact():
@@ -404,3 +400,243 @@ def test_sampled_delay_spectrum_against_every_mode():
     result = lc.stability_margin(f)
     assert result.certified
     assert result.margin == pytest.approx(-expected.real, rel=1e-8, abs=1e-12)
+
+
+# -- the sparse certified path of the follow-up models (no delay) --------------------------
+def random_symmetric_graph_formation(rng):
+    """A random connected graph with symmetric per-edge gains (positions, and velocities
+    unlike them), per-vehicle damping and lags: modes that do not decouple."""
+    import networkx as nx
+    n = int(rng.integers(12, 26))
+    G = nx.connected_watts_strogatz_graph(n, 4, 0.3, seed=int(rng.integers(1 << 30)))
+    graph = lc.InformationGraph(G, references=[0])
+    labels = graph.labels
+    edges = [(labels[i], labels[j]) for i, j in graph.edges()]
+    damping = (rng.uniform(0.0, 1.0, graph.num_nodes) if rng.random() < 0.7
+               else float(rng.uniform(0.1, 1.0)))
+    gains = lc.GraphGains(graph, {e: float(rng.uniform(0.05, 2.0)) for e in edges}, damping)
+    family = rng.choice(['mixed', 'relative', 'lag', 'mixed lag'])
+    kw = {}
+    if family != 'lag':
+        kw['velocity'] = 'relative' if family == 'relative' else 'mixed'
+        kw['velocity_gains'] = lc.GraphGains(
+            graph, {e: float(rng.uniform(0.01, 1.0)) for e in edges}, 1.0)
+    if 'lag' in family:
+        kw['lag'] = (rng.uniform(0.005, 0.2, graph.num_nodes) if rng.random() < 0.6
+                     else float(rng.uniform(0.01, 0.2)))
+    return lc.Formation(graph, gains, **kw)
+
+
+def test_sparse_random_models_against_assembled_eig():
+    rng = np.random.default_rng(1234)
+    certified = 0
+    for _ in range(200):
+        f = random_symmetric_graph_formation(rng)
+        assert _dynamics.modal_model(f) is None
+        with single_threaded_blas():
+            values = np.linalg.eigvals(assembled_A(f))
+        expected = rightmost(values)
+        scale = np.abs(values).max()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter('always')
+            result = lc.stability_margin(f, method='sparse')
+        assert result.method == 'sparse'
+        assert abs(result.margin + expected.real) <= 1e-9 * scale
+        messages = [str(w.message) for w in caught]
+        if result.certified:
+            certified += 1
+            assert not any('could not be certified' in m for m in messages)
+        else:
+            # Never silently: the warning says so, and any bound it proves holds.
+            assert any('could not be certified' in m for m in messages)
+            bound = [m for m in messages if 'a margin of at least' in m]
+            if bound:
+                proved = float(bound[0].split('a margin of at least ')[1].split(';')[0])
+                assert proved <= -expected.real + 1e-9 * scale
+    # The overdamped (real rightmost) cases are certified.
+    assert certified >= 20
+
+
+def overdamped_grid(shape, lag=None, seed=0):
+    """Per-vehicle damping (no decoupling) with symmetric relative velocity gains."""
+    lattice = lc.Lattice(shape)
+    damping = np.random.default_rng(seed).uniform(0.4, 0.6, shape)
+    return lc.Formation(lattice, lc.Gains(lattice, 0.01, 0.01, damping), velocity='mixed',
+                        velocity_gains=lc.symmetric_gains(lattice, 0.05, 0.05), lag=lag)
+
+
+def test_sparse_against_dense_eig_2000_states():
+    f = overdamped_grid((40, 25))
+    result = lc.stability_margin(f, method='sparse')
+    assert result.certified and f.N == 975
+    values = np.linalg.eigvals(assembled_A(f))
+    order = np.argsort(-values.real)
+    assert result.margin == pytest.approx(-values[order[0]].real, rel=1e-9)
+    four = lc.least_stable_eigenvalues(f, 4, method='sparse')
+    assert np.allclose(four, values[order[:4]], rtol=1e-8)
+
+
+@pytest.mark.parametrize('lag', [None, 0.1])
+def test_sparse_against_structured_where_modes_decouple(lag):
+    # 12 000 / 18 000 states; uniform damping and velocity gains proportional to the
+    # position gains, so the structured path applies and is independent of the sparse one.
+    f = lc.lattice_formation((101, 60), k0=0.01, b0=0.5, velocity='mixed', bv0=0.02,
+                             lag=lag)
+    assert _dynamics.modal_model(f) is not None
+    sparse = lc.stability_margin(f, method='sparse')
+    structured = lc.stability_margin(f, method='structured')
+    assert sparse.certified
+    assert sparse.margin == pytest.approx(structured.margin, rel=1e-10)
+    if lag is None:
+        k = lc.least_stable_eigenvalues(f, 3, method='sparse')
+        assert np.allclose(k, lc.least_stable_eigenvalues(f, 3, method='structured'),
+                           rtol=1e-9)
+
+
+def test_sparse_auto_above_dense_size_and_uncertified_warning(monkeypatch):
+    from lattice_control import _limits
+    f = overdamped_grid((12, 10), lag=0.05)
+    monkeypatch.setattr(_limits, 'DENSE_MAX_STATES', 100)
+    result = lc.stability_margin(f)
+    assert result.method == 'sparse' and result.certified
+    values = np.linalg.eigvals(assembled_A(f))
+    assert result.margin == pytest.approx(-values.real.max(), rel=1e-9)
+    # Velocity gains mistuned unlike the position gains: no symmetrising similarity.
+    g = lc.lattice_formation((12, 10), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, eps_v=0.1)
+    with pytest.warns(UserWarning, match='could not be certified: the numerical-range '
+                                         'certificate needs gains'):
+        uncertified = lc.stability_margin(g, method='sparse')
+    assert not uncertified.certified
+    values = np.linalg.eigvals(assembled_A(g))
+    assert uncertified.margin == pytest.approx(-values.real.max(), rel=1e-9)
+    directed = lc.lattice_formation((6, 5), k0=1.0, b0=0.5, eps=1.0, velocity='mixed',
+                                    bv0=0.3, lag=0.1)
+    with pytest.raises(MethodNotApplicableError, match='positive gains on every edge'):
+        lc.stability_margin(directed, method='sparse')
+
+
+# -- delays: the rightmost roots over every mode -------------------------------------------
+def every_mode_roots(lams, b, beta, c, tau, on, h, top=4, M=24):
+    """The `top` rightmost roots of every mode (the test's own collocation, Newton-refined on
+    the scalar quasi-polynomial), merged."""
+    found = []
+    with single_threaded_blas():
+        for lam in lams:
+            A0, A1 = mode_blocks(lam, b, beta * lam + c, tau, on)
+            n = A0.shape[0]
+            G = np.kron(cheb(M) * 2 / h, np.eye(n))
+            G[:n, :] = 0
+            G[:n, :n] = A0
+            G[:n, -n:] = A1
+            values = np.linalg.eigvals(G)
+            kept = []
+            for s in values[np.argsort(-values.real)][:3 * top]:
+                for _ in range(8):
+                    Ms = s * np.eye(n) - A0 - A1 * np.exp(-s * h)
+                    dM = np.eye(n) + h * A1 * np.exp(-s * h)
+                    try:
+                        step = 1 / np.trace(np.linalg.solve(Ms, dM))
+                    except np.linalg.LinAlgError:
+                        break
+                    s = s - step
+                    if abs(step) < 1e-15 * abs(s):
+                        break
+                Ms = s * np.eye(n) - A0 - A1 * np.exp(-s * h)
+                size = abs(s) + np.abs(A0).max() + np.abs(A1).max() * abs(np.exp(-s * h))
+                # A root (not a spurious eigenvalue of the discretisation), found once.
+                if np.linalg.svd(Ms, compute_uv=False)[-1] <= 1e-9 * size \
+                        and all(abs(s - t) > 1e-8 * abs(s) for t in kept):
+                    kept.append(s)
+            found += kept[:top]
+    found = np.array(found)
+    return found[np.argsort(-found.real, kind='stable')]
+
+
+@pytest.mark.parametrize('case', [
+    dict(shape=(40, 30), k0=1.0, b0=0.6, velocity='relative', delay=0.25, delay_on='feedback'),
+    dict(shape=(60, 25), k0=1.0, b0=0.5, velocity='mixed', bv0=0.2, delay=0.1),
+    dict(shape=(9,), k0=1.0, b0=0.5, lag=0.1, delay=0.1),
+])
+def test_delay_k_rightmost_over_every_mode(case):
+    case = dict(case)
+    shape = case.pop('shape')
+    f = lc.lattice_formation(shape, **case)
+    model = _dynamics.modal_model(f)
+    if len(shape) == 2:
+        lams = _closed_form_spectrum(shape[0] - 1, shape[1], case['k0'])
+    else:
+        lams = np.linalg.eigvalsh(f.laplacian.toarray())
+    expected = every_mode_roots(lams, model.b, model.beta, model.c, model.tau, f.delay_on,
+                                f.delay)
+    assert lc.stability_margin(f).certified
+    ours = lc.least_stable_eigenvalues(f, 6)
+    # Real parts in order, and each value among the expected ones.
+    assert np.allclose(ours.real, expected.real[:6], rtol=1e-8, atol=1e-12)
+    for s in ours:
+        assert np.min(np.abs(expected[:12] - s)) <= 1e-8 * abs(s)
+
+
+def test_k_rightmost_beyond_enumeration_closed_form():
+    # 9 million RPRV modes (beyond enumeration): the contour's k rightmost roots against the
+    # closed-form spectrum (Dirichlet-Neumann chain (+) free chain) and the quadratic formula.
+    huge = lc.lattice_formation((3000, 3000), k0=1.0, b0=0.5, velocity='relative')
+    lam = _closed_form_spectrum(2999, 3000, 1.0).reshape(2999, 3000)[:20, :20].ravel()
+    B = 0.5 * lam
+    roots = (-B + np.sqrt((B * B - 4 * lam).astype(complex))) / 2
+    roots = np.concatenate([roots, roots.conj()])
+    expected = roots[np.argsort(-roots.real, kind='stable')][:5]
+    ours = lc.least_stable_eigenvalues(huge, 5)
+    assert np.allclose(ours.real, expected.real, rtol=1e-9)
+    assert np.allclose(np.abs(ours.imag), np.abs(expected.imag), rtol=1e-9)
+
+
+# -- the delay margin of formations whose modes do not decouple ---------------------------
+def test_delay_margin_general_sides_and_structured():
+    kw = dict(k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, eps_v=0.2, lag=0.05)
+    g = lc.lattice_formation((4, 3), **kw)
+    assert _dynamics.modal_model(g) is None
+    hm = lc.delay_margin(g)
+    assert hm.method == 'dense' and 0 < hm < np.inf
+    # Either side, the margin of the delayed formation (the N-vehicle collocation, a
+    # computation that shares nothing with the pencil scan) changes sign.
+    below = lc.stability_margin(lc.lattice_formation((4, 3), delay=0.98 * hm, **kw))
+    above = lc.stability_margin(lc.lattice_formation((4, 3), delay=1.02 * hm, **kw))
+    assert below > 0 > above
+    # At the margin a root sits on the axis at the crossing frequency.
+    A0, A1 = _modelroots_blocks(lc.lattice_formation((4, 3), delay=float(hm), **kw))
+    s = collocated_rightmost(A0, A1, float(hm))
+    assert abs(s.real) < 1e-7 and abs(abs(s.imag) - hm.frequency) < 1e-6 * hm.frequency
+    # Where the modes decouple the scan agrees with the per-mode closed form.
+    f = lc.lattice_formation((5, 4), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3)
+    from lattice_control import delays
+    assert float(delays._general_delay_margin(f)) == pytest.approx(float(lc.delay_margin(f)),
+                                                                   rel=1e-10)
+
+
+def _modelroots_blocks(f):
+    """The N-vehicle delay equation's blocks, assembled here from L_p, L_v, b and tau."""
+    N = f.N
+    Lp = f.laplacian.toarray()
+    Lv = f.velocity_laplacian.toarray() if f.velocity_laplacian is not None else 0 * Lp
+    B = np.diag(f.damping)
+    T = np.diag(1 / f.lag_times)
+    I, Z = np.eye(N), np.zeros((N, N))
+    A0 = np.block([[Z, I, Z], [Z, Z, I], [Z, -T @ B, -T]])
+    A1 = np.block([[Z, Z, Z], [Z, Z, Z], [-T @ Lp, -T @ Lv, Z]])
+    return A0, A1
+
+
+def test_sparse_delay_against_collocation():
+    # Modes that do not decouple: the projected collocation refined on the sparse M(s) and
+    # counted on det M(s), against the test's own collocation of the N-vehicle equation.
+    f = lc.lattice_formation((4, 3), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, eps_v=0.2,
+                             delay=0.3)
+    result = lc.stability_margin(f, method='sparse')
+    assert result.method == 'sparse' and result.certified
+    N = f.N
+    Lp, Lv = f.laplacian.toarray(), f.velocity_laplacian.toarray()
+    I, Z = np.eye(N), np.zeros((N, N))
+    A0 = np.block([[Z, I], [Z, -np.diag(f.damping)]])
+    A1 = np.block([[Z, Z], [-Lp, -Lv]])
+    expected = collocated_rightmost(A0, A1, 0.3)
+    assert result.margin == pytest.approx(-expected.real, rel=1e-9)
