@@ -1463,7 +1463,7 @@ class _PencilSolver:
     def __init__(self, formation, rng=None, *, tol=1e-10):
         self.formation = formation
         self.tol = float(tol)
-        self.N = N = formation.N
+        self.N = formation.N
         self.rng = np.random.default_rng(_DEFAULT_SEED if rng is None else rng)
         L = sp.csr_array(formation.laplacian)
         Lv = formation.velocity_laplacian
@@ -1488,7 +1488,7 @@ class _PencilSolver:
     # The polynomial --------------------------------------------------------------------
     def _matrix(self, s, order=0):
         """``P^(order)(s) / order!`` at a real `s` (sparse, CSC)."""
-        N, eye = self.N, sp.identity(self.N, format='csr')
+        N = self.N
         tau = self.tau if self.tau is not None else np.zeros(N)
         if order == 0:
             diagonal = s ** 3 * tau + s * s

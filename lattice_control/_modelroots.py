@@ -45,6 +45,7 @@ import math
 import numpy as np
 
 from . import _dynamics, _modal, _separable
+from ._eigensearch import _parity
 from ._threads import small_dense_loop
 
 __all__ = []
@@ -568,7 +569,6 @@ def spectrum_delay_roots(model, operators, first, k):
     formation (at least the first cluster), certified by the contour above, and the
     eigenvalue of the first; None when the certificate fails.  `first` are the certified
     rightmost roots of the sampled search's mode."""
-    from . import _modal, _separable
     low, high = _modal.spectrum_bounds(operators)
     kappa = max(abs(model.beta * low + model.c), abs(model.beta * high + model.c))
     spectra = None
@@ -689,7 +689,6 @@ class _Stiffness:
 def _sparse_logdet_phase(formation):
     """``phase(z)`` of :func:`winding_number` for ``det M(z)`` from sparse LU factors."""
     import scipy.sparse.linalg as spla
-    from ._eigensearch import _parity
 
     stiffness = _Stiffness(formation)
 

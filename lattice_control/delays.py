@@ -79,16 +79,15 @@ True
 """
 
 import math
-import numbers
 
 import numpy as np
 
-from . import _dynamics, _limits, _modal, _modelroots
+from . import _dynamics, _limits, _modal, _modelnorms, _modelroots
 from ._resolve import resolve
 from ._results import ScalarResult
 from ._validation import check_choice, check_keywords, check_method
 from .exceptions import MethodNotApplicableError
-from .formation import lattice_formation
+from .formation import Formation, lattice_formation
 
 __all__ = ['DelayMargin', 'delay_margin', 'mode_delay_margin', 'delay_margin_limit',
            'rprv_roots', 'rprv_margin', 'lag_stability_threshold', 'critical_size']
@@ -396,8 +395,6 @@ def _general_delay_margin(f):
     root to reach the axis as ``h`` grows comes from the left).  Not certified: two
     crossings closer than the scan step may be missed.
     """
-    from . import _modelnorms
-    from .exceptions import MethodNotApplicableError
     if f.N > _limits.NORM_DENSE_VEHICLES:
         raise MethodNotApplicableError(
             f"the delay margin of a formation whose modes do not decouple scans the dense "
@@ -444,7 +441,6 @@ def _general_delay_margin(f):
 
 def _without_delay(f):
     """`f` with the same gains, velocity feedback and lag, and no delay."""
-    from .formation import Formation
     import warnings
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', UserWarning)

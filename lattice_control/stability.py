@@ -229,7 +229,7 @@ from scipy.sparse.csgraph import connected_components
 
 from . import _directed, _dynamics, _limits, _modelroots, _separable, _spectral
 from ._resolve import resolve
-from ._eigensearch import _SparseSolver, _distinct, _format_complex, _from_log  # noqa: F401
+from ._eigensearch import _PencilSolver, _SparseSolver, _distinct, _format_complex, _from_log  # noqa: F401
 from ._results import ScalarResult
 from ._validation import check_keywords, check_method, check_tol
 from .exceptions import MarginNoConvergence, MethodNotApplicableError
@@ -418,7 +418,6 @@ def _model_compute(target, method, k, want_vector, tol, rng=None):
                 f"cluster only, {values.size} here; ask for k <= {values.size}")
         values, vector = values[:k], None
     elif method == 'sparse':
-        from ._eigensearch import _PencilSolver
         solver = _PencilSolver(f, rng, tol=tol)
         values, vector = solver.solve(k, want_vector)
         if vector is not None:
