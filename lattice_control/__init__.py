@@ -101,6 +101,8 @@ cycle, deferred ones included (``tests/test_layers.py``):
     exact time responses of decoupled delay formations by the method of steps
 ``_pade``
     the H-infinity error of the Pade approximation of a delay
+``_galerkin``
+    the Galerkin discretisation of the PDE model
 ``_peaksearch``
     the frequency-peak search of the H-infinity norms and the one singular-triple routine
 ``_hinf``

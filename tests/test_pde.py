@@ -16,7 +16,7 @@ from hypothesis import assume, given, settings, strategies as st
 from scipy.optimize import brentq, linear_sum_assignment
 
 import lattice_control as lc
-from lattice_control import pde as pde_module
+from lattice_control import _galerkin
 
 K0, B0, EPS = 0.01, 0.5, 0.001      # Fig. mistuned-lseig-compare
 
@@ -101,7 +101,7 @@ def test_symmetric_galerkin_equals_closed_form(D, data):
     constants = lc.PDEModel(lattice, gains, gains, b0)
     closed = lc.pde_eigenvalues(constants, nbasis=nbasis, method='closed_form')
     galerkin = lc.pde_eigenvalues(model, nbasis=nbasis, method='galerkin')
-    full, _ = pde_module._galerkin(model, [n if s > 1 else 1 for n, s in zip(nbasis, shape)],
+    full, _ = _galerkin.galerkin(model, [n if s > 1 else 1 for n, s in zip(nbasis, shape)],
                                    None, np.array([0.5]), structured=False)
     scale = np.abs(closed).max()
     assert matched_error(closed, galerkin) <= 1e-12 * scale
@@ -205,14 +205,14 @@ def test_structured_galerkin_equals_full_tensor_galerkin(D, seed):
                         [profile(d, coefficients[d, 1]) for d in range(D)], 0.7,
                         references=['x1+', 'x2-'])
     sizes = [4] * D
-    fast, fast_vectors = pde_module._galerkin(model, sizes, None, np.array([0.5]))
-    full, _ = pde_module._galerkin(model, sizes, None, np.array([0.5]), structured=False)
+    fast, fast_vectors = _galerkin.galerkin(model, sizes, None, np.array([0.5]))
+    full, _ = _galerkin.galerkin(model, sizes, None, np.array([0.5]), structured=False)
     assert matched_error(fast, full) <= 1e-11 * np.abs(full).max()
     # The Kronecker-product eigenvectors are those of the full K (the least stable
     # eigenvalue is simple; both mode shapes are normalised to peak 1).
     values, modes = lc.pde_eigenvalues(model, nbasis=sizes, k=3, return_modes=True)
     assert modes.shape == (3,) + shape
-    full, full_vectors = pde_module._galerkin(model, sizes, None, np.array([0.5]),
+    full, full_vectors = _galerkin.galerkin(model, sizes, None, np.array([0.5]),
                                               structured=False)
     # The least stable eigenvalue: of the rightmost cluster, the lowest frequency, upper member.
     rightmost = np.flatnonzero(full.real >= full.real.max() - 1e-12 * np.abs(full).max())
@@ -220,7 +220,7 @@ def test_structured_galerkin_equals_full_tensor_galerkin(D, seed):
     lowest = np.abs(imag) <= np.abs(imag).min() + 1e-12 * np.abs(full).max()
     first = [int(rightmost[lowest][np.argmax(imag[lowest])])]
     assert full[first[0]] == pytest.approx(values[0], rel=1e-11)
-    reference = pde_module._modes(model, sizes, full_vectors(first))[0]
+    reference = _galerkin.modes(model, sizes, full_vectors(first))[0]
     assert np.allclose(modes[0], reference, atol=1e-9)
 
 
