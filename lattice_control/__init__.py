@@ -89,6 +89,8 @@ cycle, deferred ones included (``tests/test_layers.py``):
 ``_modelroots``
     rightmost roots of the follow-up models: Newton-polished modes, delay collocation and
     the argument-principle count
+``_delaymargin``
+    delay margins: per-mode crossing frequencies, the pencil scan of coupled modes
 ``_eigensearch``
     the certified sparse search of the rightmost closed-loop eigenvalues
 ``_directed``

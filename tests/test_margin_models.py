@@ -608,9 +608,9 @@ def test_delay_margin_general_sides_and_structured():
     assert abs(s.real) < 1e-7 and abs(abs(s.imag) - hm.frequency) < 1e-6 * hm.frequency
     # Where the modes decouple the scan agrees with the per-mode closed form.
     f = lc.lattice_formation((5, 4), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3)
-    from lattice_control import delays
-    assert float(delays._general_delay_margin(f)) == pytest.approx(float(lc.delay_margin(f)),
-                                                                   rel=1e-10)
+    from lattice_control import _delaymargin
+    h, _ = _delaymargin.general_delay_margin(f)
+    assert h == pytest.approx(float(lc.delay_margin(f)), rel=1e-10)
 
 
 def _modelroots_blocks(f):
