@@ -1675,13 +1675,7 @@ class _PencilSolver:
                 "(eps times the scale of P(s) over |x^T P'(s) x|); the margin may have lost "
                 "its relative accuracy and its sign")
 
-    def _position_vector(self, q):
-        phi = self.phi if self.phi is not None else np.zeros(self.N)
-        q = np.asarray(q, dtype=complex)
-        with np.errstate(divide='ignore'):
-            log_magnitude = -phi + np.log(np.abs(q))
-        phase = np.where(q != 0, q / np.where(q != 0, np.abs(q), 1.0), 0.0)
-        return _from_log(log_magnitude, phase)
+    _position_vector = _SparseSolver._position_vector
 
     # Certificate -----------------------------------------------------------------------
     def _definite(self, matrix):

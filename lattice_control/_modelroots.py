@@ -280,6 +280,30 @@ def certified_delay_roots(model, lam):
 
 
 # -- the N-vehicle delay equation (dense) ---------------------------------------------------
+def matrix_delay_blocks(Lp, Lv, B, inverse_lag, delay_on):
+    """``(A_0, A_1)`` of ``x' = A_0 x + A_1 x(t - h)`` from the ``m x m`` blocks of
+    ``M(s)``: states ``[p; v]``, or ``[p; v; a]`` when `inverse_lag` (``T^{-1}``) is given."""
+    m = Lp.shape[0]
+    n = 3 if inverse_lag is not None else 2
+    A0 = np.zeros((n * m, n * m))
+    A1 = np.zeros((n * m, n * m))
+    I = np.eye(m)
+    A0[:m, m:2 * m] = I
+    if inverse_lag is not None:
+        A0[m:2 * m, 2 * m:] = I
+        A0[2 * m:, 2 * m:] = -inverse_lag
+        scale, row = inverse_lag, slice(2 * m, 3 * m)
+    else:
+        scale, row = I, slice(m, 2 * m)
+    A1[row, :m] = -scale @ Lp
+    if delay_on == 'relative':
+        A0[row, m:2 * m] = -scale @ B
+        A1[row, m:2 * m] = -scale @ Lv
+    else:
+        A1[row, m:2 * m] = -scale @ (Lv + B)
+    return A0, A1
+
+
 def dense_delay_blocks(formation):
     """``(A_0, A_1)`` of the N-vehicle delay equation, states ``[p; v]`` or ``[p; v; a]``."""
     N = formation.N
@@ -288,24 +312,8 @@ def dense_delay_blocks(formation):
           else np.zeros((N, N)))
     B = np.diag(formation.damping)
     tau = formation.lag_times
-    n = 3 if tau is not None else 2
-    A0 = np.zeros((n * N, n * N))
-    A1 = np.zeros((n * N, n * N))
-    I = np.eye(N)
-    A0[:N, N:2 * N] = I
-    if tau is not None:
-        A0[N:2 * N, 2 * N:] = I
-        A0[2 * N:, 2 * N:] = -np.diag(1 / tau)
-        scale, row = np.diag(1 / tau), slice(2 * N, 3 * N)
-    else:
-        scale, row = I, slice(N, 2 * N)
-    A1[row, :N] = -scale @ Lp
-    if formation.delay_on == 'relative':
-        A0[row, N:2 * N] = -scale @ B
-        A1[row, N:2 * N] = -scale @ Lv
-    else:
-        A1[row, N:2 * N] = -scale @ (Lv + B)
-    return A0, A1
+    return matrix_delay_blocks(Lp, Lv, B, None if tau is None else np.diag(1 / tau),
+                               formation.delay_on)
 
 
 def _det_phase(formation):
@@ -793,24 +801,8 @@ def sparse_delay_roots(formation):
         else np.zeros((m, m))
     B = V.T @ (np.asarray(f.damping)[:, None] * V)
     tau = f.lag_times
-    n = 3 if tau is not None else 2
-    I = np.eye(m)
-    A0 = np.zeros((n * m, n * m))
-    A1 = np.zeros((n * m, n * m))
-    A0[:m, m:2 * m] = I
-    if tau is not None:
-        Tinv = np.linalg.inv(V.T @ (np.asarray(tau)[:, None] * V))
-        A0[m:2 * m, 2 * m:] = I
-        A0[2 * m:, 2 * m:] = -Tinv
-        scale, row = Tinv, slice(2 * m, 3 * m)
-    else:
-        scale, row = I, slice(m, 2 * m)
-    A1[row, :m] = -scale @ Lp
-    if f.delay_on == 'relative':
-        A0[row, m:2 * m] = -scale @ B
-        A1[row, m:2 * m] = -scale @ Lv
-    else:
-        A1[row, m:2 * m] = -scale @ (Lv + B)
+    inverse_lag = None if tau is None else np.linalg.inv(V.T @ (np.asarray(tau)[:, None] * V))
+    A0, A1 = matrix_delay_blocks(Lp, Lv, B, inverse_lag, f.delay_on)
     values, vectors = np.linalg.eig(collocation_matrix(A0, A1, f.delay, COLLOCATION_POINTS))
     order = np.argsort(-values.real)[:max(8, m)]
     refined = []
