@@ -63,7 +63,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from . import _limits, _separable, _spectral
+from . import _limits, _peaksearch, _separable, _spectral
 from ._threads import single_threaded_blas
 from .sysnorm import hinfnorm
 
@@ -469,10 +469,13 @@ def hinf_pieces(formation, count, with_damping, profile=False, previous=(), tol=
 
 
 def _hinf_pieces(formation, count, with_damping, profile, previous, tol, scan_points):
-    norm = hinfnorm(formation, tol=tol, scan_points=scan_points)
-    peak = float(norm.frequency)
-    pieces = [hinf_piece(formation, peak, with_damping, profile, gamma=float(norm.gain))]
-    pieces[0].method = norm.method
+    found = warm_peak(formation, previous, tol)
+    if found is None:
+        norm = hinfnorm(formation, tol=tol, scan_points=scan_points)
+        found = (float(norm.gain), float(norm.frequency), norm.method)
+    gain, peak, method = found
+    pieces = [hinf_piece(formation, peak, with_damping, profile, gamma=gain)]
+    pieces[0].method = method
     if count > 1:
         reference = peak if peak > 0 else max(
             [w for w in previous if w > 0],
@@ -489,6 +492,91 @@ def _hinf_pieces(formation, count, with_damping, profile, previous, tol, scan_po
             piece.peak = False
             pieces.append(piece)
     return pieces
+
+
+#: The level-set test's eigenvalues are relatively accurate for gains in this range (no
+#: rescaling, unlike ``hinfnorm``'s).
+_WARM_GAIN_RANGE = (1e-100, 1e100)
+
+
+def warm_peak(formation, previous, tol):
+    """``(gain, frequency, method)``: ``hinfnorm``'s certified peak, found from earlier peaks.
+
+    An optimizer evaluates the norm at a sequence of nearby designs, so the peak frequency
+    of the previous one (``previous[0]``, the latest peak) is a good starting point: the
+    gain at ``w = 0`` and there, refined on the analytic derivative, is a lower bound that the Hamiltonian
+    level-set test of :func:`lattice_control._peaksearch.certify` then raises to the global
+    peak, on the same response and level set as :func:`lattice_control.hinfnorm` ('sparse'
+    for a dense system, 'structured' case (b) for a separable one) and to the same
+    tolerance (``10 tol``); only ``hinfnorm``'s scan of every mode and of log-spaced
+    frequencies is skipped, which costs more than the certificate for small systems.
+    None where this does not apply (no earlier peak, not the paper's model, too many
+    states for the level set, a formation whose stability is not evident from its dense
+    eigenvalues) or when the test cannot certify the result: then ``hinfnorm`` decides.
+    """
+    if not previous or not formation.is_classic or not formation.is_grounded:
+        return None
+    L = formation.laplacian
+    damping = np.asarray(formation.damping, dtype=float)
+    size = np.abs(L.data).max() if L.nnz else 0.0
+    low, high = _WARM_GAIN_RANGE
+    if not (low < size < high and low < damping.min() and damping.max() < high):
+        return None
+    axis = None
+    if formation.is_separable and formation.uniform_damping is not None:
+        operators = formation.axis_operators()
+        flags = [_separable.is_symmetric_axis(op) for op in operators]
+        if all(flags):
+            return None         # hinfnorm's closed form (structured case (a)) is cheaper
+        if flags.count(False) == 1:
+            axis = flags.index(False)
+    if axis is not None:
+        # Structured case (b): every gain in the box is positive, so the 1-D block is
+        # similar to a symmetric positive definite matrix and the formation is stable.
+        op = operators[axis]
+        n = op.size
+        if 2 * n > _limits.NORM_CERTIFY_MAX_STATES or _separable.is_directed_axis(op):
+            return None
+        b = float(formation.uniform_damping)
+        mu = _separable.least_eigenvalue(o for d, o in enumerate(operators) if d != axis)
+        response = _peaksearch.TridiagonalResponse(op, mu, b,
+                                                   _limits.NORM_TRIDIAGONAL_LAPACK_NODES)
+        level_set = _peaksearch.LevelSet(op.toarray() + mu * np.eye(n), np.full(n, b), None,
+                                         None, False, _peaksearch.CERTIFY_ITERATIONS)
+        method = 'structured'
+    else:
+        N = formation.N
+        if 2 * N > _limits.NORM_CERTIFY_MAX_STATES or (L != L.T).nnz == 0:
+            return None         # too large, or hinfnorm's closed form for a symmetric L
+        dense = L.toarray()
+        A = np.block([[np.zeros((N, N)), np.eye(N)], [-dense, -np.diag(damping)]])
+        scale = float(np.abs(dense).sum(axis=1).max()) + float(damping.max())
+        if np.linalg.eigvals(A).real.max() >= -1e-8 * scale:
+            return None         # (nearly) unstable: hinfnorm's verdict and warning
+        response = _peaksearch.DenseResponse(dense, damping, None, None, False,
+                                             ground=formation.ground_weights)
+        level_set = _peaksearch.LevelSet(dense, damping, None, None, False,
+                                         _peaksearch.CERTIFY_ITERATIONS)
+        method = 'sparse'
+    cache = {}
+
+    def evaluate(w):
+        if w not in cache:
+            cache[w] = response(w, accurate=True, derivative=True, tol=tol)
+        return cache[w]
+
+    # The latest peak alone: the level set finds any other resonance that rose above it.
+    found = [0.0]
+    if previous[0] > 0:
+        w = float(previous[0])
+        found.append(_peaksearch.refine(evaluate, [0.0, w / 1.1, w, w * 1.1], 2, tol))
+    best = max(evaluate(w)[0] for w in found)
+    best_w = min(w for w in found if evaluate(w)[0] >= best * (1 - 1e-13))
+    gain, frequency, certified = _peaksearch.certify(level_set, evaluate,
+                                                      float(evaluate(best_w)[0]), best_w, tol)
+    if not certified:
+        return None
+    return float(gain), float(frequency), method
 
 
 # -- solver choice ---------------------------------------------------------------------------
