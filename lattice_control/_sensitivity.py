@@ -63,7 +63,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from . import _limits, _peaksearch, _separable, _spectral
+from . import _dynamics, _limits, _peaksearch, _separable, _spectral
 from ._threads import single_threaded_blas
 from .sysnorm import hinfnorm
 
@@ -163,8 +163,41 @@ def _rightmost(values, count):
     return order[values[order].imag >= 0][:count]
 
 
+def _state_piece(formation, s, right, left, denominator, with_damping):
+    """The margin ``-Re s`` and its gradient from an eigen-triple of the state matrix ``A``.
+
+    For the follow-up models (:mod:`lattice_control._dynamics`): the control row block of
+    ``A`` (``v'``, or ``a'`` with a lag) holds ``-T (L_p p + (L_v + diag(b)) v)`` with
+    ``T = diag(1 / tau)`` (the identity without lag), so a position gain ``k_(i,j)`` moves
+    it by ``dA = -T e_i (e_i - e_j)^T`` in the position columns and ``b_i`` by ``-T e_i
+    e_i^T`` in the velocity columns; ``ds = y^H dA x / y^H x`` (`left` ``y``, `right`
+    ``x``, `denominator` ``y^H x``).
+    """
+    lattice, N = formation.lattice, formation.N
+    row = 2 if formation.lag is not None else 1
+    control = left[row * N:(row + 1) * N]
+    if formation.lag is not None:
+        control = control / formation.lag_times
+    left_nodes = _on_nodes(lattice, control)
+    forward, backward = _edge_bilinear(lattice.shape, left_nodes, _on_nodes(lattice, right[:N]))
+    # d margin = -Re ds = Re(y_c^H T dL x_p / den).
+    forward = [np.real(f / denominator) for f in forward]
+    backward = [np.real(b / denominator) for b in backward]
+    damping_gradient = None
+    if with_damping:
+        damping_gradient = np.real(np.conj(left_nodes) * _on_nodes(lattice, right[N:2 * N])
+                                   / denominator)
+    return Piece(float(-s.real), Gradient(forward, backward, damping_gradient), complex(s))
+
+
 def dense_margin_pieces(formation, count, with_damping):
     lattice = formation.lattice
+    if not formation.is_classic:
+        A = formation.state_matrix().toarray()
+        values, left, right = la.eig(A, left=True, right=True)
+        return [_state_piece(formation, values[k], right[:, k], left[:, k],
+                             np.vdot(left[:, k], right[:, k]), with_damping)
+                for k in _rightmost(values, count)]
     b = formation.uniform_damping
     if b is not None and not with_damping:
         L = formation.laplacian.toarray()
@@ -203,7 +236,7 @@ def _left_vector(matrix, value, start):
 def sparse_margin_pieces(formation, count, with_damping):
     lattice = formation.lattice
     b = formation.uniform_damping
-    uniform = b is not None and not with_damping
+    uniform = b is not None and not with_damping and formation.is_classic
     matrix = formation.laplacian if uniform else formation.state_matrix()
     matrix = sp.csc_matrix(matrix)
     n = matrix.shape[0]
@@ -226,8 +259,12 @@ def sparse_margin_pieces(formation, count, with_damping):
     pieces = []
     for j in index:
         left = _left_vector(matrix, values[j], start)
-        pieces.append(_eigen_piece(lattice, values[j], vectors[:N, j], left[N:],
-                                   formation.damping, with_damping))
+        if formation.is_classic:
+            pieces.append(_eigen_piece(lattice, values[j], vectors[:N, j], left[N:],
+                                       formation.damping, with_damping))
+        else:
+            pieces.append(_state_piece(formation, values[j], vectors[:, j], left,
+                                       np.vdot(left, vectors[:, j]), with_damping))
     return pieces
 
 
@@ -421,6 +458,8 @@ def hinf_piece(formation, w, with_damping, profile=False, gamma=None):
     `profile` then gives per-profile-value derivatives with no N-sized array.
     """
     lattice = formation.lattice
+    if not formation.is_classic:
+        return _model_hinf_piece(formation, w, with_damping, gamma)
     axis = None
     if formation.is_separable and formation.uniform_damping is not None:
         axis = _single_axis(formation)
@@ -447,6 +486,31 @@ def hinf_piece(formation, w, with_damping, profile=False, gamma=None):
     return Piece(float(gamma), Gradient(forward, backward, damping), frequency=float(w))
 
 
+def _model_hinf_piece(formation, w, with_damping, gamma=None):
+    """:func:`hinf_piece` for the follow-up models: ``G(j w) = M(j w)^{-1} n(j w)``.
+
+    With ``N = diag(n)`` the triple of ``G`` is that of ``(N^{-1} M)^{-1}``, and ``dG = -G
+    N^{-1} dM G`` gives ``d sigma = -sigma^2 Re(v^H N^{-1} dM u)``; a position gain
+    ``k_(i,j)`` enters ``M`` as ``e_i (e_i - e_j)^T`` (no delay) and ``b_i`` as ``s e_i
+    e_i^T``.
+    """
+    lattice = formation.lattice
+    s = 1j * w
+    n = _dynamics.numerator(formation, s)
+    scaled = sp.csc_array(sp.diags_array(1.0 / n) @ _dynamics.stiffness(formation, s))
+    sigma, v, u = top_singular_triple(scaled)
+    gamma = gamma or sigma
+    left, right = _on_nodes(lattice, v / np.conj(n)), _on_nodes(lattice, u)
+    forward, backward = _edge_bilinear(lattice.shape, left, right)
+    scale = -gamma * gamma
+    forward = [scale * np.real(f) for f in forward]
+    backward = [scale * np.real(g) for g in backward]
+    damping = None
+    if with_damping:
+        damping = scale * np.real(s * np.conj(left) * right)
+    return Piece(float(gamma), Gradient(forward, backward, damping), frequency=float(w))
+
+
 def hinf_pieces(formation, count, with_damping, profile=False, previous=(), tol=1e-12,
                 scan_points=None):
     """The H-infinity norm's piece and `count` - 1 padding pieces at other frequencies.
@@ -462,7 +526,8 @@ def hinf_pieces(formation, count, with_damping, profile=False, previous=(), tol=
     # certificate's Hamiltonian of order 2 n_a), as is everything up to DENSE_TRIPLE_STATES:
     # one BLAS thread.  Large sparse factorizations keep every thread.
     small = formation.N <= DENSE_TRIPLE_STATES or (
-        formation.is_separable and formation.uniform_damping is not None)
+        formation.is_classic and formation.is_separable
+        and formation.uniform_damping is not None)
     with single_threaded_blas() if small else contextlib.nullcontext():
         return _hinf_pieces(formation, count, with_damping, profile, previous, tol,
                             scan_points)
@@ -581,12 +646,17 @@ def warm_peak(formation, previous, tol):
 
 # -- solver choice ---------------------------------------------------------------------------
 def margin_solver(formation, solver, with_damping, profile):
-    structured = (profile and formation.is_separable and not with_damping
-                  and formation.uniform_damping is not None)
+    structured = (profile and formation.is_classic and formation.is_separable
+                  and not with_damping and formation.uniform_damping is not None)
     if solver == 'auto':
         if structured:
             return 'structured'
         return 'dense' if formation.N <= _limits.SENSITIVITY_AUTO_DENSE_VEHICLES else 'sparse'
+    if solver == 'structured' and not formation.is_classic:
+        raise ValueError(
+            "solver='structured' applies to the paper's model (absolute damping, no lag); "
+            f"this formation has{_dynamics.model_text(formation)}: use solver='dense' or "
+            "'sparse'")
     if solver == 'structured' and not structured:
         raise ValueError(
             "solver='structured' needs parametrization='profile', reference faces and fixed "

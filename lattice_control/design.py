@@ -85,11 +85,13 @@ import warnings
 import numpy as np
 from scipy.optimize import minimize
 
-from . import _gain_arrays, _limits, _sensitivity
+from . import _dynamics, _gain_arrays, _limits, _sensitivity
 from ._threads import small_dense_loop
-from ._validation import check_choice, check_eps, check_keywords, check_positive_scalar
+from ._validation import (check_choice, check_eps, check_gain, check_keywords,
+                          check_positive_scalar)
+from .exceptions import MethodNotApplicableError
 from .formation import Formation
-from .gains import Gains, mistuned_gains
+from .gains import Gains, mistuned_gains, symmetric_gains
 from .lattice import Lattice
 from .stability import stability_margin
 from .sysnorm import hinfnorm
@@ -137,6 +139,32 @@ def _check_damping_bounds(bounds, b0):
         raise ValueError(f"damping_bounds={bounds!r} must contain b0={b0!r}, where the "
                          "paper's design (and the optimization) starts")
     return low, high
+
+
+def _model_options(lattice, b0, velocity, bv0, lag, delay, damping_bounds):
+    """The :class:`Formation` keywords of the model whose position gains are designed."""
+    velocity = check_choice('velocity', velocity, _dynamics.VELOCITY_KINDS)
+    if delay is not None and delay != 0:
+        raise MethodNotApplicableError(
+            f"design_gains does not design delayed formations (delay={delay!r}): their "
+            "margin is the rightmost root of quasi-polynomials, with no smooth eigenvector "
+            "sensitivity here; design without the delay, then check the design with "
+            "lc.stability_margin and lc.delay_margin of the delayed Formation")
+    if velocity == 'mixed':
+        if bv0 is None:
+            raise ValueError("velocity='mixed' needs bv0, the relative velocity gain")
+        bv = check_gain('bv0', bv0)
+    else:
+        if bv0 is not None:
+            raise ValueError(f"bv0 applies to velocity='mixed' only, got bv0={bv0!r} with "
+                             f"velocity={velocity!r}")
+        bv = b0
+    if velocity == 'relative' and damping_bounds is not None:
+        raise ValueError("damping_bounds bounds the absolute damping b_i, and "
+                         "velocity='relative' has none (b0 is the relative velocity gain); "
+                         "use velocity='mixed' to design a damping beside relative feedback")
+    velocity_gains = None if velocity == 'absolute' else symmetric_gains(lattice, bv, bv)
+    return {'velocity': velocity, 'velocity_gains': velocity_gains, 'lag': lag}
 
 
 class _Objective:
@@ -371,14 +399,15 @@ class _Parametrization:
 class _Evaluator:
     """Pieces of the margin and of the H-infinity norm at ``z``, cached."""
 
-    def __init__(self, param, uses, k_rightmost, n_peaks, solver):
+    def __init__(self, param, uses, k_rightmost, n_peaks, solver, model=None):
         self.param, self.uses = param, uses
+        self.model = model or {}
         self.k_rightmost, self.n_peaks = k_rightmost, n_peaks
         self.previous = []     # the latest peak frequencies, most recent first
         self.scan_points = None
         self.cache = {}
         self.solver = solver
-        formation = Formation(param.lattice, param.to_gains(np.zeros(param.n)))
+        formation = Formation(param.lattice, param.to_gains(np.zeros(param.n)), **self.model)
         self.margin_solver = _sensitivity.margin_solver(formation, solver, param.optimizes_damping,
                                             param.kind == 'profile')
         if self.margin_solver == 'structured':
@@ -401,7 +430,7 @@ class _Evaluator:
     def _evaluate(self, z):
         self.count += 1
         param = self.param
-        formation = Formation(param.lattice, param.to_gains(z))
+        formation = Formation(param.lattice, param.to_gains(z), **self.model)
         out = {}
         damping = param.optimizes_damping
         if 'margin' in self.uses:
@@ -464,6 +493,9 @@ class GainDesign:
     message : str
         The optimizer's message.
     paper_gains : Gains
+    model : dict
+        The :class:`~lattice_control.Formation` keywords of the model (``velocity``,
+        ``velocity_gains``, ``lag``) the gains were designed for.
     """
 
     gains: Gains
@@ -484,11 +516,12 @@ class GainDesign:
     success: bool
     message: str
     paper_gains: Gains
+    model: dict = None
 
     @property
     def formation(self):
-        """The optimized design as a :class:`~lattice_control.Formation`."""
-        return Formation(self.gains.lattice, self.gains)
+        """The optimized design as a :class:`~lattice_control.Formation` (in its model)."""
+        return Formation(self.gains.lattice, self.gains, **(self.model or {}))
 
     def __repr__(self):
         change = f"{100 * self.improvement:+.3g}%" if self.objective in _OBJECTIVES \
@@ -505,7 +538,7 @@ class GainDesign:
 def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='edge',
                  damping_bounds=None, axis=0, start='paper', k_rightmost=4, n_peaks=3,
                  method='auto', solver='auto', maxiter=200, tol=1e-9, smoothing=1e-3,
-                 rng=None, **kwargs):
+                 rng=None, velocity='absolute', bv0=None, lag=None, delay=None, **kwargs):
     """Optimize the gains of a lattice formation within ``|k_(i,j) - k0| <= eps``.
 
     Starting from the paper's design (Theorem 2, :func:`~lattice_control.mistuned_gains`),
@@ -620,6 +653,7 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     method = check_choice('method', method, _METHODS)
     solver = check_choice('solver', solver, _sensitivity.SOLVERS)
     bounds = _check_damping_bounds(damping_bounds, b0)
+    model = _model_options(lattice, b0, velocity, bv0, lag, delay, bounds)
     if isinstance(axis, bool) or not isinstance(axis, numbers.Integral) \
             or not 0 <= axis < lattice.ndim:
         raise ValueError(f"axis must be an integer in 0..{lattice.ndim - 1}, got "
@@ -648,14 +682,15 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
             z0 = param.from_gains(Gains(lattice, k0, k0, b0))
         else:
             z0 = np.random.default_rng(rng).uniform(-1.0, 1.0, param.n)
-    evaluate = _Evaluator(param, goal.uses, k_rightmost, n_peaks, solver)
+    evaluate = _Evaluator(param, goal.uses, k_rightmost, n_peaks, solver, model)
 
     # References (the paper's design) normalize the objective to O(1).
     ref = evaluate(z_paper)
     reference = (min(ref['margin'][0]) if 'margin' in ref else 1.0,
                  max(ref['hinf'][0]) if 'hinf' in ref else 1.0)
-    if reference[0] <= 0:
-        raise ValueError("the paper's design is not asymptotically stable here")
+    if reference[0] <= 0 or not math.isfinite(reference[1]):
+        raise ValueError("the paper's design is not asymptotically stable here"
+                         + _dynamics.model_text(Formation(lattice, paper, **model)))
     scale = 1.0
     if goal.kind == 'callable':
         scale = max(abs(goal.value(*reference, reference)), 1e-300)
@@ -715,8 +750,8 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
             best['z'], best['value'] = snapped, value
     gains = param.to_gains(best['z'], description=f"designed({goal.describe()}, "
                                                   f"{parametrization}, eps={eps:g})")
-    formation = Formation(lattice, gains)
-    paper_formation = Formation(lattice, paper)
+    formation = Formation(lattice, gains, **model)
+    paper_formation = Formation(lattice, paper, **model)
     margin = stability_margin(formation).margin
     paper_margin = stability_margin(paper_formation).margin
     internal = min(evaluate(best['z'])['margin'][0]) if use_m else None
@@ -751,7 +786,7 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
         history=np.array(history), parametrization=parametrization, method=method,
         solver=solver, nit=nit,
         nfev=int(evaluate.count), success=bool(result.success), message=message,
-        paper_gains=paper)
+        paper_gains=paper, model=model)
 
 
 def _run_slsqp(evaluate, goal, z0, n, use_m, use_h, reference, scale, maxiter, tol,

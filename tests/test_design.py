@@ -15,7 +15,7 @@ from lattice_control.design import GainDesign, design_gains
 from lattice_control.gains import transfer_gains
 from lattice_control.sensitivity import gain_sensitivity
 from design_cases import B0, B0_LIGHT, K0, dense_margin, random_gains, slycot_hinf
-from lattice_control import _gain_arrays, design as _design
+from lattice_control import _gain_arrays, _sensitivity, design as _design
 
 
 @pytest.mark.parametrize('kind', ['edge', 'profile'])
@@ -314,3 +314,121 @@ def test_transfer_errors():
         transfer_gains(formation, lc.Lattice((5, 3)))
     with pytest.raises(ValueError, match="must have the dimension of the gains' lattice"):
         transfer_gains(formation.gains, lc.Lattice(7))
+
+
+# -- the follow-up models -----------------------------------------------------------------
+FOLLOW_UP = [dict(velocity='relative'), dict(velocity='mixed', bv0=0.3), dict(lag=0.5),
+             dict(velocity='mixed', bv0=0.2, lag=0.3)]
+
+
+def _hand_state_matrix(formation):
+    """``A`` of a follow-up model assembled here from ``L_p``, ``L_v``, ``b`` and ``tau``."""
+    N = formation.N
+    Lp = formation.laplacian.toarray()
+    Lv = (np.zeros((N, N)) if formation.velocity_laplacian is None
+          else formation.velocity_laplacian.toarray())
+    K = Lv + np.diag(formation.damping)
+    I, Z = np.eye(N), np.zeros((N, N))
+    if formation.lag is None:
+        return np.block([[Z, I], [-Lp, -K]])
+    T = np.diag(1.0 / formation.lag_times)
+    return np.block([[Z, I, Z], [Z, Z, I], [-T @ Lp, -T @ K, -T]])
+
+
+def _hand_gain(formation, w):
+    """``sigma_max(M(j w)^{-1} diag(tau j w + 1))``, ``M`` assembled here (numpy SVD)."""
+    N, s = formation.N, 1j * w
+    tau = np.zeros(N) if formation.lag is None else formation.lag_times
+    Lv = (np.zeros((N, N)) if formation.velocity_laplacian is None
+          else formation.velocity_laplacian.toarray())
+    M = (np.diag(tau * s ** 3 + s * s) + s * np.diag(formation.damping)
+         + formation.laplacian.toarray() + s * Lv)
+    return np.linalg.svd(np.linalg.solve(M, np.diag(1.0 + tau * s)), compute_uv=False)[0]
+
+
+@pytest.mark.parametrize('model', FOLLOW_UP)
+@pytest.mark.parametrize('kind', ['edge', 'profile'])
+@pytest.mark.parametrize('quantity', ['margin', 'hinf'])
+def test_follow_up_model_gradients_match_finite_differences(model, kind, quantity):
+    """Margin: central differences of numpy's rightmost eigenvalue of the hand-built A.
+    H-infinity: of sigma_max(G(j w*)) at the peak (the envelope theorem), numpy SVDs."""
+    lattice = lc.Lattice((4, 3))
+    b0 = B0 if quantity == 'margin' else B0_LIGHT
+    damping = model.get('velocity') != 'relative'
+    options = _design._model_options(lattice, b0, model.get('velocity', 'absolute'),
+                                     model.get('bv0'), model.get('lag'), None, None)
+    param = _design._Parametrization(lattice, kind, K0, b0, 0.5 * K0,
+                                     (0.03, 0.6) if damping else None, 0)
+    evaluate = _design._Evaluator(param, {quantity}, 2, 2, 'auto', options)
+    assert evaluate.margin_solver == 'dense'
+    z = np.random.default_rng(1234).uniform(-0.8, 0.8, param.n)
+    out = evaluate(z)[quantity]
+    gradient = out[1][0]
+    peak = None
+    if quantity == 'hinf':
+        peak = _sensitivity.hinf_pieces(lc.Formation(lattice, param.to_gains(z), **options),
+                                        1, damping)[0].frequency
+
+    def reference(zz):
+        formation = lc.Formation(lattice, param.to_gains(zz), **options)
+        if quantity == 'margin':
+            return -np.linalg.eigvals(_hand_state_matrix(formation)).real.max()
+        return _hand_gain(formation, peak)
+
+    assert out[0][0] == pytest.approx(reference(z), rel=1e-9)
+    h = 1e-6
+    for k in np.linspace(0, param.n - 1, 7).astype(int):
+        step = np.zeros(param.n)
+        step[k] = h
+        difference = (reference(z + step) - reference(z - step)) / (2 * h)
+        assert gradient[k] == pytest.approx(difference, rel=1e-5,
+                                            abs=1e-6 * np.abs(gradient).max())
+
+
+def test_follow_up_sparse_margin_pieces_match_dense():
+    lattice = lc.Lattice((5, 4))
+    options = _design._model_options(lattice, B0, 'mixed', 0.3, 0.5, None, None)
+    param = _design._Parametrization(lattice, 'edge', K0, B0, 0.5 * K0, None, 0)
+    z = np.random.default_rng(1234).uniform(-0.8, 0.8, param.n)
+    dense = _design._Evaluator(param, {'margin'}, 2, 2, 'dense', options)(z)['margin']
+    sparse = _design._Evaluator(param, {'margin'}, 2, 2, 'sparse', options)(z)['margin']
+    np.testing.assert_allclose(sparse[0], dense[0], rtol=1e-10)
+    for a, b in zip(sparse[1], dense[1]):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-8 * np.abs(b).max())
+
+
+@pytest.mark.parametrize('model', FOLLOW_UP)
+def test_follow_up_margin_design_beats_its_start(model):
+    """Checked with numpy's eigenvalues of the hand-built A of the design and the start."""
+    lattice = lc.Lattice((5, 3))
+    design = design_gains(lattice, K0, B0, 0.005, start='symmetric', **model)
+    assert design.formation.velocity == model.get('velocity', 'absolute')
+    designed = -np.linalg.eigvals(_hand_state_matrix(design.formation)).real.max()
+    start = lc.Formation(lattice, lc.symmetric_gains(lattice, K0, B0), **design.model)
+    started = -np.linalg.eigvals(_hand_state_matrix(start)).real.max()
+    assert design.margin == pytest.approx(designed, rel=1e-9)
+    assert designed > started
+
+
+def test_follow_up_hinf_design_lowers_the_paper_norm():
+    lattice = lc.Lattice((5, 3))
+    design = design_gains(lattice, K0, B0_LIGHT, 0.005, 'hinf', velocity='mixed', bv0=0.3)
+    assert design.hinf <= design.paper_hinf
+    assert design.hinf == pytest.approx(slycot_hinf(design.formation), rel=1e-7)
+    assert design.paper_hinf == pytest.approx(
+        slycot_hinf(lc.Formation(lattice, design.paper_gains, **design.model)), rel=1e-7)
+
+
+@pytest.mark.parametrize('kwargs, error, match', [
+    (dict(delay=0.1), ValueError, "does not design delayed formations"),
+    (dict(velocity='sideways'), ValueError, "Unknown value 'sideways' for velocity"),
+    (dict(velocity='mixed'), ValueError, "velocity='mixed' needs bv0"),
+    (dict(bv0=0.3), ValueError, "bv0 applies to velocity='mixed' only"),
+    (dict(velocity='relative', damping_bounds=(0.1, 0.6)), ValueError,
+     "velocity='relative' has none"),
+    (dict(lag=0.5, parametrization='profile', solver='structured'), ValueError,
+     "solver='structured' applies to the paper's model"),
+])
+def test_follow_up_design_errors(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        design_gains(lc.Lattice((4, 3)), K0, B0, 0.005, **kwargs)
