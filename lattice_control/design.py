@@ -5,7 +5,9 @@ stability margin under ``|k_(i,j) - k0| <= eps`` only in the limit ``eps -> 0``,
 ``n_d -> infinity``.  This module optimizes the gains numerically for any ``eps``, for the
 margin, for the H-infinity norm of ``G_we`` (disturbance to position error) or for a trade-off
 of the two, starting from the paper's design, with analytic sensitivities and a
-bound-constrained optimizer from scipy.
+bound-constrained optimizer from scipy; also the position gains (and damping) of the
+follow-up models with relative velocity feedback and actuator lags (``velocity=``,
+``lag=``; :func:`design_gains`' notes).
 
 Functions
 ---------
@@ -597,6 +599,20 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
         norm smooths its logarithm: relative to the norm itself).
     rng : None, int or numpy.random.Generator, optional
         For ``start='random'``.
+    velocity : {'absolute', 'relative', 'mixed'}, optional
+        The velocity feedback of the model, as in
+        :func:`~lattice_control.lattice_formation`: the paper's absolute damping (default),
+        relative velocity feedback with gains ``b_(i,j) = b0`` on every edge (``b0`` is then
+        the relative gain, and there is no absolute damping to bound), or both, with
+        relative gains ``bv0``.  The velocity gains stay symmetric; the position gains
+        (and with `damping_bounds` the absolute damping) are designed.
+    bv0 : float, optional
+        The relative velocity gain of ``velocity='mixed'`` (required there).
+    lag : float or array_like, optional
+        Actuator time constants ``tau`` (:class:`~lattice_control.Formation`), fixed.
+    delay : None, optional
+        Refused: a delayed margin is the rightmost root of quasi-polynomials (design
+        without the delay, then check with :func:`~lattice_control.delay_margin`).
 
     Returns
     -------
@@ -607,8 +623,11 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     Raises
     ------
     ValueError
-        For values outside their ranges, unknown options, a start outside the box, or
-        ``solver='dense'`` beyond its limit.
+        For values outside their ranges, unknown options, a start outside the box,
+        ``solver='dense'`` beyond its limit, or ``solver='structured'`` for a model other
+        than the paper's.
+    lattice_control.MethodNotApplicableError
+        For a `delay` (a ``ValueError``).
     TypeError
         For arguments of the wrong type and unknown keywords.
 
@@ -616,6 +635,14 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     -----
     The margin of a uniformly damped formation cannot exceed ``b0 / 2`` (the two roots of
     each pair sum to ``-b0``); designs that reach the underdamped regime all tie there.
+
+    For the follow-up models (`velocity`, `lag`) the margin's gradient comes from the left
+    and right eigenvectors of the rightmost eigenvalues of the state matrix ``A`` of
+    :mod:`lattice_control._dynamics` (dense ``eig`` up to 300 vehicles, shift-invert at 0
+    beyond: the slow modes), ``ds = y^H dA x / y^H x``; the H-infinity norm is
+    :func:`~lattice_control.hinfnorm`'s for that model, its gradient ``-gamma^2 Re(v^H
+    N^{-1} dM u)`` from the peak's singular vectors of ``G = M(j w)^{-1} N``, ``N =
+    diag(tau j w + 1)``.  The structured solver is the paper's model's only.
 
     Examples
     --------
@@ -642,6 +669,17 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     >>> big = lc.transfer_gains(small.gains, lc.Lattice((101, 100)))
     >>> big.axis_profile(0)[0][:3].round(6).tolist()
     [0.015, 0.015, 0.015]
+
+    Relative and absolute velocity feedback with an actuator lag, from symmetric gains,
+    checked with the dense eigenvalues of its ``A`` (states ``[p; v; a]``):
+
+    >>> lagged = lcd.design_gains((6, 4), 0.01, 0.5, 0.005, start='symmetric',
+    ...                           velocity='mixed', bv0=0.3, lag=0.5)
+    >>> A = lagged.formation.state_matrix().toarray()
+    >>> A.shape
+    (60, 60)
+    >>> bool(np.isclose(lagged.margin, -np.linalg.eigvals(A).real.max(), rtol=1e-9))
+    True
     """
     check_keywords(kwargs)
     lattice = _as_lattice(lattice)
