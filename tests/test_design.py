@@ -7,6 +7,7 @@ solver on the hand-symmetrized operator.  Sensitivities are checked against cent
 differences of those references, not of the code under test.
 """
 
+import control as ct
 import numpy as np
 import pytest
 
@@ -432,3 +433,36 @@ def test_follow_up_hinf_design_lowers_the_paper_norm():
 def test_follow_up_design_errors(kwargs, error, match):
     with pytest.raises(error, match=match):
         design_gains(lc.Lattice((4, 3)), K0, B0, 0.005, **kwargs)
+
+
+@pytest.mark.parametrize('shape, kind', [((6, 5), 'edge'), ((6, 5), 'profile'), ((8,), 'profile'),
+                                         ((3, 3, 3), 'edge')])
+def test_warm_started_peak_is_the_norm(shape, kind):
+    """The design's warm-started H-infinity peak against SLICOT AB13DD, from stale peaks."""
+    rng = np.random.default_rng(1234)
+    lattice = lc.Lattice(shape)
+    for _ in range(3):
+        if kind == 'edge':
+            gains = random_gains(lattice, rng, 0.005, b0=B0_LIGHT)
+        else:
+            gains = lc.mistuned_gains(lattice, K0, B0_LIGHT, 0.005 * rng.uniform(0.1, 1))
+        formation = lc.Formation(lattice, gains)
+        reference, frequency = ct.linfnorm(formation.to_ss(), tol=1e-12)
+        stale = [frequency * rng.uniform(0.5, 1.5) + rng.uniform(0.01, 0.1)]
+        found = _sensitivity.warm_peak(formation, stale, 1e-12)
+        assert found is not None
+        assert found[0] == pytest.approx(reference, rel=1e-8)
+        assert found[2] == ('sparse' if kind == 'edge' else 'structured')
+
+
+def test_warm_started_peak_leaves_the_rest_to_hinfnorm():
+    lattice = lc.Lattice((6, 5))
+    symmetric = lc.Formation(lattice, lc.symmetric_gains(lattice, K0, B0_LIGHT))
+    assert _sensitivity.warm_peak(symmetric, [0.1], 1e-12) is None     # closed form
+    mistuned = lc.Formation(lattice, lc.mistuned_gains(lattice, K0, B0_LIGHT, 0.005))
+    assert _sensitivity.warm_peak(mistuned, [], 1e-12) is None         # no earlier peak
+    large = lc.Formation(lc.Lattice((21, 20)),
+                         random_gains(lc.Lattice((21, 20)), np.random.default_rng(1), 0.005))
+    assert _sensitivity.warm_peak(large, [0.1], 1e-12) is None         # beyond the level set
+    lagged = lc.Formation(lattice, lc.mistuned_gains(lattice, K0, B0_LIGHT, 0.005), lag=0.5)
+    assert _sensitivity.warm_peak(lagged, [0.1], 1e-12) is None        # another model
