@@ -34,6 +34,16 @@ the top singular pair of one ``n_a x n_a`` block, and the derivative with respec
 profile value (shared by every node with that ``i_d``) is the 1-D edge term times the sums
 ``sum_i conj(v_e) u_e`` of the other axes: no N-sized array.
 
+During an optimization the peak of each design after the first is found from the latest
+one (:func:`warm_peak`): the gain there and at ``w = 0``, raised to the global peak by the
+same Hamiltonian level-set certificate as ``hinfnorm``'s; the full scan runs where the level
+set does not apply or cannot certify.
+
+The follow-up models (relative velocity feedback, actuator lags; :mod:`lattice_control._dynamics`)
+take their margin sensitivities from the eigen-triples of the state matrix ``A``
+(``ds = y^H dA x / y^H x``) and their H-infinity sensitivities from the singular vectors of
+``G(j w) = M(j w)^{-1} n(j w)`` (``d gamma = -gamma^2 Re(v^H N^{-1} dM u)``, ``N = diag(n)``).
+
 Solvers for the margin
 ----------------------
 ``"structured"``
