@@ -453,11 +453,13 @@ def test_pde_refuses():
         lc.pde_eigenvalues(_new_model())
 
 
-def test_design_gains_designs_the_papers_model_only():
-    # design_gains builds its own formations of the paper's model from a lattice: model
-    # keywords are unknown to it.
-    with pytest.raises(TypeError, match="unrecognized keyword"):
-        lc.design_gains((4, 3), 0.01, 0.5, 0.001, lag=0.1)
+def test_design_gains_designs_lags_and_refuses_delays():
+    # design_gains takes the lag and velocity keywords (tests/test_design.py checks the
+    # designs); a delay has no eigenvector sensitivity there and is refused.
+    design = lc.design_gains((4, 3), 0.01, 0.5, 0.001, lag=0.1, maxiter=2)
+    assert design.formation.uniform_lag == 0.1
+    with pytest.raises(ValueError, match="does not design delayed formations"):
+        lc.design_gains((4, 3), 0.01, 0.5, 0.001, delay=0.1)
 
 
 def test_sweep_over_model_keywords():
