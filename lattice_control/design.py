@@ -61,8 +61,10 @@ x1 are ungrounded, the norm's gradient along them vanishes and a profile design 
 symmetric: every evaluation is then ``hinfnorm``'s structured case, with Kronecker
 singular vectors and no N-sized problem (``N = 10^4`` designs in minutes); per-edge designs
 evaluate the sparse search, one sparse LU per frequency.  Formations of up to 200 vehicles
-are scanned at 48 frequencies during the optimization (on top of their modes), and the
-final design is checked with ``hinfnorm``'s default search, which reports a missed peak.
+are scanned at 48 frequencies (on top of their modes) at the first evaluation; the later
+ones start from the previous design's peak and are certified by ``hinfnorm``'s Hamiltonian
+level-set test (:func:`lattice_control._sensitivity.warm_peak`), and the final design is
+checked with ``hinfnorm``'s default search, which reports a missed peak.
 
 Examples
 --------
