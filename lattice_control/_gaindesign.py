@@ -54,6 +54,9 @@ class GainDesign:
     message : str
         The optimizer's message.
     paper_gains : Gains
+    model : dict
+        The :class:`~lattice_control.Formation` keywords of the model (``velocity``,
+        ``velocity_gains``, ``lag``) the gains were designed for.
     """
 
     gains: Gains
@@ -74,11 +77,12 @@ class GainDesign:
     success: bool
     message: str
     paper_gains: Gains
+    model: dict = None
 
     @property
     def formation(self):
-        """The optimized design as a :class:`~lattice_control.Formation`."""
-        return Formation(self.gains.lattice, self.gains)
+        """The optimized design as a :class:`~lattice_control.Formation` (in its model)."""
+        return Formation(self.gains.lattice, self.gains, **(self.model or {}))
 
     def __repr__(self):
         change = f"{100 * self.improvement:+.3g}%" if self.objective in _OBJECTIVES \

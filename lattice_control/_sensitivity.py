@@ -34,6 +34,16 @@ the top singular pair of one ``n_a x n_a`` block, and the derivative with respec
 profile value (shared by every node with that ``i_d``) is the 1-D edge term times the sums
 ``sum_i conj(v_e) u_e`` of the other axes: no N-sized array.
 
+During an optimization the peak of each design after the first is found from the latest
+one (:func:`warm_peak`): the gain there and at ``w = 0``, raised to the global peak by the
+same Hamiltonian level-set certificate as ``hinfnorm``'s; the full scan runs where the level
+set does not apply or cannot certify.
+
+The follow-up models (relative velocity feedback, actuator lags; :mod:`lattice_control._dynamics`)
+take their margin sensitivities from the eigen-triples of the state matrix ``A``
+(``ds = y^H dA x / y^H x``) and their H-infinity sensitivities from the singular vectors of
+``G(j w) = M(j w)^{-1} n(j w)`` (``d gamma = -gamma^2 Re(v^H N^{-1} dM u)``, ``N = diag(n)``).
+
 Solvers for the margin
 ----------------------
 ``"structured"``
@@ -63,7 +73,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from . import _limits, _peaksearch, _separable, _spectral
+from . import _dynamics, _limits, _peaksearch, _separable, _spectral
 from ._threads import single_threaded_blas
 
 __all__ = []
@@ -164,8 +174,41 @@ def _rightmost(values, count):
     return order[values[order].imag >= 0][:count]
 
 
+def _state_piece(formation, s, right, left, denominator, with_damping):
+    """The margin ``-Re s`` and its gradient from an eigen-triple of the state matrix ``A``.
+
+    For the follow-up models (:mod:`lattice_control._dynamics`): the control row block of
+    ``A`` (``v'``, or ``a'`` with a lag) holds ``-T (L_p p + (L_v + diag(b)) v)`` with
+    ``T = diag(1 / tau)`` (the identity without lag), so a position gain ``k_(i,j)`` moves
+    it by ``dA = -T e_i (e_i - e_j)^T`` in the position columns and ``b_i`` by ``-T e_i
+    e_i^T`` in the velocity columns; ``ds = y^H dA x / y^H x`` (`left` ``y``, `right`
+    ``x``, `denominator` ``y^H x``).
+    """
+    lattice, N = formation.lattice, formation.N
+    row = 2 if formation.lag is not None else 1
+    control = left[row * N:(row + 1) * N]
+    if formation.lag is not None:
+        control = control / formation.lag_times
+    left_nodes = _on_nodes(lattice, control)
+    forward, backward = _edge_bilinear(lattice.shape, left_nodes, _on_nodes(lattice, right[:N]))
+    # d margin = -Re ds = Re(y_c^H T dL x_p / den).
+    forward = [np.real(f / denominator) for f in forward]
+    backward = [np.real(b / denominator) for b in backward]
+    damping_gradient = None
+    if with_damping:
+        damping_gradient = np.real(np.conj(left_nodes) * _on_nodes(lattice, right[N:2 * N])
+                                   / denominator)
+    return Piece(float(-s.real), Gradient(forward, backward, damping_gradient), complex(s))
+
+
 def dense_margin_pieces(formation, count, with_damping):
     lattice = formation.lattice
+    if not formation.is_classic:
+        A = formation.state_matrix().toarray()
+        values, left, right = la.eig(A, left=True, right=True)
+        return [_state_piece(formation, values[k], right[:, k], left[:, k],
+                             np.vdot(left[:, k], right[:, k]), with_damping)
+                for k in _rightmost(values, count)]
     b = formation.uniform_damping
     if b is not None and not with_damping:
         L = formation.laplacian.toarray()
@@ -204,7 +247,7 @@ def _left_vector(matrix, value, start):
 def sparse_margin_pieces(formation, count, with_damping):
     lattice = formation.lattice
     b = formation.uniform_damping
-    uniform = b is not None and not with_damping
+    uniform = b is not None and not with_damping and formation.is_classic
     matrix = formation.laplacian if uniform else formation.state_matrix()
     matrix = sp.csc_matrix(matrix)
     n = matrix.shape[0]
@@ -227,8 +270,12 @@ def sparse_margin_pieces(formation, count, with_damping):
     pieces = []
     for j in index:
         left = _left_vector(matrix, values[j], start)
-        pieces.append(_eigen_piece(lattice, values[j], vectors[:N, j], left[N:],
-                                   formation.damping, with_damping))
+        if formation.is_classic:
+            pieces.append(_eigen_piece(lattice, values[j], vectors[:N, j], left[N:],
+                                       formation.damping, with_damping))
+        else:
+            pieces.append(_state_piece(formation, values[j], vectors[:, j], left,
+                                       np.vdot(left, vectors[:, j]), with_damping))
     return pieces
 
 
@@ -420,6 +467,8 @@ def hinf_piece(formation, w, with_damping, profile=False, gamma=None):
     `profile` then gives per-profile-value derivatives with no N-sized array.
     """
     lattice = formation.lattice
+    if not formation.is_classic:
+        return _model_hinf_piece(formation, w, with_damping, gamma)
     axis = None
     if formation.is_separable and formation.uniform_damping is not None:
         axis = _single_axis(formation)
@@ -446,12 +495,39 @@ def hinf_piece(formation, w, with_damping, profile=False, gamma=None):
     return Piece(float(gamma), Gradient(forward, backward, damping), frequency=float(w))
 
 
-def hinf_pieces(formation, norm, count, with_damping, profile=False, previous=()):
+def _model_hinf_piece(formation, w, with_damping, gamma=None):
+    """:func:`hinf_piece` for the follow-up models: ``G(j w) = M(j w)^{-1} n(j w)``.
+
+    With ``N = diag(n)`` the triple of ``G`` is that of ``(N^{-1} M)^{-1}``, and ``dG = -G
+    N^{-1} dM G`` gives ``d sigma = -sigma^2 Re(v^H N^{-1} dM u)``; a position gain
+    ``k_(i,j)`` enters ``M`` as ``e_i (e_i - e_j)^T`` (no delay) and ``b_i`` as ``s e_i
+    e_i^T``.
+    """
+    lattice = formation.lattice
+    s = 1j * w
+    n = _dynamics.numerator(formation, s)
+    scaled = sp.csc_array(sp.diags_array(1.0 / n) @ _dynamics.stiffness(formation, s))
+    sigma, v, u = top_singular_triple(scaled)
+    gamma = gamma or sigma
+    left, right = _on_nodes(lattice, v / np.conj(n)), _on_nodes(lattice, u)
+    forward, backward = _edge_bilinear(lattice.shape, left, right)
+    scale = -gamma * gamma
+    forward = [scale * np.real(f) for f in forward]
+    backward = [scale * np.real(g) for g in backward]
+    damping = None
+    if with_damping:
+        damping = scale * np.real(s * np.conj(left) * right)
+    return Piece(float(gamma), Gradient(forward, backward, damping), frequency=float(w))
+
+
+def hinf_pieces(formation, norm, count, with_damping, profile=False, previous=(), tol=1e-12):
     """The H-infinity norm's piece and `count` - 1 padding pieces at other frequencies.
 
-    The first piece is `norm`, the :func:`lattice_control.hinfnorm` of `formation`
-    (structured where it applies, sparse otherwise; the caller computes it, this core sits
-    below the analyses), with its gradient at the peak frequency.  The others are
+    The first piece is the norm of `formation` with its gradient at the peak frequency.
+    `norm` is the :func:`lattice_control.hinfnorm` result, or a function of no arguments that
+    computes it (the caller supplies it: this core sits below the analyses); with a function,
+    :func:`warm_peak` first tries to certify the peak from `previous`, and the function runs
+    only where it cannot.  The others are
     ``sigma_max(G(j w))`` at the frequencies `previous` (earlier peaks, most recent first),
     then at ``w = 0`` and at octaves around the peak: each is a lower bound of the norm, so
     an epigraph constraint ``sigma(w) <= t`` on it is implied by the norm's and informs the
@@ -461,15 +537,20 @@ def hinf_pieces(formation, norm, count, with_damping, profile=False, previous=()
     # certificate's Hamiltonian of order 2 n_a), as is everything up to DENSE_TRIPLE_STATES:
     # one BLAS thread.  Large sparse factorizations keep every thread.
     small = formation.N <= _limits.SENSITIVITY_DENSE_TRIPLE_STATES or (
-        formation.is_separable and formation.uniform_damping is not None)
+        formation.is_classic and formation.is_separable
+        and formation.uniform_damping is not None)
     with single_threaded_blas() if small else contextlib.nullcontext():
-        return _hinf_pieces(formation, norm, count, with_damping, profile, previous)
+        return _hinf_pieces(formation, norm, count, with_damping, profile, previous, tol)
 
 
-def _hinf_pieces(formation, norm, count, with_damping, profile, previous):
-    peak = float(norm.frequency)
-    pieces = [hinf_piece(formation, peak, with_damping, profile, gamma=float(norm.gain))]
-    pieces[0].method = norm.method
+def _hinf_pieces(formation, norm, count, with_damping, profile, previous, tol):
+    found = warm_peak(formation, previous, tol) if callable(norm) else None
+    if found is None:
+        norm = norm() if callable(norm) else norm
+        found = (float(norm.gain), float(norm.frequency), norm.method)
+    gain, peak, method = found
+    pieces = [hinf_piece(formation, peak, with_damping, profile, gamma=gain)]
+    pieces[0].method = method
     if count > 1:
         reference = peak if peak > 0 else max(
             [w for w in previous if w > 0],
@@ -488,14 +569,104 @@ def _hinf_pieces(formation, norm, count, with_damping, profile, previous):
     return pieces
 
 
+#: The level-set test's eigenvalues are relatively accurate for gains in this range (no
+#: rescaling, unlike ``hinfnorm``'s).
+_WARM_GAIN_RANGE = (1e-100, 1e100)
+
+
+def warm_peak(formation, previous, tol):
+    """``(gain, frequency, method)``: ``hinfnorm``'s certified peak, found from earlier peaks.
+
+    An optimizer evaluates the norm at a sequence of nearby designs, so the peak frequency
+    of the previous one (``previous[0]``, the latest peak) is a good starting point: the
+    gain at ``w = 0`` and there, refined on the analytic derivative, is a lower bound that the Hamiltonian
+    level-set test of :func:`lattice_control._peaksearch.certify` then raises to the global
+    peak, on the same response and level set as :func:`lattice_control.hinfnorm` ('sparse'
+    for a dense system, 'structured' case (b) for a separable one) and to the same
+    tolerance (``10 tol``); only ``hinfnorm``'s scan of every mode and of log-spaced
+    frequencies is skipped, which costs more than the certificate for small systems.
+    None where this does not apply (no earlier peak, not the paper's model, too many
+    states for the level set, a formation whose stability is not evident from its dense
+    eigenvalues) or when the test cannot certify the result: then ``hinfnorm`` decides.
+    """
+    if not previous or not formation.is_classic or not formation.is_grounded:
+        return None
+    L = formation.laplacian
+    damping = np.asarray(formation.damping, dtype=float)
+    size = np.abs(L.data).max() if L.nnz else 0.0
+    low, high = _WARM_GAIN_RANGE
+    if not (low < size < high and low < damping.min() and damping.max() < high):
+        return None
+    axis = None
+    if formation.is_separable and formation.uniform_damping is not None:
+        operators = formation.axis_operators()
+        flags = [_separable.is_symmetric_axis(op) for op in operators]
+        if all(flags):
+            return None         # hinfnorm's closed form (structured case (a)) is cheaper
+        if flags.count(False) == 1:
+            axis = flags.index(False)
+    if axis is not None:
+        # Structured case (b): every gain in the box is positive, so the 1-D block is
+        # similar to a symmetric positive definite matrix and the formation is stable.
+        op = operators[axis]
+        n = op.size
+        if 2 * n > _limits.NORM_CERTIFY_MAX_STATES or _separable.is_directed_axis(op):
+            return None
+        b = float(formation.uniform_damping)
+        mu = _separable.least_eigenvalue(o for d, o in enumerate(operators) if d != axis)
+        response = _peaksearch.TridiagonalResponse(op, mu, b,
+                                                   _limits.NORM_TRIDIAGONAL_LAPACK_NODES)
+        level_set = _peaksearch.LevelSet(op.toarray() + mu * np.eye(n), np.full(n, b), None,
+                                         None, False, _peaksearch.CERTIFY_ITERATIONS)
+        method = 'structured'
+    else:
+        N = formation.N
+        if 2 * N > _limits.NORM_CERTIFY_MAX_STATES or (L != L.T).nnz == 0:
+            return None         # too large, or hinfnorm's closed form for a symmetric L
+        dense = L.toarray()
+        A = np.block([[np.zeros((N, N)), np.eye(N)], [-dense, -np.diag(damping)]])
+        scale = float(np.abs(dense).sum(axis=1).max()) + float(damping.max())
+        if np.linalg.eigvals(A).real.max() >= -1e-8 * scale:
+            return None         # (nearly) unstable: hinfnorm's verdict and warning
+        response = _peaksearch.DenseResponse(dense, damping, None, None, False,
+                                             ground=formation.ground_weights)
+        level_set = _peaksearch.LevelSet(dense, damping, None, None, False,
+                                         _peaksearch.CERTIFY_ITERATIONS)
+        method = 'sparse'
+    cache = {}
+
+    def evaluate(w):
+        if w not in cache:
+            cache[w] = response(w, accurate=True, derivative=True, tol=tol)
+        return cache[w]
+
+    # The latest peak alone: the level set finds any other resonance that rose above it.
+    found = [0.0]
+    if previous[0] > 0:
+        w = float(previous[0])
+        found.append(_peaksearch.refine(evaluate, [0.0, w / 1.1, w, w * 1.1], 2, tol))
+    best = max(evaluate(w)[0] for w in found)
+    best_w = min(w for w in found if evaluate(w)[0] >= best * (1 - 1e-13))
+    gain, frequency, certified = _peaksearch.certify(level_set, evaluate,
+                                                      float(evaluate(best_w)[0]), best_w, tol)
+    if not certified:
+        return None
+    return float(gain), float(frequency), method
+
+
 # -- solver choice ---------------------------------------------------------------------------
 def margin_solver(formation, solver, with_damping, profile):
-    structured = (profile and formation.is_separable and not with_damping
-                  and formation.uniform_damping is not None)
+    structured = (profile and formation.is_classic and formation.is_separable
+                  and not with_damping and formation.uniform_damping is not None)
     if solver == 'auto':
         if structured:
             return 'structured'
         return 'dense' if formation.N <= _limits.SENSITIVITY_AUTO_DENSE_VEHICLES else 'sparse'
+    if solver == 'structured' and not formation.is_classic:
+        raise ValueError(
+            "solver='structured' applies to the paper's model (absolute damping, no lag); "
+            f"this formation has{_dynamics.model_text(formation)}: use solver='dense' or "
+            "'sparse'")
     if solver == 'structured' and not structured:
         raise ValueError(
             "solver='structured' needs parametrization='profile', reference faces and fixed "

@@ -5,7 +5,9 @@ stability margin under ``|k_(i,j) - k0| <= eps`` only in the limit ``eps -> 0``,
 ``n_d -> infinity``.  This module optimizes the gains numerically for any ``eps``, for the
 margin, for the H-infinity norm of ``G_we`` (disturbance to position error) or for a trade-off
 of the two, starting from the paper's design, with analytic sensitivities and a
-bound-constrained optimizer from scipy.
+bound-constrained optimizer from scipy; also the position gains (and damping) of the
+follow-up models with relative velocity feedback and actuator lags (``velocity=``,
+``lag=``; :func:`design_gains`' notes).
 
 Functions
 ---------
@@ -59,8 +61,10 @@ x1 are ungrounded, the norm's gradient along them vanishes and a profile design 
 symmetric: every evaluation is then ``hinfnorm``'s structured case, with Kronecker
 singular vectors and no N-sized problem (``N = 10^4`` designs in minutes); per-edge designs
 evaluate the sparse search, one sparse LU per frequency.  Formations of up to 200 vehicles
-are scanned at 48 frequencies during the optimization (on top of their modes), and the
-final design is checked with ``hinfnorm``'s default search, which reports a missed peak.
+are scanned at 48 frequencies (on top of their modes) at the first evaluation; the later
+ones start from the previous design's peak and are certified by ``hinfnorm``'s Hamiltonian
+level-set test (:func:`lattice_control._sensitivity.warm_peak`), and the final design is
+checked with ``hinfnorm``'s default search, which reports a missed peak.
 
 Examples
 --------
@@ -84,12 +88,14 @@ import warnings
 import numpy as np
 from scipy.optimize import minimize
 
-from . import _gain_arrays, _limits, _sensitivity
+from . import _dynamics, _gain_arrays, _limits, _sensitivity
 from ._gaindesign import _OBJECTIVES, GainDesign
 from ._threads import small_dense_loop
-from ._validation import check_choice, check_eps, check_keywords, check_positive_scalar
+from ._validation import (check_choice, check_eps, check_gain, check_keywords,
+                          check_positive_scalar)
+from .exceptions import MethodNotApplicableError
 from .formation import Formation
-from .gains import Gains, mistuned_gains
+from .gains import Gains, mistuned_gains, symmetric_gains
 from .lattice import Lattice
 from .stability import stability_margin
 from .sysnorm import hinfnorm
@@ -136,6 +142,32 @@ def _check_damping_bounds(bounds, b0):
         raise ValueError(f"damping_bounds={bounds!r} must contain b0={b0!r}, where the "
                          "paper's design (and the optimization) starts")
     return low, high
+
+
+def _model_options(lattice, b0, velocity, bv0, lag, delay, damping_bounds):
+    """The :class:`Formation` keywords of the model whose position gains are designed."""
+    velocity = check_choice('velocity', velocity, _dynamics.VELOCITY_KINDS)
+    if delay is not None and delay != 0:
+        raise MethodNotApplicableError(
+            f"design_gains does not design delayed formations (delay={delay!r}): their "
+            "margin is the rightmost root of quasi-polynomials, with no smooth eigenvector "
+            "sensitivity here; design without the delay, then check the design with "
+            "lc.stability_margin and lc.delay_margin of the delayed Formation")
+    if velocity == 'mixed':
+        if bv0 is None:
+            raise ValueError("velocity='mixed' needs bv0, the relative velocity gain")
+        bv = check_gain('bv0', bv0)
+    else:
+        if bv0 is not None:
+            raise ValueError(f"bv0 applies to velocity='mixed' only, got bv0={bv0!r} with "
+                             f"velocity={velocity!r}")
+        bv = b0
+    if velocity == 'relative' and damping_bounds is not None:
+        raise ValueError("damping_bounds bounds the absolute damping b_i, and "
+                         "velocity='relative' has none (b0 is the relative velocity gain); "
+                         "use velocity='mixed' to design a damping beside relative feedback")
+    velocity_gains = None if velocity == 'absolute' else symmetric_gains(lattice, bv, bv)
+    return {'velocity': velocity, 'velocity_gains': velocity_gains, 'lag': lag}
 
 
 class _Objective:
@@ -370,14 +402,15 @@ class _Parametrization:
 class _Evaluator:
     """Pieces of the margin and of the H-infinity norm at ``z``, cached."""
 
-    def __init__(self, param, uses, k_rightmost, n_peaks, solver):
+    def __init__(self, param, uses, k_rightmost, n_peaks, solver, model=None):
         self.param, self.uses = param, uses
+        self.model = model or {}
         self.k_rightmost, self.n_peaks = k_rightmost, n_peaks
         self.previous = []     # the latest peak frequencies, most recent first
         self.scan_points = None
         self.cache = {}
         self.solver = solver
-        formation = Formation(param.lattice, param.to_gains(np.zeros(param.n)))
+        formation = Formation(param.lattice, param.to_gains(np.zeros(param.n)), **self.model)
         self.margin_solver = _sensitivity.margin_solver(formation, solver, param.optimizes_damping,
                                             param.kind == 'profile')
         if self.margin_solver == 'structured':
@@ -400,7 +433,7 @@ class _Evaluator:
     def _evaluate(self, z):
         self.count += 1
         param = self.param
-        formation = Formation(param.lattice, param.to_gains(z))
+        formation = Formation(param.lattice, param.to_gains(z), **self.model)
         out = {}
         damping = param.optimizes_damping
         if 'margin' in self.uses:
@@ -413,7 +446,8 @@ class _Evaluator:
             out['margin'] = ([p.value for p in pieces],
                              [param.reduce(p.gradient) for p in pieces])
         if 'hinf' in self.uses:
-            norm = hinfnorm(formation, tol=1e-12, scan_points=self.scan_points)
+            def norm():
+                return hinfnorm(formation, tol=1e-12, scan_points=self.scan_points)
             pieces = _sensitivity.hinf_pieces(formation, norm, self.n_peaks, damping,
                                               profile=param.kind == 'profile',
                                               previous=self.previous)
@@ -433,7 +467,7 @@ class _Evaluator:
 def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='edge',
                  damping_bounds=None, axis=0, start='paper', k_rightmost=4, n_peaks=3,
                  method='auto', solver='auto', maxiter=200, tol=1e-9, smoothing=1e-3,
-                 rng=None, **kwargs):
+                 rng=None, velocity='absolute', bv0=None, lag=None, delay=None, **kwargs):
     """Optimize the gains of a lattice formation within ``|k_(i,j) - k0| <= eps``.
 
     Starting from the paper's design (Theorem 2, :func:`~lattice_control.mistuned_gains`),
@@ -492,6 +526,20 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
         norm smooths its logarithm: relative to the norm itself).
     rng : None, int or numpy.random.Generator, optional
         For ``start='random'``.
+    velocity : {'absolute', 'relative', 'mixed'}, optional
+        The velocity feedback of the model, as in
+        :func:`~lattice_control.lattice_formation`: the paper's absolute damping (default),
+        relative velocity feedback with gains ``b_(i,j) = b0`` on every edge (``b0`` is then
+        the relative gain, and there is no absolute damping to bound), or both, with
+        relative gains ``bv0``.  The velocity gains stay symmetric; the position gains
+        (and with `damping_bounds` the absolute damping) are designed.
+    bv0 : float, optional
+        The relative velocity gain of ``velocity='mixed'`` (required there).
+    lag : float or array_like, optional
+        Actuator time constants ``tau`` (:class:`~lattice_control.Formation`), fixed.
+    delay : None, optional
+        Refused: a delayed margin is the rightmost root of quasi-polynomials (design
+        without the delay, then check with :func:`~lattice_control.delay_margin`).
 
     Returns
     -------
@@ -502,8 +550,11 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     Raises
     ------
     ValueError
-        For values outside their ranges, unknown options, a start outside the box, or
-        ``solver='dense'`` beyond its limit.
+        For values outside their ranges, unknown options, a start outside the box,
+        ``solver='dense'`` beyond its limit, or ``solver='structured'`` for a model other
+        than the paper's.
+    lattice_control.MethodNotApplicableError
+        For a `delay` (a ``ValueError``).
     TypeError
         For arguments of the wrong type and unknown keywords.
 
@@ -511,6 +562,14 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     -----
     The margin of a uniformly damped formation cannot exceed ``b0 / 2`` (the two roots of
     each pair sum to ``-b0``); designs that reach the underdamped regime all tie there.
+
+    For the follow-up models (`velocity`, `lag`) the margin's gradient comes from the left
+    and right eigenvectors of the rightmost eigenvalues of the state matrix ``A`` of
+    :mod:`lattice_control._dynamics` (dense ``eig`` up to 300 vehicles, shift-invert at 0
+    beyond: the slow modes), ``ds = y^H dA x / y^H x``; the H-infinity norm is
+    :func:`~lattice_control.hinfnorm`'s for that model, its gradient ``-gamma^2 Re(v^H
+    N^{-1} dM u)`` from the peak's singular vectors of ``G = M(j w)^{-1} N``, ``N =
+    diag(tau j w + 1)``.  The structured solver is the paper's model's only.
 
     Examples
     --------
@@ -537,6 +596,17 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     >>> big = lc.transfer_gains(small.gains, lc.Lattice((101, 100)))
     >>> big.axis_profile(0)[0][:3].round(6).tolist()
     [0.015, 0.015, 0.015]
+
+    Relative and absolute velocity feedback with an actuator lag, from symmetric gains,
+    checked with the dense eigenvalues of its ``A`` (states ``[p; v; a]``):
+
+    >>> lagged = lcd.design_gains((6, 4), 0.01, 0.5, 0.005, start='symmetric',
+    ...                           velocity='mixed', bv0=0.3, lag=0.5)
+    >>> A = lagged.formation.state_matrix().toarray()
+    >>> A.shape
+    (60, 60)
+    >>> bool(np.isclose(lagged.margin, -np.linalg.eigvals(A).real.max(), rtol=1e-9))
+    True
     """
     check_keywords(kwargs)
     lattice = _as_lattice(lattice)
@@ -548,6 +618,7 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
     method = check_choice('method', method, _METHODS)
     solver = check_choice('solver', solver, _sensitivity.SOLVERS)
     bounds = _check_damping_bounds(damping_bounds, b0)
+    model = _model_options(lattice, b0, velocity, bv0, lag, delay, bounds)
     if isinstance(axis, bool) or not isinstance(axis, numbers.Integral) \
             or not 0 <= axis < lattice.ndim:
         raise ValueError(f"axis must be an integer in 0..{lattice.ndim - 1}, got "
@@ -576,14 +647,15 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
             z0 = param.from_gains(Gains(lattice, k0, k0, b0))
         else:
             z0 = np.random.default_rng(rng).uniform(-1.0, 1.0, param.n)
-    evaluate = _Evaluator(param, goal.uses, k_rightmost, n_peaks, solver)
+    evaluate = _Evaluator(param, goal.uses, k_rightmost, n_peaks, solver, model)
 
     # References (the paper's design) normalize the objective to O(1).
     ref = evaluate(z_paper)
     reference = (min(ref['margin'][0]) if 'margin' in ref else 1.0,
                  max(ref['hinf'][0]) if 'hinf' in ref else 1.0)
-    if reference[0] <= 0:
-        raise ValueError("the paper's design is not asymptotically stable here")
+    if reference[0] <= 0 or not math.isfinite(reference[1]):
+        raise ValueError("the paper's design is not asymptotically stable here"
+                         + _dynamics.model_text(Formation(lattice, paper, **model)))
     scale = 1.0
     if goal.kind == 'callable':
         scale = max(abs(goal.value(*reference, reference)), 1e-300)
@@ -643,8 +715,8 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
             best['z'], best['value'] = snapped, value
     gains = param.to_gains(best['z'], description=f"designed({goal.describe()}, "
                                                   f"{parametrization}, eps={eps:g})")
-    formation = Formation(lattice, gains)
-    paper_formation = Formation(lattice, paper)
+    formation = Formation(lattice, gains, **model)
+    paper_formation = Formation(lattice, paper, **model)
     margin = stability_margin(formation).margin
     paper_margin = stability_margin(paper_formation).margin
     internal = min(evaluate(best['z'])['margin'][0]) if use_m else None
@@ -679,7 +751,7 @@ def design_gains(lattice, k0, b0, eps, objective='margin', *, parametrization='e
         history=np.array(history), parametrization=parametrization, method=method,
         solver=solver, nit=nit,
         nfev=int(evaluate.count), success=bool(result.success), message=message,
-        paper_gains=paper)
+        paper_gains=paper, model=model)
 
 
 def _run_slsqp(evaluate, goal, z0, n, use_m, use_h, reference, scale, maxiter, tol,

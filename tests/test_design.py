@@ -7,6 +7,7 @@ solver on the hand-symmetrized operator.  Sensitivities are checked against cent
 differences of those references, not of the code under test.
 """
 
+import control as ct
 import numpy as np
 import pytest
 
@@ -15,7 +16,7 @@ from lattice_control.design import GainDesign, design_gains
 from lattice_control.gains import transfer_gains
 from lattice_control.sensitivity import gain_sensitivity
 from design_cases import B0, B0_LIGHT, K0, dense_margin, random_gains, slycot_hinf
-from lattice_control import _gain_arrays, design as _design
+from lattice_control import _gain_arrays, _sensitivity, design as _design
 
 
 @pytest.mark.parametrize('kind', ['edge', 'profile'])
@@ -314,3 +315,155 @@ def test_transfer_errors():
         transfer_gains(formation, lc.Lattice((5, 3)))
     with pytest.raises(ValueError, match="must have the dimension of the gains' lattice"):
         transfer_gains(formation.gains, lc.Lattice(7))
+
+
+# -- the follow-up models -----------------------------------------------------------------
+FOLLOW_UP = [dict(velocity='relative'), dict(velocity='mixed', bv0=0.3), dict(lag=0.5),
+             dict(velocity='mixed', bv0=0.2, lag=0.3)]
+
+
+def _hand_state_matrix(formation):
+    """``A`` of a follow-up model assembled here from ``L_p``, ``L_v``, ``b`` and ``tau``."""
+    N = formation.N
+    Lp = formation.laplacian.toarray()
+    Lv = (np.zeros((N, N)) if formation.velocity_laplacian is None
+          else formation.velocity_laplacian.toarray())
+    K = Lv + np.diag(formation.damping)
+    I, Z = np.eye(N), np.zeros((N, N))
+    if formation.lag is None:
+        return np.block([[Z, I], [-Lp, -K]])
+    T = np.diag(1.0 / formation.lag_times)
+    return np.block([[Z, I, Z], [Z, Z, I], [-T @ Lp, -T @ K, -T]])
+
+
+def _hand_gain(formation, w):
+    """``sigma_max(M(j w)^{-1} diag(tau j w + 1))``, ``M`` assembled here (numpy SVD)."""
+    N, s = formation.N, 1j * w
+    tau = np.zeros(N) if formation.lag is None else formation.lag_times
+    Lv = (np.zeros((N, N)) if formation.velocity_laplacian is None
+          else formation.velocity_laplacian.toarray())
+    M = (np.diag(tau * s ** 3 + s * s) + s * np.diag(formation.damping)
+         + formation.laplacian.toarray() + s * Lv)
+    return np.linalg.svd(np.linalg.solve(M, np.diag(1.0 + tau * s)), compute_uv=False)[0]
+
+
+@pytest.mark.parametrize('model', FOLLOW_UP)
+@pytest.mark.parametrize('kind', ['edge', 'profile'])
+@pytest.mark.parametrize('quantity', ['margin', 'hinf'])
+def test_follow_up_model_gradients_match_finite_differences(model, kind, quantity):
+    """Margin: central differences of numpy's rightmost eigenvalue of the hand-built A.
+    H-infinity: of sigma_max(G(j w*)) at the peak (the envelope theorem), numpy SVDs."""
+    lattice = lc.Lattice((4, 3))
+    b0 = B0 if quantity == 'margin' else B0_LIGHT
+    damping = model.get('velocity') != 'relative'
+    options = _design._model_options(lattice, b0, model.get('velocity', 'absolute'),
+                                     model.get('bv0'), model.get('lag'), None, None)
+    param = _design._Parametrization(lattice, kind, K0, b0, 0.5 * K0,
+                                     (0.03, 0.6) if damping else None, 0)
+    evaluate = _design._Evaluator(param, {quantity}, 2, 2, 'auto', options)
+    assert evaluate.margin_solver == 'dense'
+    z = np.random.default_rng(1234).uniform(-0.8, 0.8, param.n)
+    out = evaluate(z)[quantity]
+    gradient = out[1][0]
+    peak = None
+    if quantity == 'hinf':
+        formation = lc.Formation(lattice, param.to_gains(z), **options)
+        peak = _sensitivity.hinf_pieces(formation, lc.hinfnorm(formation, tol=1e-12), 1,
+                                        damping)[0].frequency
+
+    def reference(zz):
+        formation = lc.Formation(lattice, param.to_gains(zz), **options)
+        if quantity == 'margin':
+            return -np.linalg.eigvals(_hand_state_matrix(formation)).real.max()
+        return _hand_gain(formation, peak)
+
+    assert out[0][0] == pytest.approx(reference(z), rel=1e-9)
+    h = 1e-6
+    for k in np.linspace(0, param.n - 1, 7).astype(int):
+        step = np.zeros(param.n)
+        step[k] = h
+        difference = (reference(z + step) - reference(z - step)) / (2 * h)
+        assert gradient[k] == pytest.approx(difference, rel=1e-5,
+                                            abs=1e-6 * np.abs(gradient).max())
+
+
+def test_follow_up_sparse_margin_pieces_match_dense():
+    lattice = lc.Lattice((5, 4))
+    options = _design._model_options(lattice, B0, 'mixed', 0.3, 0.5, None, None)
+    param = _design._Parametrization(lattice, 'edge', K0, B0, 0.5 * K0, None, 0)
+    z = np.random.default_rng(1234).uniform(-0.8, 0.8, param.n)
+    dense = _design._Evaluator(param, {'margin'}, 2, 2, 'dense', options)(z)['margin']
+    sparse = _design._Evaluator(param, {'margin'}, 2, 2, 'sparse', options)(z)['margin']
+    np.testing.assert_allclose(sparse[0], dense[0], rtol=1e-10)
+    for a, b in zip(sparse[1], dense[1]):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-8 * np.abs(b).max())
+
+
+@pytest.mark.parametrize('model', FOLLOW_UP)
+def test_follow_up_margin_design_beats_its_start(model):
+    """Checked with numpy's eigenvalues of the hand-built A of the design and the start."""
+    lattice = lc.Lattice((5, 3))
+    design = design_gains(lattice, K0, B0, 0.005, start='symmetric', **model)
+    assert design.formation.velocity == model.get('velocity', 'absolute')
+    designed = -np.linalg.eigvals(_hand_state_matrix(design.formation)).real.max()
+    start = lc.Formation(lattice, lc.symmetric_gains(lattice, K0, B0), **design.model)
+    started = -np.linalg.eigvals(_hand_state_matrix(start)).real.max()
+    assert design.margin == pytest.approx(designed, rel=1e-9)
+    assert designed > started
+
+
+def test_follow_up_hinf_design_lowers_the_paper_norm():
+    lattice = lc.Lattice((5, 3))
+    design = design_gains(lattice, K0, B0_LIGHT, 0.005, 'hinf', velocity='mixed', bv0=0.3)
+    assert design.hinf <= design.paper_hinf
+    assert design.hinf == pytest.approx(slycot_hinf(design.formation), rel=1e-7)
+    assert design.paper_hinf == pytest.approx(
+        slycot_hinf(lc.Formation(lattice, design.paper_gains, **design.model)), rel=1e-7)
+
+
+@pytest.mark.parametrize('kwargs, error, match', [
+    (dict(delay=0.1), ValueError, "does not design delayed formations"),
+    (dict(velocity='sideways'), ValueError, "Unknown value 'sideways' for velocity"),
+    (dict(velocity='mixed'), ValueError, "velocity='mixed' needs bv0"),
+    (dict(bv0=0.3), ValueError, "bv0 applies to velocity='mixed' only"),
+    (dict(velocity='relative', damping_bounds=(0.1, 0.6)), ValueError,
+     "velocity='relative' has none"),
+    (dict(lag=0.5, parametrization='profile', solver='structured'), ValueError,
+     "solver='structured' applies to the paper's model"),
+])
+def test_follow_up_design_errors(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        design_gains(lc.Lattice((4, 3)), K0, B0, 0.005, **kwargs)
+
+
+@pytest.mark.parametrize('shape, kind', [((6, 5), 'edge'), ((6, 5), 'profile'), ((8,), 'profile'),
+                                         ((3, 3, 3), 'edge')])
+def test_warm_started_peak_is_the_norm(shape, kind):
+    """The design's warm-started H-infinity peak against SLICOT AB13DD, from stale peaks."""
+    rng = np.random.default_rng(1234)
+    lattice = lc.Lattice(shape)
+    for _ in range(3):
+        if kind == 'edge':
+            gains = random_gains(lattice, rng, 0.005, b0=B0_LIGHT)
+        else:
+            gains = lc.mistuned_gains(lattice, K0, B0_LIGHT, 0.005 * rng.uniform(0.1, 1))
+        formation = lc.Formation(lattice, gains)
+        reference, frequency = ct.linfnorm(formation.to_ss(), tol=1e-12)
+        stale = [frequency * rng.uniform(0.5, 1.5) + rng.uniform(0.01, 0.1)]
+        found = _sensitivity.warm_peak(formation, stale, 1e-12)
+        assert found is not None
+        assert found[0] == pytest.approx(reference, rel=1e-8)
+        assert found[2] == ('sparse' if kind == 'edge' else 'structured')
+
+
+def test_warm_started_peak_leaves_the_rest_to_hinfnorm():
+    lattice = lc.Lattice((6, 5))
+    symmetric = lc.Formation(lattice, lc.symmetric_gains(lattice, K0, B0_LIGHT))
+    assert _sensitivity.warm_peak(symmetric, [0.1], 1e-12) is None     # closed form
+    mistuned = lc.Formation(lattice, lc.mistuned_gains(lattice, K0, B0_LIGHT, 0.005))
+    assert _sensitivity.warm_peak(mistuned, [], 1e-12) is None         # no earlier peak
+    large = lc.Formation(lc.Lattice((21, 20)),
+                         random_gains(lc.Lattice((21, 20)), np.random.default_rng(1), 0.005))
+    assert _sensitivity.warm_peak(large, [0.1], 1e-12) is None         # beyond the level set
+    lagged = lc.Formation(lattice, lc.mistuned_gains(lattice, K0, B0_LIGHT, 0.005), lag=0.5)
+    assert _sensitivity.warm_peak(lagged, [0.1], 1e-12) is None        # another model
