@@ -100,6 +100,9 @@ from .lattice import Lattice
 from .stability import stability_margin
 from .sysnorm import hinfnorm
 
+# Documented, imported and pickled from this public module (defined in its core).
+GainDesign.__module__ = __name__
+
 __all__ = ['GainDesign', 'design_gains']
 
 _PARAMETRIZATIONS = ('edge', 'profile')

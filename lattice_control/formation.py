@@ -21,6 +21,9 @@ from ._validation import check_axis, check_eps, check_gain
 from .gains import mistuned_gains, symmetric_gains
 from .lattice import Lattice
 
+# Documented, imported and pickled from this public module (defined in its core).
+Formation.__module__ = AxisOperator.__module__ = __name__
+
 __all__ = ['Formation', 'AxisOperator', 'lattice_formation']
 
 

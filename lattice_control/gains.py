@@ -34,6 +34,9 @@ from ._gains import Gains, GraphGains, _check_lattice, symmetric_gains
 from ._validation import GAIN_RANGE, check_axis, check_eps, check_gain, is_bool, per_axis
 from .lattice import InformationGraph, Lattice
 
+# Documented, imported and pickled from this public module (defined in its core).
+Gains.__module__ = GraphGains.__module__ = symmetric_gains.__module__ = __name__
+
 __all__ = ['Gains', 'GraphGains', 'symmetric_gains', 'mistuned_gains',
            'dirichlet_mistuned_gains', 'predecessor_gains', 'profile_gains', 'transfer_gains',
            'GAIN_RANGE']

@@ -24,4 +24,7 @@ Edges join nodes at Euclidean distance 1.  The neighbour of node ``i`` in the po
 
 from ._lattice import InformationGraph, Lattice
 
+# Documented, imported and pickled from this public module (defined in its core).
+InformationGraph.__module__ = Lattice.__module__ = __name__
+
 __all__ = ['Lattice', 'InformationGraph']

@@ -16,6 +16,9 @@ from .formation import Formation
 from .lattice import Lattice
 from .stability import least_stable_eigenvalues
 
+# Documented, imported and pickled from this public module (defined in its core).
+error_plot.__module__ = __name__
+
 __all__ = ['margin_plot', 'eigenvalue_plot', 'error_plot', 'hinf_plot', 'lattice_plot',
            'mode_plot']
 

@@ -30,6 +30,9 @@ from ._statespace import FormationModel, FormationStateSpace, package_model
 from ._validation import check_keywords
 from .formation import Formation, lattice_formation
 
+# Documented, imported and pickled from this public module (defined in its core).
+FormationModel.__module__ = FormationStateSpace.__module__ = __name__
+
 __all__ = ['DENSE_MAX_STATES', 'DEFAULT_PADE_ORDER', 'FormationModel', 'FormationStateSpace',
            'formation_to_ss', 'formation_ss', 'formation_model']
 
