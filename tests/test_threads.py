@@ -22,7 +22,7 @@ def _blas_threads():
     return [info['num_threads'] for info in threadpool_info() if info['user_api'] == 'blas']
 
 
-def _best_ratio(function, repeats=3):
+def _best_ratio(function, repeats=5):
     """min time with the default threads / min time with one thread, interleaved."""
     function()      # caches (the controller, imports) are not part of either timing
     default, single = [], []
