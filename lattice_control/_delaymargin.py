@@ -122,11 +122,13 @@ def general_delay_margin(f):
     root to reach the axis as ``h`` grows comes from the left).  Not certified: two
     crossings closer than the scan step may be missed.
     """
-    if f.N > _limits.NORM_DENSE_VEHICLES:
+    if f.N > _limits.DELAY_MARGIN_DENSE_VEHICLES:
         raise MethodNotApplicableError(
             f"the delay margin of a formation whose modes do not decouple scans the dense "
-            f"N x N pencil of M(i omega), up to NORM_DENSE_VEHICLES="
-            f"{_limits.NORM_DENSE_VEHICLES} vehicles; got N={f.N}")
+            f"N x N pencil of M(i omega), up to DELAY_MARGIN_DENSE_VEHICLES="
+            f"{_limits.DELAY_MARGIN_DENSE_VEHICLES} vehicles; got N={f.N}; use uniform "
+            "damping and lag with velocity gains proportional to the position gains (modes "
+            "that decouple), or stability_margin of the formation at given delays")
     undelayed = without_delay(f)
     verdict = _modelnorms.general_stability(undelayed)
     if verdict is not None:

@@ -9,42 +9,43 @@ stays with its solver.  Public names are also importable from the modules that d
 them (``lattice_control.DENSE_MAX_STATES`` and ``lattice_control.statesp.DENSE_MAX_STATES``
 read this value).
 
-=================================  ===========  ==========  ===============================
-name                               value        unit        exported by
-=================================  ===========  ==========  ===============================
-``DENSE_MAX_STATES``               8192         states      statesp, ``lc``
-``MODE_SHAPE_MAX_NODES``           10 000 000   nodes       stability, ``lc``
-``MARGIN_AUTO_DENSE_STATES``       400          states
-``MARGIN_RESCUE_DENSE_STATES``     1000         states
-``DELAY_DENSE_MAX_VEHICLES``       16           vehicles
-``NORM_DENSE_VEHICLES``            200          vehicles
-``NORM_EXPLICIT_MAX_SIGNALS``      48           signals
-``NORM_TRIDIAGONAL_LAPACK_NODES``  5000         nodes
-``NORM_CERTIFY_MAX_STATES``        400          states
-``NORM_BLOCK_ALL_MODES_NODES``     400          nodes
-``NORM_DENSE_STABILITY_VEHICLES``  1024         vehicles
-``H2_CLOSED_FORM_AXIS``            2048         nodes
-``H2_SPECTRUM_MAX_LENGTH``         2^26         values
-``H2_MAX_TERMS``                   2 * 10^9     values
-``MODAL_ENUMERATE_MAX``            2 000 000    values
-``MODAL_NEAREST_SUMS_MAX``         20 000 000   values
-``DELAY_ENUMERATE_MAX``            4096         values
-``DELAY_STABILITY_VEHICLES``       64           vehicles
-``TIME_PADE_DENSE_VEHICLES``       48           vehicles
-``DENSE_AUTO_STATES``              800          states      timeresp, ``lc``
-``TIME_DEFAULT_DENSE_STATES``      1000         states
-``STEP_MAX_TRACE_VALUES``          2^28         values
-``SENSITIVITY_AUTO_DENSE_VEHICLES`` 300         vehicles
-``SENSITIVITY_DENSE_MAX_VEHICLES``  2000        vehicles
-``SENSITIVITY_DENSE_TRIPLE_STATES`` 300         states
-``DESIGN_SCAN_VEHICLES``           200          vehicles
-``SLSQP_MAX_VARIABLES``            1200         variables
-``STUDY_DENSE_CHECK_VEHICLES``     2000         vehicles
-``EIGENVALUE_PLOT_ALL_STATES``     2000         states      plotting
-``THUMBNAIL_MAX_NODES``            400          nodes
-``THUMBNAIL_MAX_SIDE``             40           nodes
-``PANEL_MAX_OUTPUTS``              5            signals
-=================================  ===========  ==========  ===============================
+=====================================  ============  ==========  ===============================
+name                                   value         unit        exported by
+=====================================  ============  ==========  ===============================
+``DENSE_MAX_STATES``                   8192          states      statesp, ``lc``
+``MODE_SHAPE_MAX_NODES``               10 000 000    nodes       stability, ``lc``
+``MARGIN_AUTO_DENSE_STATES``           400           states
+``MARGIN_RESCUE_DENSE_STATES``         1000          states
+``DELAY_DENSE_MAX_VEHICLES``           16            vehicles
+``DELAY_MARGIN_DENSE_VEHICLES``        64            vehicles
+``NORM_DENSE_VEHICLES``                200           vehicles
+``NORM_EXPLICIT_MAX_SIGNALS``          48            signals
+``NORM_TRIDIAGONAL_LAPACK_NODES``      5000          nodes
+``NORM_CERTIFY_MAX_STATES``            400           states
+``NORM_BLOCK_ALL_MODES_NODES``         400           nodes
+``NORM_DENSE_STABILITY_VEHICLES``      1024          vehicles
+``H2_CLOSED_FORM_AXIS``                2048          nodes
+``H2_SPECTRUM_MAX_LENGTH``             2^26          values
+``H2_MAX_TERMS``                       2 * 10^9      values
+``MODAL_ENUMERATE_MAX``                2 000 000     values
+``MODAL_NEAREST_SUMS_MAX``             20 000 000    values
+``DELAY_ENUMERATE_MAX``                4096          values
+``DELAY_STABILITY_VEHICLES``           64            vehicles
+``TIME_PADE_DENSE_VEHICLES``           48            vehicles
+``DENSE_AUTO_STATES``                  800           states      timeresp, ``lc``
+``TIME_DEFAULT_DENSE_STATES``          1000          states
+``STEP_MAX_TRACE_VALUES``              2^28          values
+``SENSITIVITY_AUTO_DENSE_VEHICLES``    300           vehicles
+``SENSITIVITY_DENSE_MAX_VEHICLES``     2000          vehicles
+``SENSITIVITY_DENSE_TRIPLE_STATES``    300           states
+``DESIGN_SCAN_VEHICLES``               200           vehicles
+``SLSQP_MAX_VARIABLES``                1200          variables
+``STUDY_DENSE_CHECK_VEHICLES``         2000          vehicles
+``EIGENVALUE_PLOT_ALL_STATES``         2000          states      plotting
+``THUMBNAIL_MAX_NODES``                400           nodes
+``THUMBNAIL_MAX_SIDE``                 40            nodes
+``PANEL_MAX_OUTPUTS``                  5             signals
+=====================================  ============  ==========  ===============================
 
 :data:`LIMITS` maps each name to its unit and its reason (one line each).
 """
@@ -64,6 +65,9 @@ MARGIN_RESCUE_DENSE_STATES = 1000
 #: The margin of a delay formation that does not decouple collocates the N-vehicle delay
 #: equation densely up to this many vehicles (a matrix of 21 x 3N rows per solve).
 DELAY_DENSE_MAX_VEHICLES = 16
+#: The delay margin of a formation whose modes do not decouple scans the dense N x N pencil
+#: of ``M(i omega)`` (4096 generalized eigenproblems, O(N^3) each) up to this many vehicles.
+DELAY_MARGIN_DENSE_VEHICLES = 64
 #: H-infinity scans of systems up to this many vehicles use a dense inverse and SVD.
 NORM_DENSE_VEHICLES = 200
 #: Restricted transfers with at most this many inputs or outputs are formed explicitly.
@@ -146,6 +150,9 @@ LIMITS = {
         'states', "a failed sparse margin search can afford dense eig (refined and counted)"),
     'DELAY_DENSE_MAX_VEHICLES': (
         'vehicles', "the collocated delay equation is dense, (M + 1) 3N rows, O(N^3) per eig"),
+    'DELAY_MARGIN_DENSE_VEHICLES': (
+        'vehicles', "the pencil scan solves 4096 dense N x N generalized eigenproblems "
+        "(about 40 s at 64 vehicles on two cores)"),
     'NORM_DENSE_VEHICLES': (
         'vehicles', "a dense inverse and SVD per frequency beats sparse LU below it"),
     'NORM_EXPLICIT_MAX_SIGNALS': (

@@ -215,8 +215,8 @@ def delay_margin(sys, method='auto', **kwargs):
         vehicles).  ``'dense'``: dense eigenvalues of ``L_p`` (real) for a formation whose
         modes decouple otherwise (absolute velocity feedback, uniform damping and lag); for
         a formation whose modes do not decouple (velocity gains unlike the position gains,
-        per-vehicle damping or lag, general graphs), up to ``NORM_DENSE_VEHICLES`` (200)
-        vehicles, the crossing frequencies of the pencil ``P0(i omega) x = -z P1(i omega)
+        per-vehicle damping or lag, general graphs), up to ``DELAY_MARGIN_DENSE_VEHICLES``
+        (64) vehicles, the crossing frequencies of the pencil ``P0(i omega) x = -z P1(i omega)
         x`` with ``|z| = 1`` (``M(s) = P0(s) + e^{-s h} P1(s)``), found on a frequency scan
         and refined by bisection (not certified: crossings closer than the scan step can be
         missed; ``eigenvalue`` is then nan).  ``'auto'`` picks ``'structured'`` where it
@@ -231,7 +231,8 @@ def delay_margin(sys, method='auto', **kwargs):
     MethodNotApplicableError
         For ``method='structured'`` on a formation whose modes do not decouple (velocity
         gains not proportional to the position gains, non-uniform damping or lag), for more
-        than ``NORM_DENSE_VEHICLES`` vehicles there, or non-real eigenvalues of ``L_p``.
+        than ``DELAY_MARGIN_DENSE_VEHICLES`` vehicles there, or non-real eigenvalues of
+        ``L_p``.
 
     Examples
     --------
