@@ -30,6 +30,7 @@ name                               value        unit        exported by
 ``MODAL_NEAREST_SUMS_MAX``         20 000 000   values
 ``DELAY_ENUMERATE_MAX``            4096         values
 ``DELAY_STABILITY_VEHICLES``       64           vehicles
+``DELAY_SPARSE_STABILITY_VEHICLES`` 1024        vehicles
 ``TIME_PADE_DENSE_VEHICLES``       48           vehicles
 ``DENSE_AUTO_STATES``              800          states      timeresp, ``lc``
 ``TIME_DEFAULT_DENSE_STATES``      1000         states
@@ -98,6 +99,10 @@ DELAY_ENUMERATE_MAX = 4096
 #: Delay formations that do not decouple: the argument principle on the dense
 #: ``det M(j w)`` establishes stability up to this many vehicles.
 DELAY_STABILITY_VEHICLES = 64
+#: Beyond ``DELAY_STABILITY_VEHICLES``, delay formations that do not decouple take their
+#: stability from the sparse delay margin (sparse LU of ``M(s)`` at every contour point) up
+#: to this many vehicles.
+DELAY_SPARSE_STABILITY_VEHICLES = 1024
 #: The Pade error of a delay formation whose modes do not decouple is computed densely up
 #: to this many vehicles (N x N complex solves at every frequency of its grid).
 TIME_PADE_DENSE_VEHICLES = 48
@@ -176,6 +181,8 @@ LIMITS = {
         'values', "each delayed mode needs its own frequency grid and quadrature"),
     'DELAY_STABILITY_VEHICLES': (
         'vehicles', "the phase of det M(jw) winds with every mode: its grid grows with N"),
+    'DELAY_SPARSE_STABILITY_VEHICLES': (
+        'vehicles', "the sparse delay margin factors M(s) at up to 8192 contour points"),
     'TIME_PADE_DENSE_VEHICLES': (
         'vehicles', "N x N complex solves at every frequency of the Pade error grid"),
     'DENSE_AUTO_STATES': (

@@ -59,7 +59,7 @@ import warnings
 import numpy as np
 import scipy.linalg as la
 
-from . import _limits, _modal, _peaksearch, _separable
+from . import _limits, _modal, _modelroots, _peaksearch, _separable
 from ._h2 import uniform_axis_spectrum
 from ._dynamics import modal_model, state_kinds as _state_kinds
 from ._threads import single_threaded_blas
@@ -386,14 +386,7 @@ def general_stability(f, poles=None):
             break
         w_end *= 2
     if N > _limits.DELAY_STABILITY_VEHICLES:
-        raise MethodNotApplicableError(
-            f"the stability of a delay formation whose modes do not decouple is established "
-            f"by the argument principle on the dense det M(jw), up to "
-            f"DELAY_STABILITY_VEHICLES={_limits.DELAY_STABILITY_VEHICLES} vehicles (the phase "
-            "of det "
-            f"winds with every mode, so the frequency grid grows with N); this one has N={N}. "
-            "ct.linfnorm(lc.formation_to_ss(f, pade_order=...)) after checking its poles gives "
-            "the norm of a Pade approximation")
+        return sparse_delay_stability(f)[0]
     K = int(max(DELAY_MIN_POINTS, math.ceil(w_end * f.delay / (2 * np.pi)
                                             * DELAY_POINTS_PER_PERIOD)))
     while True:
@@ -414,6 +407,43 @@ def general_stability(f, poles=None):
         return 'unstable', (f"the formation is unstable ({count} roots of det M(s) in the "
                             f"right half-plane, argument principle, delay h={f.delay:g})")
     return None
+
+
+def sparse_delay_stability(f):
+    """``(verdict, roots)``: :func:`general_stability` of a delay formation beyond the dense
+    size, and the rightmost characteristic roots found.  The verdict comes from the rightmost
+    roots of :func:`lattice_control._modelroots.sparse_delay_roots` (projected collocation,
+    Rayleigh refinement on the sparse ``M(s)``, argument principle on ``det M(s)`` from sparse
+    LU factors).  A root right of the axis is a refined root of ``M(s)`` and proves
+    instability; a stable verdict without the argument-principle count is 'unknown'."""
+    N = f.N
+    if N > _limits.DELAY_SPARSE_STABILITY_VEHICLES:
+        raise MethodNotApplicableError(
+            f"the stability of a delay formation whose modes do not decouple is established "
+            f"by the argument principle on det M(jw) (dense up to DELAY_STABILITY_VEHICLES="
+            f"{_limits.DELAY_STABILITY_VEHICLES} vehicles, from sparse LU factors up to "
+            f"DELAY_SPARSE_STABILITY_VEHICLES={_limits.DELAY_SPARSE_STABILITY_VEHICLES}); "
+            f"this one has N={N}. ct.linfnorm(lc.formation_to_ss(f, pade_order=...)) after "
+            "checking its poles gives the norm of a Pade approximation")
+    roots, certified = _modelroots.sparse_delay_roots(f)
+    if not roots.size:
+        return ('unknown', "its stability could not be established (the sparse delay margin "
+                "found no characteristic root of M(s))"), roots
+    worst = roots[np.argmax(roots.real)]
+    scale = max(abs(worst), 1e-300)
+    if worst.real > MARGINAL_RTOL * scale:
+        return ('unstable', f"the formation is unstable (characteristic root "
+                            f"{worst.real:.6g}{worst.imag:+.6g}j of M(s), refined on the sparse "
+                            f"delay equation, delay h={f.delay:g})"), roots
+    if worst.real >= -MARGINAL_RTOL * scale:
+        return ('marginal', f"the formation is marginally stable (characteristic root "
+                f"{worst.real:.6g}{worst.imag:+.6g}j of M(s))"), roots
+    if not certified:
+        return ('unknown', f"its stability is not certified: the rightmost characteristic root "
+                           f"found, {worst.real:.6g}{worst.imag:+.6g}j, is stable, but the "
+                           "argument-principle count on det M(s) could not confirm that none "
+                           "lies further right"), roots
+    return None, roots
 
 
 def _det_phases(f, w, tau, block_bytes=1 << 26):
@@ -490,7 +520,8 @@ def general_hinf(m, tol, scan_points, poles=None):
     w_high = float(_peaksearch.model_frequency_bound(kp, kv, g0, m.velocity)) if g0 > 0 \
         else 1.0
     candidates = []
-    if poles is None and N <= 4 * _limits.NORM_DENSE_VEHICLES:
+    if poles is None and N <= 4 * _limits.NORM_DENSE_VEHICLES and not (
+            f.delay is not None and N > _limits.DELAY_STABILITY_VEHICLES):
         poles = state_poles(f, 4 if f.delay is not None else None)
     if poles is not None:
         candidates.append(np.abs(poles[0].imag))
@@ -517,8 +548,10 @@ def general_hinf(m, tol, scan_points, poles=None):
             C[outputs.size + np.arange(outputs.size), N + outputs] = 1.0
         w0 = math.sqrt(max(kp, 1e-300))
         level_set = _peaksearch.StateLevelSet(A, B, C, w0, kp)
-    return _peaksearch.maximize(response, candidates, w_low, w_high, scan_points, tol,
-                                level_set)
+    gain, frequency, certified = _peaksearch.maximize(response, candidates, w_low, w_high,
+                                                      scan_points, tol, level_set)
+    # No level-set test exists for e^{-jwh}: a resonance between scan points can be missed.
+    return gain, frequency, bool(certified) and f.delay is None
 
 
 # -- H2 -------------------------------------------------------------------------------------

@@ -709,7 +709,12 @@ def _model_hinf(m, method, tol, scan_points):
     else:
         if f.delay is None and len(_dynamics.state_kinds(f)) * f.N <= _limits.DENSE_MAX_STATES:
             poles = _modelnorms.state_poles(f)
-        verdict = _modelnorms.general_stability(f, poles)
+        if f.delay is not None and f.N > _limits.DELAY_STABILITY_VEHICLES:
+            # The rightmost roots of the sparse delay margin are the search's candidates.
+            verdict, roots = _modelnorms.sparse_delay_stability(f)
+            poles = (roots, None)
+        else:
+            verdict = _modelnorms.general_stability(f, poles)
     if verdict is not None and _modelnorms.warn_unstable(verdict, 'H-infinity'):
         return HinfNorm(np.inf, 0.0, method)
     if method == 'slycot':
