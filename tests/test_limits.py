@@ -132,6 +132,7 @@ def test_model_and_norm_limits_patched_in_limits(monkeypatch):
     monkeypatch.setattr(_limits, 'MODAL_ENUMERATE_MAX', 5)
     assert lc.hinfnorm(f).certified is False
     monkeypatch.setattr(_limits, 'DELAY_STABILITY_VEHICLES', 3)
+    monkeypatch.setattr(_limits, 'DELAY_SPARSE_STABILITY_VEHICLES', 3)
     g = lc.lattice_formation((3, 2), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, eps_v=0.1,
                              delay=0.1)
     with pytest.raises(lc.MethodNotApplicableError, match="DELAY_STABILITY_VEHICLES=3"):

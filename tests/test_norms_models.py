@@ -2,6 +2,7 @@
 delays) against python-control/slycot and scipy on state matrices assembled here, and for
 delays against the exact frequency response evaluated densely."""
 
+import re
 import warnings
 
 import control as ct
@@ -11,7 +12,8 @@ import scipy.linalg as la
 from scipy.optimize import minimize_scalar
 
 import lattice_control as lc
-from lattice_control import _dynamics, _modelnorms
+from lattice_control import _dynamics, _limits, _modelnorms, _modelroots
+from lattice_control._threads import single_threaded_blas
 from lattice_control.exceptions import MethodNotApplicableError
 
 CASES = 200
@@ -442,11 +444,95 @@ def test_subsets_velocity_outputs_and_copies_against_slycot():
         assert lc.h2norm(sys) == pytest.approx(np.sqrt(2 * np.trace(Cs @ P @ Cs.T)), rel=1e-8)
 
 
-def test_general_delay_refused_beyond_its_size():
+def test_general_delay_refused_beyond_its_size(monkeypatch):
     f = lc.lattice_formation((9, 9), k0=1.0, b0=0.5, velocity='mixed', bv0=0.3, eps_v=0.1,
                              delay=0.1)
+    monkeypatch.setattr(_limits, 'DELAY_SPARSE_STABILITY_VEHICLES', f.N - 1)
     with pytest.raises(MethodNotApplicableError, match="DELAY_STABILITY_VEHICLES=64"):
         lc.hinfnorm(f)
+    with pytest.raises(MethodNotApplicableError,
+                       match=f"DELAY_SPARSE_STABILITY_VEHICLES={f.N - 1}.*N={f.N}"):
+        lc.hinfnorm(f)
+
+
+def _chunked_delay_peak(f, points=600):
+    """:func:`dense_peak` of a formation of about a hundred vehicles: the transfer assembled
+    here in blocks of frequencies (one BLAS thread: many small dense problems), on a grid of
+    ``[0, w_high]`` (the bound of :func:`_delay_reference`), its best maxima refined."""
+    Lp, Kv, _ = parts(f)
+    kp = float(np.abs(Lp).sum(axis=1).max())
+    kv = float(np.abs(Kv).sum(axis=1).max())
+    g0 = float(np.linalg.svd(np.linalg.inv(Lp), compute_uv=False)[0])
+    c = kp + 1.0 / g0
+    w_high = (kv + np.sqrt(kv * kv + 4 * c)) / 2
+    w = np.linspace(0.0, w_high, points)
+    with single_threaded_blas():
+        gains = np.concatenate([np.linalg.svd(transfer(f, w[i:i + 100]), compute_uv=False)[:, 0]
+                                for i in range(0, points, 100)])
+        best = -np.inf
+        for k in np.argsort(gains)[::-1][:4]:
+            low, high = w[max(k - 1, 0)], w[min(k + 1, points - 1)]
+            gain = lambda x: -np.linalg.svd(transfer(f, [x]), compute_uv=False)[0, 0]
+            found = minimize_scalar(gain, bounds=(low, high), method='bounded',
+                                    options={'xatol': 1e-12 * max(high, 1e-300)})
+            best = max(best, -found.fun, gains[k])
+    return best, float(w[np.argmax(gains)])
+
+
+# Mistuned position gains (a resonance at w = 0.66 on the dense grid) and mistuned
+# velocity gains with the delay on the whole feedback (a resonance near w = 0.095).
+BEYOND_DENSE_DELAY = [
+    ((12, 10), dict(k0=1.0, b0=0.5, velocity='mixed', bv0=0.2, eps=0.5, delay=0.1)),
+    ((9, 9), dict(k0=1.0, b0=0.1, velocity='mixed', bv0=0.8, eps_v=0.5, delay=0.1,
+                  delay_on='feedback')),
+]
+
+
+@pytest.mark.parametrize('case', range(len(BEYOND_DENSE_DELAY)))
+def test_general_delay_hinf_beyond_the_dense_verdict(monkeypatch, case):
+    """Beyond DELAY_STABILITY_VEHICLES the verdict is the sparse delay margin's and the
+    search runs on the sparse M(jw): against the dense exact response assembled here (its
+    Pade poles, order 6, assembled here too, say it is stable)."""
+    shape, kwargs = BEYOND_DENSE_DELAY[case]
+    f = lc.lattice_formation(shape, **kwargs)
+    assert f.N > _limits.DELAY_STABILITY_VEHICLES
+    with single_threaded_blas():
+        assert pade_abscissa(f, 6) < -0.05
+    expected, where = _chunked_delay_peak(f)
+    assert where > 0.05                 # a resonance, not the static gain
+    if case == 0:
+        # An argument-principle count that fails: the norm is still computed, flagged.
+        original = _modelroots.sparse_delay_roots
+        monkeypatch.setattr(_modelroots, 'sparse_delay_roots',
+                            lambda formation: (original(formation)[0], False))
+        with pytest.warns(UserWarning, match="stability is not certified.*the peak of the "
+                                             "gain over the frequency axis"):
+            result = lc.hinfnorm(f)
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter('error')
+            result = lc.hinfnorm(f)
+    assert result.method == 'sparse' and result.certified is False
+    assert result.gain == pytest.approx(expected, rel=1e-7)
+    assert result.gain >= expected * (1 - 1e-9)
+
+
+def test_general_delay_unstable_beyond_the_dense_verdict():
+    """A relative-velocity formation with mistuned position gains whose rightmost root sits
+    just right of the axis: inf with the package's warning, the root against the Pade
+    poles assembled here (order 6: the root is slow, |s| h = 0.02)."""
+    f = lc.lattice_formation((9, 10), k0=1.5, b0=1.0, velocity='relative', eps=0.3,
+                             delay=0.05, delay_on='feedback')
+    assert f.N > _limits.DELAY_STABILITY_VEHICLES
+    with single_threaded_blas():
+        abscissa = pade_abscissa(f, 6)
+    assert abscissa > 1e-4
+    with pytest.warns(UserWarning, match=r"unstable \(characteristic root [0-9.e-]+\+") as caught:
+        result = lc.hinfnorm(f)
+    assert result.gain == np.inf
+    root = re.search(r"characteristic root ([0-9.e-]+)\+", str(caught[0].message)).group(1)
+    # The message prints 6 significant digits; Pade order 6 at |s| h = 0.02 is far closer.
+    assert float(root) == pytest.approx(abscissa, rel=1e-5)
 
 
 def test_structured_delay_million_vehicles():
