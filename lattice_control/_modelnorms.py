@@ -42,7 +42,11 @@ the ratio tends to 1 in the closed right half-plane), tracked on the same grid (
 no step turns the phase by more than ``pi / 2``).  General models: the dense eigenvalues of
 the state matrix (delay-free), or the same winding test on ``det M(j w)`` (delays, dense, up
 to ``_limits.DELAY_STABILITY_VEHICLES`` vehicles: the phase of the determinant winds with every
-mode, so its grid grows with ``N``; refused beyond).
+mode, so its grid grows with ``N``).  Beyond, up to ``_limits.DELAY_SPARSE_STABILITY_VEHICLES``
+vehicles, the sparse delay margin decides (:func:`sparse_delay_stability`): a refined root of
+``M(s)`` right of the axis proves instability (inf, with a warning); a stable rightmost root
+whose argument-principle count fails gives the norm with a warning that stability is not
+certified; refused beyond.
 
 General (any model, moderate ``N``): the frequency-peak search of
 :func:`lattice_control._peaksearch.maximize` on
@@ -50,7 +54,21 @@ General (any model, moderate ``N``): the frequency-peak search of
 with the poles of the state matrix (of its order-4 Pade approximation for a delay) as
 candidate frequencies and, for a delay, a linear grid of spacing ``pi / (8 h)``; delay-free
 results of at most ``NORM_CERTIFY_MAX_STATES`` states are certified by the Hamiltonian level
-set of the state-space model (:class:`lattice_control._peaksearch.StateLevelSet`).
+set of the state-space model (:class:`lattice_control._peaksearch.StateLevelSet`).  Beyond
+``_limits.DELAY_STABILITY_VEHICLES`` vehicles a delay's candidates are the rightmost roots of
+the sparse delay margin instead of the Pade poles, and ``M(j w)`` keeps the exact ``e^{-j w h}``
+(a sparse LU per frequency beyond ``_limits.NORM_DENSE_VEHICLES``).  No delayed result is
+certified: no level-set test exists for ``e^{-j w h}``.
+
+=====================  ======================================  ===========  =================
+model                  stability                               H-infinity   certified
+=====================  ======================================  ===========  =================
+structured             Routh-Hurwitz / per-mode winding        per mode     delay-free, enumerated
+general, no delay      dense eig of A                          sparse       up to 400 states
+general, N <= 64       winding of dense ``det M(j w)``         sparse       no (delay)
+general, N <= 1024     sparse delay margin                     sparse       no (delay)
+general, N > 1024      refused                                 refused
+=====================  ======================================  ===========  =================
 """
 
 import math

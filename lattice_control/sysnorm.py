@@ -191,7 +191,12 @@ before anything above that assumes ``A = [[0, I], [-L, -diag(b)]]``, into
   as candidates, a linear grid of spacing ``pi / (8 h)`` with a delay; delay-free results
   of up to ``NORM_CERTIFY_MAX_STATES`` states certified by the Hamiltonian level set of the
   state-space model.  Stability: dense eigenvalues of the state matrix, or the argument
-  principle on the dense ``det M(j w)`` with a delay (up to 64 vehicles).
+  principle on the dense ``det M(j w)`` with a delay (up to 64 vehicles); beyond, up to
+  ``DELAY_SPARSE_STABILITY_VEHICLES`` (1024) vehicles, the sparse delay margin
+  (:func:`lattice_control.stability_margin` with ``method='sparse'``: unstable gives inf
+  with a warning, a count that fails gives the norm with a warning), with its rightmost
+  roots as candidate frequencies.  A delayed result is never certified
+  (``certified=False``): a resonance between the scan points can be missed.
 * ``'slycot'``: AB13DD on the ``StateSpace`` of :func:`lattice_control.formation_to_ss`;
   refused for a delay (the exact methods above apply; a ``StateSpace`` built with
   ``pade_order`` is analysed as the finite system it is).
@@ -480,8 +485,10 @@ def hinfnorm(sys, method='auto', tol=1e-10, *, rng=None, scan_points=None, **kwa
         ||L||_inf`` beyond what the test resolves, ``eps kappa > 1e-6``); then it is the
         largest of the local maxima at ``w = 0``, the modal and pole candidates and the scan
         points: a narrow peak elsewhere can be missed (a larger ``scan_points`` searches
-        more densely).  None for the ``inf`` of an ungrounded or unstable system and the 0
-        of an empty subset.
+        more densely).  Always False with a delay (``e^{-j w h}`` has no level-set test),
+        beyond 64 vehicles of a general delay formation too, whose stability comes from the
+        sparse delay margin (a warning says when its count failed).  None for the ``inf``
+        of an ungrounded or unstable system and the 0 of an empty subset.
 
     Raises
     ------
