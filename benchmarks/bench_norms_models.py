@@ -51,9 +51,9 @@ class NormsModelsGeneral:
         delay = {'delay': 0.1} if 'delay' in method else {}
         self.formation = lc.lattice_formation(shape, k0=1.0, b0=0.5, velocity='mixed',
                                               bv0=0.3, eps_v=0.1, **delay)
-        if 'delay' in method and self.formation.N > 64:
-            raise NotImplementedError("the delayed general search establishes stability up "
-                                      "to 64 vehicles")
+        if 'delay' in method and self.formation.N > 400:
+            raise NotImplementedError("NormsModelsGeneralDelay times the delayed general "
+                                      "search beyond 64 vehicles")
         if method == 'slycot':
             if self.formation.N > 400:
                 raise NotImplementedError("the dense AB13DD baseline is run up to 400 vehicles")
@@ -64,3 +64,30 @@ class NormsModelsGeneral:
             ct.linfnorm(self.sys, 1e-10)
         else:
             lc.hinfnorm(self.formation, method='sparse')
+
+
+class NormsModelsGeneralDelay:
+    """A delay formation whose modes do not decouple (velocity gains mistuned apart from the
+    position gains), beyond the 64 vehicles of the dense ``det M(jw)`` verdict: stability
+    from the sparse delay margin, the search on the sparse ``M(jw)`` with the exact
+    ``e^{-jwh}``; beside it slycot AB13DD on the dense order-4 Pade ``StateSpace`` (run up
+    to 100 vehicles, 600 states).  N = 380 (20 x 20) is the largest size within a minute
+    on a loaded 2-core machine (35 s)."""
+
+    params = [[(8, 8), (10, 10), (20, 20)], ['sparse', 'slycot pade4']]
+    param_names = ['shape', 'method']
+    timeout = 600
+
+    def setup(self, shape, method):
+        self.formation = lc.lattice_formation(shape, k0=1.0, b0=0.5, velocity='mixed',
+                                              bv0=0.3, eps_v=0.1, delay=0.1)
+        if method == 'slycot pade4':
+            if self.formation.N > 100:
+                raise NotImplementedError("the dense Pade baseline is run up to 100 vehicles")
+            self.sys = lc.formation_to_ss(self.formation, pade_order=4)
+
+    def time_hinfnorm(self, shape, method):
+        if method == 'sparse':
+            lc.hinfnorm(self.formation, method='sparse')
+        else:
+            ct.linfnorm(self.sys, 1e-10)
