@@ -71,10 +71,12 @@ class NormsModelsGeneralDelay:
     position gains), beyond the 64 vehicles of the dense ``det M(jw)`` verdict: stability
     from the sparse delay margin, the search on the sparse ``M(jw)`` with the exact
     ``e^{-jwh}``; beside it slycot AB13DD on the dense order-4 Pade ``StateSpace`` (run up
-    to 100 vehicles, 600 states).  N = 380 (20 x 20) is the largest size within a minute
-    on a loaded 2-core machine (35 s)."""
+    to 100 vehicles, 600 states).  Measured on a loaded 2-core machine: N = 90 (10 x 10)
+    3.0 s against slycot's 2.9 s on 540 Pade states; N = 380 (20 x 20) 35 s; N = 552
+    (24 x 24) 52 s, the largest size within a minute (the sparse delay margin's contour
+    dominates)."""
 
-    params = [[(8, 8), (10, 10), (20, 20)], ['sparse', 'slycot pade4']]
+    params = [[(8, 8), (10, 10), (24, 24)], ['sparse', 'slycot pade4']]
     param_names = ['shape', 'method']
     timeout = 600
 
