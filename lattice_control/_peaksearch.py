@@ -30,7 +30,8 @@ import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.linalg.lapack import zgttrf, zgttrs
+from scipy.linalg.blas import zdotc, zgemv
+from scipy.linalg.lapack import dtbtrs, zgttrf, zgttrs
 from scipy.optimize import brentq, minimize_scalar
 
 from . import _limits, _spectral
@@ -371,17 +372,23 @@ def short_lanczos(matvec, start, steps):
     more than the solves themselves for long 1-D blocks (10^6 vehicles).  The Ritz value is a
     lower bound of the largest eigenvalue to that accuracy, which is what a scan point needs.
     """
-    # The basis vectors are rows (contiguous: BLAS dot and axpy on each); rows past the
-    # last step are never read.
+    # The basis vectors are rows (contiguous); rows past the last step are never read.  The
+    # last two rows, read as the columns of a Fortran-ordered (n, 2) matrix, are projected
+    # out of w by two BLAS matrix-vector products per pass, in place: numpy's
+    # ``w -= vdot(row, w) * row`` allocates and writes an N-sized temporary per term, which
+    # costs as much as the solves themselves on 10^6 vehicles.
     basis = np.empty((steps, start.size), dtype=complex)
-    basis[0] = start / _norm(start)
+    np.divide(start, _norm(start), out=basis[0])
     alpha, beta = [], []
     for k in range(steps):
-        w = np.array(matvec(basis[k]), dtype=complex)
-        alpha.append(float(np.vdot(basis[k], w).real))
+        w = np.asarray(matvec(basis[k]), dtype=complex)
+        if not (w.flags.c_contiguous and w.flags.writeable) or np.shares_memory(w, basis):
+            w = np.array(w, dtype=complex)
+        alpha.append(float(zdotc(basis[k], w).real))
+        rows = basis[max(k - 1, 0):k + 1].T
         for _ in range(2):
-            for row in basis[max(k - 1, 0):k + 1]:
-                w -= np.vdot(row, w) * row
+            w = zgemv(-1.0, rows, zgemv(1.0, rows, w, trans=2), beta=1.0, y=w,
+                      overwrite_y=1)
         norm = _norm(w)
         if k == steps - 1 or norm <= 1e-12 * abs(alpha[0]):
             break
@@ -394,7 +401,8 @@ def short_lanczos(matvec, start, steps):
 
 def _norm(x):
     """The 2-norm of a complex vector by one BLAS dot (``np.linalg.norm`` forms ``|x|``)."""
-    return math.sqrt(max(float(np.vdot(x, x).real), 0.0))
+    x = np.ascontiguousarray(x, dtype=complex)
+    return math.sqrt(max(float(zdotc(x, x).real), 0.0))
 
 
 class DenseResponse(Response):
@@ -525,6 +533,51 @@ class TridiagonalResponse(Response):
         self.pivots = np.arange(1, n + 1, dtype=np.int32)
         self.lapack_above = (_limits.NORM_TRIDIAGONAL_LAPACK_NODES if lapack_above is None
                              else lapack_above)
+        # The real part of the diagonal at w = 0: C_a = g_a + mu + u_a + l_(a-1).
+        self.constant = self.g + mu
+        self.constant[:-1] += self.u
+        self.constant[1:] += self.l
+        if n > 1 and not np.any(self.l):
+            self.triangle = 'U'
+        elif n > 1 and not np.any(self.u):
+            self.triangle = 'L'
+        else:
+            self.triangle = None if n > 1 else 'U'
+
+    def interval_bound(self, w_low, w_high):
+        """An upper bound of ``F`` on ``[w_low, w_high]`` for a one-directional block, else None.
+
+        ``M(w) = T + z(w) I`` is triangular (bidiagonal) with diagonal ``C_a + z(w)``,
+        ``z = -w^2 + j w b``.  Each entry of the inverse of a triangular matrix is a sum over
+        paths of products of off-diagonal entries divided by diagonal ones, so
+        ``|M(w)^{-1}| <= K^{-1}`` entrywise for the comparison matrix ``K`` with diagonal
+        ``m_a = min |C_a - w^2 + j w b|`` over the interval (at ``w^2 = C_a - b^2/2``, clipped
+        to it: ``|.|^2 = (C_a - t)^2 + b^2 t`` is a parabola in ``t = w^2``) and off-diagonals
+        ``-|T_ab|``.  Hence ``F(w) <= ||K^{-1}||_2 <= sqrt(||K^{-1}||_1 ||K^{-1}||_inf)``, and
+        ``K^{-1} 1`` and ``K^{-T} 1`` come from substitutions with positive terms only
+        (relative rounding below ``3 n eps``; the bound is inflated by ``8 (n + 1) eps``).
+        ``inf`` where the bound overflows or ``K`` is singular.
+        """
+        if self.triangle is None:
+            return None
+        n, b = self.n, self.b
+        t = np.clip(self.constant - b * b / 2, w_low * w_low, w_high * w_high)
+        band = np.empty((2, n))
+        band[1 if self.triangle == 'U' else 0] = np.sqrt((self.constant - t) ** 2 + b * b * t)
+        if self.triangle == 'U':
+            band[0, 0] = 0.0
+            band[0, 1:] = -self.u
+        else:
+            band[1, -1] = 0.0
+            band[1, :-1] = -self.l
+        ones = np.ones((n, 1))
+        with np.errstate(all='ignore'):
+            rows, info = dtbtrs(band, ones, uplo=self.triangle)
+            columns, info_t = dtbtrs(band, ones, uplo=self.triangle, trans='T')
+            bound = math.sqrt(float(rows.max()) * float(columns.max()))
+        if info != 0 or info_t != 0 or not np.isfinite(bound):
+            return np.inf
+        return bound * (1.0 + 8 * (n + 1) * np.finfo(float).eps)
 
     def _factors(self, w):
         z = self.mu - w * w + 1j * w * self.b
@@ -612,7 +665,10 @@ def maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=No
             response.pole_search = w in scanned
         return response(w, accurate=False, derivative=False, tol=tol)[0]
 
-    gains = {w: sample(w) for w in grid}
+    bound = getattr(response, 'interval_bound', None)
+    gains = (bounded_samples(grid, sample, bound) if bound is not None
+             else {w: sample(w) for w in grid})
+    pruned = {w for w, gain in gains.items() if gain is None}
     poles = getattr(response, 'poles', None)
     if poles:
         # The least damped of the poles seen near the scan frequencies: their normal-mode
@@ -634,15 +690,19 @@ def maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=No
         for w in grid:
             if w not in gains:
                 gains[w] = sample(w)
-    values = np.array([gains[w] for w in grid])
-    if not np.all(np.isfinite(values)):
-        k = int(np.flatnonzero(~np.isfinite(values))[0])
+    values = np.array([-np.inf if w in pruned else gains[w] for w in grid])
+    overflow = ~np.isfinite(values) & (values != -np.inf)
+    if np.any(overflow):
+        k = int(np.flatnonzero(overflow)[0])
         warnings.warn(f"the gain of G_we overflows double precision near w = {grid[k]:.4g} "
                       "rad/s (it exceeds 1.8e308): reporting inf", RuntimeWarning,
                       stacklevel=4)
         return np.inf, float(grid[k]), False
-    padded = np.concatenate([[-np.inf], values, [-np.inf]])
-    peaks = np.flatnonzero((padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:]))
+    # Local maxima among the sampled points (the skipped ones are neither higher nor lower);
+    # each is refined in its bracket of the whole grid.
+    sampled = np.flatnonzero(values > -np.inf)
+    padded = np.concatenate([[-np.inf], values[sampled], [-np.inf]])
+    peaks = sampled[(padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:])]
     peaks = peaks[np.argsort(values[peaks])[::-1][:3]]
     # A local maximum sampled below a quarter of the best is not refined: narrow peaks sit
     # at candidate frequencies (modes, poles), so their samples are near their tops.
@@ -674,6 +734,41 @@ def maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=No
     if level_set is None:
         return best, float(best_w), False
     return certify(level_set, evaluate, best, float(best_w), tol)
+
+
+def bounded_samples(grid, sample, bound):
+    """Scan samples ``{w: F(w)}`` of `grid`, None where `bound` proves them unnecessary.
+
+    Point ``k`` stands for its bracket ``[grid[k-1], grid[k+1]]`` (the last one's up to
+    ``2 grid[k]``, as in `refine`).  ``w = 0`` is sampled first, then the points in decreasing
+    order of ``bound(bracket)``, an upper bound of ``F`` on the bracket; once that falls below
+    the best sample (a lower bound of the peak), ``F`` is below the peak on the whole bracket,
+    so no maximum there can be the peak and the point is skipped (None).  The brackets of
+    the skipped points are searched no further: `refine` evaluates inside the brackets of
+    the sampled local maxima only.
+    """
+    grid = np.asarray(grid, dtype=float)
+    gains = {float(grid[0]): sample(float(grid[0]))}
+    best = gains[float(grid[0])]
+    if grid.size == 1:
+        return gains
+    lows = np.concatenate([[grid[0]], grid[:-1]])
+    highs = np.concatenate([grid[1:], [2.0 * grid[-1]]])
+    upper = [bound(lo, hi) for lo, hi in zip(lows[1:], highs[1:])]
+    if any(value is None for value in upper):
+        # No bound (a two-directional block): every point is sampled, in order.
+        gains.update((float(w), sample(float(w))) for w in grid[1:])
+        return gains
+    upper = np.array(upper)
+    for k in np.argsort(-upper, kind='stable') + 1:
+        w = float(grid[k])
+        if upper[k - 1] < best:
+            gains[w] = None
+            continue
+        gains[w] = sample(w)
+        if gains[w] > best:
+            best = gains[w]
+    return gains
 
 
 def refine(evaluate, grid, k, tol):
