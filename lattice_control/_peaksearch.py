@@ -62,6 +62,12 @@ DC_VECTOR_RTOL = 1e-14
 #: from 10^2 to 10^6 vehicles).
 DC_ROUNDING = 2
 
+#: A scan point of a tridiagonal block ends its Lanczos steps once the top Ritz pair's
+#: residual is below this, relative (`short_lanczos`): the value is then within 1e-6 of an
+#: eigenvalue of ``G^H G``, far finer than the scan needs (it only ranks local maxima, which
+#: are refined accurately), and the Ritz value stays a lower bound.
+SCAN_RTOL = 1e-6
+
 #: Level-set iterations before the search gives up certifying (it converges quadratically,
 #: Boyd and Balakrishnan 1990; two or three iterations are typical).
 CERTIFY_ITERATIONS = 8
@@ -86,6 +92,9 @@ class Response:
     ``G^H G`` (or ``G G^H``) applied through the factors.
     """
 
+    #: Relative residual that ends a scan point's Lanczos steps early (None: all 8 steps).
+    scan_rtol = None
+
     def __init__(self, n, damping, inputs, outputs, velocity, rng=None,
                  explicit_max=None):
         self.n = n
@@ -96,6 +105,7 @@ class Response:
         self.n_in = n if inputs is None else len(inputs)
         self.n_out = n if outputs is None else len(outputs)
         self._start = None
+        self._workspace = {}
         self._rng = np.random.default_rng(DEFAULT_SEED if rng is None else rng)
         self.evaluations = 0
         # None: NORM_EXPLICIT_MAX_SIGNALS, read when the response is built.
@@ -135,7 +145,8 @@ class Response:
     def _top_singular(self, apply, apply_adjoint, accurate, tol, vectors=True):
         sigma, u, v, last = top_singular_triple(
             apply, apply_adjoint, self.n_in, self.n_out, tol, explicit_max=self.explicit_max,
-            accurate=accurate, vectors=vectors, rng=self._rng, previous=self._start)
+            accurate=accurate, vectors=vectors, rng=self._rng, previous=self._start,
+            scan_rtol=self.scan_rtol, workspace=self._workspace)
         if last is not None:
             self._start = last
         return sigma, u, v
@@ -288,7 +299,8 @@ class Response:
 
 
 def top_singular_triple(apply, apply_adjoint, n_in, n_out, tol, *, explicit_max,
-                        accurate=True, vectors=True, rng=None, previous=None, start=None):
+                        accurate=True, vectors=True, rng=None, previous=None, start=None,
+                        scan_rtol=None, workspace=None):
     """``(sigma, u, v, last)``: the largest singular value of ``G``, ``G v = sigma u``.
 
     ``G`` (``n_out x n_in``) is given by its action `apply` and that of ``G^H``,
@@ -299,7 +311,9 @@ def top_singular_triple(apply, apply_adjoint, n_in, n_out, tol, *, explicit_max,
     * up to `explicit_max` inputs or outputs ``G`` is formed and its SVD taken;
     * else Lanczos on ``G^H G`` (or ``G G^H``, the smaller): ARPACK on its real symmetric
       embedding to `tol` when `accurate`, 8 steps of :func:`short_lanczos` otherwise
-      (scan points: a lower bound good to a few digits).  The start is `start`, or a fresh random
+      (scan points: a lower bound good to a few digits; with `scan_rtol` they stop once the
+      residual certifies that relative accuracy, `workspace` keeps their basis).  The start
+      is `start`, or a fresh random
       vector of `rng` plus the `previous` call's vector (the previous vector alone can lie in
       an invariant subspace, a formation in several disconnected pieces, and hide the
       largest singular value from the Krylov space).
@@ -334,7 +348,7 @@ def top_singular_triple(apply, apply_adjoint, n_in, n_out, tol, *, explicit_max,
 
     if not accurate:
         x, theta = short_lanczos(lambda x: second(first(x / scale)) / scale, start,
-                                  min(size, 8))
+                                  min(size, 8), scan_rtol, workspace)
         return float(scale * np.sqrt(max(theta, 0.0))), None, None, x
 
     # ARPACK has no complex Hermitian driver: Lanczos on the real symmetric embedding
@@ -362,8 +376,8 @@ def top_singular_triple(apply, apply_adjoint, n_in, n_out, tol, *, explicit_max,
     return sigma, x, y, x
 
 
-def short_lanczos(matvec, start, steps):
-    """Largest Ritz pair of a Hermitian operator after `steps` Lanczos steps.
+def short_lanczos(matvec, start, steps, rtol=None, workspace=None):
+    """Largest Ritz pair of a Hermitian operator after `steps` Lanczos steps (or fewer).
 
     Each step orthogonalises against the last two basis vectors only (twice, classical
     Gram-Schmidt): in so few steps the three-term recurrence keeps the basis orthogonal
@@ -371,13 +385,26 @@ def short_lanczos(matvec, start, steps):
     reorthogonalisation against every earlier vector costs ``O(steps^2 n)`` memory passes,
     more than the solves themselves for long 1-D blocks (10^6 vehicles).  The Ritz value is a
     lower bound of the largest eigenvalue to that accuracy, which is what a scan point needs.
+
+    With `rtol` the iteration stops as soon as the largest Ritz pair's residual
+    ``beta_k |y_k|`` (last entry of its eigenvector of the tridiagonal matrix) is at most
+    `rtol` times the Ritz value: the Ritz value then lies within that relative distance of
+    an eigenvalue of the operator (Parlett, *The Symmetric Eigenvalue Problem*, Thm 4.5.1).
+    `workspace`, a dict, keeps the basis between calls of one scan (the same size each
+    time): writing a fresh ``(steps, n)`` array faults in its pages at every call.
     """
     # The basis vectors are rows (contiguous); rows past the last step are never read.  The
     # last two rows, read as the columns of a Fortran-ordered (n, 2) matrix, are projected
     # out of w by two BLAS matrix-vector products per pass, in place: numpy's
     # ``w -= vdot(row, w) * row`` allocates and writes an N-sized temporary per term, which
     # costs as much as the solves themselves on 10^6 vehicles.
-    basis = np.empty((steps, start.size), dtype=complex)
+    key = (steps, start.size)
+    basis = None if workspace is None else workspace.get(key)
+    if basis is None:
+        basis = np.empty(key, dtype=complex)
+        if workspace is not None:
+            workspace.clear()
+            workspace[key] = basis
     np.divide(start, _norm(start), out=basis[0])
     alpha, beta = [], []
     for k in range(steps):
@@ -392,6 +419,10 @@ def short_lanczos(matvec, start, steps):
         norm = _norm(w)
         if k == steps - 1 or norm <= 1e-12 * abs(alpha[0]):
             break
+        if rtol is not None and k > 0:
+            values, vectors = la.eigh_tridiagonal(np.array(alpha), np.array(beta))
+            if norm * abs(vectors[-1, -1]) <= rtol * abs(values[-1]):
+                break
         beta.append(norm)
         np.divide(w, norm, out=basis[k + 1])
     values, vectors = la.eigh_tridiagonal(np.array(alpha), np.array(beta[:len(alpha) - 1]))
@@ -519,8 +550,12 @@ class TridiagonalResponse(Response):
     small the row sums get: the exponentially ill-conditioned mistuned platoons with their
     reference at the wrong end keep full relative accuracy); for ``w > 0`` the imaginary part
     ``w b`` bounds the pivots away from the cancellation.  LAPACK ``zgttrs`` then solves
-    with these factors (no interchanges).  Scan points of large blocks use plain ``zgttrf``.
+    with these factors (no interchanges).  Scan points of large blocks use plain ``zgttrf``,
+    and their Lanczos steps stop once the top Ritz value is certified to `SCAN_RTOL`
+    relative (about 5 of the 8 steps, 10 solves instead of 16).
     """
+
+    scan_rtol = SCAN_RTOL
 
     def __init__(self, op, mu, b, lapack_above=None):
         n = len(op.diagonal)
