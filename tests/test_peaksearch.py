@@ -1,5 +1,6 @@
 """The frequency-peak search: the curvature test at w = 0 and the one singular-triple routine."""
 
+import contextlib
 from unittest import mock
 
 import mpmath as mp
@@ -125,3 +126,83 @@ def test_sensitivity_triple_is_the_peak_search_routine():
     dense = np.linalg.inv(M.toarray())
     assert gamma == pytest.approx(np.linalg.svd(dense, compute_uv=False)[0], rel=1e-10)
     assert np.linalg.norm(dense @ v - gamma * u) <= 1e-9 * gamma
+
+
+def _directed_block(rng, n, triangle):
+    """A one-directional axis block of random gains and its assembled matrix."""
+    lattice = lc.Lattice(n + 1, references='x1+' if triangle == 'U' else 'x1-')
+    gains = rng.choice([0.3, 1.0, 2.5], size=n + 1)
+    gains[0 if triangle == 'L' else -1] = 1.0
+    forward, backward = (gains, 0.0) if triangle == 'U' else (0.0, gains)
+    f = lc.Formation(lattice, lc.Gains(lattice, [forward], [backward], 1.0))
+    op = f.axis_operators()[0]
+    return op, f.laplacian.toarray()
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_interval_bound_dominates_the_dense_gain(seed):
+    # On every bracket the bound exceeds sigma_max of numpy's inverse of the assembled
+    # M(w) = L + mu I - w^2 I + j w b I at 41 frequencies of that bracket.
+    rng = np.random.default_rng([11, seed])
+    n = int(rng.integers(2, 25))
+    triangle = 'U' if seed % 2 else 'L'
+    op, L = _directed_block(rng, n, triangle)
+    mu, b = float(rng.choice([0.0, 0.2])), float(rng.uniform(0.3, 2.0))
+    response = _peaksearch.TridiagonalResponse(op, mu, b)
+    grid = np.concatenate([[0.0], np.geomspace(1e-3, 4.0, 12)])
+    for low, high in zip(grid[:-1], grid[1:]):
+        bound = response.interval_bound(low, high)
+        dense = max(_dense_gain(L + mu * np.eye(n), np.full(n, b), None, None, False, w)
+                    for w in np.linspace(low, high, 41))
+        assert dense <= bound * (1 + 1e-12), (low, high)
+    # A two-directional block has no such bound.
+    lattice = lc.Lattice(9)
+    two_way = lc.Formation(lattice, lc.symmetric_gains(lattice, 1.0, 1.0)).axis_operators()[0]
+    assert _peaksearch.TridiagonalResponse(two_way, 0.0, 1.0).interval_bound(0.0, 1.0) is None
+
+
+@pytest.mark.parametrize('n, k0, b0', [(2000, 0.5, 1.0), (400, 0.3, 1.0), (40, 1.0, 1.3),
+                                       (30, 2.0, 1.0)])
+def test_bounded_scan_skips_points_and_keeps_the_peak(n, k0, b0):
+    # Threshold and below: the closed form 1 / (2 k0 sin(pi / (2 (2n + 1)))) at the threshold,
+    # sigma_max of numpy's inverse of the assembled L below it (peak at w = 0); above: the
+    # resonance of the mpmath platoon at w^2 = k0 - b0^2/2.  The bounded scan samples fewer
+    # points than the whole grid and reports the same peak.
+    lattice = lc.Lattice(n + 1)
+    f = lc.Formation(lattice, lc.predecessor_gains(lattice, k0, b0))
+    if k0 == b0 * b0 / 2:
+        expected = 1.0 / (2 * k0 * np.sin(np.pi / (2 * (2 * n + 1))))
+    elif k0 < b0 * b0 / 2:
+        expected = np.linalg.svd(np.linalg.inv(f.laplacian.toarray()), compute_uv=False)[0]
+    else:
+        expected = float(platoon_gain(n, k0, b0, np.sqrt(k0 - b0 * b0 / 2)))
+    counts = {}
+    for bounded in (True, False):
+        patch = (contextlib.nullcontext() if bounded else
+                 mock.patch.object(_peaksearch.TridiagonalResponse, 'interval_bound',
+                                   lambda self, low, high: None))
+        with patch, mock.patch.object(_peaksearch.TridiagonalResponse, '__call__',
+                                      autospec=True,
+                                      side_effect=_peaksearch.TridiagonalResponse.__call__) as call:
+            result = lc.hinfnorm(f, method='structured')
+        counts[bounded] = sum(1 for c in call.call_args_list if c.kwargs.get('accurate') is False)
+        assert result.gain == pytest.approx(expected, rel=1e-12), bounded
+    assert counts[True] < counts[False]
+
+
+def test_short_lanczos_stops_at_a_certified_residual():
+    # A Hermitian matrix with a clear top eigenvalue: with rtol the Ritz value is a lower bound
+    # within rtol of numpy's eigvalsh, reached in fewer steps than the cap.
+    rng = np.random.default_rng(1234)
+    n = 200
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n)))
+    spectrum = np.concatenate([[10.0], rng.uniform(0.0, 1.0, n - 1)])
+    H = (Q * spectrum) @ Q.conj().T
+    top = np.linalg.eigvalsh(H)[-1]
+    steps = []
+    matvec = lambda x: (steps.append(1), H @ x)[1]
+    start = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    workspace = {}
+    _, theta = _peaksearch.short_lanczos(matvec, start, 30, rtol=1e-6, workspace=workspace)
+    assert theta <= top * (1 + 1e-14) and theta == pytest.approx(top, rel=1e-6)
+    assert len(steps) < 30 and list(workspace) == [(30, n)]
