@@ -9,7 +9,10 @@ every analysis that needs such a peak:
   sparse-LU and tridiagonal subclasses);
 * `maximize`: a scan over ``w = 0``, candidate frequencies and log-spaced points, local
   maxima refined by a root search on the analytic derivative (`refine`), a maximum at
-  ``w = 0`` decided by the curvature there (`Response.dc_peak`);
+  ``w = 0`` decided by the curvature there (`Response.dc_peak`); where the response has an
+  upper bound of ``F`` on an interval (`TridiagonalResponse.interval_bound`, one-directional
+  blocks) the points whose bracket it puts below the best sample are skipped
+  (`bounded_samples`);
 * `top_singular_triple`: the largest singular triple of a transfer given by its solves
   (also the norm gradients' of :mod:`lattice_control._sensitivity`);
 * `LevelSet` and `certify`: the Hamiltonian level-set test that certifies the peak of a

@@ -66,7 +66,10 @@ H-infinity norm (:func:`hinfnorm`)
       normal-mode peak height ``1/(2 |Re s| |s|)`` are added;
     * a log-spaced scan from below the lowest mode to ``w_hi = sqrt(2 G)`` (``G`` the
       Gershgorin bound of ``L``; ``sqrt(2 G + G^2)`` with velocity outputs), above which
-      ``sigma_min(M) >= w^2 - ||L||`` puts the gain below its value at ``w = 0``.
+      ``sigma_min(M) >= w^2 - ||L||`` puts the gain below its value at ``w = 0``; on a
+      one-directional block (structured case (b)) a point is skipped where
+      ``sqrt(||K^-1||_1 ||K^-1||_inf)`` (``K`` the comparison matrix of ``M`` over the point's
+      bracket) proves the gain there below the best sample.
 
     The best local maxima of the samples (up to 3, within a factor 4 of the best) are
     refined by a root search (Brent) on the analytic derivative
