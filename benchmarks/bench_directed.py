@@ -12,12 +12,12 @@ python-control's ``linfnorm``) in the same parameter grid where it fits, so the 
 off one run.  Measured on the project machine (2 shared cores): the structured margin takes
 2 ms at ``N = 10^9`` (target 1 s); dense ``eigvals`` of ``A`` takes 7.8 s at ``N = 400`` and
 scatters the eigenvalue.  The structured norm takes 0.13 s at ``N = 40`` (``linfnorm``:
-3.2 s), 0.2 s at ``10^4``, 2.5 s at ``10^5`` (sparse, before these changes: 58 s) and 20-24 s at ``10^6`` (target
-60 s; 45-59 s before, alternating in the same run): the peak at ``w = 0`` is decided by the
-curvature there, the scan skips the points whose bracket the comparison-matrix bound of the
-bidiagonal block puts below the best sample (29 of 51 sampled at ``10^6``), and each scan
-point's Lanczos steps stop at a certified residual (about 5 of 8).  Every size agrees with
-the closed form to ``4.4e-14`` or better (``10^6``: 4.4e-14, unchanged by the speed-up).
+3.2 s), 0.2 s at ``10^4``, 2.5 s at ``10^5`` (sparse: 58 s, not re-measured) and 20-24 s at
+``10^6`` (target 60 s; 45-59 s for the previous scan, alternating with it in one run): the
+peak at ``w = 0`` is decided by the curvature there, the scan skips the points whose bracket
+the comparison-matrix bound of the bidiagonal block puts below the best sample (29 of 51
+sampled at ``10^6``), and each scan point's Lanczos steps stop at a certified residual
+(about 5 of 8).  Every size agrees with the closed form to ``4.4e-14`` or better.
 """
 
 import math
