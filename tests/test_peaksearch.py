@@ -181,9 +181,9 @@ def test_bounded_scan_skips_points_and_keeps_the_peak(n, k0, b0):
         patch = (contextlib.nullcontext() if bounded else
                  mock.patch.object(_peaksearch.TridiagonalResponse, 'interval_bound',
                                    lambda self, low, high: None))
+        original = _peaksearch.TridiagonalResponse.__call__
         with patch, mock.patch.object(_peaksearch.TridiagonalResponse, '__call__',
-                                      autospec=True,
-                                      side_effect=_peaksearch.TridiagonalResponse.__call__) as call:
+                                      autospec=True, side_effect=original) as call:
             result = lc.hinfnorm(f, method='structured')
         counts[bounded] = sum(1 for c in call.call_args_list if c.kwargs.get('accurate') is False)
         assert result.gain == pytest.approx(expected, rel=1e-12), bounded
