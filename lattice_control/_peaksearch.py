@@ -412,7 +412,7 @@ def short_lanczos(matvec, start, steps, rtol=None, workspace=None):
     alpha, beta = [], []
     for k in range(steps):
         w = np.asarray(matvec(basis[k]), dtype=complex)
-        if not (w.flags.c_contiguous and w.flags.writeable) or np.shares_memory(w, basis):
+        if not (w.flags.c_contiguous and w.flags.writeable) or np.may_share_memory(w, basis):
             w = np.array(w, dtype=complex)
         alpha.append(float(zdotc(basis[k], w).real))
         rows = basis[max(k - 1, 0):k + 1].T
