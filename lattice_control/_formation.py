@@ -21,7 +21,7 @@ from ._dynamics import DELAY_TARGETS, VELOCITY_KINDS
 from ._gains import Gains, GraphGains, _as_lattice_array, _compress, symmetric_gains
 from ._lattice import InformationGraph, Lattice
 from ._statespace import formation_to_ss
-from ._validation import as_real_array, check_choice, is_bool
+from ._validation import as_real_array, check_choice, check_gain, is_bool
 
 __all__ = []
 
@@ -522,3 +522,20 @@ def _compact_lag(lag, formation):
         raise ValueError("lag must be positive and finite for every vehicle (None for no "
                          f"lag), got for example {float(np.ravel(used)[~(np.ravel(used) > 0) | ~np.isfinite(np.ravel(used))][0])!r}")
     return array
+
+
+def velocity_gain(velocity, b0, bv0):
+    """The relative velocity gain of a lattice model: `bv0` (checked) for ``'mixed'``, else
+    `b0` (the relative gain of ``'relative'``; unused for ``'absolute'``)."""
+    if velocity not in VELOCITY_KINDS:
+        raise ValueError(f"velocity must be 'absolute', 'relative' or 'mixed', got "
+                         f"velocity={velocity!r}")
+    if velocity == 'mixed':
+        if bv0 is None:
+            raise ValueError("velocity='mixed' needs bv0, the relative velocity gain")
+        return check_gain('bv0', bv0)
+    if bv0 is not None:
+        raise ValueError(f"bv0 applies to velocity='mixed' only (with "
+                         f"velocity={velocity!r}, b0 is the "
+                         f"{'relative velocity gain' if velocity == 'relative' else 'absolute damping'})")
+    return b0

@@ -745,12 +745,7 @@ def maximize(response, candidates, w_low, w_high, scan_points, tol, level_set=No
     # A local maximum sampled below a quarter of the best is not refined: narrow peaks sit
     # at candidate frequencies (modes, poles), so their samples are near their tops.
     peaks = peaks[values[peaks] >= 0.25 * values[peaks].max()]
-    cache = {}
-
-    def evaluate(w):
-        if w not in cache:
-            cache[w] = response(w, accurate=True, derivative=True, tol=tol)
-        return cache[w]
+    evaluate, cache = accurate_evaluations(response, tol)
 
     found = [0.0]
     for k in peaks:
@@ -1092,3 +1087,16 @@ def model_frequency_bound(position_norm, velocity_norm, gain_low, velocity):
     a = np.asarray(velocity_norm, dtype=float) + (1.0 / gain_low if velocity else 0.0)
     c = np.asarray(position_norm, dtype=float) + 1.0 / np.asarray(gain_low, dtype=float)
     return (a + np.sqrt(a * a + 4.0 * c)) / 2.0
+
+
+def accurate_evaluations(response, tol):
+    """``(evaluate, cache)``: ``evaluate(w) = response(w, accurate=True, derivative=True,
+    tol=tol)``, each frequency computed once into `cache` (a refinement revisits its
+    bracket's ends; a caller may seed a value it knows)."""
+    cache = {}
+
+    def evaluate(w):
+        if w not in cache:
+            cache[w] = response(w, accurate=True, derivative=True, tol=tol)
+        return cache[w]
+    return evaluate, cache

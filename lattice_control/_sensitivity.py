@@ -483,8 +483,13 @@ def hinf_piece(formation, w, with_damping, profile=False, gamma=None):
                                   with_damping)
         return Piece(float(gamma or sigma), gradient, frequency=float(w))
     sigma, v, u = top_singular_triple(resolvent(formation.laplacian, formation.damping, w))
-    gamma = gamma or sigma
-    left, right = _on_nodes(lattice, v), _on_nodes(lattice, u)
+    return _edge_piece(lattice, gamma or sigma, w, _on_nodes(lattice, v), _on_nodes(lattice, u),
+                       with_damping)
+
+
+def _edge_piece(lattice, gamma, w, left, right, with_damping):
+    """The piece ``sigma = gamma`` at `w` with ``d sigma = -gamma^2 Re(left^H dM right)``:
+    an edge gain enters ``M`` as ``e_i (e_i - e_j)^T``, a damping ``b_i`` as ``j w e_i e_i^T``."""
     forward, backward = _edge_bilinear(lattice.shape, left, right)
     scale = -gamma * gamma
     forward = [scale * np.real(f) for f in forward]
@@ -508,16 +513,8 @@ def _model_hinf_piece(formation, w, with_damping, gamma=None):
     n = _dynamics.numerator(formation, s)
     scaled = sp.csc_array(sp.diags_array(1.0 / n) @ _dynamics.stiffness(formation, s))
     sigma, v, u = top_singular_triple(scaled)
-    gamma = gamma or sigma
-    left, right = _on_nodes(lattice, v / np.conj(n)), _on_nodes(lattice, u)
-    forward, backward = _edge_bilinear(lattice.shape, left, right)
-    scale = -gamma * gamma
-    forward = [scale * np.real(f) for f in forward]
-    backward = [scale * np.real(g) for g in backward]
-    damping = None
-    if with_damping:
-        damping = scale * np.real(s * np.conj(left) * right)
-    return Piece(float(gamma), Gradient(forward, backward, damping), frequency=float(w))
+    return _edge_piece(lattice, gamma or sigma, w, _on_nodes(lattice, v / np.conj(n)),
+                       _on_nodes(lattice, u), with_damping)
 
 
 def hinf_pieces(formation, norm, count, with_damping, profile=False, previous=(), tol=1e-12):
@@ -633,12 +630,7 @@ def warm_peak(formation, previous, tol):
         level_set = _peaksearch.LevelSet(dense, damping, None, None, False,
                                          _peaksearch.CERTIFY_ITERATIONS)
         method = 'sparse'
-    cache = {}
-
-    def evaluate(w):
-        if w not in cache:
-            cache[w] = response(w, accurate=True, derivative=True, tol=tol)
-        return cache[w]
+    evaluate, _ = _peaksearch.accurate_evaluations(response, tol)
 
     # The latest peak alone: the level set finds any other resonance that rose above it.
     found = [0.0]

@@ -89,10 +89,10 @@ import numpy as np
 from scipy.optimize import minimize
 
 from . import _dynamics, _gain_arrays, _limits, _sensitivity
+from ._formation import velocity_gain
 from ._gaindesign import _OBJECTIVES, GainDesign
 from ._threads import small_dense_loop
-from ._validation import (check_choice, check_eps, check_gain, check_keywords,
-                          check_positive_scalar)
+from ._validation import check_choice, check_eps, check_keywords, check_positive_scalar
 from .exceptions import MethodNotApplicableError
 from .formation import Formation
 from .gains import Gains, mistuned_gains, symmetric_gains
@@ -156,15 +156,7 @@ def _model_options(lattice, b0, velocity, bv0, lag, delay, damping_bounds):
             "margin is the rightmost root of quasi-polynomials, with no smooth eigenvector "
             "sensitivity here; design without the delay, then check the design with "
             "lc.stability_margin and lc.delay_margin of the delayed Formation")
-    if velocity == 'mixed':
-        if bv0 is None:
-            raise ValueError("velocity='mixed' needs bv0, the relative velocity gain")
-        bv = check_gain('bv0', bv0)
-    else:
-        if bv0 is not None:
-            raise ValueError(f"bv0 applies to velocity='mixed' only, got bv0={bv0!r} with "
-                             f"velocity={velocity!r}")
-        bv = b0
+    bv = velocity_gain(velocity, b0, bv0)
     if velocity == 'relative' and damping_bounds is not None:
         raise ValueError("damping_bounds bounds the absolute damping b_i, and "
                          "velocity='relative' has none (b0 is the relative velocity gain); "

@@ -16,7 +16,7 @@ axis (:meth:`Formation.axis_operators`); the structured analyses use that and ne
 N-sized array.
 """
 
-from ._formation import AxisOperator, Formation
+from ._formation import AxisOperator, Formation, velocity_gain
 from ._validation import check_axis, check_eps, check_gain
 from .gains import mistuned_gains, symmetric_gains
 from .lattice import Lattice
@@ -77,19 +77,7 @@ def lattice_formation(shape, *, k0, b0, eps=0.0, references='x1+', axis=0,
     k0, b0 = check_gain('k0', k0), check_gain('b0', b0)
     eps = check_eps(k0, eps, directed=True)
     axis = check_axis(axis, lattice)
-    if velocity not in ('absolute', 'relative', 'mixed'):
-        raise ValueError(f"velocity must be 'absolute', 'relative' or 'mixed', got "
-                         f"velocity={velocity!r}")
-    if velocity == 'mixed':
-        if bv0 is None:
-            raise ValueError("velocity='mixed' needs bv0, the relative velocity gain")
-        bv = check_gain('bv0', bv0)
-    else:
-        if bv0 is not None:
-            raise ValueError(f"bv0 applies to velocity='mixed' only (with "
-                             f"velocity={velocity!r}, b0 is the "
-                             f"{'relative velocity gain' if velocity == 'relative' else 'absolute damping'})")
-        bv = b0
+    bv = velocity_gain(velocity, b0, bv0)
     if eps == 0:
         gains = symmetric_gains(lattice, k0, b0)
     else:
